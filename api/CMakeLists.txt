@@ -1,0 +1,1 @@
+# api/ — HTTP routes mapping requests to fit/ and storage/; api/json is the shared wire codec.

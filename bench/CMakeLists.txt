@@ -1,0 +1,6 @@
+# Google Benchmark programs. Not run by ctest; see bench/README.md.
+foreach(sub fit load)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${sub}/CMakeLists.txt)
+    add_subdirectory(${sub})
+  endif()
+endforeach()

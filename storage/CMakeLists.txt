@@ -1,0 +1,1 @@
+# storage/ — SQLite persistence (magcal/storage.hpp). No HTTP, no Eigen.

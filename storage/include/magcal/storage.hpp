@@ -1,0 +1,190 @@
+// magcal/storage.hpp — SQLite persistence for batches, calibrations and suits.
+//
+// Knows nothing of HTTP and nothing of Eigen. The calibration itself is stored as an opaque JSON
+// document (rendered by api/'s codec) next to the few columns storage must query or order by.
+//
+// Durability: WAL + synchronous=FULL. An insert_batch() that has returned ok has been committed
+// and fsynced; concurrent inserts are grouped into one transaction by a single writer thread
+// (group commit), each request in its own SAVEPOINT, and none is acknowledged before the commit.
+//
+// Times are integer microseconds since the Unix epoch (UTC). Ordering of a device's calibrations
+// is by (recorded_at_us, batch_id).
+//
+// Errors are status values, never exceptions for expected conditions (see Status).
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace magcal::storage {
+
+enum class StatusCode {
+  ok,
+  not_found,       // no such device / batch / suit / calibration
+  conflict,        // e.g. unique constraint
+  invalid,         // argument rejected (bad cursor, bad id)
+  read_only,       // database or disk not writable (→ 503, recovers when writable)
+  busy,            // database locked past busy_timeout (→ 503)
+  corrupt,         // quick_check failed / not a database / foreign application_id
+  too_new,         // user_version newer than this binary understands
+  io_error,        // anything else from SQLite or the file system
+  shutting_down,   // writer stopped
+};
+
+struct Status {
+  StatusCode code = StatusCode::ok;
+  std::string message;  // human; never contains sample data
+  bool ok() const { return code == StatusCode::ok; }
+};
+
+template <class T>
+struct Result {
+  Status status;
+  std::optional<T> value;  // set iff status.ok()
+  bool ok() const { return status.ok(); }
+};
+
+struct OpenOptions {
+  std::string path;                 // created (with its folder) if missing
+  int busy_timeout_ms = 5000;
+  int reader_connections = 4;       // pool of read-only connections
+  int max_group_commit = 64;        // most requests one transaction may carry
+};
+
+using Sample = std::array<double, 3>;
+
+struct NewBatch {
+  std::string device_id;
+  std::vector<Sample> samples;      // stored losslessly (float64 BLOB, little-endian)
+  std::string unit;                 // wire name, e.g. "uT"
+  std::string source_format;        // "json" | "csv"
+  int64_t recorded_at_us = 0;       // when the batch was recorded (defaults to upload time)
+  std::optional<double> temperature_c;
+  std::string meta_json = "{}";     // free-form client object, stored verbatim
+  std::optional<std::string> suit_id;     // set when uploaded as part of a suit batch
+};
+
+struct NewCalibration {
+  bool accepted = false;
+  std::string model;                // "offset" | "diagonal" | "full"
+  double rmse = 0.0;
+  std::string reasons_json = "[]";  // JSON array of reason strings
+  std::string calibration_json;     // full wire document (api codec)
+};
+
+struct BatchRef {
+  int64_t batch_id = 0;
+  int64_t created_at_us = 0;        // server receive time
+};
+
+// One calibration row as read back.
+struct CalibrationRow {
+  int64_t batch_id = 0;
+  std::string device_id;
+  int64_t recorded_at_us = 0;
+  int64_t created_at_us = 0;
+  std::optional<double> temperature_c;
+  bool accepted = false;
+  std::string model;
+  double rmse = 0.0;
+  std::string reasons_json;
+  std::string calibration_json;
+  std::string meta_json;
+  std::optional<std::string> suit_id;
+};
+
+struct BatchSamples {
+  int64_t batch_id = 0;
+  std::string device_id;
+  std::string unit;
+  std::vector<Sample> samples;      // bit-exact as uploaded
+};
+
+struct DeviceSummary {
+  std::string device_id;
+  int64_t batch_count = 0;
+  int64_t accepted_count = 0;
+  int64_t last_upload_us = 0;                  // created_at of the newest batch
+  std::optional<CalibrationRow> current;       // latest accepted calibration, if any
+};
+
+// Cursor pagination: `cursor` is opaque to clients (storage encodes/decodes it).
+struct Page {
+  std::vector<CalibrationRow> items;
+  std::optional<std::string> next_cursor;
+};
+
+enum class TimePolicy { before, after, nearest };
+
+struct SuitMember {
+  std::string device_id;
+  std::string name;  // e.g. "left_forearm"; may be empty
+};
+struct Suit {
+  std::string suit_id;
+  std::vector<SuitMember> members;
+  int64_t updated_at_us = 0;
+};
+
+class Database {
+ public:
+  // Opens (creating if missing) and migrates via PRAGMA user_version; sets WAL,
+  // synchronous=FULL, foreign_keys=ON, busy_timeout on every connection; runs quick_check.
+  // Fails with corrupt (not a SQLite file, foreign application_id, quick_check not ok) or
+  // too_new, leaving the file untouched.
+  static Result<std::unique_ptr<Database>> open(const OpenOptions& options);
+  ~Database();  // stops the writer after draining it; checkpoints (TRUNCATE); closes
+  Database(const Database&) = delete;
+  Database& operator=(const Database&) = delete;
+
+  // Stores the raw batch and its calibration in one transaction. Blocks until committed
+  // (group commit with other callers). Thread-safe.
+  Result<BatchRef> insert_batch(const NewBatch& batch, const NewCalibration& calibration);
+  // Several batches all-or-nothing (suit upload). Same durability; returns refs in order.
+  Result<std::vector<BatchRef>> insert_batches(const std::vector<NewBatch>& batches,
+                                               const std::vector<NewCalibration>& calibrations);
+
+  // Latest accepted calibration (by recorded_at). With `at`: the accepted calibration that
+  // applies at that time under `policy` (before: recorded ≤ at; after: ≥ at; nearest: either).
+  Result<CalibrationRow> current_calibration(const std::string& device_id,
+                                             std::optional<int64_t> at_us = std::nullopt,
+                                             TimePolicy policy = TimePolicy::before);
+  // All calibrations (accepted or not), newest first. limit 1..1000; invalid cursor → invalid.
+  Result<Page> history(const std::string& device_id, int limit,
+                       const std::optional<std::string>& cursor);
+  // Accepted calibrations in [since, until], oldest first, or the last `last_n` accepted.
+  Result<std::vector<CalibrationRow>> accepted_between(const std::string& device_id,
+                                                       std::optional<int64_t> since_us,
+                                                       std::optional<int64_t> until_us,
+                                                       std::optional<int> last_n);
+  Result<BatchSamples> batch_samples(const std::string& device_id, int64_t batch_id);
+  Result<std::vector<DeviceSummary>> devices();
+  Result<bool> device_exists(const std::string& device_id);
+
+  Result<Suit> put_suit(const Suit& suit);       // create or replace
+  Result<Suit> get_suit(const std::string& suit_id);
+  Result<bool> delete_suit(const std::string& suit_id);  // not_found when absent
+  Result<std::vector<Suit>> suits();
+
+  // Readiness: a trivial read on a reader connection.
+  Status ping();
+  // Online backup (sqlite3_backup_*) of the live database to `out_path`.
+  Status backup_to(const std::string& out_path);
+
+  struct Impl;
+
+ private:
+  explicit Database(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
+// Backs up a database file that another process may be writing (used by `magcald backup`).
+Status backup_file(const std::string& db_path, const std::string& out_path);
+
+std::string_view to_string(StatusCode code);
+
+}  // namespace magcal::storage
