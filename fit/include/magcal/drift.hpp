@@ -153,7 +153,7 @@ struct DriftReport {
   std::string reason;                           // one human sentence (or a few joined by "; ")
   bool stale = false;
   std::vector<StaleReason> stale_reasons;
-  std::vector<std::string> stale_notes;         // human, one per stale reason or unknown input
+  std::vector<std::string> stale_notes;         // human, one per entry of stale_reasons
   std::optional<double> age_s;                  // of the newest, when now_us given
   std::optional<double> temperature_delta_c;    // client − calibration, when both known
 };
