@@ -15,6 +15,19 @@ constexpr double kMicrosPerSecond = 1e6;
 
 bool finite(double v) { return std::isfinite(v); }
 
+// Unit label for the human reasons. Kept local (same strings as to_string(Unit) in fit.hpp) so
+// the drift analysis links without the rest of the engine.
+const char* unit_label(Unit unit) {
+  switch (unit) {
+    case Unit::microtesla: return "uT";
+    case Unit::nanotesla: return "nT";
+    case Unit::milligauss: return "mG";
+    case Unit::gauss: return "G";
+    case Unit::counts: return "counts";
+  }
+  return "";
+}
+
 bool all_zero(const Mat3& m) {
   for (const auto& row : m)
     for (double v : row)
@@ -101,7 +114,7 @@ std::string format(const char* fmt, double a, double b = 0.0, double c = 0.0) {
 // "offset moved 1.23 uT (Mahalanobis 4.5 since the previous calibration)".
 std::string describe_change(const DriftChange& c, Unit unit, const char* against,
                             const DriftOptions& o) {
-  const std::string u(to_string(unit));
+  const std::string u(unit_label(unit));
   const bool offset_rules = c.mahalanobis_squared >= c.radii_mahalanobis_squared;
   std::string text;
   if (offset_rules) {
