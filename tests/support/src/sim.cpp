@@ -203,6 +203,7 @@ SimData simulate(const Device& device, const Options& options_in) {
   if (o.record_truth) {
     d.orientation.resize(o.samples);
     d.body_direction.resize(o.samples);
+    d.clean_raw.resize(o.samples);
   }
   std::normal_distribution<double> noise(0.0, o.noise);
   std::uniform_real_distribution<double> mag(o.outlier_min, o.outlier_max);
@@ -210,7 +211,8 @@ SimData simulate(const Device& device, const Options& options_in) {
   Vector3d disturbance = Vector3d::Zero();
   for (std::size_t i = 0; i < o.samples; ++i) {
     const Vector3d h_body = rs[i].transpose() * h_world;
-    Vector3d raw = s * h_body + b + Vector3d(noise(rng), noise(rng), noise(rng));
+    const Vector3d clean = s * h_body + b;
+    Vector3d raw = clean + Vector3d(noise(rng), noise(rng), noise(rng));
     if (next_outlier < outliers.size() && outliers[next_outlier] == i) {
       // Bursts share one disturbance: start a new one where the previous index is not adjacent.
       if (next_outlier == 0 || outliers[next_outlier - 1] + 1 != i)
@@ -225,6 +227,7 @@ SimData simulate(const Device& device, const Options& options_in) {
     if (o.record_truth) {
       d.orientation[i] = to_mat3(rs[i]);
       d.body_direction[i] = to_vec3(h_body.normalized());
+      d.clean_raw[i] = to_vec3(clean * scale + extra);
     }
   }
   return d;
@@ -239,17 +242,13 @@ double heading_error_deg(const Mat3& body_to_world, const Vec3& calibrated) {
 
 namespace {
 template <class Err>
-double rms_over_inliers(const SimData& data, const Mat3& soft_iron, const Vec3& offset, Err err) {
+double rms_over_clean(const SimData& data, const Mat3& soft_iron, const Vec3& offset, Err err) {
   const Matrix3d a = to_eigen(soft_iron);
   const Vector3d b = to_eigen(offset);
   double sum = 0.0;
-  std::size_t n = 0, next = 0;
-  for (std::size_t i = 0; i < data.raw.size() && i < data.orientation.size(); ++i) {
-    if (next < data.outliers.size() && data.outliers[next] == i) {
-      ++next;
-      continue;
-    }
-    const Vector3d cal = a * (to_eigen(data.raw[i]) - b);
+  std::size_t n = 0;
+  for (std::size_t i = 0; i < data.clean_raw.size(); ++i) {
+    const Vector3d cal = a * (to_eigen(data.clean_raw[i]) - b);
     const double e = err(i, cal);
     sum += e * e;
     ++n;
@@ -259,13 +258,13 @@ double rms_over_inliers(const SimData& data, const Mat3& soft_iron, const Vec3& 
 }  // namespace
 
 double rms_heading_error_deg(const SimData& data, const Mat3& soft_iron, const Vec3& offset) {
-  return rms_over_inliers(data, soft_iron, offset, [&](std::size_t i, const Vector3d& cal) {
+  return rms_over_clean(data, soft_iron, offset, [&](std::size_t i, const Vector3d& cal) {
     return heading_error_deg(data.orientation[i], to_vec3(cal));
   });
 }
 
 double rms_direction_error_deg(const SimData& data, const Mat3& soft_iron, const Vec3& offset) {
-  return rms_over_inliers(data, soft_iron, offset, [&](std::size_t i, const Vector3d& cal) {
+  return rms_over_clean(data, soft_iron, offset, [&](std::size_t i, const Vector3d& cal) {
     const double c = std::clamp(cal.normalized().dot(to_eigen(data.body_direction[i])), -1.0, 1.0);
     return std::acos(c) / kDeg;
   });

@@ -73,7 +73,7 @@ struct Options {
   double figure_eight_amplitude_deg = 60.0;
   int figure_eight_loops = 1;
   double wobble_deg = 3.0;           // axis_rotations / planar: hand wobble (1σ, degrees)
-  bool record_truth = true;          // keep per-sample orientations/body fields (memory: 96 B/sample)
+  bool record_truth = true;          // keep per-sample orientations/body fields (memory: 120 B/sample)
 };
 
 struct SimData {
@@ -82,6 +82,9 @@ struct SimData {
   // direction (unit vector of Rᵀ h_world) — for heading/direction errors.
   std::vector<Mat3> orientation;
   std::vector<Vec3> body_direction;
+  // Per sample (when record_truth): the noise-free, disturbance-free, unquantised reading in
+  // `unit`. Applying a calibration to these isolates the calibration's own error from the noise.
+  std::vector<Vec3> clean_raw;
   std::vector<std::size_t> outliers;   // indices of disturbed samples, ascending
   Unit unit = Unit::microtesla;
   double unit_per_microtesla = 1.0;    // scale of the output unit (counts: counts_per_microtesla)
@@ -101,10 +104,11 @@ SimData simulate(const Device& device, const Options& options);
 // taken at `body_to_world`: the true field has heading 0 (north).
 double heading_error_deg(const Mat3& body_to_world, const Vec3& calibrated);
 
-// RMS heading error over the non-outlier samples of `data`, using calibrated = A·(raw − b).
-// Requires record_truth.
+// RMS heading error of a calibration over all samples of `data`, applied to the noise-free
+// readings (clean_raw): calibrated = A·(clean − b). This is the calibration's heading error, not
+// the sensor noise. Requires record_truth.
 double rms_heading_error_deg(const SimData& data, const Mat3& soft_iron, const Vec3& offset);
-// RMS angle (degrees) between calibrated directions and the true body directions (no tilt needed).
+// RMS angle (degrees) between calibrated clean readings and the true body directions (no tilt).
 double rms_direction_error_deg(const SimData& data, const Mat3& soft_iron, const Vec3& offset);
 
 // A device whose hard iron moves linearly in time: b(t) = b0 + t·velocity (µT per time unit).
