@@ -1,0 +1,151 @@
+// Client of the magcald HTTP API (docs/api-contract.md). Same origin: the server that serves these
+// files serves /v1 too, so every path is relative to the page's origin.
+//
+// Contract of each function:
+//   takes   plain values (device id, suit id, CSV text and its query parameters);
+//   returns the parsed JSON body, or null where the contract defines a 404 as "none" (no
+//           calibration yet, no drift history), or UNAVAILABLE where the route itself is missing
+//           (an older server without the issue 4 routes) so the page can say so instead of failing;
+//   can fail with ApiError carrying the RFC 9457 problem (status, type, detail) for any other
+//           non-2xx answer, or a TypeError from fetch when the server cannot be reached.
+import type {
+  BatchResponse, CalibrationFetch, DeviceSummary, Drift, HistoryItem, Problem, SuitCalibration, Vec3,
+} from './types';
+
+export const UNAVAILABLE = Symbol('route unavailable');
+export type Maybe<T> = T | null | typeof UNAVAILABLE;
+
+// Upper bound on history pages followed for the charts: 20 × 100 = 2,000 calibrations is far more
+// than a chart can show legibly, and keeps a device page to a bounded number of requests.
+const MAX_HISTORY_PAGES = 20;
+const HISTORY_PAGE_SIZE = 100;
+
+export class ApiError extends Error {
+  constructor(readonly status: number, readonly problem: Problem) {
+    super(problem.detail || problem.title || `HTTP ${status}`);
+  }
+  get slug(): string {
+    return (this.problem.type ?? '').split('/problems/').pop() ?? '';
+  }
+}
+
+// Device ids are 1–64 of [A-Za-z0-9._:-]: only ':' would be touched by encodeURIComponent, and it
+// is legal in a path segment, so valid ids pass unchanged and anything else is escaped.
+export function idPath(id: string): string {
+  return /^[A-Za-z0-9._:-]+$/.test(id) ? id : encodeURIComponent(id);
+}
+
+async function problemOf(res: Response): Promise<Problem> {
+  const text = await res.text();
+  try {
+    const body = JSON.parse(text);
+    if (body && typeof body === 'object') return body as Problem;
+  } catch { /* not JSON: fall through */ }
+  return { status: res.status, title: res.statusText, detail: text.slice(0, 200) || res.statusText };
+}
+
+async function request<T>(path: string, init?: RequestInit): Promise<T> {
+  const res = await fetch(path, { headers: { Accept: 'application/json' }, ...init });
+  if (!res.ok) throw new ApiError(res.status, await problemOf(res));
+  return await res.json() as T;
+}
+
+// A 404 whose problem type is the generic `not-found` (or none at all) means the route is not
+// served; the specific `no-calibration` means the route exists but holds nothing for this device.
+function isMissingRoute(err: unknown): boolean {
+  return err instanceof ApiError && (err.status === 405 ||
+    (err.status === 404 && (err.slug === 'not-found' || err.slug === '')));
+}
+
+async function orNone<T>(call: Promise<T>): Promise<Maybe<T>> {
+  try {
+    return await call;
+  } catch (err) {
+    if (isMissingRoute(err)) return UNAVAILABLE;
+    if (err instanceof ApiError && err.status === 404) return null;
+    throw err;
+  }
+}
+
+export async function listDevices(): Promise<DeviceSummary[]> {
+  const body = await request<{ devices: DeviceSummary[] }>('/v1/devices');
+  return body.devices ?? [];
+}
+
+export async function getCalibration(id: string): Promise<CalibrationFetch | null> {
+  try {
+    return await request<CalibrationFetch>(`/v1/devices/${idPath(id)}/calibration`);
+  } catch (err) {
+    if (err instanceof ApiError && err.status === 404) return null;
+    throw err;
+  }
+}
+
+// Full history, newest first, following the opaque cursor up to MAX_HISTORY_PAGES pages.
+export async function getHistory(id: string): Promise<HistoryItem[]> {
+  const items: HistoryItem[] = [];
+  let cursor: string | null = null;
+  for (let page = 0; page < MAX_HISTORY_PAGES; page++) {
+    const query = new URLSearchParams({ limit: String(HISTORY_PAGE_SIZE) });
+    if (cursor) query.set('cursor', cursor);
+    const body: { items: HistoryItem[]; next_cursor?: string | null } =
+      await request(`/v1/devices/${idPath(id)}/calibrations?${query}`);
+    items.push(...(body.items ?? []));
+    cursor = body.next_cursor ?? null;
+    if (!cursor) break;
+  }
+  return items;
+}
+
+export function getDrift(id: string): Promise<Maybe<Drift>> {
+  return orNone(request<Drift>(`/v1/devices/${idPath(id)}/drift`));
+}
+
+// Raw samples of one batch. The JSON form is read as either a bare [[x,y,z],…] array or an object
+// holding one under `samples`; CSV is the fallback when the server only offers that.
+export async function getSamples(id: string, batchId: number): Promise<Vec3[]> {
+  const res = await fetch(`/v1/devices/${idPath(id)}/batches/${batchId}/samples`,
+    { headers: { Accept: 'application/json, text/csv;q=0.5' } });
+  if (!res.ok) throw new ApiError(res.status, await problemOf(res));
+  const type = res.headers.get('Content-Type') ?? '';
+  if (type.includes('json')) {
+    const body = await res.json();
+    const rows = Array.isArray(body) ? body : body.samples;
+    if (!Array.isArray(rows)) throw new Error('samples response has no sample array');
+    return rows as Vec3[];
+  }
+  const { parseCsv } = await import('./csv');
+  return parseCsv(await res.text()).samples;
+}
+
+export interface UploadParams {
+  unit: string;
+  model: string;
+  reference_field?: string;
+  recorded_at?: string;
+  temperature_c?: string;
+}
+
+export async function uploadCsv(id: string, csv: string, params: UploadParams): Promise<BatchResponse> {
+  const query = new URLSearchParams();
+  for (const [key, value] of Object.entries(params)) {
+    if (value !== undefined && value !== '') query.set(key, value);
+  }
+  return request<BatchResponse>(`/v1/devices/${idPath(id)}/batches?${query}`, {
+    method: 'POST',
+    headers: { 'Content-Type': 'text/csv', Accept: 'application/json' },
+    body: csv,
+  });
+}
+
+// Not in the contract yet: a list of suits. Without it the overview shows the suits the operator
+// opened by id (remembered in this browser).
+export async function listSuits(): Promise<Maybe<string[]>> {
+  const body = await orNone(request<{ suits: ({ suit_id: string } | string)[] }>('/v1/suits'));
+  if (body === null || body === UNAVAILABLE) return body;
+  return (body.suits ?? []).map((s) => (typeof s === 'string' ? s : s.suit_id));
+}
+
+export function getSuitCalibration(suitId: string): Promise<Maybe<SuitCalibration>> {
+  return orNone(request<SuitCalibration>(`/v1/suits/${idPath(suitId)}/calibration`));
+}

@@ -1,0 +1,97 @@
+// History charts (uPlot): offset, radii and rmse of the accepted calibrations over time, with ±1σ
+// bands where the series carries standard deviations (the drift route does; the plain history
+// route does not, and the caption says so).
+import uPlot from 'uplot';
+import 'uplot/dist/uPlot.min.css';
+import { h } from '../dom';
+import { unitLabel } from '../format';
+import type { Vec3 } from '../types';
+
+export interface HistoryPoint {
+  time: number;  // seconds since the epoch (uPlot's time scale)
+  offset: Vec3;
+  offsetStd?: Vec3;
+  radii?: Vec3;
+  radiiStd?: Vec3;
+  rmse?: number;
+}
+
+// Axis colours, each also told apart by its dash pattern and named in the legend.
+const AXES = [
+  { name: 'x', colour: '#2563eb', fill: 'rgba(37, 99, 235, 0.15)', dash: [] as number[] },
+  { name: 'y', colour: '#ea580c', fill: 'rgba(234, 88, 12, 0.15)', dash: [8, 4] },
+  { name: 'z', colour: '#16a34a', fill: 'rgba(22, 163, 74, 0.15)', dash: [2, 3] },
+];
+const CHART_HEIGHT = 220;
+// With one calibration the time axis has no span; show a day either side of it.
+const SINGLE_POINT_PAD_S = 86400;
+
+type Column = (number | null)[];
+
+function timeRange(_u: uPlot, min: number, max: number): [number, number] {
+  return min === max ? [min - SINGLE_POINT_PAD_S, max + SINGLE_POINT_PAD_S] : [min, max];
+}
+
+// One chart of three axes, each with an optional ±1σ band drawn between hidden edge series.
+function tripleChart(title: string, points: HistoryPoint[], value: (p: HistoryPoint) => Vec3 | undefined,
+  std: (p: HistoryPoint) => Vec3 | undefined, unit: string, labels: string[]): HTMLElement {
+  const data: Column[] = [points.map((p) => p.time)];
+  const series: uPlot.Series[] = [{}];
+  const bands: uPlot.Band[] = [];
+  const withBands = points.some((p) => std(p) !== undefined);
+  AXES.forEach((axis, k) => {
+    data.push(points.map((p) => value(p)?.[k] ?? null));
+    series.push({ label: labels[k], stroke: axis.colour, width: 2, dash: axis.dash,
+      points: { show: true, size: 6, fill: axis.colour } });
+    if (withBands) {
+      const hi = series.length, lo = series.length + 1;
+      data.push(points.map((p) => { const v = value(p)?.[k], s = std(p)?.[k]; return v !== undefined && s !== undefined ? v + s : null; }));
+      data.push(points.map((p) => { const v = value(p)?.[k], s = std(p)?.[k]; return v !== undefined && s !== undefined ? v - s : null; }));
+      series.push({ label: `${labels[k]} +1σ`, stroke: axis.fill, width: 1, points: { show: false } });
+      series.push({ label: `${labels[k]} −1σ`, stroke: axis.fill, width: 1, points: { show: false } });
+      bands.push({ series: [hi, lo], fill: axis.fill });
+    }
+  });
+  const caption = withBands ? 'shaded: ±1σ' : '±1σ not available from this server';
+  return chart(title, unit, data, series, bands, AXES.map((a, k) => ({ ...a, name: labels[k] })), caption);
+}
+
+function chart(title: string, unit: string, data: Column[], series: uPlot.Series[],
+  bands: uPlot.Band[], legendItems: { name: string; colour: string; dash: number[] }[],
+  caption: string): HTMLElement {
+  const holder = h('div', { class: 'chart', role: 'img',
+    'aria-label': `${title} over ${data[0].length} calibrations, ${caption}` });
+  const legend = h('ul', { class: 'legend' }, ...legendItems.map((item) =>
+    h('li', null, h('span', { class: `swatch swatch-line ${item.dash.length ? (item.dash[0] > 4 ? 'dashed' : 'dotted') : ''}`,
+      style: `border-color:${item.colour}`, 'aria-hidden': 'true' }), item.name)),
+  h('li', { class: 'muted' }, caption));
+  let plot: uPlot | null = null;
+  new ResizeObserver(() => {
+    const width = Math.floor(holder.getBoundingClientRect().width);
+    if (width === 0) return;
+    if (plot) { plot.setSize({ width, height: CHART_HEIGHT }); return; }
+    plot = new uPlot({
+      width, height: CHART_HEIGHT, series, bands,
+      legend: { show: false },
+      cursor: { drag: { x: false, y: false } },
+      scales: { x: { time: true, range: timeRange } },
+      axes: [{ stroke: '#374151', grid: { stroke: '#eef0f3' } },
+        { stroke: '#374151', grid: { stroke: '#eef0f3' }, size: 56, label: unit, labelSize: 16 }],
+    }, data as uPlot.AlignedData, holder);
+  }).observe(holder);
+  return h('figure', { class: 'history-chart' }, h('figcaption', null, h('h3', null, title)), holder, legend);
+}
+
+export function historyCharts(points: HistoryPoint[], unit: string | undefined): HTMLElement {
+  const u = unitLabel(unit) || 'raw';
+  const sorted = [...points].sort((a, b) => a.time - b.time);
+  const rmse: Column[] = [sorted.map((p) => p.time), sorted.map((p) => p.rmse ?? null)];
+  return h('div', { class: 'history-charts' },
+    tripleChart('Offset (hard iron)', sorted, (p) => p.offset, (p) => p.offsetStd, u,
+      ['offset x', 'offset y', 'offset z']),
+    tripleChart('Radii of the ellipsoid', sorted, (p) => p.radii, (p) => p.radiiStd, u,
+      ['radius 1', 'radius 2', 'radius 3']),
+    chart('RMSE of the fit', u, rmse,
+      [{}, { label: 'rmse', stroke: '#7c3aed', width: 2, points: { show: true, size: 6, fill: '#7c3aed' } }],
+      [], [{ name: 'rmse', colour: '#7c3aed', dash: [] }], 'no band: rmse is a statistic of the fit'));
+}

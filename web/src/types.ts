@@ -1,0 +1,152 @@
+// The JSON shapes the dashboard reads, as docs/api-contract.md defines them. Every field that a
+// route may omit (older server, issue 4 routes not yet there) is optional so the views check.
+
+export type Vec3 = [number, number, number];
+export type Mat3 = [Vec3, Vec3, Vec3];
+
+export interface Coverage {
+  fraction: number;
+  cells?: number;
+  empty_cells?: number[];
+  cell_counts?: number[];
+  direction_eigenvalues?: Vec3;
+  // Unit vectors of the cell centres, in cell index order, when the server sends them.
+  cell_centres?: Vec3[];
+  cell_centers?: Vec3[];
+}
+
+export interface Uncertainty {
+  offset_std?: Vec3;
+  radii_std?: Vec3;
+  field_std?: number;
+  offset_cov?: Mat3;
+}
+
+export interface Calibration {
+  model: string;
+  requested_model?: string;
+  model_reason?: string;
+  unit?: string;
+  offset: Vec3;
+  soft_iron: Mat3;
+  field_strength: number;
+  radii?: Vec3;
+  axes?: Mat3;
+  rmse: number;
+  rmse_pct?: number;
+  uncertainty?: Uncertainty;
+  coverage?: Coverage;
+  samples?: number;
+  samples_used?: number;
+  outliers?: number[];
+  accepted: boolean;
+  reasons?: string[];
+  notes?: string[];
+}
+
+export interface DriftSummary {
+  verdict: string;
+  reason?: string;
+  mahalanobis?: number;
+}
+
+export interface BatchResponse {
+  batch_id: number;
+  device_id: string;
+  recorded_at?: string;
+  created_at?: string;
+  calibration: Calibration;
+  current?: boolean;
+  drift?: DriftSummary | null;
+}
+
+export interface CalibrationFetch {
+  device_id: string;
+  batch_id: number;
+  recorded_at?: string;
+  created_at?: string;
+  temperature_c?: number | null;
+  age_seconds?: number;
+  calibration: Calibration;
+}
+
+export interface HistoryItem {
+  batch_id: number;
+  recorded_at?: string;
+  created_at?: string;
+  accepted: boolean;
+  model?: string;
+  rmse?: number;
+  reasons?: string[];
+  temperature_c?: number | null;
+  offset?: Vec3;
+  radii?: Vec3;
+  field_strength?: number;
+}
+
+export interface DeviceSummary {
+  device_id: string;
+  batches?: number;
+  accepted_batches?: number;
+  last_upload?: string | null;
+  current?: {
+    batch_id: number;
+    recorded_at?: string;
+    rmse?: number;
+    model?: string;
+    offset?: Vec3;
+    offset_std?: Vec3;
+    field_strength?: number;
+    unit?: string;
+  } | null;
+}
+
+export interface DriftPoint {
+  batch_id: number;
+  recorded_at?: string;
+  offset: Vec3;
+  radii: Vec3;
+  field_strength?: number;
+  rmse?: number;
+  temperature_c?: number | null;
+  offset_std?: Vec3;
+  radii_std?: Vec3;
+}
+
+export interface Drift {
+  device_id: string;
+  count: number;
+  series: DriftPoint[];
+  repeatability?: { offset_rmse?: Vec3; radii_rmse?: Vec3; field_rmse?: number } | null;
+  latest_change?: { offset_delta?: Vec3; mahalanobis?: number; radii_delta?: Vec3 } | null;
+  verdict: string;
+  reason?: string;
+  stale?: boolean;
+  stale_reasons?: string[];
+}
+
+export interface SuitMember {
+  device_id: string;
+  name?: string | null;
+  ready: boolean;
+  calibration?: Calibration | null;
+  reason?: string | null;
+  batch_id?: number | null;
+  recorded_at?: string | null;
+}
+
+export interface SuitCalibration {
+  suit_id: string;
+  ready: boolean;
+  devices: SuitMember[];
+  not_ready?: { device_id: string; reason: string }[];
+}
+
+export interface Problem {
+  type?: string;
+  title?: string;
+  status?: number;
+  detail?: string;
+  instance?: string;
+  request_id?: string;
+}

@@ -1,0 +1,141 @@
+// Device page: current calibration, upload, the current batch's raw vs calibrated samples with the
+// fitted outlines, its coverage map, the drift verdict, and the history charts and table.
+import { getCalibration, getDrift, getHistory, getSamples, UNAVAILABLE, type Maybe } from '../api';
+import { clear, h } from '../dom';
+import { age, dateTime, num, unitLabel, vec } from '../format';
+import { coverageMap } from '../plots/coverage';
+import { historyCharts, type HistoryPoint } from '../plots/history';
+import { projections } from '../plots/projections';
+import type { CalibrationFetch, Drift, HistoryItem } from '../types';
+import { badge, judge } from '../verdict';
+import { errorBox, factList, loading, reasonList, section } from './common';
+import { uploadForm } from './upload';
+
+// Rows of the history table: enough to see a pattern of refusals; the charts show all.
+const HISTORY_TABLE_ROWS = 50;
+
+function toTime(rfc3339?: string | null): number | null {
+  if (!rfc3339) return null;
+  const t = Date.parse(rfc3339);
+  return Number.isNaN(t) ? null : t / 1000;
+}
+
+function historyPoints(history: HistoryItem[], drift: Maybe<Drift>): HistoryPoint[] {
+  if (drift && drift !== UNAVAILABLE && drift.series?.length) {
+    return drift.series.flatMap((p) => {
+      const time = toTime(p.recorded_at);
+      return time === null ? [] : [{ time, offset: p.offset, offsetStd: p.offset_std, radii: p.radii,
+        radiiStd: p.radii_std, rmse: p.rmse }];
+    });
+  }
+  return history.flatMap((item) => {
+    const time = toTime(item.recorded_at ?? item.created_at);
+    return item.accepted && item.offset && time !== null
+      ? [{ time, offset: item.offset, radii: item.radii, rmse: item.rmse }] : [];
+  });
+}
+
+function driftBlock(drift: Maybe<Drift>, unit: string): HTMLElement {
+  if (drift === UNAVAILABLE) return h('p', { class: 'muted' }, 'Drift tracking is not available on this server.');
+  if (drift === null) return h('p', { class: 'muted' }, 'No accepted calibrations to compare yet.');
+  const verdict = drift.verdict === 'stable' ? (drift.stale ? 'stale' : 'ready') : 'drifting';
+  const label = drift.verdict === 'stable' ? (drift.stale ? 'Stable but stale' : 'Stable')
+    : drift.verdict === 'recalibrate' ? 'Recalibrate' : 'Drifting';
+  const change = drift.latest_change;
+  const rep = drift.repeatability;
+  return h('div', { class: 'drift', 'data-testid': 'drift' },
+    h('div', { class: 'result-head' }, badge(verdict, label),
+      h('p', { class: 'result-title' }, drift.reason ?? '')),
+    h('dl', { class: 'facts' },
+      h('dt', null, 'Calibrations compared'), h('dd', null, String(drift.count)),
+      h('dt', null, 'Latest change of offset'), h('dd', null, change?.offset_delta ? `${vec(change.offset_delta)} ${unit}` : '—'),
+      h('dt', null, 'Mahalanobis distance'), h('dd', null, num(change?.mahalanobis)),
+      h('dt', null, 'Repeatability of offset (rms)'), h('dd', null, rep?.offset_rmse ? `${vec(rep.offset_rmse, 2)} ${unit}` : '—'),
+      h('dt', null, 'Repeatability of radii (rms)'), h('dd', null, rep?.radii_rmse ? `${vec(rep.radii_rmse, 2)} ${unit}` : '—'),
+      h('dt', null, 'Stale'), h('dd', null, drift.stale ? `yes (${(drift.stale_reasons ?? []).join(', ')})` : 'no')));
+}
+
+function historyTable(history: HistoryItem[], currentId: number | undefined): HTMLElement {
+  const rows = history.slice(0, HISTORY_TABLE_ROWS);
+  return h('div', { class: 'table-wrap' },
+    h('table', { class: 'history' },
+      h('caption', null, history.length > rows.length
+        ? `Newest ${rows.length} of ${history.length} batches` : `All ${history.length} batches, newest first`),
+      h('thead', null, h('tr', null, ...['Batch', 'Recorded', 'Verdict', 'Model', 'RMSE', 'Field F', 'Temp °C', 'Reasons']
+        .map((t) => h('th', { scope: 'col' }, t)))),
+      h('tbody', null, ...rows.map((item) => h('tr', null,
+        h('th', { scope: 'row' }, `#${item.batch_id}`, item.batch_id === currentId ? h('span', { class: 'tag' }, 'current') : null),
+        h('td', null, dateTime(item.recorded_at ?? item.created_at)),
+        h('td', null, badge(item.accepted ? 'ready' : 'refused', item.accepted ? 'accepted' : 'refused')),
+        h('td', null, item.model ?? '—'),
+        h('td', { class: 'num' }, num(item.rmse)),
+        h('td', { class: 'num' }, num(item.field_strength)),
+        h('td', { class: 'num' }, num(item.temperature_c ?? undefined)),
+        h('td', null, (item.reasons ?? []).join(', ') || '—'))))));
+}
+
+async function samplesBlock(target: HTMLElement, coverageTarget: HTMLElement, id: string,
+  current: CalibrationFetch): Promise<void> {
+  try {
+    const samples = await getSamples(id, current.batch_id);
+    clear(target);
+    target.append(projections(samples, current.calibration));
+    clear(coverageTarget);
+    coverageTarget.append(coverageMap(current.calibration, samples));
+  } catch (err) {
+    clear(target);
+    target.append(errorBox(err, `load the samples of batch #${current.batch_id}`));
+    clear(coverageTarget);
+    coverageTarget.append(coverageMap(current.calibration, null));
+  }
+}
+
+async function dataSections(target: HTMLElement, id: string, head: HTMLElement): Promise<void> {
+  const [current, history, drift] = await Promise.all([
+    getCalibration(id), getHistory(id), getDrift(id).catch(() => UNAVAILABLE as Maybe<Drift>)]);
+  const cal = current?.calibration;
+  const unit = unitLabel(cal?.unit);
+  const judgement = judge({ device_id: id, batches: history.length,
+    current: current ? { batch_id: current.batch_id, recorded_at: current.recorded_at } : null }, drift);
+  clear(head);
+  head.append(badge(judgement.verdict), judgement.why && h('span', { class: 'muted' }, judgement.why));
+
+  const newest = history[0];
+  const refusedNewer = newest && !newest.accepted && newest.batch_id !== current?.batch_id ? newest : null;
+  const samples = h('div', null, current ? loading('samples') : h('p', { class: 'muted' }, 'No accepted calibration yet.'));
+  const coverage = h('div', null, current ? loading('coverage') : (newest ? h('p', { class: 'muted' },
+    'Upload a batch to see its coverage map here.') : h('p', { class: 'muted' }, 'No batches yet.')));
+  clear(target);
+  target.append(
+    section('Current calibration', 'current-title',
+      current && cal ? h('div', null,
+        h('p', { class: 'muted' }, `Batch #${current.batch_id}, recorded ${dateTime(current.recorded_at)} (${age(current.age_seconds ?? null)} ago)` +
+          (current.temperature_c !== undefined && current.temperature_c !== null ? `, ${num(current.temperature_c)} °C` : '')),
+        factList(cal), cal.model_reason && h('p', { class: 'muted small' }, `Model: ${cal.model_reason}`))
+        : h('p', null, history.length > 0 ? 'Every batch so far was refused — see the history below.' : 'No batches yet.'),
+      refusedNewer && h('div', { class: 'alert alert-warn', role: 'note' },
+        h('strong', null, `Newest batch #${refusedNewer.batch_id} was refused`),
+        ` (${dateTime(refusedNewer.recorded_at)}): ${(refusedNewer.reasons ?? []).join(', ') || 'no reason given'}. The calibration above stays in force.`)),
+    section(current ? `Batch #${current.batch_id}: raw vs calibrated` : 'Raw vs calibrated', 'proj-title', samples),
+    section('Coverage', 'coverage-title', coverage, cal ? reasonList(cal) : null),
+    section('Drift', 'drift-title', driftBlock(drift, unit)),
+    section('History', 'history-title',
+      history.length > 0 ? historyCharts(historyPoints(history, drift), cal?.unit) : h('p', { class: 'muted' }, 'No history yet.'),
+      history.length > 0 && historyTable(history, current?.batch_id)));
+  if (current) await samplesBlock(samples, coverage, id, current);
+}
+
+export async function renderDevice(root: HTMLElement, id: string): Promise<void> {
+  const head = h('div', { class: 'device-verdict' }, loading('verdict'));
+  const data = h('div', { class: 'device-data' }, loading('calibration'));
+  const refresh = () => dataSections(data, id, head).catch((err) => {
+    clear(data); data.append(errorBox(err, `load device ${id}`));
+  });
+  clear(root);
+  root.append(
+    h('nav', { class: 'crumbs', 'aria-label': 'Breadcrumb' }, h('a', { href: '#/' }, '← All devices')),
+    h('div', { class: 'page-head' }, h('h1', { tabindex: '-1' }, h('span', { class: 'muted' }, 'Device '), id), head),
+    section('Upload a batch', 'upload-title', uploadForm({ deviceId: id, onUploaded: () => void refresh() })),
+    data);
+  await refresh();
+}

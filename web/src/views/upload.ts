@@ -1,0 +1,113 @@
+// Upload a CSV from the page: the server fits and stores it; the verdict, the coverage map and
+// the before/after projections of the uploaded samples appear at once below the form.
+import { ApiError, uploadCsv } from '../api';
+import { parseCsv } from '../csv';
+import { clear, h } from '../dom';
+import { coverageMap } from '../plots/coverage';
+import { projections } from '../plots/projections';
+import type { BatchResponse, Vec3 } from '../types';
+import { badge } from '../verdict';
+import { errorBox, factList, reasonList } from './common';
+
+const UNITS = [['uT', 'µT'], ['nT', 'nT'], ['mG', 'mG'], ['G', 'G'], ['counts', 'counts']];
+const MODELS = [['auto', 'auto (richest the data identifies)'], ['full', 'full soft iron'],
+  ['diagonal', 'diagonal'], ['offset', 'offset only']];
+const DEVICE_ID_PATTERN = '[A-Za-z0-9._:\\-]{1,64}';
+
+let formCount = 0;
+
+function select(id: string, name: string, options: string[][]): HTMLSelectElement {
+  return h('select', { id, name }, ...options.map(([value, label]) => h('option', { value }, label)));
+}
+
+function field(id: string, label: string, control: HTMLElement, hint?: string): HTMLElement {
+  return h('div', { class: 'field' }, h('label', { for: id }, label), control,
+    hint ? h('small', { class: 'muted', id: `${id}-hint` }, hint) : null);
+}
+
+export function resultPanel(res: BatchResponse, samples: Vec3[]): HTMLElement {
+  const cal = res.calibration;
+  const drift = res.drift;
+  return h('div', { class: `upload-result ${cal.accepted ? 'is-accepted' : 'is-refused'}`, 'data-testid': 'upload-result' },
+    h('div', { class: 'result-head' },
+      badge(cal.accepted ? 'ready' : 'refused', cal.accepted ? 'Accepted' : 'Refused'),
+      h('p', { class: 'result-title' },
+        `Batch #${res.batch_id} for ${res.device_id}: `,
+        cal.accepted
+          ? (res.current === false ? 'accepted, but not the current calibration (an older recording).'
+            : 'accepted — now the device’s current calibration.')
+          : 'refused — stored in the history, not used.')),
+    reasonList(cal),
+    drift && h('p', { class: 'drift-line' }, h('strong', null, 'Drift against the previous calibration: '),
+      `${drift.verdict}${drift.reason ? ` — ${drift.reason}` : ''}`),
+    h('div', { class: 'result-grid' },
+      h('div', null, h('h3', null, 'Fit'), factList(cal)),
+      h('div', null, h('h3', null, 'Coverage'), coverageMap(cal, samples))),
+    h('h3', null, 'Raw vs calibrated'),
+    projections(samples, cal));
+}
+
+export interface UploadOptions {
+  deviceId?: string;  // fixed device (device page); absent → the form asks for one
+  onUploaded?: (res: BatchResponse) => void;
+}
+
+export function uploadForm(options: UploadOptions): HTMLElement {
+  const n = ++formCount;
+  const ids = { device: `up${n}-device`, file: `up${n}-file`, unit: `up${n}-unit`, model: `up${n}-model`,
+    ref: `up${n}-ref`, at: `up${n}-at`, temp: `up${n}-temp` };
+  const deviceInput = options.deviceId ? null : h('input', { id: ids.device, name: 'device_id',
+    required: true, pattern: DEVICE_ID_PATTERN, autocomplete: 'off', placeholder: 'imu-07',
+    'aria-describedby': `${ids.device}-hint` });
+  const fileInput = h('input', { id: ids.file, name: 'file', type: 'file', accept: '.csv,text/csv,text/plain',
+    required: true, 'aria-describedby': `${ids.file}-hint` });
+  const unit = select(ids.unit, 'unit', UNITS);
+  const model = select(ids.model, 'model', MODELS);
+  const ref = h('input', { id: ids.ref, name: 'reference_field', type: 'number', step: 'any', min: '0', inputmode: 'decimal' });
+  const at = h('input', { id: ids.at, name: 'recorded_at', type: 'datetime-local', step: '1' });
+  const temp = h('input', { id: ids.temp, name: 'temperature_c', type: 'number', step: 'any', inputmode: 'decimal' });
+  const button = h('button', { type: 'submit', class: 'primary' }, 'Upload and fit');
+  const status = h('div', { class: 'upload-status', role: 'status', 'aria-live': 'polite' });
+  const result = h('div', { class: 'upload-output' });
+
+  const form = h('form', { class: 'upload-form', novalidate: false },
+    h('div', { class: 'fields' },
+      deviceInput && field(ids.device, 'Device id', deviceInput, '1–64 of A–Z a–z 0–9 . _ : -'),
+      field(ids.file, 'Samples (CSV)', fileInput, 'x,y,z per line; a header line is allowed'),
+      field(ids.unit, 'Unit', unit),
+      field(ids.model, 'Model', model)),
+    h('details', { class: 'more' }, h('summary', null, 'More options'),
+      h('div', { class: 'fields' },
+        field(ids.ref, 'Reference field (same unit)', ref, 'e.g. from the World Magnetic Model'),
+        field(ids.at, 'Recorded at (UTC)', at, 'default: now'),
+        field(ids.temp, 'Temperature (°C)', temp))),
+    h('div', { class: 'actions' }, button, status));
+
+  form.addEventListener('submit', async (event) => {
+    event.preventDefault();
+    const deviceId = options.deviceId ?? deviceInput?.value.trim() ?? '';
+    const file = fileInput.files?.[0];
+    if (!deviceId || !file) { form.reportValidity(); return; }
+    button.disabled = true;
+    status.textContent = `Uploading ${file.name}…`;
+    clear(result);
+    try {
+      const text = await file.text();
+      const { samples } = parseCsv(text);
+      const res = await uploadCsv(deviceId, text, {
+        unit: unit.value, model: model.value, reference_field: ref.value,
+        recorded_at: at.value ? new Date(`${at.value}Z`).toISOString() : undefined,
+        temperature_c: temp.value,
+      });
+      status.textContent = `Batch #${res.batch_id} ${res.calibration.accepted ? 'accepted' : 'refused'}.`;
+      result.appendChild(resultPanel(res, samples));
+      options.onUploaded?.(res);
+    } catch (err) {
+      status.textContent = err instanceof ApiError ? `Upload rejected (${err.status}).` : 'Upload failed.';
+      result.appendChild(errorBox(err, 'upload the batch'));
+    } finally {
+      button.disabled = false;
+    }
+  });
+  return h('div', { class: 'upload' }, form, result);
+}
