@@ -1,0 +1,19 @@
+# docker compose -f docker/compose.yaml up --build
+# The build context is the repository root (the Dockerfile runs scripts/deps and scripts/build).
+services:
+  magcald:
+    build:
+      context: ..
+      dockerfile: docker/Dockerfile
+    image: magcald:latest
+    # Published on loopback only: put a TLS reverse proxy in front for a network (issue 5).
+    ports:
+      - "127.0.0.1:8080:8080"
+    volumes:
+      - magcald-data:/var/lib/magcald
+    restart: unless-stopped
+    # Graceful shutdown finishes in-flight uploads; cpp-httplib also waits out idle keep-alive
+    # connections (5 s), so give it more than Docker's default 10 s.
+    stop_grace_period: 20s
+volumes:
+  magcald-data:

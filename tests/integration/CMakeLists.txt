@@ -1,0 +1,41 @@
+# tests/integration — the real magcald binary on port 0 with a real SQLite file, over HTTP.
+#
+# magcal_testserver: the harness library (starts/stops magcald, raw HTTP, Prometheus parser).
+# Reused by bench/load (load benchmark) and meant for the crash, soak and nginx tests of issue 5.
+# It includes httplib.h and never Eigen.
+add_library(magcal_testserver STATIC src/test_server.cpp)
+target_include_directories(magcal_testserver PUBLIC include)
+target_link_libraries(magcal_testserver PUBLIC PkgConfig::HTTPLIB Threads::Threads)
+if(TARGET magcald)
+  target_compile_definitions(magcal_testserver PRIVATE MAGCALD_BINARY_PATH="$<TARGET_FILE:magcald>")
+endif()
+
+# The docker files check needs no server: it keeps docker/ from rotting without a Docker engine.
+add_executable(docker_files_test docker_files_test.cpp)
+target_link_libraries(docker_files_test PRIVATE GTest::gtest_main)
+target_compile_definitions(docker_files_test PRIVATE MAGCAL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+if(TARGET magcald)
+  target_compile_definitions(docker_files_test PRIVATE MAGCALD_BINARY_PATH="$<TARGET_FILE:magcald>")
+endif()
+gtest_discover_tests(docker_files_test DISCOVERY_TIMEOUT 30 PROPERTIES LABELS docker)
+
+add_executable(integration_test
+  api_roundtrip_test.cpp
+  bad_input_test.cpp
+  lifecycle_test.cpp
+  operational_test.cpp
+  openapi_test.cpp
+)
+target_link_libraries(integration_test PRIVATE magcal_testserver magcal_sim nlohmann_json::nlohmann_json
+                      GTest::gtest_main)
+
+# The API tests need the binary: until server/ defines the target they are built but not
+# registered (the configure log says so rather than registering tests that cannot run).
+if(TARGET magcald)
+  # The tests start the binary: building the tests builds it.
+  add_dependencies(integration_test magcald)
+  # Each test starts its own magcald (a few ms), so tests can run in parallel under ctest -j.
+  gtest_discover_tests(integration_test DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 120 LABELS integration)
+else()
+  message(STATUS "tests/integration: no magcald target yet — API integration tests not registered")
+endif()
