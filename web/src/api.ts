@@ -20,6 +20,25 @@ export type Maybe<T> = T | null | typeof UNAVAILABLE;
 const MAX_HISTORY_PAGES = 20;
 const HISTORY_PAGE_SIZE = 100;
 
+// Bearer token for servers started with --tokens (issue 5): read role to look, write role to
+// upload. Kept in sessionStorage: gone when the tab closes, never written into a URL or a log.
+const TOKEN_KEY = 'magcal.token';
+
+export function getToken(): string {
+  try { return sessionStorage.getItem(TOKEN_KEY) ?? ''; } catch { return ''; }
+}
+
+export function setToken(token: string): void {
+  try {
+    if (token) sessionStorage.setItem(TOKEN_KEY, token); else sessionStorage.removeItem(TOKEN_KEY);
+  } catch { /* storage disabled: the token lasts only for this page */ }
+}
+
+function headers(extra: Record<string, string>): Record<string, string> {
+  const token = getToken();
+  return token ? { ...extra, Authorization: `Bearer ${token}` } : extra;
+}
+
 export class ApiError extends Error {
   constructor(readonly status: number, readonly problem: Problem) {
     super(problem.detail || problem.title || `HTTP ${status}`);
@@ -45,7 +64,7 @@ async function problemOf(res: Response): Promise<Problem> {
 }
 
 async function request<T>(path: string, init?: RequestInit): Promise<T> {
-  const res = await fetch(path, { headers: { Accept: 'application/json' }, ...init });
+  const res = await fetch(path, { ...init, headers: headers({ Accept: 'application/json', ...(init?.headers as Record<string, string> | undefined) }) });
   if (!res.ok) throw new ApiError(res.status, await problemOf(res));
   return await res.json() as T;
 }
@@ -105,7 +124,7 @@ export function getDrift(id: string): Promise<Maybe<Drift>> {
 // holding one under `samples`; CSV is the fallback when the server only offers that.
 export async function getSamples(id: string, batchId: number): Promise<Vec3[]> {
   const res = await fetch(`/v1/devices/${idPath(id)}/batches/${batchId}/samples`,
-    { headers: { Accept: 'application/json, text/csv;q=0.5' } });
+    { headers: headers({ Accept: 'application/json, text/csv;q=0.5' }) });
   if (!res.ok) throw new ApiError(res.status, await problemOf(res));
   const type = res.headers.get('Content-Type') ?? '';
   if (type.includes('json')) {

@@ -28,8 +28,12 @@ const SINGLE_POINT_PAD_S = 86400;
 
 type Column = (number | null)[];
 
-function timeRange(_u: uPlot, min: number, max: number): [number, number] {
-  return min === max ? [min - SINGLE_POINT_PAD_S, max + SINGLE_POINT_PAD_S] : [min, max];
+// Fixed x range from the data: uPlot's own guess for a single timestamp spans years.
+function timeRange(times: number[]): [number, number] {
+  const min = Math.min(...times), max = Math.max(...times);
+  if (min === max) return [min - SINGLE_POINT_PAD_S, max + SINGLE_POINT_PAD_S];
+  const pad = (max - min) * 0.04;
+  return [min - pad, max + pad];
 }
 
 // One chart of three axes, each with an optional ±1σ band drawn between hidden edge series.
@@ -74,7 +78,7 @@ function chart(title: string, unit: string, data: Column[], series: uPlot.Series
       width, height: CHART_HEIGHT, series, bands,
       legend: { show: false },
       cursor: { drag: { x: false, y: false } },
-      scales: { x: { time: true, range: timeRange } },
+      scales: { x: { time: true, range: timeRange(data[0] as number[]) } },
       axes: [{ stroke: '#374151', grid: { stroke: '#eef0f3' } },
         { stroke: '#374151', grid: { stroke: '#eef0f3' }, size: 56, label: unit, labelSize: 16 }],
     }, data as uPlot.AlignedData, holder);

@@ -34,8 +34,12 @@ export function errorBox(err: unknown, what: string): HTMLElement {
   const detail = err instanceof ApiError
     ? `${err.status} ${err.problem.title ?? ''}: ${err.problem.detail ?? ''}`.trim()
     : err instanceof Error ? err.message : String(err);
+  const denied = err instanceof ApiError && (err.status === 401 || err.status === 403);
   return h('div', { class: 'alert alert-error', role: 'alert' },
-    h('strong', null, `Could not ${what}. `), detail);
+    h('strong', null, `Could not ${what}. `), detail,
+    denied && h('div', null, h('button', { type: 'button', class: 'link',
+      onclick: () => document.dispatchEvent(new CustomEvent('magcal:token')) },
+    err.status === 401 ? 'Enter an access token' : 'Use a token with more rights')));
 }
 
 export function loading(what: string): HTMLElement {

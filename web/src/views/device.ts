@@ -90,7 +90,8 @@ async function samplesBlock(target: HTMLElement, coverageTarget: HTMLElement, id
   }
 }
 
-async function dataSections(target: HTMLElement, id: string, head: HTMLElement): Promise<void> {
+async function dataSections(target: HTMLElement, currentSlot: HTMLElement, id: string,
+  head: HTMLElement): Promise<void> {
   const [current, history, drift] = await Promise.all([
     getCalibration(id), getHistory(id), getDrift(id).catch(() => UNAVAILABLE as Maybe<Drift>)]);
   const cal = current?.calibration;
@@ -106,7 +107,7 @@ async function dataSections(target: HTMLElement, id: string, head: HTMLElement):
   const coverage = h('div', null, current ? loading('coverage') : (newest ? h('p', { class: 'muted' },
     'Upload a batch to see its coverage map here.') : h('p', { class: 'muted' }, 'No batches yet.')));
   clear(target);
-  target.append(
+  currentSlot.replaceChildren(
     section('Current calibration', 'current-title',
       current && cal ? h('div', null,
         h('p', { class: 'muted' }, `Batch #${current.batch_id}, recorded ${dateTime(current.recorded_at)} (${age(current.age_seconds ?? null)} ago)` +
@@ -115,10 +116,12 @@ async function dataSections(target: HTMLElement, id: string, head: HTMLElement):
         : h('p', null, history.length > 0 ? 'Every batch so far was refused — see the history below.' : 'No batches yet.'),
       refusedNewer && h('div', { class: 'alert alert-warn', role: 'note' },
         h('strong', null, `Newest batch #${refusedNewer.batch_id} was refused`),
-        ` (${dateTime(refusedNewer.recorded_at)}): ${(refusedNewer.reasons ?? []).join(', ') || 'no reason given'}. The calibration above stays in force.`)),
+        ` (${dateTime(refusedNewer.recorded_at)}): ${(refusedNewer.reasons ?? []).join(', ') || 'no reason given'}. The calibration above stays in force.`)));
+  target.append(
     section(current ? `Batch #${current.batch_id}: raw vs calibrated` : 'Raw vs calibrated', 'proj-title', samples),
-    section('Coverage', 'coverage-title', coverage, cal ? reasonList(cal) : null),
-    section('Drift', 'drift-title', driftBlock(drift, unit)),
+    h('div', { class: 'two-col wide-left' },
+      section('Coverage', 'coverage-title', coverage, cal ? reasonList(cal) : null),
+      section('Drift', 'drift-title', driftBlock(drift, unit))),
     section('History', 'history-title',
       history.length > 0 ? historyCharts(historyPoints(history, drift), cal?.unit) : h('p', { class: 'muted' }, 'No history yet.'),
       history.length > 0 && historyTable(history, current?.batch_id)));
@@ -127,15 +130,20 @@ async function dataSections(target: HTMLElement, id: string, head: HTMLElement):
 
 export async function renderDevice(root: HTMLElement, id: string): Promise<void> {
   const head = h('div', { class: 'device-verdict' }, loading('verdict'));
-  const data = h('div', { class: 'device-data' }, loading('calibration'));
-  const refresh = () => dataSections(data, id, head).catch((err) => {
-    clear(data); data.append(errorBox(err, `load device ${id}`));
+  const data = h('div', { class: 'device-data' });
+  const currentSlot = h('div', { class: 'slot' }, loading('calibration'));
+  const uploadResult = h('div', { class: 'card upload-card-result', hidden: true });
+  const refresh = () => dataSections(data, currentSlot, id, head).catch((err) => {
+    clear(currentSlot); currentSlot.append(errorBox(err, `load device ${id}`));
   });
   clear(root);
   root.append(
     h('nav', { class: 'crumbs', 'aria-label': 'Breadcrumb' }, h('a', { href: '#/' }, '← All devices')),
     h('div', { class: 'page-head' }, h('h1', { tabindex: '-1' }, h('span', { class: 'muted' }, 'Device '), id), head),
-    section('Upload a batch', 'upload-title', uploadForm({ deviceId: id, onUploaded: () => void refresh() })),
+    h('div', { class: 'two-col' }, currentSlot,
+      section('Upload a batch', 'upload-title', uploadForm({ deviceId: id, resultTarget: uploadResult,
+        onUploaded: () => { uploadResult.hidden = false; void refresh(); } }))),
+    uploadResult,
     data);
   await refresh();
 }

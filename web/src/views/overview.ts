@@ -121,15 +121,18 @@ async function suitsBlock(target: HTMLElement): Promise<void> {
 export async function renderOverview(root: HTMLElement): Promise<void> {
   const devices = h('div', { 'aria-busy': 'true' }, loading('devices'));
   const suits = h('div', null, loading('suits'));
+  const uploadResult = h('div', { class: 'card upload-card-result', hidden: true });
   clear(root);
   root.append(
     h('div', { class: 'page-head' }, h('h1', { tabindex: '-1' }, 'Devices'),
       h('button', { type: 'button', onclick: () => void refresh() }, 'Refresh')),
     section('Devices', 'devices-title', devices),
-    section('Suits', 'suits-title', suits),
-    section('Upload a batch', 'upload-title',
-      h('p', { class: 'muted' }, 'Any device id; a new id creates the device.'),
-      uploadForm({ onUploaded: () => void refresh() })));
+    h('div', { class: 'two-col' },
+      section('Suits', 'suits-title', suits),
+      section('Upload a batch', 'upload-title',
+        h('p', { class: 'muted' }, 'Any device id; a new id creates the device.'),
+        uploadForm({ resultTarget: uploadResult, onUploaded: () => { uploadResult.hidden = false; void refresh(); } }))),
+    uploadResult);
   const refresh = () => devicesBlock(devices).catch((err) => { clear(devices); devices.append(errorBox(err, 'load the devices')); })
     .finally(() => devices.removeAttribute('aria-busy'));
   await Promise.all([refresh(), suitsBlock(suits).catch((err) => { clear(suits); suits.append(errorBox(err, 'load the suits')); })]);

@@ -50,6 +50,7 @@ export function resultPanel(res: BatchResponse, samples: Vec3[]): HTMLElement {
 export interface UploadOptions {
   deviceId?: string;  // fixed device (device page); absent → the form asks for one
   onUploaded?: (res: BatchResponse) => void;
+  resultTarget?: HTMLElement;  // where the verdict appears (default: under the form)
 }
 
 export function uploadForm(options: UploadOptions): HTMLElement {
@@ -68,7 +69,7 @@ export function uploadForm(options: UploadOptions): HTMLElement {
   const temp = h('input', { id: ids.temp, name: 'temperature_c', type: 'number', step: 'any', inputmode: 'decimal' });
   const button = h('button', { type: 'submit', class: 'primary' }, 'Upload and fit');
   const status = h('div', { class: 'upload-status', role: 'status', 'aria-live': 'polite' });
-  const result = h('div', { class: 'upload-output' });
+  const result = options.resultTarget ?? h('div', { class: 'upload-output' });
 
   const form = h('form', { class: 'upload-form', novalidate: false },
     h('div', { class: 'fields' },
@@ -105,9 +106,10 @@ export function uploadForm(options: UploadOptions): HTMLElement {
     } catch (err) {
       status.textContent = err instanceof ApiError ? `Upload rejected (${err.status}).` : 'Upload failed.';
       result.appendChild(errorBox(err, 'upload the batch'));
+      result.hidden = false;
     } finally {
       button.disabled = false;
     }
   });
-  return h('div', { class: 'upload' }, form, result);
+  return h('div', { class: 'upload' }, form, options.resultTarget ? null : result);
 }

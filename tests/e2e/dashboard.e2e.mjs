@@ -1,0 +1,315 @@
+// End-to-end test of the dashboard (issue 6): a real magcald (port 0, temp SQLite file, --web-root
+// web/dist), seed data uploaded over the API from a seeded ellipsoid generator with known ground
+// truth, and headless Debian Chromium driven by playwright-core.
+//
+// Checks: the overview lists every seeded device with the verdict the API implies (ready for the
+// good tumbles, refused for the planar yaw-only batch); a device page draws its three projections,
+// coverage map and history charts (pixel sampling of each canvas, not just its presence); an upload
+// through the device page and one through the overview show the verdict the server stored; the
+// coverage map's cells agree with the server's (empty cells computed in the browser from the
+// documented layout = coverage.empty_cells); keyboard-only navigation reaches a device page.
+// Measures page weight and first-render time of the overview (cold cache, loopback) and prints them;
+// weight over 1 MB fails, render time over 1 s is reported as a warning, not a failure (team rule:
+// speed targets are not asserted by timed tests on a shared 2-core machine).
+//
+// Usage: node dashboard.e2e.mjs --magcald BIN --dist WEB_DIST --web WEB_DIR [--chromium PATH]
+// Exit: 0 all passed, 1 a check failed, 77 skipped (Chromium could not be launched).
+import { spawn } from 'node:child_process';
+import { mkdirSync, mkdtempSync, rmSync, writeFileSync, createWriteStream } from 'node:fs';
+import { createRequire } from 'node:module';
+import { tmpdir } from 'node:os';
+import { dirname, join, resolve } from 'node:path';
+import { fileURLToPath } from 'node:url';
+import { batch, toCsv, DEFAULT_TRUTH } from './gen.mjs';
+
+const SKIP = 77;
+// Page weight budget from issue 6, everything the overview transfers (HTML, JS, CSS, API JSON).
+const MAX_TRANSFER_BYTES = 1_000_000;
+// First-render target from issue 6 (navigation start → overview table with verdicts drawn).
+const FIRST_RENDER_TARGET_MS = 1000;
+// A drawn projection holds hundreds of samples, each a ring or dot of ~10–20 pixels; an empty or
+// failed canvas has 0 coloured pixels. 200 is far below the first and far above the second.
+const MIN_SAMPLE_PIXELS = 200;
+// A chart with at least one line or point in series colour; axes and grid are grey.
+const MIN_SERIES_PIXELS = 20;
+const SERVER_START_TIMEOUT_MS = 20_000;
+
+const here = dirname(fileURLToPath(import.meta.url));
+const args = Object.fromEntries(process.argv.slice(2).reduce((pairs, arg, k, all) =>
+  (arg.startsWith('--') ? [...pairs, [arg.slice(2), all[k + 1]]] : pairs), []));
+const magcald = resolve(args.magcald);
+const dist = resolve(args.dist);
+const web = resolve(args.web ?? join(here, '../../web'));
+const chromiumPath = args.chromium ?? '/usr/bin/chromium';
+const artifacts = resolve(here, '../../test-artifacts/e2e');
+mkdirSync(artifacts, { recursive: true });
+
+let passed = 0, failed = 0;
+function check(ok, what, detail = '') {
+  if (ok) { passed++; console.log(`ok   ${what}`); } else { failed++; console.log(`FAIL ${what}${detail ? `: ${detail}` : ''}`); }
+  return ok;
+}
+
+// ---- magcald ---------------------------------------------------------------------------------
+function startServer(dir) {
+  const log = createWriteStream(join(artifacts, 'magcald.log'));
+  const child = spawn(magcald, ['--listen', '127.0.0.1:0', '--db', join(dir, 'magcald.db'), '--web-root', dist],
+    { stdio: ['ignore', 'pipe', 'pipe'] });
+  child.stderr.pipe(log);
+  return new Promise((resolveUrl, reject) => {
+    let out = '';
+    const timer = setTimeout(() => reject(new Error(`magcald printed no "listening on" line in ${SERVER_START_TIMEOUT_MS} ms; stdout: ${out}`)), SERVER_START_TIMEOUT_MS);
+    child.stdout.on('data', (chunk) => {
+      out += chunk;
+      const m = out.match(/listening on (http:\/\/\S+)/);
+      if (m) { clearTimeout(timer); resolveUrl({ child, base: m[1].replace(/\/$/, '') }); }
+    });
+    child.on('exit', (code, signal) => { clearTimeout(timer); reject(new Error(`magcald exited (${code ?? signal}) before listening; stdout: ${out}; see ${join(artifacts, 'magcald.log')}`)); });
+  });
+}
+
+async function api(base, method, path, body, type = 'application/json') {
+  const res = await fetch(base + path, { method, headers: body === undefined ? {} : { 'Content-Type': type },
+    body: body === undefined ? undefined : (typeof body === 'string' ? body : JSON.stringify(body)) });
+  const text = await res.text();
+  let json = null;
+  try { json = JSON.parse(text); } catch { /* not JSON */ }
+  return { status: res.status, json, text };
+}
+
+const DAY_MS = 86_400_000;
+function isoDaysAgo(days) { return new Date(Date.now() - days * DAY_MS).toISOString().replace(/\.\d+Z$/, 'Z'); }
+
+// Seed devices. Ground truth decides the expected verdict, not the server's answer:
+//   imu-01  4 full tumbles, same sensor, days apart → accepted, a history to chart (ready)
+//   imu-02  one planar yaw-only batch → refused (degenerate geometry / coverage)
+//   imu-03  a good tumble, then one whose offset moved 6 µT (40× its 1σ) → drift verdict, where the
+//           server has the drift route
+async function seed(base) {
+  const upload = (id, samples, days) => api(base, 'POST',
+    `/v1/devices/${id}/batches?unit=uT&recorded_at=${encodeURIComponent(isoDaysAgo(days))}`, toCsv(samples), 'text/csv');
+  const results = [];
+  for (let k = 0; k < 4; k++) results.push(['imu-01', await upload('imu-01', batch({ seed: 100 + k }), 4 - k)]);
+  results.push(['imu-02', await upload('imu-02', batch({ seed: 200, coverage: 'planar' }), 1)]);
+  results.push(['imu-03', await upload('imu-03', batch({ seed: 300 }), 2)]);
+  const moved = { ...DEFAULT_TRUTH, offset: [DEFAULT_TRUTH.offset[0] + 6, DEFAULT_TRUTH.offset[1], DEFAULT_TRUTH.offset[2]] };
+  results.push(['imu-03', await upload('imu-03', batch({ seed: 301, truth: moved }), 1)]);
+  for (const [id, res] of results) {
+    if (res.status !== 201) throw new Error(`seed upload for ${id} answered ${res.status}: ${res.text.slice(0, 300)}`);
+  }
+  const suit = await api(base, 'PUT', '/v1/suits/suit-a', { devices: [{ device_id: 'imu-01', name: 'left_forearm' }, { device_id: 'imu-02', name: 'right_forearm' }] });
+  return { suitDefined: suit.status >= 200 && suit.status < 300, accepted: results.map(([id, r]) => [id, r.json.calibration.accepted]) };
+}
+
+// The verdict the overview must show, from the API (the rules of web/src/verdict.ts).
+async function expectedVerdict(base, device) {
+  if (!device.current) return (device.batches ?? 0) > 0 ? 'refused' : 'none';
+  const drift = await api(base, 'GET', `/v1/devices/${device.device_id}/drift`);
+  if (drift.status !== 200) return 'ready-or-stale';
+  if (drift.json.verdict === 'drifting' || drift.json.verdict === 'recalibrate') return 'drifting';
+  return drift.json.stale ? 'stale' : 'ready';
+}
+
+// ---- browser helpers -------------------------------------------------------------------------
+// Counts pixels of each canvas matching a predicate on (r, g, b, a), inside the page.
+function countPixels(page, selector, kind) {
+  return page.$$eval(selector, (canvases, kind) => canvases.map((c) => {
+    const ctx = c.getContext('2d');
+    if (!ctx || c.width === 0 || c.height === 0) return 0;
+    const { data } = ctx.getImageData(0, 0, c.width, c.height);
+    let n = 0;
+    for (let i = 0; i < data.length; i += 4) {
+      const r = data[i], g = data[i + 1], b = data[i + 2], a = data[i + 3];
+      if (a < 40) continue;
+      const grey = Math.max(r, g, b) - Math.min(r, g, b) < 24;
+      if (kind === 'coloured' ? !grey : (kind === 'blue' ? b > r + 40 && b > g + 20 : r > b + 60 && r > g + 20)) n++;
+    }
+    return n;
+  }), kind);
+}
+
+async function uploadThroughPage(page, csvPath, deviceId) {
+  if (deviceId) await page.fill('input[name=device_id]', deviceId);
+  await page.setInputFiles('form.upload-form input[type=file]', csvPath);
+  await page.click('form.upload-form button[type=submit]');
+  await page.waitForSelector('[data-testid=upload-result], .upload-card-result .alert-error', { timeout: 15_000 });
+  const result = page.locator('[data-testid=upload-result]').first();
+  if (await result.count() === 0) return { verdict: null, error: await page.locator('.upload-card-result').innerText() };
+  return { verdict: (await result.locator('.result-head .badge').first().innerText()).trim(), text: await result.innerText() };
+}
+
+// ---- the test --------------------------------------------------------------------------------
+async function main() {
+  const require = createRequire(join(web, 'package.json'));
+  const { chromium } = require('playwright-core');
+  const dir = mkdtempSync(join(tmpdir(), 'magcal-e2e-'));
+  let server = null, browser = null;
+  try {
+    try {
+      browser = await chromium.launch({ executablePath: chromiumPath, headless: true, args: [
+        '--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run', '--disable-background-networking',
+        '--disable-component-update', '--disable-sync', '--disable-dev-shm-usage'] });
+    } catch (err) {
+      console.log(`SKIP: Chromium at ${chromiumPath} could not be launched: ${String(err.message).split('\n')[0]}`);
+      return SKIP;
+    }
+    server = await startServer(dir);
+    const { base } = server;
+    console.log(`magcald at ${base}, web root ${dist}`);
+    const seeded = await seed(base);
+    console.log(`seeded: ${seeded.accepted.map(([id, a]) => `${id}:${a ? 'accepted' : 'refused'}`).join(' ')}; suit route ${seeded.suitDefined ? 'present' : 'absent'}`);
+    check(seeded.accepted.filter(([id]) => id === 'imu-01').every(([, a]) => a), 'server accepts the four full tumbles of imu-01');
+    check(seeded.accepted.find(([id]) => id === 'imu-02')[1] === false, 'server refuses the planar batch of imu-02');
+
+    const errors = [];
+    // Cold-cache context for the timing run; one context for the rest.
+    const coldContext = await browser.newContext({ viewport: { width: 1280, height: 900 } });
+    const cold = await coldContext.newPage();
+    cold.on('pageerror', (e) => errors.push(e.message));
+    await cold.goto(`${base}/`);
+    await cold.waitForSelector('body[data-rendered]', { timeout: 15_000 });
+    const timing = await cold.evaluate(() => {
+      const nav = performance.getEntriesByType('navigation')[0];
+      const mark = performance.getEntriesByName('magcal:first-render')[0];
+      const res = performance.getEntriesByType('resource');
+      const size = (e) => e.transferSize || e.encodedBodySize || 0;
+      const isApi = (e) => new URL(e.name).pathname.startsWith('/v1/');
+      return {
+        firstRender: mark ? mark.startTime : null,
+        domContentLoaded: nav.domContentLoadedEventEnd, load: nav.loadEventEnd,
+        htmlBytes: size(nav),
+        staticBytes: res.filter((e) => !isApi(e)).reduce((s, e) => s + size(e), 0),
+        apiBytes: res.filter(isApi).reduce((s, e) => s + size(e), 0),
+        requests: res.length + 1,
+      };
+    });
+    const total = timing.htmlBytes + timing.staticBytes + timing.apiBytes;
+    console.log(`measure: overview first render ${timing.firstRender?.toFixed(0)} ms after navigation start ` +
+      `(DOMContentLoaded ${timing.domContentLoaded.toFixed(0)} ms, load ${timing.load.toFixed(0)} ms); ` +
+      `transferred ${(total / 1024).toFixed(1)} KiB in ${timing.requests} requests ` +
+      `(html ${(timing.htmlBytes / 1024).toFixed(1)} KiB, js+css ${(timing.staticBytes / 1024).toFixed(1)} KiB, api ${(timing.apiBytes / 1024).toFixed(1)} KiB)`);
+    writeFileSync(join(artifacts, 'timing.json'), JSON.stringify({ ...timing, totalBytes: total }, null, 2));
+    check(total > 0 && total < MAX_TRANSFER_BYTES, `overview transfers under 1 MB (${(total / 1024).toFixed(1)} KiB)`);
+    if (timing.firstRender === null || timing.firstRender > FIRST_RENDER_TARGET_MS) {
+      console.log(`WARN first render ${timing.firstRender} ms is over the ${FIRST_RENDER_TARGET_MS} ms target (reported, not asserted)`);
+    }
+    await coldContext.close();
+
+    const context = await browser.newContext({ viewport: { width: 1280, height: 900 } });
+    const page = await context.newPage();
+    page.on('pageerror', (e) => errors.push(e.message));
+    await page.goto(`${base}/`);
+    await page.waitForSelector('body[data-rendered]');
+
+    // Overview lists every device with the right verdict.
+    const listed = await api(base, 'GET', '/v1/devices');
+    for (const device of listed.json.devices) {
+      const row = page.locator(`tr[data-device="${device.device_id}"]`);
+      const shown = (await row.count()) ? await row.locator('.badge').first().getAttribute('data-verdict') : null;
+      const want = await expectedVerdict(base, device);
+      const ok = want === 'ready-or-stale' ? shown === 'ready' || shown === 'stale' : shown === want;
+      check(ok, `overview shows ${device.device_id} as ${want}`, `shown ${shown}`);
+    }
+    check(await page.locator('tr[data-device="imu-01"] .badge').innerText() === 'Ready', 'imu-01 reads "Ready" (text, not colour alone)');
+    check((await page.locator('tr[data-device="imu-02"] .badge').innerText()).includes('Refused'), 'imu-02 reads "Refused"');
+
+    // Suits: from the server's list, or opened by id where the server has none.
+    if (seeded.suitDefined) {
+      if (await page.locator('#suit-open').count()) {
+        await page.fill('#suit-open', 'suit-a');
+        await page.press('#suit-open', 'Enter');
+      }
+      await page.waitForSelector('[data-suit="suit-a"]', { timeout: 5000 }).catch(() => {});
+      const suitText = await page.locator('[data-suit="suit-a"]').innerText().catch(() => '');
+      check(suitText.includes('Not ready') && suitText.includes('left_forearm'), 'suit-a shows "Not ready" with its members', suitText.slice(0, 120));
+    } else {
+      console.log('note: PUT /v1/suits not available on this server; suit view not checked');
+    }
+    await page.screenshot({ path: join(artifacts, 'overview.png'), fullPage: true });
+
+    // Keyboard only: Tab to the imu-01 link and press Enter.
+    await page.focus('body');
+    let reached = false;
+    for (let k = 0; k < 40 && !reached; k++) {
+      await page.keyboard.press('Tab');
+      reached = await page.evaluate(() => document.activeElement?.textContent === 'imu-01' && document.activeElement.tagName === 'A');
+    }
+    if (check(reached, 'keyboard: Tab reaches the imu-01 link')) {
+      await page.keyboard.press('Enter');
+    } else {
+      await page.goto(`${base}/#/device/imu-01`);
+    }
+    await page.waitForFunction(() => location.hash === '#/device/imu-01');
+    await page.waitForSelector('.projection canvas', { timeout: 15_000 });
+    await page.waitForSelector('.history-chart canvas', { timeout: 15_000 });
+    await page.waitForTimeout(300);  // ResizeObserver-driven paints
+    check(await page.evaluate(() => document.activeElement?.tagName) === 'H1', 'keyboard: focus moves to the new page heading');
+
+    const rawPixels = await countPixels(page, '.device-data .projection canvas', 'blue');
+    const calPixels = await countPixels(page, '.device-data .projection canvas', 'orange');
+    check(rawPixels.length === 3 && rawPixels.every((n) => n > MIN_SAMPLE_PIXELS), 'three projections draw the raw samples', `blue pixels ${rawPixels}`);
+    check(calPixels.length === 3 && calPixels.every((n) => n > MIN_SAMPLE_PIXELS), 'three projections draw the calibrated samples', `orange pixels ${calPixels}`);
+    const skyPixels = await countPixels(page, '.device-data .sky canvas', 'coloured');
+    check(skyPixels.length === 1 && skyPixels[0] > MIN_SAMPLE_PIXELS, 'coverage map is drawn', `coloured pixels ${skyPixels}`);
+    const chartPixels = await countPixels(page, '.history-chart canvas', 'coloured');
+    check(chartPixels.length >= 3 && chartPixels.every((n) => n > MIN_SERIES_PIXELS), 'offset, radii and rmse history charts are drawn', `coloured pixels ${chartPixels}`);
+    const historyRows = await page.locator('table.history tbody tr').count();
+    check(historyRows === 4, 'history table lists the 4 batches of imu-01', `rows ${historyRows}`);
+    const driftText = await page.locator('section[aria-labelledby=drift-title]').innerText();
+    check(/Stable|Drifting|Recalibrate|not available/.test(driftText), 'drift section gives a verdict or says drift is unavailable', driftText.slice(0, 100));
+    await page.screenshot({ path: join(artifacts, 'device.png'), fullPage: true });
+
+    // Upload through the device page: a fifth good tumble → the page shows the stored verdict.
+    const good = join(dir, 'imu-01-new.csv');
+    writeFileSync(good, toCsv(batch({ seed: 104 })));
+    const up = await uploadThroughPage(page, good);
+    const newest = (await api(base, 'GET', '/v1/devices/imu-01/calibrations?limit=1')).json.items[0];
+    check(up.verdict === (newest.accepted ? 'Accepted' : 'Refused'), 'device-page upload shows the verdict the server stored',
+      `page ${up.verdict ?? up.error}, server ${newest.accepted}`);
+    check(newest.accepted === true, 'the uploaded good tumble is accepted');
+    await page.waitForTimeout(300);
+    const upPixels = await countPixels(page, '.upload-card-result .projection canvas', 'orange');
+    check(upPixels.length === 3 && upPixels.every((n) => n > MIN_SAMPLE_PIXELS), 'upload result draws its projections at once', `${upPixels}`);
+    await page.screenshot({ path: join(artifacts, 'device-upload.png'), fullPage: true });
+
+    // Upload through the overview for a new device, upper hemisphere only: refused or accepted,
+    // the page must say what the server said, and its map must mark the server's empty cells.
+    await page.goto(`${base}/#/`);
+    await page.waitForSelector('tr[data-device="imu-01"]');
+    const cap = join(dir, 'imu-05-cap.csv');
+    writeFileSync(cap, toCsv(batch({ seed: 500, coverage: 'cap' })));
+    const up2 = await uploadThroughPage(page, cap, 'imu-05');
+    const stored = (await api(base, 'GET', '/v1/devices/imu-05/calibrations?limit=1')).json.items[0];
+    check(up2.verdict === (stored.accepted ? 'Accepted' : 'Refused'), 'overview upload for a new device shows the stored verdict',
+      `page ${up2.verdict ?? up2.error}, server ${stored.accepted}`);
+    const sky = page.locator('.upload-card-result figure.sky');
+    const serverEmpty = await sky.getAttribute('data-server-empty');
+    const browserEmpty = await sky.getAttribute('data-browser-empty');
+    check(serverEmpty !== null && serverEmpty.split(',').length >= 20, 'half-sphere batch has many empty cells', `server empty: ${serverEmpty}`);
+    check(serverEmpty === browserEmpty, 'coverage map cells match the server (browser layout = fit.hpp layout)',
+      `server ${serverEmpty} vs browser ${browserEmpty}`);
+    check((up2.text ?? '').includes('cells empty'), 'upload result states the empty cells in words');
+    await page.waitForSelector('tr[data-device="imu-05"]', { timeout: 5000 }).catch(() => {});
+    check(await page.locator('tr[data-device="imu-05"]').count() === 1, 'overview refreshes to list the new device');
+    await page.screenshot({ path: join(artifacts, 'overview-upload.png'), fullPage: true });
+
+    check(errors.length === 0, 'no script errors in the page', errors.join(' | '));
+    await context.close();
+  } finally {
+    if (browser) await browser.close().catch(() => {});
+    if (server) {
+      server.child.kill('SIGTERM');
+      await new Promise((r) => { const t = setTimeout(() => { server.child.kill('SIGKILL'); r(); }, 5000); server.child.on('exit', () => { clearTimeout(t); r(); }); });
+    }
+    rmSync(dir, { recursive: true, force: true });
+  }
+  console.log(`screenshots: ${artifacts}`);
+  console.log(`${passed} passed, ${failed} failed`);
+  return failed === 0 ? 0 : 1;
+}
+
+main().then((code) => process.exit(code), (err) => {
+  console.log(`FAIL ${err.stack ?? err}`);
+  console.log(`${passed} passed, ${failed + 1} failed`);
+  process.exit(1);
+});
