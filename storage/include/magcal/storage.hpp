@@ -18,9 +18,16 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace magcal::storage {
+
+// Schema version this binary writes (PRAGMA user_version); a file with a larger one is refused
+// with too_new. Files are marked with PRAGMA application_id = kApplicationId ("MAGL"); a file
+// with another non-zero id is refused with corrupt and never modified.
+inline constexpr int kSchemaVersion = 1;
+inline constexpr uint32_t kApplicationId = 0x4D41474Cu;
 
 enum class StatusCode {
   ok,
@@ -118,7 +125,21 @@ struct Page {
   std::optional<std::string> next_cursor;
 };
 
+// Which accepted calibration applies at a time `at`. Among calibrations with the same
+// recorded_at the higher batch_id (the later upload) wins. nearest: the closer of before/after;
+// on an exact tie of distances, before (the one that was in force).
 enum class TimePolicy { before, after, nearest };
+
+// Counters for tests, /metrics and benchmarks (monotonic since open).
+struct StorageStats {
+  uint64_t write_requests = 0;         // write requests the writer ran (each in its SAVEPOINT)
+  uint64_t write_requests_failed = 0;  // of those, how many were answered with an error
+  uint64_t transactions = 0;           // group transactions committed (one fsynced COMMIT each)
+  uint64_t transactions_failed = 0;    // groups lost as a whole (BEGIN/COMMIT failed, I/O error)
+  uint64_t max_group_size = 0;         // most requests one committed transaction carried
+  uint64_t writer_reopens = 0;         // writer connection reopened after a failure
+  uint64_t reader_connections = 0;     // size of the reader pool
+};
 
 struct SuitMember {
   std::string device_id;
@@ -174,6 +195,15 @@ class Database {
   Status ping();
   // Online backup (sqlite3_backup_*) of the live database to `out_path`.
   Status backup_to(const std::string& out_path);
+
+  // Whether writes can currently succeed: the database file and its folder are writable
+  // (access(2) with the effective ids). ok or read_only. The writer makes this same check before
+  // every transaction, so read_only here means uploads are being refused right now.
+  Status check_writable();
+  // Full consistency check (slow: O(database)): PRAGMA integrity_check and foreign_key_check,
+  // no batch without its calibration, device counters equal to the rows. ok or corrupt.
+  Status verify();
+  StorageStats stats() const;
 
   struct Impl;
 

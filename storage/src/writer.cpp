@@ -1,0 +1,210 @@
+// writer.cpp — group commit (see writer.hpp for the algorithm).
+#include "writer.hpp"
+
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cstring>
+#include <exception>
+
+#include "schema.hpp"
+
+namespace magcal::storage::detail {
+namespace {
+
+Status unwritable(const std::string& what, const std::string& path, int error_number) {
+  return {StatusCode::read_only,
+          what + " is not writable (" + path + ": " + std::strerror(error_number) + ")"};
+}
+
+}  // namespace
+
+Writer::Writer(std::string path, std::string folder, int busy_timeout_ms, int max_group_commit,
+               std::unique_ptr<Connection> connection)
+    : path_(std::move(path)),
+      folder_(std::move(folder)),
+      busy_timeout_ms_(busy_timeout_ms),
+      max_group_commit_(static_cast<size_t>(std::max(1, max_group_commit))),
+      connection_(std::move(connection)),
+      thread_([this] { run(); }) {}
+
+Writer::~Writer() {
+  stop();
+  checkpoint_and_close();
+}
+
+Status Writer::submit(Work work) {
+  Request request{std::move(work), {}};
+  std::future<Status> done = request.done.get_future();
+  {
+    std::lock_guard lock(mutex_);
+    if (stopping_) return {StatusCode::shutting_down, "database is shutting down"};
+    queue_.push_back(&request);
+  }
+  wake_.notify_one();
+  return done.get();
+}
+
+void Writer::stop() {
+  {
+    std::lock_guard lock(mutex_);
+    stopping_ = true;
+  }
+  wake_.notify_one();
+  if (thread_.joinable()) thread_.join();
+}
+
+void Writer::checkpoint_and_close() {
+  if (!connection_) return;
+  // Best effort: a failure leaves a WAL that the next open replays; nothing is lost.
+  connection_->exec("PRAGMA wal_checkpoint(TRUNCATE)", "checkpoint");
+  connection_.reset();
+}
+
+Status Writer::probe_writable() const {
+  if (faccessat(AT_FDCWD, path_.c_str(), W_OK, AT_EACCESS) != 0) {
+    return unwritable("database file", path_, errno);
+  }
+  if (faccessat(AT_FDCWD, folder_.c_str(), W_OK, AT_EACCESS) != 0) {
+    return unwritable("database folder", folder_, errno);
+  }
+  return {};
+}
+
+void Writer::add_stats(StorageStats& stats) const {
+  stats.write_requests += requests_.load();
+  stats.write_requests_failed += requests_failed_.load();
+  stats.transactions += transactions_.load();
+  stats.transactions_failed += transactions_failed_.load();
+  stats.max_group_size = std::max<uint64_t>(stats.max_group_size, max_group_.load());
+  stats.writer_reopens += reopens_.load();
+}
+
+void Writer::run() {
+  for (;;) {
+    std::vector<Request*> group = take_group();
+    if (group.empty()) return;  // stopping and drained
+    run_group(group);
+  }
+}
+
+std::vector<Writer::Request*> Writer::take_group() {
+  std::unique_lock lock(mutex_);
+  wake_.wait(lock, [this] { return stopping_ || !queue_.empty(); });
+  std::vector<Request*> group;
+  while (!queue_.empty() && group.size() < max_group_commit_) {
+    group.push_back(queue_.front());
+    queue_.pop_front();
+  }
+  return group;
+}
+
+void Writer::run_group(const std::vector<Request*>& group) {
+  requests_ += group.size();
+  Status begun = begin_transaction();
+  if (!begun.ok()) {
+    fail_all(group, begun);
+    return;
+  }
+  std::vector<Status> results(group.size());
+  for (size_t i = 0; i < group.size(); ++i) {
+    results[i] = apply_in_savepoint(*group[i]);
+    if (sqlite3_get_autocommit(connection_->handle()) != 0) {
+      // SQLite rolled the whole transaction back (I/O error, disk full): every request in it,
+      // including the ones that had succeeded, is lost.
+      Status lost = results[i].ok() ? Status{StatusCode::io_error, "transaction rolled back"}
+                                    : results[i];
+      drop_connection_after(lost);
+      fail_all(group, lost);
+      return;
+    }
+  }
+  finish_transaction(group, results);
+}
+
+Status Writer::begin_transaction() {
+  Status status = probe_writable();
+  if (status.ok()) status = ensure_connection();
+  if (status.ok()) status = connection_->run(Sql::begin_immediate, "begin write transaction");
+  if (!status.ok()) drop_connection_after(status);
+  return status;
+}
+
+Status Writer::ensure_connection() {
+  if (connection_) return {};
+  Result<std::unique_ptr<Connection>> opened =
+      Connection::open(path_, SQLITE_OPEN_READWRITE, busy_timeout_ms_);
+  if (!opened.ok()) return opened.status;
+  Connection& connection = **opened.value;
+  if (sqlite3_db_readonly(connection.handle(), "main") == 1) {
+    return {StatusCode::read_only, "database file opened read-only: " + path_};
+  }
+  Status status = configure_connection(connection);
+  if (!status.ok()) return status;
+  Result<int64_t> version = connection.query_int("PRAGMA user_version", "user_version");
+  if (!version.ok()) return version.status;
+  if (*version.value != kSchemaVersion) {
+    return {StatusCode::corrupt, "database file was replaced (user_version " +
+                                     std::to_string(*version.value) + ")"};
+  }
+  connection_ = std::move(*opened.value);
+  ++reopens_;
+  return {};
+}
+
+Status Writer::apply_in_savepoint(Request& request) {
+  Status status = connection_->run(Sql::savepoint, "savepoint");
+  if (!status.ok()) return status;
+  try {
+    status = request.work(*connection_);
+  } catch (const std::exception& error) {  // e.g. bad_alloc: fail this request, keep the thread
+    status = {StatusCode::io_error, std::string("write failed: ") + error.what()};
+  }
+  if (!status.ok()) connection_->run(Sql::rollback_to_savepoint, "rollback to savepoint");
+  Status released = connection_->run(Sql::release_savepoint, "release savepoint");
+  return status.ok() ? released : status;
+}
+
+void Writer::finish_transaction(const std::vector<Request*>& group, std::vector<Status>& results) {
+  const bool any_ok =
+      std::any_of(results.begin(), results.end(), [](const Status& s) { return s.ok(); });
+  Status end = connection_->run(any_ok ? Sql::commit : Sql::rollback,
+                                any_ok ? "commit" : "rollback");
+  if (!end.ok()) {
+    if (sqlite3_get_autocommit(connection_->handle()) == 0) {
+      connection_->run(Sql::rollback, "rollback after failed commit");
+    }
+    for (Status& result : results) {
+      if (result.ok()) result = end;
+    }
+    ++transactions_failed_;
+    drop_connection_after(end);
+  } else if (any_ok) {
+    ++transactions_;
+    uint64_t seen = max_group_.load();
+    while (group.size() > seen && !max_group_.compare_exchange_weak(seen, group.size())) {
+    }
+  }
+  for (size_t i = 0; i < group.size(); ++i) {
+    if (!results[i].ok()) ++requests_failed_;
+    group[i]->done.set_value(std::move(results[i]));
+  }
+}
+
+void Writer::fail_all(const std::vector<Request*>& group, const Status& status) {
+  ++transactions_failed_;
+  requests_failed_ += group.size();
+  for (Request* request : group) request->done.set_value(status);
+}
+
+void Writer::drop_connection_after(const Status& status) {
+  if (!needs_reopen(status) || !connection_) return;
+  if (sqlite3_get_autocommit(connection_->handle()) == 0) {
+    connection_->run(Sql::rollback, "rollback before reopen");
+  }
+  connection_.reset();
+}
+
+}  // namespace magcal::storage::detail

@@ -1,0 +1,194 @@
+// Read queries: current/at/policy semantics (incl. ties), history pages and cursors,
+// accepted_between, devices().
+#include <set>
+
+#include "storage_test_support.hpp"
+
+namespace magcal::storage::testing {
+namespace {
+
+class QueriesTest : public StorageTest {
+ protected:
+  void SetUp() override {
+    StorageTest::SetUp();
+    db_ = open_db();
+    ASSERT_TRUE(db_);
+  }
+  void TearDown() override {
+    db_.reset();
+    StorageTest::TearDown();
+  }
+  int64_t insert(const std::string& device, int64_t recorded_at_us, bool accepted = true) {
+    Result<BatchRef> ref = db_->insert_batch(make_batch(device, recorded_at_us), make_calibration(accepted));
+    EXPECT_TRUE(ref.ok()) << ref.status.message;
+    return ref.ok() ? ref.value->batch_id : -1;
+  }
+  int64_t at(int64_t time, TimePolicy policy) {
+    Result<CalibrationRow> row = db_->current_calibration("dev", time, policy);
+    return row.ok() ? row.value->batch_id : -static_cast<int64_t>(row.status.code);
+  }
+  std::unique_ptr<Database> db_;
+};
+
+constexpr int64_t kNotFound = -static_cast<int64_t>(StatusCode::not_found);
+
+TEST_F(QueriesTest, CurrentIsLatestAcceptedByRecordedTimeNotUploadOrder) {
+  const int64_t late = insert("dev", 300);
+  insert("dev", 100);  // uploaded later, recorded earlier: not current
+  EXPECT_EQ(db_->current_calibration("dev").value->batch_id, late);
+  EXPECT_EQ(db_->current_calibration("nobody").status.code, StatusCode::not_found);
+}
+
+TEST_F(QueriesTest, AtTimePoliciesIncludingTies) {
+  const int64_t b100 = insert("dev", 100);
+  const int64_t b200_first = insert("dev", 200);
+  const int64_t b200_second = insert("dev", 200);  // same recorded time: the later upload wins
+  insert("dev", 250, /*accepted=*/false);          // refused: invisible to every policy
+  const int64_t b300 = insert("dev", 300);
+  ASSERT_LT(b200_first, b200_second);
+
+  EXPECT_EQ(at(50, TimePolicy::before), kNotFound);
+  EXPECT_EQ(at(50, TimePolicy::after), b100);
+  EXPECT_EQ(at(50, TimePolicy::nearest), b100);
+  EXPECT_EQ(at(100, TimePolicy::before), b100);  // inclusive on both sides
+  EXPECT_EQ(at(100, TimePolicy::after), b100);
+  EXPECT_EQ(at(199, TimePolicy::before), b100);
+  EXPECT_EQ(at(200, TimePolicy::before), b200_second);
+  EXPECT_EQ(at(200, TimePolicy::after), b200_second);
+  EXPECT_EQ(at(150, TimePolicy::after), b200_second);
+  EXPECT_EQ(at(150, TimePolicy::nearest), b100);  // equidistant: the one in force (before)
+  EXPECT_EQ(at(151, TimePolicy::nearest), b200_second);
+  EXPECT_EQ(at(260, TimePolicy::before), b200_second);  // the refused 250 is skipped
+  EXPECT_EQ(at(260, TimePolicy::after), b300);
+  EXPECT_EQ(at(260, TimePolicy::nearest), b300);
+  EXPECT_EQ(at(1000, TimePolicy::before), b300);
+  EXPECT_EQ(at(1000, TimePolicy::after), kNotFound);
+  EXPECT_EQ(at(1000, TimePolicy::nearest), b300);
+}
+
+TEST_F(QueriesTest, AtTimeHandlesExtremeTimesWithoutOverflow) {
+  const int64_t low = insert("dev", std::numeric_limits<int64_t>::min() + 1);
+  const int64_t high = insert("dev", std::numeric_limits<int64_t>::max() - 1);
+  // From 0: low is 2^63 - 1 away, high 2^63 - 2. From -1: low 2^63 - 2, high 2^63 - 1.
+  EXPECT_EQ(at(0, TimePolicy::nearest), high);
+  EXPECT_EQ(at(-1, TimePolicy::nearest), low);
+}
+
+TEST_F(QueriesTest, HistoryIsNewestFirstWithStableCursorPages) {
+  std::vector<int64_t> expected;  // newest first
+  for (int i = 0; i < 23; ++i) expected.insert(expected.begin(), insert("dev", 1000 + i / 2, i % 3 != 0));
+  // Ties in recorded time are ordered by batch_id, so "newest first" is still total.
+  std::vector<int64_t> seen;
+  std::optional<std::string> cursor;
+  int pages = 0;
+  do {
+    Result<Page> page = db_->history("dev", 5, cursor);
+    ASSERT_TRUE(page.ok()) << page.status.message;
+    for (const CalibrationRow& row : page.value->items) seen.push_back(row.batch_id);
+    cursor = page.value->next_cursor;
+    ++pages;
+  } while (cursor && pages < 100);
+  EXPECT_EQ(pages, 5);
+  EXPECT_EQ(seen, expected);
+  EXPECT_EQ(db_->history("other", 5, std::nullopt).value->items.size(), 0u);
+}
+
+TEST_F(QueriesTest, ExactlyFullLastPageHasNoCursor) {
+  for (int i = 0; i < 10; ++i) insert("dev", i + 1);
+  Result<Page> first = db_->history("dev", 5, std::nullopt);
+  ASSERT_TRUE(first.value->next_cursor);
+  Result<Page> second = db_->history("dev", 5, first.value->next_cursor);
+  EXPECT_EQ(second.value->items.size(), 5u);
+  EXPECT_FALSE(second.value->next_cursor);
+}
+
+TEST_F(QueriesTest, PaginationIsStableUnderConcurrentInserts) {
+  std::vector<int64_t> before;  // what existed when paging started, newest first
+  for (int i = 0; i < 30; ++i) before.insert(before.begin(), insert("dev", 1000 + i));
+  std::atomic<bool> stop{false};
+  std::thread writer([&] {
+    for (int i = 0; !stop && i < 200; ++i) {
+      // Newer recordings (land before the cursor) and back-dated ones (land after it).
+      db_->insert_batch(make_batch("dev", i % 2 == 0 ? 5000 + i : 10 + i), make_calibration(true));
+    }
+  });
+  std::vector<int64_t> seen;
+  std::optional<std::string> cursor;
+  Result<Page> page = db_->history("dev", 4, cursor);
+  for (int guard = 0; guard < 1000; ++guard) {
+    ASSERT_TRUE(page.ok());
+    for (const CalibrationRow& row : page.value->items) seen.push_back(row.batch_id);
+    if (!page.value->next_cursor) break;
+    page = db_->history("dev", 4, page.value->next_cursor);
+  }
+  stop = true;
+  writer.join();
+  // No duplicates, and every row that existed at the start appears, in order.
+  EXPECT_EQ(std::set<int64_t>(seen.begin(), seen.end()).size(), seen.size());
+  std::vector<int64_t> old_rows_in_order;
+  const std::set<int64_t> old_set(before.begin(), before.end());
+  for (int64_t id : seen) {
+    if (old_set.count(id)) old_rows_in_order.push_back(id);
+  }
+  EXPECT_EQ(old_rows_in_order, before);
+}
+
+TEST_F(QueriesTest, InvalidCursorsAndLimitsAreRefused) {
+  insert("dev", 1);
+  for (const std::string& cursor :
+       {std::string(""), std::string("not a cursor!"), std::string("YWJj") /* "abc" */,
+        std::string("MTow") /* "1:0" batch 0 */, std::string("MDE6MQ") /* "01:1" */,
+        std::string(200, 'A'), std::string("MToxx")}) {
+    EXPECT_EQ(db_->history("dev", 10, cursor).status.code, StatusCode::invalid) << cursor;
+  }
+  EXPECT_EQ(db_->history("dev", 0, std::nullopt).status.code, StatusCode::invalid);
+  EXPECT_EQ(db_->history("dev", 1001, std::nullopt).status.code, StatusCode::invalid);
+  EXPECT_TRUE(db_->history("dev", 1000, std::nullopt).ok());
+}
+
+TEST_F(QueriesTest, AcceptedBetweenIsOldestFirstAndHonoursWindowAndLastN) {
+  std::vector<int64_t> accepted;
+  for (int i = 1; i <= 10; ++i) {
+    const int64_t id = insert("dev", i * 100, i != 5);
+    if (i != 5) accepted.push_back(id);
+  }
+  auto ids = [](const Result<std::vector<CalibrationRow>>& rows) {
+    std::vector<int64_t> out;
+    for (const CalibrationRow& row : *rows.value) out.push_back(row.batch_id);
+    return out;
+  };
+  EXPECT_EQ(ids(db_->accepted_between("dev", std::nullopt, std::nullopt, std::nullopt)), accepted);
+  EXPECT_EQ(ids(db_->accepted_between("dev", 300, 700, std::nullopt)),
+            (std::vector<int64_t>{accepted[2], accepted[3], accepted[4], accepted[5]}));
+  EXPECT_EQ(ids(db_->accepted_between("dev", std::nullopt, std::nullopt, 3)),
+            (std::vector<int64_t>{accepted[6], accepted[7], accepted[8]}));
+  EXPECT_EQ(ids(db_->accepted_between("dev", std::nullopt, 400, 2)),
+            (std::vector<int64_t>{accepted[2], accepted[3]}));
+  EXPECT_EQ(db_->accepted_between("dev", 500, 400, std::nullopt).status.code, StatusCode::invalid);
+  EXPECT_EQ(db_->accepted_between("dev", std::nullopt, std::nullopt, 0).status.code,
+            StatusCode::invalid);
+}
+
+TEST_F(QueriesTest, DevicesSummarisesEveryDevice) {
+  insert("b-dev", 10);
+  insert("a-dev", 10, false);
+  const int64_t newest = insert("b-dev", 20);
+  Result<std::vector<DeviceSummary>> devices = db_->devices();
+  ASSERT_TRUE(devices.ok());
+  ASSERT_EQ(devices.value->size(), 2u);
+  const DeviceSummary& a = devices.value->at(0);
+  const DeviceSummary& b = devices.value->at(1);
+  EXPECT_EQ(a.device_id, "a-dev");
+  EXPECT_EQ(a.batch_count, 1);
+  EXPECT_EQ(a.accepted_count, 0);
+  EXPECT_FALSE(a.current);
+  EXPECT_EQ(b.batch_count, 2);
+  EXPECT_EQ(b.accepted_count, 2);
+  EXPECT_EQ(b.current->batch_id, newest);
+  EXPECT_GE(b.last_upload_us, a.last_upload_us);
+  EXPECT_TRUE(db_->ping().ok());
+  EXPECT_TRUE(db_->verify().ok());
+}
+
+}  // namespace
+}  // namespace magcal::storage::testing
