@@ -3,12 +3,7 @@
 # magcal_testserver: the harness library (starts/stops magcald, raw HTTP, Prometheus parser).
 # Reused by bench/load (load benchmark) and meant for the crash, soak and nginx tests of issue 5.
 # It includes httplib.h and never Eigen.
-add_library(magcal_testserver STATIC src/test_server.cpp)
-target_include_directories(magcal_testserver PUBLIC include)
-target_link_libraries(magcal_testserver PUBLIC PkgConfig::HTTPLIB Threads::Threads)
-if(TARGET magcald)
-  target_compile_definitions(magcal_testserver PRIVATE MAGCALD_BINARY_PATH="$<TARGET_FILE:magcald>")
-endif()
+include(${CMAKE_CURRENT_SOURCE_DIR}/testserver.cmake)
 
 # The docker files check needs no server: it keeps docker/ from rotting without a Docker engine.
 add_executable(docker_files_test docker_files_test.cpp)

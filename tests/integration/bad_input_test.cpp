@@ -332,7 +332,9 @@ TEST_P(BadInput, GivesTheRightProblemAndWritesNothing) {
     tried += std::string(matched.message()) + "\n";
   }
   EXPECT_TRUE(matched) << c.method << " " << sent.path << "\n" << tried;
-  if (c.expect_allow) EXPECT_FALSE(res->header("allow").empty()) << "405 without an Allow header";
+  if (c.expect_allow) {
+    EXPECT_FALSE(res->header("allow").empty()) << "405 without an Allow header";
+  }
 
   // Nothing written, and the server still serves the device as before.
   EXPECT_EQ(history_size(kDevice), before_history);

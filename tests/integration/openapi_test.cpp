@@ -158,7 +158,9 @@ TEST_F(OpenApi, DocumentAndRoutesMatchBothWays) {
   for (const auto& route : routes) {
     auto res = send(route.method, route.path);
     const bool is_answered = static_cast<bool>(answered(res));
-    if (route.required) EXPECT_TRUE(is_answered) << route.method << " " << route.path << ": " << describe(res);
+    if (route.required) {
+      EXPECT_TRUE(is_answered) << route.method << " " << route.path << ": " << describe(res);
+    }
     if (is_answered) {
       EXPECT_TRUE(documented.count({route.method, normalise(route.path)}))
           << "served but not in /v1/openapi.json: " << route.method << " " << route.path;

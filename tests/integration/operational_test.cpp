@@ -211,7 +211,7 @@ TEST(OperationalFlags, DatabaseFolderIsCreatedAndEnvironmentIsHonoured) {
 }
 
 TEST(OperationalFlags, BadFlagsFailWithAMessageNotACrash) {
-  for (const std::vector<std::string> args :
+  for (const std::vector<std::string>& args :
        {std::vector<std::string>{"--listen", "not-an-address"}, std::vector<std::string>{"--no-such-flag"}}) {
     test::ServerOptions o;
     o.args = args;

@@ -1,0 +1,11 @@
+# bench/load — bench_load, the HTTP load benchmark of magcald (see bench/load/README.md).
+# Not run by ctest: it measures, it does not test. Uses the magcald process harness of
+# tests/integration (magcal_testserver); defines it here when the tests are not configured.
+if(NOT TARGET magcal_testserver)
+  include(${PROJECT_SOURCE_DIR}/tests/integration/testserver.cmake)
+endif()
+add_executable(bench_load bench_load.cpp)
+target_link_libraries(bench_load PRIVATE magcal_testserver nlohmann_json::nlohmann_json)
+if(TARGET magcald)
+  add_dependencies(bench_load magcald)
+endif()

@@ -1,0 +1,322 @@
+// bench_load — load benchmark of a running magcald over HTTP (issue 3 §6).
+//
+// Phases, each for --seconds at --connections concurrent keep-alive connections (one client
+// thread per connection, closed loop: a thread sends its next request when the previous answer
+// has arrived, so the figures are the server's throughput and latency under that concurrency):
+//   upload  POST /v1/devices/load-NN/batches, JSON batches of --samples samples (default 1,000).
+//           A 201 means the batch is committed (synchronous=FULL), so the latency measured here
+//           is the durable-upload latency the issue asks about.
+//   fetch   GET /v1/devices/load-NN/calibration (the devices the upload phase wrote).
+// Each phase prints requests, requests/s, p50/p99/max latency, errors (transport failures and
+// any status other than the expected 201/200) and the server's resident memory: the peak (VmHWM
+// of /proc/<pid>/status, since start) and the largest VmRSS sampled every 50 ms during the phase.
+//
+// By default it starts its own magcald (the binary CMake built) on a fresh temp database with
+// stderr discarded (the access log would otherwise be part of what is measured). --url targets a
+// server that is already running (then --pid gives RSS). The client runs on the same machine and
+// competes for the same cores: on 2 cores the figures are a lower bound of the server alone.
+//
+// Targets (issue 3): ≥ 1,000 uploads/s, ≥ 20,000 fetches/s, p99 < 20 ms, RSS ≤ 150 MB at 32
+// connections. --check makes the exit status non-zero when one is missed.
+//
+// No Eigen here (httplib.h); the sample generator below is a few lines of std:: math.
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <mutex>
+#include <optional>
+#include <random>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "magcal/test_server.hpp"
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+// Targets from issue 3 §6.
+constexpr double kTargetUploadsPerSecond = 1000.0;
+constexpr double kTargetFetchesPerSecond = 20000.0;
+constexpr double kTargetP99Ms = 20.0;
+constexpr double kTargetRssMb = 150.0;
+// RSS sampling period: short enough to catch a transient peak of a few hundred ms.
+constexpr std::chrono::milliseconds kRssSamplePeriod{50};
+// Distinct upload bodies cycled by the workers (so the server cannot benefit from identical input).
+constexpr int kDistinctBodies = 16;
+
+struct Config {
+  std::string url;        // empty: start our own magcald
+  long pid = 0;           // of the server behind --url, for RSS
+  double seconds = 10;
+  int connections = 32;
+  int samples = 1000;
+  int devices = 64;
+  std::string phases = "upload,fetch";
+  std::vector<std::string> server_args;
+  bool check = false;
+};
+
+void usage() {
+  std::fprintf(stderr,
+               "usage: bench_load [--seconds S] [--connections N] [--samples N] [--devices N]\n"
+               "                  [--phases upload,fetch] [--url http://HOST:PORT [--pid PID]]\n"
+               "                  [--server-arg ARG]... [--check]\n");
+}
+
+std::optional<Config> parse_args(int argc, char** argv) {
+  Config c;
+  for (int i = 1; i < argc; ++i) {
+    std::string a = argv[i];
+    auto value = [&]() -> std::optional<std::string> {
+      if (i + 1 >= argc) return std::nullopt;
+      return std::string(argv[++i]);
+    };
+    std::optional<std::string> v;
+    if (a == "--check") {
+      c.check = true;
+      continue;
+    }
+    if (a == "--help" || a == "-h") return std::nullopt;
+    if (!(v = value())) return std::nullopt;
+    if (a == "--url") c.url = *v;
+    else if (a == "--pid") c.pid = std::atol(v->c_str());
+    else if (a == "--seconds") c.seconds = std::atof(v->c_str());
+    else if (a == "--connections") c.connections = std::atoi(v->c_str());
+    else if (a == "--samples") c.samples = std::atoi(v->c_str());
+    else if (a == "--devices") c.devices = std::atoi(v->c_str());
+    else if (a == "--phases") c.phases = *v;
+    else if (a == "--server-arg") c.server_args.push_back(*v);
+    else return std::nullopt;
+  }
+  if (c.connections < 1 || c.samples < 1 || c.devices < 1 || c.seconds <= 0) return std::nullopt;
+  return c;
+}
+
+// A full-sphere recording of a plausible sensor: offset (12, −25, 8) µT, axis gains 1.06/0.94/1.01,
+// |h| = 50 µT, σ = 0.4 µT — the kind of batch a capture client uploads.
+std::string upload_body(int samples, unsigned seed) {
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> gauss(0.0, 1.0);
+  nlohmann::json arr = nlohmann::json::array();
+  for (int i = 0; i < samples; ++i) {
+    double x = gauss(rng), y = gauss(rng), z = gauss(rng);
+    const double n = std::sqrt(x * x + y * y + z * z);
+    x = 50.0 * x / n;
+    y = 50.0 * y / n;
+    z = 50.0 * z / n;
+    arr.push_back({1.06 * x + 12.0 + 0.4 * gauss(rng), 0.94 * y - 25.0 + 0.4 * gauss(rng),
+                   1.01 * z + 8.0 + 0.4 * gauss(rng)});
+  }
+  return nlohmann::json{{"unit", "uT"}, {"samples", arr}}.dump();
+}
+
+std::optional<long> proc_kib(long pid, const std::string& key) {
+  std::ifstream in("/proc/" + std::to_string(pid) + "/status");
+  for (std::string line; std::getline(in, line);) {
+    if (line.rfind(key + ":", 0) == 0) return std::atol(line.c_str() + key.size() + 1);
+  }
+  return std::nullopt;
+}
+
+struct PhaseResult {
+  std::string name;
+  long requests = 0;
+  long errors = 0;
+  std::string first_error;
+  double seconds = 0;
+  double p50_ms = 0, p99_ms = 0, max_ms = 0;
+  long max_rss_kib = 0;
+  long peak_rss_kib = 0;
+};
+
+double percentile(std::vector<double>& sorted, double p) {
+  if (sorted.empty()) return 0;
+  std::size_t idx = static_cast<std::size_t>(std::ceil(p * static_cast<double>(sorted.size()))) - 1;
+  return sorted[std::min(idx, sorted.size() - 1)];
+}
+
+struct Target {
+  std::string host;
+  int port = 0;
+};
+
+// One closed-loop phase. `request(client, worker, i)` sends one request and returns the status
+// (or −1 on a transport error).
+template <class Request>
+PhaseResult run_phase(const std::string& name, const Config& cfg, const Target& target, long pid,
+                      int expected_status, Request request) {
+  PhaseResult r;
+  r.name = name;
+  std::atomic<bool> stop{false};
+  std::atomic<long> max_rss{0};
+  std::thread sampler([&] {
+    while (!stop) {
+      if (pid > 0)
+        if (auto v = proc_kib(pid, "VmRSS")) max_rss = std::max(max_rss.load(), *v);
+      std::this_thread::sleep_for(kRssSamplePeriod);
+    }
+  });
+  std::vector<std::vector<double>> latencies(static_cast<std::size_t>(cfg.connections));
+  std::vector<long> errors(static_cast<std::size_t>(cfg.connections), 0);
+  std::mutex error_mutex;
+  const auto start = Clock::now();
+  const auto deadline = start + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(cfg.seconds));
+  std::vector<std::thread> workers;
+  for (int w = 0; w < cfg.connections; ++w) {
+    workers.emplace_back([&, w] {
+      httplib::Client client(target.host, target.port);
+      client.set_keep_alive(true);
+      client.set_read_timeout(30, 0);
+      client.set_write_timeout(30, 0);
+      auto& lat = latencies[static_cast<std::size_t>(w)];
+      lat.reserve(1 << 16);
+      for (long i = 0; Clock::now() < deadline; ++i) {
+        const auto t0 = Clock::now();
+        std::string why;
+        const int status = request(client, w, i, &why);
+        const auto t1 = Clock::now();
+        lat.push_back(std::chrono::duration<double, std::milli>(t1 - t0).count());
+        if (status != expected_status) {
+          ++errors[static_cast<std::size_t>(w)];
+          std::lock_guard lock(error_mutex);
+          if (r.first_error.empty()) r.first_error = why;
+        }
+      }
+    });
+  }
+  for (auto& t : workers) t.join();
+  r.seconds = std::chrono::duration<double>(Clock::now() - start).count();
+  stop = true;
+  sampler.join();
+  std::vector<double> all;
+  for (auto& l : latencies) all.insert(all.end(), l.begin(), l.end());
+  for (auto e : errors) r.errors += e;
+  std::sort(all.begin(), all.end());
+  r.requests = static_cast<long>(all.size());
+  r.p50_ms = percentile(all, 0.50);
+  r.p99_ms = percentile(all, 0.99);
+  r.max_ms = all.empty() ? 0 : all.back();
+  r.max_rss_kib = max_rss;
+  if (pid > 0) r.peak_rss_kib = proc_kib(pid, "VmHWM").value_or(0);
+  return r;
+}
+
+void print(const PhaseResult& r, const Config& cfg) {
+  const double rate = r.seconds > 0 ? static_cast<double>(r.requests) / r.seconds : 0;
+  std::printf("%-7s conns=%d  %7ld req in %5.1f s  %9.1f req/s  p50 %7.2f ms  p99 %7.2f ms  max %8.2f ms  "
+              "errors %ld  RSS max %.1f MB (peak since start %.1f MB)\n",
+              r.name.c_str(), cfg.connections, r.requests, r.seconds, rate, r.p50_ms, r.p99_ms, r.max_ms,
+              r.errors, static_cast<double>(r.max_rss_kib) / 1024.0, static_cast<double>(r.peak_rss_kib) / 1024.0);
+  if (!r.first_error.empty()) std::printf("        first error: %s\n", r.first_error.c_str());
+  std::fflush(stdout);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  auto parsed = parse_args(argc, argv);
+  if (!parsed) {
+    usage();
+    return 2;
+  }
+  const Config cfg = *parsed;
+
+  std::unique_ptr<magcal::test::TestServer> own;
+  Target target;
+  long pid = cfg.pid;
+  if (cfg.url.empty()) {
+    magcal::test::ServerOptions o;
+    o.capture_stderr = false;
+    o.args = cfg.server_args;
+    own = std::make_unique<magcal::test::TestServer>(o);
+    std::string error;
+    if (!own->start(&error)) {
+      std::fprintf(stderr, "bench_load: %s\n", error.c_str());
+      return 1;
+    }
+    target = {own->host(), own->port()};
+    pid = own->pid();
+    std::printf("magcald %s (pid %d, db %s)\n", own->base_url().c_str(), static_cast<int>(pid),
+                own->db_path().c_str());
+  } else {
+    const std::string prefix = "http://";
+    std::string hp = cfg.url.rfind(prefix, 0) == 0 ? cfg.url.substr(prefix.size()) : cfg.url;
+    if (auto slash = hp.find('/'); slash != std::string::npos) hp.resize(slash);
+    auto colon = hp.rfind(':');
+    target = {hp.substr(0, colon), colon == std::string::npos ? 80 : std::atoi(hp.c_str() + colon + 1)};
+  }
+  std::printf("bench_load: %d connections, %.0f s per phase, %d samples per upload, %d devices, %u cores\n",
+              cfg.connections, cfg.seconds, cfg.samples, cfg.devices, std::thread::hardware_concurrency());
+
+  std::vector<std::string> bodies;
+  for (int i = 0; i < kDistinctBodies; ++i) bodies.push_back(upload_body(cfg.samples, 1000u + static_cast<unsigned>(i)));
+  std::printf("upload body: %zu bytes\n", bodies[0].size());
+  auto device = [&](long k) { return "load-" + std::to_string(k % cfg.devices); };
+
+  bool ok = true;
+  std::vector<PhaseResult> results;
+  const bool do_upload = cfg.phases.find("upload") != std::string::npos;
+  const bool do_fetch = cfg.phases.find("fetch") != std::string::npos;
+
+  if (!do_upload && do_fetch) {
+    // Fetch only: make sure every device has a calibration.
+    httplib::Client c(target.host, target.port);
+    for (int d = 0; d < cfg.devices; ++d)
+      c.Post("/v1/devices/" + device(d) + "/batches", bodies[static_cast<std::size_t>(d % kDistinctBodies)],
+             "application/json");
+  }
+  if (do_upload) {
+    auto r = run_phase("upload", cfg, target, pid, 201, [&](httplib::Client& c, int w, long i, std::string* why) {
+      auto res = c.Post("/v1/devices/" + device(w + i * cfg.connections) + "/batches",
+                        bodies[static_cast<std::size_t>((w + i) % kDistinctBodies)], "application/json");
+      if (!res) {
+        *why = "transport: " + httplib::to_string(res.error());
+        return -1;
+      }
+      if (res->status != 201) *why = "HTTP " + std::to_string(res->status) + " " + res->body.substr(0, 200);
+      return res->status;
+    });
+    print(r, cfg);
+    const double rate = static_cast<double>(r.requests) / r.seconds;
+    ok = ok && r.errors == 0 && rate >= kTargetUploadsPerSecond && r.p99_ms < kTargetP99Ms;
+    results.push_back(r);
+  }
+  if (do_fetch) {
+    auto r = run_phase("fetch", cfg, target, pid, 200, [&](httplib::Client& c, int w, long i, std::string* why) {
+      auto res = c.Get("/v1/devices/" + device(w + i * cfg.connections) + "/calibration");
+      if (!res) {
+        *why = "transport: " + httplib::to_string(res.error());
+        return -1;
+      }
+      if (res->status != 200) *why = "HTTP " + std::to_string(res->status) + " " + res->body.substr(0, 200);
+      return res->status;
+    });
+    print(r, cfg);
+    const double rate = static_cast<double>(r.requests) / r.seconds;
+    ok = ok && r.errors == 0 && rate >= kTargetFetchesPerSecond && r.p99_ms < kTargetP99Ms;
+    results.push_back(r);
+  }
+  long peak = 0;
+  for (const auto& r : results) peak = std::max({peak, r.peak_rss_kib, r.max_rss_kib});
+  if (pid > 0) {
+    std::printf("server peak RSS (VmHWM): %.1f MB  (target <= %.0f MB)\n", static_cast<double>(peak) / 1024.0, kTargetRssMb);
+    ok = ok && static_cast<double>(peak) / 1024.0 <= kTargetRssMb;
+  }
+  std::printf("targets: >= %.0f uploads/s, >= %.0f fetches/s, p99 < %.0f ms, RSS <= %.0f MB: %s\n",
+              kTargetUploadsPerSecond, kTargetFetchesPerSecond, kTargetP99Ms, kTargetRssMb, ok ? "met" : "NOT met");
+  if (own) {
+    auto status = own->stop();
+    if (status && !(status->exited && status->code == 0))
+      std::printf("magcald ended with %s\n", status->describe().c_str());
+  }
+  return cfg.check && !ok ? 1 : 0;
+}
