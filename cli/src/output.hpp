@@ -1,0 +1,58 @@
+// output.hpp — what `magcal` prints: aligned tables, numbers, calibration summaries, and the
+// one-line error reasons (server problems and transport failures) with their exit status.
+#pragma once
+
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "http.hpp"
+
+namespace magcal::cli {
+
+// Exit statuses (documented in docs/cli.md; scripts rely on them).
+inline constexpr int kExitOk = 0;
+inline constexpr int kExitFailure = 1;      // the server answered with an error, bad file, I/O
+inline constexpr int kExitUsage = 2;        // bad command line
+inline constexpr int kExitUnreachable = 3;  // no answer from the server (connect/timeout)
+inline constexpr int kExitRefused = 4;      // a fit ran but its calibration was refused
+
+// "magcal: <reason>" on stderr, newlines folded so it stays one line.
+void print_error(const std::string& reason);
+
+// One-line reason for a failed exchange: "cannot reach http://…: Connection" or
+// "HTTP 404 no-calibration: device imu-1 has no accepted calibration".
+std::string describe_failure(const HttpResult& result, const std::string& server_url);
+// The exit status for a failed exchange (unreachable vs the server said no).
+int failure_status(const HttpResult& result);
+
+// A left-aligned text table with a header row; columns sized to their widest cell.
+class Table {
+ public:
+  explicit Table(std::vector<std::string> header) : rows_{std::move(header)} {}
+  void add(std::vector<std::string> row) { rows_.push_back(std::move(row)); }
+  std::string render() const;
+
+ private:
+  std::vector<std::vector<std::string>> rows_;
+};
+
+// Numbers for humans: `digits` significant digits, no exponent for ordinary magnitudes.
+std::string num(double value, int digits = 4);
+std::string num(const nlohmann::json& value, int digits = 4);  // "-" when not a number
+std::string vec(const nlohmann::json& array, int digits = 4);  // "[a, b, c]"
+std::string text(const nlohmann::json& value);                 // strings unquoted, null "-"
+std::string join_strings(const nlohmann::json& array, const std::string& separator = ", ");
+
+// The human block for a calibration document (the wire JSON): verdict, model, field, offset ±1σ,
+// soft iron, radii, rmse, coverage, samples, notes.
+std::string describe_calibration(const nlohmann::json& calibration);
+// One line: "accepted" or "refused: insufficient_coverage, residual_too_high".
+std::string verdict_line(const nlohmann::json& calibration);
+
+// "3 h 12 min", "2 d 4 h", "45 s".
+std::string human_duration(double seconds);
+
+}  // namespace magcal::cli
