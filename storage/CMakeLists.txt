@@ -1,6 +1,7 @@
 # storage/ — SQLite persistence (magcal/storage.hpp). No HTTP, no Eigen.
 add_library(magcal_storage
   src/backup.cpp
+  src/checkpointer.cpp
   src/codec.cpp
   src/database.cpp
   src/reader_pool.cpp

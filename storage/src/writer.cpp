@@ -28,7 +28,10 @@ Writer::Writer(std::string path, std::string folder, int busy_timeout_ms, int ma
       busy_timeout_ms_(busy_timeout_ms),
       max_group_commit_(static_cast<size_t>(std::max(1, max_group_commit))),
       connection_(std::move(connection)),
-      thread_([this] { run(); }) {}
+      checkpointer_(path_, busy_timeout_ms) {
+  checkpointer_.attach(*connection_);
+  thread_ = std::thread([this] { run(); });
+}
 
 Writer::~Writer() {
   stop();
@@ -57,6 +60,7 @@ void Writer::stop() {
 }
 
 void Writer::checkpoint_and_close() {
+  checkpointer_.stop();
   if (!connection_) return;
   // Best effort: a failure leaves a WAL that the next open replays; nothing is lost.
   connection_->exec("PRAGMA wal_checkpoint(TRUNCATE)", "checkpoint");
@@ -80,6 +84,7 @@ void Writer::add_stats(StorageStats& stats) const {
   stats.transactions_failed += transactions_failed_.load();
   stats.max_group_size = std::max<uint64_t>(stats.max_group_size, max_group_.load());
   stats.writer_reopens += reopens_.load();
+  stats.checkpoints += checkpointer_.checkpoints();
 }
 
 void Writer::run() {
@@ -150,6 +155,7 @@ Status Writer::ensure_connection() {
                                      std::to_string(*version.value) + ")"};
   }
   connection_ = std::move(*opened.value);
+  checkpointer_.attach(*connection_);
   ++reopens_;
   return {};
 }

@@ -30,6 +30,7 @@
 #include <thread>
 #include <vector>
 
+#include "checkpointer.hpp"
 #include "magcal/storage.hpp"
 #include "sqlite_connection.hpp"
 
@@ -80,6 +81,7 @@ class Writer {
   const int busy_timeout_ms_;
   const size_t max_group_commit_;
   std::unique_ptr<Connection> connection_;  // touched only by the writer thread while it runs
+  Checkpointer checkpointer_;
 
   std::mutex mutex_;
   std::condition_variable wake_;

@@ -139,6 +139,7 @@ struct StorageStats {
   uint64_t max_group_size = 0;         // most requests one committed transaction carried
   uint64_t writer_reopens = 0;         // writer connection reopened after a failure
   uint64_t reader_connections = 0;     // size of the reader pool
+  uint64_t checkpoints = 0;            // background WAL checkpoints completed
 };
 
 struct SuitMember {
