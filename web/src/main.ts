@@ -13,7 +13,7 @@ let firstRender = true;
 async function route(): Promise<void> {
   const match = location.hash.match(/^#\/device\/(.+)$/);
   const id = match ? decodeURIComponent(match[1]) : null;
-  document.title = id ? `${id} · magcald` : 'Devices · magcald';
+  document.title = id ? `${id} · magcald` : 'Overview · magcald';
   const page = id ? renderDevice(root, id) : renderOverview(root);
   if (!firstRender) root.querySelector<HTMLElement>('h1')?.focus();
   await page;
@@ -50,6 +50,15 @@ function tokenDialog(): HTMLDialogElement {
   return dialog;
 }
 
+// The skip link must not change the hash (that is the router's): it only moves focus.
+document.querySelector('a.skip')?.addEventListener('click', (event) => {
+  event.preventDefault();
+  root.focus();
+});
+
 tokenDialog();
-window.addEventListener('hashchange', () => void route());
+// Only '#/…' hashes are routes; anything else (an in-page anchor) leaves the page as it is.
+window.addEventListener('hashchange', () => {
+  if (location.hash === '' || location.hash.startsWith('#/')) void route();
+});
 void route();

@@ -124,7 +124,7 @@ export async function renderOverview(root: HTMLElement): Promise<void> {
   const uploadResult = h('div', { class: 'card upload-card-result', hidden: true });
   clear(root);
   root.append(
-    h('div', { class: 'page-head' }, h('h1', { tabindex: '-1' }, 'Devices'),
+    h('div', { class: 'page-head' }, h('h1', { tabindex: '-1' }, 'Overview'),
       h('button', { type: 'button', onclick: () => void refresh() }, 'Refresh')),
     section('Devices', 'devices-title', devices),
     h('div', { class: 'two-col' },

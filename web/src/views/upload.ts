@@ -10,7 +10,7 @@ import { badge } from '../verdict';
 import { errorBox, factList, reasonList } from './common';
 
 const UNITS = [['uT', 'µT'], ['nT', 'nT'], ['mG', 'mG'], ['G', 'G'], ['counts', 'counts']];
-const MODELS = [['auto', 'auto (richest the data identifies)'], ['full', 'full soft iron'],
+const MODELS = [['auto', 'auto (best the data supports)'], ['full', 'full soft iron'],
   ['diagonal', 'diagonal'], ['offset', 'offset only']];
 const DEVICE_ID_PATTERN = '[A-Za-z0-9._:\\-]{1,64}';
 
