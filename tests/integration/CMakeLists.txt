@@ -5,6 +5,11 @@
 # It includes httplib.h and never Eigen.
 include(${CMAKE_CURRENT_SOURCE_DIR}/testserver.cmake)
 
+# The harness's own tests (stand-in programs, no magcald needed).
+add_executable(harness_test harness_test.cpp)
+target_link_libraries(harness_test PRIVATE magcal_testserver GTest::gtest_main)
+gtest_discover_tests(harness_test DISCOVERY_TIMEOUT 30 PROPERTIES LABELS integration)
+
 # The docker files check needs no server: it keeps docker/ from rotting without a Docker engine.
 add_executable(docker_files_test docker_files_test.cpp)
 target_link_libraries(docker_files_test PRIVATE GTest::gtest_main)

@@ -40,6 +40,7 @@ const std::vector<Route>& known_routes() {
       {"GET", "/v1/devices/{device_id}/calibrations", true},
       {"GET", "/v1/devices/{device_id}/batches/{batch_id}/samples", true},
       {"GET", "/v1/devices/{device_id}/drift", false},
+      {"GET", "/v1/suits", false},
       {"PUT", "/v1/suits/{suit_id}", false},
       {"GET", "/v1/suits/{suit_id}", false},
       {"GET", "/v1/suits/{suit_id}/calibration", false},

@@ -195,7 +195,7 @@ TEST(OperationalFlags, DatabaseFolderIsCreatedAndEnvironmentIsHonoured) {
   ASSERT_NE(::mkdtemp(dir_template), nullptr);
   const std::filesystem::path root = dir_template;
   const auto db = root / "nested" / "deeper" / "m.db";
-  o.env["MAGCALD_DB"] = db.string();
+  o.env["MAGCAL_DB"] = db.string();
   o.dir = root;
   TestServer server(o);
   const bool started = server.start(&error);
@@ -203,7 +203,7 @@ TEST(OperationalFlags, DatabaseFolderIsCreatedAndEnvironmentIsHonoured) {
     auto client = server.make_client();
     auto r = client->Get("/readyz");
     EXPECT_TRUE(r && r->status == 200);
-    EXPECT_TRUE(std::filesystem::exists(db)) << "MAGCALD_DB=" << db << " was not used";
+    EXPECT_TRUE(std::filesystem::exists(db)) << "MAGCAL_DB=" << db << " was not used";
     server.stop();
   }
   std::filesystem::remove_all(root);
