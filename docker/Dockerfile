@@ -5,7 +5,7 @@
 #
 # Stage 1 ("build") runs exactly the scripts the README uses — scripts/deps, then scripts/build
 # with the same flags as scripts/run — so what the test suite exercises is what the image runs.
-# Stage 2 is debian:12 with the runtime libraries only, a non-root user and the database on a
+# Stage 3 is debian:12 with the runtime libraries only, a non-root user and the database on a
 # volume. tests/integration/docker_files_test.cpp checks this file against the tree (there is no
 # Docker engine on the development machines), so renaming a script or folder fails a test.
 
@@ -25,6 +25,13 @@ COPY cli/ cli/
 RUN scripts/build Release -DMAGCAL_BUILD_TESTS=OFF -DMAGCAL_BUILD_BENCH=OFF \
  && strip build/release/server/magcald
 
+# Stage 2 ("web"): the dashboard (issue 6), built by the same web/build.sh that scripts/run uses
+# (it installs Debian's nodejs + npm when missing). The runtime stage needs only its output.
+FROM debian:12 AS web
+WORKDIR /src
+COPY web/ web/
+RUN web/build.sh && rm -rf /var/lib/apt/lists/*
+
 FROM debian:12 AS runtime
 # Runtime libraries of the build stage's -dev packages: cpp-httplib 0.11 (pulls libssl3, zlib1g,
 # libbrotli1), SQLite; curl for the HEALTHCHECK. Nothing else.
@@ -36,6 +43,9 @@ RUN useradd --system --uid 10001 --user-group --home-dir /var/lib/magcald --shel
  && mkdir -p /var/lib/magcald \
  && chown magcald:magcald /var/lib/magcald
 COPY --from=build /src/build/release/server/magcald /usr/local/bin/magcald
+COPY --from=web /src/web/dist /usr/share/magcald/web
+# The binary's compiled-in dashboard path is the build tree's; point it at the copy.
+ENV MAGCAL_WEB_ROOT=/usr/share/magcald/web
 # The SQLite file (and its -wal/-shm) live here; declared after the chown so ownership sticks.
 VOLUME /var/lib/magcald
 EXPOSE 8080

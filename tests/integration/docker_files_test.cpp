@@ -201,7 +201,7 @@ TEST_F(DockerFiles, RunsTheReadmeScriptsWithTheSameFlags) {
 
 TEST_F(DockerFiles, RuntimeStageIsSmallNonRootAndHealthChecked) {
   const auto runtime = stage(last_stage_);
-  std::string user, volume, expose, health, cmd, installs, copy_from;
+  std::string user, volume, expose, health, cmd, installs, copy_from, env;
   for (const auto& i : runtime) {
     if (i.op == "USER") user = i.args;
     if (i.op == "VOLUME") volume += i.args + " ";
@@ -209,7 +209,8 @@ TEST_F(DockerFiles, RuntimeStageIsSmallNonRootAndHealthChecked) {
     if (i.op == "HEALTHCHECK") health = i.args;
     if (i.op == "CMD" || i.op == "ENTRYPOINT") cmd += i.args + " ";
     if (i.op == "RUN" && i.args.find("apt-get install") != std::string::npos) installs += i.args + " ";
-    if (i.op == "COPY" && i.args.rfind("--from=", 0) == 0) copy_from = i.args;
+    if (i.op == "COPY" && i.args.rfind("--from=", 0) == 0) copy_from += i.args + "\n";
+    if (i.op == "ENV") env += i.args + " ";
   }
   EXPECT_FALSE(user.empty()) << "runtime stage runs as root";
   EXPECT_NE(user, "root");
@@ -230,6 +231,17 @@ TEST_F(DockerFiles, RuntimeStageIsSmallNonRootAndHealthChecked) {
             std::string::npos)
       << "scripts/build changed its output folder: update the Dockerfile's COPY --from=build";
   EXPECT_NE(read(kRoot / "server/CMakeLists.txt").find("magcald"), std::string::npos);
+  // The dashboard: copied from the web stage and found through the variable magcald reads.
+  if (copy_from.find("web/dist") != std::string::npos) {
+    std::smatch m;
+    ASSERT_TRUE(std::regex_search(env, m, std::regex(R"((MAGCAL_WEB_ROOT)=(\S+))"))) << env;
+    EXPECT_NE(copy_from.find(m[2].str()), std::string::npos) << "MAGCAL_WEB_ROOT is not where dist is copied";
+    EXPECT_NE(read(kRoot / "server/main.cpp").find("MAGCAL_WEB_ROOT"), std::string::npos)
+        << "magcald no longer reads MAGCAL_WEB_ROOT";
+    struct stat st {};
+    EXPECT_EQ(::stat((kRoot / "web/build.sh").c_str(), &st), 0);
+    EXPECT_TRUE(st.st_mode & S_IXUSR) << "web/build.sh is not executable";
+  }
 }
 
 TEST_F(DockerFiles, ComposeBuildsThisDockerfileFromTheRoot) {
