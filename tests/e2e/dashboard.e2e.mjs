@@ -33,6 +33,8 @@ const MIN_SAMPLE_PIXELS = 200;
 // A chart with at least one line or point in series colour; axes and grid are grey.
 const MIN_SERIES_PIXELS = 20;
 const SERVER_START_TIMEOUT_MS = 20_000;
+// Cold-cache loads timed; the median is reported (one load is at the mercy of the other core).
+const TIMING_RUNS = 5;
 
 const here = dirname(fileURLToPath(import.meta.url));
 const args = Object.fromEntries(process.argv.slice(2).reduce((pairs, arg, k, all) =>
@@ -162,38 +164,48 @@ async function main() {
     check(seeded.accepted.find(([id]) => id === 'imu-02')[1] === false, 'server refuses the planar batch of imu-02');
 
     const errors = [];
-    // Cold-cache context for the timing run; one context for the rest.
-    const coldContext = await browser.newContext({ viewport: { width: 1280, height: 900 } });
-    const cold = await coldContext.newPage();
-    cold.on('pageerror', (e) => errors.push(e.message));
-    await cold.goto(`${base}/`);
-    await cold.waitForSelector('body[data-rendered]', { timeout: 15_000 });
-    const timing = await cold.evaluate(() => {
-      const nav = performance.getEntriesByType('navigation')[0];
-      const mark = performance.getEntriesByName('magcal:first-render')[0];
-      const res = performance.getEntriesByType('resource');
-      const size = (e) => e.transferSize || e.encodedBodySize || 0;
-      const isApi = (e) => new URL(e.name).pathname.startsWith('/v1/');
-      return {
-        firstRender: mark ? mark.startTime : null,
-        domContentLoaded: nav.domContentLoadedEventEnd, load: nav.loadEventEnd,
-        htmlBytes: size(nav),
-        staticBytes: res.filter((e) => !isApi(e)).reduce((s, e) => s + size(e), 0),
-        apiBytes: res.filter(isApi).reduce((s, e) => s + size(e), 0),
-        requests: res.length + 1,
-      };
-    });
+    // Timing: a warm-up load (starts Chromium's renderer and GPU-less compositor processes, which
+    // is browser start-up, not page cost), then TIMING_RUNS loads each in a fresh context, so with
+    // a cold HTTP cache; the median is reported.
+    const measure = async () => {
+      const ctx = await browser.newContext({ viewport: { width: 1280, height: 900 } });
+      const p = await ctx.newPage();
+      p.on('pageerror', (e) => errors.push(e.message));
+      await p.goto(`${base}/`);
+      await p.waitForSelector('body[data-rendered]', { timeout: 15_000 });
+      const t = await p.evaluate(() => {
+        const nav = performance.getEntriesByType('navigation')[0];
+        const mark = performance.getEntriesByName('magcal:first-render')[0];
+        const res = performance.getEntriesByType('resource');
+        const size = (e) => e.transferSize || e.encodedBodySize || 0;
+        const isApi = (e) => new URL(e.name).pathname.startsWith('/v1/');
+        return {
+          firstRender: mark ? mark.startTime : null,
+          htmlResponseEnd: nav.responseEnd, domContentLoaded: nav.domContentLoadedEventEnd, load: nav.loadEventEnd,
+          htmlBytes: size(nav),
+          staticBytes: res.filter((e) => !isApi(e)).reduce((s, e) => s + size(e), 0),
+          apiBytes: res.filter(isApi).reduce((s, e) => s + size(e), 0),
+          requests: res.length + 1,
+        };
+      });
+      await ctx.close();
+      return t;
+    };
+    await measure();
+    const runs = [];
+    for (let k = 0; k < TIMING_RUNS; k++) runs.push(await measure());
+    runs.sort((a, b) => (a.firstRender ?? Infinity) - (b.firstRender ?? Infinity));
+    const timing = runs[Math.floor(runs.length / 2)];
     const total = timing.htmlBytes + timing.staticBytes + timing.apiBytes;
-    console.log(`measure: overview first render ${timing.firstRender?.toFixed(0)} ms after navigation start ` +
-      `(DOMContentLoaded ${timing.domContentLoaded.toFixed(0)} ms, load ${timing.load.toFixed(0)} ms); ` +
+    console.log(`measure: overview first render ${timing.firstRender?.toFixed(0)} ms after navigation start, median of ${TIMING_RUNS} cold-cache loads ` +
+      `(all: ${runs.map((r) => r.firstRender?.toFixed(0)).join(', ')} ms; html received ${timing.htmlResponseEnd.toFixed(0)} ms, DOMContentLoaded ${timing.domContentLoaded.toFixed(0)} ms, load ${timing.load.toFixed(0)} ms); ` +
       `transferred ${(total / 1024).toFixed(1)} KiB in ${timing.requests} requests ` +
       `(html ${(timing.htmlBytes / 1024).toFixed(1)} KiB, js+css ${(timing.staticBytes / 1024).toFixed(1)} KiB, api ${(timing.apiBytes / 1024).toFixed(1)} KiB)`);
-    writeFileSync(join(artifacts, 'timing.json'), JSON.stringify({ ...timing, totalBytes: total }, null, 2));
+    writeFileSync(join(artifacts, 'timing.json'), JSON.stringify({ median: { ...timing, totalBytes: total }, runs }, null, 2));
     check(total > 0 && total < MAX_TRANSFER_BYTES, `overview transfers under 1 MB (${(total / 1024).toFixed(1)} KiB)`);
     if (timing.firstRender === null || timing.firstRender > FIRST_RENDER_TARGET_MS) {
-      console.log(`WARN first render ${timing.firstRender} ms is over the ${FIRST_RENDER_TARGET_MS} ms target (reported, not asserted)`);
+      console.log(`WARN first render ${timing.firstRender?.toFixed(0)} ms is over the ${FIRST_RENDER_TARGET_MS} ms target (reported, not asserted; load average ${(await import('node:os')).loadavg()[0].toFixed(1)})`);
     }
-    await coldContext.close();
 
     const context = await browser.newContext({ viewport: { width: 1280, height: 900 } });
     const page = await context.newPage();

@@ -97,6 +97,7 @@ export interface DeviceSummary {
     offset?: Vec3;
     offset_std?: Vec3;
     field_strength?: number;
+    rmse_pct?: number;
     unit?: string;
   } | null;
 }

@@ -2,7 +2,7 @@
 // `ready` state; an upload form for any device id (a new one included).
 import { getDrift, getSuitCalibration, listDevices, listSuits, UNAVAILABLE, type Maybe } from '../api';
 import { append, clear, h } from '../dom';
-import { age, ageOf, dateTime, num, vec } from '../format';
+import { age, ageOf, dateTime, num, unitLabel, vec } from '../format';
 import type { DeviceSummary, Drift, SuitCalibration } from '../types';
 import { badge, judge, type Judgement, type Verdict } from '../verdict';
 import { errorBox, loading, section } from './common';
@@ -31,13 +31,15 @@ function setRememberedSuits(list: string[]): void {
 function deviceRow(device: DeviceSummary, judgement: Judgement): HTMLElement {
   const current = device.current;
   const seconds = ageOf(current?.recorded_at);
+  const u = unitLabel(current?.unit);
   return h('tr', { 'data-device': device.device_id },
     h('th', { scope: 'row' }, h('a', { href: deviceHref(device.device_id) }, device.device_id)),
     h('td', null, badge(judgement.verdict), judgement.why && h('div', { class: 'why muted' }, judgement.why)),
     h('td', { title: current?.recorded_at ? dateTime(current.recorded_at) : '' }, age(seconds)),
-    h('td', { class: 'num' }, num(current?.rmse)),
-    h('td', { class: 'num' }, current?.offset_std ? `± ${vec(current.offset_std, 2)}` : '—'),
-    h('td', { class: 'num' }, num(current?.field_strength)),
+    h('td', { class: 'num' }, current ? `${num(current.rmse)} ${u}` : '—',
+      current?.rmse_pct !== undefined && h('div', { class: 'why muted' }, `${num(current.rmse_pct, 2)} % of F`)),
+    h('td', { class: 'num' }, current?.offset_std ? `± ${vec(current.offset_std, 2)} ${u}` : '—'),
+    h('td', { class: 'num' }, current ? `${num(current.field_strength)} ${u}` : '—'),
     h('td', { class: 'num' }, `${device.accepted_batches ?? '—'} / ${device.batches ?? '—'}`),
     h('td', null, dateTime(device.last_upload)));
 }
