@@ -28,13 +28,16 @@ int Checkpointer::on_commit(void* self, sqlite3* db, const char* schema, int wal
   if (wal_frames >= kWriterCheckpointFrames) {
     // Falling behind: checkpoint inline on the writer (errors are not the commit's: ignore).
     sqlite3_wal_checkpoint_v2(db, schema, SQLITE_CHECKPOINT_PASSIVE, nullptr, nullptr);
-  } else if (wal_frames >= kCheckpointFrames) {
-    static_cast<Checkpointer*>(self)->request();
+  } else {
+    static_cast<Checkpointer*>(self)->request(wal_frames);
   }
   return SQLITE_OK;
 }
 
-void Checkpointer::request() {
+void Checkpointer::request(int wal_frames) {
+  if (wal_frames < requested_at_frames_) requested_at_frames_ = 0;  // the WAL restarted
+  if (wal_frames - requested_at_frames_ < kCheckpointFrames) return;
+  requested_at_frames_ = wal_frames;
   {
     std::lock_guard lock(mutex_);
     requested_ = true;

@@ -50,12 +50,16 @@ class Checkpointer {
 
  private:
   static int on_commit(void* self, sqlite3* db, const char* schema, int wal_frames);
-  void request();
+  void request(int wal_frames);
   void run();
   void checkpoint_once();
 
   const std::string path_;
   const int busy_timeout_ms_;
+  // WAL size (frames) at the last request; touched only by the writer thread (in the hook).
+  // Under steady load the WAL does not restart while a checkpoint runs, so without this every
+  // commit past the threshold would ask for another (tiny, fsyncing) checkpoint.
+  int requested_at_frames_ = 0;
   std::unique_ptr<Connection> connection_;  // only touched by the thread
   std::mutex mutex_;
   std::condition_variable wake_;
