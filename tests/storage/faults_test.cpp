@@ -10,6 +10,7 @@
 #include <fcntl.h>
 #include <linux/fs.h>
 #include <sys/ioctl.h>
+#include <sys/mount.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -134,6 +135,48 @@ TEST_F(FaultsTest, OpeningAReadOnlyDatabaseIsReadOnly) {
   if (!why.empty()) GTEST_SKIP() << "cannot make the database read-only here: " << why;
   Result<std::unique_ptr<Database>> opened = Database::open({.path = db_path()});
   EXPECT_EQ(opened.status.code, StatusCode::read_only) << opened.status.message;
+}
+
+// A full disk, for real: a small tmpfs mounted for the test (needs CAP_SYS_ADMIN; skipped
+// otherwise). Fill it with a spare file, upload until SQLite reports SQLITE_FULL, then free the
+// space: uploads must have failed with read_only (never acknowledged) and must work again.
+TEST_F(FaultsTest, FullDiskGivesReadOnlyAndRecoversWhenSpaceIsFreed) {
+  constexpr const char* kTmpfsOptions = "size=3m";
+  const std::filesystem::path mount_point = dir() / "small";
+  std::filesystem::create_directories(mount_point);
+  if (::mount("tmpfs", mount_point.c_str(), "tmpfs", 0, kTmpfsOptions) != 0) {
+    GTEST_SKIP() << "cannot mount a tmpfs here (" << std::strerror(errno) << ")";
+  }
+  struct Unmount {
+    std::string path;
+    ~Unmount() { ::umount2(path.c_str(), MNT_DETACH); }
+  } unmount{mount_point.string()};
+
+  const std::string path = (mount_point / "magcal.db").string();
+  Result<std::unique_ptr<Database>> opened = Database::open({.path = path});
+  ASSERT_TRUE(opened.ok()) << opened.status.message;
+  Database& db = **opened.value;
+  ASSERT_TRUE(db.insert_batch(make_batch("dev", 1, 1000), make_calibration(true)).ok());
+  const std::string spare = (mount_point / "spare").string();
+  write_bytes(spare, std::string(2'500'000, 'x'));  // leaves a few hundred KiB
+
+  Status failure;
+  int acknowledged = 1;
+  for (int i = 0; i < 500 && failure.ok(); ++i) {
+    Result<BatchRef> ref = db.insert_batch(make_batch("dev", 2 + i, 1000), make_calibration(true));
+    if (ref.ok()) ++acknowledged;
+    failure = ref.status;
+  }
+  EXPECT_EQ(failure.code, StatusCode::read_only) << failure.message;
+  EXPECT_NE(failure.message.find("full"), std::string::npos) << failure.message;  // SQLITE_FULL
+  EXPECT_TRUE(db.ping().ok());
+
+  std::filesystem::remove(spare);
+  Result<BatchRef> after = db.insert_batch(make_batch("dev", 9999, 1000), make_calibration(true));
+  ASSERT_TRUE(after.ok()) << after.status.message;
+  EXPECT_EQ(db.history("dev", 1000, std::nullopt).value->items.size(),
+            static_cast<size_t>(acknowledged + 1));
+  EXPECT_TRUE(db.verify().ok());
 }
 
 TEST_F(FaultsTest, UncreatableFolderIsAnErrorNotACrash) {
