@@ -24,7 +24,9 @@ constexpr std::size_t kMaxRowChars = 80;
 
 bool is_separator(char c) { return c == ',' || c == ';' || c == '\t' || c == ' '; }
 
-enum class RowKind { numbers, blank, text };
+// numbers: a sample; blank: skipped; text: not numeric (a header if first); non_finite: a NaN/Inf
+// sample, always an error (it is data, not a header).
+enum class RowKind { numbers, blank, text, non_finite };
 
 // Parses one line (without its '\n') into three doubles.
 RowKind parse_row(const char* p, const char* end, Vec3& out, std::string* why) {
@@ -47,7 +49,7 @@ RowKind parse_row(const char* p, const char* end, Vec3& out, std::string* why) {
     }
     if (!std::isfinite(v)) {
       *why = "field " + std::to_string(field + 1) + " is not finite";
-      return RowKind::text;
+      return RowKind::non_finite;
     }
     out[field++] = v;
     p = next;
@@ -172,6 +174,8 @@ std::variant<ApplyStats, ApplyError> apply_stream(int in_fd, int out_fd, const M
       if (kind == RowKind::numbers) {
         seen_data_or_header = true;
         if (++block == kApplyBlockRows && !flush_block()) return write_failed();
+      } else if (kind == RowKind::non_finite) {
+        return bad_row(ApplyError{"line " + std::to_string(line) + ": " + why, line});
       } else if (kind == RowKind::text) {
         if (seen_data_or_header)
           return bad_row(ApplyError{"line " + std::to_string(line) + ": " + why, line});

@@ -1,0 +1,242 @@
+// cli_offline_test.cpp — the real `magcal` binary without a server: offline fit, apply with a
+// calibration file, usage errors, --help, unreachable server. Seeded simulator recordings with
+// known ground truth.
+#include "cli_support.hpp"
+
+namespace magcal::clitest {
+namespace {
+
+// Tolerances (simulator: noise σₙ = 0.4 µT per axis, N = 600 uniformly distributed directions).
+// A least-squares ellipsoid fit estimates the centre from the radial residuals; for uniform
+// directions the information per axis is N/3 samples' worth, so σ(b) ≈ σₙ·sqrt(3/N) = 0.028 µT.
+// The 9-parameter model costs little for uniform coverage; allow 1.5× for it and 6σ → 0.25 µT.
+constexpr double kOffsetTolerance = 0.25;
+// σ(F) ≈ σₙ/sqrt(N) = 0.016 µT; 6σ → 0.1 µT.
+constexpr double kFieldTolerance = 0.1;
+// |A(clean − b̂)| − F̂ for noise-free readings: errors of b̂ (≈0.03) and Â (≈σₙ/sqrt(N) relative
+// to F, ≈0.02 µT) combine to ≲ 0.05 µT per row; 6× that → 0.3 µT for the worst row.
+constexpr double kCalibratedRadiusTolerance = 0.3;
+
+class Offline : public ::testing::Test {
+ protected:
+  TempDir dir;
+};
+
+TEST_F(Offline, FitPrintsAcceptedCalibrationCloseToTheTruth) {
+  const auto data = write_recording(dir / "good.csv", 11);
+  const RunResult table = run_cli({"fit", (dir / "good.csv").string()}, dir);
+  EXPECT_EQ(table.exit_code, 0) << table.err;
+  EXPECT_NE(table.out.find("accepted"), std::string::npos) << table.out;
+  EXPECT_NE(table.out.find("offset"), std::string::npos) << table.out;
+  EXPECT_TRUE(table.err.empty()) << table.err;
+
+  const RunResult r = run_cli({"fit", (dir / "good.csv").string(), "--json", "--unit", "uT"}, dir);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const json doc = r.out_json();
+  ASSERT_TRUE(doc.is_object()) << r.out;
+  EXPECT_EQ(doc["accepted"], true);
+  EXPECT_EQ(doc["unit"], "uT");
+  for (int i = 0; i < 3; ++i)
+    EXPECT_NEAR(doc["offset"][i].get<double>(), data.true_offset[i], kOffsetTolerance) << i;
+  EXPECT_NEAR(doc["field_strength"].get<double>(), data.true_field, kFieldTolerance);
+  EXPECT_EQ(doc["samples"], 600);
+}
+
+TEST_F(Offline, FitReadsStdinAndHonoursModel) {
+  write_recording(dir / "good.csv", 12);
+  const RunResult r = run_cli({"fit", "-", "--model", "offset", "--json"}, dir, {}, dir / "good.csv");
+  ASSERT_EQ(r.exit_code == 0 || r.exit_code == 4, true) << r.err;
+  const json doc = r.out_json();
+  ASSERT_TRUE(doc.is_object()) << r.out;
+  EXPECT_EQ(doc["model"], "offset");
+  EXPECT_EQ(doc["requested_model"], "offset");
+}
+
+// A yaw-only (planar) recording cannot identify the ellipsoid: the fit is refused, exit status 4,
+// and the table says so and why.
+TEST_F(Offline, FitOfPlanarRecordingIsRefusedWithExitStatus4) {
+  write_recording(dir / "planar.csv", 13, 600, sim::Trajectory::planar);
+  const RunResult r = run_cli({"fit", (dir / "planar.csv").string()}, dir);
+  EXPECT_EQ(r.exit_code, 4) << r.out << r.err;
+  EXPECT_NE(r.out.find("refused"), std::string::npos) << r.out;
+  const RunResult j = run_cli({"fit", (dir / "planar.csv").string(), "--json"}, dir);
+  EXPECT_EQ(j.exit_code, 4);
+  const json doc = j.out_json();
+  ASSERT_TRUE(doc.is_object()) << j.out;
+  EXPECT_EQ(doc["accepted"], false);
+  EXPECT_FALSE(doc["reasons"].empty());
+}
+
+TEST_F(Offline, FitOfMalformedCsvNamesTheLine) {
+  write_all(dir / "bad.csv", "x,y,z\n1,2,3\n4,5,banana\n");
+  const RunResult r = run_cli({"fit", (dir / "bad.csv").string()}, dir);
+  EXPECT_EQ(r.exit_code, 1);
+  expect_one_line_reason(r, "bad.csv");
+  EXPECT_TRUE(r.out.empty());
+}
+
+TEST_F(Offline, MissingFileIsAnErrorNotAUsageError) {
+  const RunResult r = run_cli({"fit", (dir / "nope.csv").string()}, dir);
+  EXPECT_EQ(r.exit_code, 1);
+  expect_one_line_reason(r, "cannot open");
+}
+
+// fit --output writes a calibration document; apply --calibration uses it on the noise-free
+// readings of the same recording: every calibrated vector has length F.
+TEST_F(Offline, ApplyWithCalibrationFileMapsReadingsOntoSphereOfRadiusF) {
+  const auto data = write_recording(dir / "good.csv", 14);
+  const RunResult f = run_cli({"fit", (dir / "good.csv").string(), "--output",
+                               (dir / "cal.json").string()}, dir);
+  ASSERT_EQ(f.exit_code, 0) << f.err;
+  const json cal = json::parse(read_all(dir / "cal.json"), nullptr, false);
+  ASSERT_TRUE(cal.is_object());
+  const double F = cal["field_strength"].get<double>();
+
+  write_all(dir / "clean.csv", wire::samples_to_csv(data.clean_raw));  // with header
+  const RunResult r = run_cli({"apply", "--calibration", (dir / "cal.json").string()}, dir, {},
+                              dir / "clean.csv");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  bool header = false;
+  const auto rows = parse_rows(r.out, &header);
+  EXPECT_TRUE(header) << "the header line is copied";
+  ASSERT_EQ(rows.size(), data.clean_raw.size());
+  double worst = 0.0;
+  for (const auto& v : rows) worst = std::max(worst, std::abs(norm(v) - data.true_field));
+  EXPECT_LT(worst, kCalibratedRadiusTolerance);
+  EXPECT_NEAR(F, data.true_field, kFieldTolerance);
+  EXPECT_NE(r.err.find("calibrated 600 rows"), std::string::npos) << r.err;
+}
+
+// The stream is exactly magcal::apply on every row (shortest round-trip output parses back to
+// the same doubles), across many 1 MiB buffer boundaries, with CR LF and mixed separators.
+TEST_F(Offline, ApplyIsBitExactWithTheLibraryAcrossBufferBoundaries) {
+  const auto data = write_recording(dir / "good.csv", 15);
+  ASSERT_EQ(run_cli({"fit", (dir / "good.csv").string(), "--output", (dir / "cal.json").string()},
+                    dir).exit_code, 0);
+  std::string error;
+  const auto cal = wire::calibration_from_json(json::parse(read_all(dir / "cal.json")), &error);
+  ASSERT_TRUE(cal) << error;
+  // 60,000 rows ≈ 3 MiB: crosses the 1 MiB read buffer and the 4096-row blocks many times.
+  std::string input;
+  std::vector<Vec3> raw;
+  for (std::size_t i = 0; i < 60000; ++i) {
+    const Vec3& v = data.raw[i % data.raw.size()];
+    raw.push_back({v[0] + 1e-3 * static_cast<double>(i % 977), v[1], v[2]});
+    char line[128];
+    std::snprintf(line, sizeof line, i % 3 == 0 ? "%.17g,%.17g,%.17g\r\n"
+                                     : i % 3 == 1 ? "%.17g; %.17g; %.17g\n" : "%.17g\t%.17g %.17g\n",
+                  raw.back()[0], raw.back()[1], raw.back()[2]);
+    input += line;
+    if (i == 30000) input += "\n";  // a blank line is skipped
+  }
+  write_all(dir / "raw.csv", input);
+  const RunResult r = run_cli({"apply", "--calibration", (dir / "cal.json").string(), "--quiet"},
+                              dir, {}, dir / "raw.csv");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_TRUE(r.err.empty()) << r.err;
+  bool header = true;
+  const auto rows = parse_rows(r.out, &header);
+  EXPECT_FALSE(header);
+  ASSERT_EQ(rows.size(), raw.size());
+  std::vector<Vec3> expected(raw.size());
+  apply(cal->soft_iron, cal->offset, raw, expected);
+  for (std::size_t i = 0; i < raw.size(); ++i)
+    ASSERT_EQ(rows[i], expected[i]) << "row " << i;
+}
+
+TEST_F(Offline, ApplyStopsAtABadRowWithItsLineNumber) {
+  write_recording(dir / "good.csv", 16);
+  ASSERT_EQ(run_cli({"fit", (dir / "good.csv").string(), "--output", (dir / "cal.json").string()},
+                    dir).exit_code, 0);
+  write_all(dir / "raw.csv", "x,y,z\n1,2,3\n4,5,6\n7,8\n");
+  const RunResult r =
+      run_cli({"apply", "--calibration", (dir / "cal.json").string()}, dir, {}, dir / "raw.csv");
+  EXPECT_EQ(r.exit_code, 1);
+  expect_one_line_reason(r, "line 4");
+  EXPECT_EQ(parse_rows(r.out).size(), 2u) << "rows before the bad one are written";
+
+  write_all(dir / "nan.csv", "1,2,nan\n");
+  const RunResult n =
+      run_cli({"apply", "--calibration", (dir / "cal.json").string()}, dir, {}, dir / "nan.csv");
+  EXPECT_EQ(n.exit_code, 1);
+  expect_one_line_reason(n, "not finite");
+
+  write_all(dir / "notcal.json", "{\"hello\": 1}");
+  const RunResult c =
+      run_cli({"apply", "--calibration", (dir / "notcal.json").string()}, dir, {}, dir / "raw.csv");
+  EXPECT_EQ(c.exit_code, 1);
+  expect_one_line_reason(c, "not a calibration");
+}
+
+TEST_F(Offline, UsageErrorsExitWith2AndOneLine) {
+  const std::vector<std::vector<std::string>> cases{
+      {"frobnicate"},
+      {"fit"},
+      {"fit", "a.csv", "b.csv"},
+      {"fit", "a.csv", "--unit", "furlongs"},
+      {"fit", "a.csv", "--model", "banana"},
+      {"fit", "a.csv", "--bogus"},
+      {"fit", "a.csv", "--unit"},
+      {"upload", "bad id!", "a.csv"},
+      {"upload", "imu-1", "a.csv", "--recorded-at", "yesterday"},
+      {"upload", "imu-1", "a.csv", "--temperature", "warm"},
+      {"get", "imu-1", "--policy", "sideways"},
+      {"history", "imu-1", "--limit", "0"},
+      {"drift", "imu-1", "--last", "x"},
+      {"apply"},
+      {"apply", "imu-1", "--calibration", "c.json"},
+      {"apply", "--calibration", "c.json", "--digits", "40"},
+      {"suit"},
+      {"suit", "wear"},
+      {"suit", "upload", "s1", "imu-1"},
+      {"get", "imu-1", "--timeout", "-1"},
+  };
+  for (const auto& args : cases) {
+    const RunResult r = run_cli(args, dir);
+    std::string joined;
+    for (const auto& a : args) joined += a + " ";
+    EXPECT_EQ(r.exit_code, 2) << joined << "\n" << r.err;
+    expect_one_line_reason(r);
+    EXPECT_TRUE(r.out.empty()) << joined;
+  }
+}
+
+TEST_F(Offline, EverySubcommandHasHelp) {
+  const std::vector<std::vector<std::string>> commands{
+      {"fit"}, {"upload"}, {"get"}, {"history"}, {"devices"}, {"drift"}, {"apply"},
+      {"suit", "get"}, {"suit", "put"}, {"suit", "delete"}, {"suit", "upload"}};
+  for (const auto& c : commands) {
+    std::vector<std::string> args = c;
+    args.push_back("--help");
+    const RunResult r = run_cli(args, dir);
+    std::string name = c[0] + (c.size() > 1 ? " " + c[1] : "");
+    EXPECT_EQ(r.exit_code, 0) << name;
+    EXPECT_EQ(r.out.rfind("usage: magcal " + name, 0), 0u) << r.out;
+    EXPECT_NE(r.out.find("--server"), std::string::npos) << "global options listed: " << r.out;
+  }
+  const RunResult top = run_cli({"--help"}, dir);
+  EXPECT_EQ(top.exit_code, 0);
+  for (const char* c : {"fit", "upload", "get", "history", "drift", "apply", "suit upload"})
+    EXPECT_NE(top.out.find(c), std::string::npos) << c;
+  const RunResult suit = run_cli({"suit", "--help"}, dir);
+  EXPECT_EQ(suit.exit_code, 0);
+  EXPECT_NE(suit.out.find("suit put"), std::string::npos);
+  const RunResult none = run_cli({}, dir);
+  EXPECT_EQ(none.exit_code, 2);
+}
+
+// Nothing listens on port 1 of loopback: connection refused → exit 3, one line naming the URL.
+TEST_F(Offline, UnreachableServerExitsWith3) {
+  const RunResult r = run_cli({"get", "imu-1", "--server", "http://127.0.0.1:1"}, dir);
+  EXPECT_EQ(r.exit_code, 3);
+  expect_one_line_reason(r, "http://127.0.0.1:1");
+  const RunResult env = run_cli({"history", "imu-1"}, dir, {{"MAGCAL_SERVER", "http://127.0.0.1:1"}});
+  EXPECT_EQ(env.exit_code, 3);
+  expect_one_line_reason(env, "127.0.0.1:1");
+  const RunResult bad = run_cli({"--server", "ftp://x", "get", "imu-1"}, dir);
+  EXPECT_EQ(bad.exit_code, 2);
+  expect_one_line_reason(bad, "invalid server URL");
+}
+
+}  // namespace
+}  // namespace magcal::clitest

@@ -1,0 +1,260 @@
+// cli_server_test.cpp — the real `magcal` binary against the real magcald (port 0, SQLite file in a
+// temp dir, started by magcal_testserver): upload → get/history/devices, refused uploads, apply
+// from the server, error exits, drift of a simulated device whose offset moves, a 12-device suit.
+#include <set>
+
+#include "cli_support.hpp"
+#include "magcal/test_server.hpp"
+
+namespace magcal::clitest {
+namespace {
+
+class WithServer : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    std::string error;
+    ASSERT_TRUE(server.start(&error)) << error;
+  }
+  std::vector<std::string> with_server(std::vector<std::string> args) const {
+    args.push_back("--server");
+    args.push_back(server.base_url());
+    return args;
+  }
+  RunResult cli(std::vector<std::string> args,
+                const std::optional<std::filesystem::path>& in = std::nullopt) const {
+    return run_cli(with_server(std::move(args)), dir, {}, in);
+  }
+  // Whether the running magcald documents `path` in its OpenAPI document (routes of issue 4
+  // arrive after the CLI; tests of a missing route skip and say which).
+  bool has_route(const std::string& path) const {
+    auto client = server.make_client();
+    auto r = client->Get("/v1/openapi.json");
+    if (!r || r->status != 200) return false;
+    const json doc = json::parse(r->body, nullptr, false);
+    return doc.is_object() && doc.contains("paths") && doc["paths"].contains(path);
+  }
+  TempDir dir;
+  test::TestServer server;
+};
+
+TEST_F(WithServer, UploadThenGetAndHistory) {
+  write_recording(dir / "a.csv", 21);
+  const RunResult up = cli({"upload", "imu-07", (dir / "a.csv").string(), "--recorded-at",
+                            "2026-12-01T10:00:00Z", "--temperature", "21.5"});
+  ASSERT_EQ(up.exit_code, 0) << up.err;
+  EXPECT_NE(up.out.find("accepted"), std::string::npos) << up.out;
+  EXPECT_NE(up.out.find("coverage"), std::string::npos) << up.out;
+  EXPECT_NE(up.out.find("(1\xCF\x83)"), std::string::npos) << up.out;
+
+  write_recording(dir / "b.csv", 22);
+  const RunResult up2 = cli({"upload", "imu-07", (dir / "b.csv").string(), "--recorded-at",
+                             "2026-12-02T10:00:00Z", "--json"});
+  ASSERT_EQ(up2.exit_code, 0) << up2.err;
+  const json second = up2.out_json();
+  ASSERT_TRUE(second.is_object()) << up2.out;
+  EXPECT_EQ(second["device_id"], "imu-07");
+  EXPECT_EQ(second["calibration"]["accepted"], true);
+  EXPECT_EQ(second["current"], true);
+
+  const RunResult get = cli({"get", "imu-07", "--json"});
+  ASSERT_EQ(get.exit_code, 0) << get.err;
+  const json cur = get.out_json();
+  ASSERT_TRUE(cur.is_object()) << get.out;
+  EXPECT_EQ(cur["batch_id"], second["batch_id"]);
+  EXPECT_EQ(cur["calibration"]["offset"], second["calibration"]["offset"]);
+
+  // --at picks the first one (in force on Dec 1 at noon).
+  const RunResult at = cli({"get", "imu-07", "--at", "2026-12-01T12:00:00Z", "--json"});
+  ASSERT_EQ(at.exit_code, 0) << at.err;
+  const json first_doc = at.out_json();
+  EXPECT_NE(first_doc["batch_id"], second["batch_id"]);
+  EXPECT_EQ(first_doc["temperature_c"], 21.5);
+
+  const RunResult table = cli({"get", "imu-07"});
+  ASSERT_EQ(table.exit_code, 0) << table.err;
+  EXPECT_NE(table.out.find("imu-07: batch"), std::string::npos) << table.out;
+  EXPECT_NE(table.out.find("soft iron"), std::string::npos) << table.out;
+
+  const RunResult hist = cli({"history", "imu-07", "--json"});
+  ASSERT_EQ(hist.exit_code, 0) << hist.err;
+  const json h = hist.out_json();
+  ASSERT_TRUE(h.is_object()) << hist.out;
+  ASSERT_EQ(h["items"].size(), 2u);
+  EXPECT_EQ(h["items"][0]["batch_id"], second["batch_id"]) << "newest first";
+  const RunResult hist_table = cli({"history", "imu-07", "--limit", "1"});
+  ASSERT_EQ(hist_table.exit_code, 0) << hist_table.err;
+  EXPECT_NE(hist_table.out.find("BATCH"), std::string::npos);
+  EXPECT_NE(hist_table.out.find("(more"), std::string::npos) << hist_table.out;
+
+  const RunResult dev = cli({"devices", "--json"});
+  ASSERT_EQ(dev.exit_code, 0) << dev.err;
+  const json d = dev.out_json();
+  ASSERT_TRUE(d.is_object()) << dev.out;
+  ASSERT_EQ(d["devices"].size(), 1u);
+  EXPECT_EQ(d["devices"][0]["device_id"], "imu-07");
+}
+
+TEST_F(WithServer, RefusedUploadExitsWith4AndKeepsThePreviousCalibration) {
+  write_recording(dir / "good.csv", 23);
+  write_recording(dir / "planar.csv", 24, 600, sim::Trajectory::planar);
+  ASSERT_EQ(cli({"upload", "imu-2", (dir / "good.csv").string(), "--quiet"}).exit_code, 0);
+  const RunResult r = cli({"upload", "imu-2", (dir / "planar.csv").string()});
+  EXPECT_EQ(r.exit_code, 4) << r.out << r.err;
+  EXPECT_NE(r.out.find("REFUSED"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("why: "), std::string::npos) << r.out;
+  const json hist = cli({"history", "imu-2", "--json"}).out_json();
+  ASSERT_EQ(hist["items"].size(), 2u);
+  EXPECT_EQ(hist["items"][0]["accepted"], false);
+  const json cur = cli({"get", "imu-2", "--json"}).out_json();
+  EXPECT_EQ(cur["batch_id"], hist["items"][1]["batch_id"]);
+}
+
+TEST_F(WithServer, ServerErrorsAreOneLineWithExitStatus1) {
+  const RunResult none = cli({"get", "ghost"});
+  EXPECT_EQ(none.exit_code, 1);
+  expect_one_line_reason(none, "HTTP 404");
+  EXPECT_TRUE(none.out.empty());
+  const RunResult hist = cli({"drift", "ghost", "--json"});
+  EXPECT_NE(hist.exit_code, 0);
+  expect_one_line_reason(hist, "HTTP 404");
+  // A file the server refuses (too few samples): the problem's detail in one line.
+  write_all(dir / "tiny.csv", "1,2,3\n4,5,6\n7,8,9\n");
+  const RunResult tiny = cli({"upload", "imu-3", (dir / "tiny.csv").string()});
+  EXPECT_EQ(tiny.exit_code, 1) << tiny.out;
+  expect_one_line_reason(tiny, "HTTP 4");
+}
+
+TEST_F(WithServer, ServerAndTokenComeFromTheEnvironment) {
+  write_recording(dir / "a.csv", 25);
+  const RunResult up = run_cli({"upload", "env-dev", (dir / "a.csv").string(), "--json"}, dir,
+                               {{"MAGCAL_SERVER", server.base_url()}, {"MAGCAL_TOKEN", "t0k3n"}});
+  ASSERT_EQ(up.exit_code, 0) << up.err;
+  EXPECT_EQ(up.out_json()["device_id"], "env-dev");
+  // --server wins over the environment.
+  const RunResult get = run_cli({"get", "env-dev", "--server", server.base_url(), "--json"}, dir,
+                                {{"MAGCAL_SERVER", "http://127.0.0.1:1"}});
+  EXPECT_EQ(get.exit_code, 0) << get.err;
+}
+
+// apply DEVICE fetches the current calibration and calibrates noise-free readings onto the
+// sphere |v| = F (tolerance as in the offline test: 6× the ≈0.05 µT per-row calibration error).
+TEST_F(WithServer, ApplyWithDeviceUsesTheServersCalibration) {
+  const auto data = write_recording(dir / "a.csv", 26);
+  ASSERT_EQ(cli({"upload", "imu-4", (dir / "a.csv").string(), "--quiet"}).exit_code, 0);
+  write_all(dir / "clean.csv", wire::samples_to_csv(data.clean_raw));
+  const RunResult r = cli({"apply", "imu-4"}, dir / "clean.csv");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto rows = parse_rows(r.out);
+  ASSERT_EQ(rows.size(), data.clean_raw.size());
+  for (const auto& v : rows) ASSERT_NEAR(norm(v), data.true_field, 0.3);
+  // get --output writes the same calibration for offline use.
+  ASSERT_EQ(cli({"get", "imu-4", "--output", (dir / "cal.json").string(), "--quiet"}).exit_code, 0);
+  const RunResult off = run_cli({"apply", "--calibration", (dir / "cal.json").string()}, dir, {},
+                                dir / "clean.csv");
+  EXPECT_EQ(off.out, r.out);
+}
+
+TEST_F(WithServer, LargeUploadShowsProgressOnStderr) {
+  // ~1.3 MiB of CSV (over the 1 MiB progress threshold, under the 8 MiB body limit).
+  write_recording(dir / "big.csv", 27, 24000);
+  const RunResult r = cli({"upload", "imu-5", (dir / "big.csv").string()});
+  EXPECT_TRUE(r.exit_code == 0 || r.exit_code == 4) << r.err;
+  EXPECT_NE(r.err.find("uploading 100 %"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("24000 samples"), std::string::npos) << r.err;
+  const RunResult q = cli({"upload", "imu-5", (dir / "big.csv").string(), "--quiet"});
+  EXPECT_TRUE(q.err.empty()) << q.err;
+}
+
+// Issue 4 §4: a simulated device whose offset moves over time; the drift verdict must go from
+// stable to recalibrate. Sessions at t = 0, 0 (unchanged sensor), then the hard iron creeps
+// 1 µT per step along x. Each fit's offset 1σ ≈ σₙ·sqrt(3/N) = 0.4·sqrt(3/1000) ≈ 0.02 µT; the
+// drift floor is 0.1 % of F = 0.05 µT, so two calibrations differ by D² ≈ |Δb|²/(2·0.02² + 0.05²)
+// ≈ |Δb|²/0.0033: the unchanged pair stays below the 95 % bound with ≥ 95 % probability (fixed
+// seeds: deterministic), while a 1 µT step gives D² ≈ 300 ≫ 16.3.
+TEST_F(WithServer, DriftVerdictGoesFromStableToRecalibrate) {
+  if (!has_route("/v1/devices/{device_id}/drift"))
+    GTEST_SKIP() << "magcald has no GET /v1/devices/{device_id}/drift route yet (issue 4 §1)";
+  sim::DriftingDevice device;
+  device.velocity = {1.0, 0.0, 0.0};
+  sim::Options o;
+  o.samples = 1000;
+  o.seed = 300;
+  const std::vector<double> times{0, 0, 1, 2, 3};
+  const auto sessions = sim::simulate_sessions(device, o, times);
+  std::vector<std::string> verdicts;
+  for (std::size_t i = 0; i < sessions.size(); ++i) {
+    const auto path = dir / ("s" + std::to_string(i) + ".csv");
+    write_all(path, wire::samples_to_csv(sessions[i].raw));
+    const std::string when = "2026-12-0" + std::to_string(i + 1) + "T10:00:00Z";
+    const RunResult up = cli({"upload", "drifty", path.string(), "--recorded-at", when, "--json"});
+    ASSERT_EQ(up.exit_code, 0) << up.err;
+    const RunResult d = cli({"drift", "drifty", "--json"});
+    ASSERT_EQ(d.exit_code, 0) << d.err;
+    const json doc = d.out_json();
+    ASSERT_TRUE(doc.is_object()) << d.out;
+    EXPECT_EQ(doc["count"], i + 1);
+    verdicts.push_back(doc["verdict"].get<std::string>());
+  }
+  EXPECT_EQ(verdicts[1], "stable") << "two calibrations of an unchanged sensor";
+  EXPECT_EQ(verdicts.back(), "recalibrate");
+  const RunResult table = cli({"drift", "drifty"});
+  ASSERT_EQ(table.exit_code, 0) << table.err;
+  EXPECT_NE(table.out.find("verdict: recalibrate"), std::string::npos) << table.out;
+  EXPECT_NE(table.out.find("repeatability"), std::string::npos) << table.out;
+  const RunResult last2 = cli({"drift", "drifty", "--last", "2", "--json"});
+  ASSERT_EQ(last2.exit_code, 0) << last2.err;
+  EXPECT_EQ(last2.out_json()["count"], 2);
+}
+
+// Issue 4 §4: a suit upload of 12 devices, then the suit view says ready.
+TEST_F(WithServer, SuitOfTwelveDevicesPutUploadGet) {
+  if (!has_route("/v1/suits/{suit_id}") || !has_route("/v1/suits/{suit_id}/batches") ||
+      !has_route("/v1/suits/{suit_id}/calibration"))
+    GTEST_SKIP() << "magcald lacks a suit route (PUT /v1/suits/{suit_id}, POST "
+                    "/v1/suits/{suit_id}/batches or GET /v1/suits/{suit_id}/calibration; issue 4 §2)";
+  std::vector<std::string> put{"suit", "put", "suit-a"};
+  std::vector<std::string> upload{"suit", "upload", "suit-a"};
+  for (int i = 1; i <= 12; ++i) {
+    const std::string id = "imu-" + std::to_string(100 + i);
+    put.push_back(id + "=segment_" + std::to_string(i));
+    const auto path = dir / (id + ".csv");
+    write_recording(path, 400 + static_cast<std::uint64_t>(i), 400, sim::Trajectory::random_orientations,
+                    sim::random_device(400 + static_cast<std::uint64_t>(i)));
+    upload.push_back(id + "=" + path.string());
+  }
+  const RunResult p = cli(put);
+  ASSERT_EQ(p.exit_code, 0) << p.err;
+  EXPECT_NE(p.out.find("12 devices"), std::string::npos) << p.out;
+
+  const RunResult before = cli({"suit", "get", "suit-a", "--json"});
+  ASSERT_EQ(before.exit_code, 0) << before.err;
+  EXPECT_EQ(before.out_json()["ready"], false) << "nothing uploaded yet";
+
+  const RunResult members = cli({"suit", "get", "suit-a", "--members"});
+  ASSERT_EQ(members.exit_code, 0) << members.err;
+  EXPECT_NE(members.out.find("segment_12"), std::string::npos) << members.out;
+
+  upload.push_back("--recorded-at");
+  upload.push_back("2026-12-10T09:00:00Z");
+  const RunResult u = cli(upload);
+  ASSERT_EQ(u.exit_code, 0) << u.out << u.err;
+  EXPECT_NE(u.out.find("READY"), std::string::npos) << u.out;
+
+  const RunResult g = cli({"suit", "get", "suit-a", "--json"});
+  ASSERT_EQ(g.exit_code, 0) << g.err;
+  const json doc = g.out_json();
+  ASSERT_TRUE(doc.is_object()) << g.out;
+  EXPECT_EQ(doc["ready"], true);
+  EXPECT_EQ(doc["devices"].size(), 12u);
+  const RunResult table = cli({"suit", "get", "suit-a"});
+  EXPECT_NE(table.out.find("READY (12 of 12"), std::string::npos) << table.out;
+
+  const RunResult del = cli({"suit", "delete", "suit-a"});
+  EXPECT_EQ(del.exit_code, 0) << del.err;
+  const RunResult gone = cli({"suit", "get", "suit-a"});
+  EXPECT_EQ(gone.exit_code, 1);
+  expect_one_line_reason(gone, "HTTP 404");
+}
+
+}  // namespace
+}  // namespace magcal::clitest
