@@ -1,1 +1,42 @@
 # api/ — HTTP routes mapping requests to fit/ and storage/; api/json is the shared wire codec.
+#
+#   magcal_json  the wire codec (calibration document, sample parsers, RFC 3339); no httplib, so
+#                cli/ links it too.
+#   magcal_api   request parsing, problem mapping, route table, service logic (httplib-free TUs)
+#                plus http_server.cpp, the only TU that includes httplib.h.
+
+add_library(magcal_json json/src/wire.cpp)
+target_include_directories(magcal_json PUBLIC json/include)
+target_link_libraries(magcal_json PUBLIC magcal_fit nlohmann_json::nlohmann_json)
+
+# The OpenAPI document is embedded at build time so the binary is self-contained.
+set(MAGCAL_OPENAPI_SOURCE ${CMAKE_CURRENT_SOURCE_DIR}/openapi.json)
+set(MAGCAL_OPENAPI_CPP ${CMAKE_CURRENT_BINARY_DIR}/openapi_embedded.cpp)
+add_custom_command(
+  OUTPUT ${MAGCAL_OPENAPI_CPP}
+  COMMAND ${CMAKE_COMMAND} -DINPUT=${MAGCAL_OPENAPI_SOURCE} -DOUTPUT=${MAGCAL_OPENAPI_CPP}
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/embed.cmake
+  DEPENDS ${MAGCAL_OPENAPI_SOURCE} ${CMAKE_CURRENT_SOURCE_DIR}/embed.cmake
+  COMMENT "Embedding api/openapi.json")
+
+add_library(magcal_api
+  src/problem.cpp
+  src/requests.cpp
+  src/routes.cpp
+  src/metrics.cpp
+  src/calibration_cache.cpp
+  src/service.cpp
+  src/service_suits.cpp
+  src/http_server.cpp
+  ${MAGCAL_OPENAPI_CPP})
+target_include_directories(magcal_api PUBLIC include)
+target_link_libraries(magcal_api
+  PUBLIC magcal_json magcal_fit magcal_storage
+  PRIVATE PkgConfig::HTTPLIB Threads::Threads)
+target_compile_definitions(magcal_api PRIVATE
+  MAGCAL_OPENAPI_PATH="${MAGCAL_OPENAPI_SOURCE}")
+
+# Access control (magcal/auth.hpp), written separately; built when present.
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/auth/CMakeLists.txt)
+  add_subdirectory(auth)
+endif()

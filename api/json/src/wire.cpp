@@ -1,0 +1,601 @@
+// wire.cpp — the calibration JSON document, the sample parsers and RFC 3339 times.
+//
+// The codec is the single place where the wire shape of a calibration lives (docs/api-contract.md):
+// the server renders with it, the CLI and tests read with it. Three properties matter:
+//
+//   1. Round trips are exact. Doubles are written by nlohmann-json (shortest representation that
+//      parses back to the same double) and by std::to_chars for CSV; they are read by the JSON
+//      parser and std::from_chars (locale-independent, correctly rounded). A sample uploaded as
+//      text comes back bit-identical.
+//   2. Parsers are strict and bounded. A malformed line is named in the error, non-finite numbers
+//      are refused (CSV can spell "nan"/"inf"; JSON cannot, but 1e999 overflows to inf), and the
+//      CSV reader stops at `max_rows` instead of growing without limit.
+//   3. Errors are values (ParseError, nullopt + message), never exceptions: every nlohmann access
+//      below is preceded by a type check, so a hostile document cannot throw out of the codec.
+//
+// Times: RFC 3339 date-time, "YYYY-MM-DDTHH:MM:SS[.frac](Z|±HH:MM)". Lowercase 't'/'z' are
+// accepted (RFC 3339 §5.6 note); anything else — missing offset, single-digit fields, out-of-range
+// fields, trailing text — is refused. Fractions are kept to microseconds (digits beyond the sixth
+// are truncated: storage keeps integer µs).
+#include "magcal/wire.hpp"
+
+#include <charconv>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <limits>
+
+namespace magcal::wire {
+namespace {
+
+using nlohmann::json;
+
+// ---- calibration writing -------------------------------------------------------------------
+
+json vec_json(const Vec3& v) { return json::array({v[0], v[1], v[2]}); }
+
+json mat_json(const Mat3& m) { return json::array({vec_json(m[0]), vec_json(m[1]), vec_json(m[2])}); }
+
+json reasons_json(const std::vector<Reason>& reasons) {
+  json out = json::array();
+  for (Reason r : reasons) out.push_back(std::string(to_string(r)));
+  return out;
+}
+
+// ---- calibration reading: every accessor checks the type first ------------------------------
+
+bool read_number(const json& doc, const char* key, double* out, bool required, std::string* error) {
+  auto it = doc.find(key);
+  if (it == doc.end() || it->is_null()) {
+    if (required) *error = std::string("missing field '") + key + "'";
+    return !required;
+  }
+  if (!it->is_number()) {
+    *error = std::string("field '") + key + "' must be a number";
+    return false;
+  }
+  *out = it->get<double>();
+  return true;
+}
+
+bool read_vec(const json& value, Vec3* out) {
+  if (!value.is_array() || value.size() != 3) return false;
+  for (std::size_t i = 0; i < 3; ++i) {
+    if (!value[i].is_number()) return false;
+    (*out)[i] = value[i].get<double>();
+  }
+  return true;
+}
+
+bool read_vec_field(const json& doc, const char* key, Vec3* out, bool required, std::string* error) {
+  auto it = doc.find(key);
+  if (it == doc.end() || it->is_null()) {
+    if (required) *error = std::string("missing field '") + key + "'";
+    return !required;
+  }
+  if (!read_vec(*it, out)) {
+    *error = std::string("field '") + key + "' must be an array of 3 numbers";
+    return false;
+  }
+  return true;
+}
+
+bool read_mat_field(const json& doc, const char* key, Mat3* out, bool required, std::string* error) {
+  auto it = doc.find(key);
+  if (it == doc.end() || it->is_null()) {
+    if (required) *error = std::string("missing field '") + key + "'";
+    return !required;
+  }
+  bool ok = it->is_array() && it->size() == 3;
+  for (std::size_t r = 0; ok && r < 3; ++r) ok = read_vec((*it)[r], &(*out)[r]);
+  if (!ok) *error = std::string("field '") + key + "' must be a 3x3 array of numbers";
+  return ok;
+}
+
+template <class Int>
+bool read_int_array(const json& doc, const char* key, std::vector<Int>* out, std::string* error) {
+  auto it = doc.find(key);
+  if (it == doc.end() || it->is_null()) return true;
+  if (!it->is_array()) {
+    *error = std::string("field '") + key + "' must be an array of integers";
+    return false;
+  }
+  out->clear();
+  for (const json& v : *it) {
+    if (!v.is_number_integer() || (std::is_unsigned_v<Int> && v.get<int64_t>() < 0)) {
+      *error = std::string("field '") + key + "' must be an array of integers";
+      return false;
+    }
+    out->push_back(v.get<Int>());
+  }
+  return true;
+}
+
+bool read_strings(const json& doc, const char* key, std::vector<std::string>* out,
+                  std::string* error) {
+  auto it = doc.find(key);
+  if (it == doc.end() || it->is_null()) return true;
+  if (!it->is_array()) {
+    *error = std::string("field '") + key + "' must be an array of strings";
+    return false;
+  }
+  out->clear();
+  for (const json& v : *it) {
+    if (!v.is_string()) {
+      *error = std::string("field '") + key + "' must be an array of strings";
+      return false;
+    }
+    out->push_back(v.get<std::string>());
+  }
+  return true;
+}
+
+bool read_bool(const json& doc, const char* key, bool* out, std::string* error) {
+  auto it = doc.find(key);
+  if (it == doc.end() || it->is_null()) return true;
+  if (!it->is_boolean()) {
+    *error = std::string("field '") + key + "' must be a boolean";
+    return false;
+  }
+  *out = it->get<bool>();
+  return true;
+}
+
+bool read_model(const json& doc, const char* key, Model* out, bool required, std::string* error) {
+  auto it = doc.find(key);
+  if (it == doc.end() || it->is_null()) {
+    if (required) *error = std::string("missing field '") + key + "'";
+    return !required;
+  }
+  std::optional<Model> m = it->is_string() ? parse_model(it->get_ref<const std::string&>())
+                                           : std::nullopt;
+  if (!m) {
+    *error = std::string("field '") + key + "' must be one of auto, offset, diagonal, full";
+    return false;
+  }
+  *out = *m;
+  return true;
+}
+
+bool read_uncertainty(const json& doc, Uncertainty* out, std::string* error) {
+  auto it = doc.find("uncertainty");
+  if (it == doc.end() || it->is_null()) return true;
+  if (!it->is_object()) {
+    *error = "field 'uncertainty' must be an object";
+    return false;
+  }
+  return read_vec_field(*it, "offset_std", &out->offset_std, false, error) &&
+         read_vec_field(*it, "radii_std", &out->radii_std, false, error) &&
+         read_number(*it, "field_std", &out->field_std, false, error) &&
+         read_mat_field(*it, "offset_cov", &out->offset_cov, false, error);
+}
+
+bool read_coverage(const json& doc, Coverage* out, std::string* error) {
+  auto it = doc.find("coverage");
+  if (it == doc.end() || it->is_null()) return true;
+  if (!it->is_object()) {
+    *error = "field 'coverage' must be an object";
+    return false;
+  }
+  double cells = 0.0;
+  if (!read_number(*it, "fraction", &out->fraction, false, error) ||
+      !read_number(*it, "cells", &cells, false, error) ||
+      !read_int_array(*it, "empty_cells", &out->empty_cells, error) ||
+      !read_int_array(*it, "cell_counts", &out->cell_counts, error) ||
+      !read_vec_field(*it, "direction_eigenvalues", &out->direction_eigenvalues, false, error)) {
+    return false;
+  }
+  // Range-check before the cast: a double outside int's range is UB (found by tests/fuzz).
+  if (!(cells >= 0.0 && cells <= 1e6)) {
+    *error = "field 'coverage.cells' out of range";
+    return false;
+  }
+  out->cell_count = static_cast<int>(cells);
+  return true;
+}
+
+bool read_reasons(const json& doc, std::vector<Reason>* out, std::string* error) {
+  std::vector<std::string> names;
+  if (!read_strings(doc, "reasons", &names, error)) return false;
+  out->clear();
+  for (const std::string& name : names) {
+    std::optional<Reason> r = parse_reason(name);
+    if (!r) {
+      *error = "unknown reason '" + name + "'";
+      return false;
+    }
+    out->push_back(*r);
+  }
+  return true;
+}
+
+// ---- CSV -------------------------------------------------------------------------------------
+
+bool is_blank(std::string_view line) {
+  for (char c : line)
+    if (c != ' ' && c != '\t' && c != '\r') return false;
+  return true;
+}
+
+std::string_view trim(std::string_view s) {
+  while (!s.empty() && (s.front() == ' ' || s.front() == '\t' || s.front() == '\r')) s.remove_prefix(1);
+  while (!s.empty() && (s.back() == ' ' || s.back() == '\t' || s.back() == '\r')) s.remove_suffix(1);
+  return s;
+}
+
+// Splits one line into fields. With ',' or ';' present those separate (surrounding blanks
+// trimmed, so "1, 2, 3" works); otherwise runs of tabs/spaces separate ("1 2 3", "1\t2\t3").
+// Returns false when the line does not have exactly three non-empty fields.
+bool split_fields(std::string_view line, std::string_view fields[3]) {
+  line = trim(line);
+  const bool explicit_sep = line.find_first_of(",;") != std::string_view::npos;
+  std::size_t n = 0;
+  std::size_t pos = 0;
+  while (pos <= line.size()) {
+    std::size_t end = explicit_sep ? line.find_first_of(",;", pos) : line.find_first_of(" \t", pos);
+    if (end == std::string_view::npos) end = line.size();
+    std::string_view field = trim(line.substr(pos, end - pos));
+    if (field.empty()) return false;
+    if (n == 3) return false;
+    fields[n++] = field;
+    pos = end + 1;
+    if (!explicit_sep)
+      while (pos < line.size() && (line[pos] == ' ' || line[pos] == '\t')) ++pos;
+    if (end == line.size()) break;
+  }
+  return n == 3;
+}
+
+enum class NumberParse { ok, not_a_number };
+
+// from_chars does not take a leading '+'; RFC 4180-ish files sometimes carry one.
+NumberParse parse_double(std::string_view text, double* out) {
+  if (text.size() > 1 && text.front() == '+' && text[1] != '-' && text[1] != '+') text.remove_prefix(1);
+  const char* first = text.data();
+  const char* last = text.data() + text.size();
+  auto [ptr, ec] = std::from_chars(first, last, *out);
+  if (ptr != last) return NumberParse::not_a_number;
+  if (ec == std::errc::result_out_of_range) {
+    // from_chars leaves *out untouched on overflow and underflow; strtod (C locale: we never call
+    // setlocale) tells them apart: ±HUGE_VAL → refused later as non-finite, tiny → 0 or subnormal.
+    std::string copy(text);
+    *out = std::strtod(copy.c_str(), nullptr);
+    if (std::fabs(*out) == HUGE_VAL) *out = std::copysign(std::numeric_limits<double>::infinity(), *out);
+    return NumberParse::ok;
+  }
+  if (ec != std::errc()) return NumberParse::not_a_number;
+  return NumberParse::ok;
+}
+
+const char* axis_name(std::size_t i) { return i == 0 ? "x" : i == 1 ? "y" : "z"; }
+
+// ---- time ------------------------------------------------------------------------------------
+
+constexpr int64_t kMicrosPerSecond = 1'000'000;
+constexpr int64_t kSecondsPerDay = 86'400;
+
+// Days since 1970-01-01 of a proleptic Gregorian date (H. Hinnant's days_from_civil).
+int64_t days_from_civil(int64_t y, unsigned m, unsigned d) {
+  y -= m <= 2;
+  const int64_t era = (y >= 0 ? y : y - 399) / 400;
+  const unsigned yoe = static_cast<unsigned>(y - era * 400);
+  const unsigned doy = (153 * (m + (m > 2 ? -3 : 9)) + 2) / 5 + d - 1;
+  const unsigned doe = yoe * 365 + yoe / 4 - yoe / 100 + doy;
+  return era * 146097 + static_cast<int64_t>(doe) - 719468;
+}
+
+void civil_from_days(int64_t z, int64_t* y, unsigned* m, unsigned* d) {
+  z += 719468;
+  const int64_t era = (z >= 0 ? z : z - 146096) / 146097;
+  const unsigned doe = static_cast<unsigned>(z - era * 146097);
+  const unsigned yoe = (doe - doe / 1460 + doe / 36524 - doe / 146096) / 365;
+  const unsigned doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+  const unsigned mp = (5 * doy + 2) / 153;
+  *d = doy - (153 * mp + 2) / 5 + 1;
+  *m = mp < 10 ? mp + 3 : mp - 9;
+  *y = static_cast<int64_t>(yoe) + era * 400 + (*m <= 2);
+}
+
+bool is_leap(int64_t y) { return (y % 4 == 0 && y % 100 != 0) || y % 400 == 0; }
+
+unsigned days_in_month(int64_t y, unsigned m) {
+  static constexpr unsigned kDays[12] = {31, 28, 31, 30, 31, 30, 31, 31, 30, 31, 30, 31};
+  return m == 2 && is_leap(y) ? 29 : kDays[m - 1];
+}
+
+// Reads exactly `n` decimal digits at text[*pos].
+bool digits(std::string_view text, std::size_t* pos, std::size_t n, int* out) {
+  if (*pos + n > text.size()) return false;
+  int v = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    char c = text[*pos + i];
+    if (c < '0' || c > '9') return false;
+    v = v * 10 + (c - '0');
+  }
+  *pos += n;
+  *out = v;
+  return true;
+}
+
+bool expect(std::string_view text, std::size_t* pos, char a, char b = '\0') {
+  if (*pos >= text.size()) return false;
+  char c = text[*pos];
+  if (c != a && (b == '\0' || c != b)) return false;
+  ++*pos;
+  return true;
+}
+
+}  // namespace
+
+// ---- calibration document --------------------------------------------------------------------
+
+nlohmann::json to_json(const Calibration& c) {
+  json doc = json::object();
+  doc["model"] = std::string(to_string(c.model));
+  doc["requested_model"] = std::string(to_string(c.requested_model));
+  doc["model_reason"] = c.model_reason;
+  doc["unit"] = std::string(to_string(c.unit));
+  doc["offset"] = vec_json(c.offset);
+  doc["soft_iron"] = mat_json(c.soft_iron);
+  doc["field_strength"] = c.field_strength;
+  doc["radii"] = vec_json(c.radii);
+  doc["axes"] = mat_json(c.axes);
+  doc["rmse"] = c.rmse;
+  doc["rmse_pct"] = c.rmse_pct;
+  doc["uncertainty"] = {{"offset_std", vec_json(c.uncertainty.offset_std)},
+                        {"radii_std", vec_json(c.uncertainty.radii_std)},
+                        {"field_std", c.uncertainty.field_std},
+                        {"offset_cov", mat_json(c.uncertainty.offset_cov)}};
+  doc["coverage"] = {{"fraction", c.coverage.fraction},
+                     {"cells", c.coverage.cell_count},
+                     {"empty_cells", c.coverage.empty_cells},
+                     {"cell_counts", c.coverage.cell_counts},
+                     {"direction_eigenvalues", vec_json(c.coverage.direction_eigenvalues)}};
+  doc["samples"] = c.samples;
+  doc["samples_used"] = c.samples_used;
+  doc["outliers"] = c.outliers;
+  doc["iterations"] = c.iterations;
+  doc["converged"] = c.converged;
+  doc["accepted"] = c.accepted;
+  doc["reasons"] = reasons_json(c.reasons);
+  doc["notes"] = c.notes;
+  return doc;
+}
+
+std::optional<Calibration> calibration_from_json(const nlohmann::json& doc, std::string* error) {
+  std::string scratch;
+  if (error == nullptr) error = &scratch;
+  if (!doc.is_object()) {
+    *error = "calibration must be a JSON object";
+    return std::nullopt;
+  }
+  Calibration c;
+  auto unit_it = doc.find("unit");
+  std::optional<Unit> unit;
+  if (unit_it != doc.end() && unit_it->is_string()) unit = parse_unit(unit_it->get_ref<const std::string&>());
+  if (!unit) {
+    *error = "field 'unit' must be one of uT, nT, mG, G, counts";
+    return std::nullopt;
+  }
+  c.unit = *unit;
+  auto reason_it = doc.find("model_reason");
+  if (reason_it != doc.end() && reason_it->is_string()) c.model_reason = reason_it->get<std::string>();
+  double samples = 0, samples_used = 0, iterations = 0;
+  const bool ok =
+      read_model(doc, "model", &c.model, true, error) &&
+      (c.model != Model::automatic || (*error = "field 'model' must be offset, diagonal or full", false)) &&
+      read_model(doc, "requested_model", &c.requested_model, false, error) &&
+      read_vec_field(doc, "offset", &c.offset, true, error) &&
+      read_mat_field(doc, "soft_iron", &c.soft_iron, true, error) &&
+      read_number(doc, "field_strength", &c.field_strength, true, error) &&
+      read_vec_field(doc, "radii", &c.radii, false, error) &&
+      read_mat_field(doc, "axes", &c.axes, false, error) &&
+      read_number(doc, "rmse", &c.rmse, false, error) &&
+      read_number(doc, "rmse_pct", &c.rmse_pct, false, error) &&
+      read_uncertainty(doc, &c.uncertainty, error) && read_coverage(doc, &c.coverage, error) &&
+      read_number(doc, "samples", &samples, false, error) &&
+      read_number(doc, "samples_used", &samples_used, false, error) &&
+      read_int_array(doc, "outliers", &c.outliers, error) &&
+      read_number(doc, "iterations", &iterations, false, error) &&
+      read_bool(doc, "converged", &c.converged, error) &&
+      read_bool(doc, "accepted", &c.accepted, error) && read_reasons(doc, &c.reasons, error) &&
+      read_strings(doc, "notes", &c.notes, error);
+  if (!ok) return std::nullopt;
+  if (samples < 0 || samples_used < 0) {
+    *error = "sample counts must not be negative";
+    return std::nullopt;
+  }
+  c.samples = static_cast<std::size_t>(samples);
+  c.samples_used = static_cast<std::size_t>(samples_used);
+  c.iterations = static_cast<int>(iterations);
+  return c;
+}
+
+// ---- samples ---------------------------------------------------------------------------------
+
+std::variant<std::vector<Vec3>, ParseError> samples_from_json(const nlohmann::json& array) {
+  if (!array.is_array()) return ParseError{"malformed-body", "'samples' must be an array of [x, y, z] arrays"};
+  std::vector<Vec3> out;
+  out.reserve(array.size());
+  for (std::size_t i = 0; i < array.size(); ++i) {
+    const json& row = array[i];
+    if (!row.is_array() || row.size() != 3) {
+      return ParseError{"invalid-samples", "sample " + std::to_string(i) + " is not an array of 3 numbers"};
+    }
+    Vec3 v{};
+    for (std::size_t k = 0; k < 3; ++k) {
+      if (!row[k].is_number()) {
+        return ParseError{"invalid-samples",
+                          "sample " + std::to_string(i) + " has a non-number " + axis_name(k)};
+      }
+      v[k] = row[k].get<double>();
+      if (!std::isfinite(v[k])) {
+        return ParseError{"invalid-samples",
+                          "sample " + std::to_string(i) + " has a non-finite " + axis_name(k)};
+      }
+    }
+    out.push_back(v);
+  }
+  return out;
+}
+
+std::variant<std::vector<Vec3>, ParseError> samples_from_csv(std::string_view text,
+                                                             std::size_t max_rows) {
+  std::vector<Vec3> out;
+  std::size_t line_no = 0;
+  bool first_content_line = true;
+  std::size_t pos = 0;
+  while (pos < text.size()) {
+    std::size_t end = text.find('\n', pos);
+    if (end == std::string_view::npos) end = text.size();
+    std::string_view line = text.substr(pos, end - pos);
+    pos = end + 1;
+    ++line_no;
+    if (is_blank(line)) continue;
+    const std::string where = "line " + std::to_string(line_no);
+    std::string_view fields[3];
+    if (!split_fields(line, fields)) {
+      return ParseError{"malformed-body", where + " does not have exactly 3 fields (x,y,z)"};
+    }
+    Vec3 v{};
+    bool numeric = true;
+    std::size_t bad_axis = 0;
+    for (std::size_t k = 0; k < 3 && numeric; ++k) {
+      if (parse_double(fields[k], &v[k]) != NumberParse::ok) {
+        numeric = false;
+        bad_axis = k;
+      }
+    }
+    const bool header_allowed = first_content_line;
+    first_content_line = false;
+    if (!numeric) {
+      if (header_allowed) continue;  // a header line such as "x,y,z" or "mx;my;mz"
+      return ParseError{"malformed-body",
+                        where + ": " + axis_name(bad_axis) + " is not a number"};
+    }
+    for (std::size_t k = 0; k < 3; ++k) {
+      if (!std::isfinite(v[k])) {
+        return ParseError{"invalid-samples", where + " has a non-finite " + std::string(axis_name(k))};
+      }
+    }
+    if (out.size() >= max_rows) {
+      return ParseError{"payload-too-large", "more than " + std::to_string(max_rows) + " sample rows"};
+    }
+    out.push_back(v);
+  }
+  return out;
+}
+
+std::string samples_to_csv(const std::vector<Vec3>& samples) {
+  std::string out = "x,y,z\n";
+  // Shortest round-trip form of a double is at most 24 characters ("-2.2250738585072014e-308").
+  constexpr std::size_t kMaxDoubleChars = 32;
+  out.reserve(out.size() + samples.size() * (3 * kMaxDoubleChars / 2));
+  char buf[3 * kMaxDoubleChars + 4];
+  for (const Vec3& s : samples) {
+    char* p = buf;
+    char* end = buf + sizeof buf;
+    for (std::size_t k = 0; k < 3; ++k) {
+      p = std::to_chars(p, end, s[k]).ptr;
+      *p++ = k < 2 ? ',' : '\n';
+    }
+    out.append(buf, static_cast<std::size_t>(p - buf));
+  }
+  return out;
+}
+
+// ---- time ------------------------------------------------------------------------------------
+
+std::optional<int64_t> parse_rfc3339(std::string_view text) {
+  std::size_t pos = 0;
+  int year = 0, month = 0, day = 0, hour = 0, minute = 0, second = 0;
+  if (!digits(text, &pos, 4, &year) || !expect(text, &pos, '-') || !digits(text, &pos, 2, &month) ||
+      !expect(text, &pos, '-') || !digits(text, &pos, 2, &day) || !expect(text, &pos, 'T', 't') ||
+      !digits(text, &pos, 2, &hour) || !expect(text, &pos, ':') || !digits(text, &pos, 2, &minute) ||
+      !expect(text, &pos, ':') || !digits(text, &pos, 2, &second)) {
+    return std::nullopt;
+  }
+  if (month < 1 || month > 12 || day < 1 ||
+      static_cast<unsigned>(day) > days_in_month(year, static_cast<unsigned>(month)) || hour > 23 ||
+      minute > 59 || second > 60) {  // 60: a leap second, RFC 3339 §5.7
+    return std::nullopt;
+  }
+  int64_t fraction_us = 0;
+  if (pos < text.size() && text[pos] == '.') {
+    ++pos;
+    std::size_t n = 0;
+    int64_t scale = 100'000;
+    while (pos < text.size() && text[pos] >= '0' && text[pos] <= '9') {
+      fraction_us += (text[pos] - '0') * scale;  // digits past µs: scale 0, truncated
+      scale /= 10;
+      ++pos;
+      ++n;
+    }
+    if (n == 0) return std::nullopt;
+  }
+  int64_t offset_s = 0;
+  if (pos < text.size() && (text[pos] == 'Z' || text[pos] == 'z')) {
+    ++pos;
+  } else if (pos < text.size() && (text[pos] == '+' || text[pos] == '-')) {
+    const int sign = text[pos] == '-' ? -1 : 1;
+    ++pos;
+    int oh, om;
+    if (!digits(text, &pos, 2, &oh) || !expect(text, &pos, ':') || !digits(text, &pos, 2, &om) ||
+        oh > 23 || om > 59) {
+      return std::nullopt;
+    }
+    offset_s = sign * (oh * 3600 + om * 60);
+  } else {
+    return std::nullopt;
+  }
+  if (pos != text.size()) return std::nullopt;
+  const int64_t days = days_from_civil(year, static_cast<unsigned>(month), static_cast<unsigned>(day));
+  const int64_t seconds = days * kSecondsPerDay + hour * 3600 + minute * 60 + second - offset_s;
+  // An offset can carry 0000-01-01 or 9999-12-31 outside the four-digit years format_rfc3339
+  // can write back; refuse those (found by tests/fuzz: the time would not round-trip).
+  constexpr int64_t kFirstSecond = -62'167'219'200;  // 0000-01-01T00:00:00Z
+  constexpr int64_t kLastSecond = 253'402'300'799;   // 9999-12-31T23:59:59Z
+  if (seconds < kFirstSecond || seconds > kLastSecond) return std::nullopt;
+  return seconds * kMicrosPerSecond + fraction_us;
+}
+
+std::string format_rfc3339(int64_t micros) {
+  int64_t seconds = micros / kMicrosPerSecond;
+  int64_t frac = micros % kMicrosPerSecond;
+  if (frac < 0) {
+    frac += kMicrosPerSecond;
+    --seconds;
+  }
+  int64_t days = seconds / kSecondsPerDay;
+  int64_t sod = seconds % kSecondsPerDay;
+  if (sod < 0) {
+    sod += kSecondsPerDay;
+    --days;
+  }
+  int64_t y;
+  unsigned m, d;
+  civil_from_days(days, &y, &m, &d);
+  char buf[48];
+  int n = std::snprintf(buf, sizeof buf, "%04lld-%02u-%02uT%02lld:%02lld:%02lld",
+                        static_cast<long long>(y), m, d, static_cast<long long>(sod / 3600),
+                        static_cast<long long>(sod / 60 % 60), static_cast<long long>(sod % 60));
+  if (frac != 0) n += std::snprintf(buf + n, sizeof buf - n, ".%06lld", static_cast<long long>(frac));
+  std::snprintf(buf + n, sizeof buf - n, "Z");
+  return buf;
+}
+
+// ---- identifiers -----------------------------------------------------------------------------
+
+bool valid_id(std::string_view id) {
+  constexpr std::size_t kMaxIdLength = 64;  // fits URLs, log lines and SQLite keys comfortably
+  if (id.empty() || id.size() > kMaxIdLength) return false;
+  for (char c : id) {
+    const bool ok = (c >= 'A' && c <= 'Z') || (c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') ||
+                    c == '.' || c == '_' || c == ':' || c == '-';
+    if (!ok) return false;
+  }
+  return true;
+}
+
+}  // namespace magcal::wire

@@ -1,0 +1,367 @@
+// http_server.cpp — cpp-httplib 0.11.4 glue. The only translation unit that includes httplib.h
+// (and it includes nothing of Eigen: see the top CMakeLists for why the two must stay apart).
+//
+// Request life on one pool thread:
+//   pre-routing   request id; refuse bodies httplib would not bound (chunked, compressed,
+//                 length missing or over the limit) before a byte of body is read, and close
+//                 that connection (the unread body would otherwise be parsed as the next request);
+//   dispatch      one catch-all handler per method: route table match → 404 / 405 + Allow /
+//                 access hook / Service::handle(); GET paths outside the API → dashboard files;
+//   error handler gives every bodyless ≥ 400 response (httplib's own, too) a problem body;
+//   exception     500 problem, headers reset: nothing of the exception reaches the client;
+//   logger        one JSON line on stderr, and the metrics — after the response is written.
+// Per-request state that httplib has no slot for (start time, id, route template) lives in a
+// thread_local: httplib runs a request's pre-routing, handler and logger on the same thread.
+#include "magcal/api/http_server.hpp"
+
+#include <httplib.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <random>
+#include <sstream>
+
+#include "magcal/api/metrics.hpp"
+#include "magcal/api/service.hpp"
+#include "magcal/wire.hpp"
+
+namespace magcal::api {
+namespace {
+
+namespace fs = std::filesystem;
+
+// Longest X-Request-ID honoured; longer (or odd characters) → a generated id instead, so log
+// lines and headers never carry client junk.
+constexpr std::size_t kMaxRequestIdLength = 128;
+// Largest static file served (the dashboard bundle is well under 1 MB; issue 6).
+constexpr std::uintmax_t kMaxStaticFileBytes = 16u << 20;
+
+struct RequestContext {
+  bool active = false;
+  std::chrono::steady_clock::time_point start;
+  std::string request_id;
+  std::string_view route = "unmatched";
+};
+thread_local RequestContext g_context;
+
+bool sane_request_id(std::string_view id) {
+  if (id.empty() || id.size() > kMaxRequestIdLength) return false;
+  for (char c : id) {
+    const bool ok = (c >= 'A' && c <= 'Z') || (c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') ||
+                    c == '-' || c == '_' || c == '.' || c == ':' || c == '/' || c == '+' || c == '=';
+    if (!ok) return false;
+  }
+  return true;
+}
+
+std::string generate_request_id() {
+  thread_local std::mt19937_64 rng{std::random_device{}() ^
+                                   std::hash<std::thread::id>{}(std::this_thread::get_id())};
+  char buf[17];
+  std::snprintf(buf, sizeof buf, "%016llx", static_cast<unsigned long long>(rng()));
+  return buf;
+}
+
+void begin_request(const httplib::Request& req) {
+  g_context.active = true;
+  g_context.start = std::chrono::steady_clock::now();
+  g_context.route = "unmatched";
+  std::string given = req.get_header_value("X-Request-ID");
+  g_context.request_id = sane_request_id(given) ? given : generate_request_id();
+}
+
+void set_problem(httplib::Response& res, const Problem& problem, const httplib::Request& req) {
+  res.status = problem.status;
+  res.set_content(render_problem(problem, req.path, g_context.request_id), "application/problem+json");
+}
+
+bool is_api_path(std::string_view path) {
+  return path == "/v1" || path.rfind("/v1/", 0) == 0 || path == "/healthz" || path == "/readyz" ||
+         path == "/metrics";
+}
+
+std::string content_type_for(const fs::path& file) {
+  const std::string ext = file.extension().string();
+  if (ext == ".html") return "text/html; charset=utf-8";
+  if (ext == ".js" || ext == ".mjs") return "text/javascript; charset=utf-8";
+  if (ext == ".css") return "text/css; charset=utf-8";
+  if (ext == ".json" || ext == ".map") return "application/json";
+  if (ext == ".svg") return "image/svg+xml";
+  if (ext == ".png") return "image/png";
+  if (ext == ".jpg" || ext == ".jpeg") return "image/jpeg";
+  if (ext == ".ico") return "image/x-icon";
+  if (ext == ".woff2") return "font/woff2";
+  if (ext == ".woff") return "font/woff";
+  if (ext == ".txt") return "text/plain; charset=utf-8";
+  if (ext == ".wasm") return "application/wasm";
+  return "application/octet-stream";
+}
+
+constexpr const char* kNoDashboardPage =
+    "<!doctype html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>magcald</title></head>\n"
+    "<body><h1>magcald</h1><p>The dashboard is not built (no index.html under the web root). "
+    "Build it into web/dist, or point <code>--web-root</code> / <code>MAGCAL_WEB_ROOT</code> at it.</p>\n"
+    "<p>The API is at <a href=\"/v1/openapi.json\">/v1/openapi.json</a>.</p></body></html>\n";
+
+}  // namespace
+
+struct HttpServer::Impl {
+  Impl(Service& s, Metrics& m, HttpOptions o) : service(s), metrics(m), options(std::move(o)) {}
+
+  Service& service;
+  Metrics& metrics;
+  HttpOptions options;
+  httplib::Server server;
+
+  void configure();
+  httplib::Server::HandlerResponse pre_routing(const httplib::Request& req, httplib::Response& res);
+  void dispatch(const httplib::Request& req, httplib::Response& res);
+  void serve_static(const httplib::Request& req, httplib::Response& res);
+  void write_reply(const httplib::Request& req, httplib::Response& res, Reply reply);
+  void log(const httplib::Request& req, const httplib::Response& res);
+};
+
+void HttpServer::Impl::configure() {
+  const int threads = std::max(1, options.threads);
+  server.new_task_queue = [threads] { return new httplib::ThreadPool(static_cast<size_t>(threads)); };
+  server.set_read_timeout(options.read_timeout_s, 0);
+  server.set_write_timeout(options.write_timeout_s, 0);
+  server.set_keep_alive_timeout(options.keep_alive_timeout_s);
+  server.set_keep_alive_max_count(static_cast<size_t>(std::max(1, options.keep_alive_max_count)));
+  server.set_payload_max_length(options.max_body_bytes);
+  // Headers and body go out in separate writes: without TCP_NODELAY, Nagle + delayed ACK add
+  // ~40 ms to every keep-alive response.
+  server.set_tcp_nodelay(true);
+
+  server.set_pre_routing_handler(
+      [this](const httplib::Request& req, httplib::Response& res) { return pre_routing(req, res); });
+  auto handler = [this](const httplib::Request& req, httplib::Response& res) { dispatch(req, res); };
+  server.Get(".*", handler);
+  server.Post(".*", handler);
+  server.Put(".*", handler);
+  server.Patch(".*", handler);
+  server.Delete(".*", handler);
+  server.Options(".*", handler);
+
+  server.set_exception_handler([](const httplib::Request& req, httplib::Response& res, std::exception_ptr ep) {
+    std::string what = "unknown exception";
+    try {
+      if (ep) std::rethrow_exception(ep);
+    } catch (const std::exception& e) {
+      what = e.what();
+    } catch (...) {
+    }
+    // Internal log only; the client gets a fixed sentence and no extra headers.
+    std::string line = "{\"event\":\"exception\",\"request_id\":\"" + g_context.request_id +
+                       "\",\"type\":\"handler\"}\n";
+    ssize_t ignored = ::write(STDERR_FILENO, line.data(), line.size());
+    (void)ignored;
+    (void)what;
+    res.headers.clear();
+    res.set_header("X-Request-ID", g_context.request_id);
+    set_problem(res, {500, "internal", "internal error; the request id identifies it in the server log"}, req);
+  });
+
+  server.set_error_handler(httplib::Server::HandlerWithResponse([](const httplib::Request& req, httplib::Response& res) {
+    if (!g_context.active) begin_request(req);  // httplib refused the request before pre-routing
+    if (!res.has_header("X-Request-ID")) res.set_header("X-Request-ID", g_context.request_id);
+    if (!res.body.empty()) return httplib::Server::HandlerResponse::Unhandled;
+    set_problem(res, problem_for_status(res.status), req);
+    return httplib::Server::HandlerResponse::Handled;
+  }));
+
+  server.set_logger([this](const httplib::Request& req, const httplib::Response& res) { log(req, res); });
+}
+
+httplib::Server::HandlerResponse HttpServer::Impl::pre_routing(const httplib::Request& req,
+                                                               httplib::Response& res) {
+  begin_request(req);
+  res.set_header("X-Request-ID", g_context.request_id);
+  auto refuse = [&](Problem problem) {
+    set_problem(res, problem, req);
+    // The body was not read: close, or its bytes would be taken for the next request.
+    res.set_header("Connection", "close");
+    return httplib::Server::HandlerResponse::Handled;
+  };
+  if (req.has_header("Transfer-Encoding"))
+    return refuse({411, "length-required", "chunked or other transfer encodings are not accepted; send a Content-Length"});
+  if (req.has_header("Content-Encoding")) {
+    const std::string enc = req.get_header_value("Content-Encoding");
+    if (enc != "identity")
+      return refuse({415, "unsupported-encoding", "compressed request bodies (Content-Encoding) are not accepted"});
+  }
+  const bool body_method = req.method == "POST" || req.method == "PUT" || req.method == "PATCH";
+  if (!req.has_header("Content-Length")) {
+    if (body_method) return refuse({411, "length-required", "a request body needs a Content-Length"});
+    return httplib::Server::HandlerResponse::Unhandled;
+  }
+  std::optional<int64_t> length = parse_integer(req.get_header_value("Content-Length"));
+  if (!length || *length < 0 || req.get_header_value_count("Content-Length") != 1)
+    return refuse({400, "malformed-body", "Content-Length is not a single non-negative integer"});
+  if (static_cast<uint64_t>(*length) > options.max_body_bytes)
+    return refuse({413, "payload-too-large",
+                   "the body is larger than the limit of " + std::to_string(options.max_body_bytes) + " bytes"});
+  return httplib::Server::HandlerResponse::Unhandled;
+}
+
+void HttpServer::Impl::dispatch(const httplib::Request& req, httplib::Response& res) {
+  RouteMatch match = match_route(req.method, req.path);
+  if (match.route == nullptr) {
+    if (!match.allowed.empty()) {
+      g_context.route = match.path_template;
+      std::string allow;
+      for (std::string_view m : match.allowed) {
+        if (!allow.empty()) allow += ", ";
+        allow += m;
+        if (m == "GET") allow += ", HEAD";
+      }
+      res.set_header("Allow", allow);
+      if (req.method == "OPTIONS") {
+        res.status = 204;
+        return;
+      }
+      set_problem(res, {405, "method-not-allowed", req.method + " is not allowed here; allowed: " + allow}, req);
+      return;
+    }
+    if ((req.method == "GET" || req.method == "HEAD") && !is_api_path(req.path)) {
+      g_context.route = "static";
+      serve_static(req, res);
+      return;
+    }
+    set_problem(res, {404, "not-found", "no such route"}, req);
+    return;
+  }
+  g_context.route = match.route->path;
+  if (options.authorize) {
+    if (std::optional<Problem> refused = options.authorize(match.route->access, req.get_header_value("Authorization"))) {
+      set_problem(res, *refused, req);
+      return;
+    }
+  }
+  const std::string content_type = req.get_header_value("Content-Type");
+  const std::string accept = req.get_header_value("Accept");
+  const std::string if_none_match = req.get_header_value("If-None-Match");
+  ApiRequest request;
+  request.method = req.method;
+  request.path = req.path;
+  request.query = &req.params;
+  request.body = req.body;
+  request.content_type = content_type;
+  request.accept = accept;
+  request.if_none_match = if_none_match;
+  request.params = std::move(match.params);
+  write_reply(req, res, service.handle(*match.route, request));
+}
+
+void HttpServer::Impl::write_reply(const httplib::Request& req, httplib::Response& res, Reply reply) {
+  for (auto& [name, value] : reply.headers) res.set_header(name, value);
+  if (reply.problem) {
+    set_problem(res, *reply.problem, req);
+    return;
+  }
+  res.status = reply.status;
+  if (reply.status == 204 || reply.status == 304) return;
+  res.set_content(std::move(reply.body), reply.content_type.c_str());
+}
+
+void HttpServer::Impl::serve_static(const httplib::Request& req, httplib::Response& res) {
+  const fs::path root = options.web_root;
+  std::error_code ec;
+  const bool have_dashboard = !root.empty() && fs::is_regular_file(root / "index.html", ec);
+  if (!have_dashboard) {
+    if (req.path == "/" || req.path == "/index.html") {
+      res.set_header("Cache-Control", "no-cache");
+      res.set_content(kNoDashboardPage, "text/html; charset=utf-8");
+      return;
+    }
+    set_problem(res, {404, "not-found", "no such route"}, req);
+    return;
+  }
+  std::string rel = req.path == "/" ? "/index.html" : req.path;
+  // Refuse anything that could step outside the web root before touching the file system.
+  if (rel.find("..") != std::string::npos || rel.find('\\') != std::string::npos ||
+      rel.find('\0') != std::string::npos || rel.find("//") != std::string::npos) {
+    set_problem(res, {404, "not-found", "no such file"}, req);
+    return;
+  }
+  fs::path file = root / fs::path(rel.substr(1));
+  if (fs::is_directory(file, ec)) file /= "index.html";
+  const fs::path canonical_root = fs::weakly_canonical(root, ec);
+  const fs::path canonical_file = fs::weakly_canonical(file, ec);
+  const std::string prefix = canonical_root.string() + "/";
+  if (ec || canonical_file.string().rfind(prefix, 0) != 0 || !fs::is_regular_file(canonical_file, ec) ||
+      fs::file_size(canonical_file, ec) > kMaxStaticFileBytes) {
+    set_problem(res, {404, "not-found", "no such file"}, req);
+    return;
+  }
+  std::ifstream in(canonical_file, std::ios::binary);
+  std::ostringstream content;
+  content << in.rdbuf();
+  // index.html is revalidated every time; Vite's hashed assets never change under one name.
+  const bool hashed_asset = rel.rfind("/assets/", 0) == 0;
+  res.set_header("Cache-Control", hashed_asset ? "public, max-age=31536000, immutable" : "no-cache");
+  res.set_header("X-Content-Type-Options", "nosniff");
+  res.set_content(content.str(), content_type_for(canonical_file).c_str());
+}
+
+void HttpServer::Impl::log(const httplib::Request& req, const httplib::Response& res) {
+  if (!g_context.active) begin_request(req);
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - g_context.start).count();
+  // Route templates and method names are bounded sets: safe as metric labels.
+  const std::string_view method = req.method.empty() ? std::string_view("-") : std::string_view(req.method);
+  metrics.observe_request(g_context.route, method.size() > 8 ? "other" : method, res.status, seconds);
+  if (options.access_log) {
+    const std::string time = wire::format_rfc3339(
+        std::chrono::duration_cast<std::chrono::microseconds>(std::chrono::system_clock::now().time_since_epoch())
+            .count());
+    // Every interpolated string is from a safe alphabet (request ids are checked, methods are
+    // httplib's fixed set, routes are our templates, remote is an IP): no escaping needed.
+    char line[512];
+    const int n = std::snprintf(
+        line, sizeof line,
+        "{\"time\":\"%s\",\"request_id\":\"%s\",\"remote\":\"%s\",\"method\":\"%.*s\",\"route\":\"%.*s\","
+        "\"status\":%d,\"duration_ms\":%.3f,\"bytes\":%zu}\n",
+        time.c_str(), g_context.request_id.c_str(), sane_request_id(req.remote_addr) ? req.remote_addr.c_str() : "-",
+        static_cast<int>(std::min<std::size_t>(method.size(), 8)), method.data(),
+        static_cast<int>(g_context.route.size()), g_context.route.data(), res.status, seconds * 1e3,
+        res.body.size());
+    if (n > 0) {
+      ssize_t ignored = ::write(STDERR_FILENO, line, static_cast<std::size_t>(std::min<int>(n, sizeof line - 1)));
+      (void)ignored;
+    }
+  }
+  g_context.active = false;
+}
+
+HttpServer::HttpServer(Service& service, Metrics& metrics, HttpOptions options)
+    : impl_(std::make_unique<Impl>(service, metrics, std::move(options))) {
+  impl_->configure();
+}
+
+HttpServer::~HttpServer() = default;
+
+std::optional<int> HttpServer::bind(const std::string& host, int port, std::string* error) {
+  if (port == 0) {
+    const int bound = impl_->server.bind_to_any_port(host);
+    if (bound <= 0) {
+      *error = "cannot bind " + host + " on any port";
+      return std::nullopt;
+    }
+    return bound;
+  }
+  if (!impl_->server.bind_to_port(host, port)) {
+    *error = "cannot bind " + host + ":" + std::to_string(port) + " (in use, or not a local address)";
+    return std::nullopt;
+  }
+  return port;
+}
+
+bool HttpServer::serve() { return impl_->server.listen_after_bind(); }
+bool HttpServer::is_running() const { return impl_->server.is_running(); }
+void HttpServer::stop() { impl_->server.stop(); }
+
+}  // namespace magcal::api

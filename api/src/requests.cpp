@@ -1,0 +1,314 @@
+// requests.cpp — body and query parsing for the routes (see requests.hpp for the decisions).
+#include "magcal/api/requests.hpp"
+
+#include <algorithm>
+#include <charconv>
+#include <cmath>
+#include <cstdio>
+
+#include "magcal/wire.hpp"
+
+namespace magcal::api {
+namespace {
+
+using nlohmann::json;
+
+std::string lower(std::string_view s) {
+  std::string out(s);
+  std::transform(out.begin(), out.end(), out.begin(),
+                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  return out;
+}
+
+std::string_view trim(std::string_view s) {
+  while (!s.empty() && (s.front() == ' ' || s.front() == '\t')) s.remove_prefix(1);
+  while (!s.empty() && (s.back() == ' ' || s.back() == '\t')) s.remove_suffix(1);
+  return s;
+}
+
+// The media type of a Content-Type / Accept element, lower case, without parameters.
+std::string media_type(std::string_view value) {
+  return lower(trim(value.substr(0, value.find(';'))));
+}
+
+Problem bad_parameter(std::string detail) { return {400, "invalid-parameter", std::move(detail)}; }
+
+std::optional<Problem> check_temperature(double t) {
+  if (!std::isfinite(t) || std::fabs(t) > kMaxAbsTemperatureC)
+    return bad_parameter("temperature_c must be a finite number of degrees Celsius");
+  return std::nullopt;
+}
+
+std::optional<Problem> check_reference_field(double f) {
+  if (!std::isfinite(f) || f <= 0.0) return bad_parameter("reference_field must be a positive number");
+  return std::nullopt;
+}
+
+// Unit and model: shared by the JSON and CSV forms.
+std::optional<Problem> read_unit(std::string_view text, Unit* out) {
+  std::optional<Unit> u = parse_unit(text);
+  if (!u) return Problem{400, "unknown-unit", "unknown unit; use one of uT, nT, mG, G, counts"};
+  *out = *u;
+  return std::nullopt;
+}
+
+std::optional<Problem> read_model(std::string_view text, Model* out) {
+  std::optional<Model> m = parse_model(text);
+  if (!m) return Problem{400, "unknown-model", "unknown model; use one of auto, offset, diagonal, full"};
+  *out = *m;
+  return std::nullopt;
+}
+
+std::optional<Problem> read_recorded_at(std::string_view text, std::optional<int64_t>* out) {
+  std::optional<int64_t> t = wire::parse_rfc3339(text);
+  if (!t) return bad_parameter("recorded_at must be an RFC 3339 date-time such as 2026-12-14T03:00:00Z");
+  *out = t;
+  return std::nullopt;
+}
+
+std::variant<SampleInput, Problem> finish(SampleInput input) {
+  if (input.samples.size() > kMaxSamplesPerBatch)
+    return Problem{413, "payload-too-large",
+                   "at most " + std::to_string(kMaxSamplesPerBatch) + " samples per batch"};
+  return input;
+}
+
+std::variant<SampleInput, Problem> from_csv(std::string_view body, const Query& query, bool batch_fields) {
+  SampleInput input;
+  input.kind = BodyKind::csv;
+  if (auto v = query_value(query, "unit"))
+    if (auto p = read_unit(*v, &input.unit)) return *p;
+  if (auto v = query_value(query, "model"))
+    if (auto p = read_model(*v, &input.model)) return *p;
+  auto ref = query_number(query, "reference_field");
+  if (auto* p = std::get_if<Problem>(&ref)) return *p;
+  if (auto* v = std::get_if<double>(&ref)) {
+    if (auto p = check_reference_field(*v)) return *p;
+    input.reference_field = *v;
+  }
+  if (batch_fields) {
+    if (auto v = query_value(query, "recorded_at"))
+      if (auto p = read_recorded_at(*v, &input.recorded_at_us)) return *p;
+    auto t = query_number(query, "temperature_c");
+    if (auto* p = std::get_if<Problem>(&t)) return *p;
+    if (auto* v = std::get_if<double>(&t)) {
+      if (auto p = check_temperature(*v)) return *p;
+      input.temperature_c = *v;
+    }
+  }
+  auto parsed = wire::samples_from_csv(body, kMaxSamplesPerBatch);
+  if (auto* e = std::get_if<wire::ParseError>(&parsed)) {
+    const int status = e->type == "invalid-samples" ? 422 : e->type == "payload-too-large" ? 413 : 400;
+    return Problem{status, e->type, e->detail};
+  }
+  input.samples = std::move(std::get<std::vector<Vec3>>(parsed));
+  return finish(std::move(input));
+}
+
+}  // namespace
+
+std::optional<BodyKind> body_kind(std::string_view content_type) {
+  const std::string type = media_type(content_type);
+  if (type == "application/json") return BodyKind::json;
+  if (type == "text/csv") return BodyKind::csv;
+  return std::nullopt;
+}
+
+std::variant<nlohmann::json, Problem> parse_json_body(std::string_view body) {
+  bool too_deep = false;
+  json::parser_callback_t depth_guard = [&too_deep](int depth, json::parse_event_t, json&) {
+    if (depth > kMaxJsonDepth) too_deep = true;
+    return true;
+  };
+  json doc = json::parse(body.begin(), body.end(), depth_guard, /*allow_exceptions=*/false);
+  if (too_deep)
+    return Problem{400, "malformed-body", "JSON nested deeper than " + std::to_string(kMaxJsonDepth) + " levels"};
+  if (doc.is_discarded())
+    return Problem{400, "malformed-body", "the body is not valid JSON (NaN and Infinity are not JSON numbers)"};
+  return doc;
+}
+
+std::variant<SampleInput, Problem> sample_input_from_json(const json& object, bool batch_fields,
+                                                          const SampleInput& defaults) {
+  if (!object.is_object()) return Problem{400, "malformed-body", "the body must be a JSON object"};
+  SampleInput input;
+  input.unit = defaults.unit;
+  input.model = defaults.model;
+  input.reference_field = defaults.reference_field;
+  input.recorded_at_us = defaults.recorded_at_us;
+  input.temperature_c = defaults.temperature_c;
+  input.kind = BodyKind::json;
+
+  auto it = object.find("unit");
+  if (it != object.end() && !it->is_null()) {
+    if (!it->is_string()) return Problem{400, "unknown-unit", "'unit' must be a string: uT, nT, mG, G or counts"};
+    if (auto p = read_unit(it->get_ref<const std::string&>(), &input.unit)) return *p;
+  }
+  it = object.find("model");
+  if (it != object.end() && !it->is_null()) {
+    if (!it->is_string()) return Problem{400, "unknown-model", "'model' must be a string: auto, offset, diagonal or full"};
+    if (auto p = read_model(it->get_ref<const std::string&>(), &input.model)) return *p;
+  }
+  it = object.find("reference_field");
+  if (it != object.end() && !it->is_null()) {
+    if (!it->is_number()) return bad_parameter("'reference_field' must be a number");
+    if (auto p = check_reference_field(it->get<double>())) return *p;
+    input.reference_field = it->get<double>();
+  }
+  if (batch_fields) {
+    it = object.find("recorded_at");
+    if (it != object.end() && !it->is_null()) {
+      if (!it->is_string()) return bad_parameter("'recorded_at' must be an RFC 3339 string");
+      if (auto p = read_recorded_at(it->get_ref<const std::string&>(), &input.recorded_at_us)) return *p;
+    }
+    it = object.find("temperature_c");
+    if (it != object.end() && !it->is_null()) {
+      if (!it->is_number()) return bad_parameter("'temperature_c' must be a number");
+      if (auto p = check_temperature(it->get<double>())) return *p;
+      input.temperature_c = it->get<double>();
+    }
+    it = object.find("meta");
+    if (it != object.end() && !it->is_null()) {
+      if (!it->is_object()) return bad_parameter("'meta' must be a JSON object");
+      input.meta_json = it->dump(-1, ' ', false, json::error_handler_t::replace);
+    }
+  }
+  it = object.find("samples");
+  if (it == object.end()) return Problem{400, "malformed-body", "missing 'samples': an array of [x, y, z] arrays"};
+  if (it->is_array() && it->size() > kMaxSamplesPerBatch)
+    return Problem{413, "payload-too-large", "at most " + std::to_string(kMaxSamplesPerBatch) + " samples per batch"};
+  auto parsed = wire::samples_from_json(*it);
+  if (auto* e = std::get_if<wire::ParseError>(&parsed))
+    return Problem{e->type == "invalid-samples" ? 422 : 400, e->type, e->detail};
+  input.samples = std::move(std::get<std::vector<Vec3>>(parsed));
+  return finish(std::move(input));
+}
+
+std::variant<SampleInput, Problem> parse_sample_body(BodyKind kind, std::string_view body,
+                                                     const Query& query, bool batch_fields) {
+  if (kind == BodyKind::csv) return from_csv(body, query, batch_fields);
+  auto doc = parse_json_body(body);
+  if (auto* p = std::get_if<Problem>(&doc)) return *p;
+  return sample_input_from_json(std::get<json>(doc), batch_fields, SampleInput{});
+}
+
+std::optional<std::string> query_value(const Query& query, std::string_view name) {
+  auto it = query.find(std::string(name));
+  if (it == query.end()) return std::nullopt;
+  return it->second;
+}
+
+std::optional<double> parse_number(std::string_view text) {
+  if (text.empty()) return std::nullopt;
+  double v = 0;
+  auto [ptr, ec] = std::from_chars(text.data(), text.data() + text.size(), v);
+  if (ec != std::errc() || ptr != text.data() + text.size() || !std::isfinite(v)) return std::nullopt;
+  return v;
+}
+
+std::optional<int64_t> parse_integer(std::string_view text) {
+  if (text.empty()) return std::nullopt;
+  int64_t v = 0;
+  auto [ptr, ec] = std::from_chars(text.data(), text.data() + text.size(), v);
+  if (ec != std::errc() || ptr != text.data() + text.size()) return std::nullopt;
+  return v;
+}
+
+std::variant<std::monostate, int64_t, Problem> query_time(const Query& query, std::string_view name) {
+  auto v = query_value(query, name);
+  if (!v) return std::monostate{};
+  auto t = wire::parse_rfc3339(*v);
+  if (!t) return bad_parameter(std::string(name) + " must be an RFC 3339 date-time such as 2026-12-14T03:00:00Z");
+  return *t;
+}
+
+std::variant<std::monostate, double, Problem> query_number(const Query& query, std::string_view name) {
+  auto v = query_value(query, name);
+  if (!v) return std::monostate{};
+  auto n = parse_number(*v);
+  if (!n) return bad_parameter(std::string(name) + " must be a finite decimal number");
+  return *n;
+}
+
+std::variant<std::monostate, int64_t, Problem> query_integer(const Query& query, std::string_view name,
+                                                             int64_t min, int64_t max) {
+  auto v = query_value(query, name);
+  if (!v) return std::monostate{};
+  auto n = parse_integer(*v);
+  if (!n || *n < min || *n > max)
+    return bad_parameter(std::string(name) + " must be an integer from " + std::to_string(min) + " to " +
+                         std::to_string(max));
+  return *n;
+}
+
+std::optional<std::size_t> negotiate(std::string_view accept, const std::vector<std::string_view>& offered) {
+  if (offered.empty()) return std::nullopt;
+  if (trim(accept).empty()) return 0;
+  std::optional<std::size_t> best;
+  double best_q = 0.0;
+  int best_specificity = -1;
+  std::size_t pos = 0;
+  while (pos <= accept.size()) {
+    std::size_t end = accept.find(',', pos);
+    if (end == std::string_view::npos) end = accept.size();
+    std::string_view element = accept.substr(pos, end - pos);
+    pos = end + 1;
+    const std::string type = media_type(element);
+    double q = 1.0;
+    std::size_t qpos = lower(element).find("q=");
+    if (qpos != std::string::npos) {
+      std::string_view qtext = trim(element.substr(qpos + 2));
+      qtext = qtext.substr(0, qtext.find(';'));
+      q = parse_number(trim(qtext)).value_or(0.0);
+    }
+    if (q <= 0.0 || type.empty()) continue;
+    for (std::size_t i = 0; i < offered.size(); ++i) {
+      const std::string_view o = offered[i];
+      int specificity = -1;
+      if (type == o) specificity = 2;
+      else if (type == "*/*") specificity = 0;
+      else if (type.size() > 2 && type.substr(type.size() - 2) == "/*" &&
+               o.substr(0, type.size() - 1) == std::string_view(type).substr(0, type.size() - 1))
+        specificity = 1;
+      if (specificity < 0) continue;
+      // Higher q wins; at equal q the more specific range wins; then the server's order.
+      if (q > best_q || (q == best_q && specificity > best_specificity) ||
+          (q == best_q && specificity == best_specificity && best && i < *best)) {
+        best = i;
+        best_q = q;
+        best_specificity = specificity;
+      }
+    }
+    if (end == accept.size()) break;
+  }
+  return best;
+}
+
+bool etag_matches(std::string_view if_none_match, std::string_view etag) {
+  if (trim(if_none_match) == "*") return true;
+  std::size_t pos = 0;
+  while (pos < if_none_match.size()) {
+    std::size_t end = if_none_match.find(',', pos);
+    if (end == std::string_view::npos) end = if_none_match.size();
+    std::string_view tag = trim(if_none_match.substr(pos, end - pos));
+    if (tag.size() > 2 && tag.substr(0, 2) == "W/") tag.remove_prefix(2);
+    if (tag == etag) return true;
+    pos = end + 1;
+  }
+  return false;
+}
+
+std::string strong_etag(std::string_view body) {
+  // FNV-1a, 64 bit: fast, and collisions between two versions of one device's answer are
+  // vanishingly unlikely (2⁻⁶⁴ per pair); an ETag only has to tell versions apart.
+  uint64_t h = 0xcbf29ce484222325ull;
+  for (unsigned char c : body) {
+    h ^= c;
+    h *= 0x100000001b3ull;
+  }
+  char buf[24];
+  std::snprintf(buf, sizeof buf, "\"%016llx\"", static_cast<unsigned long long>(h));
+  return buf;
+}
+
+}  // namespace magcal::api

@@ -1,0 +1,262 @@
+// magcald — the calibration service binary.
+//
+//   magcald [--listen HOST:PORT] [--db PATH] [--max-body BYTES] [--threads N] [--web-root DIR]
+//   magcald backup --db PATH --out FILE
+//
+// Start-up: flags (environment variables as fallback, then built-in defaults) → open the database
+// (created with its folder; a corrupt or foreign file is refused and left alone) → bind → print
+// exactly one line "listening on http://HOST:PORT" on stdout (the real port when 0 was asked
+// for; flushed, since tests and scripts wait for it) → serve.
+//
+// Shutdown on SIGINT/SIGTERM: the signals are blocked in every thread (the mask is set before any
+// thread exists, and threads inherit it); one thread sigwait()s, flips readiness so /readyz
+// answers 503, and calls stop(). httplib then stops accepting and joins its pool, which lets
+// in-flight requests finish; finally the Database destructor drains the writer, checkpoints the
+// WAL and closes. stop() called before the listener is running would be lost, so the signal
+// thread repeats it until serve() has returned.
+#include <pthread.h>
+#include <signal.h>
+
+#include <atomic>
+#include <charconv>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <iostream>
+#include <optional>
+#include <string>
+#include <thread>
+
+#include "magcal/api/http_server.hpp"
+#include "magcal/api/metrics.hpp"
+#include "magcal/api/service.hpp"
+#include "magcal/storage.hpp"
+
+#ifndef MAGCAL_DEFAULT_WEB_ROOT
+#define MAGCAL_DEFAULT_WEB_ROOT ""
+#endif
+
+namespace {
+
+constexpr const char* kDefaultListen = "127.0.0.1:8080";
+constexpr const char* kDefaultDb = "./data/magcald.db";
+constexpr std::size_t kDefaultMaxBody = 8u << 20;  // 8 MiB (issue 3 §4)
+// Pool threads: httplib serves one keep-alive connection per thread for its whole life, so the
+// pool must exceed the connections expected at once (the load target is 32) or they queue.
+constexpr int kDefaultThreads = 64;
+constexpr int kMaxThreads = 1024;
+
+constexpr const char* kUsage =
+    "magcald — calibration service for MEMS magnetometers\n"
+    "\n"
+    "usage: magcald [options]\n"
+    "       magcald backup --db PATH --out FILE\n"
+    "\n"
+    "options (environment variable in brackets):\n"
+    "  --listen HOST:PORT   address to serve on; port 0 picks a free one  [MAGCAL_LISTEN]\n"
+    "                       default 127.0.0.1:8080\n"
+    "  --db PATH            SQLite database file, created with its folder  [MAGCAL_DB]\n"
+    "                       default ./data/magcald.db\n"
+    "  --max-body BYTES     largest request body accepted (413 above)     [MAGCAL_MAX_BODY]\n"
+    "                       default 8388608 (8 MiB); suffixes K, M allowed\n"
+    "  --threads N          HTTP worker threads                            [MAGCAL_THREADS]\n"
+    "                       default 64\n"
+    "  --web-root DIR       dashboard files served at /                    [MAGCAL_WEB_ROOT]\n"
+    "                       default " MAGCAL_DEFAULT_WEB_ROOT "\n"
+    "  --no-access-log      do not write the JSON-lines access log to stderr\n"
+    "  -h, --help           this text\n"
+    "\n"
+    "Once ready, prints one line on stdout: listening on http://HOST:PORT\n"
+    "SIGINT/SIGTERM: finish in-flight requests, close the database, exit 0.\n";
+
+struct Config {
+  std::string listen = kDefaultListen;
+  std::string db = kDefaultDb;
+  std::size_t max_body = kDefaultMaxBody;
+  int threads = kDefaultThreads;
+  std::string web_root = MAGCAL_DEFAULT_WEB_ROOT;
+  bool access_log = true;
+};
+
+[[noreturn]] void fail(const std::string& message, int code = 2) {
+  std::cerr << "magcald: " << message << "\n";
+  std::exit(code);
+}
+
+std::optional<std::size_t> parse_size(std::string_view text) {
+  std::size_t multiplier = 1;
+  if (!text.empty() && (text.back() == 'K' || text.back() == 'k')) multiplier = 1024, text.remove_suffix(1);
+  else if (!text.empty() && (text.back() == 'M' || text.back() == 'm')) multiplier = 1024 * 1024, text.remove_suffix(1);
+  std::size_t v = 0;
+  auto [ptr, ec] = std::from_chars(text.data(), text.data() + text.size(), v);
+  if (text.empty() || ec != std::errc() || ptr != text.data() + text.size() || v == 0) return std::nullopt;
+  if (v > SIZE_MAX / multiplier) return std::nullopt;
+  return v * multiplier;
+}
+
+void apply_setting(Config& config, std::string_view name, const std::string& value) {
+  if (name == "listen") {
+    config.listen = value;
+  } else if (name == "db") {
+    if (value.empty()) fail("--db needs a path");
+    config.db = value;
+  } else if (name == "max-body") {
+    auto v = parse_size(value);
+    if (!v) fail("--max-body needs a positive number of bytes");
+    config.max_body = *v;
+  } else if (name == "threads") {
+    auto v = parse_size(value);
+    if (!v || *v > static_cast<std::size_t>(kMaxThreads)) fail("--threads needs a number from 1 to 1024");
+    config.threads = static_cast<int>(*v);
+  } else if (name == "web-root") {
+    config.web_root = value;
+  }
+}
+
+Config parse_config(int argc, char** argv) {
+  Config config;
+  const std::pair<const char*, const char*> env[] = {{"listen", "MAGCAL_LISTEN"},
+                                                     {"db", "MAGCAL_DB"},
+                                                     {"max-body", "MAGCAL_MAX_BODY"},
+                                                     {"threads", "MAGCAL_THREADS"},
+                                                     {"web-root", "MAGCAL_WEB_ROOT"}};
+  for (auto [name, var] : env)
+    if (const char* v = std::getenv(var); v && *v) apply_setting(config, name, v);
+  for (int i = 1; i < argc; ++i) {
+    std::string arg = argv[i];
+    if (arg == "-h" || arg == "--help") {
+      std::cout << kUsage;
+      std::exit(0);
+    }
+    if (arg == "--no-access-log") {
+      config.access_log = false;
+      continue;
+    }
+    if (arg.rfind("--", 0) != 0) fail("unexpected argument '" + arg + "' (see --help)");
+    std::string name = arg.substr(2), value;
+    if (auto eq = name.find('='); eq != std::string::npos) {
+      value = name.substr(eq + 1);
+      name = name.substr(0, eq);
+    } else {
+      if (i + 1 >= argc) fail("--" + name + " needs a value");
+      value = argv[++i];
+    }
+    if (name != "listen" && name != "db" && name != "max-body" && name != "threads" && name != "web-root")
+      fail("unknown option '--" + name + "' (see --help)");
+    apply_setting(config, name, value);
+  }
+  return config;
+}
+
+// "127.0.0.1:8080", "[::1]:0", "localhost:9000" → host (brackets removed) and port.
+bool split_listen(const std::string& listen, std::string* host, int* port) {
+  const auto colon = listen.rfind(':');
+  if (colon == std::string::npos || colon == 0) return false;
+  std::string h = listen.substr(0, colon);
+  if (h.size() >= 2 && h.front() == '[' && h.back() == ']') h = h.substr(1, h.size() - 2);
+  const std::string p = listen.substr(colon + 1);
+  int v = -1;
+  auto [ptr, ec] = std::from_chars(p.data(), p.data() + p.size(), v);
+  if (p.empty() || ec != std::errc() || ptr != p.data() + p.size() || v < 0 || v > 65535) return false;
+  *host = h;
+  *port = v;
+  return true;
+}
+
+int run_backup(int argc, char** argv) {
+  std::string db, out;
+  for (int i = 2; i < argc; ++i) {
+    std::string arg = argv[i];
+    if ((arg == "--db" || arg == "--out") && i + 1 < argc) (arg == "--db" ? db : out) = argv[++i];
+    else if (arg == "-h" || arg == "--help") { std::cout << kUsage; return 0; }
+    else fail("backup: unexpected argument '" + arg + "'");
+  }
+  if (db.empty() || out.empty()) fail("backup needs --db PATH and --out FILE");
+  magcal::storage::Status status = magcal::storage::backup_file(db, out);
+  if (!status.ok()) fail("backup failed: " + status.message, 1);
+  std::cout << "backed up " << db << " to " << out << "\n";
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc >= 2 && std::string_view(argv[1]) == "backup") return run_backup(argc, argv);
+  Config config = parse_config(argc, argv);
+  std::string host;
+  int port = 0;
+  if (!split_listen(config.listen, &host, &port)) fail("--listen needs HOST:PORT, got '" + config.listen + "'");
+
+  // Block the shutdown signals before any thread starts: every thread inherits the mask, so only
+  // the sigwait() thread below ever sees them. SIGPIPE (a client gone mid-write) is ignored.
+  sigset_t shutdown_signals;
+  sigemptyset(&shutdown_signals);
+  sigaddset(&shutdown_signals, SIGINT);
+  sigaddset(&shutdown_signals, SIGTERM);
+  pthread_sigmask(SIG_BLOCK, &shutdown_signals, nullptr);
+  signal(SIGPIPE, SIG_IGN);
+
+  std::error_code ec;
+  const std::filesystem::path db_path(config.db);
+  if (db_path.has_parent_path()) std::filesystem::create_directories(db_path.parent_path(), ec);
+  if (ec) fail("cannot create the folder of " + config.db + ": " + ec.message(), 1);
+  magcal::storage::OpenOptions open_options;
+  open_options.path = config.db;
+  auto opened = magcal::storage::Database::open(open_options);
+  if (!opened.ok()) {
+    fail("cannot open database " + config.db + " (" + std::string(magcal::storage::to_string(opened.status.code)) +
+             "): " + opened.status.message,
+         1);
+  }
+  std::unique_ptr<magcal::storage::Database> db = std::move(*opened.value);
+
+  int exit_code = 0;
+  {
+    magcal::api::Metrics metrics;
+    magcal::api::Service service(*db, metrics);
+    magcal::api::HttpOptions http_options;
+    http_options.max_body_bytes = config.max_body;
+    http_options.threads = config.threads;
+    http_options.web_root = config.web_root;
+    http_options.access_log = config.access_log;
+    magcal::api::HttpServer server(service, metrics, http_options);
+
+    std::string error;
+    std::optional<int> bound = server.bind(host, port, &error);
+    if (!bound) fail(error, 1);
+
+    std::atomic<bool> serving_done{false};
+    std::atomic<bool> signalled{false};
+    std::thread signal_thread([&] {
+      int sig = 0;
+      sigwait(&shutdown_signals, &sig);
+      if (serving_done.load()) return;  // woken by main after serve() failed
+      signalled = true;
+      std::fprintf(stderr, "{\"event\":\"shutdown\",\"signal\":\"%s\"}\n", sig == SIGINT ? "SIGINT" : "SIGTERM");
+      service.set_ready(false);
+      while (!serving_done.load()) {
+        server.stop();
+        std::this_thread::sleep_for(std::chrono::milliseconds(20));
+      }
+    });
+
+    service.set_ready(true);
+    const std::string shown_host = host.find(':') != std::string::npos ? "[" + host + "]" : host;
+    std::printf("listening on http://%s:%d\n", shown_host.c_str(), *bound);
+    std::fflush(stdout);
+
+    const bool served = server.serve();
+    serving_done = true;
+    if (!signalled.load()) pthread_kill(signal_thread.native_handle(), SIGTERM);
+    signal_thread.join();
+    service.set_ready(false);
+    if (!served && !signalled.load()) {
+      std::fprintf(stderr, "magcald: the listener failed\n");
+      exit_code = 1;
+    }
+  }
+  db.reset();  // drains the writer, checkpoints (TRUNCATE), closes
+  std::fprintf(stderr, "{\"event\":\"stopped\"}\n");
+  return exit_code;
+}

@@ -1,0 +1,164 @@
+// Unit tests of request parsing: which client mistake becomes which problem.
+#include <gtest/gtest.h>
+
+#include "magcal/api/requests.hpp"
+
+namespace magcal::api {
+namespace {
+
+const Query kNoQuery;
+
+Problem problem_of(const std::variant<SampleInput, Problem>& r) {
+  EXPECT_TRUE(std::holds_alternative<Problem>(r));
+  return std::holds_alternative<Problem>(r) ? std::get<Problem>(r) : Problem{};
+}
+
+TEST(BodyKind, ContentTypes) {
+  EXPECT_EQ(body_kind("application/json"), BodyKind::json);
+  EXPECT_EQ(body_kind("Application/JSON; charset=utf-8"), BodyKind::json);
+  EXPECT_EQ(body_kind("text/csv"), BodyKind::csv);
+  EXPECT_EQ(body_kind("text/csv;charset=UTF-8"), BodyKind::csv);
+  EXPECT_FALSE(body_kind(""));
+  EXPECT_FALSE(body_kind("text/plain"));
+  EXPECT_FALSE(body_kind("application/x-www-form-urlencoded"));
+  EXPECT_FALSE(body_kind("multipart/form-data; boundary=x"));
+}
+
+TEST(SampleBody, JsonWithAllBatchFields) {
+  auto r = parse_sample_body(BodyKind::json,
+                             R"({"samples":[[1,2,3]],"unit":"nT","model":"diagonal","reference_field":48000,
+                                 "recorded_at":"2026-12-14T03:00:00+01:00","temperature_c":21.5,"meta":{"rig":"a"},"extra":1})",
+                             kNoQuery, true);
+  ASSERT_TRUE(std::holds_alternative<SampleInput>(r)) << std::get<Problem>(r).detail;
+  const SampleInput& in = std::get<SampleInput>(r);
+  EXPECT_EQ(in.samples.size(), 1u);
+  EXPECT_EQ(in.unit, Unit::nanotesla);
+  EXPECT_EQ(in.model, Model::diagonal);
+  EXPECT_EQ(in.reference_field, 48000.0);
+  EXPECT_EQ(in.recorded_at_us, int64_t{1797213600} * 1'000'000);
+  EXPECT_EQ(in.temperature_c, 21.5);
+  EXPECT_EQ(in.meta_json, R"({"rig":"a"})");
+}
+
+TEST(SampleBody, CsvTakesQueryParameters) {
+  Query q = {{"unit", "mG"}, {"model", "offset"}, {"recorded_at", "2026-12-14T03:00:00Z"}, {"temperature_c", "-5"}};
+  auto r = parse_sample_body(BodyKind::csv, "x,y,z\n1,2,3\n", q, true);
+  ASSERT_TRUE(std::holds_alternative<SampleInput>(r)) << std::get<Problem>(r).detail;
+  const SampleInput& in = std::get<SampleInput>(r);
+  EXPECT_EQ(in.unit, Unit::milligauss);
+  EXPECT_EQ(in.model, Model::offset);
+  EXPECT_EQ(in.temperature_c, -5.0);
+  EXPECT_TRUE(in.recorded_at_us);
+  EXPECT_EQ(in.kind, BodyKind::csv);
+}
+
+TEST(SampleBody, ClientMistakesMapToTheRightProblem) {
+  struct Case { BodyKind kind; const char* body; Query query; int status; const char* slug; };
+  const Case cases[] = {
+      {BodyKind::json, "{", {}, 400, "malformed-body"},
+      {BodyKind::json, R"({"samples":[[1,2,NaN]]})", {}, 400, "malformed-body"},   // NaN is not JSON
+      {BodyKind::json, "[[1,2,3]]", {}, 400, "malformed-body"},
+      {BodyKind::json, R"({"unit":"uT"})", {}, 400, "malformed-body"},
+      {BodyKind::json, R"({"samples":"1,2,3"})", {}, 400, "malformed-body"},
+      {BodyKind::json, R"({"samples":[[1,2,"3"]]})", {}, 422, "invalid-samples"},
+      {BodyKind::json, R"({"samples":[[1,2,1e999]]})", {}, 422, "invalid-samples"},
+      {BodyKind::json, R"({"samples":[[1,2,3]],"unit":"T"})", {}, 400, "unknown-unit"},
+      {BodyKind::json, R"({"samples":[[1,2,3]],"unit":5})", {}, 400, "unknown-unit"},
+      {BodyKind::json, R"({"samples":[[1,2,3]],"model":"quadric"})", {}, 400, "unknown-model"},
+      {BodyKind::json, R"({"samples":[[1,2,3]],"reference_field":-1})", {}, 400, "invalid-parameter"},
+      {BodyKind::json, R"({"samples":[[1,2,3]],"reference_field":"50"})", {}, 400, "invalid-parameter"},
+      {BodyKind::json, R"({"samples":[[1,2,3]],"recorded_at":"yesterday"})", {}, 400, "invalid-parameter"},
+      {BodyKind::json, R"({"samples":[[1,2,3]],"recorded_at":12})", {}, 400, "invalid-parameter"},
+      {BodyKind::json, R"({"samples":[[1,2,3]],"temperature_c":"warm"})", {}, 400, "invalid-parameter"},
+      {BodyKind::json, R"({"samples":[[1,2,3]],"temperature_c":1e6})", {}, 400, "invalid-parameter"},
+      {BodyKind::json, R"({"samples":[[1,2,3]],"meta":[1]})", {}, 400, "invalid-parameter"},
+      {BodyKind::csv, "1,2\n", {}, 400, "malformed-body"},
+      {BodyKind::csv, "1,2,nan\n", {}, 422, "invalid-samples"},
+      {BodyKind::csv, "1,2,3\n", {{"unit", "tesla"}}, 400, "unknown-unit"},
+      {BodyKind::csv, "1,2,3\n", {{"model", "x"}}, 400, "unknown-model"},
+      {BodyKind::csv, "1,2,3\n", {{"temperature_c", "nan"}}, 400, "invalid-parameter"},
+      {BodyKind::csv, "1,2,3\n", {{"reference_field", "0"}}, 400, "invalid-parameter"},
+      {BodyKind::csv, "1,2,3\n", {{"recorded_at", "2026-12-14"}}, 400, "invalid-parameter"},
+  };
+  for (const Case& c : cases) {
+    Problem p = problem_of(parse_sample_body(c.kind, c.body, c.query, true));
+    EXPECT_EQ(p.status, c.status) << c.body;
+    EXPECT_EQ(p.slug, c.slug) << c.body;
+    EXPECT_FALSE(p.detail.empty()) << c.body;
+  }
+}
+
+TEST(SampleBody, DeepNestingIsRefusedNotRecursed) {
+  std::string deep = R"({"samples":[[1,2,3]],"meta":)" + std::string(10000, '[') + std::string(10000, ']') + "}";
+  Problem p = problem_of(parse_sample_body(BodyKind::json, deep, kNoQuery, true));
+  EXPECT_EQ(p.status, 400);
+  EXPECT_EQ(p.slug, "malformed-body");
+}
+
+TEST(SampleBody, TooManySamplesIs413) {
+  std::string csv;
+  for (std::size_t i = 0; i <= kMaxSamplesPerBatch; ++i) csv += "1,2,3\n";
+  Problem p = problem_of(parse_sample_body(BodyKind::csv, csv, kNoQuery, false));
+  EXPECT_EQ(p.status, 413);
+  EXPECT_EQ(p.slug, "payload-too-large");
+}
+
+TEST(SampleBody, BatchFieldsIgnoredForPlainFit) {
+  auto r = parse_sample_body(BodyKind::json, R"({"samples":[[1,2,3]],"recorded_at":"bad"})", kNoQuery, false);
+  EXPECT_TRUE(std::holds_alternative<SampleInput>(r));
+}
+
+TEST(SampleBody, SuitDefaultsApply) {
+  SampleInput defaults;
+  defaults.unit = Unit::gauss;
+  defaults.temperature_c = 30.0;
+  auto r = sample_input_from_json(nlohmann::json::parse(R"({"samples":[[1,2,3]],"model":"full"})"), true, defaults);
+  ASSERT_TRUE(std::holds_alternative<SampleInput>(r));
+  EXPECT_EQ(std::get<SampleInput>(r).unit, Unit::gauss);
+  EXPECT_EQ(std::get<SampleInput>(r).temperature_c, 30.0);
+  EXPECT_EQ(std::get<SampleInput>(r).model, Model::full);
+}
+
+TEST(Query, NumbersIntegersTimes) {
+  Query q = {{"a", "1.5"}, {"b", "1.5x"}, {"c", "inf"}, {"n", "50"}, {"m", "0"}, {"t", "2026-12-14T03:00:00Z"}, {"u", "x"}};
+  EXPECT_EQ(std::get<double>(query_number(q, "a")), 1.5);
+  EXPECT_TRUE(std::holds_alternative<Problem>(query_number(q, "b")));
+  EXPECT_TRUE(std::holds_alternative<Problem>(query_number(q, "c")));
+  EXPECT_TRUE(std::holds_alternative<std::monostate>(query_number(q, "zz")));
+  EXPECT_EQ(std::get<int64_t>(query_integer(q, "n", 1, 1000)), 50);
+  EXPECT_TRUE(std::holds_alternative<Problem>(query_integer(q, "m", 1, 1000)));
+  EXPECT_TRUE(std::holds_alternative<Problem>(query_integer(q, "a", 1, 1000)));
+  EXPECT_EQ(std::get<int64_t>(query_time(q, "t")), int64_t{1797217200} * 1'000'000);
+  EXPECT_TRUE(std::holds_alternative<Problem>(query_time(q, "u")));
+}
+
+TEST(Negotiate, PicksByQualityAndSpecificity) {
+  const std::vector<std::string_view> offered = {"application/json", "text/csv"};
+  EXPECT_EQ(negotiate("", offered), 0u);
+  EXPECT_EQ(negotiate("*/*", offered), 0u);
+  EXPECT_EQ(negotiate("text/csv", offered), 1u);
+  EXPECT_EQ(negotiate("text/*", offered), 1u);
+  EXPECT_EQ(negotiate("application/json, text/csv", offered), 0u);
+  EXPECT_EQ(negotiate("text/csv, */*;q=0.1", offered), 1u);
+  EXPECT_EQ(negotiate("application/json;q=0.5, text/csv;q=0.9", offered), 1u);
+  EXPECT_EQ(negotiate("text/csv;q=0, */*", offered), 0u);
+  EXPECT_FALSE(negotiate("image/png", offered));
+  EXPECT_FALSE(negotiate("text/csv;q=0", offered));
+}
+
+TEST(ETag, StrongAndMatching) {
+  const std::string a = strong_etag("body one");
+  EXPECT_EQ(a.front(), '"');
+  EXPECT_EQ(a.back(), '"');
+  EXPECT_EQ(a, strong_etag("body one"));
+  EXPECT_NE(a, strong_etag("body two"));
+  EXPECT_TRUE(etag_matches(a, a));
+  EXPECT_TRUE(etag_matches("\"zzz\", " + a, a));
+  EXPECT_TRUE(etag_matches("W/" + a, a));
+  EXPECT_TRUE(etag_matches("*", a));
+  EXPECT_FALSE(etag_matches("\"zzz\"", a));
+  EXPECT_FALSE(etag_matches("", a));
+}
+
+}  // namespace
+}  // namespace magcal::api
