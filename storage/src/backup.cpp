@@ -128,6 +128,11 @@ Status backup_file(const std::string& db_path, const std::string& out_path) {
   status = write_copy(*source, partial_path);  // destination closed when this returns
   source.reset();
   if (status.ok()) status = fsync_path(partial_path, O_RDONLY);
+  // A WAL or journal left next to an older <out> would be replayed onto the new copy when it is
+  // opened: remove them before the new file takes the name.
+  for (const char* suffix : {"-wal", "-shm", "-journal"}) {
+    if (status.ok()) std::filesystem::remove(out_path + suffix, error);
+  }
   if (status.ok() && std::rename(partial_path.c_str(), out_path.c_str()) != 0) {
     status = errno_status("rename " + partial_path + " to " + out_path);
   }

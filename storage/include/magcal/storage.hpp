@@ -158,6 +158,11 @@ class Database {
   // synchronous=FULL, foreign_keys=ON, busy_timeout on every connection; runs quick_check.
   // Fails with corrupt (not a SQLite file, foreign application_id, quick_check not ok) or
   // too_new, leaving the file untouched.
+  //   takes:    options.path (its folder is created if missing)
+  //   returns:  the open database
+  //   can fail: corrupt, too_new (file untouched); read_only (file/folder not writable — open
+  //             needs write access even when no migration is due); busy; io_error; invalid
+  //             (empty path)
   static Result<std::unique_ptr<Database>> open(const OpenOptions& options);
   ~Database();  // stops the writer after draining it; checkpoints (TRUNCATE); closes
   Database(const Database&) = delete;
@@ -165,36 +170,62 @@ class Database {
 
   // Stores the raw batch and its calibration in one transaction. Blocks until committed
   // (group commit with other callers). Thread-safe.
+  //   takes:    batch.recorded_at_us == 0 means "now" (the created_at time); the device row is
+  //             created on first upload; calibration.rmse NaN is stored as NULL, read as NaN
+  //   returns:  batch id and server receive time — only after the COMMIT was fsynced
+  //   can fail: invalid (empty device id, non-finite temperature, meta_json / reasons_json not
+  //             valid JSON, too big); read_only (file, folder or disk not writable / full);
+  //             busy (another process holds the write lock past busy_timeout); io_error;
+  //             shutting_down. On failure nothing of the batch is stored.
   Result<BatchRef> insert_batch(const NewBatch& batch, const NewCalibration& calibration);
   // Several batches all-or-nothing (suit upload). Same durability; returns refs in order.
+  //   can fail: as insert_batch; invalid also for an empty list or mismatched sizes; the
+  //             message names the failing index ("batch 3: ..."). Nothing is stored on failure.
   Result<std::vector<BatchRef>> insert_batches(const std::vector<NewBatch>& batches,
                                                const std::vector<NewCalibration>& calibrations);
 
   // Latest accepted calibration (by recorded_at). With `at`: the accepted calibration that
   // applies at that time under `policy` (before: recorded ≤ at; after: ≥ at; nearest: either).
+  // Ties in recorded_at: the higher batch_id. Refused fits are never returned.
+  //   can fail: not_found (no accepted calibration on that side); io_error / corrupt
   Result<CalibrationRow> current_calibration(const std::string& device_id,
                                              std::optional<int64_t> at_us = std::nullopt,
                                              TimePolicy policy = TimePolicy::before);
   // All calibrations (accepted or not), newest first. limit 1..1000; invalid cursor → invalid.
+  // Ordered by (recorded_at_us, batch_id) descending; the cursor is the position of the last
+  // item, so pages never repeat or skip rows that existed when paging began, whatever is
+  // inserted meanwhile. next_cursor is absent on the last page. Unknown device: empty page.
   Result<Page> history(const std::string& device_id, int limit,
                        const std::optional<std::string>& cursor);
   // Accepted calibrations in [since, until], oldest first, or the last `last_n` accepted.
+  // Both may be given: the last `last_n` within the window. No limit without last_n.
+  //   can fail: invalid (since > until, last_n < 1)
   Result<std::vector<CalibrationRow>> accepted_between(const std::string& device_id,
                                                        std::optional<int64_t> since_us,
                                                        std::optional<int64_t> until_us,
                                                        std::optional<int> last_n);
+  // not_found unless batch_id belongs to device_id.
   Result<BatchSamples> batch_samples(const std::string& device_id, int64_t batch_id);
+  // Every device that has uploaded, ordered by device_id, with its latest accepted calibration.
   Result<std::vector<DeviceSummary>> devices();
+  // True once the device has uploaded at least one batch (accepted or not).
   Result<bool> device_exists(const std::string& device_id);
 
-  Result<Suit> put_suit(const Suit& suit);       // create or replace
+  // Create or replace; the member list is replaced atomically and keeps its order. Members
+  // may name devices that have not uploaded yet (they are not foreign keys). updated_at_us in
+  // the argument is ignored and set to now. Goes through the writer (same durability and
+  // read_only/busy failures as insert_batch); invalid for an empty id or a duplicate device.
+  Result<Suit> put_suit(const Suit& suit);
   Result<Suit> get_suit(const std::string& suit_id);
-  Result<bool> delete_suit(const std::string& suit_id);  // not_found when absent
+  // not_found when absent. Batches uploaded with the suit keep their suit_id.
+  Result<bool> delete_suit(const std::string& suit_id);
   Result<std::vector<Suit>> suits();
 
   // Readiness: a trivial read on a reader connection.
   Status ping();
-  // Online backup (sqlite3_backup_*) of the live database to `out_path`.
+  // Online backup (sqlite3_backup_*) of the live database to `out_path`. One consistent
+  // snapshot, taken while uploads continue; written to "<out>.partial", integrity_check'ed,
+  // fsynced, then renamed over out_path (replacing it). Same contract as backup_file.
   Status backup_to(const std::string& out_path);
 
   // Whether writes can currently succeed: the database file and its folder are writable
@@ -214,6 +245,10 @@ class Database {
 };
 
 // Backs up a database file that another process may be writing (used by `magcald backup`).
+//   returns:  ok once out_path holds a complete copy that passed PRAGMA integrity_check
+//   can fail: not_found (no db_path); corrupt (not a magcald file, or the copy failed its
+//             check); invalid (out_path empty or the database itself); read_only / io_error
+//             (destination not writable); busy. out_path is never left half-written.
 Status backup_file(const std::string& db_path, const std::string& out_path);
 
 std::string_view to_string(StatusCode code);
