@@ -10,10 +10,16 @@ namespace magcal::storage::detail {
 namespace {
 
 // The columns of one CalibrationRow, in the order row readers expect (see read_calibration_row).
-#define MAGCAL_CALIBRATION_COLUMNS                                                         \
+#define MAGCAL_CALIBRATION_SELECT                                                         \
   "SELECT c.batch_id, b.device_id, b.recorded_at_us, b.created_at_us, b.temperature_c, "  \
   "c.accepted, c.model, c.rmse, c.reasons_json, c.calibration_json, b.meta_json, b.suit_id " \
-  "FROM calibrations AS c JOIN batches AS b ON b.batch_id = c.batch_id "
+  "FROM calibrations AS c "
+#define MAGCAL_CALIBRATION_JOIN "JOIN batches AS b ON b.batch_id = c.batch_id "
+#define MAGCAL_CALIBRATION_COLUMNS MAGCAL_CALIBRATION_SELECT MAGCAL_CALIBRATION_JOIN
+// Accepted-only queries name the partial index: without ANALYZE statistics the planner may
+// otherwise walk the all-calibrations index and skip refused rows one by one.
+#define MAGCAL_ACCEPTED_COLUMNS \
+  MAGCAL_CALIBRATION_SELECT "INDEXED BY calibrations_accepted " MAGCAL_CALIBRATION_JOIN
 
 constexpr std::array<const char*, kSqlCount> kSqlTexts = {
     /* begin_immediate */ "BEGIN IMMEDIATE",
@@ -36,13 +42,13 @@ constexpr std::array<const char*, kSqlCount> kSqlTexts = {
     "INSERT INTO calibrations(batch_id, device_id, recorded_at_us, accepted, model, rmse, "
     "reasons_json, calibration_json) VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8)",
     /* current_before: ?1 device, ?2 at (INT64_MAX for "latest") */
-    MAGCAL_CALIBRATION_COLUMNS
+    MAGCAL_ACCEPTED_COLUMNS
     "WHERE c.device_id = ?1 AND c.accepted = 1 AND c.recorded_at_us <= ?2 "
     "ORDER BY c.recorded_at_us DESC, c.batch_id DESC LIMIT 1",
     /* current_after: the earliest recording time >= at; among ties the latest upload */
     MAGCAL_CALIBRATION_COLUMNS
     "WHERE c.device_id = ?1 AND c.accepted = 1 AND c.recorded_at_us = "
-    "(SELECT min(recorded_at_us) FROM calibrations "
+    "(SELECT min(recorded_at_us) FROM calibrations INDEXED BY calibrations_accepted "
     " WHERE device_id = ?1 AND accepted = 1 AND recorded_at_us >= ?2) "
     "ORDER BY c.batch_id DESC LIMIT 1",
     /* history_page: ?2,?3 = cursor position (exclusive), ?4 = limit */
@@ -50,7 +56,7 @@ constexpr std::array<const char*, kSqlCount> kSqlTexts = {
     "WHERE c.device_id = ?1 AND (c.recorded_at_us, c.batch_id) < (?2, ?3) "
     "ORDER BY c.recorded_at_us DESC, c.batch_id DESC LIMIT ?4",
     /* accepted_between: newest first (reversed by the caller), ?4 = limit or -1 */
-    MAGCAL_CALIBRATION_COLUMNS
+    MAGCAL_ACCEPTED_COLUMNS
     "WHERE c.device_id = ?1 AND c.accepted = 1 AND c.recorded_at_us BETWEEN ?2 AND ?3 "
     "ORDER BY c.recorded_at_us DESC, c.batch_id DESC LIMIT ?4",
     /* batch_samples */
@@ -81,7 +87,10 @@ constexpr std::array<const char*, kSqlCount> kSqlTexts = {
     "                     WHERE device_id = d.device_id AND accepted = 1)",
     /* ping */ "SELECT count(*) FROM sqlite_schema",
 };
+#undef MAGCAL_ACCEPTED_COLUMNS
 #undef MAGCAL_CALIBRATION_COLUMNS
+#undef MAGCAL_CALIBRATION_JOIN
+#undef MAGCAL_CALIBRATION_SELECT
 
 // errno values that mean "the file or disk refuses writes" rather than "something broke".
 bool is_unwritable_errno(int error_number) {
