@@ -7,6 +7,8 @@
 // transaction. Reported: items_per_second = durable inserts/s (real time), and
 // commits_per_insert = transactions committed / inserts (1.0 = no grouping).
 //
+// BM_CurrentCalibration measures the read side the same way (fetches/s).
+//
 // The database lives in MAGCAL_BENCH_DIR (default: a folder under the current directory, so it
 // is on the same disk as a real deployment — not /dev/shm) and is removed afterwards.
 //
@@ -79,6 +81,24 @@ void BM_InsertBatch(benchmark::State& state) {
   }
 }
 BENCHMARK(BM_InsertBatch)->Threads(1)->Threads(8)->Threads(32)->UseRealTime();
+
+// GET /v1/devices/{id}/calibration's storage part: the latest accepted calibration of one of
+// kDevices devices (each with the history the insert benchmark left), from N threads sharing
+// the reader pool (OpenOptions default size, 4 connections).
+void BM_CurrentCalibration(benchmark::State& state) {
+  int device = static_cast<int>(state.thread_index());
+  for (auto _ : state) {
+    Result<CalibrationRow> row =
+        g_database->current_calibration("bench-" + std::to_string(device++ % kDevices));
+    if (!row.ok() && row.status.code != StatusCode::not_found) {
+      state.SkipWithError(row.status.message.c_str());
+      break;
+    }
+    benchmark::DoNotOptimize(row);
+  }
+  state.SetItemsProcessed(state.iterations());
+}
+BENCHMARK(BM_CurrentCalibration)->Threads(1)->Threads(8)->Threads(32)->UseRealTime();
 
 }  // namespace
 
