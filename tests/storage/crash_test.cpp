@@ -90,5 +90,45 @@ TEST_F(CrashTest, SigkillNeverLosesAnAcknowledgedUpload) {
   EXPECT_GT(acknowledged.size(), static_cast<size_t>(kRounds));  // the child did get work done
 }
 
+// `magcald backup` runs in its own process while the server writes: back up while a child
+// process uploads, then check the copy is clean and holds everything acknowledged before the
+// backup began.
+TEST_F(CrashTest, BackupFileWhileAnotherProcessWrites) {
+  { auto db = open_db(); ASSERT_TRUE(db); }
+  int fds[2];
+  ASSERT_EQ(pipe(fds), 0);
+  const pid_t child = fork();
+  ASSERT_GE(child, 0);
+  if (child == 0) {
+    close(fds[0]);
+    run_child(db_path(), fds[1], 0);
+  }
+  close(fds[1]);
+  std::vector<std::array<int64_t, 3>> before_backup;
+  std::array<int64_t, 3> record;
+  while (before_backup.size() < 40 && read(fds[0], record.data(), sizeof record) == sizeof record) {
+    before_backup.push_back(record);
+  }
+  const std::string copy = (dir() / "copy.db").string();
+  const Status backed_up = backup_file(db_path(), copy);
+  size_t after_backup = 0;
+  for (; after_backup < 10 && read(fds[0], record.data(), sizeof record) == sizeof record;) ++after_backup;
+  kill(child, SIGKILL);
+  waitpid(child, nullptr, 0);
+  close(fds[0]);
+  ASSERT_TRUE(backed_up.ok()) << backed_up.message;
+  EXPECT_EQ(after_backup, 10u) << "the writing process kept working through the backup";
+
+  Result<std::unique_ptr<Database>> restored = Database::open({.path = copy});
+  ASSERT_TRUE(restored.ok()) << restored.status.message;
+  EXPECT_TRUE((*restored.value)->verify().ok());
+  for (const auto& [batch_id, thread, sequence] : before_backup) {
+    Result<BatchSamples> samples =
+        (*restored.value)->batch_samples("crash-" + std::to_string(thread), batch_id);
+    ASSERT_TRUE(samples.ok()) << "batch " << batch_id << " missing from the backup";
+    EXPECT_EQ(samples.value->samples, crash_batch(static_cast<int>(thread), sequence).samples);
+  }
+}
+
 }  // namespace
 }  // namespace magcal::storage::testing
