@@ -4,7 +4,7 @@
 import uPlot from 'uplot';
 import 'uplot/dist/uPlot.min.css';
 import { h } from '../dom';
-import { unitLabel } from '../format';
+import { num, unitLabel } from '../format';
 import type { Vec3 } from '../types';
 
 export interface HistoryPoint {
@@ -36,28 +36,40 @@ function timeRange(times: number[]): [number, number] {
   return [min - pad, max + pad];
 }
 
-// One chart of three axes, each with an optional ±1σ band drawn between hidden edge series.
+// One chart of three axes, each drawn as its change from its own mean over the series, with an
+// optional ±1σ band between hidden edge series. Why deviations: the offsets of x, y, z differ by
+// tens of µT while their drift and 1σ are hundredths; on one absolute scale every line is flat
+// and every band invisible. The means are given in the legend.
 function tripleChart(title: string, points: HistoryPoint[], value: (p: HistoryPoint) => Vec3 | undefined,
   std: (p: HistoryPoint) => Vec3 | undefined, unit: string, labels: string[]): HTMLElement {
   const data: Column[] = [points.map((p) => p.time)];
   const series: uPlot.Series[] = [{}];
   const bands: uPlot.Band[] = [];
   const withBands = points.some((p) => std(p) !== undefined);
+  const means = AXES.map((_, k) => {
+    const values = points.flatMap((p) => { const v = value(p)?.[k]; return v === undefined ? [] : [v]; });
+    return values.length ? values.reduce((a, b) => a + b, 0) / values.length : 0;
+  });
   AXES.forEach((axis, k) => {
-    data.push(points.map((p) => value(p)?.[k] ?? null));
+    const at = (p: HistoryPoint, sign: number) => {
+      const v = value(p)?.[k], sd = std(p)?.[k] ?? 0;
+      return v === undefined ? null : v + sign * sd - means[k];
+    };
+    data.push(points.map((p) => at(p, 0)));
     series.push({ label: labels[k], stroke: axis.colour, width: 2, dash: axis.dash,
       points: { show: true, size: 6, fill: axis.colour } });
     if (withBands) {
       const hi = series.length, lo = series.length + 1;
-      data.push(points.map((p) => { const v = value(p)?.[k], s = std(p)?.[k]; return v !== undefined && s !== undefined ? v + s : null; }));
-      data.push(points.map((p) => { const v = value(p)?.[k], s = std(p)?.[k]; return v !== undefined && s !== undefined ? v - s : null; }));
+      data.push(points.map((p) => (std(p) ? at(p, 1) : null)));
+      data.push(points.map((p) => (std(p) ? at(p, -1) : null)));
       series.push({ label: `${labels[k]} +1σ`, stroke: axis.fill, width: 1, points: { show: false } });
       series.push({ label: `${labels[k]} −1σ`, stroke: axis.fill, width: 1, points: { show: false } });
       bands.push({ series: [hi, lo], fill: axis.fill });
     }
   });
   const caption = withBands ? 'shaded: ±1σ' : '±1σ not available from this server';
-  return chart(title, unit, data, series, bands, AXES.map((a, k) => ({ ...a, name: labels[k] })), caption);
+  return chart(`${title}, change from mean`, `Δ ${unit}`, data, series, bands,
+    AXES.map((a, k) => ({ ...a, name: `${labels[k]} (mean ${num(means[k], 4)} ${unit})` })), caption);
 }
 
 function chart(title: string, unit: string, data: Column[], series: uPlot.Series[],
@@ -91,10 +103,10 @@ export function historyCharts(points: HistoryPoint[], unit: string | undefined):
   const sorted = [...points].sort((a, b) => a.time - b.time);
   const rmse: Column[] = [sorted.map((p) => p.time), sorted.map((p) => p.rmse ?? null)];
   return h('div', { class: 'history-charts' },
-    tripleChart('Offset (hard iron)', sorted, (p) => p.offset, (p) => p.offsetStd, u,
-      ['offset x', 'offset y', 'offset z']),
-    tripleChart('Radii of the ellipsoid', sorted, (p) => p.radii, (p) => p.radiiStd, u,
-      ['radius 1', 'radius 2', 'radius 3']),
+    tripleChart('Offset', sorted, (p) => p.offset, (p) => p.offsetStd, u,
+      ['x', 'y', 'z']),
+    tripleChart('Radii', sorted, (p) => p.radii, (p) => p.radiiStd, u,
+      ['r1', 'r2', 'r3']),
     chart('RMSE of the fit', u, rmse,
       [{}, { label: 'rmse', stroke: '#7c3aed', width: 2, points: { show: true, size: 6, fill: '#7c3aed' } }],
       [], [{ name: 'rmse', colour: '#7c3aed', dash: [] }], 'no band: rmse is a statistic of the fit'));

@@ -2,7 +2,7 @@
 // fitted outlines, its coverage map, the drift verdict, and the history charts and table.
 import { getCalibration, getDrift, getHistory, getSamples, UNAVAILABLE, type Maybe } from '../api';
 import { clear, h } from '../dom';
-import { age, dateTime, num, unitLabel, vec } from '../format';
+import { age, ageOf, dateTime, num, unitLabel, vec } from '../format';
 import { coverageMap } from '../plots/coverage';
 import { historyCharts, type HistoryPoint } from '../plots/history';
 import { projections } from '../plots/projections';
@@ -110,7 +110,7 @@ async function dataSections(target: HTMLElement, currentSlot: HTMLElement, id: s
   currentSlot.replaceChildren(
     section('Current calibration', 'current-title',
       current && cal ? h('div', null,
-        h('p', { class: 'muted' }, `Batch #${current.batch_id}, recorded ${dateTime(current.recorded_at)} (${age(current.age_seconds ?? null)} ago)` +
+        h('p', { class: 'muted' }, `Batch #${current.batch_id}, recorded ${dateTime(current.recorded_at)} (${age(current.age_seconds ?? ageOf(current.recorded_at))} ago)` +
           (current.temperature_c !== undefined && current.temperature_c !== null ? `, ${num(current.temperature_c)} °C` : '')),
         factList(cal), cal.model_reason && h('p', { class: 'muted small' }, `Model: ${cal.model_reason}`))
         : h('p', null, history.length > 0 ? 'Every batch so far was refused — see the history below.' : 'No batches yet.'),
