@@ -180,6 +180,8 @@ httplib::Server::HandlerResponse HttpServer::Impl::pre_routing(const httplib::Re
                                                                httplib::Response& res) {
   begin_request(req);
   res.set_header("X-Request-ID", g_context.request_id);
+  // Label refusals below with the route they were aimed at (a bounded set), not "unmatched".
+  if (RouteMatch m = match_route(req.method, req.path); !m.path_template.empty()) g_context.route = m.path_template;
   auto refuse = [&](Problem problem) {
     set_problem(res, problem, req);
     // The body was not read: close, or its bytes would be taken for the next request.
@@ -312,8 +314,11 @@ void HttpServer::Impl::log(const httplib::Request& req, const httplib::Response&
   const double seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - g_context.start).count();
   // Route templates and method names are bounded sets: safe as metric labels.
-  const std::string_view method = req.method.empty() ? std::string_view("-") : std::string_view(req.method);
-  metrics.observe_request(g_context.route, method.size() > 8 ? "other" : method, res.status, seconds);
+  // Only the methods httplib serves become labels; anything a client invents is "other".
+  std::string_view method = "other";
+  for (std::string_view known : {"GET", "HEAD", "POST", "PUT", "PATCH", "DELETE", "OPTIONS"})
+    if (req.method == known) method = known;
+  metrics.observe_request(g_context.route, method, res.status, seconds);
   if (options.access_log) {
     const std::string time = wire::format_rfc3339(
         std::chrono::duration_cast<std::chrono::microseconds>(std::chrono::system_clock::now().time_since_epoch())

@@ -61,7 +61,7 @@ TEST(SampleBody, ClientMistakesMapToTheRightProblem) {
       {BodyKind::json, R"({"unit":"uT"})", {}, 400, "malformed-body"},
       {BodyKind::json, R"({"samples":"1,2,3"})", {}, 400, "malformed-body"},
       {BodyKind::json, R"({"samples":[[1,2,"3"]]})", {}, 422, "invalid-samples"},
-      {BodyKind::json, R"({"samples":[[1,2,1e999]]})", {}, 422, "invalid-samples"},
+      {BodyKind::json, R"({"samples":[[1,2,1e999]]})", {}, 400, "malformed-body"},  // overflow: a parse error
       {BodyKind::json, R"({"samples":[[1,2,3]],"unit":"T"})", {}, 400, "unknown-unit"},
       {BodyKind::json, R"({"samples":[[1,2,3]],"unit":5})", {}, 400, "unknown-unit"},
       {BodyKind::json, R"({"samples":[[1,2,3]],"model":"quadric"})", {}, 400, "unknown-model"},

@@ -124,12 +124,17 @@ TEST(SamplesJson, ParsesAndRefuses) {
   ASSERT_TRUE(std::holds_alternative<ParseError>(not_array));
   EXPECT_EQ(std::get<ParseError>(not_array).type, "malformed-body");
 
-  for (const char* text : {"[[1,2]]", "[[1,2,3,4]]", R"([[1,"2",3]])", "[[1,null,3]]", "[5]", "[[1,2,3],[1,2,1e999]]"}) {
+  for (const char* text : {"[[1,2]]", "[[1,2,3,4]]", R"([[1,"2",3]])", "[[1,null,3]]", "[5]"}) {
     auto r = samples_from_json(nlohmann::json::parse(text));
     ASSERT_TRUE(std::holds_alternative<ParseError>(r)) << text;
     EXPECT_EQ(std::get<ParseError>(r).type, "invalid-samples") << text;
   }
-  auto inf = samples_from_json(nlohmann::json::parse("[[1,2,3],[1,2,1e999]]"));
+  // JSON text cannot spell a non-finite number (nlohmann refuses 1e999 as a parse error), but a
+  // document built in code can hold one.
+  nlohmann::json with_inf = nlohmann::json::array({{1, 2, 3}, {1, 2, std::numeric_limits<double>::infinity()}});
+  auto inf = samples_from_json(with_inf);
+  ASSERT_TRUE(std::holds_alternative<ParseError>(inf));
+  EXPECT_EQ(std::get<ParseError>(inf).type, "invalid-samples");
   EXPECT_NE(std::get<ParseError>(inf).detail.find("sample 1"), std::string::npos);
 }
 
