@@ -171,8 +171,14 @@ async function main() {
       const ctx = await browser.newContext({ viewport: { width: 1280, height: 900 } });
       const p = await ctx.newPage();
       p.on('pageerror', (e) => errors.push(e.message));
+      // Renderer main-thread task and script time (CDP Performance metrics): where the page's own
+      // time goes. Wall time too, so contention for the cores inflates it, but less than the
+      // end-to-end figure, which also waits on Chromium's other processes.
+      const cdp = await ctx.newCDPSession(p);
+      await cdp.send('Performance.enable');
       await p.goto(`${base}/`);
       await p.waitForSelector('body[data-rendered]', { timeout: 15_000 });
+      const metrics = Object.fromEntries((await cdp.send('Performance.getMetrics')).metrics.map((m) => [m.name, m.value]));
       const t = await p.evaluate(() => {
         const nav = performance.getEntriesByType('navigation')[0];
         const mark = performance.getEntriesByName('magcal:first-render')[0];
@@ -189,7 +195,7 @@ async function main() {
         };
       });
       await ctx.close();
-      return t;
+      return { ...t, taskMs: metrics.TaskDuration * 1000, scriptMs: metrics.ScriptDuration * 1000 };
     };
     await measure();
     const runs = [];
@@ -199,6 +205,7 @@ async function main() {
     const total = timing.htmlBytes + timing.staticBytes + timing.apiBytes;
     console.log(`measure: overview first render ${timing.firstRender?.toFixed(0)} ms after navigation start, median of ${TIMING_RUNS} cold-cache loads ` +
       `(all: ${runs.map((r) => r.firstRender?.toFixed(0)).join(', ')} ms; html received ${timing.htmlResponseEnd.toFixed(0)} ms, DOMContentLoaded ${timing.domContentLoaded.toFixed(0)} ms, load ${timing.load.toFixed(0)} ms); ` +
+      `renderer main-thread tasks ${timing.taskMs.toFixed(0)} ms (script ${timing.scriptMs.toFixed(0)} ms); ` +
       `transferred ${(total / 1024).toFixed(1)} KiB in ${timing.requests} requests ` +
       `(html ${(timing.htmlBytes / 1024).toFixed(1)} KiB, js+css ${(timing.staticBytes / 1024).toFixed(1)} KiB, api ${(timing.apiBytes / 1024).toFixed(1)} KiB)`);
     writeFileSync(join(artifacts, 'timing.json'), JSON.stringify({ median: { ...timing, totalBytes: total }, runs }, null, 2));
@@ -283,6 +290,29 @@ async function main() {
     const upPixels = await countPixels(page, '.upload-card-result .projection canvas', 'orange');
     check(upPixels.length === 3 && upPixels.every((n) => n > MIN_SAMPLE_PIXELS), 'upload result draws its projections at once', `${upPixels}`);
     await page.screenshot({ path: join(artifacts, 'device-upload.png'), fullPage: true });
+
+    // A device whose only batch was refused: its raw samples and the reasons, in words.
+    await page.goto(`${base}/#/device/imu-02`);
+    await page.waitForSelector('section[aria-labelledby=proj-title] canvas', { timeout: 15_000 });
+    await page.waitForTimeout(300);
+    const refusedRaw = await countPixels(page, '.device-data .projection canvas', 'blue');
+    check(refusedRaw.length === 3 && refusedRaw.every((n) => n > MIN_SAMPLE_PIXELS), 'refused device page draws the raw samples', `${refusedRaw}`);
+    const refusedText = await page.locator('section[aria-labelledby=proj-title]').innerText();
+    check(refusedText.includes('Refused:'), 'refused device page says why in words', refusedText.slice(0, 120));
+    await page.screenshot({ path: join(artifacts, 'device-refused.png'), fullPage: true });
+
+    // The device whose offset moved: the drift section carries the server's verdict.
+    const drift3 = await api(base, 'GET', '/v1/devices/imu-03/drift');
+    await page.goto(`${base}/#/device/imu-03`);
+    await page.waitForSelector('[data-testid=drift], section[aria-labelledby=drift-title] p', { timeout: 15_000 });
+    if (drift3.status === 200) {
+      const label = await page.locator('[data-testid=drift] .badge').innerText();
+      const want = drift3.json.verdict === 'stable' ? 'Stable' : drift3.json.verdict === 'recalibrate' ? 'Recalibrate' : 'Drifting';
+      check(label.startsWith(want), `drift verdict of imu-03 reads "${want}"`, `shown ${label}`);
+      check(drift3.json.verdict !== 'stable', 'a 6 µT offset move (≈ 40σ) is not judged stable by the server', drift3.json.reason);
+    }
+    await page.waitForTimeout(300);
+    await page.screenshot({ path: join(artifacts, 'device-drifting.png'), fullPage: true });
 
     // Upload through the overview for a new device, upper hemisphere only: refused or accepted,
     // the page must say what the server said, and its map must mark the server's empty cells.

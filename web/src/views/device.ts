@@ -2,7 +2,7 @@
 // fitted outlines, its coverage map, the drift verdict, and the history charts and table.
 import { getCalibration, getDrift, getHistory, getSamples, UNAVAILABLE, type Maybe } from '../api';
 import { clear, h } from '../dom';
-import { age, ageOf, dateTime, num, unitLabel, vec } from '../format';
+import { age, ageOf, dateTime, num, reasonText, unitLabel, vec } from '../format';
 import { coverageMap } from '../plots/coverage';
 import { historyCharts, type HistoryPoint } from '../plots/history';
 import { projections } from '../plots/projections';
@@ -103,7 +103,7 @@ async function dataSections(target: HTMLElement, currentSlot: HTMLElement, id: s
 
   const newest = history[0];
   const refusedNewer = newest && !newest.accepted && newest.batch_id !== current?.batch_id ? newest : null;
-  const samples = h('div', null, current ? loading('samples') : h('p', { class: 'muted' }, 'No accepted calibration yet.'));
+  const samples = h('div', null, current || newest ? loading('samples') : h('p', { class: 'muted' }, 'No batches yet.'));
   const coverage = h('div', null, current ? loading('coverage') : (newest ? h('p', { class: 'muted' },
     'Upload a batch to see its coverage map here.') : h('p', { class: 'muted' }, 'No batches yet.')));
   clear(target);
@@ -118,7 +118,8 @@ async function dataSections(target: HTMLElement, currentSlot: HTMLElement, id: s
         h('strong', null, `Newest batch #${refusedNewer.batch_id} was refused`),
         ` (${dateTime(refusedNewer.recorded_at)}): ${(refusedNewer.reasons ?? []).join(', ') || 'no reason given'}. The calibration above stays in force.`)));
   target.append(
-    section(current ? `Batch #${current.batch_id}: raw vs calibrated` : 'Raw vs calibrated', 'proj-title', samples),
+    section(current ? `Batch #${current.batch_id}: raw vs calibrated`
+      : newest ? `Batch #${newest.batch_id} (refused): raw samples` : 'Raw vs calibrated', 'proj-title', samples),
     h('div', { class: 'two-col wide-left' },
       section('Coverage', 'coverage-title', coverage, cal ? reasonList(cal) : null),
       section('Drift', 'drift-title', driftBlock(drift, unit))),
@@ -126,6 +127,22 @@ async function dataSections(target: HTMLElement, currentSlot: HTMLElement, id: s
       history.length > 0 ? historyCharts(historyPoints(history, drift), cal?.unit) : h('p', { class: 'muted' }, 'No history yet.'),
       history.length > 0 && historyTable(history, current?.batch_id)));
   if (current) await samplesBlock(samples, coverage, id, current);
+  else if (newest) await rawOnlyBlock(samples, id, newest);
+}
+
+// A device without an accepted calibration: its newest batch's raw samples, with the reasons it
+// was refused (the refused fit itself is not served, so there is nothing to calibrate with).
+async function rawOnlyBlock(target: HTMLElement, id: string, newest: HistoryItem): Promise<void> {
+  try {
+    const raw = await getSamples(id, newest.batch_id);
+    clear(target);
+    target.append(
+      h('p', { class: 'muted' }, `Refused: ${(newest.reasons ?? []).map(reasonText).join(' ') || 'no reason given'}`),
+      projections(raw, null));
+  } catch (err) {
+    clear(target);
+    target.append(errorBox(err, `load the samples of batch #${newest.batch_id}`));
+  }
 }
 
 export async function renderDevice(root: HTMLElement, id: string): Promise<void> {
