@@ -34,6 +34,7 @@ export function badge(verdict: Verdict, label = LABELS[verdict]): HTMLElement {
 export interface Judgement {
   verdict: Verdict;
   why: string;
+  label?: string;  // badge text when it says more than the verdict's name (e.g. "Recalibrate")
 }
 
 // ready: a current calibration, not drifting, not stale. refused: batches but none accepted.
@@ -47,7 +48,9 @@ export function judge(device: DeviceSummary, drift: Maybe<Drift>): Judgement {
   }
   if (drift && drift !== UNAVAILABLE) {
     if (drift.verdict === 'drifting' || drift.verdict === 'recalibrate') {
-      return { verdict: 'drifting', why: `${drift.verdict}: ${drift.reason ?? ''}`.trim() };
+      const reason = drift.reason ?? '';
+      return { verdict: 'drifting', label: drift.verdict === 'recalibrate' ? 'Recalibrate' : 'Drifting',
+        why: reason.startsWith(drift.verdict) ? reason : `${drift.verdict}: ${reason}`.trim() };
     }
     if (drift.stale) {
       return { verdict: 'stale', why: `stale (${(drift.stale_reasons ?? []).join(', ')})` };

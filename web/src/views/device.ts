@@ -37,7 +37,7 @@ function historyPoints(history: HistoryItem[], drift: Maybe<Drift>): HistoryPoin
 
 function driftBlock(drift: Maybe<Drift>, unit: string): HTMLElement {
   if (drift === UNAVAILABLE) return h('p', { class: 'muted' }, 'Drift tracking is not available on this server.');
-  if (drift === null) return h('p', { class: 'muted' }, 'No accepted calibrations to compare yet.');
+  if (drift === null || drift.count === 0) return h('p', { class: 'muted' }, 'No accepted calibrations to compare yet.');
   const verdict = drift.verdict === 'stable' ? (drift.stale ? 'stale' : 'ready') : 'drifting';
   const label = drift.verdict === 'stable' ? (drift.stale ? 'Stable but stale' : 'Stable')
     : drift.verdict === 'recalibrate' ? 'Recalibrate' : 'Drifting';
@@ -55,6 +55,11 @@ function driftBlock(drift: Maybe<Drift>, unit: string): HTMLElement {
       h('dt', null, 'Stale'), h('dd', null, drift.stale ? `yes (${(drift.stale_reasons ?? []).join(', ')})` : 'no')));
 }
 
+// A refused batch whose fit could not run is stored with zero rmse and field: show those as none.
+function fitted(item: HistoryItem): boolean {
+  return item.accepted || (item.field_strength ?? 0) > 0;
+}
+
 function historyTable(history: HistoryItem[], currentId: number | undefined): HTMLElement {
   const rows = history.slice(0, HISTORY_TABLE_ROWS);
   return h('div', { class: 'table-wrap' },
@@ -68,8 +73,8 @@ function historyTable(history: HistoryItem[], currentId: number | undefined): HT
         h('td', null, dateTime(item.recorded_at ?? item.created_at)),
         h('td', null, badge(item.accepted ? 'ready' : 'refused', item.accepted ? 'accepted' : 'refused')),
         h('td', null, item.model ?? '—'),
-        h('td', { class: 'num' }, num(item.rmse)),
-        h('td', { class: 'num' }, num(item.field_strength)),
+        h('td', { class: 'num' }, fitted(item) ? num(item.rmse) : '—'),
+        h('td', { class: 'num' }, fitted(item) ? num(item.field_strength) : '—'),
         h('td', { class: 'num' }, num(item.temperature_c ?? undefined)),
         h('td', null, (item.reasons ?? []).join(', ') || '—'))))));
 }
@@ -99,13 +104,15 @@ async function dataSections(target: HTMLElement, currentSlot: HTMLElement, id: s
   const judgement = judge({ device_id: id, batches: history.length,
     current: current ? { batch_id: current.batch_id, recorded_at: current.recorded_at } : null }, drift);
   clear(head);
-  head.append(badge(judgement.verdict), judgement.why && h('span', { class: 'muted' }, judgement.why));
+  head.append(badge(judgement.verdict, judgement.label), judgement.why && h('span', { class: 'muted' }, judgement.why));
 
   const newest = history[0];
+  const points = historyPoints(history, drift);
   const refusedNewer = newest && !newest.accepted && newest.batch_id !== current?.batch_id ? newest : null;
   const samples = h('div', null, current || newest ? loading('samples') : h('p', { class: 'muted' }, 'No batches yet.'));
-  const coverage = h('div', null, current ? loading('coverage') : (newest ? h('p', { class: 'muted' },
-    'Upload a batch to see its coverage map here.') : h('p', { class: 'muted' }, 'No batches yet.')));
+  const coverage = h('div', null, current ? loading('coverage') : h('p', { class: 'muted' }, newest
+    ? 'No accepted calibration to map. A refused batch’s coverage map is shown right after its upload on this page.'
+    : 'No batches yet.'));
   clear(target);
   currentSlot.replaceChildren(
     section('Current calibration', 'current-title',
@@ -114,7 +121,7 @@ async function dataSections(target: HTMLElement, currentSlot: HTMLElement, id: s
           (current.temperature_c !== undefined && current.temperature_c !== null ? `, ${num(current.temperature_c)} °C` : '')),
         factList(cal), cal.model_reason && h('p', { class: 'muted small' }, `Model: ${cal.model_reason}`))
         : h('p', null, history.length > 0 ? 'Every batch so far was refused — see the history below.' : 'No batches yet.'),
-      refusedNewer && h('div', { class: 'alert alert-warn', role: 'note' },
+      current && refusedNewer && h('div', { class: 'alert alert-warn', role: 'note' },
         h('strong', null, `Newest batch #${refusedNewer.batch_id} was refused`),
         ` (${dateTime(refusedNewer.recorded_at)}): ${(refusedNewer.reasons ?? []).join(', ') || 'no reason given'}. The calibration above stays in force.`)));
   target.append(
@@ -124,7 +131,8 @@ async function dataSections(target: HTMLElement, currentSlot: HTMLElement, id: s
       section('Coverage', 'coverage-title', coverage, cal ? reasonList(cal) : null),
       section('Drift', 'drift-title', driftBlock(drift, unit))),
     section('History', 'history-title',
-      history.length > 0 ? historyCharts(historyPoints(history, drift), cal?.unit) : h('p', { class: 'muted' }, 'No history yet.'),
+      points.length > 0 ? historyCharts(points, cal?.unit)
+        : h('p', { class: 'muted' }, history.length > 0 ? 'No accepted calibrations to chart yet.' : 'No history yet.'),
       history.length > 0 && historyTable(history, current?.batch_id)));
   if (current) await samplesBlock(samples, coverage, id, current);
   else if (newest) await rawOnlyBlock(samples, id, newest);
