@@ -1,7 +1,12 @@
 # fit/ — the calibration engine. Eigen inside, plain std:: types at the boundary (magcal/fit.hpp).
 add_library(magcal_fit
+  src/names.cpp
+  src/coverage.cpp
+  src/fit.cpp
   src/drift.cpp
-  src/placeholder.cpp
 )
 target_include_directories(magcal_fit PUBLIC include)
 target_link_libraries(magcal_fit PRIVATE Eigen3::Eigen)
+# GCC 12 reports a false -Wmaybe-uninitialized inside Eigen 3.4's SelfAdjointEigenSolver
+# (tridiagonalisation of fixed-size matrices); the warning is in Eigen, not in our code.
+target_compile_options(magcal_fit PRIVATE -Wno-maybe-uninitialized)

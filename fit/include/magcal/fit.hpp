@@ -145,6 +145,20 @@ using FitResult = std::variant<Calibration, FitError>;
 
 FitResult fit(const FitRequest& request);
 
+// The coverage map: 100 equal-area cells of the unit sphere of calibrated body-frame directions.
+// Layout (stable; the dashboard draws it): 9 rings of constant z, numbered from the +z pole down,
+// holding 3, 9, 14, 16, 16, 16, 14, 9, 3 cells. Every cell has area 4π/100: ring boundaries sit
+// at z = 1 − 2·C/100 where C is the number of cells above (z = 1, 0.94, 0.76, 0.48, 0.16, −0.16,
+// −0.48, −0.76, −0.94, −1). Within a ring the cells split longitude φ = atan2(y, x) ∈ [0, 2π)
+// into equal sectors starting at φ = 0, counter-clockwise seen from +z. Cell index = cells in
+// the rings above + sector. The ring counts follow sin(ring centre) so cells are roughly square
+// (≈ 20° across), like MotionCal's 100 regions.
+inline constexpr int kCoverageCellCount = 100;
+// Unit centre direction of each cell, index order (z = ring mid-height, φ = sector middle).
+std::vector<Vec3> coverage_cell_centres();
+// Cell of a direction (need not be unit length); −1 for the zero vector or non-finite input.
+int coverage_cell_index(const Vec3& direction);
+
 // Applies a calibration: out = A·(raw − b). Fast path for streams of millions of rows.
 Vec3 apply(const Calibration& calibration, const Vec3& raw);
 void apply(const Mat3& soft_iron, const Vec3& offset, std::span<const Vec3> raw,

@@ -1,0 +1,688 @@
+// fit.cpp — the calibration engine: validation, fit, robustness, uncertainty, coverage, verdict.
+//
+// How a calibration is computed (in the spirit of ArduPilot's CompassCalibrator header)
+// ==================================================================================
+// 1. Validate and normalise. One pass checks every coordinate is finite (else FitError
+//    non_finite with the index) and accumulates the mean c and the centred scatter of the samples.
+//    s = rms distance from c. All numerics run on y = (x − c)/s, so counts with offsets of
+//    thousands, nT, mG, µT and G give the same normalised problem; results are mapped back
+//    exactly (b = c + s·b_y, F = s·F_y, A unchanged), which is what makes the fit unit-invariant.
+//    All samples identical, or collinear (second scatter eigenvalue ≈ 0) → FitError
+//    degenerate_samples: no ellipsoid passes through them.
+// 2. Subsample. The iterative work (algebraic start, Levenberg–Marquardt, IRLS) runs on a
+//    deterministic, time-stratified subsample of at most kSubsampleSize samples (sample
+//    ⌊k·N/n⌋ for k = 0..n−1: it keeps the trajectory's shape and any disturbed stretch in
+//    proportion). Everything reported (parameters, outliers, covariance, residual) is then
+//    computed on ALL N samples by full-data Gauss–Newton polish passes (step 5).
+// 3. Algebraic start: a linear least-squares quadric (sphere for `offset`; axis-aligned or
+//    general ellipsoid otherwise). If it is not an ellipsoid the sphere is the start.
+// 4. Geometric refinement: Levenberg–Marquardt on r = |M(y − b)| − 1, M = A/F (see solver.hpp),
+//    with real convergence tests (relative step, cost decrease, gradient; the iteration cap is a
+//    safety net). Robust mode then runs IRLS on the subsample: Huber (k = 1.345) to get out of the
+//    outliers' pull, then Tukey's biweight (c = 4.685), which gives weight 0 to gross outliers; the
+//    scale σ̂ is 1.4826·median|r| (MAD), re-estimated every round.
+// 5. Full-data polish: two Gauss–Newton passes over all N samples with hard rejection of samples
+//    whose |r| > kTukeyC·σ̂ (exactly the samples Tukey's loss gives zero weight). The second pass
+//    also lists the rejected samples (Calibration::outliers) and yields JᵀJ, RSS and the count
+//    used at the solution: covariance C = σ̂²(JᵀJ)⁻¹ with σ̂² = RSS/(n_used − p). Its last GN step
+//    is applied too; it is orders of magnitude below 1σ, so C holds at the reported parameters.
+// 6. Derived quantities and their 1σ by first-order propagation of C:
+//      det A = 1 fixes the scale ambiguity of (A, F) (as MATLAB magcal does): A = M/det(M)^{1/3},
+//      F = s·det(M)^{−1/3} (the geometric mean of the radii); radii r_k = s/μ_k(M) = F/λ_k(A),
+//      axes the eigenvectors, radii descending; dμ_k = v_kᵀ dM v_k, dF = −(F/3) tr(M⁻¹ dM).
+// 7. Model choice (`auto`, and a fallback for explicit requests the data cannot support):
+//    a model is *identified* when its fit is an ellipsoid with a non-singular JᵀJ, plausible axis
+//    ratio, and 1σ of offset and radii below kMaxOffsetStdFraction / kMaxRadiusStdFraction of F.
+//    Among identified models a richer one replaces a simpler one only when BIC drops by more
+//    than kBicMargin. If a richer, unidentified model still fits much better (BIC and an rms misfit
+//    above kMaxMisfitFraction of F), the chosen model is biased by soft iron the trajectory cannot
+//    pin down: refused as insufficient_coverage rather than accepted wrong.
+// 8. Coverage on the calibrated directions of the samples used (100 equal-area cells, see
+//    coverage.cpp) and the eigenvalues of their scatter.
+// 9. Verdict: every check below with its named threshold; reasons are collected, not
+//    short-circuited, so a client learns everything wrong at once.
+#include <Eigen/Dense>
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <limits>
+#include <numeric>
+#include <string>
+
+#include "magcal/fit.hpp"
+#include "solver.hpp"
+
+namespace magcal {
+namespace {
+
+using namespace detail;
+
+// ---------------------------------------------------------------- named thresholds ----------
+
+// Iterative work runs on at most this many samples; above it the full data only see two
+// Gauss–Newton passes. 1000 samples pin a 9-parameter fit to ~3 % of its final 1σ... the polish
+// removes that residual difference (GN converges quadratically from there).
+constexpr std::size_t kSubsampleSize = 1000;
+// A polish step may not raise the hard-rejection cost by more than this (membership of the
+// inlier set can change between passes, which makes costs not exactly comparable).
+constexpr double kPolishSlack = 1e-9;
+// The last polish step must be below this fraction of the parameters' 1σ (Mahalanobis length)
+// for the fit to count as converged: 1 % of 1σ changes nothing a user could see.
+constexpr double kPolishSigmaFraction = 0.01;
+// Huber's k and Tukey's c at 95 % asymptotic efficiency for Gaussian noise (standard values).
+constexpr double kHuberK = 1.345;
+constexpr double kTukeyC = 4.685;
+// MAD → σ for Gaussian data.
+constexpr double kMadToSigma = 1.4826;
+// Robust scale floor (normalised units): noise-free synthetic data must not reject everything.
+constexpr double kMinRobustScale = 1e-9;
+// IRLS rounds per stage; stop earlier when θ changes by less than kIrlsTolerance (relative).
+// The weights change every round, so each round only takes a few LM steps (warm start).
+// 1e-7 of a normalised parameter is 1e-7 of the field: far below any noise.
+constexpr int kMaxIrlsRounds = 30;
+constexpr int kIrlsLmIterations = 3;
+constexpr double kIrlsTolerance = 1e-7;
+// JᵀJ eigenvalue ratio below which a parameter combination is not determined at all.
+constexpr double kSingularRatio = 1e-12;
+// Collinear input: second-largest scatter eigenvalue below this fraction of the largest.
+constexpr double kCollinearRatio = 1e-12;
+// All samples identical: spread below this fraction of the samples' magnitude (rounding only).
+constexpr double kIdenticalRatio = 1e-12;
+
+// Acceptance needs ~10 samples per full-model parameter and one per coverage cell: below this
+// the robust scale and the covariance themselves are too noisy to trust (ArduPilot asks 300).
+constexpr std::size_t kMinAcceptSamples = 100;
+// Share of the 100 cells that must hold samples. One 360° turn about each body axis (the
+// minimal procedure the brief requires to be accepted) covers ≈ 40 % of the cells; a single short
+// figure-8 covers ≈ 10–20 %. Coverage is a coarse first gate; identification is judged by the
+// uncertainty (below), which is what actually detects a patch.
+constexpr double kMinCoverageFraction = 0.25;
+// Samples whose thinnest spread (normal to their best plane) is below this ratio of the largest
+// spread (both rms) lie nearly in a plane: an ellipsoid is not identified by them.
+constexpr double kMinThicknessRatio = 0.1;
+// RMS residual as % of F. ArduPilot accepts 16 mG ≈ 3 % of a 50 µT field; NXP calls ≤ 3.5 %
+// "good". Real hand tumbles of MEMS sensors after a good fit are 0.5–2 %.
+constexpr double kMaxRmsePct = 3.0;
+// Earth's field is 25–65 µT at the surface; 15–100 µT allows indoor and near-structure fields.
+constexpr double kMinFieldMicrotesla = 15.0;
+constexpr double kMaxFieldMicrotesla = 100.0;
+// Fitted F vs the reference field: ArduPilot's 1/1.5–1.5 (sensor gain error + local anomalies).
+constexpr double kMaxFieldRatio = 1.5;
+// Largest/smallest radius of the calibrated ellipsoid. MEMS axis gains differ by ≲ 20 %
+// (LSM303 z ≈ 0.83 of x/y); a ratio above 1.6 is a squeezed, degenerate fit, not soft iron.
+constexpr double kMaxAxisRatio = 1.6;
+// 1σ of each offset component and each radius as a fraction of F. 0.5 % of F tilts a heading by
+// ≈ 0.3°/cos(inclination) (0.6° at 60° dip): beyond it the calibration is not reliable enough for
+// motion capture. Well-covered 300-sample recordings reach 0.05–0.2 %.
+constexpr double kMaxOffsetStdFraction = 0.005;
+constexpr double kMaxRadiusStdFraction = 0.005;
+// BIC difference that counts as strong evidence for the richer model (Kass & Raftery: > 10 is
+// "very strong").
+constexpr double kBicMargin = 10.0;
+// When a richer but unidentified model fits better by more than this rms (fraction of F), the
+// simpler model's error is systematic soft iron: ≈ 0.2° of heading at 0.3 %.
+constexpr double kMaxMisfitFraction = 0.003;
+
+// ---------------------------------------------------------------- preparation ---------------
+
+struct Prepared {
+  std::span<const Vec3> raw;
+  Vector3d centre = Vector3d::Zero();
+  double scale = 1.0;
+  double inv_scale = 1.0;
+  Vector3d spread = Vector3d::Zero();  // sqrt of centred scatter eigenvalues, ascending
+  std::vector<Vector3d> sub;           // normalised subsample
+};
+
+Vector3d to_eigen(const Vec3& v) { return {v[0], v[1], v[2]}; }
+Vec3 to_vec3(const Vector3d& v) { return {v[0], v[1], v[2]}; }
+Mat3 to_mat3(const Matrix3d& m) {
+  Mat3 out{};
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) out[r][c] = m(r, c);
+  return out;
+}
+
+std::string format(const char* fmt, double a, double b = 0.0, double c = 0.0) {
+  char buf[256];
+  std::snprintf(buf, sizeof buf, fmt, a, b, c);
+  return buf;
+}
+
+int param_count(Model m) {
+  switch (m) {
+    case Model::offset: return 4;
+    case Model::diagonal: return 6;
+    case Model::full: return 9;
+    case Model::automatic: return 4;
+  }
+  return 9;
+}
+
+std::optional<FitError> validate_options(const FitRequest& req) {
+  if (req.options.reference_field &&
+      !(std::isfinite(*req.options.reference_field) && *req.options.reference_field > 0.0))
+    return FitError{FitErrorCode::invalid_option, "reference_field must be finite and positive",
+                    std::nullopt};
+  const int p = param_count(req.model);
+  if (req.samples.size() < std::size_t(p) + 1)
+    return FitError{FitErrorCode::too_few_samples,
+                    "model " + std::string(to_string(req.model)) + " needs at least " +
+                        std::to_string(p + 1) + " samples (" + std::to_string(p) +
+                        " parameters + 1 for the noise), got " +
+                        std::to_string(req.samples.size()),
+                    std::nullopt};
+  return std::nullopt;
+}
+
+// Pass 1: finiteness, mean, centred scatter (shifted by the first sample for precision).
+std::variant<Prepared, FitError> prepare(std::span<const Vec3> raw) {
+  static constexpr const char* kAxis[3] = {"x", "y", "z"};
+  const Vector3d x0 = to_eigen(raw[0]);
+  Vector3d sum = Vector3d::Zero();
+  Matrix3d sum2 = Matrix3d::Zero();
+  double magnitude = 0.0;
+  for (std::size_t i = 0; i < raw.size(); ++i) {
+    for (int k = 0; k < 3; ++k)
+      if (!std::isfinite(raw[i][k]))
+        return FitError{FitErrorCode::non_finite,
+                        "sample " + std::to_string(i) + " has a non-finite " + kAxis[k], i};
+    const Vector3d d = to_eigen(raw[i]) - x0;
+    sum += d;
+    sum2.noalias() += d * d.transpose();
+    magnitude = std::max(magnitude, to_eigen(raw[i]).cwiseAbs().maxCoeff());
+  }
+  const double n = double(raw.size());
+  const Vector3d mean_d = sum / n;
+  const Matrix3d cov = sum2 / n - mean_d * mean_d.transpose();
+  Eigen::SelfAdjointEigenSolver<Matrix3d> eig(cov);
+  const Vector3d ev = eig.eigenvalues().cwiseMax(0.0);
+  const double tiny = kIdenticalRatio * std::max(magnitude, 1e-300);
+  if (std::sqrt(ev[2]) <= tiny)
+    return FitError{FitErrorCode::degenerate_samples, "all samples are identical", std::nullopt};
+  if (ev[1] <= kCollinearRatio * ev[2])
+    return FitError{FitErrorCode::degenerate_samples,
+                    "all samples lie on one line: no ellipsoid passes through them",
+                    std::nullopt};
+  Prepared p;
+  p.raw = raw;
+  p.centre = x0 + mean_d;
+  p.scale = std::sqrt(cov.trace());
+  p.inv_scale = 1.0 / p.scale;
+  p.spread = ev.cwiseSqrt();
+  const std::size_t m = std::min(raw.size(), kSubsampleSize);
+  p.sub.reserve(m);
+  for (std::size_t k = 0; k < m; ++k) {
+    const std::size_t i = k * raw.size() / m;  // k < 1000: no overflow below 1.8e16 samples
+    p.sub.push_back((to_eigen(raw[i]) - p.centre) * p.inv_scale);
+  }
+  return p;
+}
+
+// ---------------------------------------------------------------- one model -----------------
+
+struct ModelFit {
+  Model model = Model::offset;
+  int p = 4;
+  bool valid = false;     // finite, M positive definite
+  bool singular = false;  // JᵀJ (numerically) singular: some parameter not determined
+  int iterations = 0;
+  bool converged = false;
+  std::size_t used = 0;
+  std::vector<std::size_t> outliers;
+  double rss = 0.0;  // normalised units, over the samples used
+  double bic = std::numeric_limits<double>::infinity();
+  Matrix3d m = Matrix3d::Identity();  // normalised M
+  Vector3d b = Vector3d::Zero();      // normalised offset
+  // Raw-unit results.
+  Vector3d offset = Vector3d::Zero();
+  Matrix3d soft = Matrix3d::Identity();
+  double field = 0.0;
+  Vector3d radii = Vector3d::Zero();
+  Matrix3d axes = Matrix3d::Identity();
+  double rmse = 0.0;
+  Vector3d offset_std = Vector3d::Zero();
+  Vector3d radii_std = Vector3d::Zero();
+  double field_std = 0.0;
+  Matrix3d offset_cov = Matrix3d::Zero();
+  double axis_ratio = 1.0;
+};
+
+template <int P>
+VecP<P> initial_theta(const std::vector<Vector3d>& sub) {
+  Vector3d b = Vector3d::Zero();
+  double radius = 1.0;
+  if (!algebraic_sphere(sub, b, radius)) {
+    b.setZero();
+    radius = 1.0;
+  }
+  Matrix3d m = Matrix3d::Identity() / radius;
+  if constexpr (P > 4) {
+    Vector3d be;
+    Matrix3d me;
+    if (algebraic_ellipsoid(sub, P == 6, be, me)) {
+      b = be;
+      m = me;
+    }
+  }
+  return theta_from<P>(b, m);
+}
+
+template <int P>
+bool residuals_on(const std::vector<Vector3d>& sub, const VecP<P>& t, std::vector<double>& r) {
+  const Geometry<P> geo = geometry<P>(t);
+  if (!geo.valid) return false;
+  r.resize(sub.size());
+  for (std::size_t i = 0; i < sub.size(); ++i) r[i] = residual<P>(geo, sub[i]);
+  return true;
+}
+
+double robust_scale(std::vector<double> r) {
+  for (double& v : r) v = std::fabs(v);
+  auto mid = r.begin() + r.size() / 2;
+  std::nth_element(r.begin(), mid, r.end());
+  return std::max(kMadToSigma * *mid, kMinRobustScale);
+}
+
+enum class Loss { huber, tukey };
+
+double loss_weight(Loss loss, double r, double s) {
+  const double a = std::fabs(r) / s;
+  if (loss == Loss::huber) return a <= kHuberK ? 1.0 : kHuberK / a;
+  if (a >= kTukeyC) return 0.0;
+  const double q = 1.0 - (a / kTukeyC) * (a / kTukeyC);
+  return q * q;
+}
+
+// IRLS stage on the subsample; returns the final robust scale.
+template <int P>
+double irls(const std::vector<Vector3d>& sub, VecP<P>& t, Loss loss, LmStats& stats) {
+  std::vector<double> r, w(sub.size());
+  double s = 1.0;
+  for (int round = 0; round < kMaxIrlsRounds; ++round) {
+    if (!residuals_on<P>(sub, t, r)) break;
+    s = robust_scale(r);
+    for (std::size_t i = 0; i < sub.size(); ++i) w[i] = loss_weight(loss, r[i], s);
+    const VecP<P> before = t;
+    t = levenberg_marquardt<P>(
+        sub.size(), t, [&](std::size_t i) -> const Vector3d& { return sub[i]; },
+        [&](std::size_t i, double) { return w[i]; }, stats, kIrlsLmIterations);
+    if ((t - before).norm() <= kIrlsTolerance * (before.norm() + kIrlsTolerance)) {
+      stats.converged = true;
+      break;
+    }
+  }
+  return s;
+}
+
+template <int P>
+void derive(ModelFit& f, const Prepared& prep, const VecP<P>& t, const Normal<P>& at_solution) {
+  f.m = soft_matrix<P>(t);
+  f.b = t.template head<3>();
+  f.used = at_solution.used;
+  f.rss = at_solution.rss;
+  Eigen::SelfAdjointEigenSolver<Matrix3d> me(f.m);
+  const Vector3d mu = me.eigenvalues();  // ascending → radii descending
+  f.valid = t.allFinite() && mu[0] > 0.0 && f.used > std::size_t(P);
+  if (!f.valid) return;
+  const double s = prep.scale;
+  const double det = f.m.determinant();
+  const double f_norm = 1.0 / std::cbrt(det);
+  f.field = s * f_norm;
+  f.soft = f.m * f_norm;
+  f.offset = prep.centre + s * f.b;
+  for (int k = 0; k < 3; ++k) {
+    f.radii[k] = s / mu[k];
+    f.axes.col(k) = me.eigenvectors().col(k);
+  }
+  f.axis_ratio = mu[2] / mu[0];
+  const double n = double(f.used);
+  f.rmse = s * std::sqrt(f.rss / n);
+  f.bic = n * std::log(std::max(f.rss / n, 1e-300)) + P * std::log(n);
+
+  // Covariance σ̂²(JᵀJ)⁻¹ via eigen-decomposition (also gives the conditioning).
+  Eigen::SelfAdjointEigenSolver<MatP<P>> je(at_solution.symmetric());
+  const VecP<P> lam = je.eigenvalues();
+  f.singular = !(lam[0] > kSingularRatio * lam[P - 1]);
+  const VecP<P> inv = lam.cwiseMax(kSingularRatio * lam[P - 1]).cwiseInverse();
+  const double sigma2 = f.rss / (n - P);
+  const MatP<P> cov = sigma2 * je.eigenvectors() * inv.asDiagonal() * je.eigenvectors().transpose();
+  f.offset_cov = s * s * cov.template topLeftCorner<3, 3>();
+  f.offset_std = f.offset_cov.diagonal().cwiseMax(0.0).cwiseSqrt();
+
+  const std::vector<Matrix3d> dm = soft_matrix_derivatives<P>();
+  VecP<P> gf = VecP<P>::Zero();
+  for (int k = 0; k < 3; ++k) {
+    const Vector3d v = me.eigenvectors().col(k);
+    VecP<P> gr = VecP<P>::Zero();
+    for (int j = 0; j < P - 3; ++j) {
+      const double dmu = v.dot(dm[j] * v);
+      gr[3 + j] = -s / (mu[k] * mu[k]) * dmu;
+      gf[3 + j] += -(f.field / 3.0) * dmu / mu[k];
+    }
+    f.radii_std[k] = std::sqrt(std::max(0.0, gr.dot(cov * gr)));
+  }
+  f.field_std = std::sqrt(std::max(0.0, gf.dot(cov * gf)));
+}
+
+template <int P>
+ModelFit solve_model(const Prepared& prep, Model model, bool robust) {
+  ModelFit f;
+  f.model = model;
+  f.p = P;
+  LmStats stats;
+  const auto& sub = prep.sub;
+  VecP<P> t = initial_theta<P>(sub);
+  double threshold = std::numeric_limits<double>::infinity();
+  if (!robust) {
+    t = levenberg_marquardt<P>(
+        sub.size(), t, [&](std::size_t i) -> const Vector3d& { return sub[i]; },
+        [](std::size_t, double) { return 1.0; }, stats);
+  } else {
+    irls<P>(sub, t, Loss::huber, stats);
+    threshold = kTukeyC * irls<P>(sub, t, Loss::tukey, stats);
+  }
+  // Full-data Gauss–Newton polish with hard rejection at the Tukey cut-off.
+  const auto point = [&](std::size_t i) {
+    return Vector3d((to_eigen(prep.raw[i]) - prep.centre) * prep.inv_scale);
+  };
+  const auto hard = [&](std::size_t, double r) { return std::fabs(r) <= threshold ? 1.0 : 0.0; };
+  const std::size_t n = prep.raw.size();
+  // Objective of the hard-rejection polish: the truncated quadratic Σ min(r², τ²) (a rejected
+  // sample costs τ², so rejecting everything is never "cheaper").
+  const double tau2 = threshold * threshold;
+  double truncated = 0.0;
+  const auto sum_truncated = [&](std::size_t, double r, bool) { truncated += std::min(r * r, tau2); };
+  Normal<P> nrm = accumulate<P>(n, t, point, hard, sum_truncated);
+  const double cost_before = truncated;
+  VecP<P> step;
+  f.outliers.clear();
+  const auto list_outliers = [&](std::size_t i, double r, bool used) {
+    truncated += std::min(r * r, tau2);
+    if (!used) f.outliers.push_back(i);
+  };
+  if (nrm.valid && solve_minimum_norm<P>(nrm, step)) {
+    truncated = 0.0;
+    Normal<P> trial = accumulate<P>(n, VecP<P>(t + step), point, hard, list_outliers);
+    if (trial.valid && truncated <= cost_before * (1.0 + kPolishSlack)) {
+      t += step;
+      nrm = trial;
+    } else {
+      f.outliers.clear();
+      nrm = accumulate<P>(n, t, point, hard, list_outliers);
+    }
+  }
+  // Converged is judged on the full data only: the IRLS rounds on the subsample may stop at their
+  // cap while still moving by ≪ 1σ; what matters is that the final full-data step is negligible.
+  f.converged = false;
+  if (nrm.valid && nrm.used > std::size_t(P) && solve_minimum_norm<P>(nrm, step)) {
+    // The last step must be negligible against the parameters' own 1σ: its Mahalanobis length
+    // sqrt(δᵀJᵀJδ/σ̂²) below kPolishSigmaFraction. (GN converges linearly at a rate ≈ the
+    // relative noise here, so a relative-size test would be unit- and noise-dependent.)
+    const double sigma2 = nrm.rss / double(nrm.used - P);
+    const double mahalanobis = std::sqrt(step.dot(nrm.symmetric() * step) / std::max(sigma2, 1e-300));
+    f.converged = mahalanobis <= kPolishSigmaFraction;
+    t += step;
+  }
+  f.iterations = stats.iterations;
+  derive<P>(f, prep, t, nrm);
+  return f;
+}
+
+ModelFit solve(const Prepared& prep, Model model, bool robust) {
+  switch (model) {
+    case Model::offset: return solve_model<4>(prep, model, robust);
+    case Model::diagonal: return solve_model<6>(prep, model, robust);
+    default: return solve_model<9>(prep, Model::full, robust);
+  }
+}
+
+// ---------------------------------------------------------------- model choice --------------
+
+// Why a fit does not identify its model (empty when it does).
+std::string unidentified_because(const ModelFit& f) {
+  if (!f.valid) return "the fit is not an ellipsoid";
+  if (f.singular) return "some parameters are not determined by the samples (singular JᵀJ)";
+  if (f.axis_ratio > kMaxAxisRatio)
+    return format("radius ratio %.2f exceeds %.2f (a squeezed, degenerate ellipsoid)",
+                  f.axis_ratio, kMaxAxisRatio);
+  const double so = f.offset_std.maxCoeff() / f.field, sr = f.radii_std.maxCoeff() / f.field;
+  if (so > kMaxOffsetStdFraction)
+    return format("offset 1σ %.2f %% of F exceeds %.2f %%", 100 * so, 100 * kMaxOffsetStdFraction);
+  if (sr > kMaxRadiusStdFraction)
+    return format("radius 1σ %.2f %% of F exceeds %.2f %%", 100 * sr, 100 * kMaxRadiusStdFraction);
+  return {};
+}
+
+struct Choice {
+  ModelFit fit;
+  std::string reason;
+  std::vector<std::string> notes;
+  bool inadequate = false;  // a richer unidentified model shows systematic misfit
+  std::string inadequacy;   // ... and the explanation
+};
+
+std::string_view name(Model m) { return to_string(m); }
+
+Choice choose(const Prepared& prep, Model requested, bool robust) {
+  std::vector<ModelFit> fits;
+  const Model order[3] = {Model::offset, Model::diagonal, Model::full};
+  const int richest = requested == Model::automatic ? 2 : int(requested);  // enum order = richness
+  for (int k = 0; k <= richest; ++k)
+    if (prep.raw.size() > std::size_t(param_count(order[k]))) fits.push_back(solve(prep, order[k], robust));
+
+  Choice c;
+  std::vector<std::string> why(fits.size());
+  for (std::size_t k = 0; k < fits.size(); ++k) why[k] = unidentified_because(fits[k]);
+
+  int chosen = -1;
+  if (requested != Model::automatic && why.back().empty()) {
+    chosen = int(fits.size()) - 1;
+    c.reason = "requested " + std::string(name(requested)) + "; the samples identify it";
+  } else {
+    for (int k = 0; k < int(fits.size()); ++k) {
+      if (!why[k].empty()) continue;
+      if (chosen < 0) {
+        chosen = k;
+        continue;
+      }
+      const double gain = fits[chosen].bic - fits[k].bic;
+      if (gain > kBicMargin) chosen = k;
+    }
+    if (chosen < 0) {
+      chosen = 0;
+      c.reason = "no model is identified by these samples (" + why[0] + "); showing the " +
+                 "offset-only fit";
+    } else if (requested == Model::automatic) {
+      c.reason = "auto: " + std::string(name(fits[chosen].model)) + " chosen";
+      for (int k = 0; k < int(fits.size()); ++k) {
+        if (k == chosen) continue;
+        const std::string mk(name(fits[k].model));
+        if (!why[k].empty())
+          c.reason += "; " + mk + " not identified: " + why[k];
+        else
+          c.reason += "; " + mk +
+                      format(" BIC %+.1f relative to it (a richer model must be below −%.0f)",
+                             fits[k].bic - fits[chosen].bic, kBicMargin);
+      }
+    } else {
+      c.reason = "requested " + std::string(name(requested)) + " is not identified (" +
+                 why.back() + "); fell back to " + std::string(name(fits[chosen].model));
+      c.notes.push_back(c.reason);
+    }
+  }
+  // Adequacy: does a richer (even unidentified) fit show that the chosen model misfits?
+  for (int k = chosen + 1; k < int(fits.size()); ++k) {
+    const ModelFit& rich = fits[k];
+    if (!rich.valid) continue;
+    const double misfit = std::sqrt(std::max(0.0, fits[chosen].rmse * fits[chosen].rmse -
+                                                      rich.rmse * rich.rmse));
+    if (fits[chosen].bic - rich.bic > kBicMargin &&
+        misfit > kMaxMisfitFraction * fits[chosen].field) {
+      c.inadequate = true;
+      c.inadequacy = std::string(name(rich.model)) + " model fits much better (rms misfit " +
+                       format("%.2f %% of F", 100 * misfit / fits[chosen].field) +
+                       ") but is not identified by these samples: soft iron is present that " +
+                       "the trajectory cannot pin down; rotate about all three axes";
+      break;
+    }
+  }
+  c.fit = std::move(fits[chosen]);
+  return c;
+}
+
+// ---------------------------------------------------------------- coverage ------------------
+
+Coverage compute_coverage(const Prepared& prep, const ModelFit& f) {
+  Coverage cov;
+  cov.cell_count = kCoverageCellCount;
+  cov.cell_counts.assign(kCoverageCellCount, 0);
+  Matrix3d scatter = Matrix3d::Zero();
+  std::size_t next = 0, n = 0;
+  for (std::size_t i = 0; i < prep.raw.size(); ++i) {
+    if (next < f.outliers.size() && f.outliers[next] == i) {
+      ++next;
+      continue;
+    }
+    const Vector3d u = f.m * ((to_eigen(prep.raw[i]) - prep.centre) * prep.inv_scale - f.b);
+    const double len = u.norm();
+    if (!(len > 0.0)) continue;
+    const Vector3d dir = u / len;
+    scatter.noalias() += dir * dir.transpose();
+    ++n;
+    const int cell = coverage_cell_index(to_vec3(dir));
+    if (cell >= 0) ++cov.cell_counts[cell];
+  }
+  int filled = 0;
+  for (int k = 0; k < kCoverageCellCount; ++k) {
+    if (cov.cell_counts[k] > 0)
+      ++filled;
+    else
+      cov.empty_cells.push_back(k);
+  }
+  cov.fraction = double(filled) / kCoverageCellCount;
+  if (n > 0) {
+    Eigen::SelfAdjointEigenSolver<Matrix3d> eig(scatter / double(n));
+    const Vector3d ev = eig.eigenvalues();
+    cov.direction_eigenvalues = {ev[2], ev[1], ev[0]};
+  }
+  return cov;
+}
+
+// ---------------------------------------------------------------- verdict -------------------
+
+void add(Calibration& cal, Reason r, std::string note) {
+  if (std::find(cal.reasons.begin(), cal.reasons.end(), r) == cal.reasons.end())
+    cal.reasons.push_back(r);
+  cal.notes.push_back(std::move(note));
+}
+
+void judge(Calibration& cal, const Prepared& prep, const ModelFit& f, const Choice& choice,
+           const FitRequest& req) {
+  if (cal.samples < kMinAcceptSamples)
+    add(cal, Reason::too_few_samples,
+        format("%.0f samples; acceptance needs at least %.0f", double(cal.samples),
+               double(kMinAcceptSamples)));
+  if (cal.coverage.fraction < kMinCoverageFraction)
+    add(cal, Reason::insufficient_coverage,
+        format("%.0f %% of the sphere of directions covered; at least %.0f %% needed",
+               100 * cal.coverage.fraction, 100 * kMinCoverageFraction));
+  if (choice.inadequate) add(cal, Reason::insufficient_coverage, choice.inadequacy);
+  const double thickness = prep.spread[0] / prep.spread[2];
+  if (thickness < kMinThicknessRatio)
+    add(cal, Reason::degenerate_geometry,
+        format("samples nearly planar: thickness %.3f of their extent (minimum %.2f)", thickness,
+               kMinThicknessRatio));
+  if (!f.valid || f.singular)
+    add(cal, Reason::degenerate_geometry, "the samples do not determine the model's parameters");
+  if (!f.converged)
+    add(cal, Reason::degenerate_geometry, "the geometric fit did not converge");
+  if (!f.valid) return;
+  if (cal.rmse_pct > kMaxRmsePct)
+    add(cal, Reason::residual_too_high,
+        format("rms residual %.2f %% of F exceeds %.1f %%", cal.rmse_pct, kMaxRmsePct));
+  const auto ut = microtesla_per_unit(req.unit);
+  if (req.options.reference_field) {
+    const double ratio = f.field / *req.options.reference_field;
+    if (ratio > kMaxFieldRatio || ratio < 1.0 / kMaxFieldRatio)
+      add(cal, Reason::implausible_field,
+          format("F = %.4g is %.2f× the reference field (allowed ratio within ×/÷ %.1f)",
+                 f.field, ratio, kMaxFieldRatio));
+  } else if (ut) {
+    const double f_ut = f.field * *ut;
+    if (f_ut < kMinFieldMicrotesla || f_ut > kMaxFieldMicrotesla)
+      add(cal, Reason::implausible_field,
+          format("F = %.1f µT is outside Earth's %.0f–%.0f µT", f_ut, kMinFieldMicrotesla,
+                 kMaxFieldMicrotesla));
+  }
+  if (f.axis_ratio > kMaxAxisRatio)
+    add(cal, Reason::implausible_soft_iron,
+        format("largest/smallest radius %.2f exceeds %.2f", f.axis_ratio, kMaxAxisRatio));
+  const double so = f.offset_std.maxCoeff() / f.field, sr = f.radii_std.maxCoeff() / f.field;
+  if (so > kMaxOffsetStdFraction || sr > kMaxRadiusStdFraction)
+    add(cal, Reason::uncertainty_too_high,
+        format("1σ offset %.2f %%, radii %.2f %% of F (limit %.2f %%)", 100 * so, 100 * sr,
+               100 * kMaxOffsetStdFraction));
+}
+
+Calibration assemble(const Prepared& prep, Choice& choice, const FitRequest& req) {
+  const ModelFit& f = choice.fit;
+  Calibration cal;
+  cal.model = f.model;
+  cal.requested_model = req.model;
+  cal.model_reason = choice.reason;
+  cal.unit = req.unit;
+  cal.offset = to_vec3(f.offset);
+  cal.soft_iron = to_mat3(f.soft);
+  cal.field_strength = f.field;
+  cal.radii = to_vec3(f.radii);
+  cal.axes = to_mat3(f.axes);
+  cal.rmse = f.rmse;
+  cal.rmse_pct = f.field > 0 ? 100.0 * f.rmse / f.field : 0.0;
+  cal.uncertainty.offset_std = to_vec3(f.offset_std);
+  cal.uncertainty.radii_std = to_vec3(f.radii_std);
+  cal.uncertainty.field_std = f.field_std;
+  cal.uncertainty.offset_cov = to_mat3(f.offset_cov);
+  cal.coverage = compute_coverage(prep, f);
+  cal.samples = prep.raw.size();
+  cal.samples_used = f.used;
+  cal.outliers = f.outliers;
+  cal.iterations = f.iterations;
+  cal.converged = f.converged;
+  cal.notes = choice.notes;
+  if (!cal.outliers.empty())
+    cal.notes.push_back(std::to_string(cal.outliers.size()) +
+                        " samples rejected as disturbed (|residual| > 4.685 robust σ)");
+  judge(cal, prep, f, choice, req);
+  cal.accepted = cal.reasons.empty();
+  return cal;
+}
+
+}  // namespace
+
+FitResult fit(const FitRequest& request) {
+  if (auto err = validate_options(request)) return *err;
+  auto prepared = prepare(request.samples);
+  if (auto* err = std::get_if<FitError>(&prepared)) return *err;
+  const Prepared& prep = std::get<Prepared>(prepared);
+  Choice choice = choose(prep, request.model, request.options.robust);
+  return assemble(prep, choice, request);
+}
+
+Vec3 apply(const Calibration& calibration, const Vec3& raw) {
+  Vec3 out{};
+  apply(calibration.soft_iron, calibration.offset, std::span<const Vec3>(&raw, 1),
+        std::span<Vec3>(&out, 1));
+  return out;
+}
+
+void apply(const Mat3& a, const Vec3& b, std::span<const Vec3> raw, std::span<Vec3> out) {
+  const std::size_t n = std::min(raw.size(), out.size());
+  for (std::size_t i = 0; i < n; ++i) {
+    const double d0 = raw[i][0] - b[0], d1 = raw[i][1] - b[1], d2 = raw[i][2] - b[2];
+    out[i] = {a[0][0] * d0 + a[0][1] * d1 + a[0][2] * d2, a[1][0] * d0 + a[1][1] * d1 + a[1][2] * d2,
+              a[2][0] * d0 + a[2][1] * d1 + a[2][2] * d2};
+  }
+}
+
+}  // namespace magcal
