@@ -452,10 +452,14 @@ int cmd_drift(Context& ctx) {
     std::cout << "latest change: offset " << vec(at(change, "offset_delta"), 3) << ", Mahalanobis "
               << num(at(change, "mahalanobis"), 3) << ", radii "
               << vec(at(change, "radii_delta"), 3) << "\n";
+  const auto& baseline = at(*resp, "baseline_change");
+  if (baseline.is_object())
+    std::cout << "since the oldest in the window: offset " << vec(at(baseline, "offset_delta"), 3)
+              << ", Mahalanobis " << num(at(baseline, "mahalanobis"), 3) << "\n";
   std::cout << "verdict: " << text(at(*resp, "verdict")) << " - " << text(at(*resp, "reason"))
             << "\n";
   if (at(*resp, "stale").is_boolean() && (*resp)["stale"].get<bool>())
-    std::cout << "stale: " << join_strings(at(*resp, "stale_reasons")) << "\n";
+    std::cout << "stale: " << join_strings(at(*resp, "stale_notes"), "; ") << "\n";
   return kExitOk;
 }
 

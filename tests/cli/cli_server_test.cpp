@@ -9,6 +9,20 @@
 namespace magcal::clitest {
 namespace {
 
+// prefix + n + suffix, built by appending (GCC 12 warns falsely on `"s" + std::to_string(i)`).
+std::string numbered(const char* prefix, long n, const char* suffix = "") {
+  std::string out(prefix);
+  out.append(std::to_string(n));
+  out.append(suffix);
+  return out;
+}
+
+int64_t now_us() {
+  return std::chrono::duration_cast<std::chrono::microseconds>(
+             std::chrono::system_clock::now().time_since_epoch())
+      .count();
+}
+
 class WithServer : public ::testing::Test {
  protected:
   void SetUp() override {
@@ -183,9 +197,11 @@ TEST_F(WithServer, DriftVerdictGoesFromStableToRecalibrate) {
   const auto sessions = sim::simulate_sessions(device, o, times);
   std::vector<std::string> verdicts;
   for (std::size_t i = 0; i < sessions.size(); ++i) {
-    const auto path = dir / ("s" + std::to_string(i) + ".csv");
+    const auto path = dir / numbered("s", static_cast<long>(i), ".csv");
     write_all(path, wire::samples_to_csv(sessions[i].raw));
-    const std::string when = "2026-12-0" + std::to_string(i + 1) + "T10:00:00Z";
+    // Recorded an hour apart and ending now, so no staleness default of the server interferes.
+    const std::string when =
+        wire::format_rfc3339(now_us() - static_cast<int64_t>(sessions.size() - i) * 3600'000'000);
     const RunResult up = cli({"upload", "drifty", path.string(), "--recorded-at", when, "--json"});
     ASSERT_EQ(up.exit_code, 0) << up.err;
     const RunResult d = cli({"drift", "drifty", "--json"});
@@ -215,8 +231,8 @@ TEST_F(WithServer, SuitOfTwelveDevicesPutUploadGet) {
   std::vector<std::string> put{"suit", "put", "suit-a"};
   std::vector<std::string> upload{"suit", "upload", "suit-a"};
   for (int i = 1; i <= 12; ++i) {
-    const std::string id = "imu-" + std::to_string(100 + i);
-    put.push_back(id + "=segment_" + std::to_string(i));
+    const std::string id = numbered("imu-", 100 + i);
+    put.push_back(id + numbered("=segment_", i));
     const auto path = dir / (id + ".csv");
     write_recording(path, 400 + static_cast<std::uint64_t>(i), 400, sim::Trajectory::random_orientations,
                     sim::random_device(400 + static_cast<std::uint64_t>(i)));
@@ -235,7 +251,7 @@ TEST_F(WithServer, SuitOfTwelveDevicesPutUploadGet) {
   EXPECT_NE(members.out.find("segment_12"), std::string::npos) << members.out;
 
   upload.push_back("--recorded-at");
-  upload.push_back("2026-12-10T09:00:00Z");
+  upload.push_back(wire::format_rfc3339(now_us() - 60'000'000));
   const RunResult u = cli(upload);
   ASSERT_EQ(u.exit_code, 0) << u.out << u.err;
   EXPECT_NE(u.out.find("READY"), std::string::npos) << u.out;
