@@ -164,21 +164,28 @@ async function main() {
     check(seeded.accepted.find(([id]) => id === 'imu-02')[1] === false, 'server refuses the planar batch of imu-02');
 
     const errors = [];
-    // Timing: a warm-up load (starts Chromium's renderer and GPU-less compositor processes, which
-    // is browser start-up, not page cost), then TIMING_RUNS loads each in a fresh context, so with
-    // a cold HTTP cache; the median is reported.
+    // Timing: one page, a warm-up load (Chromium's renderer process start-up is browser cost, not
+    // page cost), then TIMING_RUNS loads each after clearing the HTTP cache (CDP
+    // Network.clearBrowserCache), so every load fetches HTML, JS, CSS and API afresh over loopback;
+    // the median is reported.
+    const timingContext = await browser.newContext({ viewport: { width: 1280, height: 900 } });
+    const p = await timingContext.newPage();
+    p.on('pageerror', (e) => errors.push(e.message));
+    const cdp = await timingContext.newCDPSession(p);
+    await cdp.send('Network.enable');
+    await cdp.send('Performance.enable');
+    // Renderer main-thread task and script time (CDP Performance metrics, cumulative per renderer
+    // process, so taken as the difference across one load): where the page's own time goes. They
+    // are wall times too, so contention for the cores inflates them as well.
+    const perf = async () => Object.fromEntries((await cdp.send('Performance.getMetrics')).metrics.map((m) => [m.name, m.value]));
     const measure = async () => {
-      const ctx = await browser.newContext({ viewport: { width: 1280, height: 900 } });
-      const p = await ctx.newPage();
-      p.on('pageerror', (e) => errors.push(e.message));
-      // Renderer main-thread task and script time (CDP Performance metrics): where the page's own
-      // time goes. Wall time too, so contention for the cores inflates it, but less than the
-      // end-to-end figure, which also waits on Chromium's other processes.
-      const cdp = await ctx.newCDPSession(p);
-      await cdp.send('Performance.enable');
+      await cdp.send('Network.clearBrowserCache');
+      await p.goto('about:blank');
+      const before = await perf();
       await p.goto(`${base}/`);
       await p.waitForSelector('body[data-rendered]', { timeout: 15_000 });
-      const metrics = Object.fromEntries((await cdp.send('Performance.getMetrics')).metrics.map((m) => [m.name, m.value]));
+      const after = await perf();
+      const metrics = { TaskDuration: after.TaskDuration - before.TaskDuration, ScriptDuration: after.ScriptDuration - before.ScriptDuration };
       const t = await p.evaluate(() => {
         const nav = performance.getEntriesByType('navigation')[0];
         const mark = performance.getEntriesByName('magcal:first-render')[0];
@@ -194,7 +201,6 @@ async function main() {
           requests: res.length + 1,
         };
       });
-      await ctx.close();
       return { ...t, taskMs: metrics.TaskDuration * 1000, scriptMs: metrics.ScriptDuration * 1000 };
     };
     await measure();
@@ -202,8 +208,9 @@ async function main() {
     for (let k = 0; k < TIMING_RUNS; k++) runs.push(await measure());
     runs.sort((a, b) => (a.firstRender ?? Infinity) - (b.firstRender ?? Infinity));
     const timing = runs[Math.floor(runs.length / 2)];
+    await timingContext.close();
     const total = timing.htmlBytes + timing.staticBytes + timing.apiBytes;
-    console.log(`measure: overview first render ${timing.firstRender?.toFixed(0)} ms after navigation start, median of ${TIMING_RUNS} cold-cache loads ` +
+    console.log(`measure: overview first render ${timing.firstRender?.toFixed(0)} ms after navigation start, median of ${TIMING_RUNS} loads with the HTTP cache cleared ` +
       `(all: ${runs.map((r) => r.firstRender?.toFixed(0)).join(', ')} ms; html received ${timing.htmlResponseEnd.toFixed(0)} ms, DOMContentLoaded ${timing.domContentLoaded.toFixed(0)} ms, load ${timing.load.toFixed(0)} ms); ` +
       `renderer main-thread tasks ${timing.taskMs.toFixed(0)} ms (script ${timing.scriptMs.toFixed(0)} ms); ` +
       `transferred ${(total / 1024).toFixed(1)} KiB in ${timing.requests} requests ` +
