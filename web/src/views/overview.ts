@@ -34,7 +34,7 @@ function deviceRow(device: DeviceSummary, judgement: Judgement): HTMLElement {
   const u = unitLabel(current?.unit);
   return h('tr', { 'data-device': device.device_id },
     h('th', { scope: 'row' }, h('a', { href: deviceHref(device.device_id) }, device.device_id)),
-    h('td', null, badge(judgement.verdict, judgement.label), judgement.why && h('div', { class: 'why muted' }, judgement.why)),
+    h('td', null, badge(judgement.verdict, judgement.label), judgement.why && h('div', { class: 'why muted', title: judgement.why }, judgement.why)),
     h('td', { title: current?.recorded_at ? dateTime(current.recorded_at) : '' }, age(seconds)),
     h('td', { class: 'num' }, current ? `${num(current.rmse)} ${u}` : '—',
       current?.rmse_pct !== undefined && h('div', { class: 'why muted' }, `${num(current.rmse_pct, 2)} % of F`)),
