@@ -87,7 +87,17 @@ std::vector<BadCase> cases() {
   post("json_top_level_array", kBatches, kJson, [] { return literal("[[1,2,3]]"); }, {malformed});
   post("fit_json_truncated", "/v1/fit", kJson, [] { return literal("{\"samples\": [[1,2"); }, {malformed});
   // Wrong types.
-  post("json_sample_is_string", kBatches, kJson, [] { return json_with("samples", json::array({{"1", 2, 3}})); },
+  post("json_sample_is_string", kBatches, kJson, [] {
+         json b = json::parse(good_json());
+         b["samples"][17][1] = "2.5";
+         return b.dump();
+       },
+       {invalid_samples});
+  post("json_sample_is_null", kBatches, kJson, [] {
+         json b = json::parse(good_json());
+         b["samples"][17] = nullptr;
+         return b.dump();
+       },
        {invalid_samples});
   post("json_sample_two_coords", kBatches, kJson,
        [] {
@@ -145,7 +155,8 @@ std::vector<BadCase> cases() {
   post("csv_two_fields", kBatches, kCsv, [] { return csv_with_line(17, "1,2"); }, {malformed, invalid_samples});
   post("csv_four_fields", kBatches, kCsv, [] { return csv_with_line(17, "1,2,3,4"); }, {malformed, invalid_samples});
   post("csv_word_in_data", kBatches, kCsv, [] { return csv_with_line(17, "1,banana,3"); }, {malformed, invalid_samples});
-  post("csv_binary", kBatches, kCsv, [] { return std::string("\x01\x02\xff\xfe,\x00,\x07\n", 9); },
+  // After a first data line, so that it cannot pass as a header line.
+  post("csv_binary", kBatches, kCsv, [] { return csv_with_line(17, std::string("\x01\x02\xff\xfe,\x00,\x07", 8)); },
        {malformed, invalid_samples});
   // Too few samples.
   post("json_three_samples", kBatches, kJson, [] { return body_json(good_samples(901, 3)); },
@@ -288,6 +299,9 @@ std::string raw_request(const BadCase& c, const std::string& body) {
   }
   return r;
 }
+
+// gtest prints the case name instead of the object's bytes.
+void PrintTo(const BadCase& c, std::ostream* os) { *os << c.name << " (" << c.method << " " << c.path << ")"; }
 
 class BadInput : public ServerTest, public ::testing::WithParamInterface<BadCase> {
  protected:

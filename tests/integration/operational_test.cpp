@@ -76,16 +76,17 @@ TEST_F(Operational, MetricsParseMoveAndNeverNameDevices) {
         return true;
     return false;
   };
-  EXPECT_TRUE(has_prefix("magcald_http_requests", "_total")) << "no request counter";
+  // The contract fixes the prefix and the _total suffix, not the name: magcald_[http_]requests_total.
+  const bool has_request_counter =
+      families.count("magcald_requests_total") > 0 || families.count("magcald_http_requests_total") > 0;
+  EXPECT_TRUE(has_request_counter) << "no request counter";
   EXPECT_TRUE(has_prefix("magcald_", "_seconds_bucket")) << "no latency histogram";
   EXPECT_TRUE(has_prefix("magcald_fit", "_total")) << "no fit counter";
   EXPECT_TRUE(has_prefix("magcald_db", "_total")) << "no database error counter";
 
   // Labels: the request counter carries route and status.
-  std::string request_family;
-  for (const auto& f : families)
-    if (f.rfind("magcald_http_requests", 0) == 0 && f.size() > 6 && f.compare(f.size() - 6, 6, "_total") == 0)
-      request_family = f;
+  const std::string request_family =
+      families.count("magcald_requests_total") ? "magcald_requests_total" : "magcald_http_requests_total";
   bool labelled = false;
   for (const auto& s : *first)
     if (s.name == request_family && s.labels.count("route") && s.labels.count("status")) labelled = true;
