@@ -283,6 +283,12 @@ async function main() {
     check(historyRows === 4, 'history table lists the 4 batches of imu-01', `rows ${historyRows}`);
     const driftText = await page.locator('section[aria-labelledby=drift-title]').innerText();
     check(/Stable|Drifting|Recalibrate|not available/.test(driftText), 'drift section gives a verdict or says drift is unavailable', driftText.slice(0, 100));
+    const unlabelled = await page.$$eval('input, select, textarea', (els) => els
+      .filter((e) => e.type !== 'hidden' && !(e.labels && e.labels.length) && !e.getAttribute('aria-label')).map((e) => e.name || e.id));
+    check(unlabelled.length === 0, 'every form control has a label', unlabelled.join(', '));
+    const undescribed = await page.$$eval('canvas', (els) => els
+      .filter((c) => !(c.getAttribute('aria-label') || c.closest('[role=img][aria-label]'))).length);
+    check(undescribed === 0, 'every canvas carries a text label (role=img + aria-label)', `${undescribed} without`);
     await page.screenshot({ path: join(artifacts, 'device.png'), fullPage: true });
 
     // Upload through the device page: a fifth good tumble → the page shows the stored verdict.
