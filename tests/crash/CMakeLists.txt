@@ -4,7 +4,7 @@ if(NOT TARGET magcald OR NOT TARGET magcal_testserver)
   message(STATUS "tests/crash: magcald or magcal_testserver missing — crash tests not registered")
   return()
 endif()
-add_executable(crash_test crash_safety_test.cpp)
+add_executable(crash_test crash_safety_test.cpp backup_test.cpp)
 target_include_directories(crash_test PRIVATE ${PROJECT_SOURCE_DIR}/tests/integration)
 target_link_libraries(crash_test PRIVATE magcal_testserver magcal_sim SQLite::SQLite3
                       nlohmann_json::nlohmann_json GTest::gtest_main)

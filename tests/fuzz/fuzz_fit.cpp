@@ -23,7 +23,7 @@
 
 namespace {
 
-constexpr std::size_t kMaxSamples = 2000;
+constexpr std::size_t kMaxSamples = 600;  // more only slows the fuzzer: the code paths are the same
 constexpr double kCountScale = 0.05;  // µT per int16 count: ±1638 µT covers any plausible sensor
 // Symmetry tolerance relative to the largest entry: a few ulps of rounding in a symmetrised matrix.
 constexpr double kSymmetryTolerance = 1e-9;

@@ -1,0 +1,114 @@
+// Access control through the real magcald (issue 5 §1): tokens from a file and from MAGCAL_TOKENS,
+// 401/403 problem+json, open health routes, /metrics behind read, loopback-only without tokens.
+#include <gtest/gtest.h>
+#include <sys/stat.h>
+
+#include <fstream>
+
+#include "integration_support.hpp"
+
+namespace magcal::itest {
+namespace {
+
+const std::string kRead = "read-token-for-tests-0001";
+const std::string kWrite = "write-token-for-tests-0002";
+const std::string kAdmin = "admin-token-for-tests-0003";
+
+httplib::Headers bearer(const std::string& token) { return {{"Authorization", "Bearer " + token}}; }
+
+class AuthServerTest : public ServerTest {
+ protected:
+  test::ServerOptions options() override {
+    // The file lives next to the database in a directory made for it; the admin token comes
+    // from the environment so both sources are exercised.
+    token_dir_ = std::filesystem::temp_directory_path() / ("magcal-auth-" + std::to_string(::getpid()));
+    std::filesystem::create_directories(token_dir_);
+    const auto file = token_dir_ / "tokens";
+    std::ofstream(file) << "# test tokens\nread:" << kRead << " dashboard\nwrite:" << kWrite << "\n";
+    ::chmod(file.c_str(), 0600);
+    test::ServerOptions o;
+    o.args = {"--tokens", file.string()};
+    o.env = {{"MAGCAL_TOKENS", "admin:" + kAdmin}};
+    return o;
+  }
+  void TearDown() override {
+    ServerTest::TearDown();
+    std::filesystem::remove_all(token_dir_);
+  }
+  std::filesystem::path token_dir_;
+};
+
+TEST_F(AuthServerTest, MissingOrUnknownTokenIs401Problem) {
+  EXPECT_TRUE(is_problem(http().Get("/v1/devices"), 401, "unauthorized"));
+  EXPECT_TRUE(is_problem(http().Get("/v1/devices", bearer("unknown-token-000000000")), 401, "unauthorized"));
+  EXPECT_TRUE(is_problem(http().Get("/v1/devices", {{"Authorization", "Basic " + kAdmin}}), 401,
+                         "unauthorized"));
+  EXPECT_TRUE(is_problem(http().Post(batches_path("a"), body_json(good_samples(1)), kJson), 401,
+                         "unauthorized"));
+}
+
+TEST_F(AuthServerTest, RolesAreEnforced) {
+  const std::string body = body_json(good_samples(2));
+  EXPECT_TRUE(is_problem(http().Post(batches_path("auth-1"), bearer(kRead), body, kJson), 403, "forbidden"));
+  auto up = http().Post(batches_path("auth-1"), bearer(kWrite), body, kJson);
+  ASSERT_TRUE(up && up->status == 201) << describe(up);
+  auto get = http().Get("/v1/devices/auth-1/calibration", bearer(kRead));
+  EXPECT_TRUE(get && get->status == 200) << describe(get);
+  EXPECT_TRUE(is_problem(http().Put("/v1/suits/s1", bearer(kWrite), R"({"devices":["auth-1"]})", kJson), 403,
+                         "forbidden"));
+  auto put = http().Put("/v1/suits/s1", bearer(kAdmin), R"({"devices":["auth-1"]})", kJson);
+  EXPECT_TRUE(put && put->status < 300) << describe(put);
+  auto admin_upload = http().Post(batches_path("auth-1"), bearer(kAdmin), body, kJson);
+  EXPECT_TRUE(admin_upload && admin_upload->status == 201) << describe(admin_upload);
+}
+
+TEST_F(AuthServerTest, HealthOpenMetricsNeedRead) {
+  auto h = http().Get("/healthz");
+  EXPECT_TRUE(h && h->status == 200) << describe(h);
+  auto r = http().Get("/readyz");
+  EXPECT_TRUE(r && r->status == 200) << describe(r);
+  EXPECT_TRUE(is_problem(http().Get("/metrics"), 401, "unauthorized"));
+  auto m = http().Get("/metrics", bearer(kRead));
+  EXPECT_TRUE(m && m->status == 200) << describe(m);
+}
+
+TEST_F(AuthServerTest, TokensNeverLogged) {
+  http().Get("/v1/devices", bearer(kRead));
+  http().Get("/v1/devices", bearer("unknown-token-000000000"));
+  http().Post(batches_path("auth-2"), bearer(kWrite), body_json(good_samples(3)), kJson);
+  server_->stop();
+  const std::string log = server_->stderr_text() + server_->stdout_text();
+  for (const std::string& t : {kRead, kWrite, kAdmin, std::string("unknown-token-000000000")}) {
+    EXPECT_EQ(log.find(t), std::string::npos) << "a token appears in magcald's output";
+  }
+}
+
+TEST(AuthStartup, NoTokensRefusesNonLoopbackUnlessInsecureOpen) {
+  test::ServerOptions o;
+  o.listen = "0.0.0.0:0";
+  TestServer refused(o);
+  std::string error;
+  EXPECT_FALSE(refused.start(&error));
+  EXPECT_NE(error.find("insecure-open"), std::string::npos) << error;
+
+  o.args = {"--insecure-open"};
+  TestServer open(o);
+  EXPECT_TRUE(open.start(&error)) << error;
+}
+
+TEST(AuthStartup, BadTokenFileRefusedWithoutEchoingSecrets) {
+  const auto dir = std::filesystem::temp_directory_path() / ("magcal-auth-bad-" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  std::ofstream(dir / "tokens") << "reader:a-secret-that-is-long-enough\n";
+  test::ServerOptions o;
+  o.args = {"--tokens", (dir / "tokens").string()};
+  TestServer s(o);
+  std::string error;
+  EXPECT_FALSE(s.start(&error));
+  EXPECT_NE(error.find("unknown role"), std::string::npos) << error;
+  EXPECT_EQ(error.find("a-secret-that-is-long-enough"), std::string::npos) << error;
+  std::filesystem::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace magcal::itest
