@@ -39,7 +39,8 @@ export function resultPanel(res: BatchResponse, samples: Vec3[]): HTMLElement {
           : 'refused — stored in the history, not used.')),
     reasonList(cal),
     drift && h('p', { class: 'drift-line' }, h('strong', null, 'Drift against the previous calibration: '),
-      `${drift.verdict}${drift.reason ? ` — ${drift.reason}` : ''}`),
+      drift.reason && drift.reason.startsWith(drift.verdict) ? drift.reason
+        : `${drift.verdict}${drift.reason ? ` — ${drift.reason}` : ''}`),
     h('div', { class: 'result-grid' },
       h('div', null, h('h3', null, 'Fit'), factList(cal)),
       h('div', null, h('h3', null, 'Coverage'), coverageMap(cal, samples))),
@@ -102,6 +103,11 @@ export function uploadForm(options: UploadOptions): HTMLElement {
       });
       status.textContent = `Batch #${res.batch_id} ${res.calibration.accepted ? 'accepted' : 'refused'}.`;
       result.appendChild(resultPanel(res, samples));
+      if (options.resultTarget) {
+        const dismiss = h('button', { type: 'button', class: 'dismiss', 'aria-label': `Dismiss the result of batch #${res.batch_id}` }, 'Dismiss');
+        dismiss.addEventListener('click', () => { clear(result); result.hidden = true; button.focus(); });
+        result.querySelector('.result-head')?.appendChild(dismiss);
+      }
       options.onUploaded?.(res);
     } catch (err) {
       status.textContent = err instanceof ApiError ? `Upload rejected (${err.status}).` : 'Upload failed.';
