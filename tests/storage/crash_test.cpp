@@ -68,12 +68,15 @@ TEST_F(CrashTest, SigkillNeverLosesAnAcknowledgedUpload) {
       run_child(db_path(), fds[1], round);
     }
     close(fds[1]);
+    // Kill at a random moment once uploads are flowing (a slow start, e.g. under a sanitizer,
+    // must not turn the round into a kill before the first upload).
+    std::array<int64_t, 3> record;
+    if (read(fds[0], record.data(), sizeof record) == sizeof record) acknowledged.push_back(record);
     std::this_thread::sleep_for(std::chrono::milliseconds(kill_after_ms(random)));
     kill(child, SIGKILL);
     int wait_status = 0;
     waitpid(child, &wait_status, 0);
     EXPECT_TRUE(WIFSIGNALED(wait_status)) << "child exited early with " << WEXITSTATUS(wait_status);
-    std::array<int64_t, 3> record;
     while (read(fds[0], record.data(), sizeof record) == sizeof record) acknowledged.push_back(record);
     close(fds[0]);
 
