@@ -53,9 +53,49 @@ function check(ok, what, detail = '') {
 }
 
 // ---- magcald ---------------------------------------------------------------------------------
-function startServer(dir) {
-  const log = createWriteStream(join(artifacts, 'magcald.log'));
-  const child = spawn(magcald, ['--listen', '127.0.0.1:0', '--db', join(dir, 'magcald.db'), '--web-root', dist],
+async function stopServer(server) {
+  server.child.kill('SIGTERM');
+  await new Promise((r) => { const t = setTimeout(() => { server.child.kill('SIGKILL'); r(); }, 5000); server.child.on('exit', () => { clearTimeout(t); r(); }); });
+}
+
+// With tokens configured (issue 5) the page loads (static files are open) but /v1 answers 401:
+// the page must say so and offer the token dialog; with the token entered, the data appears.
+async function tokenFlow(browser, dir) {
+  const help = await new Promise((r) => { const c = spawn(magcald, ['--help']); let out = ''; c.stdout.on('data', (d) => { out += d; }); c.stderr.on('data', (d) => { out += d; }); c.on('exit', () => r(out)); });
+  if (!help.includes('--tokens')) {
+    console.log('note: this magcald has no --tokens option; token flow not checked');
+    return;
+  }
+  const token = 'e2eDashboardToken0123456789abcdef';
+  const file = join(dir, 'tokens');
+  writeFileSync(file, `write:${token} dashboard-e2e\n`);
+  const server = await startServer(dir, ['--tokens', file], 'magcald-auth');
+  try {
+    const context = await browser.newContext({ viewport: { width: 1280, height: 900 } });
+    const page = await context.newPage();
+    await page.goto(`${server.base}/`);
+    await page.waitForSelector('body[data-rendered]', { timeout: 15_000 });
+    const alert = await page.locator('.alert-error').first().innerText().catch(() => '');
+    check(alert.includes('401'), 'with tokens configured and none given, the overview says 401', alert.slice(0, 120));
+    const ask = page.getByRole('button', { name: 'Enter an access token' }).first();
+    if (check(await ask.count() === 1, 'the 401 offers the token dialog')) {
+      await ask.click();
+      await page.fill('#token-input', token);
+      await page.getByRole('button', { name: 'Save' }).click();
+      await page.waitForSelector('.empty-state, [data-testid=devices]', { timeout: 10_000 }).catch(() => {});
+      check(await page.locator('.alert-error').count() === 0 && await page.locator('.empty-state').count() > 0,
+        'with the token entered, the overview loads (no devices on this server)');
+      await page.screenshot({ path: join(artifacts, 'token.png'), fullPage: true });
+    }
+    await context.close();
+  } finally {
+    await stopServer(server);
+  }
+}
+
+function startServer(dir, extra = [], name = 'magcald') {
+  const log = createWriteStream(join(artifacts, `${name}.log`));
+  const child = spawn(magcald, ['--listen', '127.0.0.1:0', '--db', join(dir, `${name}.db`), '--web-root', dist, ...extra],
     { stdio: ['ignore', 'pipe', 'pipe'] });
   child.stderr.pipe(log);
   return new Promise((resolveUrl, reject) => {
@@ -350,12 +390,10 @@ async function main() {
 
     check(errors.length === 0, 'no script errors in the page', errors.join(' | '));
     await context.close();
+    await tokenFlow(browser, dir);
   } finally {
     if (browser) await browser.close().catch(() => {});
-    if (server) {
-      server.child.kill('SIGTERM');
-      await new Promise((r) => { const t = setTimeout(() => { server.child.kill('SIGKILL'); r(); }, 5000); server.child.on('exit', () => { clearTimeout(t); r(); }); });
-    }
+    if (server) await stopServer(server);
     rmSync(dir, { recursive: true, force: true });
   }
   console.log(`screenshots: ${artifacts}`);
