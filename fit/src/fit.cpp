@@ -66,6 +66,8 @@ constexpr std::size_t kSubsampleSize = 1000;
 // A polish step may not raise the hard-rejection cost by more than this (membership of the
 // inlier set can change between passes, which makes costs not exactly comparable).
 constexpr double kPolishSlack = 1e-9;
+// Full-data Gauss–Newton passes at most (usually 2–3: the subsample solution is close).
+constexpr int kMaxPolishPasses = 6;
 // The last polish step must be below this fraction of the parameters' 1σ (Mahalanobis length)
 // for the fit to count as converged: 1 % of 1σ changes nothing a user could see.
 constexpr double kPolishSigmaFraction = 0.01;
@@ -392,37 +394,37 @@ ModelFit solve_model(const Prepared& prep, Model model, bool robust) {
   // sample costs τ², so rejecting everything is never "cheaper").
   const double tau2 = threshold * threshold;
   double truncated = 0.0;
-  const auto sum_truncated = [&](std::size_t, double r, bool) { truncated += std::min(r * r, tau2); };
-  Normal<P> nrm = accumulate<P>(n, t, point, hard, sum_truncated);
-  const double cost_before = truncated;
-  VecP<P> step;
-  f.outliers.clear();
-  const auto list_outliers = [&](std::size_t i, double r, bool used) {
+  std::vector<std::size_t> outliers;
+  const auto visit = [&](std::size_t i, double r, bool used) {
     truncated += std::min(r * r, tau2);
-    if (!used) f.outliers.push_back(i);
+    if (!used) outliers.push_back(i);
   };
-  if (nrm.valid && solve_minimum_norm<P>(nrm, step)) {
-    truncated = 0.0;
-    Normal<P> trial = accumulate<P>(n, VecP<P>(t + step), point, hard, list_outliers);
-    if (trial.valid && truncated <= cost_before * (1.0 + kPolishSlack)) {
-      t += step;
-      nrm = trial;
-    } else {
-      f.outliers.clear();
-      nrm = accumulate<P>(n, t, point, hard, list_outliers);
-    }
-  }
-  // Converged is judged on the full data only: the IRLS rounds on the subsample may stop at their
-  // cap while still moving by ≪ 1σ; what matters is that the final full-data step is negligible.
+  Normal<P> nrm = accumulate<P>(n, t, point, hard, visit);
+  double cost = truncated;
+  f.outliers = std::move(outliers);
   f.converged = false;
-  if (nrm.valid && nrm.used > std::size_t(P) && solve_minimum_norm<P>(nrm, step)) {
-    // The last step must be negligible against the parameters' own 1σ: its Mahalanobis length
-    // sqrt(δᵀJᵀJδ/σ̂²) below kPolishSigmaFraction. (GN converges linearly at a rate ≈ the
-    // relative noise here, so a relative-size test would be unit- and noise-dependent.)
+  for (int pass = 0; pass < kMaxPolishPasses && nrm.valid && nrm.used > std::size_t(P); ++pass) {
+    VecP<P> step;
+    if (!solve_minimum_norm<P>(nrm, step)) break;
+    // Converged when the step is negligible against the parameters' own 1σ: its Mahalanobis
+    // length sqrt(δᵀJᵀJδ/σ̂²) ≤ kPolishSigmaFraction. Then JᵀJ and RSS of this pass hold at
+    // the solution and the tiny step is applied without another pass.
     const double sigma2 = nrm.rss / double(nrm.used - P);
-    const double mahalanobis = std::sqrt(step.dot(nrm.symmetric() * step) / std::max(sigma2, 1e-300));
-    f.converged = mahalanobis <= kPolishSigmaFraction;
+    const double mahalanobis =
+        std::sqrt(step.dot(nrm.symmetric() * step) / std::max(sigma2, 1e-300));
+    if (mahalanobis <= kPolishSigmaFraction) {
+      t += step;
+      f.converged = true;
+      break;
+    }
+    truncated = 0.0;
+    outliers.clear();
+    Normal<P> trial = accumulate<P>(n, VecP<P>(t + step), point, hard, visit);
+    if (!trial.valid || truncated > cost * (1.0 + kPolishSlack)) break;  // no further descent
     t += step;
+    nrm = trial;
+    cost = truncated;
+    f.outliers = std::move(outliers);
   }
   f.iterations = stats.iterations;
   derive<P>(f, prep, t, nrm);
