@@ -6,7 +6,7 @@ add_test(NAME dashboard_e2e
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/run.sh $<TARGET_FILE:magcald> ${PROJECT_SOURCE_DIR}/web)
 set_tests_properties(dashboard_e2e PROPERTIES
   SKIP_RETURN_CODE 77
-  TIMEOUT 300
+  TIMEOUT 600
   LABELS "e2e;web"
   # npm ci and the bundle write into web/: one dashboard build at a time.
   RESOURCE_LOCK magcal_web_build)

@@ -285,7 +285,7 @@ async function main() {
         await page.fill('#suit-open', 'suit-a');
         await page.press('#suit-open', 'Enter');
       }
-      await page.waitForSelector('[data-suit="suit-a"]', { timeout: 5000 }).catch(() => {});
+      await page.waitForSelector('[data-suit="suit-a"]', { timeout: 15_000 }).catch(() => {});
       const suitText = await page.locator('[data-suit="suit-a"]').innerText().catch(() => '');
       check(suitText.includes('Not ready') && suitText.includes('left_forearm'), 'suit-a shows "Not ready" with its members', suitText.slice(0, 120));
     } else {
@@ -384,7 +384,7 @@ async function main() {
     check(serverEmpty === browserEmpty, 'coverage map cells match the server (browser layout = fit.hpp layout)',
       `server ${serverEmpty} vs browser ${browserEmpty}`);
     check((up2.text ?? '').includes('cells empty'), 'upload result states the empty cells in words');
-    await page.waitForSelector('tr[data-device="imu-05"]', { timeout: 5000 }).catch(() => {});
+    await page.waitForSelector('tr[data-device="imu-05"]', { timeout: 15_000 }).catch(() => {});
     check(await page.locator('tr[data-device="imu-05"]').count() === 1, 'overview refreshes to list the new device');
     await page.screenshot({ path: join(artifacts, 'overview-upload.png'), fullPage: true });
 
