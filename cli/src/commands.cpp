@@ -456,8 +456,11 @@ int cmd_drift(Context& ctx) {
   if (baseline.is_object())
     std::cout << "since the oldest in the window: offset " << vec(at(baseline, "offset_delta"), 3)
               << ", Mahalanobis " << num(at(baseline, "mahalanobis"), 3) << "\n";
-  std::cout << "verdict: " << text(at(*resp, "verdict")) << " - " << text(at(*resp, "reason"))
-            << "\n";
+  // The analysis' reason starts with the verdict word ("recalibrate: …"); say it once.
+  const std::string verdict = text(at(*resp, "verdict"));
+  std::string why = text(at(*resp, "reason"));
+  if (why.rfind(verdict + ": ", 0) == 0) why.erase(0, verdict.size() + 2);
+  std::cout << "verdict: " << verdict << " - " << why << "\n";
   if (at(*resp, "stale").is_boolean() && (*resp)["stale"].get<bool>())
     std::cout << "stale: " << join_strings(at(*resp, "stale_notes"), "; ") << "\n";
   return kExitOk;
