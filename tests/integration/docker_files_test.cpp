@@ -15,6 +15,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <regex>
 #include <set>
 #include <sstream>
@@ -270,7 +271,7 @@ std::string shell(const std::string& cmd) {
 TEST_F(DockerFiles, RuntimePackagesCoverTheBinarysLibraries) {
   const std::string binary = MAGCALD_BINARY_PATH;
   if (!fs::exists(binary)) GTEST_SKIP() << "magcald not built yet: " << binary;
-  if (shell("command -v dpkg-query readelf").empty()) GTEST_SKIP() << "no dpkg-query/readelf";
+  if (shell("command -v dpkg-query ldd").empty()) GTEST_SKIP() << "no dpkg-query/ldd";
   std::string installs;
   for (const auto& i : stage(last_stage_))
     if (i.op == "RUN" && i.args.find("apt-get install") != std::string::npos) installs += i.args + " ";
@@ -284,16 +285,37 @@ TEST_F(DockerFiles, RuntimePackagesCoverTheBinarysLibraries) {
     for (auto it = std::sregex_iterator(deps.begin(), deps.end(), name); it != std::sregex_iterator(); ++it)
       allowed.insert((*it)[2]);
   }
-  const std::string needed = shell("readelf -d '" + binary + "' | sed -n 's/.*Shared library: \\[\\(.*\\)\\]/\\1/p'");
-  std::istringstream in(needed);
-  int libraries = 0;
-  for (std::string lib; std::getline(in, lib);) {
-    if (lib.empty()) continue;
-    ++libraries;
-    std::string owner = shell("dpkg -S '*/" + lib + "' 2>/dev/null | head -n1 | cut -d: -f1");
-    while (!owner.empty() && (owner.back() == '\n' || owner.back() == ' ')) owner.pop_back();
+  // ldd gives the path each library resolves to here ("libm.so.6 => /lib/x86_64-linux-gnu/libm.so.6");
+  // its owner in the dpkg database is the package (a glob would also match lib32 copies).
+  const std::string resolved = shell("ldd '" + binary + "' | sed -n 's/^\\s*\\(\\S*\\) => \\(\\/\\S*\\).*/\\1 \\2/p'");
+  // One dpkg -S for all paths (it scans the whole package database per call): "pkg:arch: path".
+  std::vector<std::pair<std::string, std::string>> libs;  // name, path
+  std::string paths;
+  {
+    std::istringstream in(resolved);
+    for (std::string lib, path; in >> lib >> path;) {
+      libs.emplace_back(lib, path);
+      paths += " '" + path + "'";
+    }
+  }
+  const int libraries = static_cast<int>(libs.size());
+  // Merged /usr: a library ldd finds in /lib may be registered as /usr/lib/…; ask for both.
+  for (const auto& lp : libs)
+    if (lp.second.rfind("/lib", 0) == 0) paths += " '/usr" + lp.second + "'";
+  std::map<std::string, std::string> owner_of;  // path → package
+  {
+    std::istringstream out(shell("dpkg -S" + paths + " 2>/dev/null"));
+    for (std::string line; std::getline(out, line);) {
+      auto sep = line.find(": ");
+      if (sep == std::string::npos) continue;
+      owner_of[line.substr(sep + 2)] = line.substr(0, line.find(':'));
+    }
+  }
+  for (const auto& [lib, path] : libs) {
+    std::string owner = owner_of.count(path) ? owner_of[path] : "";
+    if (owner.empty() && owner_of.count("/usr" + path)) owner = owner_of["/usr" + path];
     if (owner.empty()) {
-      ADD_FAILURE() << lib << ": no Debian package owns it (built locally? not in the image)";
+      ADD_FAILURE() << lib << " (" << path << "): no Debian package owns it (built locally? not in the image)";
       continue;
     }
     EXPECT_TRUE(allowed.count(owner)) << lib << " comes from " << owner
