@@ -25,6 +25,7 @@
 #include <sstream>
 
 #include "magcal/api/metrics.hpp"
+#include "magcal/api/requests.hpp"
 #include "magcal/api/service.hpp"
 #include "magcal/wire.hpp"
 
@@ -76,6 +77,16 @@ void begin_request(const httplib::Request& req) {
 void set_problem(httplib::Response& res, const Problem& problem, const httplib::Request& req) {
   res.status = problem.status;
   res.set_content(render_problem(problem, req.path, g_context.request_id), "application/problem+json");
+}
+
+std::string allow_header(const RouteMatch& match) {
+  std::string allow;
+  for (std::string_view m : match.allowed) {
+    if (!allow.empty()) allow += ", ";
+    allow += m;
+    if (m == "GET") allow += ", HEAD";
+  }
+  return allow;
 }
 
 bool is_api_path(std::string_view path) {
@@ -181,13 +192,32 @@ httplib::Server::HandlerResponse HttpServer::Impl::pre_routing(const httplib::Re
   begin_request(req);
   res.set_header("X-Request-ID", g_context.request_id);
   // Label refusals below with the route they were aimed at (a bounded set), not "unmatched".
-  if (RouteMatch m = match_route(req.method, req.path); !m.path_template.empty()) g_context.route = m.path_template;
+  const RouteMatch match = match_route(req.method, req.path);
+  if (!match.path_template.empty()) g_context.route = match.path_template;
   auto refuse = [&](Problem problem) {
     set_problem(res, problem, req);
-    // The body was not read: close, or its bytes would be taken for the next request.
+    // The body was not read. httplib 0.11 cannot close the connection from here (it decides
+    // before routing), so this asks the client to: a well-behaved one does, and an idle one is
+    // dropped after the keep-alive timeout.
     res.set_header("Connection", "close");
     return httplib::Server::HandlerResponse::Handled;
   };
+  // Requests that no route takes are answered before httplib reads (and, for form bodies,
+  // parses) anything; GET/HEAD go on to the dashboard files.
+  if (match.route == nullptr && req.method != "GET" && req.method != "HEAD") {
+    if (!match.allowed.empty()) {
+      if (req.method == "OPTIONS") return httplib::Server::HandlerResponse::Unhandled;  // 204 + Allow
+      res.set_header("Allow", allow_header(match));
+      return refuse({405, "method-not-allowed", req.method + " is not allowed here; allowed: " + allow_header(match)});
+    }
+    return refuse({404, "not-found", "no such route"});
+  }
+  // httplib parses url-encoded and multipart bodies itself (with an 8 KiB cap of its own, giving
+  // a misleading 413): refuse media types no route takes before it gets the chance.
+  if (match.route != nullptr && match.route->has_body && req.has_header("Content-Type") &&
+      !body_kind(req.get_header_value("Content-Type"))) {
+    return refuse({415, "unsupported-media-type", "send application/json or text/csv"});
+  }
   if (req.has_header("Transfer-Encoding"))
     return refuse({411, "length-required", "chunked or other transfer encodings are not accepted; send a Content-Length"});
   if (req.has_header("Content-Encoding")) {
@@ -214,12 +244,7 @@ void HttpServer::Impl::dispatch(const httplib::Request& req, httplib::Response& 
   if (match.route == nullptr) {
     if (!match.allowed.empty()) {
       g_context.route = match.path_template;
-      std::string allow;
-      for (std::string_view m : match.allowed) {
-        if (!allow.empty()) allow += ", ";
-        allow += m;
-        if (m == "GET") allow += ", HEAD";
-      }
+      const std::string allow = allow_header(match);
       res.set_header("Allow", allow);
       if (req.method == "OPTIONS") {
         res.status = 204;
