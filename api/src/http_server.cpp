@@ -212,6 +212,13 @@ httplib::Server::HandlerResponse HttpServer::Impl::pre_routing(const httplib::Re
     }
     return refuse({404, "not-found", "no such route"});
   }
+  // Access control before anything else about the request is judged or read.
+  if (match.route != nullptr && options.authorize) {
+    if (std::optional<AccessRefusal> refused = options.authorize(match.route->access, req.get_header_value("Authorization"))) {
+      for (const auto& [name, value] : refused->headers) res.set_header(name, value);
+      return refuse(refused->problem);
+    }
+  }
   // httplib parses url-encoded and multipart bodies itself (with an 8 KiB cap of its own, giving
   // a misleading 413): refuse media types no route takes before it gets the chance.
   if (match.route != nullptr && match.route->has_body && req.has_header("Content-Type") &&
@@ -261,13 +268,7 @@ void HttpServer::Impl::dispatch(const httplib::Request& req, httplib::Response& 
     set_problem(res, {404, "not-found", "no such route"}, req);
     return;
   }
-  g_context.route = match.route->path;
-  if (options.authorize) {
-    if (std::optional<Problem> refused = options.authorize(match.route->access, req.get_header_value("Authorization"))) {
-      set_problem(res, *refused, req);
-      return;
-    }
-  }
+  g_context.route = match.route->path;  // access was checked in pre_routing()
   const std::string content_type = req.get_header_value("Content-Type");
   const std::string accept = req.get_header_value("Accept");
   const std::string if_none_match = req.get_header_value("If-None-Match");
