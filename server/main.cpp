@@ -135,15 +135,17 @@ Config parse_config(int argc, char** argv) {
     }
     if (arg.rfind("--", 0) != 0) fail("unexpected argument '" + arg + "' (see --help)");
     std::string name = arg.substr(2), value;
-    if (auto eq = name.find('='); eq != std::string::npos) {
+    const auto eq = name.find('=');
+    if (eq != std::string::npos) {
       value = name.substr(eq + 1);
       name = name.substr(0, eq);
-    } else {
-      if (i + 1 >= argc) fail("--" + name + " needs a value");
-      value = argv[++i];
     }
     if (name != "listen" && name != "db" && name != "max-body" && name != "threads" && name != "web-root")
       fail("unknown option '--" + name + "' (see --help)");
+    if (eq == std::string::npos) {
+      if (i + 1 >= argc) fail("--" + name + " needs a value");
+      value = argv[++i];
+    }
     apply_setting(config, name, value);
   }
   return config;
