@@ -137,6 +137,7 @@ std::variant<SampleInput, Problem> sample_input_from_json(const json& object, bo
   input.reference_field = defaults.reference_field;
   input.recorded_at_us = defaults.recorded_at_us;
   input.temperature_c = defaults.temperature_c;
+  input.meta_json = defaults.meta_json;
   input.kind = BodyKind::json;
 
   auto it = object.find("unit");

@@ -112,8 +112,12 @@ TEST(SampleBody, SuitDefaultsApply) {
   SampleInput defaults;
   defaults.unit = Unit::gauss;
   defaults.temperature_c = 30.0;
+  defaults.meta_json = R"({"take":7})";
   auto r = sample_input_from_json(nlohmann::json::parse(R"({"samples":[[1,2,3]],"model":"full"})"), true, defaults);
   ASSERT_TRUE(std::holds_alternative<SampleInput>(r));
+  EXPECT_EQ(std::get<SampleInput>(r).meta_json, R"({"take":7})");
+  auto own = sample_input_from_json(nlohmann::json::parse(R"({"samples":[[1,2,3]],"meta":{"k":1}})"), true, defaults);
+  EXPECT_EQ(std::get<SampleInput>(own).meta_json, R"({"k":1})");
   EXPECT_EQ(std::get<SampleInput>(r).unit, Unit::gauss);
   EXPECT_EQ(std::get<SampleInput>(r).temperature_c, 30.0);
   EXPECT_EQ(std::get<SampleInput>(r).model, Model::full);
