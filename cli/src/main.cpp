@@ -155,7 +155,7 @@ int run(int argc, char** argv) {
     at += takes_value ? 2 : 1;
   }
   if (at >= words.size()) {
-    std::cerr << usage();
+    print_error("no command given (see magcal --help)");
     return kExitUsage;
   }
   std::string name = words[at];
