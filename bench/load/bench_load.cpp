@@ -6,6 +6,8 @@
 //   upload  POST /v1/devices/load-NN/batches, JSON batches of --samples samples (default 1,000).
 //           A 201 means the batch is committed (synchronous=FULL), so the latency measured here
 //           is the durable-upload latency the issue asks about.
+//   fit     (only when asked, --phases upload,fit,fetch) POST /v1/fit with the same bodies: the
+//           fitting part of an upload without storage — a diagnostic, no target.
 //   fetch   GET /v1/devices/load-NN/calibration (the devices the upload phase wrote).
 // Each phase prints requests, requests/s, p50/p99/max latency, errors (transport failures and
 // any status other than the expected 201/200) and the server's resident memory: the peak (VmHWM
@@ -266,6 +268,7 @@ int main(int argc, char** argv) {
   std::vector<PhaseResult> results;
   const bool do_upload = cfg.phases.find("upload") != std::string::npos;
   const bool do_fetch = cfg.phases.find("fetch") != std::string::npos;
+  const bool do_fit = cfg.phases.find("fit") != std::string::npos;
 
   if (!do_upload && do_fetch) {
     // Fetch only: make sure every device has a calibration.
@@ -288,6 +291,21 @@ int main(int argc, char** argv) {
     print(r, cfg);
     const double rate = static_cast<double>(r.requests) / r.seconds;
     ok = ok && r.errors == 0 && rate >= kTargetUploadsPerSecond && r.p99_ms < kTargetP99Ms;
+    results.push_back(r);
+  }
+  if (do_fit) {
+    // Diagnostic, not a target: the same bodies through the stateless POST /v1/fit (no storage), to
+    // split the upload latency into fitting and storing.
+    auto r = run_phase("fit", cfg, target, pid, 200, [&](httplib::Client& c, int w, long i, std::string* why) {
+      auto res = c.Post("/v1/fit", bodies[static_cast<std::size_t>((w + i) % kDistinctBodies)], "application/json");
+      if (!res) {
+        *why = "transport: " + httplib::to_string(res.error());
+        return -1;
+      }
+      if (res->status != 200) *why = "HTTP " + std::to_string(res->status) + " " + res->body.substr(0, 200);
+      return res->status;
+    });
+    print(r, cfg);
     results.push_back(r);
   }
   if (do_fetch) {
