@@ -1,0 +1,464 @@
+// Engine tests against the seeded simulator (tests/support): ground truth is known, tolerances
+// follow from the noise σ and N, never from the engine's own output.
+//
+// Reference precision used below (derivation). For the offset-only model with directions u_i
+// spread uniformly over the sphere, the residual of sample i is r_i ≈ u_i·(x_i − b) − F, so
+// ∂r/∂b = −u_i and JᵀJ = Σ u_i u_iᵀ ≈ (N/3)·I: the ML offset has per-axis 1σ = σ·√(3/N).
+// The soft-iron parameters are almost uncorrelated with b under uniform coverage, so the same
+// figure holds for the full model to within a few per cent. A test bound of kSigmas = 5 such σ
+// per axis fails by chance with probability ≈ 6e-7 per axis. Trajectories with poorer geometry
+// get an explicit dilution factor (stated where used).
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+
+#include "magcal/fit.hpp"
+#include "magcal/sim.hpp"
+
+namespace magcal {
+namespace {
+
+constexpr double kSigmas = 5.0;
+
+Calibration fit_ok(const sim::SimData& d, Model model = Model::automatic, bool robust = true,
+                   Unit unit = Unit::microtesla) {
+  FitRequest rq;
+  rq.samples = d.raw;
+  rq.model = model;
+  rq.unit = unit;
+  rq.options.robust = robust;
+  FitResult r = fit(rq);
+  if (auto* e = std::get_if<FitError>(&r)) ADD_FAILURE() << "unexpected FitError: " << e->detail;
+  return std::holds_alternative<Calibration>(r) ? std::get<Calibration>(r) : Calibration{};
+}
+
+double max_offset_error(const Calibration& c, const sim::SimData& d) {
+  double e = 0.0;
+  for (int k = 0; k < 3; ++k) e = std::max(e, std::fabs(c.offset[k] - d.true_offset[k]));
+  return e;
+}
+
+bool has(const Calibration& c, Reason r) {
+  return std::find(c.reasons.begin(), c.reasons.end(), r) != c.reasons.end();
+}
+
+sim::SimData make(sim::Trajectory t, std::size_t n, double noise, std::uint64_t seed = 1,
+                  const sim::Device& dev = sim::Device{}) {
+  sim::Options o;
+  o.trajectory = t;
+  o.samples = n;
+  o.noise = noise;
+  o.seed = seed;
+  return sim::simulate(dev, o);
+}
+
+sim::Device no_soft_iron() {
+  sim::Device d;
+  d.soft_iron = {{{1, 0, 0}, {0, 1, 0}, {0, 0, 1}}};
+  return d;
+}
+
+// ------------------------------------------------------------------ simulator sanity ---------
+
+TEST(Simulator, TruthMapsCleanReadingsOntoTheSphere) {
+  const auto d = make(sim::Trajectory::random_orientations, 200, 0.4);
+  for (const Vec3& x : d.clean_raw) {
+    Vec3 c{};
+    for (int r = 0; r < 3; ++r)
+      for (int k = 0; k < 3; ++k) c[r] += d.true_soft_iron[r][k] * (x[k] - d.true_offset[k]);
+    EXPECT_NEAR(std::hypot(c[0], c[1], c[2]), d.true_field, 1e-9 * d.true_field);
+  }
+  EXPECT_NEAR(sim::rms_heading_error_deg(d, d.true_soft_iron, d.true_offset), 0.0, 1e-9);
+}
+
+TEST(Simulator, DriftingDeviceMovesLinearly) {
+  sim::DriftingDevice dev{sim::Device{}, {0.5, -1.0, 0.0}};
+  EXPECT_DOUBLE_EQ(sim::device_at(dev, 4.0).offset[0], sim::Device{}.offset[0] + 2.0);
+  EXPECT_DOUBLE_EQ(sim::device_at(dev, 4.0).offset[1], sim::Device{}.offset[1] - 4.0);
+  sim::Options o;
+  const double times[] = {0.0, 1.0, 2.0};
+  const auto s = sim::simulate_sessions(dev, o, times);
+  ASSERT_EQ(s.size(), 3u);
+  EXPECT_DOUBLE_EQ(s[2].true_offset[1] - s[0].true_offset[1], -2.0);
+}
+
+// ------------------------------------------------------------------ validation --------------
+
+TEST(Validation, NonFiniteNamesTheSample) {
+  auto d = make(sim::Trajectory::random_orientations, 50, 0.4);
+  d.raw[17][1] = std::nan("");
+  FitRequest rq;
+  rq.samples = d.raw;
+  const FitResult r = fit(rq);
+  ASSERT_TRUE(std::holds_alternative<FitError>(r));
+  EXPECT_EQ(std::get<FitError>(r).code, FitErrorCode::non_finite);
+  EXPECT_EQ(std::get<FitError>(r).index, std::optional<std::size_t>(17));
+  d.raw[17][1] = INFINITY;
+  EXPECT_EQ(std::get<FitError>(fit(rq)).code, FitErrorCode::non_finite);
+}
+
+TEST(Validation, TooFewSamplesForTheModel) {
+  const auto d = make(sim::Trajectory::random_orientations, 9, 0.4);
+  FitRequest rq;
+  rq.samples = d.raw;
+  rq.model = Model::full;  // 9 parameters need ≥ 10 samples
+  const FitResult r = fit(rq);
+  ASSERT_TRUE(std::holds_alternative<FitError>(r));
+  EXPECT_EQ(std::get<FitError>(r).code, FitErrorCode::too_few_samples);
+  rq.model = Model::offset;  // 4 parameters: fits, but is refused for acceptance
+  const FitResult ok = fit(rq);
+  ASSERT_TRUE(std::holds_alternative<Calibration>(ok));
+  EXPECT_FALSE(std::get<Calibration>(ok).accepted);
+  EXPECT_TRUE(has(std::get<Calibration>(ok), Reason::too_few_samples));
+  rq.samples = {};
+  EXPECT_EQ(std::get<FitError>(fit(rq)).code, FitErrorCode::too_few_samples);
+}
+
+TEST(Validation, IdenticalAndCollinearSamples) {
+  std::vector<Vec3> same(100, Vec3{3000.0, -20.0, 41.5});
+  FitRequest rq;
+  rq.samples = same;
+  EXPECT_EQ(std::get<FitError>(fit(rq)).code, FitErrorCode::degenerate_samples);
+  std::vector<Vec3> line;
+  for (int i = 0; i < 100; ++i) line.push_back({1.0 + i, 2.0 + 2 * i, -3.0 * i});
+  rq.samples = line;
+  EXPECT_EQ(std::get<FitError>(fit(rq)).code, FitErrorCode::degenerate_samples);
+}
+
+TEST(Validation, InvalidReferenceField) {
+  const auto d = make(sim::Trajectory::random_orientations, 100, 0.4);
+  FitRequest rq;
+  rq.samples = d.raw;
+  for (double bad : {0.0, -50.0, double(NAN), double(INFINITY)}) {
+    rq.options.reference_field = bad;
+    EXPECT_EQ(std::get<FitError>(fit(rq)).code, FitErrorCode::invalid_option) << bad;
+  }
+}
+
+TEST(Names, RoundTrip) {
+  for (Unit u : {Unit::microtesla, Unit::nanotesla, Unit::milligauss, Unit::gauss, Unit::counts})
+    EXPECT_EQ(parse_unit(to_string(u)), u);
+  for (Model m : {Model::offset, Model::diagonal, Model::full, Model::automatic})
+    EXPECT_EQ(parse_model(to_string(m)), m);
+  EXPECT_EQ(to_string(Model::automatic), "auto");
+  EXPECT_EQ(to_string(Reason::insufficient_coverage), "insufficient_coverage");
+  EXPECT_EQ(parse_reason("uncertainty_too_high"), Reason::uncertainty_too_high);
+  EXPECT_FALSE(parse_unit("tesla").has_value());
+  EXPECT_EQ(microtesla_per_unit(Unit::gauss), 100.0);
+  EXPECT_FALSE(microtesla_per_unit(Unit::counts).has_value());
+}
+
+// ------------------------------------------------------------------ coverage map ------------
+
+TEST(CoverageMap, CellsAreStableAndEqualArea) {
+  const auto centres = coverage_cell_centres();
+  ASSERT_EQ(int(centres.size()), kCoverageCellCount);
+  for (int k = 0; k < kCoverageCellCount; ++k) EXPECT_EQ(coverage_cell_index(centres[k]), k);
+  EXPECT_EQ(coverage_cell_index({0, 0, 1}), 0);
+  EXPECT_EQ(coverage_cell_index({0, 0, -1}), 97);
+  EXPECT_EQ(coverage_cell_index({0, 0, 0}), -1);
+  // Equal area: uniform directions fill every cell with ≈ N/100 (binomial σ = √(N·0.01·0.99)).
+  const auto d = make(sim::Trajectory::random_orientations, 100000, 0.0);
+  std::vector<int> count(kCoverageCellCount, 0);
+  for (const Vec3& u : d.body_direction) ++count[coverage_cell_index(u)];
+  const double expected = 1000.0, sd = std::sqrt(100000 * 0.01 * 0.99);
+  for (int k = 0; k < kCoverageCellCount; ++k)
+    EXPECT_NEAR(count[k], expected, kSigmas * sd) << "cell " << k;
+}
+
+// ------------------------------------------------------------------ accuracy ----------------
+
+TEST(Accuracy, RandomOrientationsFullModel) {
+  const double sigma = 0.4;
+  const std::size_t n = 3000;
+  const auto d = make(sim::Trajectory::random_orientations, n, sigma, 3);
+  const Calibration c = fit_ok(d, Model::full);
+  EXPECT_TRUE(c.accepted);
+  EXPECT_TRUE(c.converged);
+  EXPECT_LE(max_offset_error(c, d), kSigmas * sigma * std::sqrt(3.0 / n));
+  // F: residuals are radial, ∂r/∂F = −1, so var F ≈ σ²/N (plus σ²/F bias of the |·|, ≪ 1σ here).
+  EXPECT_NEAR(c.field_strength, d.true_field, kSigmas * sigma / std::sqrt(double(n)) + sigma * sigma / d.true_field);
+  for (int k = 0; k < 3; ++k) EXPECT_NEAR(c.radii[k], d.true_radii[k], 0.01 * d.true_field);
+  // Heading: an offset error δ tilts headings by ≈ δ/(F cos I) rad; with δ ≤ 5σ√(3/N) = 0.063 µT
+  // and F cos I = 25 µT that is ≤ 0.15°.
+  EXPECT_LE(sim::rms_heading_error_deg(d, c.soft_iron, c.offset), 0.15);
+  EXPECT_GE(c.coverage.fraction, 0.95);
+  EXPECT_NEAR(c.coverage.direction_eigenvalues[0] + c.coverage.direction_eigenvalues[1] +
+                  c.coverage.direction_eigenvalues[2], 1.0, 1e-9);
+}
+
+TEST(Accuracy, ThreeAxisRotationsAreAcceptedWithTheFullModel) {
+  // One 360° turn about each body axis, ~300 samples, realistic noise. Geometry dilution: each
+  // sample constrains b only along its direction, and three circles cover directions less evenly
+  // than a tumble; a factor 3 on the uniform-coverage σ√(3/N) is a generous bound for it.
+  for (double sigma : {0.3, 0.5}) {
+    for (std::uint64_t seed : {1u, 2u, 3u}) {
+      const auto d = make(sim::Trajectory::axis_rotations, 300, sigma, seed);
+      const Calibration c = fit_ok(d);
+      EXPECT_TRUE(c.accepted) << "σ=" << sigma << " seed " << seed << ": " << c.model_reason;
+      EXPECT_EQ(c.model, Model::full) << c.model_reason;
+      EXPECT_LE(max_offset_error(c, d), 3.0 * kSigmas * sigma * std::sqrt(3.0 / 300));
+      EXPECT_LE(sim::rms_heading_error_deg(d, c.soft_iron, c.offset), 0.5);
+    }
+  }
+}
+
+TEST(Accuracy, HighNoiseStaysUnbiasedButIsRefused) {
+  const double sigma = 3.0;
+  const std::size_t n = 3000;
+  const auto d = make(sim::Trajectory::random_orientations, n, sigma, 5);
+  const Calibration c = fit_ok(d);
+  EXPECT_LE(max_offset_error(c, d), kSigmas * sigma * std::sqrt(3.0 / n));
+  // rms residual ≈ σ = 6 % of F: above the 3 % acceptance limit.
+  EXPECT_FALSE(c.accepted);
+  EXPECT_TRUE(has(c, Reason::residual_too_high));
+  EXPECT_NEAR(c.rmse, sigma, 0.1 * sigma);
+}
+
+TEST(Accuracy, QuantisedCounts) {
+  // 1-count steps at 6.67 counts/µT (0.15 µT) add uniform noise of σ_q = q/√12 = 0.043 µT.
+  sim::Options o;
+  o.samples = 1000;
+  o.noise = 0.3;
+  o.unit = Unit::counts;
+  o.quantum = 1.0;
+  o.seed = 9;
+  const auto d = sim::simulate(sim::Device{}, o);
+  const double sigma = std::hypot(0.3, 0.15 / std::sqrt(12.0)) * o.counts_per_microtesla;
+  const Calibration c = fit_ok(d, Model::automatic, true, Unit::counts);
+  EXPECT_TRUE(c.accepted) << c.model_reason;
+  EXPECT_LE(max_offset_error(c, d), kSigmas * sigma * std::sqrt(3.0 / 1000));
+}
+
+TEST(Accuracy, UnitsGiveTheSameCalibration) {
+  // Same recording in five units (counts with an ADC offset of thousands): once converted back to
+  // µT every result must agree to rounding (1e-7 relative), proving the internal normalisation.
+  Calibration ref;
+  for (Unit u : {Unit::microtesla, Unit::milligauss, Unit::gauss, Unit::nanotesla, Unit::counts}) {
+    sim::Options o;
+    o.samples = 500;
+    o.seed = 11;
+    o.unit = u;
+    o.outlier_fraction = 0.05;
+    const auto d = sim::simulate(sim::Device{}, o);
+    const Calibration c = fit_ok(d, Model::automatic, true, u);
+    const double k = d.unit_per_microtesla;
+    const Vec3 extra = u == Unit::counts ? o.counts_offset : Vec3{0, 0, 0};
+    if (u == Unit::microtesla) {
+      ref = c;
+      continue;
+    }
+    EXPECT_EQ(c.model, ref.model);
+    EXPECT_EQ(c.outliers, ref.outliers) << to_string(u);
+    for (int i = 0; i < 3; ++i) {
+      EXPECT_NEAR((c.offset[i] - extra[i]) / k, ref.offset[i], 1e-7 * ref.field_strength);
+      EXPECT_NEAR(c.uncertainty.offset_std[i] / k, ref.uncertainty.offset_std[i], 1e-6 * ref.uncertainty.offset_std[i]);
+      for (int j = 0; j < 3; ++j) EXPECT_NEAR(c.soft_iron[i][j], ref.soft_iron[i][j], 1e-7);
+    }
+    EXPECT_NEAR(c.field_strength / k, ref.field_strength, 1e-7 * ref.field_strength);
+    EXPECT_NEAR(c.rmse_pct, ref.rmse_pct, 1e-6);
+  }
+}
+
+// ------------------------------------------------------------------ robustness --------------
+
+TEST(Robust, FivePercentDisturbancesDoNotBendTheFit) {
+  // Goal from the brief: heading error ≤ 0.2° RMS with 5 % outliers of 30–90 µT; a plain
+  // least-squares fit of the same data must do clearly worse (it is pulled by the outliers).
+  double robust_sum = 0.0, plain_sum = 0.0;
+  const int seeds = 5;
+  for (int s = 0; s < seeds; ++s) {
+    sim::Options o;
+    o.samples = 1000;
+    o.noise = 0.4;
+    o.outlier_fraction = 0.05;
+    o.outlier_burst = 5;
+    o.seed = 100 + s;
+    const auto d = sim::simulate(sim::Device{}, o);
+    const Calibration robust = fit_ok(d, Model::full, true);
+    const Calibration plain = fit_ok(d, Model::full, false);
+    const double hr = sim::rms_heading_error_deg(d, robust.soft_iron, robust.offset);
+    const double hp = sim::rms_heading_error_deg(d, plain.soft_iron, plain.offset);
+    EXPECT_LE(hr, 0.2) << "seed " << o.seed;
+    robust_sum += hr;
+    plain_sum += hp;
+    // Every reported outlier index is valid, and most true disturbances are caught (a disturbance
+    // nearly tangent to the sphere changes |x| too little to be seen: that is fine, it also
+    // hardly biases the fit).
+    std::size_t caught = 0;
+    for (std::size_t i : d.outliers)
+      caught += std::binary_search(robust.outliers.begin(), robust.outliers.end(), i);
+    EXPECT_GE(double(caught), 0.8 * double(d.outliers.size()));
+    EXPECT_LE(robust.outliers.size(), d.outliers.size() + 5);
+    EXPECT_EQ(robust.samples_used, d.raw.size() - robust.outliers.size());
+  }
+  std::printf("heading RMS (mean of %d seeds): robust %.3f°, plain LS %.3f°\n", seeds,
+              robust_sum / seeds, plain_sum / seeds);
+  EXPECT_GT(plain_sum, 3.0 * robust_sum);
+}
+
+// ------------------------------------------------------------------ uncertainty -------------
+
+TEST(Uncertainty, PredictedSigmaMatchesMonteCarloSpread) {
+  // 50 seeds: the empirical std of each offset component must be within ±35 % of the mean
+  // predicted 1σ (std of a 50-sample std estimate ≈ 10 %, so ±35 % is a 3.5σ band).
+  constexpr int kRuns = 50;
+  std::vector<std::array<double, 3>> off;
+  std::array<double, 3> pred{}, pred_r{};
+  std::vector<std::array<double, 3>> rad;
+  for (int s = 0; s < kRuns; ++s) {
+    const auto d = make(sim::Trajectory::random_orientations, 300, 0.4, 1000 + s);
+    const Calibration c = fit_ok(d, Model::full);
+    off.push_back({c.offset[0], c.offset[1], c.offset[2]});
+    rad.push_back({c.radii[0], c.radii[1], c.radii[2]});
+    for (int k = 0; k < 3; ++k) {
+      pred[k] += c.uncertainty.offset_std[k] / kRuns;
+      pred_r[k] += c.uncertainty.radii_std[k] / kRuns;
+    }
+  }
+  for (int k = 0; k < 3; ++k) {
+    for (const auto* set : {&off, &rad}) {
+      double mean = 0, var = 0;
+      for (const auto& v : *set) mean += v[k] / kRuns;
+      for (const auto& v : *set) var += (v[k] - mean) * (v[k] - mean) / (kRuns - 1);
+      const double predicted = set == &off ? pred[k] : pred_r[k];
+      std::printf("%s[%d]: empirical σ %.4f, predicted %.4f\n", set == &off ? "offset" : "radius",
+                  k, std::sqrt(var), predicted);
+      EXPECT_NEAR(std::sqrt(var) / predicted, 1.0, 0.35);
+    }
+  }
+}
+
+// ------------------------------------------------------------------ model choice ------------
+
+TEST(ModelChoice, AutoTakesTheRichestModelTheDataSupport) {
+  const auto iso = make(sim::Trajectory::random_orientations, 3000, 0.4, 21, no_soft_iron());
+  EXPECT_EQ(fit_ok(iso).model, Model::offset) << fit_ok(iso).model_reason;
+  sim::Device diag = no_soft_iron();
+  diag.soft_iron[0][0] = 1.08;
+  diag.soft_iron[2][2] = 0.93;
+  const auto dd = make(sim::Trajectory::random_orientations, 3000, 0.4, 22, diag);
+  EXPECT_EQ(fit_ok(dd).model, Model::diagonal) << fit_ok(dd).model_reason;
+  const auto full = make(sim::Trajectory::random_orientations, 3000, 0.4, 23);
+  const Calibration c = fit_ok(full);
+  EXPECT_EQ(c.model, Model::full);
+  EXPECT_EQ(c.requested_model, Model::automatic);
+  EXPECT_NE(c.model_reason.find("BIC"), std::string::npos) << c.model_reason;
+}
+
+// ------------------------------------------------------------------ partial coverage --------
+
+// The rule: partial coverage never yields an accepted calibration that is wrong. "Wrong" here is
+// a heading error above 1° RMS (what an uncalibrated 6 % soft iron already costs), or a full
+// model that is a squeezed ellipsoid.
+void expect_not_accepted_wrong(const sim::SimData& d, const Calibration& c, const char* what) {
+  if (!c.accepted) {
+    EXPECT_FALSE(c.reasons.empty()) << what;
+    EXPECT_FALSE(c.notes.empty()) << what;
+    return;
+  }
+  EXPECT_LE(sim::rms_heading_error_deg(d, c.soft_iron, c.offset), 1.0) << what << ": " << c.model_reason;
+  EXPECT_LE(c.radii[0] / c.radii[2], 3.0) << what;  // kMaxAxisRatio
+}
+
+TEST(PartialCoverage, PlanarIsAlwaysRefused) {
+  for (int axis = 0; axis < 3; ++axis) {
+    for (const sim::Device& dev : {sim::Device{}, no_soft_iron()}) {
+      sim::Options o;
+      o.trajectory = sim::Trajectory::planar;
+      o.planar_axis = axis;
+      o.samples = 300;
+      const auto d = sim::simulate(dev, o);
+      for (Model m : {Model::automatic, Model::full, Model::offset}) {
+        const Calibration c = fit_ok(d, m);
+        EXPECT_FALSE(c.accepted) << "axis " << axis << " model " << to_string(m);
+        EXPECT_TRUE(has(c, Reason::degenerate_geometry)) << "axis " << axis;
+        EXPECT_NE(c.model, Model::full) << "a degenerate ellipsoid must not be returned";
+      }
+    }
+  }
+}
+
+TEST(PartialCoverage, LevelOnlyAndShortFigureEight) {
+  for (std::uint64_t seed = 1; seed <= 4; ++seed) {
+    for (const sim::Device& dev : {sim::Device{}, no_soft_iron(), sim::random_device(seed)}) {
+      for (sim::Trajectory t : {sim::Trajectory::level_only, sim::Trajectory::figure_eight}) {
+        const auto d = make(t, 300, 0.4, seed, dev);
+        for (Model m : {Model::automatic, Model::full}) {
+          const Calibration c = fit_ok(d, m);
+          expect_not_accepted_wrong(d, c, t == sim::Trajectory::level_only ? "level" : "figure-8");
+          if (c.model != m) {
+            EXPECT_FALSE(c.model_reason.empty());
+          }
+        }
+      }
+    }
+  }
+}
+
+TEST(PartialCoverage, LevelOnlyWithoutSoftIronIsNeverWrong) {
+  // A sensor without soft iron kept level (70° cap of directions). With few samples the full
+  // ellipsoid is not identified and the engine must fall back (and say so) or refuse; with many
+  // samples the cap may identify it. Either way an accepted result must be right.
+  for (std::size_t n : {300u, 2000u}) {
+    const auto d = make(sim::Trajectory::level_only, n, 0.3, 7, no_soft_iron());
+    const Calibration c = fit_ok(d, Model::full);
+    if (c.model != Model::full) {
+      EXPECT_FALSE(c.notes.empty());
+      EXPECT_NE(c.model_reason.find("fell back"), std::string::npos) << c.model_reason;
+    }
+    expect_not_accepted_wrong(d, c, "level, no soft iron");
+  }
+}
+
+// ------------------------------------------------------------------ verdict -----------------
+
+TEST(Verdict, ReferenceFieldAndPhysicalRange) {
+  const auto d = make(sim::Trajectory::random_orientations, 500, 0.4);
+  FitRequest rq;
+  rq.samples = d.raw;
+  rq.options.reference_field = 2.0 * d.true_field;
+  Calibration c = std::get<Calibration>(fit(rq));
+  EXPECT_TRUE(has(c, Reason::implausible_field));
+  rq.options.reference_field = 1.1 * d.true_field;
+  EXPECT_TRUE(std::get<Calibration>(fit(rq)).accepted);
+  // 50 µT labelled as nT is 0.05 µT: implausible for Earth.
+  rq.options.reference_field.reset();
+  rq.unit = Unit::nanotesla;
+  EXPECT_TRUE(has(std::get<Calibration>(fit(rq)), Reason::implausible_field));
+  // Counts have no physical scale: no field check.
+  rq.unit = Unit::counts;
+  EXPECT_TRUE(std::get<Calibration>(fit(rq)).accepted);
+}
+
+TEST(Verdict, ImplausibleSoftIron) {
+  sim::Device dev = no_soft_iron();
+  dev.soft_iron[0][0] = 1.8;
+  dev.soft_iron[2][2] = 0.55;  // radius ratio 3.3 > kMaxAxisRatio 3
+  const auto d = make(sim::Trajectory::random_orientations, 1000, 0.3, 4, dev);
+  const Calibration c = fit_ok(d, Model::full);
+  EXPECT_TRUE(has(c, Reason::implausible_soft_iron));
+  EXPECT_NEAR(c.radii[0] / c.radii[2], 1.8 / 0.55, 0.03);
+}
+
+// ------------------------------------------------------------------ apply -------------------
+
+TEST(Apply, MatchesTheModel) {
+  const auto d = make(sim::Trajectory::random_orientations, 500, 0.2);
+  const Calibration c = fit_ok(d);
+  std::vector<Vec3> out(d.raw.size());
+  apply(c.soft_iron, c.offset, d.raw, out);
+  double sum = 0.0;
+  for (std::size_t i = 0; i < out.size(); ++i) {
+    const Vec3 one = apply(c, d.raw[i]);
+    for (int k = 0; k < 3; ++k) EXPECT_DOUBLE_EQ(one[k], out[i][k]);
+    const double r = std::hypot(out[i][0], out[i][1], out[i][2]) - c.field_strength;
+    sum += r * r;
+  }
+  EXPECT_NEAR(std::sqrt(sum / double(out.size())), c.rmse, 1e-9 * c.field_strength);
+}
+
+}  // namespace
+}  // namespace magcal
