@@ -100,7 +100,10 @@ std::vector<std::string> sql_rows(const std::filesystem::path& db, const std::st
 
 std::string sql_value(const std::filesystem::path& db, const std::string& sql) {
   auto rows = sql_rows(db, sql);
-  return rows.size() == 1 ? rows[0] : "<" + std::to_string(rows.size()) + " rows>";
+  if (rows.size() == 1) return rows[0];
+  std::string out = std::to_string(rows.size());  // (GCC 12 -Wrestrict misfires on "<" + to_string)
+  out.append(" rows");
+  return out;
 }
 
 void check_database_consistent(const std::filesystem::path& db, int round) {

@@ -32,6 +32,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <mutex>
+#include <limits>
 #include <numeric>
 #include <string>
 #include <thread>
@@ -241,17 +242,22 @@ class Tricklers {
 
 class SlowClientTest : public ServerTest {};
 
-// Measures how long normal requests take while `tricklers` hold connections.
-std::vector<double> normal_latencies(const TestServer& server, const std::vector<Vec3>& samples) {
+// Measures how long normal requests take while tricklers hold connections. A request without a
+// response within `timeout_s`, or answered with a status not in `ok_statuses`, counts as +inf.
+std::vector<double> normal_latencies(const TestServer& server, const std::vector<Vec3>& samples,
+                                     int timeout_s, bool allow_503) {
   std::vector<double> ms;
   for (int i = 0; i < kNormalRequests; ++i) {
     auto c = server.make_client();  // a fresh connection each time, like a new client
-    c->set_read_timeout(10, 0);
+    c->set_read_timeout(timeout_s, 0);
+    c->set_write_timeout(timeout_s, 0);
     const auto t0 = Clock::now();
     auto r = i % 2 == 0 ? c->Get("/healthz")
                         : c->Post("/v1/devices/slow-test/batches", body_json(samples), kJson);
     const double elapsed = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
-    ms.push_back(r && r->status < 500 ? elapsed : 1e9);
+    const bool answered = r && (r->status < 500 || (allow_503 && r->status == 503));
+    ms.push_back(answered ? elapsed : std::numeric_limits<double>::infinity());
+    if (!answered) break;  // one is enough to show it; the others would wait just as long
   }
   return ms;
 }
@@ -261,7 +267,7 @@ TEST_F(SlowClientTest, SlowClientsDoNotStarveNormalRequests) {
   Tricklers slow(server_->port(), kSlowClients);
   ASSERT_EQ(slow.connected(), static_cast<std::size_t>(kSlowClients));
   std::this_thread::sleep_for(std::chrono::milliseconds(300));  // let them occupy their threads
-  const auto ms = normal_latencies(*server_, samples);
+  const auto ms = normal_latencies(*server_, samples, 10, /*allow_503=*/false);
   for (std::size_t i = 0; i < ms.size(); ++i) {
     EXPECT_LT(ms[i], kNormalDeadline.count()) << "normal request " << i << " behind " << kSlowClients
                                               << " slow clients took " << ms[i] << " ms";
@@ -271,9 +277,11 @@ TEST_F(SlowClientTest, SlowClientsDoNotStarveNormalRequests) {
 }
 
 // More slow clients than pool threads (--threads 8, 16 tricklers). cpp-httplib queues the extra
-// connections without bound, so a normal request waits until a trickler times out. This test
-// documents the limit; it expects the issue's 1 s answer and fails while magcald has no
-// connection cap / header deadline of its own.
+// connections without bound and a trickler that sends a byte every second never meets the 5 s
+// per-recv read timeout, so without a connection cap a normal request waits forever. Issue 5 asks
+// for a connection cap: then the normal request is at least answered promptly — served, or
+// refused with a 503 problem — which is what this test expects (within kNormalDeadline). It fails
+// while magcald has no cap (connections beyond it closed at once) or whole-header deadline.
 class SlowClientsBeyondPool : public ServerTest {
  protected:
   test::ServerOptions options() override {
@@ -287,11 +295,12 @@ TEST_F(SlowClientsBeyondPool, NormalRequestStillAnswered) {
   const auto samples = good_samples(8);
   Tricklers slow(server_->port(), 16);
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
-  const auto ms = normal_latencies(*server_, samples);
+  const auto ms = normal_latencies(*server_, samples, 3, /*allow_503=*/true);
   const double worst = *std::max_element(ms.begin(), ms.end());
   std::printf("[ slow     ] 16 slow clients on 8 threads: normal requests max %.1f ms\n", worst);
   EXPECT_LT(worst, kNormalDeadline.count())
-      << "with more slow clients than worker threads normal requests wait for a read timeout";
+      << "with more slow clients than worker threads a normal request got no answer within 3 s "
+         "(no connection cap / header deadline in magcald)";
 }
 
 }  // namespace
