@@ -321,7 +321,8 @@ double irls(const std::vector<Vector3d>& sub, VecP<P>& t, Loss loss, LmStats& st
 }
 
 template <int P>
-void derive(ModelFit& f, const Prepared& prep, const VecP<P>& t, const Normal<P>& at_solution) {
+void derive(ModelFit& f, const Prepared& prep, const VecP<P>& t, const Normal<P>& at_solution,
+            double extrapolation) {
   f.m = soft_matrix<P>(t);
   f.b = t.template head<3>();
   f.used = at_solution.used;
@@ -343,14 +344,15 @@ void derive(ModelFit& f, const Prepared& prep, const VecP<P>& t, const Normal<P>
   f.axis_ratio = mu[2] / mu[0];
   const double n = double(f.used);
   f.rmse = s * std::sqrt(f.rss / n);
-  f.bic = n * std::log(std::max(f.rss / n, 1e-300)) + P * std::log(n);
+  const double n_all = n * extrapolation;
+  f.bic = n_all * std::log(std::max(f.rss / n, 1e-300)) + P * std::log(n_all);
 
   // Covariance σ̂²(JᵀJ)⁻¹ via eigen-decomposition (also gives the conditioning).
   Eigen::SelfAdjointEigenSolver<MatP<P>> je(at_solution.symmetric());
   const VecP<P> lam = je.eigenvalues();
   f.singular = !(lam[0] > kSingularRatio * lam[P - 1]);
   const VecP<P> inv = lam.cwiseMax(kSingularRatio * lam[P - 1]).cwiseInverse();
-  const double sigma2 = f.rss / (n - P);
+  const double sigma2 = f.rss / (n - P) / extrapolation;
   const MatP<P> cov = sigma2 * je.eigenvectors() * inv.asDiagonal() * je.eigenvectors().transpose();
   f.offset_cov = s * s * cov.template topLeftCorner<3, 3>();
   f.offset_std = f.offset_cov.diagonal().cwiseMax(0.0).cwiseSqrt();
@@ -370,8 +372,12 @@ void derive(ModelFit& f, const Prepared& prep, const VecP<P>& t, const Normal<P>
   f.field_std = std::sqrt(std::max(0.0, gf.dot(cov * gf)));
 }
 
+// full_data: polish, outliers and covariance on all N samples (the reported fit). Otherwise on
+// the subsample only, with the covariance scaled by n_sub/N and BIC by N/n_sub — the stratified
+// subsample's information per sample equals the full data's — which is what model choice uses
+// for large N so that only the chosen model ever touches all N samples.
 template <int P>
-ModelFit solve_model(const Prepared& prep, Model model, bool robust) {
+ModelFit solve_model(const Prepared& prep, Model model, bool robust, bool full_data) {
   ModelFit f;
   f.model = model;
   f.p = P;
@@ -389,10 +395,10 @@ ModelFit solve_model(const Prepared& prep, Model model, bool robust) {
   }
   // Full-data Gauss–Newton polish with hard rejection at the Tukey cut-off.
   const auto point = [&](std::size_t i) {
-    return Vector3d((to_eigen(prep.raw[i]) - prep.centre) * prep.inv_scale);
+    return full_data ? Vector3d((to_eigen(prep.raw[i]) - prep.centre) * prep.inv_scale) : sub[i];
   };
   const auto hard = [&](std::size_t, double r) { return std::fabs(r) <= threshold ? 1.0 : 0.0; };
-  const std::size_t n = prep.raw.size();
+  const std::size_t n = full_data ? prep.raw.size() : sub.size();
   // Objective of the hard-rejection polish: the truncated quadratic Σ min(r², τ²) (a rejected
   // sample costs τ², so rejecting everything is never "cheaper").
   const double tau2 = threshold * threshold;
@@ -430,15 +436,15 @@ ModelFit solve_model(const Prepared& prep, Model model, bool robust) {
     f.outliers = std::move(outliers);
   }
   f.iterations = stats.iterations;
-  derive<P>(f, prep, t, nrm);
+  derive<P>(f, prep, t, nrm, full_data ? 1.0 : double(prep.raw.size()) / double(sub.size()));
   return f;
 }
 
-ModelFit solve(const Prepared& prep, Model model, bool robust) {
+ModelFit solve(const Prepared& prep, Model model, bool robust, bool full_data) {
   switch (model) {
-    case Model::offset: return solve_model<4>(prep, model, robust);
-    case Model::diagonal: return solve_model<6>(prep, model, robust);
-    default: return solve_model<9>(prep, Model::full, robust);
+    case Model::offset: return solve_model<4>(prep, model, robust, full_data);
+    case Model::diagonal: return solve_model<6>(prep, model, robust, full_data);
+    default: return solve_model<9>(prep, Model::full, robust, full_data);
   }
 }
 
@@ -470,10 +476,12 @@ std::string_view name(Model m) { return to_string(m); }
 
 Choice choose(const Prepared& prep, Model requested, bool robust) {
   std::vector<ModelFit> fits;
+  const bool subsample_is_all = prep.sub.size() == prep.raw.size();
   const Model order[3] = {Model::offset, Model::diagonal, Model::full};
   const int richest = requested == Model::automatic ? 2 : int(requested);  // enum order = richness
   for (int k = 0; k <= richest; ++k)
-    if (prep.raw.size() > std::size_t(param_count(order[k]))) fits.push_back(solve(prep, order[k], robust));
+    if (prep.raw.size() > std::size_t(param_count(order[k])))
+      fits.push_back(solve(prep, order[k], robust, subsample_is_all));
 
   Choice c;
   std::vector<std::string> why(fits.size());
@@ -531,7 +539,7 @@ Choice choose(const Prepared& prep, Model requested, bool robust) {
       break;
     }
   }
-  c.fit = std::move(fits[chosen]);
+  c.fit = subsample_is_all ? std::move(fits[chosen]) : solve(prep, fits[chosen].model, robust, true);
   return c;
 }
 
