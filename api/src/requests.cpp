@@ -128,10 +128,13 @@ std::variant<nlohmann::json, Problem> parse_json_body(std::string_view body) {
   return doc;
 }
 
-std::variant<SampleInput, Problem> sample_input_from_json(const json& object, bool batch_fields,
-                                                          const SampleInput& defaults) {
-  if (!object.is_object()) return Problem{400, "malformed-body", "the body must be a JSON object"};
-  SampleInput input;
+namespace {
+
+// Every member but "samples": unit, model, reference_field and (batch_fields) recorded_at,
+// temperature_c, meta. Fills *out, starting from `defaults`.
+std::optional<Problem> read_fields(const json& object, bool batch_fields, const SampleInput& defaults,
+                                   SampleInput* out) {
+  SampleInput& input = *out;
   input.unit = defaults.unit;
   input.model = defaults.model;
   input.reference_field = defaults.reference_field;
@@ -174,7 +177,17 @@ std::variant<SampleInput, Problem> sample_input_from_json(const json& object, bo
       input.meta_json = it->dump(-1, ' ', false, json::error_handler_t::replace);
     }
   }
-  it = object.find("samples");
+  return std::nullopt;
+}
+
+}  // namespace
+
+std::variant<SampleInput, Problem> sample_input_from_json(const json& object, bool batch_fields,
+                                                          const SampleInput& defaults) {
+  if (!object.is_object()) return Problem{400, "malformed-body", "the body must be a JSON object"};
+  SampleInput input;
+  if (auto p = read_fields(object, batch_fields, defaults, &input)) return *p;
+  auto it = object.find("samples");
   if (it == object.end()) return Problem{400, "malformed-body", "missing 'samples': an array of [x, y, z] arrays"};
   if (it->is_array() && it->size() > kMaxSamplesPerBatch)
     return Problem{413, "payload-too-large", "at most " + std::to_string(kMaxSamplesPerBatch) + " samples per batch"};
@@ -185,12 +198,148 @@ std::variant<SampleInput, Problem> sample_input_from_json(const json& object, bo
   return finish(std::move(input));
 }
 
+namespace {
+
+// SAX reader of a JSON fit/upload body. The "samples" array goes straight into a vector<Vec3>:
+// the DOM would allocate a node per number (4 per sample) and costs most of the parse of a
+// 1,000-sample batch. Every other top-level member is built as a small DOM (`rest`) and read
+// by read_fields(), so both paths apply the same rules. Parsing stops at the first problem of
+// ours (`problem`); a syntax error leaves `problem` empty (→ malformed-body).
+class SampleSax final : public json::json_sax_t {
+ public:
+  json rest = json::object();
+  std::vector<Vec3> samples;
+  bool saw_samples = false;
+  std::optional<Problem> problem;
+
+  bool null() override { return scalar(nullptr, false, 0); }
+  bool boolean(bool v) override { return scalar(v, false, 0); }
+  bool number_integer(number_integer_t v) override { return scalar(v, true, static_cast<double>(v)); }
+  bool number_unsigned(number_unsigned_t v) override { return scalar(v, true, static_cast<double>(v)); }
+  bool number_float(number_float_t v, const string_t&) override { return scalar(v, true, v); }
+  bool string(string_t& v) override { return scalar(std::move(v), false, 0); }
+  bool binary(binary_t& v) override { return scalar(json::binary(std::move(v)), false, 0); }
+
+  bool start_object(std::size_t) override {
+    if (!deeper()) return false;
+    if (depth_ == 1) return true;  // the root object
+    if (in_samples_) return sample_shape_error();
+    return add(json::object());
+  }
+  bool end_object() override {
+    if (depth_-- > 1) stack_.pop_back();
+    return true;
+  }
+  bool start_array(std::size_t n) override {
+    if (!deeper()) return false;
+    if (depth_ == 1) return fail({400, "malformed-body", "the body must be a JSON object"});
+    if (depth_ == 2 && key_ == "samples") {
+      in_samples_ = saw_samples = true;
+      samples.clear();
+      if (n != std::size_t(-1)) samples.reserve(std::min(n, kMaxSamplesPerBatch));
+      return true;
+    }
+    if (in_samples_ && depth_ == 3) {
+      row_size_ = 0;
+      return true;
+    }
+    if (in_samples_) return sample_shape_error();
+    return add(json::array());
+  }
+  bool end_array() override {
+    const int depth = depth_--;
+    if (in_samples_ && depth == 3) {
+      if (row_size_ != 3) return sample_shape_error();
+      if (samples.size() >= kMaxSamplesPerBatch)
+        return fail({413, "payload-too-large", "at most " + std::to_string(kMaxSamplesPerBatch) + " samples per batch"});
+      samples.push_back(row_);
+      return true;
+    }
+    if (in_samples_ && depth == 2) {
+      in_samples_ = false;
+      return true;
+    }
+    stack_.pop_back();
+    return true;
+  }
+  bool key(string_t& k) override {
+    if (depth_ == 1) key_ = k;
+    else pending_key_ = k;
+    return true;
+  }
+  bool parse_error(std::size_t, const std::string&, const nlohmann::detail::exception&) override { return false; }
+
+ private:
+  bool fail(Problem p) {
+    problem = std::move(p);
+    return false;
+  }
+  bool deeper() {
+    if (++depth_ > kMaxJsonDepth + 1)
+      return fail({400, "malformed-body", "JSON nested deeper than " + std::to_string(kMaxJsonDepth) + " levels"});
+    return true;
+  }
+  bool sample_shape_error() {
+    return fail({422, "invalid-samples", "sample " + std::to_string(samples.size()) + " is not an array of 3 numbers"});
+  }
+  bool scalar(json value, bool is_number, double number) {
+    if (depth_ == 0) return fail({400, "malformed-body", "the body must be a JSON object"});
+    if (in_samples_) {
+      if (depth_ == 2) return sample_shape_error();
+      if (!is_number) {
+        return fail({422, "invalid-samples", "sample " + std::to_string(samples.size()) + " has a non-number " +
+                                                 std::string(row_size_ == 0 ? "x" : row_size_ == 1 ? "y" : "z")});
+      }
+      if (row_size_ >= 3) return sample_shape_error();
+      if (!std::isfinite(number))
+        return fail({422, "invalid-samples", "sample " + std::to_string(samples.size()) + " has a non-finite value"});
+      row_[row_size_++] = number;
+      return true;
+    }
+    return add(std::move(value));
+  }
+  // Inserts a value into the member being built (root level: rest[key_]); containers become the
+  // new insertion point. Pointers stay valid: a parent array only grows after its child is done.
+  bool add(json value) {
+    json* slot;
+    if (stack_.empty()) {
+      slot = &(rest[key_] = std::move(value));
+    } else if (stack_.back()->is_object()) {
+      slot = &((*stack_.back())[pending_key_] = std::move(value));
+    } else {
+      stack_.back()->push_back(std::move(value));
+      slot = &stack_.back()->back();
+    }
+    if (slot->is_structured()) stack_.push_back(slot);
+    return true;
+  }
+
+  int depth_ = 0;
+  bool in_samples_ = false;
+  Vec3 row_{};
+  std::size_t row_size_ = 0;
+  std::string key_, pending_key_;
+  std::vector<json*> stack_;
+};
+
+}  // namespace
+
 std::variant<SampleInput, Problem> parse_sample_body(BodyKind kind, std::string_view body,
                                                      const Query& query, bool batch_fields) {
   if (kind == BodyKind::csv) return from_csv(body, query, batch_fields);
-  auto doc = parse_json_body(body);
-  if (auto* p = std::get_if<Problem>(&doc)) return *p;
-  return sample_input_from_json(std::get<json>(doc), batch_fields, SampleInput{});
+  SampleSax sax;
+  const bool parsed = json::sax_parse(body.begin(), body.end(), &sax);
+  if (sax.problem) return *sax.problem;
+  if (!parsed)
+    return Problem{400, "malformed-body", "the body is not valid JSON (NaN and Infinity are not JSON numbers)"};
+  SampleInput input;
+  if (auto p = read_fields(sax.rest, batch_fields, SampleInput{}, &input)) return *p;
+  if (!sax.saw_samples) {
+    return Problem{400, "malformed-body", sax.rest.contains("samples") ? "'samples' must be an array of [x, y, z] arrays"
+                                                                     : "missing 'samples': an array of [x, y, z] arrays"};
+  }
+  input.samples = std::move(sax.samples);
+  return finish(std::move(input));
 }
 
 std::optional<std::string> query_value(const Query& query, std::string_view name) {

@@ -1,6 +1,10 @@
 // Unit tests of request parsing: which client mistake becomes which problem.
 #include <gtest/gtest.h>
 
+#include <bit>
+#include <cmath>
+#include <random>
+
 #include "magcal/api/requests.hpp"
 
 namespace magcal::api {
@@ -162,6 +166,69 @@ TEST(ETag, StrongAndMatching) {
   EXPECT_TRUE(etag_matches("*", a));
   EXPECT_FALSE(etag_matches("\"zzz\"", a));
   EXPECT_FALSE(etag_matches("", a));
+}
+
+}  // namespace
+}  // namespace magcal::api
+
+namespace magcal::api {
+namespace {
+
+// The streaming JSON reader (samples straight into doubles) must agree bit for bit with the DOM.
+TEST(SampleBody, JsonSamplesAreBitExactAndMatchTheDom) {
+  std::mt19937_64 rng(99);
+  nlohmann::json samples = nlohmann::json::array();
+  for (int i = 0; i < 3000; ++i) {
+    nlohmann::json row = nlohmann::json::array();
+    for (int k = 0; k < 3; ++k) {
+      double x;
+      do x = std::bit_cast<double>(rng()); while (!std::isfinite(x));
+      if (i % 7 == 0) row.push_back(static_cast<int64_t>(rng() >> 12) - (int64_t{1} << 50));  // integers too
+      else row.push_back(x);
+    }
+    samples.push_back(row);
+  }
+  nlohmann::json doc = {{"meta", {{"a", {1, {{"b", nullptr}}, "x"}}}}, {"samples", samples}, {"unit", "nT"}};
+  const std::string text = doc.dump();
+  auto fast = parse_sample_body(BodyKind::json, text, {}, true);
+  auto dom = sample_input_from_json(nlohmann::json::parse(text), true, SampleInput{});
+  ASSERT_TRUE(std::holds_alternative<SampleInput>(fast)) << std::get<Problem>(fast).detail;
+  ASSERT_TRUE(std::holds_alternative<SampleInput>(dom));
+  const auto& a = std::get<SampleInput>(fast);
+  const auto& b = std::get<SampleInput>(dom);
+  ASSERT_EQ(a.samples.size(), 3000u);
+  ASSERT_EQ(a.samples.size(), b.samples.size());
+  for (std::size_t i = 0; i < a.samples.size(); ++i)
+    for (std::size_t k = 0; k < 3; ++k)
+      ASSERT_EQ(std::bit_cast<uint64_t>(a.samples[i][k]), std::bit_cast<uint64_t>(b.samples[i][k])) << i;
+  EXPECT_EQ(a.unit, Unit::nanotesla);
+  EXPECT_EQ(a.meta_json, b.meta_json);
+  EXPECT_EQ(nlohmann::json::parse(a.meta_json), doc["meta"]);
+}
+
+TEST(SampleBody, JsonShapesOfSamples) {
+  struct Case { const char* body; int status; const char* slug; };
+  const Case cases[] = {
+      {R"({"samples":[[1,2,3],[4,5]]})", 422, "invalid-samples"},
+      {R"({"samples":[[1,2,3],[4,5,6,7]]})", 422, "invalid-samples"},
+      {R"({"samples":[[1,2,3],5]})", 422, "invalid-samples"},
+      {R"({"samples":[[1,2,3],{"x":1}]})", 422, "invalid-samples"},
+      {R"({"samples":[[1,2,[3]]]})", 422, "invalid-samples"},
+      {R"({"samples":[[1,true,3]]})", 422, "invalid-samples"},
+      {R"({"samples":null})", 400, "malformed-body"},
+      {R"({"samples":{}})", 400, "malformed-body"},
+      {R"("just a string")", 400, "malformed-body"},
+      {R"({"samples":[[1,2,3]]} trailing)", 400, "malformed-body"},
+  };
+  for (const Case& c : cases) {
+    auto r = parse_sample_body(BodyKind::json, c.body, {}, true);
+    ASSERT_TRUE(std::holds_alternative<Problem>(r)) << c.body;
+    EXPECT_EQ(std::get<Problem>(r).status, c.status) << c.body;
+    EXPECT_EQ(std::get<Problem>(r).slug, c.slug) << c.body;
+  }
+  auto ok = parse_sample_body(BodyKind::json, R"({"samples":[],"samples":[[1,2,3],[4,5,6]]})", {}, true);
+  ASSERT_TRUE(std::holds_alternative<SampleInput>(ok));
+  EXPECT_EQ(std::get<SampleInput>(ok).samples.size(), 2u);
 }
 
 }  // namespace
