@@ -1,6 +1,7 @@
 // magcald — the calibration service binary.
 //
 //   magcald [--listen HOST:PORT] [--db PATH] [--max-body BYTES] [--threads N] [--web-root DIR]
+//           [--tokens FILE] [--insecure-open]      (access control: api/auth, issue 5)
 //   magcald backup --db PATH --out FILE
 //
 // Start-up: flags (environment variables as fallback, then built-in defaults) → open the database
@@ -31,6 +32,7 @@
 #include "magcal/api/http_server.hpp"
 #include "magcal/api/metrics.hpp"
 #include "magcal/api/service.hpp"
+#include "magcal/auth.hpp"
 #include "magcal/storage.hpp"
 
 #ifndef MAGCAL_DEFAULT_WEB_ROOT
@@ -64,6 +66,9 @@ constexpr const char* kUsage =
     "                       default 64\n"
     "  --web-root DIR       dashboard files served at /                    [MAGCAL_WEB_ROOT]\n"
     "                       default " MAGCAL_DEFAULT_WEB_ROOT "\n"
+    "  --tokens FILE        bearer tokens with roles (read/write/admin), one role:token a line;\n"
+    "                       MAGCAL_TOKENS adds comma-separated role:token entries (issue 5)\n"
+    "  --insecure-open      without tokens, allow listening on a non-loopback address\n"
     "  --no-access-log      do not write the JSON-lines access log to stderr\n"
     "  -h, --help           this text\n"
     "\n"
@@ -77,6 +82,8 @@ struct Config {
   int threads = kDefaultThreads;
   std::string web_root = MAGCAL_DEFAULT_WEB_ROOT;
   bool access_log = true;
+  std::string tokens_file;     // --tokens [MAGCAL_TOKENS_FILE]
+  bool insecure_open = false;  // --insecure-open
 };
 
 [[noreturn]] void fail(const std::string& message, int code = 2) {
@@ -111,6 +118,9 @@ void apply_setting(Config& config, std::string_view name, const std::string& val
     config.threads = static_cast<int>(*v);
   } else if (name == "web-root") {
     config.web_root = value;
+  } else if (name == "tokens") {
+    if (value.empty()) fail("--tokens needs a file");
+    config.tokens_file = value;
   }
 }
 
@@ -120,7 +130,8 @@ Config parse_config(int argc, char** argv) {
                                                      {"db", "MAGCAL_DB"},
                                                      {"max-body", "MAGCAL_MAX_BODY"},
                                                      {"threads", "MAGCAL_THREADS"},
-                                                     {"web-root", "MAGCAL_WEB_ROOT"}};
+                                                     {"web-root", "MAGCAL_WEB_ROOT"},
+                                                     {"tokens", "MAGCAL_TOKENS_FILE"}};
   for (auto [name, var] : env)
     if (const char* v = std::getenv(var); v && *v) apply_setting(config, name, v);
   for (int i = 1; i < argc; ++i) {
@@ -133,6 +144,10 @@ Config parse_config(int argc, char** argv) {
       config.access_log = false;
       continue;
     }
+    if (arg == "--insecure-open") {
+      config.insecure_open = true;
+      continue;
+    }
     if (arg.rfind("--", 0) != 0) fail("unexpected argument '" + arg + "' (see --help)");
     std::string name = arg.substr(2), value;
     const auto eq = name.find('=');
@@ -140,7 +155,8 @@ Config parse_config(int argc, char** argv) {
       value = name.substr(eq + 1);
       name = name.substr(0, eq);
     }
-    if (name != "listen" && name != "db" && name != "max-body" && name != "threads" && name != "web-root")
+    if (name != "listen" && name != "db" && name != "max-body" && name != "threads" && name != "web-root" &&
+        name != "tokens")
       fail("unknown option '--" + name + "' (see --help)");
     if (eq == std::string::npos) {
       if (i + 1 >= argc) fail("--" + name + " needs a value");
@@ -166,6 +182,38 @@ bool split_listen(const std::string& listen, std::string* host, int* port) {
   return true;
 }
 
+// Access control (issue 5): tokens from --tokens FILE and/or MAGCAL_TOKENS. Messages name the
+// file and line, never a token (magcal_auth guarantees it).
+magcal::auth::TokenTable load_tokens(const Config& config) {
+  magcal::auth::TokenTable tokens;
+  if (!config.tokens_file.empty()) {
+    std::string warning;
+    auto loaded = magcal::auth::TokenTable::load_file(config.tokens_file, &warning);
+    if (auto* error = std::get_if<std::string>(&loaded)) fail(*error);
+    if (!warning.empty()) std::cerr << "magcald: warning: " << warning << "\n";
+    tokens = std::get<magcal::auth::TokenTable>(loaded);
+  }
+  if (const char* env = std::getenv("MAGCAL_TOKENS"); env && *env) {
+    auto parsed = magcal::auth::TokenTable::parse_env(env);
+    if (auto* error = std::get_if<std::string>(&parsed)) fail(*error);
+    if (auto error = tokens.merge(std::get<magcal::auth::TokenTable>(parsed))) fail(*error);
+  }
+  return tokens;
+}
+
+bool is_loopback(const std::string& host) {
+  return host == "localhost" || host == "::1" || host.rfind("127.", 0) == 0;
+}
+
+// Route access (api/routes.cpp) → token role; open routes never reach the check.
+magcal::auth::Role role_for(magcal::api::Access access) {
+  switch (access) {
+    case magcal::api::Access::read: return magcal::auth::Role::read;
+    case magcal::api::Access::write: return magcal::auth::Role::write;
+    default: return magcal::auth::Role::admin;
+  }
+}
+
 int run_backup(int argc, char** argv) {
   std::string db, out;
   for (int i = 2; i < argc; ++i) {
@@ -189,6 +237,11 @@ int main(int argc, char** argv) {
   std::string host;
   int port = 0;
   if (!split_listen(config.listen, &host, &port)) fail("--listen needs HOST:PORT, got '" + config.listen + "'");
+  const magcal::auth::TokenTable tokens = load_tokens(config);
+  if (tokens.empty() && !is_loopback(host) && !config.insecure_open) {
+    fail("no tokens configured (--tokens / MAGCAL_TOKENS): refusing to listen on " + host +
+         " open to the network; listen on 127.0.0.1, configure tokens, or pass --insecure-open");
+  }
 
   // Block the shutdown signals before any thread starts: every thread inherits the mask, so only
   // the sigwait() thread below ever sees them. SIGPIPE (a client gone mid-write) is ignored.
@@ -222,6 +275,20 @@ int main(int argc, char** argv) {
     http_options.threads = config.threads;
     http_options.web_root = config.web_root;
     http_options.access_log = config.access_log;
+    if (!tokens.empty()) {
+      http_options.authorize = [&tokens](magcal::api::Access required,
+                                         std::string_view header) -> std::optional<magcal::api::AccessRefusal> {
+        if (required == magcal::api::Access::open) return std::nullopt;
+        const magcal::auth::AuthResult r = magcal::auth::authorize(tokens, header, role_for(required));
+        if (r.decision == magcal::auth::Decision::allow) return std::nullopt;
+        const bool forbidden = r.decision == magcal::auth::Decision::forbidden;
+        magcal::api::AccessRefusal refusal;
+        refusal.problem = forbidden ? magcal::api::Problem{403, "forbidden", r.detail}
+                                    : magcal::api::Problem{401, "unauthorized", r.detail};
+        refusal.headers.emplace_back("WWW-Authenticate", r.www_authenticate);
+        return refusal;
+      };
+    }
     magcal::api::HttpServer server(service, metrics, http_options);
 
     std::string error;

@@ -39,7 +39,10 @@ class AuthServerTest : public ServerTest {
 };
 
 TEST_F(AuthServerTest, MissingOrUnknownTokenIs401Problem) {
-  EXPECT_TRUE(is_problem(http().Get("/v1/devices"), 401, "unauthorized"));
+  auto none = http().Get("/v1/devices");
+  EXPECT_TRUE(is_problem(none, 401, "unauthorized"));
+  ASSERT_TRUE(none);
+  EXPECT_EQ(none->get_header_value("WWW-Authenticate").rfind("Bearer realm=", 0), 0u);
   EXPECT_TRUE(is_problem(http().Get("/v1/devices", bearer("unknown-token-000000000")), 401, "unauthorized"));
   EXPECT_TRUE(is_problem(http().Get("/v1/devices", {{"Authorization", "Basic " + kAdmin}}), 401,
                          "unauthorized"));
@@ -49,7 +52,12 @@ TEST_F(AuthServerTest, MissingOrUnknownTokenIs401Problem) {
 
 TEST_F(AuthServerTest, RolesAreEnforced) {
   const std::string body = body_json(good_samples(2));
-  EXPECT_TRUE(is_problem(http().Post(batches_path("auth-1"), bearer(kRead), body, kJson), 403, "forbidden"));
+  auto denied = http().Post(batches_path("auth-1"), bearer(kRead), body, kJson);
+  EXPECT_TRUE(is_problem(denied, 403, "forbidden"));
+  ASSERT_TRUE(denied);
+  EXPECT_NE(denied->get_header_value("WWW-Authenticate").find("insufficient_scope"), std::string::npos);
+  auto nothing = http().Get("/v1/devices/auth-1/calibrations", bearer(kRead));
+  EXPECT_TRUE(nothing && nothing->status == 404) << "a refused upload must leave nothing: " << describe(nothing);
   auto up = http().Post(batches_path("auth-1"), bearer(kWrite), body, kJson);
   ASSERT_TRUE(up && up->status == 201) << describe(up);
   auto get = http().Get("/v1/devices/auth-1/calibration", bearer(kRead));
