@@ -80,10 +80,11 @@ constexpr double kMadToSigma = 1.4826;
 constexpr double kMinRobustScale = 1e-9;
 // IRLS rounds per stage; stop earlier when θ changes by less than kIrlsTolerance (relative).
 // The weights change every round, so each round only takes a few LM steps (warm start).
-// 1e-7 of a normalised parameter is 1e-7 of the field: far below any noise.
-constexpr int kMaxIrlsRounds = 30;
-constexpr int kIrlsLmIterations = 3;
-constexpr double kIrlsTolerance = 1e-7;
+// 1e-5 of a normalised parameter is 1e-5 of the field, ≪ the 1σ of any fit (≥ 1e-4 of F even
+// at N = 10⁶); the full-data polish removes what is left.
+constexpr int kMaxIrlsRounds = 8;  // the full-data polish finishes the job (and judges convergence)
+constexpr int kIrlsLmIterations = 2;
+constexpr double kIrlsTolerance = 1e-5;
 // JᵀJ eigenvalue ratio below which a parameter combination is not determined at all.
 constexpr double kSingularRatio = 1e-12;
 // Collinear input: second-largest scatter eigenvalue below this fraction of the largest.
