@@ -53,7 +53,8 @@ find_file(MAGCAL_LIBFUZZER libclang_rt.fuzzer-x86_64.a
           PATHS /usr/lib/llvm-14/lib/clang/14.0.6/lib/linux /usr/lib/llvm-14/lib/clang/14/lib/linux
           NO_DEFAULT_PATH)
 if(MAGCAL_CLANGXX AND MAGCAL_LIBFUZZER AND NOT MAGCAL_FUZZ AND NOT MAGCAL_SANITIZE)
-  # Builds build/fuzz on first use (a few minutes on 2 cores), then fuzzes each target 20 s.
+  # Builds build/fuzz on first use (long: 35 min measured on a 2-core machine shared with other
+  # builds; incremental afterwards), then fuzzes each target 20 s.
   add_test(NAME fuzz_short
            COMMAND ${PROJECT_SOURCE_DIR}/scripts/fuzz --seconds 20 --build-dir ${PROJECT_SOURCE_DIR}/build/fuzz)
   set_tests_properties(fuzz_short PROPERTIES LABELS "fuzz" TIMEOUT 1500 RUN_SERIAL TRUE)
