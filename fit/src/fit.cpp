@@ -252,6 +252,9 @@ struct ModelFit {
   double field_std = 0.0;
   Matrix3d offset_cov = Matrix3d::Zero();
   double axis_ratio = 1.0;
+  // Solver state kept so a subsample fit can be polished on all N samples without a new IRLS.
+  Eigen::VectorXd theta;
+  double threshold = std::numeric_limits<double>::infinity();
 };
 
 template <int P>
@@ -373,19 +376,13 @@ void derive(ModelFit& f, const Prepared& prep, const VecP<P>& t, const Normal<P>
   f.field_std = std::sqrt(std::max(0.0, gf.dot(cov * gf)));
 }
 
-// full_data: polish, outliers and covariance on all N samples (the reported fit). Otherwise on
-// the subsample only, with the covariance scaled by n_sub/N and BIC by N/n_sub — the stratified
-// subsample's information per sample equals the full data's — which is what model choice uses
-// for large N so that only the chosen model ever touches all N samples.
+// Step 3–4 on the subsample: algebraic start, then LM (plain) or Huber → Tukey IRLS (robust).
+// Returns the subsample solution and the hard-rejection threshold for the polish (∞ if plain).
 template <int P>
-ModelFit solve_model(const Prepared& prep, Model model, bool robust, bool full_data) {
-  ModelFit f;
-  f.model = model;
-  f.p = P;
-  LmStats stats;
+VecP<P> fit_subsample(const Prepared& prep, bool robust, double& threshold, LmStats& stats) {
   const auto& sub = prep.sub;
   VecP<P> t = initial_theta<P>(sub);
-  double threshold = std::numeric_limits<double>::infinity();
+  threshold = std::numeric_limits<double>::infinity();
   if (!robust) {
     t = levenberg_marquardt<P>(
         sub.size(), t, [&](std::size_t i) -> const Vector3d& { return sub[i]; },
@@ -394,7 +391,21 @@ ModelFit solve_model(const Prepared& prep, Model model, bool robust, bool full_d
     irls<P>(sub, t, Loss::huber, stats);
     threshold = kTukeyC * irls<P>(sub, t, Loss::tukey, stats);
   }
-  // Full-data Gauss–Newton polish with hard rejection at the Tukey cut-off.
+  return t;
+}
+
+// Step 5: Gauss–Newton polish with hard rejection at `threshold`, from `t`, on all N samples
+// (full_data) or on the subsample only, with the covariance scaled by n_sub/N and BIC by
+// N/n_sub — the stratified subsample's information per sample equals the full data's — which is
+// what model choice uses for large N so that only the chosen model ever touches all N samples.
+template <int P>
+ModelFit polish_model(const Prepared& prep, Model model, VecP<P> t, double threshold,
+                      int iterations, bool full_data) {
+  ModelFit f;
+  f.model = model;
+  f.p = P;
+  f.threshold = threshold;
+  const auto& sub = prep.sub;
   const auto point = [&](std::size_t i) {
     return full_data ? Vector3d((to_eigen(prep.raw[i]) - prep.centre) * prep.inv_scale) : sub[i];
   };
@@ -436,9 +447,31 @@ ModelFit solve_model(const Prepared& prep, Model model, bool robust, bool full_d
     cost = truncated;
     f.outliers = std::move(outliers);
   }
-  f.iterations = stats.iterations;
+  f.iterations = iterations;
+  f.theta = t;
   derive<P>(f, prep, t, nrm, full_data ? 1.0 : double(prep.raw.size()) / double(sub.size()));
   return f;
+}
+
+template <int P>
+ModelFit solve_model(const Prepared& prep, Model model, bool robust, bool full_data) {
+  LmStats stats;
+  double threshold = 0.0;
+  const VecP<P> t = fit_subsample<P>(prep, robust, threshold, stats);
+  return polish_model<P>(prep, model, t, threshold, stats.iterations, full_data);
+}
+
+// The reported fit for large N: the subsample solution of `f`, polished on all N samples (the
+// IRLS need not run again: its solution is already within the subsample's 1σ of the answer).
+ModelFit polish_on_all(const Prepared& prep, const ModelFit& f) {
+  switch (f.model) {
+    case Model::offset:
+      return polish_model<4>(prep, f.model, VecP<4>(f.theta), f.threshold, f.iterations, true);
+    case Model::diagonal:
+      return polish_model<6>(prep, f.model, VecP<6>(f.theta), f.threshold, f.iterations, true);
+    default:
+      return polish_model<9>(prep, Model::full, VecP<9>(f.theta), f.threshold, f.iterations, true);
+  }
 }
 
 ModelFit solve(const Prepared& prep, Model model, bool robust, bool full_data) {
@@ -540,7 +573,7 @@ Choice choose(const Prepared& prep, Model requested, bool robust) {
       break;
     }
   }
-  c.fit = subsample_is_all ? std::move(fits[chosen]) : solve(prep, fits[chosen].model, robust, true);
+  c.fit = subsample_is_all ? std::move(fits[chosen]) : polish_on_all(prep, fits[chosen]);
   return c;
 }
 
