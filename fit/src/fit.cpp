@@ -305,7 +305,8 @@ double loss_weight(Loss loss, double r, double s) {
 
 // IRLS stage on the subsample; returns the final robust scale.
 template <int P>
-double irls(const std::vector<Vector3d>& sub, VecP<P>& t, Loss loss, LmStats& stats) {
+double irls(const std::vector<Vector3d>& sub, VecP<P>& t, Loss loss, LmStats& stats,
+            std::vector<double>* last_weights = nullptr) {
   std::vector<double> r, w(sub.size());
   double s = 1.0;
   for (int round = 0; round < kMaxIrlsRounds; ++round) {
@@ -321,6 +322,7 @@ double irls(const std::vector<Vector3d>& sub, VecP<P>& t, Loss loss, LmStats& st
       break;
     }
   }
+  if (last_weights) *last_weights = w;
   return s;
 }
 
@@ -378,18 +380,32 @@ void derive(ModelFit& f, const Prepared& prep, const VecP<P>& t, const Normal<P>
 
 // Step 3–4 on the subsample: algebraic start, then LM (plain) or Huber → Tukey IRLS (robust).
 // Returns the subsample solution and the hard-rejection threshold for the polish (∞ if plain).
+//
+// Sample weights are a property of the data (which samples are disturbed), not of the model: the
+// richest model fits the clean samples at least as tightly as a simpler one, so its Tukey weights
+// mark the disturbed samples best. When `shared` holds them (model choice: the richest model ran
+// IRLS first) a simpler model takes them as fixed weights for one weighted LM instead of running
+// its own IRLS, and sets its rejection threshold from its own robust residual scale.
 template <int P>
-VecP<P> fit_subsample(const Prepared& prep, bool robust, double& threshold, LmStats& stats) {
+VecP<P> fit_subsample(const Prepared& prep, bool robust, double& threshold, LmStats& stats,
+                      std::vector<double>* weights_out = nullptr,
+                      const std::vector<double>* shared = nullptr) {
   const auto& sub = prep.sub;
   VecP<P> t = initial_theta<P>(sub);
   threshold = std::numeric_limits<double>::infinity();
-  if (!robust) {
+  if (robust && shared) {
+    t = levenberg_marquardt<P>(
+        sub.size(), t, [&](std::size_t i) -> const Vector3d& { return sub[i]; },
+        [&](std::size_t i, double) { return (*shared)[i]; }, stats);
+    std::vector<double> r;
+    if (residuals_on<P>(sub, t, r)) threshold = kTukeyC * robust_scale(r);
+  } else if (!robust) {
     t = levenberg_marquardt<P>(
         sub.size(), t, [&](std::size_t i) -> const Vector3d& { return sub[i]; },
         [](std::size_t, double) { return 1.0; }, stats);
   } else {
     irls<P>(sub, t, Loss::huber, stats);
-    threshold = kTukeyC * irls<P>(sub, t, Loss::tukey, stats);
+    threshold = kTukeyC * irls<P>(sub, t, Loss::tukey, stats, weights_out);
   }
   return t;
 }
@@ -454,10 +470,11 @@ ModelFit polish_model(const Prepared& prep, Model model, VecP<P> t, double thres
 }
 
 template <int P>
-ModelFit solve_model(const Prepared& prep, Model model, bool robust, bool full_data) {
+ModelFit solve_model(const Prepared& prep, Model model, bool robust, bool full_data,
+                     std::vector<double>* weights_out, const std::vector<double>* shared) {
   LmStats stats;
   double threshold = 0.0;
-  const VecP<P> t = fit_subsample<P>(prep, robust, threshold, stats);
+  const VecP<P> t = fit_subsample<P>(prep, robust, threshold, stats, weights_out, shared);
   return polish_model<P>(prep, model, t, threshold, stats.iterations, full_data);
 }
 
@@ -474,11 +491,14 @@ ModelFit polish_on_all(const Prepared& prep, const ModelFit& f) {
   }
 }
 
-ModelFit solve(const Prepared& prep, Model model, bool robust, bool full_data) {
+ModelFit solve(const Prepared& prep, Model model, bool robust, bool full_data,
+               std::vector<double>* weights_out = nullptr,
+               const std::vector<double>* shared = nullptr) {
   switch (model) {
-    case Model::offset: return solve_model<4>(prep, model, robust, full_data);
-    case Model::diagonal: return solve_model<6>(prep, model, robust, full_data);
-    default: return solve_model<9>(prep, Model::full, robust, full_data);
+    case Model::offset: return solve_model<4>(prep, model, robust, full_data, weights_out, shared);
+    case Model::diagonal:
+      return solve_model<6>(prep, model, robust, full_data, weights_out, shared);
+    default: return solve_model<9>(prep, Model::full, robust, full_data, weights_out, shared);
   }
 }
 
@@ -513,9 +533,15 @@ Choice choose(const Prepared& prep, Model requested, bool robust) {
   const bool subsample_is_all = prep.sub.size() == prep.raw.size();
   const Model order[3] = {Model::offset, Model::diagonal, Model::full};
   const int richest = requested == Model::automatic ? 2 : int(requested);  // enum order = richness
-  for (int k = 0; k <= richest; ++k)
-    if (prep.raw.size() > std::size_t(param_count(order[k])))
-      fits.push_back(solve(prep, order[k], robust, subsample_is_all));
+  // Richest first: its IRLS weights are shared with the simpler models (see fit_subsample).
+  std::vector<double> weights;
+  bool share = false;
+  for (int k = richest; k >= 0; --k) {
+    if (prep.raw.size() <= std::size_t(param_count(order[k]))) continue;
+    fits.insert(fits.begin(), solve(prep, order[k], robust, subsample_is_all,
+                                    share ? nullptr : &weights, share ? &weights : nullptr));
+    share = share || (fits.front().valid && weights.size() == prep.sub.size());
+  }
 
   Choice c;
   std::vector<std::string> why(fits.size());
