@@ -18,11 +18,15 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <condition_variable>
 #include <cstdio>
+#include <deque>
+#include <mutex>
 #include <filesystem>
 #include <fstream>
 #include <random>
 #include <sstream>
+#include <thread>
 
 #include "magcal/api/metrics.hpp"
 #include "magcal/api/requests.hpp"
@@ -33,6 +37,71 @@ namespace magcal::api {
 namespace {
 
 namespace fs = std::filesystem;
+
+// How far the worker pool may grow past its configured size while every worker is busy.
+// cpp-httplib 0.11 gives a connection one thread for its whole keep-alive life, has no
+// connection cap and no whole-request deadline: with a fixed pool, slow clients that send a byte
+// a second (never tripping the per-recv timeout) hold every worker and normal requests queue
+// forever. Growing to 4× keeps them answered until 4× the pool is held by slow connections; past
+// that, connections queue. Untrusted networks go through docker/nginx, which buffers requests.
+constexpr std::size_t kPoolGrowthFactor = 4;
+
+// Elastic replacement of httplib::ThreadPool: `core` workers, more (up to `max`) spawned when a
+// connection arrives and no worker is idle. Extra workers stay (bounded by `max`). shutdown()
+// lets queued and running connections finish, like httplib's own pool.
+class ElasticPool final : public httplib::TaskQueue {
+ public:
+  ElasticPool(std::size_t core, std::size_t max) : max_(std::max(core, max)) {
+    std::lock_guard lock(mutex_);
+    for (std::size_t i = 0; i < core; ++i) spawn_locked();
+  }
+  ~ElasticPool() override { shutdown(); }
+
+  void enqueue(std::function<void()> job) override {
+    std::lock_guard lock(mutex_);
+    jobs_.push_back(std::move(job));
+    if (jobs_.size() > idle_ && workers_.size() < max_) spawn_locked();
+    ready_.notify_one();
+  }
+
+  void shutdown() override {
+    {
+      std::lock_guard lock(mutex_);
+      if (stopping_) return;
+      stopping_ = true;
+    }
+    ready_.notify_all();
+    // Workers are only added under the lock, and never once stopping_ is set.
+    for (auto& worker : workers_) worker.join();
+  }
+
+ private:
+  void spawn_locked() { workers_.emplace_back([this] { work(); }); }
+
+  void work() {
+    for (;;) {
+      std::function<void()> job;
+      {
+        std::unique_lock lock(mutex_);
+        ++idle_;
+        ready_.wait(lock, [this] { return stopping_ || !jobs_.empty(); });
+        --idle_;
+        if (jobs_.empty()) return;  // stopping and drained
+        job = std::move(jobs_.front());
+        jobs_.pop_front();
+      }
+      job();
+    }
+  }
+
+  const std::size_t max_;
+  std::mutex mutex_;
+  std::condition_variable ready_;
+  std::deque<std::function<void()>> jobs_;
+  std::vector<std::thread> workers_;
+  std::size_t idle_ = 0;
+  bool stopping_ = false;
+};
 
 // Longest X-Request-ID honoured; longer (or odd characters) → a generated id instead, so log
 // lines and headers never carry client junk.
@@ -137,7 +206,10 @@ struct HttpServer::Impl {
 
 void HttpServer::Impl::configure() {
   const int threads = std::max(1, options.threads);
-  server.new_task_queue = [threads] { return new httplib::ThreadPool(static_cast<size_t>(threads)); };
+  server.new_task_queue = [threads] {
+    const auto core = static_cast<std::size_t>(threads);
+    return new ElasticPool(core, core * kPoolGrowthFactor);
+  };
   server.set_read_timeout(options.read_timeout_s, 0);
   server.set_write_timeout(options.write_timeout_s, 0);
   server.set_keep_alive_timeout(options.keep_alive_timeout_s);

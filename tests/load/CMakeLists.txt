@@ -21,7 +21,7 @@ set_tests_properties(load_short PROPERTIES ENVIRONMENT MAGCAL_LOAD_SECONDS=30 TI
                      LABELS "load" RUN_SERIAL TRUE)
 add_test(NAME slow_clients COMMAND load_test --gtest_filter=SlowClientTest.*)
 set_tests_properties(slow_clients PROPERTIES TIMEOUT 120 LABELS "load" RUN_SERIAL TRUE)
-# More slow clients than worker threads: needs a connection cap in magcald (issue 5 §4).
+# More slow clients than worker threads: the elastic worker pool must keep answering (issue 5 §4).
 add_test(NAME slow_clients_beyond_pool COMMAND load_test --gtest_filter=SlowClientsBeyondPool.*)
 set_tests_properties(slow_clients_beyond_pool PROPERTIES TIMEOUT 120 LABELS "load" RUN_SERIAL TRUE)
 add_test(NAME load_soak COMMAND load_test --gtest_filter=LoadTest.* CONFIGURATIONS Soak)

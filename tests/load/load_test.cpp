@@ -278,10 +278,10 @@ TEST_F(SlowClientTest, SlowClientsDoNotStarveNormalRequests) {
 
 // More slow clients than pool threads (--threads 8, 16 tricklers). cpp-httplib queues the extra
 // connections without bound and a trickler that sends a byte every second never meets the 5 s
-// per-recv read timeout, so without a connection cap a normal request waits forever. Issue 5 asks
-// for a connection cap: then the normal request is at least answered promptly — served, or
-// refused with a 503 problem — which is what this test expects (within kNormalDeadline). It fails
-// while magcald has no cap (connections beyond it closed at once) or whole-header deadline.
+// per-recv read timeout, so with a fixed pool a normal request waits forever. magcald's worker
+// pool grows (up to 4× --threads, api/src/http_server.cpp ElasticPool) while every worker is busy,
+// so the normal request must be answered promptly — served, or refused with a 503 problem —
+// within kNormalDeadline.
 class SlowClientsBeyondPool : public ServerTest {
  protected:
   test::ServerOptions options() override {
