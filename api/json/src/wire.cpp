@@ -45,12 +45,21 @@ json reasons_json(const std::vector<Reason>& reasons) {
 
 // ---- calibration reading: every accessor checks the type first ------------------------------
 
-bool read_number(const json& doc, const char* key, double* out, bool required, std::string* error) {
+// The field `key` of `doc`, or nullptr when it is absent or null.
+const json* find_field(const json& doc, const char* key) {
   auto it = doc.find(key);
-  if (it == doc.end() || it->is_null()) {
-    if (required) *error = std::string("missing field '") + key + "'";
-    return !required;
-  }
+  return it == doc.end() || it->is_null() ? nullptr : &*it;
+}
+
+// What an absent field means: fine when optional, else an error naming it.
+bool absent_field(const char* key, bool required, std::string* error) {
+  if (required) *error = std::string("missing field '") + key + "'";
+  return !required;
+}
+
+bool read_number(const json& doc, const char* key, double* out, bool required, std::string* error) {
+  const json* it = find_field(doc, key);
+  if (!it) return absent_field(key, required, error);
   if (!it->is_number()) {
     *error = std::string("field '") + key + "' must be a number";
     return false;
@@ -69,11 +78,8 @@ bool read_vec(const json& value, Vec3* out) {
 }
 
 bool read_vec_field(const json& doc, const char* key, Vec3* out, bool required, std::string* error) {
-  auto it = doc.find(key);
-  if (it == doc.end() || it->is_null()) {
-    if (required) *error = std::string("missing field '") + key + "'";
-    return !required;
-  }
+  const json* it = find_field(doc, key);
+  if (!it) return absent_field(key, required, error);
   if (!read_vec(*it, out)) {
     *error = std::string("field '") + key + "' must be an array of 3 numbers";
     return false;
@@ -82,11 +88,8 @@ bool read_vec_field(const json& doc, const char* key, Vec3* out, bool required, 
 }
 
 bool read_mat_field(const json& doc, const char* key, Mat3* out, bool required, std::string* error) {
-  auto it = doc.find(key);
-  if (it == doc.end() || it->is_null()) {
-    if (required) *error = std::string("missing field '") + key + "'";
-    return !required;
-  }
+  const json* it = find_field(doc, key);
+  if (!it) return absent_field(key, required, error);
   bool ok = it->is_array() && it->size() == 3;
   for (std::size_t r = 0; ok && r < 3; ++r) ok = read_vec((*it)[r], &(*out)[r]);
   if (!ok) *error = std::string("field '") + key + "' must be a 3x3 array of numbers";
@@ -95,8 +98,8 @@ bool read_mat_field(const json& doc, const char* key, Mat3* out, bool required, 
 
 template <class Int>
 bool read_int_array(const json& doc, const char* key, std::vector<Int>* out, std::string* error) {
-  auto it = doc.find(key);
-  if (it == doc.end() || it->is_null()) return true;
+  const json* it = find_field(doc, key);
+  if (!it) return true;
   if (!it->is_array()) {
     *error = std::string("field '") + key + "' must be an array of integers";
     return false;
@@ -114,8 +117,8 @@ bool read_int_array(const json& doc, const char* key, std::vector<Int>* out, std
 
 bool read_strings(const json& doc, const char* key, std::vector<std::string>* out,
                   std::string* error) {
-  auto it = doc.find(key);
-  if (it == doc.end() || it->is_null()) return true;
+  const json* it = find_field(doc, key);
+  if (!it) return true;
   if (!it->is_array()) {
     *error = std::string("field '") + key + "' must be an array of strings";
     return false;
@@ -132,8 +135,8 @@ bool read_strings(const json& doc, const char* key, std::vector<std::string>* ou
 }
 
 bool read_bool(const json& doc, const char* key, bool* out, std::string* error) {
-  auto it = doc.find(key);
-  if (it == doc.end() || it->is_null()) return true;
+  const json* it = find_field(doc, key);
+  if (!it) return true;
   if (!it->is_boolean()) {
     *error = std::string("field '") + key + "' must be a boolean";
     return false;
@@ -143,11 +146,8 @@ bool read_bool(const json& doc, const char* key, bool* out, std::string* error) 
 }
 
 bool read_model(const json& doc, const char* key, Model* out, bool required, std::string* error) {
-  auto it = doc.find(key);
-  if (it == doc.end() || it->is_null()) {
-    if (required) *error = std::string("missing field '") + key + "'";
-    return !required;
-  }
+  const json* it = find_field(doc, key);
+  if (!it) return absent_field(key, required, error);
   std::optional<Model> m = it->is_string() ? parse_model(it->get_ref<const std::string&>())
                                            : std::nullopt;
   if (!m) {
@@ -159,8 +159,8 @@ bool read_model(const json& doc, const char* key, Model* out, bool required, std
 }
 
 bool read_uncertainty(const json& doc, Uncertainty* out, std::string* error) {
-  auto it = doc.find("uncertainty");
-  if (it == doc.end() || it->is_null()) return true;
+  const json* it = find_field(doc, "uncertainty");
+  if (!it) return true;
   if (!it->is_object()) {
     *error = "field 'uncertainty' must be an object";
     return false;
@@ -172,8 +172,8 @@ bool read_uncertainty(const json& doc, Uncertainty* out, std::string* error) {
 }
 
 bool read_coverage(const json& doc, Coverage* out, std::string* error) {
-  auto it = doc.find("coverage");
-  if (it == doc.end() || it->is_null()) return true;
+  const json* it = find_field(doc, "coverage");
+  if (!it) return true;
   if (!it->is_object()) {
     *error = "field 'coverage' must be an object";
     return false;
