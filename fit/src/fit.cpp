@@ -50,7 +50,9 @@
 #include <string>
 
 #include "magcal/fit.hpp"
-#include "solver.hpp"
+#include "algebraic.hpp"
+#include "lm.hpp"
+#include "robust.hpp"
 
 namespace magcal {
 namespace {
@@ -71,20 +73,9 @@ constexpr int kMaxPolishPasses = 6;
 // The last polish step must be below this fraction of the parameters' 1σ (Mahalanobis length)
 // for the fit to count as converged: 1 % of 1σ changes nothing a user could see.
 constexpr double kPolishSigmaFraction = 0.01;
-// Huber's k and Tukey's c at 95 % asymptotic efficiency for Gaussian noise (standard values).
-constexpr double kHuberK = 1.345;
-constexpr double kTukeyC = 4.685;
-// MAD → σ for Gaussian data.
-constexpr double kMadToSigma = 1.4826;
-// Robust scale floor (normalised units): noise-free synthetic data must not reject everything.
-constexpr double kMinRobustScale = 1e-9;
-// IRLS rounds per stage; stop earlier when θ changes by less than kIrlsTolerance (relative).
-// The weights change every round, so each round only takes a few LM steps (warm start).
-// 1e-5 of a normalised parameter is 1e-5 of the field, ≪ the 1σ of any fit (≥ 1e-4 of F even
-// at N = 10⁶); the full-data polish removes what is left.
-constexpr int kMaxIrlsRounds = 8;  // the full-data polish finishes the job (and judges convergence)
-constexpr int kIrlsLmIterations = 2;
-constexpr double kIrlsTolerance = 1e-5;
+// Simpler models fitted with the richest model's robust weights stop their weighted LM once a
+// step is below this fraction of their 1σ: the hard-rejection polish that follows finishes them.
+constexpr double kSharedWeightsSigmaTolerance = 0.05;
 // JᵀJ eigenvalue ratio below which a parameter combination is not determined at all.
 constexpr double kSingularRatio = 1e-12;
 // Collinear input: second-largest scatter eigenvalue below this fraction of the largest.
@@ -277,57 +268,26 @@ VecP<P> initial_theta(const std::vector<Vector3d>& sub) {
   return theta_from<P>(b, m);
 }
 
+// The `point` functor of a pass over the (already normalised) subsample.
+auto points_of(const std::vector<Vector3d>& sub) {
+  return [&sub](std::size_t i, double* y) {
+    y[0] = sub[i][0];
+    y[1] = sub[i][1];
+    y[2] = sub[i][2];
+  };
+}
+
 template <int P>
 bool residuals_on(const std::vector<Vector3d>& sub, const VecP<P>& t, std::vector<double>& r) {
   const Geometry<P> geo = geometry<P>(t);
   if (!geo.valid) return false;
   r.resize(sub.size());
-  for (std::size_t i = 0; i < sub.size(); ++i) r[i] = residual<P>(geo, sub[i]);
+  for (std::size_t i = 0; i < sub.size(); ++i) r[i] = residual<P>(geo, sub[i].data());
   return true;
 }
 
-double robust_scale(std::vector<double> r) {
-  for (double& v : r) v = std::fabs(v);
-  auto mid = r.begin() + r.size() / 2;
-  std::nth_element(r.begin(), mid, r.end());
-  return std::max(kMadToSigma * *mid, kMinRobustScale);
-}
-
-enum class Loss { huber, tukey };
-
-double loss_weight(Loss loss, double r, double s) {
-  const double a = std::fabs(r) / s;
-  if (loss == Loss::huber) return a <= kHuberK ? 1.0 : kHuberK / a;
-  if (a >= kTukeyC) return 0.0;
-  const double q = 1.0 - (a / kTukeyC) * (a / kTukeyC);
-  return q * q;
-}
-
-// IRLS stage on the subsample; returns the final robust scale.
 template <int P>
-double irls(const std::vector<Vector3d>& sub, VecP<P>& t, Loss loss, LmStats& stats,
-            std::vector<double>* last_weights = nullptr) {
-  std::vector<double> r, w(sub.size());
-  double s = 1.0;
-  for (int round = 0; round < kMaxIrlsRounds; ++round) {
-    if (!residuals_on<P>(sub, t, r)) break;
-    s = robust_scale(r);
-    for (std::size_t i = 0; i < sub.size(); ++i) w[i] = loss_weight(loss, r[i], s);
-    const VecP<P> before = t;
-    t = levenberg_marquardt<P>(
-        sub.size(), t, [&](std::size_t i) -> const Vector3d& { return sub[i]; },
-        [&](std::size_t i, double) { return w[i]; }, stats, kIrlsLmIterations);
-    if ((t - before).norm() <= kIrlsTolerance * (before.norm() + kIrlsTolerance)) {
-      stats.converged = true;
-      break;
-    }
-  }
-  if (last_weights) *last_weights = w;
-  return s;
-}
-
-template <int P>
-void derive(ModelFit& f, const Prepared& prep, const VecP<P>& t, const Normal<P>& at_solution,
+void derive(ModelFit& f, const Prepared& prep, const VecP<P>& t, const NormalSums<P>& at_solution,
             double extrapolation) {
   f.m = soft_matrix<P>(t);
   f.b = t.template head<3>();
@@ -354,7 +314,7 @@ void derive(ModelFit& f, const Prepared& prep, const VecP<P>& t, const Normal<P>
   f.bic = n_all * std::log(std::max(f.rss / n, 1e-300)) + P * std::log(n_all);
 
   // Covariance σ̂²(JᵀJ)⁻¹ via eigen-decomposition (also gives the conditioning).
-  Eigen::SelfAdjointEigenSolver<MatP<P>> je(at_solution.symmetric());
+  Eigen::SelfAdjointEigenSolver<MatP<P>> je(at_solution.jtj());
   const VecP<P> lam = je.eigenvalues();
   f.singular = !(lam[0] > kSingularRatio * lam[P - 1]);
   const VecP<P> inv = lam.cwiseMax(kSingularRatio * lam[P - 1]).cwiseInverse();
@@ -391,21 +351,21 @@ VecP<P> fit_subsample(const Prepared& prep, bool robust, double& threshold, LmSt
                       std::vector<double>* weights_out = nullptr,
                       const std::vector<double>* shared = nullptr) {
   const auto& sub = prep.sub;
+  const auto point = points_of(sub);
   VecP<P> t = initial_theta<P>(sub);
   threshold = std::numeric_limits<double>::infinity();
   if (robust && shared) {
     t = levenberg_marquardt<P>(
-        sub.size(), t, [&](std::size_t i) -> const Vector3d& { return sub[i]; },
-        [&](std::size_t i, double) { return (*shared)[i]; }, stats);
-    std::vector<double> r;
-    if (residuals_on<P>(sub, t, r)) threshold = kTukeyC * robust_scale(r);
+        sub.size(), t, point, [&](std::size_t i, double) { return (*shared)[i]; }, stats,
+        kSharedWeightsSigmaTolerance);
+    std::vector<double> r, scratch;
+    if (residuals_on<P>(sub, t, r)) threshold = kTukeyC * robust_scale(r, scratch);
   } else if (!robust) {
     t = levenberg_marquardt<P>(
-        sub.size(), t, [&](std::size_t i) -> const Vector3d& { return sub[i]; },
-        [](std::size_t, double) { return 1.0; }, stats);
+        sub.size(), t, point, [](std::size_t, double) { return 1.0; }, stats);
   } else {
-    irls<P>(sub, t, Loss::huber, stats);
-    threshold = kTukeyC * irls<P>(sub, t, Loss::tukey, stats, weights_out);
+    robust_stage<P>(sub, t, Loss::huber, stats);
+    threshold = kTukeyC * robust_stage<P>(sub, t, Loss::tukey, stats, weights_out);
   }
   return t;
 }
@@ -414,19 +374,14 @@ VecP<P> fit_subsample(const Prepared& prep, bool robust, double& threshold, LmSt
 // (full_data) or on the subsample only, with the covariance scaled by n_sub/N and BIC by
 // N/n_sub — the stratified subsample's information per sample equals the full data's — which is
 // what model choice uses for large N so that only the chosen model ever touches all N samples.
-template <int P>
-ModelFit polish_model(const Prepared& prep, Model model, VecP<P> t, double threshold,
-                      int iterations, bool full_data) {
+template <int P, class PointOf>
+ModelFit polish_on(const Prepared& prep, Model model, VecP<P> t, double threshold, int iterations,
+                   std::size_t n, PointOf point, double extrapolation) {
   ModelFit f;
   f.model = model;
   f.p = P;
   f.threshold = threshold;
-  const auto& sub = prep.sub;
-  const auto point = [&](std::size_t i) {
-    return full_data ? Vector3d((to_eigen(prep.raw[i]) - prep.centre) * prep.inv_scale) : sub[i];
-  };
   const auto hard = [&](std::size_t, double r) { return std::fabs(r) <= threshold ? 1.0 : 0.0; };
-  const std::size_t n = full_data ? prep.raw.size() : sub.size();
   // Objective of the hard-rejection polish: the truncated quadratic Σ min(r², τ²) (a rejected
   // sample costs τ², so rejecting everything is never "cheaper").
   const double tau2 = threshold * threshold;
@@ -436,7 +391,7 @@ ModelFit polish_model(const Prepared& prep, Model model, VecP<P> t, double thres
     truncated += std::min(r * r, tau2);
     if (!used) outliers.push_back(i);
   };
-  Normal<P> nrm = accumulate<P>(n, t, point, hard, visit);
+  NormalSums<P> nrm = accumulate<P>(n, t, point, hard, visit);
   double cost = truncated;
   f.outliers = std::move(outliers);
   f.converged = false;
@@ -446,17 +401,14 @@ ModelFit polish_model(const Prepared& prep, Model model, VecP<P> t, double thres
     // Converged when the step is negligible against the parameters' own 1σ: its Mahalanobis
     // length sqrt(δᵀJᵀJδ/σ̂²) ≤ kPolishSigmaFraction. Then JᵀJ and RSS of this pass hold at
     // the solution and the tiny step is applied without another pass.
-    const double sigma2 = nrm.rss / double(nrm.used - P);
-    const double mahalanobis =
-        std::sqrt(step.dot(nrm.symmetric() * step) / std::max(sigma2, 1e-300));
-    if (mahalanobis <= kPolishSigmaFraction) {
+    if (mahalanobis_length<P>(nrm, step) <= kPolishSigmaFraction) {
       t += step;
       f.converged = true;
       break;
     }
     truncated = 0.0;
     outliers.clear();
-    Normal<P> trial = accumulate<P>(n, VecP<P>(t + step), point, hard, visit);
+    NormalSums<P> trial = accumulate<P>(n, VecP<P>(t + step), point, hard, visit);
     if (!trial.valid || truncated > cost * (1.0 + kPolishSlack)) break;  // no further descent
     t += step;
     nrm = trial;
@@ -465,8 +417,28 @@ ModelFit polish_model(const Prepared& prep, Model model, VecP<P> t, double thres
   }
   f.iterations = iterations;
   f.theta = t;
-  derive<P>(f, prep, t, nrm, full_data ? 1.0 : double(prep.raw.size()) / double(sub.size()));
+  derive<P>(f, prep, t, nrm, extrapolation);
   return f;
+}
+
+template <int P>
+ModelFit polish_model(const Prepared& prep, Model model, VecP<P> t, double threshold,
+                      int iterations, bool full_data) {
+  if (full_data) {
+    const double* c = prep.centre.data();
+    const double k = prep.inv_scale;
+    const auto point = [&](std::size_t i, double* y) {
+      const Vec3& x = prep.raw[i];
+      y[0] = (x[0] - c[0]) * k;
+      y[1] = (x[1] - c[1]) * k;
+      y[2] = (x[2] - c[2]) * k;
+    };
+    return polish_on<P>(prep, model, t, threshold, iterations, prep.raw.size(), point, 1.0);
+  }
+  const auto& sub = prep.sub;
+  const auto point = points_of(sub);
+  return polish_on<P>(prep, model, t, threshold, iterations, sub.size(), point,
+                      double(prep.raw.size()) / double(sub.size()));
 }
 
 template <int P>
