@@ -66,10 +66,12 @@ std::optional<Problem> read_recorded_at(std::string_view text, std::optional<int
   return std::nullopt;
 }
 
+Problem too_many_samples() {
+  return {413, "payload-too-large", "at most " + std::to_string(kMaxSamplesPerBatch) + " samples per batch"};
+}
+
 std::variant<SampleInput, Problem> finish(SampleInput input) {
-  if (input.samples.size() > kMaxSamplesPerBatch)
-    return Problem{413, "payload-too-large",
-                   "at most " + std::to_string(kMaxSamplesPerBatch) + " samples per batch"};
+  if (input.samples.size() > kMaxSamplesPerBatch) return too_many_samples();
   return input;
 }
 
@@ -189,8 +191,7 @@ std::variant<SampleInput, Problem> sample_input_from_json(const json& object, bo
   if (auto p = read_fields(object, batch_fields, defaults, &input)) return *p;
   auto it = object.find("samples");
   if (it == object.end()) return Problem{400, "malformed-body", "missing 'samples': an array of [x, y, z] arrays"};
-  if (it->is_array() && it->size() > kMaxSamplesPerBatch)
-    return Problem{413, "payload-too-large", "at most " + std::to_string(kMaxSamplesPerBatch) + " samples per batch"};
+  if (it->is_array() && it->size() > kMaxSamplesPerBatch) return too_many_samples();
   auto parsed = wire::samples_from_json(*it);
   if (auto* e = std::get_if<wire::ParseError>(&parsed))
     return Problem{e->type == "invalid-samples" ? 422 : 400, e->type, e->detail};
@@ -200,146 +201,246 @@ std::variant<SampleInput, Problem> sample_input_from_json(const json& object, bo
 
 namespace {
 
-// SAX reader of a JSON fit/upload body. The "samples" array goes straight into a vector<Vec3>:
-// the DOM would allocate a node per number (4 per sample) and costs most of the parse of a
-// 1,000-sample batch. Every other top-level member is built as a small DOM (`rest`) and read
-// by read_fields(), so both paths apply the same rules. Parsing stops at the first problem of
-// ours (`problem`); a syntax error leaves `problem` empty (→ malformed-body).
-class SampleSax final : public json::json_sax_t {
+// ---------------------------------------------------------------------------------------------
+// The fast reader of a JSON fit/upload body.
+//
+// Why: the exact path (parse_json_body, then sample_input_from_json) builds a DOM node per number
+// — four per sample — runs the std::function depth guard on every token and converts each number
+// with strtod, which for the 17-digit doubles clients send costs most of a 1,000-sample request.
+//
+// What it does: one forward pass over the body, accepting only a strict subset of JSON:
+//   * a top-level object (optional JSON whitespace around every token, no BOM);
+//   * member names of printable ASCII without escapes, each name at most once;
+//   * "samples": an array of [x, y, z] rows whose entries are JSON numbers, each checked against
+//     the JSON number grammar (RFC 8259 §6) before std::from_chars converts it;
+//   * any other member: its value's extent is found by bracket/string matching (nesting at most
+//     kFastMemberDepth) and that text alone is parsed by nlohmann into the same json value the
+//     DOM would hold, so read_fields() applies the very same rules to it.
+// Anything else — a syntax error, a non-number or a short row in samples, a number that
+// from_chars cannot take exactly (overflow such as 1e999, or an underflow to zero, which strtod
+// accepts), a duplicate name, an escaped name, missing samples — is not decided here: the reader
+// declines and the caller runs the exact path, so every rejection and every unusual body gets
+// exactly the answer it got before. The reader only ever produces answers the exact path would
+// produce for the same bytes:
+//   * numbers: from_chars (GCC 12: fast_float) and glibc strtod both round correctly to nearest,
+//     so a grammar-valid number that from_chars converts without error is the same double bit for
+//     bit. nlohmann reads a number without '.' or exponent as an integer when it fits 64 bits and
+//     converts it to double later (also correctly rounded); the one visible difference is "-0",
+//     which as the integer 0 becomes +0.0 — reproduced.
+//   * depth: rows sit 3 levels down and other members at most 1 + kFastMemberDepth, below
+//     kMaxJsonDepth, so the exact path's depth problem can never apply to a body read here.
+//   * answers: read_fields() on the other members (same function, same json values), then 413
+//     when there are more than kMaxSamplesPerBatch rows, then the samples — the order of
+//     sample_input_from_json. Rows past the limit are checked but not stored (the answer is 413).
+// tests/api/json_body_diff_test.cpp checks fast against exact for many bodies.
+// ---------------------------------------------------------------------------------------------
+
+// Deepest nesting of a non-samples member value the fast reader takes (e.g. meta {"a":[…]} = 2).
+// Half of kMaxJsonDepth: far above real meta objects, far below the limit, so no body read here
+// is one the depth guard would refuse.
+constexpr int kFastMemberDepth = kMaxJsonDepth / 2;
+static_assert(1 + kFastMemberDepth < kMaxJsonDepth, "fast-read members must stay inside the depth limit");
+
+// What the fast reader collected from a body it accepted.
+struct FastBody {
+  json rest = json::object();  // every top-level member but "samples"
+  std::vector<Vec3> samples;   // at most kMaxSamplesPerBatch rows
+  std::size_t rows = 0;        // rows seen (may exceed kMaxSamplesPerBatch)
+};
+
+class FastReader {
  public:
-  json rest = json::object();
-  std::vector<Vec3> samples;
-  bool saw_samples = false;
-  std::optional<Problem> problem;
+  explicit FastReader(std::string_view body) : p_(body.data()), end_(body.data() + body.size()) {}
 
-  bool null() override { return scalar(nullptr, false, 0); }
-  bool boolean(bool v) override { return scalar(v, false, 0); }
-  bool number_integer(number_integer_t v) override { return scalar(v, true, static_cast<double>(v)); }
-  bool number_unsigned(number_unsigned_t v) override { return scalar(v, true, static_cast<double>(v)); }
-  bool number_float(number_float_t v, const string_t&) override { return scalar(v, true, v); }
-  bool string(string_t& v) override { return scalar(std::move(v), false, 0); }
-  bool binary(binary_t& v) override { return scalar(json::binary(std::move(v)), false, 0); }
-
-  bool start_object(std::size_t) override {
-    if (!deeper()) return false;
-    if (depth_ == 1) return true;  // the root object
-    if (in_samples_) return sample_shape_error();
-    return add(json::object());
+  // Takes the reader's body; returns true with *out filled when the body is inside the subset
+  // above, false (nothing to use in *out) when the exact path must decide.
+  bool read(FastBody* out) {
+    skip_space();
+    if (!take('{')) return false;
+    bool saw_samples = false;
+    do {
+      skip_space();
+      std::string_view name;
+      if (!read_name(&name)) return false;
+      skip_space();
+      if (!take(':')) return false;
+      skip_space();
+      if (name == "samples") {
+        if (saw_samples || !read_samples(out)) return false;
+        saw_samples = true;
+      } else {
+        json value;
+        if (out->rest.contains(name) || !read_member_value(&value)) return false;
+        out->rest.emplace(std::string(name), std::move(value));
+      }
+      skip_space();
+    } while (take(','));
+    if (!take('}')) return false;
+    skip_space();
+    return saw_samples && p_ == end_;
   }
-  bool end_object() override {
-    if (depth_-- > 1) stack_.pop_back();
-    return true;
-  }
-  bool start_array(std::size_t n) override {
-    if (!deeper()) return false;
-    if (depth_ == 1) return fail({400, "malformed-body", "the body must be a JSON object"});
-    if (depth_ == 2 && key_ == "samples") {
-      in_samples_ = saw_samples = true;
-      samples.clear();
-      if (n != std::size_t(-1)) samples.reserve(std::min(n, kMaxSamplesPerBatch));
-      return true;
-    }
-    if (in_samples_ && depth_ == 3) {
-      row_size_ = 0;
-      return true;
-    }
-    if (in_samples_) return sample_shape_error();
-    return add(json::array());
-  }
-  bool end_array() override {
-    const int depth = depth_--;
-    if (in_samples_ && depth == 3) {
-      if (row_size_ != 3) return sample_shape_error();
-      if (samples.size() >= kMaxSamplesPerBatch)
-        return fail({413, "payload-too-large", "at most " + std::to_string(kMaxSamplesPerBatch) + " samples per batch"});
-      samples.push_back(row_);
-      return true;
-    }
-    if (in_samples_ && depth == 2) {
-      in_samples_ = false;
-      return true;
-    }
-    stack_.pop_back();
-    return true;
-  }
-  bool key(string_t& k) override {
-    if (depth_ == 1) key_ = k;
-    else pending_key_ = k;
-    return true;
-  }
-  bool parse_error(std::size_t, const std::string&, const nlohmann::detail::exception&) override { return false; }
 
  private:
-  bool fail(Problem p) {
-    problem = std::move(p);
-    return false;
+  static bool is_space(char c) { return c == ' ' || c == '\n' || c == '\r' || c == '\t'; }
+  static bool is_digit(char c) { return c >= '0' && c <= '9'; }
+
+  void skip_space() {
+    while (p_ != end_ && is_space(*p_)) ++p_;
   }
-  bool deeper() {
-    if (++depth_ > kMaxJsonDepth + 1)
-      return fail({400, "malformed-body", "JSON nested deeper than " + std::to_string(kMaxJsonDepth) + " levels"});
+  bool take(char c) {
+    if (p_ == end_ || *p_ != c) return false;
+    ++p_;
     return true;
   }
-  bool sample_shape_error() {
-    return fail({422, "invalid-samples", "sample " + std::to_string(samples.size()) + " is not an array of 3 numbers"});
+  void skip_digits() {
+    while (p_ != end_ && is_digit(*p_)) ++p_;
   }
-  bool scalar(json value, bool is_number, double number) {
-    if (depth_ == 0) return fail({400, "malformed-body", "the body must be a JSON object"});
-    if (in_samples_) {
-      if (depth_ == 2) return sample_shape_error();
-      if (!is_number) {
-        return fail({422, "invalid-samples", "sample " + std::to_string(samples.size()) + " has a non-number " +
-                                                 std::string(row_size_ == 0 ? "x" : row_size_ == 1 ? "y" : "z")});
-      }
-      if (row_size_ >= 3) return sample_shape_error();
-      if (!std::isfinite(number))
-        return fail({422, "invalid-samples", "sample " + std::to_string(samples.size()) + " has a non-finite value"});
-      row_[row_size_++] = number;
-      return true;
+
+  // A member name: printable ASCII, no escapes (anything else is left to the exact path).
+  bool read_name(std::string_view* name) {
+    if (!take('"')) return false;
+    const char* start = p_;
+    while (p_ != end_ && *p_ != '"') {
+      const auto c = static_cast<unsigned char>(*p_);
+      if (c < 0x20 || c >= 0x80 || c == '\\') return false;
+      ++p_;
     }
-    return add(std::move(value));
+    *name = std::string_view(start, static_cast<std::size_t>(p_ - start));
+    return take('"');
   }
-  // Inserts a value into the member being built (root level: rest[key_]); containers become the
-  // new insertion point. Pointers stay valid: a parent array only grows after its child is done.
-  bool add(json value) {
-    json* slot;
-    if (stack_.empty()) {
-      slot = &(rest[key_] = std::move(value));
-    } else if (stack_.back()->is_object()) {
-      slot = &((*stack_.back())[pending_key_] = std::move(value));
-    } else {
-      stack_.back()->push_back(std::move(value));
-      slot = &stack_.back()->back();
+
+  bool read_samples(FastBody* out) {
+    if (!take('[')) return false;
+    out->samples.reserve(std::min(kMaxSamplesPerBatch, static_cast<std::size_t>(end_ - p_) / kBytesPerRowGuess));
+    skip_space();
+    if (take(']')) return true;
+    do {
+      skip_space();
+      Vec3 row;
+      if (!read_row(&row)) return false;
+      if (out->rows++ < kMaxSamplesPerBatch) out->samples.push_back(row);
+      skip_space();
+    } while (take(','));
+    return take(']');
+  }
+  // Typical bytes per rendered row ("[12.345678901234567,-3.2109876543210987,45.67890123456789],"
+  // ≈ 58): sizes the first reservation; a wrong guess only costs a regrowth.
+  static constexpr std::size_t kBytesPerRowGuess = 48;
+
+  bool read_row(Vec3* row) {
+    if (!take('[')) return false;
+    for (std::size_t k = 0; k < 3; ++k) {
+      skip_space();
+      if (!read_number(&(*row)[k])) return false;
+      skip_space();
+      if (!take(k < 2 ? ',' : ']')) return false;
     }
-    if (slot->is_structured()) stack_.push_back(slot);
     return true;
   }
 
-  int depth_ = 0;
-  bool in_samples_ = false;
-  Vec3 row_{};
-  std::size_t row_size_ = 0;
-  std::string key_, pending_key_;
-  std::vector<json*> stack_;
+  // One JSON number: -?(0|[1-9][0-9]*)(\.[0-9]+)?([eE][+-]?[0-9]+)?, converted as nlohmann would.
+  bool read_number(double* out) {
+    const char* start = p_;
+    take('-');
+    if (take('0')) {
+    } else if (p_ != end_ && is_digit(*p_)) {
+      skip_digits();
+    } else {
+      return false;
+    }
+    bool integer = true;
+    if (take('.')) {
+      integer = false;
+      if (p_ == end_ || !is_digit(*p_)) return false;
+      skip_digits();
+    }
+    if (p_ != end_ && (*p_ == 'e' || *p_ == 'E')) {
+      ++p_;
+      integer = false;
+      if (!take('+')) take('-');
+      if (p_ == end_ || !is_digit(*p_)) return false;
+      skip_digits();
+    }
+    const auto [ptr, ec] = std::from_chars(start, p_, *out);
+    if (ec != std::errc() || ptr != p_) return false;  // out of range (1e999, 1e-400): exact path
+    if (integer && *out == 0.0) *out = 0.0;            // "-0" is the integer 0 for nlohmann: +0.0
+    return true;
+  }
+
+  // Any other member's value: find its extent, then let nlohmann parse exactly that text.
+  bool read_member_value(json* value) {
+    const char* start = p_;
+    if (p_ == end_) return false;
+    const char c = *p_;
+    // Only what can begin a JSON value (nlohmann would skip a BOM at the start of the text).
+    if (c == '{' || c == '[') {
+      if (!skip_container()) return false;
+    } else if (c == '"') {
+      if (!skip_string()) return false;
+    } else if (c == '-' || is_digit(c) || c == 't' || c == 'f' || c == 'n') {
+      while (p_ != end_ && !is_space(*p_) && *p_ != ',' && *p_ != '}' && *p_ != ']') ++p_;
+    } else {
+      return false;
+    }
+    *value = json::parse(start, p_, nullptr, /*allow_exceptions=*/false);
+    return !value->is_discarded();
+  }
+  bool skip_string() {
+    ++p_;  // the opening quote
+    while (p_ != end_) {
+      const char c = *p_++;
+      if (c == '"') return true;
+      if (c == '\\') {
+        if (p_ == end_) return false;
+        ++p_;
+      }
+    }
+    return false;
+  }
+  // Brackets are counted, not matched: a mismatch makes the text invalid, which nlohmann reports.
+  bool skip_container() {
+    int depth = 0;
+    do {
+      const char c = *p_;
+      if (c == '"') {
+        if (!skip_string()) return false;
+        continue;
+      }
+      if (c == '{' || c == '[') {
+        if (++depth > kFastMemberDepth) return false;
+      } else if (c == '}' || c == ']') {
+        --depth;
+      }
+      ++p_;
+    } while (depth > 0 && p_ != end_);
+    return depth == 0;
+  }
+
+  const char* p_;
+  const char* end_;
 };
 
 }  // namespace
 
+std::optional<std::variant<SampleInput, Problem>> parse_json_sample_body_fast(std::string_view body,
+                                                                             bool batch_fields) {
+  FastBody read;
+  if (!FastReader(body).read(&read)) return std::nullopt;
+  SampleInput input;
+  if (auto p = read_fields(read.rest, batch_fields, SampleInput{}, &input)) return *p;
+  if (read.rows > kMaxSamplesPerBatch) return too_many_samples();
+  input.samples = std::move(read.samples);
+  return finish(std::move(input));
+}
+
 std::variant<SampleInput, Problem> parse_sample_body(BodyKind kind, std::string_view body,
                                                      const Query& query, bool batch_fields) {
   if (kind == BodyKind::csv) return from_csv(body, query, batch_fields);
-  SampleSax sax;
-  const bool parsed = json::sax_parse(body.begin(), body.end(), &sax);
-  if (sax.problem) return *sax.problem;
-  if (!parsed)
-    return Problem{400, "malformed-body", "the body is not valid JSON (NaN and Infinity are not JSON numbers)"};
-  SampleInput input;
-  if (auto p = read_fields(sax.rest, batch_fields, SampleInput{}, &input)) return *p;
-  if (!sax.saw_samples) {
-    return Problem{400, "malformed-body", sax.rest.contains("samples") ? "'samples' must be an array of [x, y, z] arrays"
-                                                                     : "missing 'samples': an array of [x, y, z] arrays"};
-  }
-  input.samples = std::move(sax.samples);
-  return finish(std::move(input));
+  if (auto fast = parse_json_sample_body_fast(body, batch_fields)) return std::move(*fast);
+  // The exact path: every body the fast reader declines (all malformed ones among them).
+  auto doc = parse_json_body(body);
+  if (auto* p = std::get_if<Problem>(&doc)) return *p;
+  return sample_input_from_json(std::get<json>(doc), batch_fields, SampleInput{});
 }
 
 std::optional<std::string> query_value(const Query& query, std::string_view name) {

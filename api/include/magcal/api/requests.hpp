@@ -60,6 +60,13 @@ std::variant<nlohmann::json, Problem> parse_json_body(std::string_view body);
 // The fit/upload body. `batch_fields` also reads recorded_at, temperature_c and meta.
 std::variant<SampleInput, Problem> parse_sample_body(BodyKind kind, std::string_view body,
                                                      const Query& query, bool batch_fields);
+// The fast reader behind parse_sample_body's JSON form (see requests.cpp for the subset it takes).
+// Takes a JSON body; returns the answer when the body is inside the subset — always the answer
+// the exact path (parse_json_body, then sample_input_from_json with default SampleInput) gives
+// for the same bytes — or nullopt when only the exact path may decide (every malformed body,
+// and unusual valid ones). Cannot fail otherwise. Public for the differential test and benches.
+std::optional<std::variant<SampleInput, Problem>> parse_json_sample_body_fast(std::string_view body,
+                                                                             bool batch_fields);
 // The same from an already parsed JSON object (suit uploads carry one per device); `defaults`
 // supplies unit/model/recorded_at/temperature_c the object does not set.
 std::variant<SampleInput, Problem> sample_input_from_json(const nlohmann::json& object,

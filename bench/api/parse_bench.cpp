@@ -1,0 +1,78 @@
+// parse_bench — time to turn one JSON fit/upload body into a SampleInput (samples as doubles plus
+// unit/model/…), for 1,000 and 3,000 samples: the per-request parse cost of POST /v1/fit and
+// POST /v1/devices/{id}/batches, without HTTP, fit or storage.
+//
+//   BM_ParseDom      the exact path: parse_json_body (nlohmann DOM with the depth-guard
+//                    callback on every token) then sample_input_from_json (DOM walk, one
+//                    get<double> per number) — what every body cost before the fast reader, and
+//                    still the path of any body the fast reader hands back.
+//   BM_ParseSample   parse_sample_body as the routes call it (fast reader; exact path on refusal).
+//
+// Bodies: the same generator as bench/load (bench_load's upload_body): a full-sphere recording,
+// offset (12, −25, 8) µT, gains 1.06/0.94/1.01, |h| = 50 µT, σ = 0.4 µT, rendered by nlohmann
+// dump() (shortest round-trip doubles, ~17 significant digits): ~58 KB per 1,000 samples.
+// Time is per body (µs); bytes_per_second counts body bytes. Run:
+//   build/<dir>/bench/api/parse_bench --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
+#include <benchmark/benchmark.h>
+
+#include <cmath>
+#include <random>
+#include <string>
+
+#include "magcal/api/requests.hpp"
+
+namespace {
+
+using magcal::api::Problem;
+using magcal::api::SampleInput;
+
+std::string upload_body(int samples, unsigned seed) {
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> gauss(0.0, 1.0);
+  nlohmann::json arr = nlohmann::json::array();
+  for (int i = 0; i < samples; ++i) {
+    double x = gauss(rng), y = gauss(rng), z = gauss(rng);
+    const double n = std::sqrt(x * x + y * y + z * z);
+    x = 50.0 * x / n;
+    y = 50.0 * y / n;
+    z = 50.0 * z / n;
+    arr.push_back({1.06 * x + 12.0 + 0.4 * gauss(rng), 0.94 * y - 25.0 + 0.4 * gauss(rng),
+                   1.01 * z + 8.0 + 0.4 * gauss(rng)});
+  }
+  return nlohmann::json{{"unit", "uT"}, {"samples", arr}}.dump();
+}
+
+template <typename Parse>
+void run(benchmark::State& state, Parse parse) {
+  const std::string body = upload_body(static_cast<int>(state.range(0)), 1000u);
+  std::size_t parsed = 0;
+  for (auto _ : state) {
+    std::variant<SampleInput, Problem> r = parse(body);
+    if (auto* in = std::get_if<SampleInput>(&r)) parsed = in->samples.size();
+    else state.SkipWithError(std::get<Problem>(r).detail.c_str());
+    benchmark::DoNotOptimize(r);
+  }
+  if (parsed != static_cast<std::size_t>(state.range(0))) state.SkipWithError("wrong sample count");
+  state.SetBytesProcessed(static_cast<int64_t>(state.iterations() * body.size()));
+  state.counters["body_bytes"] = static_cast<double>(body.size());
+}
+
+void BM_ParseDom(benchmark::State& state) {
+  run(state, [](const std::string& body) -> std::variant<SampleInput, Problem> {
+    auto doc = magcal::api::parse_json_body(body);
+    if (auto* p = std::get_if<Problem>(&doc)) return *p;
+    return magcal::api::sample_input_from_json(std::get<nlohmann::json>(doc), true, SampleInput{});
+  });
+}
+BENCHMARK(BM_ParseDom)->Arg(1000)->Arg(3000)->Unit(benchmark::kMicrosecond);
+
+void BM_ParseSample(benchmark::State& state) {
+  run(state, [](const std::string& body) {
+    return magcal::api::parse_sample_body(magcal::api::BodyKind::json, body, {}, true);
+  });
+}
+BENCHMARK(BM_ParseSample)->Arg(1000)->Arg(3000)->Unit(benchmark::kMicrosecond);
+
+}  // namespace
+
+BENCHMARK_MAIN();
