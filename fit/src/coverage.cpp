@@ -3,9 +3,11 @@
 // Equal area follows from Archimedes: the area of a sphere zone between z₁ and z₂ is 2π(z₂ − z₁),
 // proportional to its height. A ring of n cells of area 4π/100 therefore spans a height of
 // 2n/100 in z, so ring boundaries are z = 1 − 2C/100 with C the number of cells above.
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <numbers>
+#include <vector>
 
 #include "magcal/fit.hpp"
 
@@ -41,18 +43,73 @@ std::vector<Vec3> coverage_cell_centres() {
   return centres;
 }
 
+namespace {
+
+// Boundary directions (cos, sin of 2πk/n, k = 0..n) of every ring's sectors, computed once.
+struct SectorBoundaries {
+  std::array<std::vector<std::array<double, 2>>, kRingCells.size()> ring;
+  SectorBoundaries() {
+    for (std::size_t r = 0; r < kRingCells.size(); ++r)
+      for (int k = 0; k <= kRingCells[r]; ++k) {
+        const double phi = 2.0 * std::numbers::pi * k / kRingCells[r];
+        ring[r].push_back({std::cos(phi), std::sin(phi)});
+      }
+  }
+};
+
+// atan2(y, x) in [0, 2π) to within 0.005 rad (octant reduction and a two-term atan): only a
+// first guess of the sector, which sector_of() then settles exactly. libm's atan2 was a fifth of
+// a whole fit's time at large N.
+double rough_angle(double x, double y) {
+  const double ax = std::fabs(x), ay = std::fabs(y);
+  const double a = std::min(ax, ay) / std::max(ax, ay);
+  double phi = a * (0.25 * std::numbers::pi + 0.273 * (1.0 - a));  // atan(a), a ∈ [0, 1]
+  if (ay > ax) phi = 0.5 * std::numbers::pi - phi;
+  if (x < 0.0) phi = std::numbers::pi - phi;
+  if (y < 0.0) phi = 2.0 * std::numbers::pi - phi;
+  return phi;
+}
+
+// Sector k of n holds the directions from boundary k (inclusive) to boundary k + 1 (exclusive),
+// counter-clockwise; a sector is narrower than π (n ≥ 3), so "counter-clockwise of" is the sign
+// of a 2-D cross product.
+int sector_of(std::size_t ring, double x, double y) {
+  static const SectorBoundaries boundaries;
+  const auto& b = boundaries.ring[ring];
+  const int n = kRingCells[ring];
+  int k = static_cast<int>(rough_angle(x, y) / (2.0 * std::numbers::pi) * n);
+  k = std::clamp(k, 0, n - 1);
+  const auto ccw_of = [&](int j) { return b[j][0] * y - b[j][1] * x >= 0.0; };
+  if (!ccw_of(k)) k = (k + n - 1) % n;       // guess one sector too far
+  else if (ccw_of(k + 1)) k = (k + 1) % n;   // guess one sector short
+  return k;
+}
+
+constexpr std::array<double, kRingCells.size()> ring_tops() {
+  std::array<double, kRingCells.size()> tops{};
+  for (std::size_t r = 0; r < tops.size(); ++r)
+    tops[r] = 1.0 - 2.0 * cells_above(r) / kCoverageCellCount;
+  return tops;
+}
+constexpr std::array<int, kRingCells.size()> ring_firsts() {
+  std::array<int, kRingCells.size()> firsts{};
+  for (std::size_t r = 0; r < firsts.size(); ++r) firsts[r] = cells_above(r);
+  return firsts;
+}
+
+}  // namespace
+
 int coverage_cell_index(const Vec3& direction) {
+  static constexpr auto kTops = ring_tops();
+  static constexpr auto kFirsts = ring_firsts();
   const double norm = std::sqrt(direction[0] * direction[0] + direction[1] * direction[1] +
                                 direction[2] * direction[2]);
   if (!(norm > 0.0) || !std::isfinite(norm)) return -1;
   const double z = direction[2] / norm;
   std::size_t ring = 0;
-  while (ring + 1 < kRingCells.size() && z < ring_top_z(ring + 1)) ++ring;
-  double phi = std::atan2(direction[1], direction[0]);
-  if (phi < 0.0) phi += 2.0 * std::numbers::pi;
-  int sector = static_cast<int>(phi / (2.0 * std::numbers::pi) * kRingCells[ring]);
-  if (sector >= kRingCells[ring]) sector = kRingCells[ring] - 1;  // φ rounding to exactly 2π
-  return cells_above(ring) + sector;
+  while (ring + 1 < kRingCells.size() && z < kTops[ring + 1]) ++ring;
+  if (direction[0] == 0.0 && direction[1] == 0.0) return kFirsts[ring];  // a pole: φ = 0
+  return kFirsts[ring] + sector_of(ring, direction[0], direction[1]);
 }
 
 }  // namespace magcal

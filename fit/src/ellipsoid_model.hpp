@@ -20,6 +20,7 @@
 #pragma once
 
 #include <Eigen/Dense>
+#include <algorithm>
 #include <cmath>
 #include <cstddef>
 #include <limits>
@@ -184,27 +185,47 @@ inline double residual(const Geometry<P>& geo, const double* y) {
   return geo.f * (std::sqrt(u0 * u0 + u1 * u1 + u2 * u2) - 1.0);
 }
 
+// Two doubles in one SSE2 register (GCC/Clang vector extension; plain x86-64 has SSE2, and the
+// extension falls back to scalar code on other targets).
+typedef double Pair __attribute__((vector_size(16)));
+
 // The weighted normal equations JᵀWJ θ = −JᵀWr of one pass, their residual sum of squares and
-// sample counts. JᵀWJ is summed as a packed lower triangle (row-by-row from the diagonal) and
-// unpacked once by jtj().
+// sample counts. add() is the innermost operation of every pass, so JᵀWJ is summed two columns
+// at a time: row c of `h` holds entries (c, q) for q from c rounded down to even up to P padded
+// to even (the symmetric upper triangle plus at most one spare entry per row), so each sample
+// costs ⌈(P − c)/2⌉ paired multiply-adds per row instead of P − c scalar read-modify-writes.
 template <int P>
 struct NormalSums {
-  static constexpr int kPacked = P * (P + 1) / 2;
-  double h[kPacked] = {};
+  static constexpr int kPairs = (P + 1) / 2;  // pairs per padded row
+  Pair h[P * kPairs] = {};
   double jtr_sum[P] = {};
   double rss = 0.0;         // Σ w r²
   double weight_sum = 0.0;  // Σ w
   std::size_t used = 0;     // samples with w > 0
   bool valid = false;       // θ described an ellipsoid
 
+  // A pass that needs only the gradient (see accumulate's kWithJtJ) skips the JᵀWJ sums.
+  inline void add_gradient(const double* g, double r, double w) {
+#pragma GCC unroll 9
+    for (int c = 0; c < P; ++c) jtr_sum[c] += w * g[c] * r;
+    rss += w * r * r;
+    weight_sum += w;
+    ++used;
+  }
+  // JᵀWJ of `other` (a pass at nearly the same θ) in place of this pass's own.
+  void take_jtj(const NormalSums& other) { std::copy(other.h, other.h + P * kPairs, h); }
   inline void add(const double* g, double r, double w) {
-    int k = 0;
+    Pair gp[kPairs];
+#pragma GCC unroll 5
+    for (int j = 0; j < kPairs; ++j)
+      gp[j] = Pair{g[2 * j], 2 * j + 1 < P ? g[2 * j + 1] : 0.0};
 #pragma GCC unroll 9
     for (int c = 0; c < P; ++c) {
       const double wg = w * g[c];
       jtr_sum[c] += wg * r;
-#pragma GCC unroll 9
-      for (int q = c; q < P; ++q) h[k++] += wg * g[q];
+      const Pair wgp = {wg, wg};
+#pragma GCC unroll 5
+      for (int j = c / 2; j < kPairs; ++j) h[c * kPairs + j] += wgp * gp[j];
     }
     rss += w * r * r;
     weight_sum += w;
@@ -212,9 +233,8 @@ struct NormalSums {
   }
   MatP<P> jtj() const {
     MatP<P> a;
-    int k = 0;
     for (int c = 0; c < P; ++c)
-      for (int q = c; q < P; ++q) a(q, c) = a(c, q) = h[k++];
+      for (int q = c; q < P; ++q) a(q, c) = a(c, q) = h[c * kPairs + q / 2][q % 2];
     return a;
   }
   VecP<P> jtr() const { return Eigen::Map<const VecP<P>>(jtr_sum); }
@@ -223,8 +243,8 @@ struct NormalSums {
 // One pass over n samples at θ = t: `point(i, y)` writes normalised sample i to y[3];
 // `weight(i, r)` gives its weight (0 = skip); `visit(i, r, used)` sees every sample (outlier
 // lists, truncated costs). A θ that is not an ellipsoid returns valid = false and rss = ∞, so a
-// solver rejects the step.
-template <int P, class PointOf, class WeightOf, class Visit>
+// solver rejects the step. kWithJtJ = false sums only JᵀWr and the RSS (a third of the cost).
+template <int P, class PointOf, class WeightOf, class Visit, bool kWithJtJ = true>
 NormalSums<P> accumulate(std::size_t n, const VecP<P>& t, PointOf point, WeightOf weight,
                          Visit visit) {
   NormalSums<P> acc;
@@ -243,7 +263,11 @@ NormalSums<P> accumulate(std::size_t n, const VecP<P>& t, PointOf point, WeightO
     }
     const double w = weight(i, r);
     visit(i, r, w > 0.0);
-    if (w > 0.0) acc.add(g, r, w);
+    if (!(w > 0.0)) continue;
+    if constexpr (kWithJtJ)
+      acc.add(g, r, w);
+    else
+      acc.add_gradient(g, r, w);
   }
   return acc;
 }

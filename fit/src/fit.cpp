@@ -391,16 +391,22 @@ ModelFit polish_on(const Prepared& prep, Model model, VecP<P> t, double threshol
     truncated += std::min(r * r, tau2);
     if (!used) outliers.push_back(i);
   };
-  NormalSums<P> nrm = accumulate<P>(n, t, point, hard, visit);
+  // JᵀJ is computed by the first pass only and kept: the start is within about one subsample 1σ
+  // of the answer (≲ 10⁻³ of F), and JᵀJ changes by that fraction over such a step, so Newton
+  // steps with it still converge in one or two more passes, each of which then sums only JᵀWr
+  // (a third of the work). The covariance uses it too (a 10⁻³ relative change of a 1σ).
+  const NormalSums<P> first = accumulate<P>(n, t, point, hard, visit);
+  NormalSums<P> nrm = first;
+  const MinimumNormSolver<P> solver(first.jtj());
   double cost = truncated;
   f.outliers = std::move(outliers);
   f.converged = false;
   for (int pass = 0; pass < kMaxPolishPasses && nrm.valid && nrm.used > std::size_t(P); ++pass) {
     VecP<P> step;
-    if (!solve_minimum_norm<P>(nrm, step)) break;
+    if (!solver.solve(nrm.jtr(), step)) break;
     // Converged when the step is negligible against the parameters' own 1σ: its Mahalanobis
-    // length sqrt(δᵀJᵀJδ/σ̂²) ≤ kPolishSigmaFraction. Then JᵀJ and RSS of this pass hold at
-    // the solution and the tiny step is applied without another pass.
+    // length sqrt(δᵀJᵀJδ/σ̂²) ≤ kPolishSigmaFraction. Then this pass's RSS holds at the solution
+    // and the tiny step is applied without another pass.
     if (mahalanobis_length<P>(nrm, step) <= kPolishSigmaFraction) {
       t += step;
       f.converged = true;
@@ -408,8 +414,11 @@ ModelFit polish_on(const Prepared& prep, Model model, VecP<P> t, double threshol
     }
     truncated = 0.0;
     outliers.clear();
-    NormalSums<P> trial = accumulate<P>(n, VecP<P>(t + step), point, hard, visit);
+    NormalSums<P> trial =
+        accumulate<P, decltype(point), decltype(hard), decltype(visit), false>(
+            n, VecP<P>(t + step), point, hard, visit);
     if (!trial.valid || truncated > cost * (1.0 + kPolishSlack)) break;  // no further descent
+    trial.take_jtj(first);
     t += step;
     nrm = trial;
     cost = truncated;

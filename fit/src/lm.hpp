@@ -39,20 +39,27 @@ bool solve_damped(const NormalSums<P>& nrm, double lambda, VecP<P>& step) {
   return step.allFinite();
 }
 
-// Undamped Gauss–Newton step, minimum-norm: directions of JᵀJ with eigenvalue below
+// Undamped Gauss–Newton steps, minimum-norm: directions of JᵀJ with eigenvalue below
 // kStepSingularRatio·λ_max (not determined by the data) get no step instead of a huge one.
+// Decomposes JᵀJ once, so several steps with the same (frozen) JᵀJ cost a matrix-vector product.
 inline constexpr double kStepSingularRatio = 1e-12;
 template <int P>
-bool solve_minimum_norm(const NormalSums<P>& nrm, VecP<P>& step) {
-  Eigen::SelfAdjointEigenSolver<MatP<P>> eig(nrm.jtj());
-  if (eig.info() != Eigen::Success) return false;
-  const VecP<P> lam = eig.eigenvalues();
-  const double cut = kStepSingularRatio * lam[P - 1];
-  VecP<P> proj = eig.eigenvectors().transpose() * (-nrm.jtr());
-  for (int k = 0; k < P; ++k) proj[k] = lam[k] > cut ? proj[k] / lam[k] : 0.0;
-  step = eig.eigenvectors() * proj;
-  return step.allFinite();
-}
+class MinimumNormSolver {
+ public:
+  explicit MinimumNormSolver(const MatP<P>& jtj) : eig_(jtj) {}
+  bool solve(const VecP<P>& jtr, VecP<P>& step) const {
+    if (eig_.info() != Eigen::Success) return false;
+    const VecP<P> lam = eig_.eigenvalues();
+    const double cut = kStepSingularRatio * lam[P - 1];
+    VecP<P> proj = eig_.eigenvectors().transpose() * (-jtr);
+    for (int k = 0; k < P; ++k) proj[k] = lam[k] > cut ? proj[k] / lam[k] : 0.0;
+    step = eig_.eigenvectors() * proj;
+    return step.allFinite();
+  }
+
+ private:
+  Eigen::SelfAdjointEigenSolver<MatP<P>> eig_;
+};
 
 // Length of `step` in units of the parameters' 1σ under the normal equations `nrm`.
 template <int P>
