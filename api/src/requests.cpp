@@ -5,6 +5,7 @@
 #include <charconv>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 
 #include "magcal/wire.hpp"
 
@@ -215,7 +216,9 @@ namespace {
 //     the JSON number grammar (RFC 8259 §6) before std::from_chars converts it;
 //   * any other member: its value's extent is found by bracket/string matching (nesting at most
 //     kFastMemberDepth) and that text alone is parsed by nlohmann into the same json value the
-//     DOM would hold, so read_fields() applies the very same rules to it.
+//     DOM would hold, so read_fields() applies the very same rules to it. The two places where
+//     nlohmann reads a text alone differently from the same bytes inside a body are excluded:
+//     a leading BOM (skipped at the start of a text) and a NUL byte (taken for end of input).
 // Anything else — a syntax error, a non-number or a short row in samples, a number that
 // from_chars cannot take exactly (overflow such as 1e999, or an underflow to zero, which strtod
 // accepts), a duplicate name, an escaped name, missing samples — is not decided here: the reader
@@ -382,6 +385,10 @@ class FastReader {
     } else {
       return false;
     }
+    // nlohmann's lexer takes a NUL byte for the end of the input: in this text alone it would end
+    // the value early, where in the whole body it is an error.
+    const auto length = static_cast<std::size_t>(p_ - start);
+    if (std::memchr(start, '\0', length) != nullptr) return false;
     *value = json::parse(start, p_, nullptr, /*allow_exceptions=*/false);
     return !value->is_discarded();
   }

@@ -4,6 +4,7 @@
 add_executable(magcal_api_tests
   wire_test.cpp
   requests_test.cpp
+  json_body_diff_test.cpp
   problem_test.cpp
   routes_test.cpp)
 target_link_libraries(magcal_api_tests PRIVATE magcal_api magcal_json GTest::gtest_main)
