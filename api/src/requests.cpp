@@ -223,8 +223,8 @@ namespace {
 // from_chars cannot take exactly (overflow such as 1e999, or an underflow to zero, which strtod
 // accepts), a duplicate name, an escaped name, missing samples — is not decided here: the reader
 // declines and the caller runs the exact path, so every rejection and every unusual body gets
-// exactly the answer it got before. The reader only ever produces answers the exact path would
-// produce for the same bytes:
+// the exact path's answer (the suit routes use that path too). The reader only ever produces
+// answers the exact path would produce for the same bytes:
 //   * numbers: from_chars (GCC 12: fast_float) and glibc strtod both round correctly to nearest,
 //     so a grammar-valid number that from_chars converts without error is the same double bit for
 //     bit. nlohmann reads a number without '.' or exponent as an integer when it fits 64 bits and
