@@ -14,7 +14,7 @@ inline bool algebraic_sphere(const std::vector<Vector3d>& ys, Vector3d& b, doubl
   NormalSums<4> sums;
   for (const Vector3d& y : ys) {
     const double row[4] = {2 * y[0], 2 * y[1], 2 * y[2], 1.0};
-    sums.add(row, y.squaredNorm(), 1.0);
+    sums.add_one(row, y.squaredNorm(), 1.0);
   }
   const Eigen::Vector4d sol = sums.jtj().ldlt().solve(sums.jtr());
   if (!sol.allFinite()) return false;
@@ -38,7 +38,7 @@ inline bool algebraic_ellipsoid(const std::vector<Vector3d>& ys, bool diagonal_o
                            cross * y[0] * y[1], cross * y[0] * y[2], cross * y[1] * y[2],
                            2 * y[0],            2 * y[1],            2 * y[2],
                            1.0};
-    sums.add(row, 0.0, 1.0);
+    sums.add_one(row, 0.0, 1.0);
   }
   MatP<K> s = sums.jtj();
   if (diagonal_only)  // remove the cross terms from the problem (identity keeps it solvable)

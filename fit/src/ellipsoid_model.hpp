@@ -14,9 +14,9 @@
 // fits of partial data towards huge radii (a flat patch is "fitted" by an enormous sphere).
 //
 // Speed: every pass of every solver goes through residual_and_gradient() and NormalSums::add(),
-// so both are plain scalar code on fixed-size arrays that the compiler fully unrolls (≈ 60
-// multiply-adds per sample for P = 9). Passes never materialise the N×P Jacobian; only the lower
-// triangle of the symmetric JᵀWJ is summed (P(P+1)/2 products instead of P²).
+// two samples at a time (one per SIMD lane), fully unrolled for the fixed P. Passes never
+// materialise the N×P Jacobian; only the lower triangle of the symmetric JᵀWJ is summed
+// (P(P+1)/2 products instead of P²).
 #pragma once
 
 #include <Eigen/Dense>
@@ -140,22 +140,30 @@ Geometry<P> geometry(const VecP<P>& t) {
   return g;
 }
 
-// Residual r and gradient g = ∂r/∂θ of one normalised sample y. With d = y − b, u = M d, n = |u|,
-// e = n − 1, r = F_y·e:
+// Two doubles in one SSE2 register (GCC/Clang vector extension: baseline x86-64 has SSE2, and on
+// other targets the compiler maps it to their vectors or to scalar code). Every pass works on two
+// samples at once, one per lane: the arithmetic of a residual and of its normal-equation update
+// is the same for every sample, so this halves the instructions of the innermost loop.
+typedef double Pair __attribute__((vector_size(16)));
+
+inline Pair pair_sqrt(Pair x) { return Pair{std::sqrt(x[0]), std::sqrt(x[1])}; }
+
+// Residuals r and gradients g = ∂r/∂θ of two normalised samples (one per lane). With
+// d = y − b, u = M d, n = |u|, e = n − 1, r = F_y·e:
 //   ∂n/∂b = −M u / n;   ∂n/∂M_jk = u_j d_k / n  (off-diagonal parameters touch M_jk and M_kj);
 //   ∂r/∂θ = F_y·∂n/∂θ + e·c.
-// Returns false (no gradient) when the sample sits on the fitted centre.
+// Returns |u| per lane: a lane with |u| ≤ kTinyNorm sits on the fitted centre, has no defined
+// gradient, and must be given weight 0 and zeroed by the caller (see zero_lane).
 template <int P>
-inline bool residual_and_gradient(const Geometry<P>& geo, const double* y, double& r, double* g) {
+inline Pair residual_and_gradient(const Geometry<P>& geo, const Pair* y, Pair& r, Pair* g) {
   const double* m = geo.m;
-  const double d0 = y[0] - geo.b[0], d1 = y[1] - geo.b[1], d2 = y[2] - geo.b[2];
-  const double u0 = m[0] * d0 + m[1] * d1 + m[2] * d2;
-  const double u1 = m[3] * d0 + m[4] * d1 + m[5] * d2;
-  const double u2 = m[6] * d0 + m[7] * d1 + m[8] * d2;
-  const double n = std::sqrt(u0 * u0 + u1 * u1 + u2 * u2);
-  if (!(n > kTinyNorm)) return false;
-  const double s = geo.f / n;
-  const double e = n - 1.0;
+  const Pair d0 = y[0] - geo.b[0], d1 = y[1] - geo.b[1], d2 = y[2] - geo.b[2];
+  const Pair u0 = m[0] * d0 + m[1] * d1 + m[2] * d2;
+  const Pair u1 = m[3] * d0 + m[4] * d1 + m[5] * d2;
+  const Pair u2 = m[6] * d0 + m[7] * d1 + m[8] * d2;
+  const Pair n = pair_sqrt(u0 * u0 + u1 * u1 + u2 * u2);
+  const Pair s = geo.f / n;
+  const Pair e = n - 1.0;
   r = geo.f * e;
   g[0] = -(m[0] * u0 + m[3] * u1 + m[6] * u2) * s;
   g[1] = -(m[1] * u0 + m[4] * u1 + m[7] * u2) * s;
@@ -172,7 +180,13 @@ inline bool residual_and_gradient(const Geometry<P>& geo, const double* y, doubl
       g[8] = (u1 * d2 + u2 * d1) * s + e * geo.c[8];
     }
   }
-  return true;
+  return n;
+}
+
+template <int P>
+inline void zero_lane(int lane, Pair& r, Pair* g) {
+  r[lane] = 0.0;
+  for (int k = 0; k < P; ++k) g[k][lane] = 0.0;
 }
 
 template <int P>
@@ -185,89 +199,96 @@ inline double residual(const Geometry<P>& geo, const double* y) {
   return geo.f * (std::sqrt(u0 * u0 + u1 * u1 + u2 * u2) - 1.0);
 }
 
-// Two doubles in one SSE2 register (GCC/Clang vector extension; plain x86-64 has SSE2, and the
-// extension falls back to scalar code on other targets).
-typedef double Pair __attribute__((vector_size(16)));
-
 // The weighted normal equations JᵀWJ θ = −JᵀWr of one pass, their residual sum of squares and
-// sample counts. add() is the innermost operation of every pass, so JᵀWJ is summed two columns
-// at a time: row c of `h` holds entries (c, q) for q from c rounded down to even up to P padded
-// to even (the symmetric upper triangle plus at most one spare entry per row), so each sample
-// costs ⌈(P − c)/2⌉ paired multiply-adds per row instead of P − c scalar read-modify-writes.
+// sample counts. Sums are kept per lane (packed lower triangle of JᵀWJ) and folded on reading.
 template <int P>
-struct NormalSums {
-  static constexpr int kPairs = (P + 1) / 2;  // pairs per padded row
-  Pair h[P * kPairs] = {};
-  double jtr_sum[P] = {};
-  double rss = 0.0;         // Σ w r²
-  double weight_sum = 0.0;  // Σ w
-  std::size_t used = 0;     // samples with w > 0
-  bool valid = false;       // θ described an ellipsoid
+class NormalSums {
+ public:
+  static constexpr int kPacked = P * (P + 1) / 2;
+  std::size_t used = 0;  // samples with w > 0
+  bool valid = false;    // θ described an ellipsoid
 
-  // A pass that needs only the gradient (see accumulate's kWithJtJ) skips the JᵀWJ sums.
-  inline void add_gradient(const double* g, double r, double w) {
-#pragma GCC unroll 9
-    for (int c = 0; c < P; ++c) jtr_sum[c] += w * g[c] * r;
-    rss += w * r * r;
-    weight_sum += w;
-    ++used;
-  }
-  // JᵀWJ of `other` (a pass at nearly the same θ) in place of this pass's own.
-  void take_jtj(const NormalSums& other) { std::copy(other.h, other.h + P * kPairs, h); }
-  inline void add(const double* g, double r, double w) {
-    Pair gp[kPairs];
-#pragma GCC unroll 5
-    for (int j = 0; j < kPairs; ++j)
-      gp[j] = Pair{g[2 * j], 2 * j + 1 < P ? g[2 * j + 1] : 0.0};
+  // Two samples' rows g[P] (lanes), residuals r and weights w (a lane of weight 0 adds nothing;
+  // its g and r must be finite). kWithJtJ = false sums only JᵀWr and the RSS.
+  template <bool kWithJtJ = true>
+  inline void add(const Pair* g, Pair r, Pair w) {
+    int k = 0;
 #pragma GCC unroll 9
     for (int c = 0; c < P; ++c) {
-      const double wg = w * g[c];
-      jtr_sum[c] += wg * r;
-      const Pair wgp = {wg, wg};
-#pragma GCC unroll 5
-      for (int j = c / 2; j < kPairs; ++j) h[c * kPairs + j] += wgp * gp[j];
+      const Pair wg = w * g[c];
+      jtr_[c] += wg * r;
+      if constexpr (kWithJtJ) {
+#pragma GCC unroll 9
+        for (int q = c; q < P; ++q) h_[k++] += wg * g[q];
+      }
     }
-    rss += w * r * r;
-    weight_sum += w;
-    ++used;
+    rss_ += w * r * r;
+    weight_ += w;
+    used += (w[0] > 0.0) + (w[1] > 0.0);
   }
+  // One sample (lane 0 only): the algebraic fits and stored rows use it.
+  inline void add_one(const double* g, double r, double w) {
+    Pair gp[P];
+    for (int c = 0; c < P; ++c) gp[c] = Pair{g[c], 0.0};
+    add(gp, Pair{r, 0.0}, Pair{w, 0.0});
+  }
+  // JᵀWJ of `other` (a pass at nearly the same θ) in place of this pass's own.
+  void take_jtj(const NormalSums& other) { std::copy(other.h_, other.h_ + kPacked, h_); }
+
   MatP<P> jtj() const {
     MatP<P> a;
+    int k = 0;
     for (int c = 0; c < P; ++c)
-      for (int q = c; q < P; ++q) a(q, c) = a(c, q) = h[c * kPairs + q / 2][q % 2];
+      for (int q = c; q < P; ++q, ++k) a(q, c) = a(c, q) = h_[k][0] + h_[k][1];
     return a;
   }
-  VecP<P> jtr() const { return Eigen::Map<const VecP<P>>(jtr_sum); }
+  VecP<P> jtr() const {
+    VecP<P> v;
+    for (int c = 0; c < P; ++c) v[c] = jtr_[c][0] + jtr_[c][1];
+    return v;
+  }
+  // Σ w r² (∞ when θ was not an ellipsoid, so that a solver rejects the step) and Σ w.
+  double rss() const { return valid ? rss_[0] + rss_[1] : std::numeric_limits<double>::infinity(); }
+  double weight_sum() const { return weight_[0] + weight_[1]; }
+
+ private:
+  Pair h_[kPacked] = {};
+  Pair jtr_[P] = {};
+  Pair rss_ = {0.0, 0.0};
+  Pair weight_ = {0.0, 0.0};
 };
 
 // One pass over n samples at θ = t: `point(i, y)` writes normalised sample i to y[3];
-// `weight(i, r)` gives its weight (0 = skip); `visit(i, r, used)` sees every sample (outlier
-// lists, truncated costs). A θ that is not an ellipsoid returns valid = false and rss = ∞, so a
-// solver rejects the step. kWithJtJ = false sums only JᵀWr and the RSS (a third of the cost).
-template <int P, class PointOf, class WeightOf, class Visit, bool kWithJtJ = true>
+// `weight(i, r)` gives its weight (0 = skip); `visit(i, r, used)` sees every sample, in order
+// (outlier lists, truncated costs; r = ∞ for a sample on the centre). A θ that is not an
+// ellipsoid returns valid = false (rss() = ∞). kWithJtJ = false sums only JᵀWr and the RSS (a
+// third of the cost).
+template <int P, bool kWithJtJ = true, class PointOf, class WeightOf, class Visit>
 NormalSums<P> accumulate(std::size_t n, const VecP<P>& t, PointOf point, WeightOf weight,
                          Visit visit) {
   NormalSums<P> acc;
   const Geometry<P> geo = geometry<P>(t);
-  if (!geo.valid) {
-    acc.rss = std::numeric_limits<double>::infinity();
-    return acc;
-  }
+  if (!geo.valid) return acc;
   acc.valid = true;
-  double y[3], g[P], r = 0.0;
-  for (std::size_t i = 0; i < n; ++i) {
-    point(i, y);
-    if (!residual_and_gradient<P>(geo, y, r, g)) {
-      visit(i, std::numeric_limits<double>::infinity(), false);
-      continue;
+  double ya[3], yb[3];
+  Pair y[3], r, g[P];
+  for (std::size_t i = 0; i < n; i += 2) {
+    const bool pair = i + 1 < n;
+    point(i, ya);
+    if (pair) point(i + 1, yb);
+    for (int k = 0; k < 3; ++k) y[k] = Pair{ya[k], pair ? yb[k] : ya[k]};
+    const Pair norm = residual_and_gradient<P>(geo, y, r, g);
+    Pair w = {0.0, 0.0};
+    for (int lane = 0; lane < 1 + int(pair); ++lane) {
+      if (norm[lane] > kTinyNorm) {
+        w[lane] = weight(i + lane, r[lane]);
+        visit(i + lane, r[lane], w[lane] > 0.0);
+      } else {
+        visit(i + lane, std::numeric_limits<double>::infinity(), false);
+        zero_lane<P>(lane, r, g);
+      }
     }
-    const double w = weight(i, r);
-    visit(i, r, w > 0.0);
-    if (!(w > 0.0)) continue;
-    if constexpr (kWithJtJ)
-      acc.add(g, r, w);
-    else
-      acc.add_gradient(g, r, w);
+    if (w[0] > 0.0 || w[1] > 0.0) acc.template add<kWithJtJ>(g, r, w);
   }
   return acc;
 }

@@ -61,10 +61,13 @@ using namespace detail;
 
 // ---------------------------------------------------------------- named thresholds ----------
 
-// Iterative work runs on at most this many samples; above it the full data only see two
-// Gauss–Newton passes. 1000 samples pin a 9-parameter fit to ~3 % of its final 1σ... the polish
-// removes that residual difference (GN converges quadratically from there).
-constexpr std::size_t kSubsampleSize = 1000;
+// Iterative work (robust stages, model choice) runs on at most this many samples; above it the
+// full data only see two or three polish passes. 500 samples are ~55 per parameter of the full
+// model: enough for the MAD scale (its relative error ≈ 1.1/√n ≈ 5 %), for the outlier weights
+// and for BIC to tell the models apart, and they put the start within ≈ √(N/500) full-data 1σ of
+// the answer, from where Gauss–Newton needs one step (checked by a second pass). Halving it from
+// 1000 left every simulator and real-data accuracy test unchanged.
+constexpr std::size_t kSubsampleSize = 500;
 // A polish step may not raise the hard-rejection cost by more than this (membership of the
 // inlier set can change between passes, which makes costs not exactly comparable).
 constexpr double kPolishSlack = 1e-9;
@@ -210,7 +213,7 @@ std::variant<Prepared, FitError> prepare(std::span<const Vec3> raw) {
   const std::size_t m = std::min(raw.size(), kSubsampleSize);
   p.sub.reserve(m);
   for (std::size_t k = 0; k < m; ++k) {
-    const std::size_t i = k * raw.size() / m;  // k < 1000: no overflow below 1.8e16 samples
+    const std::size_t i = k * raw.size() / m;  // k < kSubsampleSize: no overflow below 3.6e16 samples
     p.sub.push_back((to_eigen(raw[i]) - p.centre) * p.inv_scale);
   }
   return p;
@@ -292,7 +295,7 @@ void derive(ModelFit& f, const Prepared& prep, const VecP<P>& t, const NormalSum
   f.m = soft_matrix<P>(t);
   f.b = t.template head<3>();
   f.used = at_solution.used;
-  f.rss = at_solution.rss;
+  f.rss = at_solution.rss();
   Eigen::SelfAdjointEigenSolver<Matrix3d> me(f.m);
   const Vector3d mu = me.eigenvalues();  // ascending → radii descending
   f.valid = t.allFinite() && mu[0] > 0.0 && f.used > std::size_t(P);
@@ -415,7 +418,7 @@ ModelFit polish_on(const Prepared& prep, Model model, VecP<P> t, double threshol
     truncated = 0.0;
     outliers.clear();
     NormalSums<P> trial =
-        accumulate<P, decltype(point), decltype(hard), decltype(visit), false>(
+        accumulate<P, false>(
             n, VecP<P>(t + step), point, hard, visit);
     if (!trial.valid || truncated > cost * (1.0 + kPolishSlack)) break;  // no further descent
     trial.take_jtj(first);

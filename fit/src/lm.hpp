@@ -64,8 +64,8 @@ class MinimumNormSolver {
 // Length of `step` in units of the parameters' 1σ under the normal equations `nrm`.
 template <int P>
 double mahalanobis_length(const NormalSums<P>& nrm, const VecP<P>& step) {
-  const double dof = std::max(nrm.weight_sum - P, 1.0);
-  const double sigma2 = std::max(nrm.rss / dof, 1e-300);
+  const double dof = std::max(nrm.weight_sum() - P, 1.0);
+  const double sigma2 = std::max(nrm.rss() / dof, 1e-300);
   return std::sqrt(std::max(0.0, step.dot(nrm.jtj() * step)) / sigma2);
 }
 
@@ -79,7 +79,7 @@ VecP<P> levenberg_marquardt(std::size_t n, VecP<P> t, PointOf point, WeightOf we
   double lambda = kInitialDamping;
   for (int it = 0; it < kMaxLmIterations; ++it) {
     ++stats.iterations;
-    if (cur.jtr().cwiseAbs().maxCoeff() <= kGradientTolerance * std::max(cur.weight_sum, 1.0)) {
+    if (cur.jtr().cwiseAbs().maxCoeff() <= kGradientTolerance * std::max(cur.weight_sum(), 1.0)) {
       stats.converged = true;
       return t;
     }
@@ -91,8 +91,8 @@ VecP<P> levenberg_marquardt(std::size_t n, VecP<P> t, PointOf point, WeightOf we
     }
     const VecP<P> trial = t + step;
     NormalSums<P> next = accumulate<P>(n, trial, point, weight);
-    if (next.used >= cur.used && next.rss < cur.rss) {
-      const double decrease = (cur.rss - next.rss) / std::max(cur.rss, 1e-300);
+    if (next.used >= cur.used && next.rss() < cur.rss()) {
+      const double decrease = (cur.rss() - next.rss()) / std::max(cur.rss(), 1e-300);
       const bool small_step = step.norm() <= kStepTolerance * (t.norm() + kStepTolerance) ||
                               (sigma_tolerance > 0.0 &&
                                mahalanobis_length<P>(cur, step) <= sigma_tolerance);

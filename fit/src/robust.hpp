@@ -62,11 +62,12 @@ inline double robust_scale(const std::vector<double>& r, std::vector<double>& sc
   return std::max(kMadToSigma * *mid, kMinRobustScale);
 }
 
-// Residuals and gradients of every subsample point at one θ (rows of the Jacobian, stored).
+// Residuals and gradients of every subsample point at one θ (rows of the Jacobian, stored two
+// samples per SIMD lane pair as NormalSums::add takes them).
 template <int P>
 struct Rows {
   std::vector<double> r;
-  std::vector<double> g;  // n × P, row-major
+  std::vector<Pair> g;  // ⌈n/2⌉ × P: samples 2j and 2j + 1 in the lanes of g[j·P .. j·P + P)
   bool valid = false;
 };
 
@@ -75,14 +76,20 @@ void rows_at(const std::vector<Vector3d>& ys, const VecP<P>& t, Rows<P>& rows) {
   const Geometry<P> geo = geometry<P>(t);
   rows.valid = geo.valid;
   if (!geo.valid) return;
-  rows.r.resize(ys.size());
-  rows.g.resize(ys.size() * P);
-  for (std::size_t i = 0; i < ys.size(); ++i) {
-    double* g = &rows.g[i * P];
-    if (!residual_and_gradient<P>(geo, ys[i].data(), rows.r[i], g)) {  // on the centre: no pull
-      rows.r[i] = 0.0;
-      std::fill(g, g + P, 0.0);
-    }
+  const std::size_t n = ys.size();
+  rows.r.resize(n);
+  rows.g.resize((n + 1) / 2 * P);
+  for (std::size_t i = 0; i < n; i += 2) {
+    const Vector3d& a = ys[i];
+    const Vector3d& b = i + 1 < n ? ys[i + 1] : ys[i];
+    const Pair y[3] = {{a[0], b[0]}, {a[1], b[1]}, {a[2], b[2]}};
+    Pair r;
+    Pair* g = &rows.g[i / 2 * P];
+    const Pair norm = residual_and_gradient<P>(geo, y, r, g);
+    for (int lane = 0; lane < 2; ++lane)  // on the centre (or the odd tail's copy): no pull
+      if (!(norm[lane] > kTinyNorm) || i + lane >= n) zero_lane<P>(lane, r, g);
+    rows.r[i] = r[0];
+    if (i + 1 < n) rows.r[i + 1] = r[1];
   }
 }
 
@@ -110,12 +117,18 @@ double robust_stage(const std::vector<Vector3d>& ys, VecP<P>& t, Loss loss, LmSt
   for (int step_no = 0; step_no < kMaxRobustSteps && !stats.converged; ++step_no) {
     ++stats.iterations;
     NormalSums<P> nrm;
+    nrm.valid = true;
     double phi = 0.0;
-    for (std::size_t i = 0; i < ys.size(); ++i) {
-      const double a = std::fabs(cur.r[i]) / scale;
-      phi += loss_rho(loss, a);
-      const double w = loss_weight(loss, a);
-      if (w > 0.0) nrm.add(&cur.g[i * P], cur.r[i], w);
+    const std::size_t n = ys.size();
+    for (std::size_t i = 0; i < n; i += 2) {
+      Pair r = {cur.r[i], 0.0}, w = {0.0, 0.0};
+      if (i + 1 < n) r[1] = cur.r[i + 1];
+      for (int lane = 0; lane < 1 + int(i + 1 < n); ++lane) {
+        const double a = std::fabs(r[lane]) / scale;
+        phi += loss_rho(loss, a);
+        w[lane] = loss_weight(loss, a);
+      }
+      nrm.add(&cur.g[i / 2 * P], r, w);
     }
     for (;;) {
       VecP<P> step;
