@@ -226,12 +226,6 @@ class NormalSums {
     weight_ += w;
     used += (w[0] > 0.0) + (w[1] > 0.0);
   }
-  // One sample (lane 0 only): the algebraic fits and stored rows use it.
-  inline void add_one(const double* g, double r, double w) {
-    Pair gp[P];
-    for (int c = 0; c < P; ++c) gp[c] = Pair{g[c], 0.0};
-    add(gp, Pair{r, 0.0}, Pair{w, 0.0});
-  }
   // JᵀWJ of `other` (a pass at nearly the same θ) in place of this pass's own.
   void take_jtj(const NormalSums& other) { std::copy(other.h_, other.h_ + kPacked, h_); }
 

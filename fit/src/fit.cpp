@@ -341,25 +341,37 @@ void derive(ModelFit& f, const Prepared& prep, const VecP<P>& t, const NormalSum
   f.field_std = std::sqrt(std::max(0.0, gf.dot(cov * gf)));
 }
 
-// Step 3–4 on the subsample: algebraic start, then LM (plain) or Huber → Tukey IRLS (robust).
-// Returns the subsample solution and the hard-rejection threshold for the polish (∞ if plain).
+// What the richest model's subsample fit hands to the simpler models during model choice.
 //
 // Sample weights are a property of the data (which samples are disturbed), not of the model: the
 // richest model fits the clean samples at least as tightly as a simpler one, so its Tukey weights
-// mark the disturbed samples best. When `shared` holds them (model choice: the richest model ran
-// IRLS first) a simpler model takes them as fixed weights for one weighted LM instead of running
-// its own IRLS, and sets its rejection threshold from its own robust residual scale.
+// mark the disturbed samples best. A simpler model takes them as fixed weights for one weighted
+// LM instead of running its own robust stages, and sets its rejection threshold from its own
+// robust residual scale. When the richest fit also identifies its model, its solution, projected
+// onto the simpler model (diagonal of M; or its mean for `offset`), is that LM's start: it is
+// much closer than the algebraic fit, so the LM needs a step or two.
+struct Handover {
+  std::vector<double> weights;  // robust weights of every subsample point (empty: none)
+  bool has_start = false;
+  Vector3d b = Vector3d::Zero();      // normalised offset of the richest fit
+  Matrix3d m = Matrix3d::Identity();  // its normalised M
+};
+
+// Step 3–4 on the subsample: start (algebraic, or handed over), then LM (plain) or
+// Huber → Tukey robust stages. Returns the subsample solution and the hard-rejection threshold
+// for the polish (∞ if plain). `out` (richest model) receives the robust weights; `in` (simpler
+// models) provides weights and start, see Handover.
 template <int P>
 VecP<P> fit_subsample(const Prepared& prep, bool robust, double& threshold, LmStats& stats,
-                      std::vector<double>* weights_out = nullptr,
-                      const std::vector<double>* shared = nullptr) {
+                      Handover* out, const Handover* in) {
   const auto& sub = prep.sub;
   const auto point = points_of(sub);
-  VecP<P> t = initial_theta<P>(sub);
+  VecP<P> t = in && in->has_start ? theta_from<P>(in->b, in->m) : initial_theta<P>(sub);
   threshold = std::numeric_limits<double>::infinity();
-  if (robust && shared) {
+  if (robust && in && in->weights.size() == sub.size()) {
+    const std::vector<double>& w = in->weights;
     t = levenberg_marquardt<P>(
-        sub.size(), t, point, [&](std::size_t i, double) { return (*shared)[i]; }, stats,
+        sub.size(), t, point, [&](std::size_t i, double) { return w[i]; }, stats,
         kSharedWeightsSigmaTolerance);
     std::vector<double> r, scratch;
     if (residuals_on<P>(sub, t, r)) threshold = kTukeyC * robust_scale(r, scratch);
@@ -368,7 +380,8 @@ VecP<P> fit_subsample(const Prepared& prep, bool robust, double& threshold, LmSt
         sub.size(), t, point, [](std::size_t, double) { return 1.0; }, stats);
   } else {
     robust_stage<P>(sub, t, Loss::huber, stats);
-    threshold = kTukeyC * robust_stage<P>(sub, t, Loss::tukey, stats, weights_out);
+    threshold = kTukeyC *
+                robust_stage<P>(sub, t, Loss::tukey, stats, out ? &out->weights : nullptr);
   }
   return t;
 }
@@ -455,10 +468,10 @@ ModelFit polish_model(const Prepared& prep, Model model, VecP<P> t, double thres
 
 template <int P>
 ModelFit solve_model(const Prepared& prep, Model model, bool robust, bool full_data,
-                     std::vector<double>* weights_out, const std::vector<double>* shared) {
+                     Handover* out, const Handover* in) {
   LmStats stats;
   double threshold = 0.0;
-  const VecP<P> t = fit_subsample<P>(prep, robust, threshold, stats, weights_out, shared);
+  const VecP<P> t = fit_subsample<P>(prep, robust, threshold, stats, out, in);
   return polish_model<P>(prep, model, t, threshold, stats.iterations, full_data);
 }
 
@@ -475,14 +488,12 @@ ModelFit polish_on_all(const Prepared& prep, const ModelFit& f) {
   }
 }
 
-ModelFit solve(const Prepared& prep, Model model, bool robust, bool full_data,
-               std::vector<double>* weights_out = nullptr,
-               const std::vector<double>* shared = nullptr) {
+ModelFit solve(const Prepared& prep, Model model, bool robust, bool full_data, Handover* out,
+               const Handover* in) {
   switch (model) {
-    case Model::offset: return solve_model<4>(prep, model, robust, full_data, weights_out, shared);
-    case Model::diagonal:
-      return solve_model<6>(prep, model, robust, full_data, weights_out, shared);
-    default: return solve_model<9>(prep, Model::full, robust, full_data, weights_out, shared);
+    case Model::offset: return solve_model<4>(prep, model, robust, full_data, out, in);
+    case Model::diagonal: return solve_model<6>(prep, model, robust, full_data, out, in);
+    default: return solve_model<9>(prep, Model::full, robust, full_data, out, in);
   }
 }
 
@@ -517,14 +528,22 @@ Choice choose(const Prepared& prep, Model requested, bool robust) {
   const bool subsample_is_all = prep.sub.size() == prep.raw.size();
   const Model order[3] = {Model::offset, Model::diagonal, Model::full};
   const int richest = requested == Model::automatic ? 2 : int(requested);  // enum order = richness
-  // Richest first: its IRLS weights are shared with the simpler models (see fit_subsample).
-  std::vector<double> weights;
-  bool share = false;
+  // Richest first: it hands its robust weights (and, if identified, its solution) to the
+  // simpler models (see Handover).
+  Handover handover;
+  bool first = true;
   for (int k = richest; k >= 0; --k) {
     if (prep.raw.size() <= std::size_t(param_count(order[k]))) continue;
     fits.insert(fits.begin(), solve(prep, order[k], robust, subsample_is_all,
-                                    share ? nullptr : &weights, share ? &weights : nullptr));
-    share = share || (fits.front().valid && weights.size() == prep.sub.size());
+                                    first ? &handover : nullptr, first ? nullptr : &handover));
+    if (first) {
+      const ModelFit& rich = fits.front();
+      if (!rich.valid) handover.weights.clear();
+      handover.has_start = unidentified_because(rich).empty();
+      handover.b = rich.b;
+      handover.m = rich.m;
+    }
+    first = false;
   }
 
   Choice c;
