@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstdint>
 #include <numbers>
 #include <vector>
 
@@ -45,7 +46,7 @@ std::vector<Vec3> coverage_cell_centres() {
 
 namespace {
 
-// Boundary directions (cos, sin of 2πk/n, k = 0..n) of every ring's sectors, computed once.
+// Boundary directions (cos, sin of 2πk/n, k = 0..n) of every ring's sectors.
 struct SectorBoundaries {
   std::array<std::vector<std::array<double, 2>>, kRingCells.size()> ring;
   SectorBoundaries() {
@@ -56,6 +57,7 @@ struct SectorBoundaries {
       }
   }
 };
+const SectorBoundaries kBoundaries;
 
 // atan2(y, x) in [0, 2π) to within 0.005 rad (octant reduction and a two-term atan): only a
 // first guess of the sector, which sector_of() then settles exactly. libm's atan2 was a fifth of
@@ -74,10 +76,9 @@ double rough_angle(double x, double y) {
 // counter-clockwise; a sector is narrower than π (n ≥ 3), so "counter-clockwise of" is the sign
 // of a 2-D cross product.
 int sector_of(std::size_t ring, double x, double y) {
-  static const SectorBoundaries boundaries;
-  const auto& b = boundaries.ring[ring];
+  const auto& b = kBoundaries.ring[ring];
   const int n = kRingCells[ring];
-  int k = static_cast<int>(rough_angle(x, y) / (2.0 * std::numbers::pi) * n);
+  int k = static_cast<int>(rough_angle(x, y) * (n / (2.0 * std::numbers::pi)));
   k = std::clamp(k, 0, n - 1);
   const auto ccw_of = [&](int j) { return b[j][0] * y - b[j][1] * x >= 0.0; };
   if (!ccw_of(k)) k = (k + n - 1) % n;       // guess one sector too far
@@ -85,31 +86,37 @@ int sector_of(std::size_t ring, double x, double y) {
   return k;
 }
 
-constexpr std::array<double, kRingCells.size()> ring_tops() {
-  std::array<double, kRingCells.size()> tops{};
-  for (std::size_t r = 0; r < tops.size(); ++r)
-    tops[r] = 1.0 - 2.0 * cells_above(r) / kCoverageCellCount;
-  return tops;
+// Ring of the cells whose running number (cells_above) is j = ⌊50·(1 − z)⌋: ring r spans
+// z ∈ (1 − 2·C_{r+1}/100, 1 − 2·C_r/100], i.e. C_r ≤ 50·(1 − z) < C_{r+1}.
+constexpr std::array<std::uint8_t, kCoverageCellCount> ring_of_cell() {
+  std::array<std::uint8_t, kCoverageCellCount> ring{};
+  std::size_t r = 0;
+  for (int j = 0; j < kCoverageCellCount; ++j) {
+    while (j >= cells_above(r + 1)) ++r;
+    ring[j] = static_cast<std::uint8_t>(r);
+  }
+  return ring;
 }
-constexpr std::array<int, kRingCells.size()> ring_firsts() {
-  std::array<int, kRingCells.size()> firsts{};
-  for (std::size_t r = 0; r < firsts.size(); ++r) firsts[r] = cells_above(r);
-  return firsts;
+
+constexpr std::array<int, kRingCells.size()> first_cells() {
+  std::array<int, kRingCells.size()> first{};
+  for (std::size_t r = 0; r < first.size(); ++r) first[r] = cells_above(r);
+  return first;
 }
 
 }  // namespace
 
 int coverage_cell_index(const Vec3& direction) {
-  static constexpr auto kTops = ring_tops();
-  static constexpr auto kFirsts = ring_firsts();
+  static constexpr auto kRingOf = ring_of_cell();
+  static constexpr auto kFirstCell = first_cells();
   const double norm = std::sqrt(direction[0] * direction[0] + direction[1] * direction[1] +
                                 direction[2] * direction[2]);
   if (!(norm > 0.0) || !std::isfinite(norm)) return -1;
-  const double z = direction[2] / norm;
-  std::size_t ring = 0;
-  while (ring + 1 < kRingCells.size() && z < kTops[ring + 1]) ++ring;
-  if (direction[0] == 0.0 && direction[1] == 0.0) return kFirsts[ring];  // a pole: φ = 0
-  return kFirsts[ring] + sector_of(ring, direction[0], direction[1]);
+  const double band = 0.5 * kCoverageCellCount * (1.0 - direction[2] / norm);  // ∈ [0, 100]
+  const int j = std::clamp(static_cast<int>(band), 0, kCoverageCellCount - 1);
+  const std::size_t ring = kRingOf[j];
+  if (direction[0] == 0.0 && direction[1] == 0.0) return kFirstCell[ring];  // a pole: φ = 0
+  return kFirstCell[ring] + sector_of(ring, direction[0], direction[1]);
 }
 
 }  // namespace magcal

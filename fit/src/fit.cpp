@@ -612,22 +612,36 @@ Coverage compute_coverage(const Prepared& prep, const ModelFit& f) {
   Coverage cov;
   cov.cell_count = kCoverageCellCount;
   cov.cell_counts.assign(kCoverageCellCount, 0);
-  Matrix3d scatter = Matrix3d::Zero();
+  // Calibrated direction of raw x: M(y − b) with y = (x − c)/s, i.e. (M/s)(x − x₀), x₀ = c + s·b.
+  const Matrix3d a = f.m * prep.inv_scale;
+  const Vector3d x0 = prep.centre + prep.scale * f.b;
+  double sxx = 0, syy = 0, szz = 0, sxy = 0, sxz = 0, syz = 0;  // Σ dir·dirᵀ
   std::size_t next = 0, n = 0;
   for (std::size_t i = 0; i < prep.raw.size(); ++i) {
     if (next < f.outliers.size() && f.outliers[next] == i) {
       ++next;
       continue;
     }
-    const Vector3d u = f.m * ((to_eigen(prep.raw[i]) - prep.centre) * prep.inv_scale - f.b);
-    const double len = u.norm();
-    if (!(len > 0.0)) continue;
-    const Vector3d dir = u / len;
-    scatter.noalias() += dir * dir.transpose();
+    const Vec3& x = prep.raw[i];
+    const double d0 = x[0] - x0[0], d1 = x[1] - x0[1], d2 = x[2] - x0[2];
+    const Vec3 u = {a(0, 0) * d0 + a(0, 1) * d1 + a(0, 2) * d2,
+                    a(1, 0) * d0 + a(1, 1) * d1 + a(1, 2) * d2,
+                    a(2, 0) * d0 + a(2, 1) * d1 + a(2, 2) * d2};
+    const double len2 = u[0] * u[0] + u[1] * u[1] + u[2] * u[2];
+    if (!(len2 > 0.0)) continue;
+    const double inv = 1.0 / len2;
+    sxx += u[0] * u[0] * inv;
+    syy += u[1] * u[1] * inv;
+    szz += u[2] * u[2] * inv;
+    sxy += u[0] * u[1] * inv;
+    sxz += u[0] * u[2] * inv;
+    syz += u[1] * u[2] * inv;
     ++n;
-    const int cell = coverage_cell_index(to_vec3(dir));
+    const int cell = coverage_cell_index(u);
     if (cell >= 0) ++cov.cell_counts[cell];
   }
+  Matrix3d scatter;
+  scatter << sxx, sxy, sxz, sxy, syy, syz, sxz, syz, szz;
   int filled = 0;
   for (int k = 0; k < kCoverageCellCount; ++k) {
     if (cov.cell_counts[k] > 0)

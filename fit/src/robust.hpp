@@ -32,8 +32,8 @@ inline constexpr double kMadToSigma = 1.4826;
 // Robust scale floor (normalised units): noise-free synthetic data must not reject everything.
 inline constexpr double kMinRobustScale = 1e-9;
 // Stopping rules of the two stages (fractions of 1σ, see the header) and a safety net on steps.
-inline constexpr double kHuberSigmaTolerance = 0.3;
-inline constexpr double kTukeySigmaTolerance = 0.05;
+inline constexpr double kHuberSigmaTolerance = 1.0;
+inline constexpr double kTukeySigmaTolerance = 0.2;
 inline constexpr int kMaxRobustSteps = 30;
 
 enum class Loss { huber, tukey };
