@@ -10,3 +10,6 @@ target_link_libraries(magcal_fit PRIVATE Eigen3::Eigen)
 # GCC 12 reports a false -Wmaybe-uninitialized inside Eigen 3.4's SelfAdjointEigenSolver
 # (tridiagonalisation of fixed-size matrices); the warning is in Eigen, not in our code.
 target_compile_options(magcal_fit PRIVATE -Wno-maybe-uninitialized)
+# The engine never reads errno, so std::sqrt may be the single instruction instead of a test and
+# a libm call for negative arguments in every pass over the samples (IEEE results are unchanged).
+target_compile_options(magcal_fit PRIVATE -fno-math-errno)

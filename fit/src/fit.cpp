@@ -179,19 +179,31 @@ std::optional<FitError> validate_options(const FitRequest& req) {
 std::variant<Prepared, FitError> prepare(std::span<const Vec3> raw) {
   static constexpr const char* kAxis[3] = {"x", "y", "z"};
   const Vector3d x0 = to_eigen(raw[0]);
-  Vector3d sum = Vector3d::Zero();
-  Matrix3d sum2 = Matrix3d::Zero();
+  // Sums of d = x − x₀ and of the six distinct products d_j·d_k; |x|∞ for the identical test.
+  double s0 = 0, s1 = 0, s2 = 0, s00 = 0, s11 = 0, s22 = 0, s01 = 0, s02 = 0, s12 = 0;
   double magnitude = 0.0;
   for (std::size_t i = 0; i < raw.size(); ++i) {
-    for (int k = 0; k < 3; ++k)
-      if (!std::isfinite(raw[i][k]))
-        return FitError{FitErrorCode::non_finite,
-                        "sample " + std::to_string(i) + " has a non-finite " + kAxis[k], i};
-    const Vector3d d = to_eigen(raw[i]) - x0;
-    sum += d;
-    sum2.noalias() += d * d.transpose();
-    magnitude = std::max(magnitude, to_eigen(raw[i]).cwiseAbs().maxCoeff());
+    const Vec3& x = raw[i];
+    if (!(std::isfinite(x[0]) && std::isfinite(x[1]) && std::isfinite(x[2]))) {
+      const int k = !std::isfinite(x[0]) ? 0 : !std::isfinite(x[1]) ? 1 : 2;
+      return FitError{FitErrorCode::non_finite,
+                      "sample " + std::to_string(i) + " has a non-finite " + kAxis[k], i};
+    }
+    const double d0 = x[0] - x0[0], d1 = x[1] - x0[1], d2 = x[2] - x0[2];
+    s0 += d0;
+    s1 += d1;
+    s2 += d2;
+    s00 += d0 * d0;
+    s11 += d1 * d1;
+    s22 += d2 * d2;
+    s01 += d0 * d1;
+    s02 += d0 * d2;
+    s12 += d1 * d2;
+    magnitude = std::max({magnitude, std::fabs(x[0]), std::fabs(x[1]), std::fabs(x[2])});
   }
+  const Vector3d sum(s0, s1, s2);
+  Matrix3d sum2;
+  sum2 << s00, s01, s02, s01, s11, s12, s02, s12, s22;
   const double n = double(raw.size());
   const Vector3d mean_d = sum / n;
   const Matrix3d cov = sum2 / n - mean_d * mean_d.transpose();
@@ -291,7 +303,7 @@ bool residuals_on(const std::vector<Vector3d>& sub, const VecP<P>& t, std::vecto
 
 template <int P>
 void derive(ModelFit& f, const Prepared& prep, const VecP<P>& t, const NormalSums<P>& at_solution,
-            double extrapolation) {
+            const Eigen::SelfAdjointEigenSolver<MatP<P>>& je, double extrapolation) {
   f.m = soft_matrix<P>(t);
   f.b = t.template head<3>();
   f.used = at_solution.used;
@@ -317,7 +329,6 @@ void derive(ModelFit& f, const Prepared& prep, const VecP<P>& t, const NormalSum
   f.bic = n_all * std::log(std::max(f.rss / n, 1e-300)) + P * std::log(n_all);
 
   // Covariance σ̂²(JᵀJ)⁻¹ via eigen-decomposition (also gives the conditioning).
-  Eigen::SelfAdjointEigenSolver<MatP<P>> je(at_solution.jtj());
   const VecP<P> lam = je.eigenvalues();
   f.singular = !(lam[0] > kSingularRatio * lam[P - 1]);
   const VecP<P> inv = lam.cwiseMax(kSingularRatio * lam[P - 1]).cwiseInverse();
@@ -442,7 +453,7 @@ ModelFit polish_on(const Prepared& prep, Model model, VecP<P> t, double threshol
   }
   f.iterations = iterations;
   f.theta = t;
-  derive<P>(f, prep, t, nrm, extrapolation);
+  derive<P>(f, prep, t, nrm, solver.eigen(), extrapolation);
   return f;
 }
 

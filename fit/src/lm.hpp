@@ -56,6 +56,8 @@ class MinimumNormSolver {
     step = eig_.eigenvectors() * proj;
     return step.allFinite();
   }
+  // The decomposition itself (JᵀJ = V Λ Vᵀ), e.g. for the covariance at the solution.
+  const Eigen::SelfAdjointEigenSolver<MatP<P>>& eigen() const { return eig_; }
 
  private:
   Eigen::SelfAdjointEigenSolver<MatP<P>> eig_;
