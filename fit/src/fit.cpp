@@ -9,23 +9,28 @@
 //    exactly (b = c + s·b_y, F = s·F_y, A unchanged), which is what makes the fit unit-invariant.
 //    All samples identical, or collinear (second scatter eigenvalue ≈ 0) → FitError
 //    degenerate_samples: no ellipsoid passes through them.
-// 2. Subsample. The iterative work (algebraic start, Levenberg–Marquardt, IRLS) runs on a
+// 2. Subsample. The iterative work (algebraic start, robust stages, model choice) runs on a
 //    deterministic, time-stratified subsample of at most kSubsampleSize samples (sample
 //    ⌊k·N/n⌋ for k = 0..n−1: it keeps the trajectory's shape and any disturbed stretch in
 //    proportion). Everything reported (parameters, outliers, covariance, residual) is then
 //    computed on ALL N samples by full-data Gauss–Newton polish passes (step 5).
 // 3. Algebraic start: a linear least-squares quadric (sphere for `offset`; axis-aligned or
-//    general ellipsoid otherwise). If it is not an ellipsoid the sphere is the start.
-// 4. Geometric refinement: Levenberg–Marquardt on r = |M(y − b)| − 1, M = A/F (see solver.hpp),
-//    with real convergence tests (relative step, cost decrease, gradient; the iteration cap is a
-//    safety net). Robust mode then runs IRLS on the subsample: Huber (k = 1.345) to get out of the
-//    outliers' pull, then Tukey's biweight (c = 4.685), which gives weight 0 to gross outliers; the
-//    scale σ̂ is 1.4826·median|r| (MAD), re-estimated every round.
-// 5. Full-data polish: two Gauss–Newton passes over all N samples with hard rejection of samples
-//    whose |r| > kTukeyC·σ̂ (exactly the samples Tukey's loss gives zero weight). The second pass
-//    also lists the rejected samples (Calibration::outliers) and yields JᵀJ, RSS and the count
-//    used at the solution: covariance C = σ̂²(JᵀJ)⁻¹ with σ̂² = RSS/(n_used − p). Its last GN step
-//    is applied too; it is orders of magnitude below 1σ, so C holds at the reported parameters.
+//    general ellipsoid otherwise; algebraic.hpp). If it is not an ellipsoid the sphere is the
+//    start. Simpler models start from the richest model's solution when that one is identified.
+// 4. Geometric refinement (ellipsoid_model.hpp, lm.hpp) on r = |A(y − b)| − F_y with real
+//    convergence tests (relative step, cost decrease, gradient, or a step below a fraction of
+//    the parameters' own 1σ; iteration caps are safety nets). Robust mode (robust.hpp) minimises
+//    Σρ(r/σ̂): Huber (k = 1.345, on every other subsample point) to get out of the outliers'
+//    pull, then Tukey's biweight (c = 4.685), which gives weight 0 to gross outliers; σ̂ is
+//    1.4826·median|r| (MAD), re-estimated at every accepted step. Simpler models reuse the
+//    richest model's Tukey weights for one weighted LM.
+// 5. Polish (polish_on): Gauss–Newton passes with hard rejection of samples whose
+//    |r| > kTukeyC·σ̂ (exactly the samples Tukey's loss gives zero weight), on the subsample for
+//    model choice and on all N samples for the chosen model. The first pass sums JᵀJ; later
+//    passes keep it and sum only JᵀWr (the start is within ~1σ of the subsample, over which JᵀJ
+//    changes by ~10⁻³). Converged when a step is below kPolishSigmaFraction of 1σ (Mahalanobis
+//    length); that last step is applied and the pass's RSS holds at the solution. Covariance
+//    C = σ̂²(JᵀJ)⁻¹ with σ̂² = RSS/(n_used − p); the last pass lists the rejected samples.
 // 6. Derived quantities and their 1σ by first-order propagation of C:
 //      det A = 1 fixes the scale ambiguity of (A, F) (as MATLAB magcal does): A = M/det(M)^{1/3},
 //      F = s·det(M)^{−1/3} (the geometric mean of the radii); radii r_k = s/μ_k(M) = F/λ_k(A),
@@ -76,6 +81,10 @@ constexpr int kMaxPolishPasses = 6;
 // The last polish step must be below this fraction of the parameters' 1σ (Mahalanobis length)
 // for the fit to count as converged: 1 % of 1σ changes nothing a user could see.
 constexpr double kPolishSigmaFraction = 0.01;
+// Huber's stage is convex and only has to bring the fit into Tukey's basin (a few σ of the
+// answer), so it runs on every other subsample point when that still leaves this many (≈ 17 per
+// parameter of the full model); Tukey's stage then runs on all of them. Halves the Huber cost.
+constexpr std::size_t kMinHuberSamples = 150;
 // Simpler models fitted with the richest model's robust weights stop their weighted LM once a
 // step is below this fraction of their 1σ: the hard-rejection polish that follows finishes them.
 constexpr double kSharedWeightsSigmaTolerance = 0.05;
@@ -258,7 +267,7 @@ struct ModelFit {
   double field_std = 0.0;
   Matrix3d offset_cov = Matrix3d::Zero();
   double axis_ratio = 1.0;
-  // Solver state kept so a subsample fit can be polished on all N samples without a new IRLS.
+  // Solver state kept so a subsample fit can be polished on all N samples without new robust stages.
   Eigen::VectorXd theta;
   double threshold = std::numeric_limits<double>::infinity();
 };
@@ -352,6 +361,14 @@ void derive(ModelFit& f, const Prepared& prep, const VecP<P>& t, const NormalSum
   f.field_std = std::sqrt(std::max(0.0, gf.dot(cov * gf)));
 }
 
+std::vector<Vector3d> huber_points(const std::vector<Vector3d>& sub) {
+  if (sub.size() < 2 * kMinHuberSamples) return sub;
+  std::vector<Vector3d> half;
+  half.reserve((sub.size() + 1) / 2);
+  for (std::size_t i = 0; i < sub.size(); i += 2) half.push_back(sub[i]);
+  return half;
+}
+
 // What the richest model's subsample fit hands to the simpler models during model choice.
 //
 // Sample weights are a property of the data (which samples are disturbed), not of the model: the
@@ -390,7 +407,7 @@ VecP<P> fit_subsample(const Prepared& prep, bool robust, double& threshold, LmSt
     t = levenberg_marquardt<P>(
         sub.size(), t, point, [](std::size_t, double) { return 1.0; }, stats);
   } else {
-    robust_stage<P>(sub, t, Loss::huber, stats);
+    robust_stage<P>(huber_points(sub), t, Loss::huber, stats);
     threshold = kTukeyC *
                 robust_stage<P>(sub, t, Loss::tukey, stats, out ? &out->weights : nullptr);
   }
@@ -487,7 +504,7 @@ ModelFit solve_model(const Prepared& prep, Model model, bool robust, bool full_d
 }
 
 // The reported fit for large N: the subsample solution of `f`, polished on all N samples (the
-// IRLS need not run again: its solution is already within the subsample's 1σ of the answer).
+// robust stages need not run again: their solution is within the subsample's 1σ of the answer).
 ModelFit polish_on_all(const Prepared& prep, const ModelFit& f) {
   switch (f.model) {
     case Model::offset:

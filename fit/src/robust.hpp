@@ -32,6 +32,9 @@ inline constexpr double kMadToSigma = 1.4826;
 // Robust scale floor (normalised units): noise-free synthetic data must not reject everything.
 inline constexpr double kMinRobustScale = 1e-9;
 // Stopping rules of the two stages (fractions of 1σ, see the header) and a safety net on steps.
+// Huber: within 1σ of its own optimum is deep inside Tukey's basin (outliers sit ≥ 4.685 σ̂
+// away). Tukey: 0.2σ, because the hard-rejection polish converges from there in one pass; both
+// were tightened 3–4× before with no change in any accuracy test, only in time.
 inline constexpr double kHuberSigmaTolerance = 1.0;
 inline constexpr double kTukeySigmaTolerance = 0.2;
 inline constexpr int kMaxRobustSteps = 30;
