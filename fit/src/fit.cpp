@@ -371,13 +371,14 @@ std::vector<Vector3d> huber_points(const std::vector<Vector3d>& sub) {
 
 // What the richest model's subsample fit hands to the simpler models during model choice.
 //
-// Sample weights are a property of the data (which samples are disturbed), not of the model: the
-// richest model fits the clean samples at least as tightly as a simpler one, so its Tukey weights
-// mark the disturbed samples best. A simpler model takes them as fixed weights for one weighted
-// LM instead of running its own robust stages, and sets its rejection threshold from its own
-// robust residual scale. When the richest fit also identifies its model, its solution, projected
-// onto the simpler model (diagonal of M; or its mean for `offset`), is that LM's start: it is
-// much closer than the algebraic fit, so the LM needs a step or two.
+// When the richest fit identifies its model, its solution projected onto the simpler model
+// (diagonal of M; or its mean for `offset`) is a start within a small multiple of 1σ of the
+// simpler model's own answer (they differ by the soft iron the simpler model leaves out), so
+// that model goes straight to the hard-rejection polish, threshold from its own robust scale.
+// Otherwise (the richest fit is not identified: partial coverage) it starts from its algebraic
+// fit, and because sample weights are a property of the data (which samples are disturbed), not
+// of the model, it takes the richest model's Tukey weights as fixed weights for one weighted LM
+// instead of running its own robust stages.
 struct Handover {
   std::vector<double> weights;  // robust weights of every subsample point (empty: none)
   bool has_start = false;
@@ -398,9 +399,10 @@ VecP<P> fit_subsample(const Prepared& prep, bool robust, double& threshold, LmSt
   threshold = std::numeric_limits<double>::infinity();
   if (robust && in && in->weights.size() == sub.size()) {
     const std::vector<double>& w = in->weights;
-    t = levenberg_marquardt<P>(
-        sub.size(), t, point, [&](std::size_t i, double) { return w[i]; }, stats,
-        kSharedWeightsSigmaTolerance);
+    if (!in->has_start)  // from the projected richest solution the polish alone converges
+      t = levenberg_marquardt<P>(
+          sub.size(), t, point, [&](std::size_t i, double) { return w[i]; }, stats,
+          kSharedWeightsSigmaTolerance);
     std::vector<double> r, scratch;
     if (residuals_on<P>(sub, t, r)) threshold = kTukeyC * robust_scale(r, scratch);
   } else if (!robust) {
