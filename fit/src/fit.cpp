@@ -372,9 +372,10 @@ std::vector<Vector3d> huber_points(const std::vector<Vector3d>& sub) {
 // What the richest model's subsample fit hands to the simpler models during model choice.
 //
 // When the richest fit identifies its model, its solution projected onto the simpler model
-// (diagonal of M; or its mean for `offset`) is a start within a small multiple of 1σ of the
-// simpler model's own answer (they differ by the soft iron the simpler model leaves out), so
-// that model goes straight to the hard-rejection polish, threshold from its own robust scale.
+// (diagonal of M; or its mean for `offset`) is close to the simpler model's own answer (they
+// differ by the soft iron the simpler model leaves out, a few % of F for real sensors), so that
+// model goes straight to the hard-rejection Gauss–Newton polish, threshold from its own robust
+// scale at that start.
 // Otherwise (the richest fit is not identified: partial coverage) it starts from its algebraic
 // fit, and because sample weights are a property of the data (which samples are disturbed), not
 // of the model, it takes the richest model's Tukey weights as fixed weights for one weighted LM
