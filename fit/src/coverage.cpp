@@ -61,28 +61,31 @@ const SectorBoundaries kBoundaries;
 
 // atan2(y, x) in [0, 2π) to within 0.005 rad (octant reduction and a two-term atan): only a
 // first guess of the sector, which sector_of() then settles exactly. libm's atan2 was a fifth of
-// a whole fit's time at large N.
+// a whole fit's time at large N. Branch-free: the octant of a random direction is unpredictable,
+// and three mispredicted branches cost more than the arithmetic.
 double rough_angle(double x, double y) {
+  constexpr double kPi = std::numbers::pi;
   const double ax = std::fabs(x), ay = std::fabs(y);
   const double a = std::min(ax, ay) / std::max(ax, ay);
-  double phi = a * (0.25 * std::numbers::pi + 0.273 * (1.0 - a));  // atan(a), a ∈ [0, 1]
-  if (ay > ax) phi = 0.5 * std::numbers::pi - phi;
-  if (x < 0.0) phi = std::numbers::pi - phi;
-  if (y < 0.0) phi = 2.0 * std::numbers::pi - phi;
+  double phi = a * (0.25 * kPi + 0.273 * (1.0 - a));  // atan(a), a ∈ [0, 1]
+  phi += double(ay > ax) * (0.5 * kPi - 2.0 * phi);   // reflect about π/4
+  phi += double(x < 0.0) * (kPi - 2.0 * phi);         // about π/2
+  phi += double(y < 0.0) * (2.0 * kPi - 2.0 * phi);   // about π
   return phi;
 }
 
 // Sector k of n holds the directions from boundary k (inclusive) to boundary k + 1 (exclusive),
 // counter-clockwise; a sector is narrower than π (n ≥ 3), so "counter-clockwise of" is the sign
-// of a 2-D cross product.
+// of a 2-D cross product. The guess is off by at most one sector; corrected without branches.
 int sector_of(std::size_t ring, double x, double y) {
   const auto& b = kBoundaries.ring[ring];
   const int n = kRingCells[ring];
   int k = static_cast<int>(rough_angle(x, y) * (n / (2.0 * std::numbers::pi)));
   k = std::clamp(k, 0, n - 1);
-  const auto ccw_of = [&](int j) { return b[j][0] * y - b[j][1] * x >= 0.0; };
-  if (!ccw_of(k)) k = (k + n - 1) % n;       // guess one sector too far
-  else if (ccw_of(k + 1)) k = (k + 1) % n;   // guess one sector short
+  const auto ccw_of = [&](int j) { return int(b[j][0] * y - b[j][1] * x >= 0.0); };
+  k += ccw_of(k + 1) - (1 - ccw_of(k));  // one sector short: +1; one too far: −1
+  k += n & -int(k < 0);
+  k -= n & -int(k >= n);
   return k;
 }
 
@@ -104,9 +107,7 @@ constexpr std::array<int, kRingCells.size()> first_cells() {
   return first;
 }
 
-}  // namespace
-
-int coverage_cell_index(const Vec3& direction) {
+inline int cell_of(const Vec3& direction) {
   static constexpr auto kRingOf = ring_of_cell();
   static constexpr auto kFirstCell = first_cells();
   const double norm = std::sqrt(direction[0] * direction[0] + direction[1] * direction[1] +
@@ -117,6 +118,15 @@ int coverage_cell_index(const Vec3& direction) {
   const std::size_t ring = kRingOf[j];
   if (direction[0] == 0.0 && direction[1] == 0.0) return kFirstCell[ring];  // a pole: φ = 0
   return kFirstCell[ring] + sector_of(ring, direction[0], direction[1]);
+}
+
+}  // namespace
+
+int coverage_cell_index(const Vec3& direction) { return cell_of(direction); }
+
+void coverage_cell_indices(std::span<const Vec3> directions, std::span<int> cells) {
+  const std::size_t n = std::min(directions.size(), cells.size());
+  for (std::size_t i = 0; i < n; ++i) cells[i] = cell_of(directions[i]);
 }
 
 }  // namespace magcal

@@ -48,6 +48,7 @@
 //    short-circuited, so a client learns everything wrong at once.
 #include <Eigen/Dense>
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <limits>
@@ -647,6 +648,18 @@ Coverage compute_coverage(const Prepared& prep, const ModelFit& f) {
   const Matrix3d a = f.m * prep.inv_scale;
   const Vector3d x0 = prep.centre + prep.scale * f.b;
   double sxx = 0, syy = 0, szz = 0, sxy = 0, sxz = 0, syz = 0;  // Σ dir·dirᵀ
+  // Directions are binned a block at a time (coverage_cell_indices: one tight loop).
+  constexpr std::size_t kBlock = 256;
+  std::array<Vec3, kBlock> block;
+  std::array<int, kBlock> cells;
+  std::size_t filled_in_block = 0;
+  const auto bin_block = [&] {
+    coverage_cell_indices(std::span<const Vec3>(block.data(), filled_in_block),
+                          std::span<int>(cells.data(), filled_in_block));
+    for (std::size_t k = 0; k < filled_in_block; ++k)
+      if (cells[k] >= 0) ++cov.cell_counts[cells[k]];
+    filled_in_block = 0;
+  };
   std::size_t next = 0, n = 0;
   for (std::size_t i = 0; i < prep.raw.size(); ++i) {
     if (next < f.outliers.size() && f.outliers[next] == i) {
@@ -668,9 +681,10 @@ Coverage compute_coverage(const Prepared& prep, const ModelFit& f) {
     sxz += u[0] * u[2] * inv;
     syz += u[1] * u[2] * inv;
     ++n;
-    const int cell = coverage_cell_index(u);
-    if (cell >= 0) ++cov.cell_counts[cell];
+    block[filled_in_block++] = u;
+    if (filled_in_block == kBlock) bin_block();
   }
+  bin_block();
   Matrix3d scatter;
   scatter << sxx, sxy, sxz, sxy, syy, syz, sxz, syz, szz;
   int filled = 0;

@@ -12,7 +12,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <numbers>
 #include <numeric>
+#include <random>
 
 #include "magcal/fit.hpp"
 #include "magcal/sim.hpp"
@@ -166,6 +168,33 @@ TEST(CoverageMap, CellsAreStableAndEqualArea) {
   const double expected = 1000.0, sd = std::sqrt(100000 * 0.01 * 0.99);
   for (int k = 0; k < kCoverageCellCount; ++k)
     EXPECT_NEAR(count[k], expected, kSigmas * sd) << "cell " << k;
+}
+
+// The cell index avoids atan2 (a fast octant guess settled by exact cross products). It must be
+// the textbook definition: ring by z between 1 − 2C/100 boundaries, sector ⌊φ·n/2π⌋ with
+// φ = atan2(y, x) ∈ [0, 2π). Directions within 1e-9 rad of a boundary may go either way (the two
+// computations round differently there); none of 200,000 random ones may disagree otherwise.
+TEST(CoverageMap, CellIndexIsTheTextbookDefinition) {
+  constexpr int kRings[9] = {3, 9, 14, 16, 16, 16, 14, 9, 3};
+  std::mt19937_64 rng(7);
+  std::normal_distribution<double> normal;
+  int disagreements = 0;
+  for (int trial = 0; trial < 200000; ++trial) {
+    const Vec3 u = {normal(rng), normal(rng), normal(rng)};
+    const double len = std::sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2]);
+    const double z = u[2] / len;
+    int ring = 0, first = 0;
+    while (ring < 8 && z < 1.0 - 2.0 * (first + kRings[ring]) / 100.0) first += kRings[ring++];
+    double phi = std::atan2(u[1], u[0]);
+    if (phi < 0) phi += 2 * std::numbers::pi;
+    const double position = phi / (2 * std::numbers::pi) * kRings[ring];
+    const int sector = std::min(int(position), kRings[ring] - 1);
+    const double to_edge = std::min(position - std::floor(position), std::ceil(position) - position);
+    const bool near_edge = to_edge * 2 * std::numbers::pi / kRings[ring] < 1e-9 ||
+                           std::fabs(z - (1.0 - 2.0 * first / 100.0)) < 1e-12;
+    if (coverage_cell_index(u) != first + sector && !near_edge) ++disagreements;
+  }
+  EXPECT_EQ(disagreements, 0);
 }
 
 // ------------------------------------------------------------------ accuracy ----------------

@@ -158,6 +158,9 @@ inline constexpr int kCoverageCellCount = 100;
 std::vector<Vec3> coverage_cell_centres();
 // Cell of a direction (need not be unit length); −1 for the zero vector or non-finite input.
 int coverage_cell_index(const Vec3& direction);
+// The same for many directions at once (cells[i] for directions[i]; sizes must match): one tight
+// loop the processor can overlap, for the coverage pass over every sample of a fit.
+void coverage_cell_indices(std::span<const Vec3> directions, std::span<int> cells);
 
 // Applies a calibration: out = A·(raw − b). Fast path for streams of millions of rows.
 Vec3 apply(const Calibration& calibration, const Vec3& raw);
