@@ -8,7 +8,7 @@
 //                    still the path of any body the fast reader hands back.
 //   BM_ParseSample   parse_sample_body as the routes call it (fast reader; exact path on refusal).
 //
-// Bodies: the same generator as bench/load (bench_load's upload_body): a full-sphere recording,
+// Bodies: magcal/bench/upload_body.hpp, the generator bench_load sends too: a full-sphere recording,
 // offset (12, −25, 8) µT, gains 1.06/0.94/1.01, |h| = 50 µT, σ = 0.4 µT, rendered by nlohmann
 // dump() (shortest round-trip doubles, ~17 significant digits): ~58 KB per 1,000 samples.
 // Time is per body (µs); bytes_per_second counts body bytes. Run:
@@ -20,27 +20,14 @@
 #include <string>
 
 #include "magcal/api/requests.hpp"
+#include "magcal/bench/upload_body.hpp"
 
 namespace {
 
 using magcal::api::Problem;
 using magcal::api::SampleInput;
 
-std::string upload_body(int samples, unsigned seed) {
-  std::mt19937_64 rng(seed);
-  std::normal_distribution<double> gauss(0.0, 1.0);
-  nlohmann::json arr = nlohmann::json::array();
-  for (int i = 0; i < samples; ++i) {
-    double x = gauss(rng), y = gauss(rng), z = gauss(rng);
-    const double n = std::sqrt(x * x + y * y + z * z);
-    x = 50.0 * x / n;
-    y = 50.0 * y / n;
-    z = 50.0 * z / n;
-    arr.push_back({1.06 * x + 12.0 + 0.4 * gauss(rng), 0.94 * y - 25.0 + 0.4 * gauss(rng),
-                   1.01 * z + 8.0 + 0.4 * gauss(rng)});
-  }
-  return nlohmann::json{{"unit", "uT"}, {"samples", arr}}.dump();
-}
+using magcal::bench::upload_body;
 
 template <typename Parse>
 void run(benchmark::State& state, Parse parse) {
