@@ -15,6 +15,7 @@
 #include "magcal/api/http_server.hpp"
 
 #include <httplib.h>
+#include <sys/socket.h>
 #include <unistd.h>
 
 #include <chrono>
@@ -102,6 +103,13 @@ class ElasticPool final : public httplib::TaskQueue {
   std::size_t idle_ = 0;
   bool stopping_ = false;
 };
+
+// Accept-queue length asked for once httplib has bound. cpp-httplib 0.11.4 listens with a
+// hard-coded backlog of 5: when a suit's dozen clients (or a load test's 32) connect at once,
+// the SYNs past the queue are dropped and each of those clients waits for its TCP retransmission
+// (1 s, then 3 s) before its first request. SOMAXCONN (4096 on Linux ≥ 5.4) is then capped by
+// net.core.somaxconn.
+constexpr int kListenBacklog = SOMAXCONN;
 
 // Longest X-Request-ID honoured; longer (or odd characters) → a generated id instead, so log
 // lines and headers never carry client junk.
@@ -195,8 +203,12 @@ struct HttpServer::Impl {
   Metrics& metrics;
   HttpOptions options;
   httplib::Server server;
+  // The listening socket httplib created last (its socket-options hook sees every socket it
+  // makes for bind; the one that bound is the last). Only read after a successful bind.
+  int listen_fd = -1;
 
   void configure();
+  void raise_backlog() const;
   httplib::Server::HandlerResponse pre_routing(const httplib::Request& req, httplib::Response& res);
   void dispatch(const httplib::Request& req, httplib::Response& res);
   void serve_static(const httplib::Request& req, httplib::Response& res);
@@ -218,6 +230,10 @@ void HttpServer::Impl::configure() {
   // Headers and body go out in separate writes: without TCP_NODELAY, Nagle + delayed ACK add
   // ~40 ms to every keep-alive response.
   server.set_tcp_nodelay(true);
+  server.set_socket_options([this](socket_t sock) {
+    httplib::default_socket_options(sock);
+    listen_fd = sock;
+  });
 
   server.set_pre_routing_handler(
       [this](const httplib::Request& req, httplib::Response& res) { return pre_routing(req, res); });
@@ -440,6 +456,12 @@ void HttpServer::Impl::log(const httplib::Request& req, const httplib::Response&
   g_context.active = false;
 }
 
+// Linux lets listen() on a listening socket change its backlog. If it fails the socket keeps
+// httplib's backlog of 5: slower bursts of connections, nothing wrong.
+void HttpServer::Impl::raise_backlog() const {
+  if (listen_fd >= 0) (void)::listen(listen_fd, kListenBacklog);
+}
+
 HttpServer::HttpServer(Service& service, Metrics& metrics, HttpOptions options)
     : impl_(std::make_unique<Impl>(service, metrics, std::move(options))) {
   impl_->configure();
@@ -454,12 +476,14 @@ std::optional<int> HttpServer::bind(const std::string& host, int port, std::stri
       *error = "cannot bind " + host + " on any port";
       return std::nullopt;
     }
+    impl_->raise_backlog();
     return bound;
   }
   if (!impl_->server.bind_to_port(host, port)) {
     *error = "cannot bind " + host + ":" + std::to_string(port) + " (in use, or not a local address)";
     return std::nullopt;
   }
+  impl_->raise_backlog();
   return port;
 }
 

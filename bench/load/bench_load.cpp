@@ -162,6 +162,10 @@ PhaseResult run_phase(const std::string& name, const Config& cfg, const Target& 
     workers.emplace_back([&, w] {
       httplib::Client client(target.host, target.port);
       client.set_keep_alive(true);
+      // As curl, urllib3 and Go's net/http do. httplib writes the headers and the body
+      // separately; with Nagle on, the body (one loopback segment) waits for the ACK of the
+      // headers, which the server delays by ~40 ms: every upload would take ≥ 40 ms.
+      client.set_tcp_nodelay(true);
       client.set_read_timeout(30, 0);
       client.set_write_timeout(30, 0);
       auto& lat = latencies[static_cast<std::size_t>(w)];
@@ -258,6 +262,7 @@ int main(int argc, char** argv) {
   if (!do_upload && do_fetch) {
     // Fetch only: make sure every device has a calibration.
     httplib::Client c(target.host, target.port);
+    c.set_tcp_nodelay(true);
     for (int d = 0; d < cfg.devices; ++d)
       c.Post("/v1/devices/" + device(d) + "/batches", bodies[static_cast<std::size_t>(d % kDistinctBodies)],
              "application/json");

@@ -69,6 +69,9 @@ std::unique_ptr<HttpClient> HttpClient::create(const ServerConfig& config, std::
     return nullptr;
   }
   impl->prefix = parsed->prefix;
+  // httplib writes the headers and the body separately: with Nagle on, a batch body waits for
+  // the ACK of the headers, which the server delays by ~40 ms (curl sets TCP_NODELAY too).
+  impl->client.set_tcp_nodelay(true);
   const auto whole = static_cast<time_t>(config.timeout_s);
   const auto micros = static_cast<time_t>((config.timeout_s - static_cast<double>(whole)) * 1e6);
   impl->client.set_connection_timeout(whole, micros);

@@ -7,13 +7,22 @@
 // threads: 1.3k inserts/s with auto-checkpoints vs 3.6k/s with none.
 //
 // So the writer connection gets a WAL hook instead: after each commit it reports the WAL size
-// here, and when the WAL holds kCheckpointFrames frames this thread runs a PASSIVE checkpoint on
+// here, and every CheckpointPolicy::background_frames of WAL growth this thread runs a PASSIVE checkpoint on
 // its own connection (synchronous=FULL, so the database file is fsynced). A PASSIVE checkpoint
 // takes no lock the writer needs: the writer keeps appending to the WAL meanwhile.
 //
-// If checkpoints cannot keep up (a WAL that passes kWriterCheckpointFrames), the writer hook
-// checkpoints inline, as SQLite would have; that also lets the WAL restart from its beginning,
-// bounding its size.
+// A PASSIVE checkpoint copies frames but never restarts the WAL: the WAL only starts again from
+// its beginning when a write transaction begins while every frame is already copied back. Under
+// continuous uploads that moment never comes by itself, so once the WAL is long
+// (CheckpointPolicy::writer_frames) the writer takes part:
+//   - the background thread chases (a pass after every commit) so that few frames are left;
+//   - the writer's hook checkpoints inline as soon as at most inline_max_backlog frames are left
+//     to copy: a short copy and fsync on the writer, and the next transaction restarts the WAL;
+//   - at hard_cap_frames it checkpoints inline whatever is left (readers that pin old snapshots,
+//     or a disk slower than the uploads): the WAL never grows past that.
+// Before, the writer checkpointed inline at 16,384 frames whatever was left (up to 16 MiB and
+// a database fsync): upload p99 at 32 connections was ~110 ms against a p50 of ~25 ms; with the
+// chase it is ~40 ms (bench_load, bench/README.md).
 #pragma once
 
 #include <atomic>
@@ -27,17 +36,23 @@
 
 namespace magcal::storage::detail {
 
-// 4,096 frames of 4 KiB pages = 16 MiB of WAL (~600 uploads of 1,000 samples) between
-// checkpoints: pages rewritten by many transactions (index and table leaves) are copied once
-// per checkpoint rather than once per 1,000 frames as with SQLite's default.
-inline constexpr int kCheckpointFrames = 4096;
-// Backstop: 64 MiB of WAL means the background checkpoint is falling behind; the writer then
-// checkpoints inline (bounding the WAL and read cost of a long WAL).
-inline constexpr int kWriterCheckpointFrames = 16384;
+// WAL lengths (in frames) at which each step above starts; all follow from the background
+// interval (OpenOptions::wal_checkpoint_frames, 4,096 frames = 16 MiB by default, and why) so
+// tests can shrink them together.
+struct CheckpointPolicy {
+  int background_frames;   // WAL growth that wakes the background checkpoint
+  int writer_frames;       // WAL length from which the writer helps the WAL restart (4×: 64 MiB)
+  int inline_max_backlog;  // frames left to copy that the writer checkpoints inline (1/8: 2 MiB,
+                           // a few ms of copy and fsync on the writer)
+  int hard_cap_frames;     // WAL length at which the writer checkpoints inline regardless (16×:
+                           // 256 MiB — also what a reader may have to search in the WAL index)
+
+  static CheckpointPolicy every(int background_frames);
+};
 
 class Checkpointer {
  public:
-  Checkpointer(std::string path, int busy_timeout_ms);
+  Checkpointer(std::string path, int busy_timeout_ms, CheckpointPolicy policy);
   ~Checkpointer();
   Checkpointer(const Checkpointer&) = delete;
   Checkpointer& operator=(const Checkpointer&) = delete;
@@ -50,16 +65,25 @@ class Checkpointer {
 
  private:
   static int on_commit(void* self, sqlite3* db, const char* schema, int wal_frames);
+  // Writer thread (the hook): whether this commit should checkpoint inline.
+  bool should_checkpoint_inline(int wal_frames);
   void request(int wal_frames);
   void run();
   void checkpoint_once();
 
   const std::string path_;
   const int busy_timeout_ms_;
+  const CheckpointPolicy policy_;
   // WAL size (frames) at the last request; touched only by the writer thread (in the hook).
   // Under steady load the WAL does not restart while a checkpoint runs, so without this every
   // commit past the threshold would ask for another (tiny, fsyncing) checkpoint.
   int requested_at_frames_ = 0;
+  // Writer thread only: WAL length at the previous commit, and how often it restarted (seen as
+  // a shorter WAL), so that a background result about an older WAL is not believed.
+  int last_wal_frames_ = 0;
+  std::atomic<uint32_t> wal_generation_{0};
+  // Last background result: (WAL generation when the pass began) << 32 | frames copied back.
+  std::atomic<uint64_t> backfilled_{0};
   std::unique_ptr<Connection> connection_;  // only touched by the thread
   std::mutex mutex_;
   std::condition_variable wake_;

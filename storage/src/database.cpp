@@ -321,6 +321,7 @@ Result<std::unique_ptr<Database>> Database::open(const OpenOptions& options) {
   if (!status.ok()) return failure<std::unique_ptr<Database>>(status);
   impl->writer = std::make_unique<detail::Writer>(options.path, folder, options.busy_timeout_ms,
                                                   options.max_group_commit,
+                                                  detail::CheckpointPolicy::every(options.wal_checkpoint_frames),
                                                   std::move(*writer.value));
   return success(std::unique_ptr<Database>(new Database(std::move(impl))));
 }

@@ -22,13 +22,13 @@ Status unwritable(const std::string& what, const std::string& path, int error_nu
 }  // namespace
 
 Writer::Writer(std::string path, std::string folder, int busy_timeout_ms, int max_group_commit,
-               std::unique_ptr<Connection> connection)
+               CheckpointPolicy checkpoints, std::unique_ptr<Connection> connection)
     : path_(std::move(path)),
       folder_(std::move(folder)),
       busy_timeout_ms_(busy_timeout_ms),
       max_group_commit_(static_cast<size_t>(std::max(1, max_group_commit))),
       connection_(std::move(connection)),
-      checkpointer_(path_, busy_timeout_ms) {
+      checkpointer_(path_, busy_timeout_ms, checkpoints) {
   checkpointer_.attach(*connection_);
   thread_ = std::thread([this] { run(); });
 }

@@ -42,7 +42,7 @@ class Writer {
 
   // Takes over `connection` (already checked and migrated) and starts the writer thread.
   Writer(std::string path, std::string folder, int busy_timeout_ms, int max_group_commit,
-         std::unique_ptr<Connection> connection);
+         CheckpointPolicy checkpoints, std::unique_ptr<Connection> connection);
   ~Writer();
   Writer(const Writer&) = delete;
   Writer& operator=(const Writer&) = delete;

@@ -74,6 +74,44 @@ TEST_F(ConcurrencyTest, AFailingRequestInAGroupFailsAlone) {
   EXPECT_TRUE(db->verify().ok());
 }
 
+// Continuous writes never leave the WAL fully copied back by themselves, so it only restarts
+// because the writer takes part (storage/src/checkpointer.hpp). Thresholds shrunk to 64 frames
+// (writer helps from 256, hard cap 1,024) and ~10,000 frames written: without the restart the WAL
+// file would hold them all.
+TEST_F(ConcurrencyTest, ContinuousWritesKeepTheWalBounded) {
+  constexpr int kBackgroundFrames = 64;
+  constexpr int kHardCapFrames = 16 * kBackgroundFrames;
+  constexpr int kWriters = 8;
+  constexpr int kBatchesPerWriter = 160;     // 1,000 samples: 24 KB, ~7 frames per batch
+  constexpr std::uintmax_t kFrameBytes = 4096 + 24;  // page + WAL frame header
+  constexpr std::uintmax_t kWalHeaderBytes = 32;
+  OpenOptions options;
+  options.wal_checkpoint_frames = kBackgroundFrames;
+  auto db = open_db(options);
+  ASSERT_TRUE(db);
+  std::atomic<int> stored{0};
+  std::vector<std::thread> threads;
+  for (int t = 0; t < kWriters; ++t) {
+    threads.emplace_back([&, t] {
+      for (int i = 0; i < kBatchesPerWriter; ++i) {
+        if (db->insert_batch(make_batch("wal-" + std::to_string(t), i + 1, 1000), make_calibration(true)).ok())
+          ++stored;
+      }
+    });
+  }
+  for (std::thread& thread : threads) thread.join();
+  ASSERT_EQ(stored.load(), kWriters * kBatchesPerWriter);
+  const std::uintmax_t database_bytes = std::filesystem::file_size(db_path());
+  const std::uintmax_t wal_frames = (std::filesystem::file_size(db_path() + "-wal") - kWalHeaderBytes) / kFrameBytes;
+  // The data really went through the WAL many times over ...
+  ASSERT_GT(database_bytes / 4096, static_cast<std::uintmax_t>(4 * kHardCapFrames));
+  // ... yet the file never grew past the hard cap plus the last group's transaction (at most
+  // max_group_commit batches of ~8 frames).
+  EXPECT_LE(wal_frames, static_cast<std::uintmax_t>(kHardCapFrames + 64 * 8)) << "WAL of " << wal_frames << " frames";
+  EXPECT_GT(db->stats().checkpoints, 0u);
+  EXPECT_TRUE(db->verify().ok());
+}
+
 TEST_F(ConcurrencyTest, ReopenKeepsEverything) {
   std::vector<int64_t> ids;
   {

@@ -60,6 +60,12 @@ struct OpenOptions {
   int busy_timeout_ms = 5000;
   int reader_connections = 4;       // pool of read-only connections
   int max_group_commit = 64;        // most requests one transaction may carry
+  // WAL growth (4 KiB frames) between background checkpoints; the writer's own checkpoint
+  // thresholds are multiples of it (see storage/src/checkpointer.hpp). 4,096 frames = 16 MiB
+  // (~600 uploads of 1,000 samples): pages rewritten by many transactions (index and table
+  // leaves) are copied back once per checkpoint, not once per 1,000 frames (SQLite's default).
+  // Tests shrink it to exercise the WAL restart without writing hundreds of MiB.
+  int wal_checkpoint_frames = 4096;
 };
 
 using Sample = std::array<double, 3>;

@@ -355,6 +355,9 @@ std::string TestServer::base_url() const { return "http://" + host_ + ":" + std:
 std::unique_ptr<httplib::Client> TestServer::make_client() const {
   auto client = std::make_unique<httplib::Client>(host_, port_);
   client->set_keep_alive(true);
+  // Like curl and real capture clients: without it every request with a body waits ~40 ms
+  // (Nagle holds the body until the server's delayed ACK of the headers).
+  client->set_tcp_nodelay(true);
   client->set_connection_timeout(kClientTimeoutSeconds, 0);
   client->set_read_timeout(kClientTimeoutSeconds, 0);
   client->set_write_timeout(kClientTimeoutSeconds, 0);
