@@ -29,7 +29,8 @@
 //    model choice and on all N samples for the chosen model. The first pass sums JᵀJ; later
 //    passes keep it and sum only JᵀWr (the start is within ~1σ of the subsample, over which JᵀJ
 //    changes by ~10⁻³). Converged when a step is below kPolishSigmaFraction of 1σ (Mahalanobis
-//    length); that last step is applied and the pass's RSS holds at the solution. Covariance
+//    length; a subsample polish that only serves model choice stops once its BIC is right to
+//    kChoiceBicTolerance); that last step is applied and the pass's RSS holds at the solution. Covariance
 //    C = σ̂²(JᵀJ)⁻¹ with σ̂² = RSS/(n_used − p); the last pass lists the rejected samples.
 // 6. Derived quantities and their 1σ by first-order propagation of C:
 //      det A = 1 fixes the scale ambiguity of (A, F) (as MATLAB magcal does): A = M/det(M)^{1/3},
@@ -82,6 +83,12 @@ constexpr int kMaxPolishPasses = 6;
 // The last polish step must be below this fraction of the parameters' 1σ (Mahalanobis length)
 // for the fit to count as converged: 1 % of 1σ changes nothing a user could see.
 constexpr double kPolishSigmaFraction = 0.01;
+// A subsample polish only serves model choice (the chosen model is polished again on all N), so
+// it stops once its BIC is right to this much — a hundredth of kBicMargin. Stopping before a
+// step of Mahalanobis length L leaves RSS/σ̂² high by ≈ L², i.e. the BIC extrapolated by N/n by
+// ≈ L²·N/n: the tolerance on L is √(kChoiceBicTolerance·n/N), never below kPolishSigmaFraction
+// (≈ 0.13 at N = 3,000, 0.04 at 30,000, 0.01 from 500,000 on).
+constexpr double kChoiceBicTolerance = 0.1;
 // Huber's stage is convex and only has to bring the fit into Tukey's basin (a few σ of the
 // answer), so it runs on every other subsample point when that still leaves this many (≈ 17 per
 // parameter of the full model); Tukey's stage then runs on all of them. Halves the Huber cost.
@@ -424,7 +431,7 @@ VecP<P> fit_subsample(const Prepared& prep, bool robust, double& threshold, LmSt
 // what model choice uses for large N so that only the chosen model ever touches all N samples.
 template <int P, class PointOf>
 ModelFit polish_on(const Prepared& prep, Model model, VecP<P> t, double threshold, int iterations,
-                   std::size_t n, PointOf point, double extrapolation) {
+                   std::size_t n, PointOf point, double extrapolation, double sigma_fraction) {
   ModelFit f;
   f.model = model;
   f.p = P;
@@ -453,9 +460,9 @@ ModelFit polish_on(const Prepared& prep, Model model, VecP<P> t, double threshol
     VecP<P> step;
     if (!solver.solve(nrm.jtr(), step)) break;
     // Converged when the step is negligible against the parameters' own 1σ: its Mahalanobis
-    // length sqrt(δᵀJᵀJδ/σ̂²) ≤ kPolishSigmaFraction. Then this pass's RSS holds at the solution
+    // length sqrt(δᵀJᵀJδ/σ̂²) ≤ sigma_fraction. Then this pass's RSS holds at the solution
     // and the tiny step is applied without another pass.
-    if (mahalanobis_length<P>(nrm, step) <= kPolishSigmaFraction) {
+    if (mahalanobis_length<P>(nrm, step) <= sigma_fraction) {
       t += step;
       f.converged = true;
       break;
@@ -490,12 +497,16 @@ ModelFit polish_model(const Prepared& prep, Model model, VecP<P> t, double thres
       y[1] = (x[1] - c[1]) * k;
       y[2] = (x[2] - c[2]) * k;
     };
-    return polish_on<P>(prep, model, t, threshold, iterations, prep.raw.size(), point, 1.0);
+    return polish_on<P>(prep, model, t, threshold, iterations, prep.raw.size(), point, 1.0,
+                        kPolishSigmaFraction);
   }
   const auto& sub = prep.sub;
   const auto point = points_of(sub);
-  return polish_on<P>(prep, model, t, threshold, iterations, sub.size(), point,
-                      double(prep.raw.size()) / double(sub.size()));
+  const double extrapolation = double(prep.raw.size()) / double(sub.size());
+  const double choice_fraction =
+      std::max(kPolishSigmaFraction, std::sqrt(kChoiceBicTolerance / extrapolation));
+  return polish_on<P>(prep, model, t, threshold, iterations, sub.size(), point, extrapolation,
+                      choice_fraction);
 }
 
 template <int P>
