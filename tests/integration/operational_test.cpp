@@ -1,5 +1,15 @@
 // operational_test.cpp — /healthz, /readyz, /metrics, X-Request-ID, the JSON access log, the
 // stdout/flag contract. Against the real magcald (see integration_support.hpp).
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <poll.h>
+#include <signal.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <chrono>
+#include <cstring>
 #include <map>
 #include <set>
 #include <thread>
@@ -184,6 +194,44 @@ TEST_F(Operational, PrintsExactlyOneListeningLineWithTheRealPort) {
   const std::string want = "listening on http://127.0.0.1:" + std::to_string(server_->port()) + "\n";
   EXPECT_NE(out.find(want), std::string::npos) << out;
   EXPECT_EQ(out.find("listening on"), out.rfind("listening on")) << out;
+}
+
+// A suit's clients connect at once. cpp-httplib listens with a backlog of 5; magcald raises it
+// (http_server.cpp). With the server stopped (SIGSTOP: nothing is accepted), the kernel still
+// completes as many handshakes as the backlog holds; past it SYNs are dropped and those clients
+// wait 1 s for a retransmission. So all 32 connects must complete within 0.5 s while stopped.
+TEST_F(Operational, ThirtyTwoSimultaneousConnectsAllCompleteWhileTheServerAcceptsNothing) {
+  constexpr int kClients = 32;
+  constexpr int kWaitMs = 500;  // loopback handshakes take microseconds; a retransmit takes 1 s
+  ASSERT_EQ(::kill(server_->pid(), SIGSTOP), 0);
+  std::vector<int> fds;
+  sockaddr_in addr{};
+  addr.sin_family = AF_INET;
+  addr.sin_port = htons(static_cast<uint16_t>(server_->port()));
+  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  for (int i = 0; i < kClients; ++i) {
+    const int fd = ::socket(AF_INET, SOCK_STREAM | SOCK_NONBLOCK, 0);
+    ASSERT_GE(fd, 0);
+    fds.push_back(fd);
+    const int rc = ::connect(fd, reinterpret_cast<const sockaddr*>(&addr), sizeof addr);
+    ASSERT_TRUE(rc == 0 || errno == EINPROGRESS) << std::strerror(errno);
+  }
+  int connected = 0;
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::milliseconds(kWaitMs);
+  for (int fd : fds) {
+    const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now());
+    pollfd p{fd, POLLOUT, 0};
+    int error = 0;
+    socklen_t len = sizeof error;
+    if (::poll(&p, 1, static_cast<int>(std::max<long>(0, left.count()))) == 1 &&
+        ::getsockopt(fd, SOL_SOCKET, SO_ERROR, &error, &len) == 0 && error == 0)
+      ++connected;
+  }
+  ASSERT_EQ(::kill(server_->pid(), SIGCONT), 0);
+  for (int fd : fds) ::close(fd);
+  EXPECT_EQ(connected, kClients) << "connections beyond the listen backlog wait for a SYN retransmission";
+  auto r = http().Get("/healthz");  // and the server carries on
+  EXPECT_TRUE(r && r->status == 200) << describe(r);
 }
 
 // The database path from the environment and the folder created when missing (issue 3 §1).
