@@ -21,8 +21,9 @@
 //   - at hard_cap_frames it checkpoints inline whatever is left (readers that pin old snapshots,
 //     or a disk slower than the uploads): the WAL never grows past that.
 // Before, the writer checkpointed inline at 16,384 frames whatever was left (up to 16 MiB and
-// a database fsync): upload p99 at 32 connections was ~110 ms against a p50 of ~25 ms; with the
-// chase it is ~40 ms (bench_load, bench/README.md).
+// a database fsync): closed-loop upload p99 at 32 connections was ≈ 110 ms against a p50 of
+// ≈ 25 ms; with the chase it is ≈ 85 ms, and ≈ 40 ms with no writer checkpoint at all (an
+// unbounded WAL) — the remaining tail is these checkpoints' fsyncs (bench_load, bench/README.md).
 #pragma once
 
 #include <atomic>
