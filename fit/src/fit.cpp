@@ -40,7 +40,9 @@
 //    a model is *identified* when its fit is an ellipsoid with a non-singular JᵀJ, plausible axis
 //    ratio, and 1σ of offset and radii below kMaxOffsetStdFraction / kMaxRadiusStdFraction of F.
 //    Among identified models a richer one replaces a simpler one only when BIC drops by more
-//    than kBicMargin. If a richer, unidentified model still fits much better (BIC and an rms misfit
+//    than kBicMargin. When the full model is identified, a simpler model whose BIC the full fit's
+//    Wald statistic already puts more than kWaldSkipMargin behind is not fitted (real soft iron);
+//    an explicit request the samples identify fits no simpler model at all. If a richer, unidentified model still fits much better (BIC and an rms misfit
 //    above kMaxMisfitFraction of F), the chosen model is biased by soft iron the trajectory cannot
 //    pin down: refused as insufficient_coverage rather than accepted wrong.
 // 8. Coverage on the calibrated directions of the samples used (100 equal-area cells, see
@@ -54,6 +56,7 @@
 #include <cstdio>
 #include <limits>
 #include <numeric>
+#include <optional>
 #include <string>
 
 #include "magcal/fit.hpp"
@@ -136,6 +139,14 @@ constexpr double kMaxRadiusStdFraction = 0.01;
 // BIC difference that counts as strong evidence for the richer model (Kass & Raftery: > 10 is
 // "very strong").
 constexpr double kBicMargin = 10.0;
+// `auto` with an identified richest (full) model: a simpler model is not fitted at all when its
+// BIC, predicted from the full fit alone, trails by more than this. The prediction is the Wald
+// statistic W of the simpler model's constraints (off-diagonals zero; for `offset` also equal
+// diagonals) under the full fit's covariance: to first order the simpler model's least-squares
+// RSS exceeds the full one's by W·σ̂², so its BIC trails by ≈ W − Δp·ln N. Ten times kBicMargin:
+// that first-order prediction would have to be off by 90 for the choice to change. Real sensors
+// (soft iron) trail by thousands; isotropic or axis-aligned data by less, and are fitted as before.
+constexpr double kWaldSkipMargin = 100.0;
 // When a richer but unidentified model fits better by more than this rms (fraction of F), the
 // simpler model's error is systematic soft iron: ≈ 0.2° of heading at 0.3 %.
 constexpr double kMaxMisfitFraction = 0.003;
@@ -274,7 +285,13 @@ struct ModelFit {
   Vector3d radii_std = Vector3d::Zero();
   double field_std = 0.0;
   Matrix3d offset_cov = Matrix3d::Zero();
+  Eigen::MatrixXd theta_cov;  // of θ (normalised units), for N samples
+  double n_all = 0.0;         // samples BIC counts (used, extrapolated to N)
   double axis_ratio = 1.0;
+  // Not fitted: BIC predicted from the richest fit's Wald statistic trails by bic_gap (see
+  // kWaldSkipMargin); every other field is unset.
+  bool skipped = false;
+  double bic_gap = 0.0;
   // Solver state kept so a subsample fit can be polished on all N samples without new robust stages.
   Eigen::VectorXd theta;
   double threshold = std::numeric_limits<double>::infinity();
@@ -343,6 +360,7 @@ void derive(ModelFit& f, const Prepared& prep, const VecP<P>& t, const NormalSum
   const double n = double(f.used);
   f.rmse = s * std::sqrt(f.rss / n);
   const double n_all = n * extrapolation;
+  f.n_all = n_all;
   f.bic = n_all * std::log(std::max(f.rss / n, 1e-300)) + P * std::log(n_all);
 
   // Covariance σ̂²(JᵀJ)⁻¹ via eigen-decomposition (also gives the conditioning).
@@ -351,6 +369,7 @@ void derive(ModelFit& f, const Prepared& prep, const VecP<P>& t, const NormalSum
   const VecP<P> inv = lam.cwiseMax(kSingularRatio * lam[P - 1]).cwiseInverse();
   const double sigma2 = f.rss / (n - P) / extrapolation;
   const MatP<P> cov = sigma2 * je.eigenvectors() * inv.asDiagonal() * je.eigenvectors().transpose();
+  f.theta_cov = cov;
   f.offset_cov = s * s * cov.template topLeftCorner<3, 3>();
   f.offset_std = f.offset_cov.diagonal().cwiseMax(0.0).cwiseSqrt();
 
@@ -544,6 +563,7 @@ ModelFit solve(const Prepared& prep, Model model, bool robust, bool full_data, H
 
 // Why a fit does not identify its model (empty when it does).
 std::string unidentified_because(const ModelFit& f) {
+  if (f.skipped) return "not fitted (the full model is far better)";
   if (!f.valid) return "the fit is not an ellipsoid";
   if (f.singular) return "some parameters are not determined by the samples (singular JᵀJ)";
   // (An extreme axis ratio is not a lack of identification: it is judged in the verdict as
@@ -554,6 +574,26 @@ std::string unidentified_because(const ModelFit& f) {
   if (sr > kMaxRadiusStdFraction)
     return format("radius 1σ %.2f %% of F exceeds %.2f %%", 100 * sr, 100 * kMaxRadiusStdFraction);
   return {};
+}
+
+// BIC by which `simpler` would trail the identified full fit `full`, predicted from `full` alone
+// (see kWaldSkipMargin); nullopt when the constraints' covariance is not positive definite.
+std::optional<double> predicted_bic_gap(const ModelFit& full, Model simpler) {
+  if (full.p != 9 || full.theta.size() != 9 || full.theta_cov.rows() != 9) return std::nullopt;
+  // Rows of R in R·θ = 0: off-diagonals θ₆..θ₈ = 0; for offset also θ₃ = θ₄ = θ₅.
+  Eigen::MatrixXd r = Eigen::MatrixXd::Zero(simpler == Model::offset ? 5 : 3, 9);
+  for (int k = 0; k < 3; ++k) r(k, 6 + k) = 1.0;
+  if (simpler == Model::offset) {
+    r(3, 3) = 1.0, r(3, 4) = -1.0;
+    r(4, 3) = 1.0, r(4, 5) = -1.0;
+  }
+  const Eigen::VectorXd violation = r * full.theta;
+  const Eigen::LDLT<Eigen::MatrixXd> ldlt(r * full.theta_cov * r.transpose());
+  if (ldlt.info() != Eigen::Success || !ldlt.isPositive() || !(ldlt.vectorD().minCoeff() > 0.0))
+    return std::nullopt;
+  const double wald = violation.dot(ldlt.solve(violation));
+  const double extra_parameters = double(r.rows());
+  return wald - extra_parameters * std::log(full.n_all);
 }
 
 struct Choice {
@@ -575,14 +615,29 @@ Choice choose(const Prepared& prep, Model requested, bool robust) {
   // simpler models (see Handover).
   Handover handover;
   bool first = true;
+  bool rich_identified = false;
   for (int k = richest; k >= 0; --k) {
     if (prep.raw.size() <= std::size_t(param_count(order[k]))) continue;
+    if (!first && rich_identified) {
+      // An explicit request the samples identify is the answer: simpler fits would not be used.
+      if (requested != Model::automatic) continue;
+      const std::optional<double> gap = predicted_bic_gap(fits.back(), order[k]);
+      if (gap && *gap > kWaldSkipMargin) {
+        ModelFit skipped;
+        skipped.model = order[k];
+        skipped.p = param_count(order[k]);
+        skipped.skipped = true;
+        skipped.bic_gap = *gap;
+        fits.insert(fits.begin(), std::move(skipped));
+        continue;
+      }
+    }
     fits.insert(fits.begin(), solve(prep, order[k], robust, subsample_is_all,
                                     first ? &handover : nullptr, first ? nullptr : &handover));
     if (first) {
       const ModelFit& rich = fits.front();
       if (!rich.valid) handover.weights.clear();
-      handover.has_start = unidentified_because(rich).empty();
+      handover.has_start = rich_identified = unidentified_because(rich).empty();
       handover.b = rich.b;
       handover.m = rich.m;
     }
@@ -616,7 +671,11 @@ Choice choose(const Prepared& prep, Model requested, bool robust) {
       for (int k = 0; k < int(fits.size()); ++k) {
         if (k == chosen) continue;
         const std::string mk(name(fits[k].model));
-        if (!why[k].empty())
+        if (fits[k].skipped)
+          c.reason += "; " + mk + format(" BIC ≈ %+.0f relative to it (Wald statistic of its "
+                                         "constraints on the full fit; not fitted)",
+                                         fits[k].bic_gap);
+        else if (!why[k].empty())
           c.reason += "; " + mk + " not identified: " + why[k];
         else
           c.reason += "; " + mk +

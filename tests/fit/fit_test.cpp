@@ -377,6 +377,55 @@ TEST(ModelChoice, AutoTakesTheRichestModelTheDataSupport) {
   EXPECT_NE(c.model_reason.find("BIC"), std::string::npos) << c.model_reason;
 }
 
+// With soft iron the full fit alone predicts how far behind the simpler models' BIC is (the Wald
+// statistic of their constraints, fit.cpp kWaldSkipMargin), and they are then not fitted. The
+// prediction is checked against the gap measured by fitting the diagonal model explicitly:
+// BIC = n·ln(RSS/n) + p·ln n from each fit's rmse and samples_used (all N samples; the same unit,
+// so the scale cancels). What must hold: a model that was skipped really trails by more than
+// kBicMargin (10) — the choice is the one a full comparison makes — and in the first-order regime
+// (gaps of a few hundred to ~2,000) prediction and measurement agree to 15 %. Measured: 0.6 %
+// off-diagonal 437 vs 496, 1 % 1,311 vs 1,233; at 2 % the Wald statistic overshoots (5,507 vs
+// 3,336: the diagonal fit's hard rejection drops its worst-fitting samples) — harmless, both are
+// far past the margin.
+double bic_of(const Calibration& c, int parameters) {
+  const double n = double(c.samples_used);
+  return n * std::log(c.rmse * c.rmse) + parameters * std::log(n);
+}
+
+double predicted_gap(const std::string& reason, const std::string& model) {
+  const std::string key = model + " BIC ≈ ";
+  const auto at = reason.find(key);
+  return at == std::string::npos ? std::nan("") : std::atof(reason.c_str() + at + key.size());
+}
+
+TEST(ModelChoice, SimplerModelsFarBehindAreNotFittedAndThePredictedGapIsRight) {
+  for (const double off_diagonal : {0.003, 0.006, 0.01, 0.02}) {
+    sim::Device device = no_soft_iron();
+    device.soft_iron[0][1] = device.soft_iron[1][0] = off_diagonal;
+    device.soft_iron[1][2] = device.soft_iron[2][1] = -0.5 * off_diagonal;
+    const auto d = make(sim::Trajectory::random_orientations, 3000, 0.4, 31, device);
+    const Calibration automatic = fit_ok(d);
+    const Calibration full = fit_ok(d, Model::full);
+    const Calibration diagonal = fit_ok(d, Model::diagonal);
+    ASSERT_EQ(automatic.model, Model::full) << automatic.model_reason;
+    const double measured = bic_of(diagonal, 6) - bic_of(full, 9);
+    const double predicted = predicted_gap(automatic.model_reason, "diagonal");
+    std::printf("off-diagonal %.3f: diagonal BIC gap measured %.0f, predicted %.0f\n", off_diagonal,
+                measured, predicted);
+    const bool skipped = !std::isnan(predicted);
+    if (skipped) {
+      EXPECT_GT(measured, 10.0) << "skipped a model a full comparison might choose";
+    }
+    if (measured > 300 && measured < 2000) {
+      ASSERT_TRUE(skipped) << automatic.model_reason;
+      EXPECT_NEAR(predicted / measured, 1.0, 0.15) << automatic.model_reason;
+    }
+    // Skipping changes nothing reported: auto is the explicit full fit.
+    EXPECT_EQ(automatic.offset, full.offset);
+    EXPECT_EQ(automatic.soft_iron, full.soft_iron);
+  }
+}
+
 // ------------------------------------------------------------------ partial coverage --------
 
 // The rule: partial coverage never yields an accepted calibration that is wrong. "Wrong" here is
