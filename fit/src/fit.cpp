@@ -26,7 +26,8 @@
 //    richest model's Tukey weights for one weighted LM.
 // 5. Polish (polish_on): Gauss–Newton passes with hard rejection of samples whose
 //    |r| > kTukeyC·σ̂ (exactly the samples Tukey's loss gives zero weight), on the subsample for
-//    model choice and on all N samples for the chosen model. The first pass sums JᵀJ; later
+//    model choice and on all N samples for every fit compared once the richest model is
+//    identified (and for the reported one). The first pass sums JᵀJ; later
 //    passes keep it and sum only JᵀWr (the start is within ~1σ of the subsample, over which JᵀJ
 //    changes by ~10⁻³). Converged when a step is below kPolishSigmaFraction of 1σ (Mahalanobis
 //    length; a subsample polish that only serves model choice stops once its BIC is right to
@@ -143,9 +144,10 @@ constexpr double kBicMargin = 10.0;
 // BIC, predicted from the full fit alone, trails by more than this. The prediction is the Wald
 // statistic W of the simpler model's constraints (off-diagonals zero; for `offset` also equal
 // diagonals) under the full fit's covariance: to first order the simpler model's least-squares
-// RSS exceeds the full one's by W·σ̂², so its BIC trails by ≈ W − Δp·ln N. Ten times kBicMargin:
-// that first-order prediction would have to be off by 90 for the choice to change. Real sensors
-// (soft iron) trail by thousands; isotropic or axis-aligned data by less, and are fitted as before.
+// RSS exceeds the full one's by W·σ̂² (σ̂² = RSS/(n − p)), so its BIC trails by
+// n·ln(1 + W/(n − p)) − Δp·ln n. Ten times kBicMargin: that prediction would have to be off by 90
+// for the choice to change (tests/fit: within 3 % of explicit fits over gaps of 10²–10³). Real
+// sensors (soft iron) trail by thousands; isotropic or axis-aligned data by less, and are fitted.
 constexpr double kWaldSkipMargin = 100.0;
 // When a richer but unidentified model fits better by more than this rms (fraction of F), the
 // simpler model's error is systematic soft iron: ≈ 0.2° of heading at 0.3 %.
@@ -593,7 +595,8 @@ std::optional<double> predicted_bic_gap(const ModelFit& full, Model simpler) {
     return std::nullopt;
   const double wald = violation.dot(ldlt.solve(violation));
   const double extra_parameters = double(r.rows());
-  return wald - extra_parameters * std::log(full.n_all);
+  const double n = full.n_all;
+  return n * std::log1p(wald / (n - full.p)) - extra_parameters * std::log(n);
 }
 
 struct Choice {
@@ -632,15 +635,20 @@ Choice choose(const Prepared& prep, Model requested, bool robust) {
         continue;
       }
     }
-    fits.insert(fits.begin(), solve(prep, order[k], robust, subsample_is_all,
-                                    first ? &handover : nullptr, first ? nullptr : &handover));
+    ModelFit f = solve(prep, order[k], robust, subsample_is_all, first ? &handover : nullptr,
+                       first ? nullptr : &handover);
     if (first) {
-      const ModelFit& rich = fits.front();
-      if (!rich.valid) handover.weights.clear();
-      handover.has_start = rich_identified = unidentified_because(rich).empty();
-      handover.b = rich.b;
-      handover.m = rich.m;
+      if (!f.valid) handover.weights.clear();
+      handover.has_start = rich_identified = unidentified_because(f).empty();
+      handover.b = f.b;
+      handover.m = f.m;
     }
+    // Once the richest model is identified, every fit is judged on all N samples. A subsample's
+    // BIC extrapolated to N would credit a richer model with N/n times the subsample's noise:
+    // under an isotropic sensor the diagonal model's RSS drop is ≈ χ²₃·σ̂² on the subsample,
+    // N/n times that after extrapolation, and past N ≈ 20,000 that beats the 3·ln N penalty.
+    if (rich_identified && !subsample_is_all) f = polish_on_all(prep, f);
+    fits.insert(fits.begin(), std::move(f));
     first = false;
   }
 
@@ -704,7 +712,8 @@ Choice choose(const Prepared& prep, Model requested, bool robust) {
       break;
     }
   }
-  c.fit = subsample_is_all ? std::move(fits[chosen]) : polish_on_all(prep, fits[chosen]);
+  c.fit = subsample_is_all || rich_identified ? std::move(fits[chosen])
+                                              : polish_on_all(prep, fits[chosen]);
   return c;
 }
 

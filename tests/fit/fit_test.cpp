@@ -377,16 +377,29 @@ TEST(ModelChoice, AutoTakesTheRichestModelTheDataSupport) {
   EXPECT_NE(c.model_reason.find("BIC"), std::string::npos) << c.model_reason;
 }
 
+// At large N the models are compared on all samples, not on the subsample's BIC extrapolated to
+// N (which credits the richer model with N/n times the subsample's noise: past N ≈ 20,000 an
+// isotropic sensor would get the full model). σ = 0.4 µT, 60,000 samples, seeded.
+TEST(ModelChoice, LargeNIsotropicAndAxisAlignedSensorsKeepTheirSimplerModels) {
+  const auto iso = make(sim::Trajectory::random_orientations, 60000, 0.4, 41, no_soft_iron());
+  EXPECT_EQ(fit_ok(iso).model, Model::offset) << fit_ok(iso).model_reason;
+  sim::Device diag = no_soft_iron();
+  diag.soft_iron[0][0] = 1.05;
+  diag.soft_iron[2][2] = 0.96;
+  const auto dd = make(sim::Trajectory::random_orientations, 60000, 0.4, 42, diag);
+  EXPECT_EQ(fit_ok(dd).model, Model::diagonal) << fit_ok(dd).model_reason;
+}
+
 // With soft iron the full fit alone predicts how far behind the simpler models' BIC is (the Wald
 // statistic of their constraints, fit.cpp kWaldSkipMargin), and they are then not fitted. The
 // prediction is checked against the gap measured by fitting the diagonal model explicitly:
 // BIC = n·ln(RSS/n) + p·ln n from each fit's rmse and samples_used (all N samples; the same unit,
 // so the scale cancels). What must hold: a model that was skipped really trails by more than
-// kBicMargin (10) — the choice is the one a full comparison makes — and in the first-order regime
-// (gaps of a few hundred to ~2,000) prediction and measurement agree to 15 %. Measured: 0.6 %
-// off-diagonal 437 vs 496, 1 % 1,311 vs 1,233; at 2 % the Wald statistic overshoots (5,507 vs
-// 3,336: the diagonal fit's hard rejection drops its worst-fitting samples) — harmless, both are
-// far past the margin.
+// kBicMargin (10) — the choice is the one a full comparison makes — and the prediction
+// n·ln(1 + W/(n − p)) − Δp·ln n matches the measured gap. The two differ only by the first-order
+// step (RSS of the constrained fit ≈ RSS + W·σ̂²) and by the diagonal fit's own outlier rejection;
+// measured: 119 vs 119, 496 vs 496, 1,233 vs 1,233, 3,334 vs 3,336 (the plain W − Δp·ln n
+// overshot by 24 % at 1,233 and 84 % at 3,336: ln is not linear). 10 % leaves room for seeds.
 double bic_of(const Calibration& c, int parameters) {
   const double n = double(c.samples_used);
   return n * std::log(c.rmse * c.rmse) + parameters * std::log(n);
@@ -415,10 +428,10 @@ TEST(ModelChoice, SimplerModelsFarBehindAreNotFittedAndThePredictedGapIsRight) {
     const bool skipped = !std::isnan(predicted);
     if (skipped) {
       EXPECT_GT(measured, 10.0) << "skipped a model a full comparison might choose";
+      EXPECT_NEAR(predicted / measured, 1.0, 0.10) << automatic.model_reason;
     }
-    if (measured > 300 && measured < 2000) {
-      ASSERT_TRUE(skipped) << automatic.model_reason;
-      EXPECT_NEAR(predicted / measured, 1.0, 0.15) << automatic.model_reason;
+    if (measured > 300) {
+      EXPECT_TRUE(skipped) << automatic.model_reason;
     }
     // Skipping changes nothing reported: auto is the explicit full fit.
     EXPECT_EQ(automatic.offset, full.offset);
