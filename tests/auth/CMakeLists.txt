@@ -5,7 +5,7 @@ if(NOT TARGET magcal_auth)
 endif()
 add_executable(auth_test auth_test.cpp)
 target_link_libraries(auth_test PRIVATE magcal_auth GTest::gtest_main)
-gtest_discover_tests(auth_test PROPERTIES LABELS "auth;unit")
+gtest_discover_tests(auth_test PROPERTIES LABELS auth)  # one label: gtest_discover_tests splits lists (tests/crash)
 
 # Through the real binary: needs magcald and the integration harness.
 if(TARGET magcald AND TARGET magcal_testserver)
@@ -14,5 +14,5 @@ if(TARGET magcald AND TARGET magcal_testserver)
   target_link_libraries(auth_server_test PRIVATE magcal_testserver magcal_sim nlohmann_json::nlohmann_json
                         GTest::gtest_main)
   add_dependencies(auth_server_test magcald)
-  gtest_discover_tests(auth_server_test DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 120 LABELS "auth;integration")
+  gtest_discover_tests(auth_server_test DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 120 LABELS auth)
 endif()

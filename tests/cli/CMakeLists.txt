@@ -16,4 +16,4 @@ target_link_libraries(cli_server_test PRIVATE magcal_testserver magcal_sim magca
                       nlohmann_json::nlohmann_json GTest::gtest_main)
 target_compile_definitions(cli_server_test PRIVATE MAGCAL_CLI_BINARY="$<TARGET_FILE:magcal>")
 add_dependencies(cli_server_test magcal magcald)
-gtest_discover_tests(cli_server_test DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 120 LABELS "cli;integration")
+gtest_discover_tests(cli_server_test DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 120 LABELS cli)  # one label: see tests/crash

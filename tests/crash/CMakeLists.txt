@@ -10,7 +10,8 @@ target_link_libraries(crash_test PRIVATE magcal_testserver magcal_sim SQLite::SQ
                       nlohmann_json::nlohmann_json GTest::gtest_main)
 add_dependencies(crash_test magcald)
 # 20 SIGKILL rounds take ~20–40 s on 2 cores; RUN_SERIAL keeps other tests' CPU load from
-# stretching the kill window into "no upload ever completes". Label `concurrency`: scripts/sanitize
-# runs these under ThreadSanitizer too.
+# stretching the kill window into "no upload ever completes". scripts/sanitize runs label `crash`
+# under ThreadSanitizer too. One label only: gtest_discover_tests splits a list value ("a;b")
+# into separate property arguments, which lost the second label and RUN_SERIAL with it.
 gtest_discover_tests(crash_test DISCOVERY_TIMEOUT 30
-                     PROPERTIES TIMEOUT 300 LABELS "crash;concurrency" RUN_SERIAL TRUE)
+                     PROPERTIES TIMEOUT 300 RUN_SERIAL TRUE LABELS crash)

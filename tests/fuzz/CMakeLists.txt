@@ -46,7 +46,7 @@ target_include_directories(fuzz_regression_test PRIVATE ${CMAKE_CURRENT_SOURCE_D
 target_link_libraries(fuzz_regression_test PRIVATE ${replay_libs} GTest::gtest_main)
 target_compile_definitions(fuzz_regression_test PRIVATE
   MAGCAL_FUZZ_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
-gtest_discover_tests(fuzz_regression_test PROPERTIES LABELS "fuzz;unit")
+gtest_discover_tests(fuzz_regression_test PROPERTIES LABELS fuzz)  # one label: see tests/crash
 
 find_program(MAGCAL_CLANGXX clang++)
 find_file(MAGCAL_LIBFUZZER libclang_rt.fuzzer-x86_64.a
