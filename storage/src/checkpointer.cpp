@@ -9,7 +9,7 @@ namespace magcal::storage::detail {
 
 CheckpointPolicy CheckpointPolicy::every(int background_frames) {
   const int b = std::max(8, background_frames);
-  return {b, 4 * b, b / 8, 16 * b};
+  return {b, 4 * b, std::max(1, b / 64), 16 * b};
 }
 
 Checkpointer::Checkpointer(std::string path, int busy_timeout_ms, CheckpointPolicy policy)
@@ -37,6 +37,12 @@ void Checkpointer::stop() {
 int Checkpointer::on_commit(void* self_ptr, sqlite3* db, const char* schema, int wal_frames) {
   auto* self = static_cast<Checkpointer*>(self_ptr);
   if (self->should_checkpoint_inline(wal_frames)) {
+    // SQLite lets one checkpoint run at a time and a PASSIVE one that finds another running
+    // does nothing. Below the hard cap that is fine (the next commit tries again, with even less
+    // left); at the cap the writer waits for the background pass so the cap holds.
+    std::unique_lock pass(self->pass_mutex_, std::defer_lock);
+    if (wal_frames >= self->policy_.hard_cap_frames) pass.lock();
+    else if (!pass.try_lock()) return SQLITE_OK;
     // Errors are not the commit's (it is durable already): ignore; the next commit retries.
     sqlite3_wal_checkpoint_v2(db, schema, SQLITE_CHECKPOINT_PASSIVE, nullptr, nullptr);
   } else {
@@ -91,6 +97,7 @@ void Checkpointer::checkpoint_once() {
     if (!opened.ok() || !configure_connection(**opened.value).ok()) return;  // retry next time
     connection_ = std::move(*opened.value);
   }
+  std::lock_guard pass(pass_mutex_);
   const uint64_t generation = wal_generation_.load();
   int wal_frames = 0;
   int copied_frames = 0;

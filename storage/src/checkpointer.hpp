@@ -22,8 +22,8 @@
 //     or a disk slower than the uploads): the WAL never grows past that.
 // Before, the writer checkpointed inline at 16,384 frames whatever was left (up to 16 MiB and
 // a database fsync): closed-loop upload p99 at 32 connections was ≈ 110 ms against a p50 of
-// ≈ 25 ms; with the chase it is ≈ 85 ms, and ≈ 40 ms with no writer checkpoint at all (an
-// unbounded WAL) — the remaining tail is these checkpoints' fsyncs (bench_load, bench/README.md).
+// ≈ 25 ms. With the chase, a 1/64 backlog and 4 MiB background bursts it is ≈ 42 ms, and at
+// 1,000 uploads/s offered ≈ 40 ms (bench_load, bench/README.md).
 #pragma once
 
 #include <atomic>
@@ -38,15 +38,15 @@
 namespace magcal::storage::detail {
 
 // WAL lengths (in frames) at which each step above starts; all follow from the background
-// interval (OpenOptions::wal_checkpoint_frames, 4,096 frames = 16 MiB by default, and why) so
+// interval (OpenOptions::wal_checkpoint_frames, 1,024 frames = 4 MiB by default, and why) so
 // tests can shrink them together.
 struct CheckpointPolicy {
   int background_frames;   // WAL growth that wakes the background checkpoint
-  int writer_frames;       // WAL length from which the writer helps the WAL restart (4×: 64 MiB)
-  int inline_max_backlog;  // frames left to copy that the writer checkpoints inline (1/8: 2 MiB,
-                           // a few ms of copy and fsync on the writer)
+  int writer_frames;       // WAL length from which the writer helps the WAL restart (4×: 16 MiB)
+  int inline_max_backlog;  // frames left to copy that the writer checkpoints inline (1/64:
+                           // 64 KiB; measured ≤ 5 ms on the writer, vs 5–87 ms at 1/8)
   int hard_cap_frames;     // WAL length at which the writer checkpoints inline regardless (16×:
-                           // 256 MiB — also what a reader may have to search in the WAL index)
+                           // 64 MiB — also what a reader may have to search in the WAL index)
 
   static CheckpointPolicy every(int background_frames);
 };
@@ -85,6 +85,8 @@ class Checkpointer {
   std::atomic<uint32_t> wal_generation_{0};
   // Last background result: (WAL generation when the pass began) << 32 | frames copied back.
   std::atomic<uint64_t> backfilled_{0};
+  // Held for every checkpoint call, background or inline (see on_commit).
+  std::mutex pass_mutex_;
   std::unique_ptr<Connection> connection_;  // only touched by the thread
   std::mutex mutex_;
   std::condition_variable wake_;

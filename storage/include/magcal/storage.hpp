@@ -61,11 +61,13 @@ struct OpenOptions {
   int reader_connections = 4;       // pool of read-only connections
   int max_group_commit = 64;        // most requests one transaction may carry
   // WAL growth (4 KiB frames) between background checkpoints; the writer's own checkpoint
-  // thresholds are multiples of it (see storage/src/checkpointer.hpp). 4,096 frames = 16 MiB
-  // (~600 uploads of 1,000 samples): pages rewritten by many transactions (index and table
-  // leaves) are copied back once per checkpoint, not once per 1,000 frames (SQLite's default).
+  // thresholds are multiples of it (see storage/src/checkpointer.hpp). 1,024 frames = 4 MiB
+  // (~150 uploads of 1,000 samples): each checkpoint's burst of database writes and its fsync
+  // delay the commits queued behind them on the same disk, so short bursts keep the upload tail
+  // short. Measured with bench_load at 1,000 uploads/s offered: p99 28–58 ms at 1,024 frames vs
+  // 60–78 ms at 4,096, and closed-loop throughput no lower (1,358–1,376/s vs 1,238–1,355/s).
   // Tests shrink it to exercise the WAL restart without writing hundreds of MiB.
-  int wal_checkpoint_frames = 4096;
+  int wal_checkpoint_frames = 1024;
 };
 
 using Sample = std::array<double, 3>;
