@@ -362,14 +362,20 @@ TEST(Uncertainty, PredictedSigmaMatchesMonteCarloSpread) {
 
 // ------------------------------------------------------------------ model choice ------------
 
-TEST(ModelChoice, AutoTakesTheRichestModelTheDataSupport) {
-  const auto iso = make(sim::Trajectory::random_orientations, 3000, 0.4, 21, no_soft_iron());
-  EXPECT_EQ(fit_ok(iso).model, Model::offset) << fit_ok(iso).model_reason;
+// An isotropic sensor gets `offset`, one with axis gains x_gain, z_gain (no cross terms)
+// `diagonal`: N samples of random orientations, σ = 0.4 µT, seeds `seed` and seed + 1.
+void expect_simpler_models_kept(std::size_t n, std::uint64_t seed, double x_gain, double z_gain) {
+  const auto iso = make(sim::Trajectory::random_orientations, n, 0.4, seed, no_soft_iron());
+  EXPECT_EQ(fit_ok(iso).model, Model::offset) << "N=" << n << ": " << fit_ok(iso).model_reason;
   sim::Device diag = no_soft_iron();
-  diag.soft_iron[0][0] = 1.08;
-  diag.soft_iron[2][2] = 0.93;
-  const auto dd = make(sim::Trajectory::random_orientations, 3000, 0.4, 22, diag);
-  EXPECT_EQ(fit_ok(dd).model, Model::diagonal) << fit_ok(dd).model_reason;
+  diag.soft_iron[0][0] = x_gain;
+  diag.soft_iron[2][2] = z_gain;
+  const auto dd = make(sim::Trajectory::random_orientations, n, 0.4, seed + 1, diag);
+  EXPECT_EQ(fit_ok(dd).model, Model::diagonal) << "N=" << n << ": " << fit_ok(dd).model_reason;
+}
+
+TEST(ModelChoice, AutoTakesTheRichestModelTheDataSupport) {
+  expect_simpler_models_kept(3000, 21, 1.08, 0.93);
   const auto full = make(sim::Trajectory::random_orientations, 3000, 0.4, 23);
   const Calibration c = fit_ok(full);
   EXPECT_EQ(c.model, Model::full);
@@ -381,13 +387,7 @@ TEST(ModelChoice, AutoTakesTheRichestModelTheDataSupport) {
 // N (which credits the richer model with N/n times the subsample's noise: past N ≈ 20,000 an
 // isotropic sensor would get the full model). σ = 0.4 µT, 60,000 samples, seeded.
 TEST(ModelChoice, LargeNIsotropicAndAxisAlignedSensorsKeepTheirSimplerModels) {
-  const auto iso = make(sim::Trajectory::random_orientations, 60000, 0.4, 41, no_soft_iron());
-  EXPECT_EQ(fit_ok(iso).model, Model::offset) << fit_ok(iso).model_reason;
-  sim::Device diag = no_soft_iron();
-  diag.soft_iron[0][0] = 1.05;
-  diag.soft_iron[2][2] = 0.96;
-  const auto dd = make(sim::Trajectory::random_orientations, 60000, 0.4, 42, diag);
-  EXPECT_EQ(fit_ok(dd).model, Model::diagonal) << fit_ok(dd).model_reason;
+  expect_simpler_models_kept(60000, 41, 1.05, 0.96);
 }
 
 // With soft iron the full fit alone predicts how far behind the simpler models' BIC is (the Wald
