@@ -87,8 +87,8 @@ constexpr int kMaxPolishPasses = 6;
 // The last polish step must be below this fraction of the parameters' 1σ (Mahalanobis length)
 // for the fit to count as converged: 1 % of 1σ changes nothing a user could see.
 constexpr double kPolishSigmaFraction = 0.01;
-// A subsample polish only serves model choice (the chosen model is polished again on all N), so
-// it stops once its BIC is right to this much — a hundredth of kBicMargin. Stopping before a
+// A subsample polish only serves model choice or starts a full-data polish (the chosen model is
+// always polished again on all N), so it stops once its BIC is right to this much — a hundredth of kBicMargin. Stopping before a
 // step of Mahalanobis length L leaves RSS/σ̂² high by ≈ L², i.e. the BIC extrapolated by N/n by
 // ≈ L²·N/n: the tolerance on L is √(kChoiceBicTolerance·n/N), never below kPolishSigmaFraction
 // (≈ 0.13 at N = 3,000, 0.04 at 30,000, 0.01 from 500,000 on).
@@ -288,7 +288,7 @@ struct ModelFit {
   double field_std = 0.0;
   Matrix3d offset_cov = Matrix3d::Zero();
   Eigen::MatrixXd theta_cov;  // of θ (normalised units), for N samples
-  double n_all = 0.0;         // samples BIC counts (used, extrapolated to N)
+  double n_all = 0.0;         // samples the BIC counts (used; × N/n for a subsample fit)
   double axis_ratio = 1.0;
   // Not fitted: BIC predicted from the richest fit's Wald statistic trails by bic_gap (see
   // kWaldSkipMargin); every other field is unset.
@@ -448,8 +448,9 @@ VecP<P> fit_subsample(const Prepared& prep, bool robust, double& threshold, LmSt
 
 // Step 5: Gauss–Newton polish with hard rejection at `threshold`, from `t`, on all N samples
 // (full_data) or on the subsample only, with the covariance scaled by n_sub/N and BIC by
-// N/n_sub — the stratified subsample's information per sample equals the full data's — which is
-// what model choice uses for large N so that only the chosen model ever touches all N samples.
+// N/n_sub — the stratified subsample's information per sample equals the full data's. Model
+// choice uses those only while the richest model is not identified (partial coverage: the
+// fallback decision); once it is, the fits compared are polished on all N (see choose()).
 template <int P, class PointOf>
 ModelFit polish_on(const Prepared& prep, Model model, VecP<P> t, double threshold, int iterations,
                    std::size_t n, PointOf point, double extrapolation, double sigma_fraction) {
@@ -680,7 +681,7 @@ Choice choose(const Prepared& prep, Model requested, bool robust) {
         if (k == chosen) continue;
         const std::string mk(name(fits[k].model));
         if (fits[k].skipped)
-          c.reason += "; " + mk + format(" BIC ≈ %+.0f relative to it (Wald statistic of its "
+          c.reason += "; " + mk + format(" BIC ≈ %+.0f relative to full (Wald statistic of its "
                                          "constraints on the full fit; not fitted)",
                                          fits[k].bic_gap);
         else if (!why[k].empty())
