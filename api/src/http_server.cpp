@@ -470,21 +470,16 @@ HttpServer::HttpServer(Service& service, Metrics& metrics, HttpOptions options)
 HttpServer::~HttpServer() = default;
 
 std::optional<int> HttpServer::bind(const std::string& host, int port, std::string* error) {
-  if (port == 0) {
-    const int bound = impl_->server.bind_to_any_port(host);
-    if (bound <= 0) {
-      *error = "cannot bind " + host + " on any port";
-      return std::nullopt;
-    }
-    impl_->raise_backlog();
-    return bound;
-  }
-  if (!impl_->server.bind_to_port(host, port)) {
-    *error = "cannot bind " + host + ":" + std::to_string(port) + " (in use, or not a local address)";
+  int bound = port;
+  if (port == 0) bound = impl_->server.bind_to_any_port(host);
+  else if (!impl_->server.bind_to_port(host, port)) bound = 0;
+  if (bound <= 0) {
+    *error = port == 0 ? "cannot bind " + host + " on any port"
+                       : "cannot bind " + host + ":" + std::to_string(port) + " (in use, or not a local address)";
     return std::nullopt;
   }
   impl_->raise_backlog();
-  return port;
+  return bound;
 }
 
 bool HttpServer::serve() { return impl_->server.listen_after_bind(); }

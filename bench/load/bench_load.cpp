@@ -24,7 +24,7 @@
 // average by Little's law (32 / 1,000 s⁻¹), so p99 < 20 ms there would need > 1,600 uploads/s
 // with no spread at all; the question a studio asks is the latency at the rate it offers.
 //
-// No Eigen here (httplib.h); the sample generator below is a few lines of std:: math.
+// No Eigen here (httplib.h); the bodies come from magcal/bench/upload_body.hpp.
 #include <algorithm>
 #include <atomic>
 #include <chrono>
@@ -34,7 +34,6 @@
 #include <fstream>
 #include <mutex>
 #include <optional>
-#include <random>
 #include <sstream>
 #include <string>
 #include <thread>
@@ -141,14 +140,26 @@ struct Target {
   int port = 0;
 };
 
+// A keep-alive client as a capture client would configure it. TCP_NODELAY as curl, urllib3 and
+// Go's net/http set it: httplib writes the headers and the body separately, and with Nagle on the
+// body (one loopback segment) waits for the ACK of the headers, which the server delays ~40 ms.
+httplib::Client make_client(const Target& target) {
+  httplib::Client client(target.host, target.port);
+  client.set_keep_alive(true);
+  client.set_tcp_nodelay(true);
+  client.set_read_timeout(30, 0);
+  client.set_write_timeout(30, 0);
+  return client;
+}
+
 // One phase. `request(client, worker, i)` sends one request and returns the status (or −1 on a
 // transport error). Closed loop by default: a worker sends its next request when the previous
-// answer is in. With --rate R (open loop), request i of worker w is due at
+// answer is in. With rate > 0 (open loop, --rate), request i of worker w is due at
 // start + (i·connections + w)/R; a worker that is behind sends at once, and latency counts from
 // the due time, so waiting for a free connection is part of it (no coordinated omission).
 template <class Request>
-PhaseResult run_phase(const std::string& name, const Config& cfg, const Target& target, long pid,
-                      int expected_status, Request request) {
+PhaseResult run_phase(const std::string& name, const Config& cfg, double rate, const Target& target,
+                      long pid, int expected_status, Request request) {
   PhaseResult r;
   r.name = name;
   std::atomic<bool> stop{false};
@@ -165,19 +176,10 @@ PhaseResult run_phase(const std::string& name, const Config& cfg, const Target& 
   std::mutex error_mutex;
   const auto start = Clock::now();
   const auto deadline = start + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(cfg.seconds));
-  // --rate is about uploads (and the fit diagnostic); fetches are always measured at saturation.
-  const double rate = name == "fetch" ? 0.0 : cfg.rate;
   std::vector<std::thread> workers;
   for (int w = 0; w < cfg.connections; ++w) {
     workers.emplace_back([&, w] {
-      httplib::Client client(target.host, target.port);
-      client.set_keep_alive(true);
-      // As curl, urllib3 and Go's net/http do. httplib writes the headers and the body
-      // separately; with Nagle on, the body (one loopback segment) waits for the ACK of the
-      // headers, which the server delays by ~40 ms: every upload would take ≥ 40 ms.
-      client.set_tcp_nodelay(true);
-      client.set_read_timeout(30, 0);
-      client.set_write_timeout(30, 0);
+      httplib::Client client = make_client(target);
       auto& lat = latencies[static_cast<std::size_t>(w)];
       lat.reserve(1 << 16);
       for (long i = 0; Clock::now() < deadline; ++i) {
@@ -278,14 +280,13 @@ int main(int argc, char** argv) {
 
   if (!do_upload && do_fetch) {
     // Fetch only: make sure every device has a calibration.
-    httplib::Client c(target.host, target.port);
-    c.set_tcp_nodelay(true);
+    httplib::Client c = make_client(target);
     for (int d = 0; d < cfg.devices; ++d)
       c.Post("/v1/devices/" + device(d) + "/batches", bodies[static_cast<std::size_t>(d % kDistinctBodies)],
              "application/json");
   }
   if (do_upload) {
-    auto r = run_phase("upload", cfg, target, pid, 201, [&](httplib::Client& c, int w, long i, std::string* why) {
+    auto r = run_phase("upload", cfg, cfg.rate, target, pid, 201, [&](httplib::Client& c, int w, long i, std::string* why) {
       auto res = c.Post("/v1/devices/" + device(w + i * cfg.connections) + "/batches",
                         bodies[static_cast<std::size_t>((w + i) % kDistinctBodies)], "application/json");
       if (!res) {
@@ -307,7 +308,7 @@ int main(int argc, char** argv) {
   if (do_fit) {
     // Diagnostic, not a target: the same bodies through the stateless POST /v1/fit (no storage), to
     // split the upload latency into fitting and storing.
-    auto r = run_phase("fit", cfg, target, pid, 200, [&](httplib::Client& c, int w, long i, std::string* why) {
+    auto r = run_phase("fit", cfg, cfg.rate, target, pid, 200, [&](httplib::Client& c, int w, long i, std::string* why) {
       auto res = c.Post("/v1/fit", bodies[static_cast<std::size_t>((w + i) % kDistinctBodies)], "application/json");
       if (!res) {
         *why = "transport: " + httplib::to_string(res.error());
@@ -320,7 +321,8 @@ int main(int argc, char** argv) {
     results.push_back(r);
   }
   if (do_fetch) {
-    auto r = run_phase("fetch", cfg, target, pid, 200, [&](httplib::Client& c, int w, long i, std::string* why) {
+    // Fetches are always measured at saturation (closed loop), whatever --rate says.
+    auto r = run_phase("fetch", cfg, 0.0, target, pid, 200, [&](httplib::Client& c, int w, long i, std::string* why) {
       auto res = c.Get("/v1/devices/" + device(w + i * cfg.connections) + "/calibration");
       if (!res) {
         *why = "transport: " + httplib::to_string(res.error());

@@ -27,12 +27,12 @@
 // 5. Polish (polish_on): Gauss–Newton passes with hard rejection of samples whose
 //    |r| > kTukeyC·σ̂ (exactly the samples Tukey's loss gives zero weight), on the subsample for
 //    model choice and on all N samples for every fit compared once the richest model is
-//    identified (and for the reported one). The first pass sums JᵀJ; later
-//    passes keep it and sum only JᵀWr (the start is within ~1σ of the subsample, over which JᵀJ
-//    changes by ~10⁻³). Converged when a step is below kPolishSigmaFraction of 1σ (Mahalanobis
-//    length; a subsample polish that only serves model choice stops once its BIC is right to
-//    kChoiceBicTolerance); that last step is applied and the pass's RSS holds at the solution. Covariance
-//    C = σ̂²(JᵀJ)⁻¹ with σ̂² = RSS/(n_used − p); the last pass lists the rejected samples.
+//    identified (and for the reported one). The first pass sums JᵀJ; later passes keep it and
+//    sum only JᵀWr (the start is within ~1σ of the subsample, over which JᵀJ changes by ~10⁻³).
+//    Converged when a step is below kPolishSigmaFraction of 1σ (Mahalanobis length; a subsample
+//    polish stops once its BIC is right to kChoiceBicTolerance); that last step is applied and
+//    the pass's RSS holds at the solution. Covariance C = σ̂²(JᵀJ)⁻¹ with σ̂² = RSS/(n_used − p);
+//    the last pass lists the rejected samples.
 // 6. Derived quantities and their 1σ by first-order propagation of C:
 //      det A = 1 fixes the scale ambiguity of (A, F) (as MATLAB magcal does): A = M/det(M)^{1/3},
 //      F = s·det(M)^{−1/3} (the geometric mean of the radii); radii r_k = s/μ_k(M) = F/λ_k(A),
@@ -43,8 +43,9 @@
 //    Among identified models a richer one replaces a simpler one only when BIC drops by more
 //    than kBicMargin. When the full model is identified, a simpler model whose BIC the full fit's
 //    Wald statistic already puts more than kWaldSkipMargin behind is not fitted (real soft iron);
-//    an explicit request the samples identify fits no simpler model at all. If a richer, unidentified model still fits much better (BIC and an rms misfit
-//    above kMaxMisfitFraction of F), the chosen model is biased by soft iron the trajectory cannot
+//    an explicit request the samples identify fits no simpler model at all. If a richer,
+//    unidentified model still fits much better (BIC and an rms misfit above kMaxMisfitFraction
+//    of F), the chosen model is biased by soft iron the trajectory cannot
 //    pin down: refused as insufficient_coverage rather than accepted wrong.
 // 8. Coverage on the calibrated directions of the samples used (100 equal-area cells, see
 //    coverage.cpp) and the eigenvalues of their scatter.
@@ -88,9 +89,9 @@ constexpr int kMaxPolishPasses = 6;
 // for the fit to count as converged: 1 % of 1σ changes nothing a user could see.
 constexpr double kPolishSigmaFraction = 0.01;
 // A subsample polish only serves model choice or starts a full-data polish (the chosen model is
-// always polished again on all N), so it stops once its BIC is right to this much — a hundredth of kBicMargin. Stopping before a
-// step of Mahalanobis length L leaves RSS/σ̂² high by ≈ L², i.e. the BIC extrapolated by N/n by
-// ≈ L²·N/n: the tolerance on L is √(kChoiceBicTolerance·n/N), never below kPolishSigmaFraction
+// always polished again on all N), so it stops once its BIC is right to this much — a hundredth
+// of kBicMargin. Stopping before a step of Mahalanobis length L leaves RSS/σ̂² high by ≈ L²,
+// i.e. the BIC extrapolated by N/n by ≈ L²·N/n: the tolerance on L is √(kChoiceBicTolerance·n/N), never below kPolishSigmaFraction
 // (≈ 0.13 at N = 3,000, 0.04 at 30,000, 0.01 from 500,000 on).
 constexpr double kChoiceBicTolerance = 0.1;
 // Huber's stage is convex and only has to bring the fit into Tukey's basin (a few σ of the
@@ -146,7 +147,7 @@ constexpr double kBicMargin = 10.0;
 // diagonals) under the full fit's covariance: to first order the simpler model's least-squares
 // RSS exceeds the full one's by W·σ̂² (σ̂² = RSS/(n − p)), so its BIC trails by
 // n·ln(1 + W/(n − p)) − Δp·ln n. Ten times kBicMargin: that prediction would have to be off by 90
-// for the choice to change (tests/fit: within 3 % of explicit fits over gaps of 10²–10³). Real
+// for the choice to change (tests/fit: within 0.1 % of explicit fits over gaps of 119–3,336). Real
 // sensors (soft iron) trail by thousands; isotropic or axis-aligned data by less, and are fitted.
 constexpr double kWaldSkipMargin = 100.0;
 // When a richer but unidentified model fits better by more than this rms (fraction of F), the

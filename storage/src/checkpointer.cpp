@@ -36,6 +36,7 @@ void Checkpointer::stop() {
 
 int Checkpointer::on_commit(void* self_ptr, sqlite3* db, const char* schema, int wal_frames) {
   auto* self = static_cast<Checkpointer*>(self_ptr);
+  self->note_wal_length(wal_frames);
   if (self->should_checkpoint_inline(wal_frames)) {
     // SQLite lets one checkpoint run at a time and a PASSIVE one that finds another running
     // does nothing. Below the hard cap that is fine (the next commit tries again, with even less
@@ -51,12 +52,15 @@ int Checkpointer::on_commit(void* self_ptr, sqlite3* db, const char* schema, int
   return SQLITE_OK;
 }
 
-bool Checkpointer::should_checkpoint_inline(int wal_frames) {
+void Checkpointer::note_wal_length(int wal_frames) {
   if (wal_frames < last_wal_frames_) {  // the WAL restarted
     wal_generation_.fetch_add(1);
     requested_at_frames_ = 0;
   }
   last_wal_frames_ = wal_frames;
+}
+
+bool Checkpointer::should_checkpoint_inline(int wal_frames) const {
   if (wal_frames < policy_.writer_frames) return false;
   if (wal_frames >= policy_.hard_cap_frames) return true;
   const uint64_t last = backfilled_.load();

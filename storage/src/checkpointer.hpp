@@ -7,8 +7,8 @@
 // threads: 1.3k inserts/s with auto-checkpoints vs 3.6k/s with none.
 //
 // So the writer connection gets a WAL hook instead: after each commit it reports the WAL size
-// here, and every CheckpointPolicy::background_frames of WAL growth this thread runs a PASSIVE checkpoint on
-// its own connection (synchronous=FULL, so the database file is fsynced). A PASSIVE checkpoint
+// here, and every CheckpointPolicy::background_frames of WAL growth this thread runs a PASSIVE
+// checkpoint on its own connection (synchronous=FULL, so the database file is fsynced). A PASSIVE checkpoint
 // takes no lock the writer needs: the writer keeps appending to the WAL meanwhile.
 //
 // A PASSIVE checkpoint copies frames but never restarts the WAL: the WAL only starts again from
@@ -66,8 +66,10 @@ class Checkpointer {
 
  private:
   static int on_commit(void* self, sqlite3* db, const char* schema, int wal_frames);
+  // Writer thread (the hook), every commit: notices a WAL restart (a shorter WAL than last time).
+  void note_wal_length(int wal_frames);
   // Writer thread (the hook): whether this commit should checkpoint inline.
-  bool should_checkpoint_inline(int wal_frames);
+  bool should_checkpoint_inline(int wal_frames) const;
   void request(int wal_frames);
   void run();
   void checkpoint_once();
