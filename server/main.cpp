@@ -65,7 +65,8 @@ constexpr const char* kUsage =
     "  --threads N          HTTP worker threads                            [MAGCAL_THREADS]\n"
     "                       default 64\n"
     "  --web-root DIR       dashboard files served at /                    [MAGCAL_WEB_ROOT]\n"
-    "                       default " MAGCAL_DEFAULT_WEB_ROOT "\n"
+    "                       default " MAGCAL_DEFAULT_WEB_ROOT
+    "\n"
     "  --tokens FILE        bearer tokens with roles (read/write/admin), one role:token a line;\n"
     "                       MAGCAL_TOKENS adds comma-separated role:token entries (issue 5)\n"
     "  --insecure-open      without tokens, allow listening on a non-loopback address\n"
@@ -93,11 +94,14 @@ struct Config {
 
 std::optional<std::size_t> parse_size(std::string_view text) {
   std::size_t multiplier = 1;
-  if (!text.empty() && (text.back() == 'K' || text.back() == 'k')) multiplier = 1024, text.remove_suffix(1);
-  else if (!text.empty() && (text.back() == 'M' || text.back() == 'm')) multiplier = 1024 * 1024, text.remove_suffix(1);
+  if (!text.empty() && (text.back() == 'K' || text.back() == 'k'))
+    multiplier = 1024, text.remove_suffix(1);
+  else if (!text.empty() && (text.back() == 'M' || text.back() == 'm'))
+    multiplier = 1024 * 1024, text.remove_suffix(1);
   std::size_t v = 0;
   auto [ptr, ec] = std::from_chars(text.data(), text.data() + text.size(), v);
-  if (text.empty() || ec != std::errc() || ptr != text.data() + text.size() || v == 0) return std::nullopt;
+  if (text.empty() || ec != std::errc() || ptr != text.data() + text.size() || v == 0)
+    return std::nullopt;
   if (v > SIZE_MAX / multiplier) return std::nullopt;
   return v * multiplier;
 }
@@ -114,7 +118,8 @@ void apply_setting(Config& config, std::string_view name, const std::string& val
     config.max_body = *v;
   } else if (name == "threads") {
     auto v = parse_size(value);
-    if (!v || *v > static_cast<std::size_t>(kMaxThreads)) fail("--threads needs a number from 1 to 1024");
+    if (!v || *v > static_cast<std::size_t>(kMaxThreads))
+      fail("--threads needs a number from 1 to 1024");
     config.threads = static_cast<int>(*v);
   } else if (name == "web-root") {
     config.web_root = value;
@@ -126,12 +131,10 @@ void apply_setting(Config& config, std::string_view name, const std::string& val
 
 Config parse_config(int argc, char** argv) {
   Config config;
-  const std::pair<const char*, const char*> env[] = {{"listen", "MAGCAL_LISTEN"},
-                                                     {"db", "MAGCAL_DB"},
-                                                     {"max-body", "MAGCAL_MAX_BODY"},
-                                                     {"threads", "MAGCAL_THREADS"},
-                                                     {"web-root", "MAGCAL_WEB_ROOT"},
-                                                     {"tokens", "MAGCAL_TOKENS_FILE"}};
+  const std::pair<const char*, const char*> env[] = {
+      {"listen", "MAGCAL_LISTEN"},     {"db", "MAGCAL_DB"},
+      {"max-body", "MAGCAL_MAX_BODY"}, {"threads", "MAGCAL_THREADS"},
+      {"web-root", "MAGCAL_WEB_ROOT"}, {"tokens", "MAGCAL_TOKENS_FILE"}};
   for (auto [name, var] : env)
     if (const char* v = std::getenv(var); v && *v) apply_setting(config, name, v);
   for (int i = 1; i < argc; ++i) {
@@ -155,8 +158,8 @@ Config parse_config(int argc, char** argv) {
       value = name.substr(eq + 1);
       name = name.substr(0, eq);
     }
-    if (name != "listen" && name != "db" && name != "max-body" && name != "threads" && name != "web-root" &&
-        name != "tokens")
+    if (name != "listen" && name != "db" && name != "max-body" && name != "threads" &&
+        name != "web-root" && name != "tokens")
       fail("unknown option '--" + name + "' (see --help)");
     if (eq == std::string::npos) {
       if (i + 1 >= argc) fail("--" + name + " needs a value");
@@ -176,7 +179,8 @@ bool split_listen(const std::string& listen, std::string* host, int* port) {
   const std::string p = listen.substr(colon + 1);
   int v = -1;
   auto [ptr, ec] = std::from_chars(p.data(), p.data() + p.size(), v);
-  if (p.empty() || ec != std::errc() || ptr != p.data() + p.size() || v < 0 || v > 65535) return false;
+  if (p.empty() || ec != std::errc() || ptr != p.data() + p.size() || v < 0 || v > 65535)
+    return false;
   *host = h;
   *port = v;
   return true;
@@ -218,9 +222,13 @@ int run_backup(int argc, char** argv) {
   std::string db, out;
   for (int i = 2; i < argc; ++i) {
     std::string arg = argv[i];
-    if ((arg == "--db" || arg == "--out") && i + 1 < argc) (arg == "--db" ? db : out) = argv[++i];
-    else if (arg == "-h" || arg == "--help") { std::cout << kUsage; return 0; }
-    else fail("backup: unexpected argument '" + arg + "'");
+    if ((arg == "--db" || arg == "--out") && i + 1 < argc)
+      (arg == "--db" ? db : out) = argv[++i];
+    else if (arg == "-h" || arg == "--help") {
+      std::cout << kUsage;
+      return 0;
+    } else
+      fail("backup: unexpected argument '" + arg + "'");
   }
   if (db.empty() || out.empty()) fail("backup needs --db PATH and --out FILE");
   magcal::storage::Status status = magcal::storage::backup_file(db, out);
@@ -236,7 +244,8 @@ int main(int argc, char** argv) {
   Config config = parse_config(argc, argv);
   std::string host;
   int port = 0;
-  if (!split_listen(config.listen, &host, &port)) fail("--listen needs HOST:PORT, got '" + config.listen + "'");
+  if (!split_listen(config.listen, &host, &port))
+    fail("--listen needs HOST:PORT, got '" + config.listen + "'");
   const magcal::auth::TokenTable tokens = load_tokens(config);
   if (tokens.empty() && !is_loopback(host) && !config.insecure_open) {
     fail("no tokens configured (--tokens / MAGCAL_TOKENS): refusing to listen on " + host +
@@ -260,7 +269,8 @@ int main(int argc, char** argv) {
   open_options.path = config.db;
   auto opened = magcal::storage::Database::open(open_options);
   if (!opened.ok()) {
-    fail("cannot open database " + config.db + " (" + std::string(magcal::storage::to_string(opened.status.code)) +
+    fail("cannot open database " + config.db + " (" +
+             std::string(magcal::storage::to_string(opened.status.code)) +
              "): " + opened.status.message,
          1);
   }
@@ -276,10 +286,12 @@ int main(int argc, char** argv) {
     http_options.web_root = config.web_root;
     http_options.access_log = config.access_log;
     if (!tokens.empty()) {
-      http_options.authorize = [&tokens](magcal::api::Access required,
-                                         std::string_view header) -> std::optional<magcal::api::AccessRefusal> {
+      http_options.authorize =
+          [&tokens](magcal::api::Access required,
+                    std::string_view header) -> std::optional<magcal::api::AccessRefusal> {
         if (required == magcal::api::Access::open) return std::nullopt;
-        const magcal::auth::AuthResult r = magcal::auth::authorize(tokens, header, role_for(required));
+        const magcal::auth::AuthResult r =
+            magcal::auth::authorize(tokens, header, role_for(required));
         if (r.decision == magcal::auth::Decision::allow) return std::nullopt;
         const bool forbidden = r.decision == magcal::auth::Decision::forbidden;
         magcal::api::AccessRefusal refusal;
@@ -302,7 +314,8 @@ int main(int argc, char** argv) {
       sigwait(&shutdown_signals, &sig);
       if (serving_done.load()) return;  // woken by main after serve() failed
       signalled = true;
-      std::fprintf(stderr, "{\"event\":\"shutdown\",\"signal\":\"%s\"}\n", sig == SIGINT ? "SIGINT" : "SIGTERM");
+      std::fprintf(stderr, "{\"event\":\"shutdown\",\"signal\":\"%s\"}\n",
+                   sig == SIGINT ? "SIGINT" : "SIGTERM");
       service.set_ready(false);
       while (!serving_done.load()) {
         server.stop();

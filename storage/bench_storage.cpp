@@ -15,13 +15,13 @@
 //   bench_storage --benchmark_min_time=3
 #include <benchmark/benchmark.h>
 
+#include <unistd.h>
 #include <atomic>
 #include <cstdlib>
 #include <filesystem>
 #include <memory>
 #include <random>
 #include <string>
-#include <unistd.h>
 
 #include "magcal/storage.hpp"
 

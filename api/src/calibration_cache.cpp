@@ -3,7 +3,8 @@
 
 namespace magcal::api {
 
-std::shared_ptr<const CalibrationCache::Entry> CalibrationCache::get(const std::string& device_id) const {
+std::shared_ptr<const CalibrationCache::Entry> CalibrationCache::get(
+    const std::string& device_id) const {
   std::lock_guard lock(mutex_);
   auto it = slots_.find(device_id);
   return it == slots_.end() ? nullptr : it->second.entry;
@@ -15,10 +16,12 @@ uint64_t CalibrationCache::generation(const std::string& device_id) const {
   return (global_generation_ << 32) ^ (it == slots_.end() ? 0 : it->second.generation);
 }
 
-void CalibrationCache::put(const std::string& device_id, uint64_t generation_before_read, Entry entry) {
+void CalibrationCache::put(const std::string& device_id, uint64_t generation_before_read,
+                           Entry entry) {
   std::lock_guard lock(mutex_);
   auto it = slots_.find(device_id);
-  const uint64_t now = (global_generation_ << 32) ^ (it == slots_.end() ? 0 : it->second.generation);
+  const uint64_t now =
+      (global_generation_ << 32) ^ (it == slots_.end() ? 0 : it->second.generation);
   if (now != generation_before_read) return;  // an upload invalidated meanwhile: don't store stale
   if (it == slots_.end()) {
     if (slots_.size() >= kMaxEntries) {

@@ -22,9 +22,9 @@
 #include <condition_variable>
 #include <cstdio>
 #include <deque>
-#include <mutex>
 #include <filesystem>
 #include <fstream>
+#include <mutex>
 #include <random>
 #include <sstream>
 #include <thread>
@@ -77,7 +77,9 @@ class ElasticPool final : public httplib::TaskQueue {
   }
 
  private:
-  void spawn_locked() { workers_.emplace_back([this] { work(); }); }
+  void spawn_locked() {
+    workers_.emplace_back([this] { work(); });
+  }
 
   void work() {
     for (;;) {
@@ -129,7 +131,8 @@ bool sane_request_id(std::string_view id) {
   if (id.empty() || id.size() > kMaxRequestIdLength) return false;
   for (char c : id) {
     const bool ok = (c >= 'A' && c <= 'Z') || (c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') ||
-                    c == '-' || c == '_' || c == '.' || c == ':' || c == '/' || c == '+' || c == '=';
+                    c == '-' || c == '_' || c == '.' || c == ':' || c == '/' || c == '+' ||
+                    c == '=';
     if (!ok) return false;
   }
   return true;
@@ -153,7 +156,8 @@ void begin_request(const httplib::Request& req) {
 
 void set_problem(httplib::Response& res, const Problem& problem, const httplib::Request& req) {
   res.status = problem.status;
-  res.set_content(render_problem(problem, req.path, g_context.request_id), "application/problem+json");
+  res.set_content(render_problem(problem, req.path, g_context.request_id),
+                  "application/problem+json");
 }
 
 std::string allow_header(const RouteMatch& match) {
@@ -189,9 +193,11 @@ std::string content_type_for(const fs::path& file) {
 }
 
 constexpr const char* kNoDashboardPage =
-    "<!doctype html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>magcald</title></head>\n"
+    "<!doctype html>\n<html lang=\"en\"><head><meta "
+    "charset=\"utf-8\"><title>magcald</title></head>\n"
     "<body><h1>magcald</h1><p>The dashboard is not built (no index.html under the web root). "
-    "Build it into web/dist, or point <code>--web-root</code> / <code>MAGCAL_WEB_ROOT</code> at it.</p>\n"
+    "Build it into web/dist, or point <code>--web-root</code> / <code>MAGCAL_WEB_ROOT</code> at "
+    "it.</p>\n"
     "<p>The API is at <a href=\"/v1/openapi.json\">/v1/openapi.json</a>.</p></body></html>\n";
 
 }  // namespace
@@ -235,9 +241,12 @@ void HttpServer::Impl::configure() {
     listen_fd = sock;
   });
 
-  server.set_pre_routing_handler(
-      [this](const httplib::Request& req, httplib::Response& res) { return pre_routing(req, res); });
-  auto handler = [this](const httplib::Request& req, httplib::Response& res) { dispatch(req, res); };
+  server.set_pre_routing_handler([this](const httplib::Request& req, httplib::Response& res) {
+    return pre_routing(req, res);
+  });
+  auto handler = [this](const httplib::Request& req, httplib::Response& res) {
+    dispatch(req, res);
+  };
   server.Get(".*", handler);
   server.Post(".*", handler);
   server.Put(".*", handler);
@@ -245,14 +254,14 @@ void HttpServer::Impl::configure() {
   server.Delete(".*", handler);
   server.Options(".*", handler);
 
-  server.set_exception_handler([](const httplib::Request& req, httplib::Response& res, std::exception_ptr ep) {
+  server.set_exception_handler([](const httplib::Request& req, httplib::Response& res,
+                                  std::exception_ptr ep) {
     std::string what = "unknown exception";
     try {
       if (ep) std::rethrow_exception(ep);
     } catch (const std::exception& e) {
       what = e.what();
-    } catch (...) {
-    }
+    } catch (...) {}
     // Internal log only; the client gets a fixed sentence and no extra headers.
     std::string line = "{\"event\":\"exception\",\"request_id\":\"" + g_context.request_id +
                        "\",\"type\":\"handler\"}\n";
@@ -261,18 +270,23 @@ void HttpServer::Impl::configure() {
     (void)what;
     res.headers.clear();
     res.set_header("X-Request-ID", g_context.request_id);
-    set_problem(res, {500, "internal", "internal error; the request id identifies it in the server log"}, req);
+    set_problem(res,
+                {500, "internal", "internal error; the request id identifies it in the server log"},
+                req);
   });
 
-  server.set_error_handler(httplib::Server::HandlerWithResponse([](const httplib::Request& req, httplib::Response& res) {
-    if (!g_context.active) begin_request(req);  // httplib refused the request before pre-routing
-    if (!res.has_header("X-Request-ID")) res.set_header("X-Request-ID", g_context.request_id);
-    if (!res.body.empty()) return httplib::Server::HandlerResponse::Unhandled;
-    set_problem(res, problem_for_status(res.status), req);
-    return httplib::Server::HandlerResponse::Handled;
-  }));
+  server.set_error_handler(
+      httplib::Server::HandlerWithResponse([](const httplib::Request& req, httplib::Response& res) {
+        if (!g_context.active)
+          begin_request(req);  // httplib refused the request before pre-routing
+        if (!res.has_header("X-Request-ID")) res.set_header("X-Request-ID", g_context.request_id);
+        if (!res.body.empty()) return httplib::Server::HandlerResponse::Unhandled;
+        set_problem(res, problem_for_status(res.status), req);
+        return httplib::Server::HandlerResponse::Handled;
+      }));
 
-  server.set_logger([this](const httplib::Request& req, const httplib::Response& res) { log(req, res); });
+  server.set_logger(
+      [this](const httplib::Request& req, const httplib::Response& res) { log(req, res); });
 }
 
 httplib::Server::HandlerResponse HttpServer::Impl::pre_routing(const httplib::Request& req,
@@ -294,15 +308,18 @@ httplib::Server::HandlerResponse HttpServer::Impl::pre_routing(const httplib::Re
   // parses) anything; GET/HEAD go on to the dashboard files.
   if (match.route == nullptr && req.method != "GET" && req.method != "HEAD") {
     if (!match.allowed.empty()) {
-      if (req.method == "OPTIONS") return httplib::Server::HandlerResponse::Unhandled;  // 204 + Allow
+      if (req.method == "OPTIONS")
+        return httplib::Server::HandlerResponse::Unhandled;  // 204 + Allow
       res.set_header("Allow", allow_header(match));
-      return refuse({405, "method-not-allowed", req.method + " is not allowed here; allowed: " + allow_header(match)});
+      return refuse({405, "method-not-allowed",
+                     req.method + " is not allowed here; allowed: " + allow_header(match)});
     }
     return refuse({404, "not-found", "no such route"});
   }
   // Access control before anything else about the request is judged or read.
   if (match.route != nullptr && options.authorize) {
-    if (std::optional<AccessRefusal> refused = options.authorize(match.route->access, req.get_header_value("Authorization"))) {
+    if (std::optional<AccessRefusal> refused =
+            options.authorize(match.route->access, req.get_header_value("Authorization"))) {
       for (const auto& [name, value] : refused->headers) res.set_header(name, value);
       return refuse(refused->problem);
     }
@@ -314,15 +331,18 @@ httplib::Server::HandlerResponse HttpServer::Impl::pre_routing(const httplib::Re
     return refuse({415, "unsupported-media-type", "send application/json or text/csv"});
   }
   if (req.has_header("Transfer-Encoding"))
-    return refuse({411, "length-required", "chunked or other transfer encodings are not accepted; send a Content-Length"});
+    return refuse({411, "length-required",
+                   "chunked or other transfer encodings are not accepted; send a Content-Length"});
   if (req.has_header("Content-Encoding")) {
     const std::string enc = req.get_header_value("Content-Encoding");
     if (enc != "identity")
-      return refuse({415, "unsupported-encoding", "compressed request bodies (Content-Encoding) are not accepted"});
+      return refuse({415, "unsupported-encoding",
+                     "compressed request bodies (Content-Encoding) are not accepted"});
   }
   const bool body_method = req.method == "POST" || req.method == "PUT" || req.method == "PATCH";
   if (!req.has_header("Content-Length")) {
-    if (body_method) return refuse({411, "length-required", "a request body needs a Content-Length"});
+    if (body_method)
+      return refuse({411, "length-required", "a request body needs a Content-Length"});
     return httplib::Server::HandlerResponse::Unhandled;
   }
   std::optional<int64_t> length = parse_integer(req.get_header_value("Content-Length"));
@@ -330,7 +350,8 @@ httplib::Server::HandlerResponse HttpServer::Impl::pre_routing(const httplib::Re
     return refuse({400, "malformed-body", "Content-Length is not a single non-negative integer"});
   if (static_cast<uint64_t>(*length) > options.max_body_bytes)
     return refuse({413, "payload-too-large",
-                   "the body is larger than the limit of " + std::to_string(options.max_body_bytes) + " bytes"});
+                   "the body is larger than the limit of " +
+                       std::to_string(options.max_body_bytes) + " bytes"});
   return httplib::Server::HandlerResponse::Unhandled;
 }
 
@@ -345,7 +366,9 @@ void HttpServer::Impl::dispatch(const httplib::Request& req, httplib::Response& 
         res.status = 204;
         return;
       }
-      set_problem(res, {405, "method-not-allowed", req.method + " is not allowed here; allowed: " + allow}, req);
+      set_problem(
+          res, {405, "method-not-allowed", req.method + " is not allowed here; allowed: " + allow},
+          req);
       return;
     }
     if ((req.method == "GET" || req.method == "HEAD") && !is_api_path(req.path)) {
@@ -372,7 +395,8 @@ void HttpServer::Impl::dispatch(const httplib::Request& req, httplib::Response& 
   write_reply(req, res, service.handle(*match.route, request));
 }
 
-void HttpServer::Impl::write_reply(const httplib::Request& req, httplib::Response& res, Reply reply) {
+void HttpServer::Impl::write_reply(const httplib::Request& req, httplib::Response& res,
+                                   Reply reply) {
   for (auto& [name, value] : reply.headers) res.set_header(name, value);
   if (reply.problem) {
     set_problem(res, *reply.problem, req);
@@ -408,7 +432,8 @@ void HttpServer::Impl::serve_static(const httplib::Request& req, httplib::Respon
   const fs::path canonical_root = fs::weakly_canonical(root, ec);
   const fs::path canonical_file = fs::weakly_canonical(file, ec);
   const std::string prefix = canonical_root.string() + "/";
-  if (ec || canonical_file.string().rfind(prefix, 0) != 0 || !fs::is_regular_file(canonical_file, ec) ||
+  if (ec || canonical_file.string().rfind(prefix, 0) != 0 ||
+      !fs::is_regular_file(canonical_file, ec) ||
       fs::file_size(canonical_file, ec) > kMaxStaticFileBytes) {
     set_problem(res, {404, "not-found", "no such file"}, req);
     return;
@@ -418,7 +443,8 @@ void HttpServer::Impl::serve_static(const httplib::Request& req, httplib::Respon
   content << in.rdbuf();
   // index.html is revalidated every time; Vite's hashed assets never change under one name.
   const bool hashed_asset = rel.rfind("/assets/", 0) == 0;
-  res.set_header("Cache-Control", hashed_asset ? "public, max-age=31536000, immutable" : "no-cache");
+  res.set_header("Cache-Control",
+                 hashed_asset ? "public, max-age=31536000, immutable" : "no-cache");
   res.set_header("X-Content-Type-Options", "nosniff");
   res.set_content(content.str(), content_type_for(canonical_file).c_str());
 }
@@ -434,22 +460,25 @@ void HttpServer::Impl::log(const httplib::Request& req, const httplib::Response&
     if (req.method == known) method = known;
   metrics.observe_request(g_context.route, method, res.status, seconds);
   if (options.access_log) {
-    const std::string time = wire::format_rfc3339(
-        std::chrono::duration_cast<std::chrono::microseconds>(std::chrono::system_clock::now().time_since_epoch())
-            .count());
+    const std::string time =
+        wire::format_rfc3339(std::chrono::duration_cast<std::chrono::microseconds>(
+                                 std::chrono::system_clock::now().time_since_epoch())
+                                 .count());
     // Every interpolated string is from a safe alphabet (request ids are checked, methods are
     // httplib's fixed set, routes are our templates, remote is an IP): no escaping needed.
     char line[512];
-    const int n = std::snprintf(
-        line, sizeof line,
-        "{\"time\":\"%s\",\"request_id\":\"%s\",\"remote\":\"%s\",\"method\":\"%.*s\",\"route\":\"%.*s\","
-        "\"status\":%d,\"duration_ms\":%.3f,\"bytes\":%zu}\n",
-        time.c_str(), g_context.request_id.c_str(), sane_request_id(req.remote_addr) ? req.remote_addr.c_str() : "-",
-        static_cast<int>(std::min<std::size_t>(method.size(), 8)), method.data(),
-        static_cast<int>(g_context.route.size()), g_context.route.data(), res.status, seconds * 1e3,
-        res.body.size());
+    const int n = std::snprintf(line, sizeof line,
+                                "{\"time\":\"%s\",\"request_id\":\"%s\",\"remote\":\"%s\","
+                                "\"method\":\"%.*s\",\"route\":\"%.*s\","
+                                "\"status\":%d,\"duration_ms\":%.3f,\"bytes\":%zu}\n",
+                                time.c_str(), g_context.request_id.c_str(),
+                                sane_request_id(req.remote_addr) ? req.remote_addr.c_str() : "-",
+                                static_cast<int>(std::min<std::size_t>(method.size(), 8)),
+                                method.data(), static_cast<int>(g_context.route.size()),
+                                g_context.route.data(), res.status, seconds * 1e3, res.body.size());
     if (n > 0) {
-      ssize_t ignored = ::write(STDERR_FILENO, line, static_cast<std::size_t>(std::min<int>(n, sizeof line - 1)));
+      ssize_t ignored =
+          ::write(STDERR_FILENO, line, static_cast<std::size_t>(std::min<int>(n, sizeof line - 1)));
       (void)ignored;
     }
   }
@@ -471,11 +500,14 @@ HttpServer::~HttpServer() = default;
 
 std::optional<int> HttpServer::bind(const std::string& host, int port, std::string* error) {
   int bound = port;
-  if (port == 0) bound = impl_->server.bind_to_any_port(host);
-  else if (!impl_->server.bind_to_port(host, port)) bound = 0;
+  if (port == 0)
+    bound = impl_->server.bind_to_any_port(host);
+  else if (!impl_->server.bind_to_port(host, port))
+    bound = 0;
   if (bound <= 0) {
     *error = port == 0 ? "cannot bind " + host + " on any port"
-                       : "cannot bind " + host + ":" + std::to_string(port) + " (in use, or not a local address)";
+                       : "cannot bind " + host + ":" + std::to_string(port) +
+                             " (in use, or not a local address)";
     return std::nullopt;
   }
   impl_->raise_backlog();

@@ -14,7 +14,8 @@ std::string format_double(double v) {
 
 }  // namespace
 
-void Metrics::observe_request(std::string_view route, std::string_view method, int status, double seconds) {
+void Metrics::observe_request(std::string_view route, std::string_view method, int status,
+                              double seconds) {
   std::lock_guard lock(mutex_);
   ++requests_[{std::string(route), std::string(method), status}];
   Histogram& h = durations_[std::string(route)];
@@ -44,7 +45,9 @@ std::string Metrics::render() const {
     out += "magcald_requests_total{route=\"" + route + "\",method=\"" + method + "\",status=\"" +
            std::to_string(status) + "\"} " + std::to_string(count) + "\n";
   }
-  out += "# HELP magcald_request_duration_seconds Time from request headers read to response written.\n";
+  out +=
+      "# HELP magcald_request_duration_seconds Time from request headers read to response "
+      "written.\n";
   out += "# TYPE magcald_request_duration_seconds histogram\n";
   for (const auto& [route, h] : durations_) {
     for (std::size_t i = 0; i < kBuckets.size(); ++i) {
@@ -53,8 +56,10 @@ std::string Metrics::render() const {
     }
     out += "magcald_request_duration_seconds_bucket{route=\"" + route + "\",le=\"+Inf\"} " +
            std::to_string(h.count) + "\n";
-    out += "magcald_request_duration_seconds_sum{route=\"" + route + "\"} " + format_double(h.sum) + "\n";
-    out += "magcald_request_duration_seconds_count{route=\"" + route + "\"} " + std::to_string(h.count) + "\n";
+    out += "magcald_request_duration_seconds_sum{route=\"" + route + "\"} " + format_double(h.sum) +
+           "\n";
+    out += "magcald_request_duration_seconds_count{route=\"" + route + "\"} " +
+           std::to_string(h.count) + "\n";
   }
   out += "# HELP magcald_fits_total Fits run, by verdict (accepted, refused, error).\n";
   out += "# TYPE magcald_fits_total counter\n";

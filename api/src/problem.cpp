@@ -68,7 +68,8 @@ Problem problem_for_status(int status) {
     case 416: return {416, "invalid-parameter", "range not satisfiable"};
     case 503: return {503, "unavailable", "the service is unavailable"};
     default:
-      if (status >= 400 && status < 500) return {status, "malformed-body", "the request was refused"};
+      if (status >= 400 && status < 500)
+        return {status, "malformed-body", "the request was refused"};
       return {status >= 500 ? status : 500, "internal", "internal error"};
   }
 }
@@ -94,15 +95,20 @@ Problem problem_from_storage(const storage::Status& status, std::string_view not
   using storage::StatusCode;
   switch (status.code) {
     case StatusCode::ok: return {500, "internal", "internal error"};
-    case StatusCode::not_found: return {404, std::string(not_found_slug), std::string(not_found_detail)};
-    case StatusCode::invalid: return {400, "invalid-parameter", "a parameter was rejected (e.g. a stale or malformed cursor)"};
+    case StatusCode::not_found:
+      return {404, std::string(not_found_slug), std::string(not_found_detail)};
+    case StatusCode::invalid:
+      return {400, "invalid-parameter",
+              "a parameter was rejected (e.g. a stale or malformed cursor)"};
     case StatusCode::conflict: return {409, "conflict", "the request conflicts with stored data"};
-    case StatusCode::read_only: return {503, "unavailable", "the database is not writable at the moment; retry later"};
+    case StatusCode::read_only:
+      return {503, "unavailable", "the database is not writable at the moment; retry later"};
     case StatusCode::busy: return {503, "unavailable", "the database is busy; retry later"};
     case StatusCode::shutting_down: return {503, "unavailable", "the service is shutting down"};
     case StatusCode::corrupt:
     case StatusCode::too_new:
-    case StatusCode::io_error: return {503, "unavailable", "the database is unavailable; retry later"};
+    case StatusCode::io_error:
+      return {503, "unavailable", "the database is unavailable; retry later"};
   }
   return {503, "unavailable", "the database is unavailable; retry later"};
 }

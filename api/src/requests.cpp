@@ -41,7 +41,8 @@ std::optional<Problem> check_temperature(double t) {
 }
 
 std::optional<Problem> check_reference_field(double f) {
-  if (!std::isfinite(f) || f <= 0.0) return bad_parameter("reference_field must be a positive number");
+  if (!std::isfinite(f) || f <= 0.0)
+    return bad_parameter("reference_field must be a positive number");
   return std::nullopt;
 }
 
@@ -55,20 +56,23 @@ std::optional<Problem> read_unit(std::string_view text, Unit* out) {
 
 std::optional<Problem> read_model(std::string_view text, Model* out) {
   std::optional<Model> m = parse_model(text);
-  if (!m) return Problem{400, "unknown-model", "unknown model; use one of auto, offset, diagonal, full"};
+  if (!m)
+    return Problem{400, "unknown-model", "unknown model; use one of auto, offset, diagonal, full"};
   *out = *m;
   return std::nullopt;
 }
 
 std::optional<Problem> read_recorded_at(std::string_view text, std::optional<int64_t>* out) {
   std::optional<int64_t> t = wire::parse_rfc3339(text);
-  if (!t) return bad_parameter("recorded_at must be an RFC 3339 date-time such as 2026-12-14T03:00:00Z");
+  if (!t)
+    return bad_parameter("recorded_at must be an RFC 3339 date-time such as 2026-12-14T03:00:00Z");
   *out = t;
   return std::nullopt;
 }
 
 Problem too_many_samples() {
-  return {413, "payload-too-large", "at most " + std::to_string(kMaxSamplesPerBatch) + " samples per batch"};
+  return {413, "payload-too-large",
+          "at most " + std::to_string(kMaxSamplesPerBatch) + " samples per batch"};
 }
 
 std::variant<SampleInput, Problem> finish(SampleInput input) {
@@ -76,7 +80,8 @@ std::variant<SampleInput, Problem> finish(SampleInput input) {
   return input;
 }
 
-std::variant<SampleInput, Problem> from_csv(std::string_view body, const Query& query, bool batch_fields) {
+std::variant<SampleInput, Problem> from_csv(std::string_view body, const Query& query,
+                                            bool batch_fields) {
   SampleInput input;
   input.kind = BodyKind::csv;
   if (auto v = query_value(query, "unit"))
@@ -101,7 +106,9 @@ std::variant<SampleInput, Problem> from_csv(std::string_view body, const Query& 
   }
   auto parsed = wire::samples_from_csv(body, kMaxSamplesPerBatch);
   if (auto* e = std::get_if<wire::ParseError>(&parsed)) {
-    const int status = e->type == "invalid-samples" ? 422 : e->type == "payload-too-large" ? 413 : 400;
+    const int status = e->type == "invalid-samples"     ? 422
+                       : e->type == "payload-too-large" ? 413
+                                                        : 400;
     return Problem{status, e->type, e->detail};
   }
   input.samples = std::move(std::get<std::vector<Vec3>>(parsed));
@@ -125,9 +132,11 @@ std::variant<nlohmann::json, Problem> parse_json_body(std::string_view body) {
   };
   json doc = json::parse(body.begin(), body.end(), depth_guard, /*allow_exceptions=*/false);
   if (too_deep)
-    return Problem{400, "malformed-body", "JSON nested deeper than " + std::to_string(kMaxJsonDepth) + " levels"};
+    return Problem{400, "malformed-body",
+                   "JSON nested deeper than " + std::to_string(kMaxJsonDepth) + " levels"};
   if (doc.is_discarded())
-    return Problem{400, "malformed-body", "the body is not valid JSON (NaN and Infinity are not JSON numbers)"};
+    return Problem{400, "malformed-body",
+                   "the body is not valid JSON (NaN and Infinity are not JSON numbers)"};
   return doc;
 }
 
@@ -135,8 +144,8 @@ namespace {
 
 // Every member but "samples": unit, model, reference_field and (batch_fields) recorded_at,
 // temperature_c, meta. Fills *out, starting from `defaults`.
-std::optional<Problem> read_fields(const json& object, bool batch_fields, const SampleInput& defaults,
-                                   SampleInput* out) {
+std::optional<Problem> read_fields(const json& object, bool batch_fields,
+                                   const SampleInput& defaults, SampleInput* out) {
   SampleInput& input = *out;
   input.unit = defaults.unit;
   input.model = defaults.model;
@@ -148,12 +157,15 @@ std::optional<Problem> read_fields(const json& object, bool batch_fields, const 
 
   auto it = object.find("unit");
   if (it != object.end() && !it->is_null()) {
-    if (!it->is_string()) return Problem{400, "unknown-unit", "'unit' must be a string: uT, nT, mG, G or counts"};
+    if (!it->is_string())
+      return Problem{400, "unknown-unit", "'unit' must be a string: uT, nT, mG, G or counts"};
     if (auto p = read_unit(it->get_ref<const std::string&>(), &input.unit)) return *p;
   }
   it = object.find("model");
   if (it != object.end() && !it->is_null()) {
-    if (!it->is_string()) return Problem{400, "unknown-model", "'model' must be a string: auto, offset, diagonal or full"};
+    if (!it->is_string())
+      return Problem{400, "unknown-model",
+                     "'model' must be a string: auto, offset, diagonal or full"};
     if (auto p = read_model(it->get_ref<const std::string&>(), &input.model)) return *p;
   }
   it = object.find("reference_field");
@@ -166,7 +178,8 @@ std::optional<Problem> read_fields(const json& object, bool batch_fields, const 
     it = object.find("recorded_at");
     if (it != object.end() && !it->is_null()) {
       if (!it->is_string()) return bad_parameter("'recorded_at' must be an RFC 3339 string");
-      if (auto p = read_recorded_at(it->get_ref<const std::string&>(), &input.recorded_at_us)) return *p;
+      if (auto p = read_recorded_at(it->get_ref<const std::string&>(), &input.recorded_at_us))
+        return *p;
     }
     it = object.find("temperature_c");
     if (it != object.end() && !it->is_null()) {
@@ -191,7 +204,8 @@ std::variant<SampleInput, Problem> sample_input_from_json(const json& object, bo
   SampleInput input;
   if (auto p = read_fields(object, batch_fields, defaults, &input)) return *p;
   auto it = object.find("samples");
-  if (it == object.end()) return Problem{400, "malformed-body", "missing 'samples': an array of [x, y, z] arrays"};
+  if (it == object.end())
+    return Problem{400, "malformed-body", "missing 'samples': an array of [x, y, z] arrays"};
   if (it->is_array() && it->size() > kMaxSamplesPerBatch) return too_many_samples();
   auto parsed = wire::samples_from_json(*it);
   if (auto* e = std::get_if<wire::ParseError>(&parsed))
@@ -242,7 +256,8 @@ namespace {
 // Half of kMaxJsonDepth: far above real meta objects, far below the limit, so no body read here
 // is one the depth guard would refuse.
 constexpr int kFastMemberDepth = kMaxJsonDepth / 2;
-static_assert(1 + kFastMemberDepth < kMaxJsonDepth, "fast-read members must stay inside the depth limit");
+static_assert(1 + kFastMemberDepth < kMaxJsonDepth,
+              "fast-read members must stay inside the depth limit");
 
 // What the fast reader collected from a body it accepted.
 struct FastBody {
@@ -314,7 +329,8 @@ class FastReader {
 
   bool read_samples(FastBody* out) {
     if (!take('[')) return false;
-    out->samples.reserve(std::min(kMaxSamplesPerBatch, static_cast<std::size_t>(end_ - p_) / kBytesPerRowGuess));
+    out->samples.reserve(
+        std::min(kMaxSamplesPerBatch, static_cast<std::size_t>(end_ - p_) / kBytesPerRowGuess));
     skip_space();
     if (take(']')) return true;
     do {
@@ -430,7 +446,7 @@ class FastReader {
 }  // namespace
 
 std::optional<std::variant<SampleInput, Problem>> parse_json_sample_body_fast(std::string_view body,
-                                                                             bool batch_fields) {
+                                                                              bool batch_fields) {
   FastBody read;
   if (!FastReader(body).read(&read)) return std::nullopt;
   SampleInput input;
@@ -460,7 +476,8 @@ std::optional<double> parse_number(std::string_view text) {
   if (text.empty()) return std::nullopt;
   double v = 0;
   auto [ptr, ec] = std::from_chars(text.data(), text.data() + text.size(), v);
-  if (ec != std::errc() || ptr != text.data() + text.size() || !std::isfinite(v)) return std::nullopt;
+  if (ec != std::errc() || ptr != text.data() + text.size() || !std::isfinite(v))
+    return std::nullopt;
   return v;
 }
 
@@ -472,15 +489,19 @@ std::optional<int64_t> parse_integer(std::string_view text) {
   return v;
 }
 
-std::variant<std::monostate, int64_t, Problem> query_time(const Query& query, std::string_view name) {
+std::variant<std::monostate, int64_t, Problem> query_time(const Query& query,
+                                                          std::string_view name) {
   auto v = query_value(query, name);
   if (!v) return std::monostate{};
   auto t = wire::parse_rfc3339(*v);
-  if (!t) return bad_parameter(std::string(name) + " must be an RFC 3339 date-time such as 2026-12-14T03:00:00Z");
+  if (!t)
+    return bad_parameter(std::string(name) +
+                         " must be an RFC 3339 date-time such as 2026-12-14T03:00:00Z");
   return *t;
 }
 
-std::variant<std::monostate, double, Problem> query_number(const Query& query, std::string_view name) {
+std::variant<std::monostate, double, Problem> query_number(const Query& query,
+                                                           std::string_view name) {
   auto v = query_value(query, name);
   if (!v) return std::monostate{};
   auto n = parse_number(*v);
@@ -488,18 +509,20 @@ std::variant<std::monostate, double, Problem> query_number(const Query& query, s
   return *n;
 }
 
-std::variant<std::monostate, int64_t, Problem> query_integer(const Query& query, std::string_view name,
-                                                             int64_t min, int64_t max) {
+std::variant<std::monostate, int64_t, Problem> query_integer(const Query& query,
+                                                             std::string_view name, int64_t min,
+                                                             int64_t max) {
   auto v = query_value(query, name);
   if (!v) return std::monostate{};
   auto n = parse_integer(*v);
   if (!n || *n < min || *n > max)
-    return bad_parameter(std::string(name) + " must be an integer from " + std::to_string(min) + " to " +
-                         std::to_string(max));
+    return bad_parameter(std::string(name) + " must be an integer from " + std::to_string(min) +
+                         " to " + std::to_string(max));
   return *n;
 }
 
-std::optional<std::size_t> negotiate(std::string_view accept, const std::vector<std::string_view>& offered) {
+std::optional<std::size_t> negotiate(std::string_view accept,
+                                     const std::vector<std::string_view>& offered) {
   if (offered.empty()) return std::nullopt;
   if (trim(accept).empty()) return 0;
   std::optional<std::size_t> best;
@@ -523,8 +546,10 @@ std::optional<std::size_t> negotiate(std::string_view accept, const std::vector<
     for (std::size_t i = 0; i < offered.size(); ++i) {
       const std::string_view o = offered[i];
       int specificity = -1;
-      if (type == o) specificity = 2;
-      else if (type == "*/*") specificity = 0;
+      if (type == o)
+        specificity = 2;
+      else if (type == "*/*")
+        specificity = 0;
       else if (type.size() > 2 && type.substr(type.size() - 2) == "/*" &&
                o.substr(0, type.size() - 1) == std::string_view(type).substr(0, type.size() - 1))
         specificity = 1;

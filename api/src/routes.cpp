@@ -14,9 +14,12 @@ constexpr Route kRoutes[] = {
     {RouteId::fit, "POST", "/v1/fit", Access::write, true},
     {RouteId::devices, "GET", "/v1/devices", Access::read, false},
     {RouteId::device_batches_post, "POST", "/v1/devices/{device_id}/batches", Access::write, true},
-    {RouteId::device_calibration, "GET", "/v1/devices/{device_id}/calibration", Access::read, false},
-    {RouteId::device_calibrations, "GET", "/v1/devices/{device_id}/calibrations", Access::read, false},
-    {RouteId::batch_samples, "GET", "/v1/devices/{device_id}/batches/{batch_id}/samples", Access::read, false},
+    {RouteId::device_calibration, "GET", "/v1/devices/{device_id}/calibration", Access::read,
+     false},
+    {RouteId::device_calibrations, "GET", "/v1/devices/{device_id}/calibrations", Access::read,
+     false},
+    {RouteId::batch_samples, "GET", "/v1/devices/{device_id}/batches/{batch_id}/samples",
+     Access::read, false},
     {RouteId::device_drift, "GET", "/v1/devices/{device_id}/drift", Access::read, false},
     {RouteId::suits, "GET", "/v1/suits", Access::read, false},
     {RouteId::suit_put, "PUT", "/v1/suits/{suit_id}", Access::admin, true},
@@ -56,13 +59,16 @@ bool match_template(std::string_view templ, std::string_view path, PathParams* p
     const bool path_has_more = path.find('/') != std::string_view::npos;
     std::string_view t = next_segment(&templ);
     std::string_view p = next_segment(&path);
-    if (p.empty()) return false;                       // "//"
+    if (p.empty()) return false;                      // "//"
     if (path_has_more && path.empty()) return false;  // trailing '/'
     if (t.size() > 2 && t.front() == '{' && t.back() == '}') {
       std::string_view name = t.substr(1, t.size() - 2);
-      if (name == "device_id") found.device_id = p;
-      else if (name == "suit_id") found.suit_id = p;
-      else if (name == "batch_id") found.batch_id = p;
+      if (name == "device_id")
+        found.device_id = p;
+      else if (name == "suit_id")
+        found.suit_id = p;
+      else if (name == "batch_id")
+        found.batch_id = p;
     } else if (t != p) {
       return false;
     }

@@ -28,9 +28,9 @@
 
 namespace magcal::api {
 
-using nlohmann::json;
 using detail::dump;
 using detail::json_reply;
+using nlohmann::json;
 
 Reply problem_reply(Problem problem) {
   Reply r;
@@ -43,7 +43,8 @@ Reply problem_reply(Problem problem) {
 namespace detail {
 
 void log_event(std::string_view event, std::string_view message) {
-  json line = {{"time", wire::format_rfc3339(now_us())}, {"event", std::string(event)},
+  json line = {{"time", wire::format_rfc3339(now_us())},
+               {"event", std::string(event)},
                {"message", std::string(message)}};
   std::string text = dump(line) + "\n";
   ssize_t ignored = ::write(STDERR_FILENO, text.data(), text.size());
@@ -63,10 +64,13 @@ json upload_drift(const std::optional<storage::CalibrationRow>& previous, const 
   if (!fitted.accepted) return nullptr;  // a refused fit's numbers say nothing about drift
   std::optional<Calibration> before = previous ? stored_calibration(*previous) : std::nullopt;
   if (!before) {
-    return {{"verdict", "stable"}, {"reason", "no previous calibration to compare with"},
-            {"mahalanobis", nullptr}, {"against_batch_id", nullptr}};
+    return {{"verdict", "stable"},
+            {"reason", "no previous calibration to compare with"},
+            {"mahalanobis", nullptr},
+            {"against_batch_id", nullptr}};
   }
-  DriftPoint old_point = drift_point(*before, previous->recorded_at_us, previous->temperature_c, previous->batch_id);
+  DriftPoint old_point =
+      drift_point(*before, previous->recorded_at_us, previous->temperature_c, previous->batch_id);
   DriftPoint new_point = drift_point(fitted, recorded_at_us, temperature_c, 0);
   std::vector<DriftPoint> points = {old_point, new_point};
   if (new_point.time_us < old_point.time_us) std::swap(points[0], points[1]);
@@ -219,14 +223,17 @@ Reply Service::storage_problem(const storage::Status& status, std::string_view n
                                std::string not_found_detail) {
   if (is_database_error(status.code) || status.code == storage::StatusCode::shutting_down) {
     if (is_database_error(status.code)) metrics_.count_db_error();
-    detail::log_event("storage_error", std::string(storage::to_string(status.code)) + ": " + status.message);
+    detail::log_event("storage_error",
+                      std::string(storage::to_string(status.code)) + ": " + status.message);
   }
   return problem_reply(problem_from_storage(status, not_found_slug, not_found_detail));
 }
 
 void Service::count_fit(const FitResult& result) {
-  if (const Calibration* c = std::get_if<Calibration>(&result)) metrics_.count_fit(c->accepted ? "accepted" : "refused");
-  else metrics_.count_fit("error");
+  if (const Calibration* c = std::get_if<Calibration>(&result))
+    metrics_.count_fit(c->accepted ? "accepted" : "refused");
+  else
+    metrics_.count_fit("error");
 }
 
 Reply Service::healthz() { return json_reply(200, R"({"status":"ok"})"); }
@@ -252,7 +259,8 @@ Reply Service::fit(const ApiRequest& request) {
   auto parsed = parse_sample_body(kind, request.body, *request.query, /*batch_fields=*/false);
   if (auto* p = std::get_if<Problem>(&parsed)) return problem_reply(*p);
   SampleInput& input = std::get<SampleInput>(parsed);
-  FitRequest fit_request{input.samples, input.unit, input.model, FitOptions{true, input.reference_field}};
+  FitRequest fit_request{input.samples, input.unit, input.model,
+                         FitOptions{true, input.reference_field}};
   FitResult result = magcal::fit(fit_request);
   count_fit(result);
   if (auto* e = std::get_if<FitError>(&result)) return problem_reply(problem_from_fit_error(*e));
@@ -268,7 +276,8 @@ Reply Service::upload_batch(const ApiRequest& request) {
   if (auto* p = std::get_if<Problem>(&parsed)) return problem_reply(*p);
   SampleInput& input = std::get<SampleInput>(parsed);
 
-  FitRequest fit_request{input.samples, input.unit, input.model, FitOptions{true, input.reference_field}};
+  FitRequest fit_request{input.samples, input.unit, input.model,
+                         FitOptions{true, input.reference_field}};
   FitResult result = magcal::fit(fit_request);
   count_fit(result);
   if (auto* e = std::get_if<FitError>(&result)) return problem_reply(problem_from_fit_error(*e));
@@ -307,15 +316,16 @@ Reply Service::upload_batch(const ApiRequest& request) {
     auto now_current = db_.current_calibration(device_id);
     current = now_current.ok() && now_current.value->batch_id == ref.batch_id;
   }
-  json response = {{"batch_id", ref.batch_id},
-                   {"device_id", device_id},
-                   {"recorded_at", wire::format_rfc3339(recorded_at_us)},
-                   {"created_at", wire::format_rfc3339(ref.created_at_us)},
-                   {"temperature_c", optional_number(input.temperature_c)},
-                   {"current", current},
-                   {"drift", detail::upload_drift(previous.ok() ? previous.value : std::nullopt, calibration,
-                                                  recorded_at_us, input.temperature_c)},
-                   {"calibration", std::move(calibration_doc)}};
+  json response = {
+      {"batch_id", ref.batch_id},
+      {"device_id", device_id},
+      {"recorded_at", wire::format_rfc3339(recorded_at_us)},
+      {"created_at", wire::format_rfc3339(ref.created_at_us)},
+      {"temperature_c", optional_number(input.temperature_c)},
+      {"current", current},
+      {"drift", detail::upload_drift(previous.ok() ? previous.value : std::nullopt, calibration,
+                                     recorded_at_us, input.temperature_c)},
+      {"calibration", std::move(calibration_doc)}};
   Reply reply = json_reply(201, dump(response));
   reply.headers.emplace_back("Location", "/v1/devices/" + device_id + "/batches/" +
                                              std::to_string(ref.batch_id) + "/samples");
@@ -333,10 +343,14 @@ Reply Service::calibration(const ApiRequest& request) {
   storage::TimePolicy policy = storage::TimePolicy::before;
   if (policy_text) {
     if (!at_us) return problem_reply({400, "invalid-parameter", "policy needs at=RFC3339"});
-    if (*policy_text == "before") policy = storage::TimePolicy::before;
-    else if (*policy_text == "after") policy = storage::TimePolicy::after;
-    else if (*policy_text == "nearest") policy = storage::TimePolicy::nearest;
-    else return problem_reply({400, "invalid-parameter", "policy must be before, after or nearest"});
+    if (*policy_text == "before")
+      policy = storage::TimePolicy::before;
+    else if (*policy_text == "after")
+      policy = storage::TimePolicy::after;
+    else if (*policy_text == "nearest")
+      policy = storage::TimePolicy::nearest;
+    else
+      return problem_reply({400, "invalid-parameter", "policy must be before, after or nearest"});
   }
 
   if (!at_us) {
@@ -365,23 +379,26 @@ Reply Service::calibration(const ApiRequest& request) {
 Reply Service::calibrations(const ApiRequest& request) {
   const std::string& device_id = request.params.device_id;
   if (!wire::valid_id(device_id)) return invalid_id("device_id");
-  constexpr int64_t kDefaultLimit = 50;   // one screen of history
-  constexpr int64_t kMaxLimit = 1000;     // storage's bound
+  constexpr int64_t kDefaultLimit = 50;  // one screen of history
+  constexpr int64_t kMaxLimit = 1000;    // storage's bound
   auto limit = query_integer(*request.query, "limit", 1, kMaxLimit);
   if (auto* p = std::get_if<Problem>(&limit)) return problem_reply(*p);
-  const int64_t n = std::holds_alternative<int64_t>(limit) ? std::get<int64_t>(limit) : kDefaultLimit;
+  const int64_t n =
+      std::holds_alternative<int64_t>(limit) ? std::get<int64_t>(limit) : kDefaultLimit;
   std::optional<std::string> cursor = query_value(*request.query, "cursor");
   auto page = db_.history(device_id, static_cast<int>(n), cursor);
   if (!page.ok()) return storage_problem(page.status, "not-found", "no device '" + device_id + "'");
   if (page.value->items.empty() && !cursor) {
     auto exists = db_.device_exists(device_id);
-    if (exists.ok() && !*exists.value) return problem_reply({404, "not-found", "no device '" + device_id + "'"});
+    if (exists.ok() && !*exists.value)
+      return problem_reply({404, "not-found", "no device '" + device_id + "'"});
   }
   json items = json::array();
   for (const storage::CalibrationRow& row : page.value->items) items.push_back(history_item(row));
-  json body = {{"device_id", device_id},
-               {"items", std::move(items)},
-               {"next_cursor", page.value->next_cursor ? json(*page.value->next_cursor) : json(nullptr)}};
+  json body = {
+      {"device_id", device_id},
+      {"items", std::move(items)},
+      {"next_cursor", page.value->next_cursor ? json(*page.value->next_cursor) : json(nullptr)}};
   return json_reply(200, dump(body));
 }
 
@@ -389,13 +406,17 @@ Reply Service::batch_samples(const ApiRequest& request) {
   const std::string& device_id = request.params.device_id;
   if (!wire::valid_id(device_id)) return invalid_id("device_id");
   std::optional<int64_t> batch_id = parse_integer(request.params.batch_id);
-  if (!batch_id || *batch_id <= 0) return problem_reply({400, "invalid-parameter", "batch_id must be a positive integer"});
+  if (!batch_id || *batch_id <= 0)
+    return problem_reply({400, "invalid-parameter", "batch_id must be a positive integer"});
   std::optional<std::size_t> chosen = negotiate(request.accept, {"application/json", "text/csv"});
-  if (!chosen) return problem_reply({406, "not-acceptable", "samples are available as application/json or text/csv"});
+  if (!chosen)
+    return problem_reply(
+        {406, "not-acceptable", "samples are available as application/json or text/csv"});
   auto batch = db_.batch_samples(device_id, *batch_id);
   if (!batch.ok())
-    return storage_problem(batch.status, "not-found",
-                           "no batch " + std::to_string(*batch_id) + " for device '" + device_id + "'");
+    return storage_problem(
+        batch.status, "not-found",
+        "no batch " + std::to_string(*batch_id) + " for device '" + device_id + "'");
   Reply reply;
   if (*chosen == 1) {
     reply = json_reply(200, wire::samples_to_csv(batch.value->samples));
@@ -403,8 +424,11 @@ Reply Service::batch_samples(const ApiRequest& request) {
   } else {
     json samples = json::array();
     for (const storage::Sample& s : batch.value->samples) samples.push_back({s[0], s[1], s[2]});
-    json body = {{"device_id", device_id}, {"batch_id", *batch_id}, {"unit", batch.value->unit},
-                 {"count", batch.value->samples.size()}, {"samples", std::move(samples)}};
+    json body = {{"device_id", device_id},
+                 {"batch_id", *batch_id},
+                 {"unit", batch.value->unit},
+                 {"count", batch.value->samples.size()},
+                 {"samples", std::move(samples)}};
     reply = json_reply(200, dump(body));
   }
   reply.headers.emplace_back("Vary", "Accept");
@@ -416,11 +440,13 @@ Reply Service::devices() {
   if (!list.ok()) return storage_problem(list.status, "not-found", "");
   json devices = json::array();
   for (const storage::DeviceSummary& d : *list.value) {
-    devices.push_back({{"device_id", d.device_id},
-                       {"batches", d.batch_count},
-                       {"accepted_batches", d.accepted_count},
-                       {"last_upload", d.last_upload_us ? json(wire::format_rfc3339(d.last_upload_us)) : json(nullptr)},
-                       {"current", d.current ? device_current(*d.current) : json(nullptr)}});
+    devices.push_back(
+        {{"device_id", d.device_id},
+         {"batches", d.batch_count},
+         {"accepted_batches", d.accepted_count},
+         {"last_upload",
+          d.last_upload_us ? json(wire::format_rfc3339(d.last_upload_us)) : json(nullptr)},
+         {"current", d.current ? device_current(*d.current) : json(nullptr)}});
   }
   return json_reply(200, dump(json{{"devices", std::move(devices)}}));
 }

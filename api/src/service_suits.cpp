@@ -25,12 +25,12 @@
 
 namespace magcal::api {
 
-using nlohmann::json;
 using detail::dump;
 using detail::json_reply;
 using detail::now_us;
 using detail::optional_number;
 using detail::stored_calibration;
+using nlohmann::json;
 
 namespace {
 
@@ -68,13 +68,15 @@ struct Staleness {
   std::optional<double> temperature_c;
 };
 
-std::variant<Staleness, Problem> read_staleness(const Query& query, std::optional<double> default_max_age) {
+std::variant<Staleness, Problem> read_staleness(const Query& query,
+                                                std::optional<double> default_max_age) {
   Staleness s;
   s.max_age_s = default_max_age;
   auto age = query_number(query, "max_age");
   if (auto* p = std::get_if<Problem>(&age)) return *p;
   if (auto* v = std::get_if<double>(&age)) {
-    if (*v <= 0) return Problem{400, "invalid-parameter", "max_age must be a positive number of seconds"};
+    if (*v <= 0)
+      return Problem{400, "invalid-parameter", "max_age must be a positive number of seconds"};
     s.max_age_s = *v;
   }
   auto t = query_number(query, "temperature_c");
@@ -89,7 +91,8 @@ struct MemberState {
   std::string reason;
 };
 
-MemberState member_state(const std::optional<storage::CalibrationRow>& row, const Staleness& staleness) {
+MemberState member_state(const std::optional<storage::CalibrationRow>& row,
+                         const Staleness& staleness) {
   if (!row) return {false, "no accepted calibration"};
   std::optional<Calibration> c = stored_calibration(*row);
   if (!c) return {false, "stored calibration unreadable"};
@@ -108,10 +111,12 @@ MemberState member_state(const std::optional<storage::CalibrationRow>& row, cons
 
 json suit_json(const storage::Suit& suit) {
   json members = json::array();
-  for (const storage::SuitMember& m : suit.members) members.push_back({{"device_id", m.device_id}, {"name", m.name}});
+  for (const storage::SuitMember& m : suit.members)
+    members.push_back({{"device_id", m.device_id}, {"name", m.name}});
   return {{"suit_id", suit.suit_id},
           {"devices", std::move(members)},
-          {"updated_at", suit.updated_at_us ? json(wire::format_rfc3339(suit.updated_at_us)) : json(nullptr)}};
+          {"updated_at",
+           suit.updated_at_us ? json(wire::format_rfc3339(suit.updated_at_us)) : json(nullptr)}};
 }
 
 // Runs fit() for every input on up to hardware_concurrency threads.
@@ -121,7 +126,8 @@ std::vector<FitResult> fit_all(const std::vector<SampleInput>& inputs) {
   auto worker = [&] {
     for (std::size_t i = next++; i < inputs.size(); i = next++) {
       const SampleInput& in = inputs[i];
-      results[i] = fit(FitRequest{in.samples, in.unit, in.model, FitOptions{true, in.reference_field}});
+      results[i] =
+          fit(FitRequest{in.samples, in.unit, in.model, FitOptions{true, in.reference_field}});
     }
   };
   const std::size_t threads =
@@ -143,17 +149,19 @@ namespace detail {
 json drift_report_json(const DriftReport& report) {
   json stale_reasons = json::array();
   for (StaleReason r : report.stale_reasons) stale_reasons.push_back(std::string(to_string(r)));
-  json out = {{"count", report.count},
-              {"verdict", std::string(to_string(report.verdict))},
-              {"reason", report.reason},
-              {"stale", report.stale},
-              {"stale_reasons", std::move(stale_reasons)},
-              {"stale_notes", report.stale_notes},
-              {"age_seconds", optional_number(report.age_s)},
-              {"temperature_delta_c", optional_number(report.temperature_delta_c)},
-              {"repeatability", nullptr},
-              {"latest_change", report.latest_change ? change_json(*report.latest_change) : json(nullptr)},
-              {"baseline_change", report.baseline_change ? change_json(*report.baseline_change) : json(nullptr)}};
+  json out = {
+      {"count", report.count},
+      {"verdict", std::string(to_string(report.verdict))},
+      {"reason", report.reason},
+      {"stale", report.stale},
+      {"stale_reasons", std::move(stale_reasons)},
+      {"stale_notes", report.stale_notes},
+      {"age_seconds", optional_number(report.age_s)},
+      {"temperature_delta_c", optional_number(report.temperature_delta_c)},
+      {"repeatability", nullptr},
+      {"latest_change", report.latest_change ? change_json(*report.latest_change) : json(nullptr)},
+      {"baseline_change",
+       report.baseline_change ? change_json(*report.baseline_change) : json(nullptr)}};
   if (report.repeatability) {
     const Repeatability& r = *report.repeatability;
     out["repeatability"] = {{"count", r.count},
@@ -193,7 +201,8 @@ Reply Service::drift(const ApiRequest& request) {
   if (!rows.ok()) return storage_problem(rows.status, "not-found", "no device '" + device_id + "'");
   if (rows.value->empty()) {
     auto exists = db_.device_exists(device_id);
-    if (exists.ok() && !*exists.value) return problem_reply({404, "not-found", "no device '" + device_id + "'"});
+    if (exists.ok() && !*exists.value)
+      return problem_reply({404, "not-found", "no device '" + device_id + "'"});
   }
   std::vector<DriftPoint> points;
   json series = json::array();
@@ -240,7 +249,8 @@ Reply Service::suit_put(const ApiRequest& request) {
   if (auto* p = std::get_if<Problem>(&doc)) return problem_reply(*p);
   const json& body = std::get<json>(doc);
   if (!body.is_object() || !body.contains("devices") || !body["devices"].is_array())
-    return problem_reply({400, "malformed-body", "expected {\"devices\": [{\"device_id\": …, \"name\": …}, …]}"});
+    return problem_reply(
+        {400, "malformed-body", "expected {\"devices\": [{\"device_id\": …, \"name\": …}, …]}"});
   const json& list = body["devices"];
   if (list.empty() || list.size() > kMaxSuitMembers)
     return problem_reply({400, "invalid-parameter",
@@ -255,16 +265,21 @@ Reply Service::suit_put(const ApiRequest& request) {
     } else if (m.is_object() && m.contains("device_id") && m["device_id"].is_string()) {
       member.device_id = m["device_id"].get<std::string>();
       if (m.contains("name") && !m["name"].is_null()) {
-        if (!m["name"].is_string() || m["name"].get_ref<const std::string&>().size() > kMaxMemberName)
-          return problem_reply({400, "invalid-parameter", "a member's name must be a string of at most 128 characters"});
+        if (!m["name"].is_string() ||
+            m["name"].get_ref<const std::string&>().size() > kMaxMemberName)
+          return problem_reply({400, "invalid-parameter",
+                                "a member's name must be a string of at most 128 characters"});
         member.name = m["name"].get<std::string>();
       }
     } else {
-      return problem_reply({400, "malformed-body", "each member is a device id string or {\"device_id\", \"name\"}"});
+      return problem_reply({400, "malformed-body",
+                            "each member is a device id string or {\"device_id\", \"name\"}"});
     }
-    if (!wire::valid_id(member.device_id)) return invalid_id("device_id '" + member.device_id.substr(0, 80) + "'");
+    if (!wire::valid_id(member.device_id))
+      return invalid_id("device_id '" + member.device_id.substr(0, 80) + "'");
     if (!seen.insert(member.device_id).second)
-      return problem_reply({400, "invalid-parameter", "device '" + member.device_id + "' listed twice"});
+      return problem_reply(
+          {400, "invalid-parameter", "device '" + member.device_id + "' listed twice"});
     suit.members.push_back(std::move(member));
   }
   auto stored = db_.put_suit(suit);
@@ -284,7 +299,8 @@ Reply Service::suit_delete(const ApiRequest& request) {
   const std::string& suit_id = request.params.suit_id;
   if (!wire::valid_id(suit_id)) return invalid_id("suit_id");
   auto deleted = db_.delete_suit(suit_id);
-  if (!deleted.ok()) return storage_problem(deleted.status, "not-found", "no suit '" + suit_id + "'");
+  if (!deleted.ok())
+    return storage_problem(deleted.status, "not-found", "no suit '" + suit_id + "'");
   Reply r;
   r.status = 204;
   r.content_type.clear();
@@ -306,10 +322,13 @@ Reply Service::suit_calibration(const ApiRequest& request) {
     auto row = db_.current_calibration(m.device_id);
     if (!row.ok() && row.status.code != storage::StatusCode::not_found)
       return storage_problem(row.status, "not-found", "");
-    MemberState state = member_state(row.ok() ? row.value : std::nullopt, std::get<Staleness>(staleness));
-    json entry = {{"device_id", m.device_id}, {"name", m.name}, {"ready", state.ready},
-                  {"reason", state.ready ? json(nullptr) : json(state.reason)},
-                  {"batch_id", nullptr}, {"recorded_at", nullptr}, {"calibration", nullptr}};
+    MemberState state =
+        member_state(row.ok() ? row.value : std::nullopt, std::get<Staleness>(staleness));
+    json entry = {
+        {"device_id", m.device_id}, {"name", m.name},
+        {"ready", state.ready},     {"reason", state.ready ? json(nullptr) : json(state.reason)},
+        {"batch_id", nullptr},      {"recorded_at", nullptr},
+        {"calibration", nullptr}};
     if (row.ok()) {
       entry["batch_id"] = row.value->batch_id;
       entry["recorded_at"] = wire::format_rfc3339(row.value->recorded_at_us);
@@ -323,7 +342,9 @@ Reply Service::suit_calibration(const ApiRequest& request) {
     }
     devices.push_back(std::move(entry));
   }
-  json body = {{"suit_id", suit_id}, {"ready", ready}, {"devices", std::move(devices)},
+  json body = {{"suit_id", suit_id},
+               {"ready", ready},
+               {"devices", std::move(devices)},
                {"not_ready", std::move(not_ready)}};
   std::string text = dump(body);
   std::string etag = strong_etag(text);
@@ -345,10 +366,12 @@ Reply Service::suit_upload(const ApiRequest& request) {
   auto doc = parse_json_body(request.body);
   if (auto* p = std::get_if<Problem>(&doc)) return problem_reply(*p);
   const json& body = std::get<json>(doc);
-  if (!body.is_object()) return problem_reply({400, "malformed-body", "the body must be a JSON object"});
+  if (!body.is_object())
+    return problem_reply({400, "malformed-body", "the body must be a JSON object"});
   auto batches_it = body.find("batches");
   if (batches_it == body.end() || !batches_it->is_object() || batches_it->empty())
-    return problem_reply({400, "malformed-body", "expected \"batches\": {\"<device_id>\": {\"samples\": […]}, …}"});
+    return problem_reply(
+        {400, "malformed-body", "expected \"batches\": {\"<device_id>\": {\"samples\": […]}, …}"});
 
   // Suit-level defaults: the same fields as a single upload, minus samples.
   json defaults_doc = body;
@@ -367,9 +390,12 @@ Reply Service::suit_upload(const ApiRequest& request) {
   std::vector<SampleInput> inputs;
   for (auto it = batches_it->begin(); it != batches_it->end(); ++it) {
     const std::string& device_id = it.key();
-    if (!wire::valid_id(device_id)) return invalid_id("device_id '" + device_id.substr(0, 80) + "'");
+    if (!wire::valid_id(device_id))
+      return invalid_id("device_id '" + device_id.substr(0, 80) + "'");
     if (!members.count(device_id))
-      return problem_reply({400, "invalid-parameter", "device '" + device_id + "' is not a member of suit '" + suit_id + "'"});
+      return problem_reply(
+          {400, "invalid-parameter",
+           "device '" + device_id + "' is not a member of suit '" + suit_id + "'"});
     auto parsed = sample_input_from_json(it.value(), true, base);
     if (auto* p = std::get_if<Problem>(&parsed)) {
       Problem problem = *p;
@@ -433,7 +459,8 @@ Reply Service::suit_upload(const ApiRequest& request) {
                        {"batch_id", (*refs.value)[i].batch_id},
                        {"accepted", c.accepted},
                        {"reasons", std::move(reasons)},
-                       {"drift", detail::upload_drift(previous[i], c, batches[i].recorded_at_us, batches[i].temperature_c)},
+                       {"drift", detail::upload_drift(previous[i], c, batches[i].recorded_at_us,
+                                                      batches[i].temperature_c)},
                        {"calibration", std::move(docs[i])}});
   }
   // Suit readiness after this upload: every member has an accepted current calibration.
@@ -446,8 +473,11 @@ Reply Service::suit_upload(const ApiRequest& request) {
       not_ready.push_back({{"device_id", m.device_id}, {"reason", "no accepted calibration"}});
     }
   }
-  json response = {{"suit_id", suit_id}, {"ready", ready}, {"all_accepted", all_accepted},
-                   {"devices", std::move(devices)}, {"not_ready", std::move(not_ready)}};
+  json response = {{"suit_id", suit_id},
+                   {"ready", ready},
+                   {"all_accepted", all_accepted},
+                   {"devices", std::move(devices)},
+                   {"not_ready", std::move(not_ready)}};
   return json_reply(201, dump(response));
 }
 

@@ -8,11 +8,12 @@
 //                    still the path of any body the fast reader hands back.
 //   BM_ParseSample   parse_sample_body as the routes call it (fast reader; exact path on refusal).
 //
-// Bodies: magcal/bench/upload_body.hpp, the generator bench_load sends too: a full-sphere recording,
-// offset (12, −25, 8) µT, gains 1.06/0.94/1.01, |h| = 50 µT, σ = 0.4 µT, rendered by nlohmann
-// dump() (shortest round-trip doubles, ~17 significant digits): ~58 KB per 1,000 samples.
+// Bodies: magcal/bench/upload_body.hpp, the generator bench_load sends too: a full-sphere
+// recording, offset (12, −25, 8) µT, gains 1.06/0.94/1.01, |h| = 50 µT, σ = 0.4 µT, rendered by
+// nlohmann dump() (shortest round-trip doubles, ~17 significant digits): ~58 KB per 1,000 samples.
 // Time is per body (µs); bytes_per_second counts body bytes. Run:
-//   build/<dir>/bench/api/parse_bench --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
+//   build/<dir>/bench/api/parse_bench --benchmark_repetitions=5
+//   --benchmark_report_aggregates_only=true
 #include <benchmark/benchmark.h>
 
 #include <cmath>
@@ -35,8 +36,10 @@ void run(benchmark::State& state, Parse parse) {
   std::size_t parsed = 0;
   for (auto _ : state) {
     std::variant<SampleInput, Problem> r = parse(body);
-    if (auto* in = std::get_if<SampleInput>(&r)) parsed = in->samples.size();
-    else state.SkipWithError(std::get<Problem>(r).detail.c_str());
+    if (auto* in = std::get_if<SampleInput>(&r))
+      parsed = in->samples.size();
+    else
+      state.SkipWithError(std::get<Problem>(r).detail.c_str());
     benchmark::DoNotOptimize(r);
   }
   if (parsed != static_cast<std::size_t>(state.range(0))) state.SkipWithError("wrong sample count");

@@ -49,7 +49,13 @@ void BM_Fit(benchmark::State& state) {
   state.counters["peak_rss_MB"] = peak_rss_mb();
   state.SetComplexityN(state.range(0));
 }
-BENCHMARK(BM_Fit)->Arg(300)->Arg(3000)->Arg(30000)->Arg(1000000)->Unit(benchmark::kMillisecond)->Complexity(benchmark::oN);
+BENCHMARK(BM_Fit)
+    ->Arg(300)
+    ->Arg(3000)
+    ->Arg(30000)
+    ->Arg(1000000)
+    ->Unit(benchmark::kMillisecond)
+    ->Complexity(benchmark::oN);
 
 }  // namespace
 

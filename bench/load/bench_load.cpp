@@ -59,14 +59,14 @@ constexpr std::chrono::milliseconds kRssSamplePeriod{50};
 constexpr int kDistinctBodies = 16;
 
 struct Config {
-  std::string url;        // empty: start our own magcald
-  long pid = 0;           // of the server behind --url, for RSS
+  std::string url;  // empty: start our own magcald
+  long pid = 0;     // of the server behind --url, for RSS
   double seconds = 10;
   int connections = 32;
   int samples = 1000;
   int devices = 64;
   std::string phases = "upload,fetch";
-  double rate = 0;        // requests/s offered over all connections (open loop); 0: closed loop
+  double rate = 0;  // requests/s offered over all connections (open loop); 0: closed loop
   std::vector<std::string> server_args;
   bool check = false;
 };
@@ -74,7 +74,8 @@ struct Config {
 void usage() {
   std::fprintf(stderr,
                "usage: bench_load [--seconds S] [--connections N] [--samples N] [--devices N]\n"
-               "                  [--phases upload,fetch] [--rate REQ_PER_S] [--url http://HOST:PORT [--pid PID]]\n"
+               "                  [--phases upload,fetch] [--rate REQ_PER_S] [--url "
+               "http://HOST:PORT [--pid PID]]\n"
                "                  [--server-arg ARG]... [--check]\n");
 }
 
@@ -93,18 +94,29 @@ std::optional<Config> parse_args(int argc, char** argv) {
     }
     if (a == "--help" || a == "-h") return std::nullopt;
     if (!(v = value())) return std::nullopt;
-    if (a == "--url") c.url = *v;
-    else if (a == "--pid") c.pid = std::atol(v->c_str());
-    else if (a == "--seconds") c.seconds = std::atof(v->c_str());
-    else if (a == "--connections") c.connections = std::atoi(v->c_str());
-    else if (a == "--samples") c.samples = std::atoi(v->c_str());
-    else if (a == "--devices") c.devices = std::atoi(v->c_str());
-    else if (a == "--phases") c.phases = *v;
-    else if (a == "--rate") c.rate = std::atof(v->c_str());
-    else if (a == "--server-arg") c.server_args.push_back(*v);
-    else return std::nullopt;
+    if (a == "--url")
+      c.url = *v;
+    else if (a == "--pid")
+      c.pid = std::atol(v->c_str());
+    else if (a == "--seconds")
+      c.seconds = std::atof(v->c_str());
+    else if (a == "--connections")
+      c.connections = std::atoi(v->c_str());
+    else if (a == "--samples")
+      c.samples = std::atoi(v->c_str());
+    else if (a == "--devices")
+      c.devices = std::atoi(v->c_str());
+    else if (a == "--phases")
+      c.phases = *v;
+    else if (a == "--rate")
+      c.rate = std::atof(v->c_str());
+    else if (a == "--server-arg")
+      c.server_args.push_back(*v);
+    else
+      return std::nullopt;
   }
-  if (c.connections < 1 || c.samples < 1 || c.devices < 1 || c.seconds <= 0 || c.rate < 0) return std::nullopt;
+  if (c.connections < 1 || c.samples < 1 || c.devices < 1 || c.seconds <= 0 || c.rate < 0)
+    return std::nullopt;
   return c;
 }
 
@@ -175,7 +187,8 @@ PhaseResult run_phase(const std::string& name, const Config& cfg, double rate, c
   std::vector<long> errors(static_cast<std::size_t>(cfg.connections), 0);
   std::mutex error_mutex;
   const auto start = Clock::now();
-  const auto deadline = start + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(cfg.seconds));
+  const auto deadline = start + std::chrono::duration_cast<Clock::duration>(
+                                    std::chrono::duration<double>(cfg.seconds));
   std::vector<std::thread> workers;
   for (int w = 0; w < cfg.connections; ++w) {
     workers.emplace_back([&, w] {
@@ -186,7 +199,8 @@ PhaseResult run_phase(const std::string& name, const Config& cfg, double rate, c
         auto t0 = Clock::now();
         if (rate > 0) {
           const double due_s = (static_cast<double>(i) * cfg.connections + w) / rate;
-          const auto due = start + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(due_s));
+          const auto due = start + std::chrono::duration_cast<Clock::duration>(
+                                       std::chrono::duration<double>(due_s));
           if (due >= deadline) break;
           if (due > t0) std::this_thread::sleep_until(due);
           t0 = due;
@@ -222,10 +236,12 @@ PhaseResult run_phase(const std::string& name, const Config& cfg, double rate, c
 
 void print(const PhaseResult& r, const Config& cfg) {
   const double rate = r.seconds > 0 ? static_cast<double>(r.requests) / r.seconds : 0;
-  std::printf("%-7s conns=%d  %7ld req in %5.1f s  %9.1f req/s  p50 %7.2f ms  p99 %7.2f ms  max %8.2f ms  "
-              "errors %ld  RSS max %.1f MB (peak since start %.1f MB)\n",
-              r.name.c_str(), cfg.connections, r.requests, r.seconds, rate, r.p50_ms, r.p99_ms, r.max_ms,
-              r.errors, static_cast<double>(r.max_rss_kib) / 1024.0, static_cast<double>(r.peak_rss_kib) / 1024.0);
+  std::printf(
+      "%-7s conns=%d  %7ld req in %5.1f s  %9.1f req/s  p50 %7.2f ms  p99 %7.2f ms  max %8.2f ms  "
+      "errors %ld  RSS max %.1f MB (peak since start %.1f MB)\n",
+      r.name.c_str(), cfg.connections, r.requests, r.seconds, rate, r.p50_ms, r.p99_ms, r.max_ms,
+      r.errors, static_cast<double>(r.max_rss_kib) / 1024.0,
+      static_cast<double>(r.peak_rss_kib) / 1024.0);
   if (!r.first_error.empty()) std::printf("        first error: %s\n", r.first_error.c_str());
   std::fflush(stdout);
 }
@@ -262,13 +278,16 @@ int main(int argc, char** argv) {
     std::string hp = cfg.url.rfind(prefix, 0) == 0 ? cfg.url.substr(prefix.size()) : cfg.url;
     if (auto slash = hp.find('/'); slash != std::string::npos) hp.resize(slash);
     auto colon = hp.rfind(':');
-    target = {hp.substr(0, colon), colon == std::string::npos ? 80 : std::atoi(hp.c_str() + colon + 1)};
+    target = {hp.substr(0, colon),
+              colon == std::string::npos ? 80 : std::atoi(hp.c_str() + colon + 1)};
   }
-  std::printf("bench_load: %d connections, %.0f s per phase, %d samples per upload, %d devices, %u cores\n",
-              cfg.connections, cfg.seconds, cfg.samples, cfg.devices, std::thread::hardware_concurrency());
+  std::printf(
+      "bench_load: %d connections, %.0f s per phase, %d samples per upload, %d devices, %u cores\n",
+      cfg.connections, cfg.seconds, cfg.samples, cfg.devices, std::thread::hardware_concurrency());
 
   std::vector<std::string> bodies;
-  for (int i = 0; i < kDistinctBodies; ++i) bodies.push_back(upload_body(cfg.samples, 1000u + static_cast<unsigned>(i)));
+  for (int i = 0; i < kDistinctBodies; ++i)
+    bodies.push_back(upload_body(cfg.samples, 1000u + static_cast<unsigned>(i)));
   std::printf("upload body: %zu bytes\n", bodies[0].size());
   auto device = [&](long k) { return "load-" + std::to_string(k % cfg.devices); };
 
@@ -282,55 +301,67 @@ int main(int argc, char** argv) {
     // Fetch only: make sure every device has a calibration.
     httplib::Client c = make_client(target);
     for (int d = 0; d < cfg.devices; ++d)
-      c.Post("/v1/devices/" + device(d) + "/batches", bodies[static_cast<std::size_t>(d % kDistinctBodies)],
-             "application/json");
+      c.Post("/v1/devices/" + device(d) + "/batches",
+             bodies[static_cast<std::size_t>(d % kDistinctBodies)], "application/json");
   }
   if (do_upload) {
-    auto r = run_phase("upload", cfg, cfg.rate, target, pid, 201, [&](httplib::Client& c, int w, long i, std::string* why) {
-      auto res = c.Post("/v1/devices/" + device(w + i * cfg.connections) + "/batches",
-                        bodies[static_cast<std::size_t>((w + i) % kDistinctBodies)], "application/json");
-      if (!res) {
-        *why = "transport: " + httplib::to_string(res.error());
-        return -1;
-      }
-      if (res->status != 201) *why = "HTTP " + std::to_string(res->status) + " " + res->body.substr(0, 200);
-      return res->status;
-    });
+    auto r =
+        run_phase("upload", cfg, cfg.rate, target, pid, 201,
+                  [&](httplib::Client& c, int w, long i, std::string* why) {
+                    auto res = c.Post("/v1/devices/" + device(w + i * cfg.connections) + "/batches",
+                                      bodies[static_cast<std::size_t>((w + i) % kDistinctBodies)],
+                                      "application/json");
+                    if (!res) {
+                      *why = "transport: " + httplib::to_string(res.error());
+                      return -1;
+                    }
+                    if (res->status != 201)
+                      *why = "HTTP " + std::to_string(res->status) + " " + res->body.substr(0, 200);
+                    return res->status;
+                  });
     print(r, cfg);
     const double rate = static_cast<double>(r.requests) / r.seconds;
     // Open loop: the offered rate must be carried (2 % slack for the schedule's ramp and tail),
     // and the p99 is judged; closed loop: throughput only (Little's law, see the header).
     const bool open_loop = cfg.rate > 0;
-    const double needed = open_loop ? std::min(kTargetUploadsPerSecond, 0.98 * cfg.rate) : kTargetUploadsPerSecond;
+    const double needed =
+        open_loop ? std::min(kTargetUploadsPerSecond, 0.98 * cfg.rate) : kTargetUploadsPerSecond;
     ok = ok && r.errors == 0 && rate >= needed && (!open_loop || r.p99_ms < kTargetP99Ms);
     results.push_back(r);
   }
   if (do_fit) {
     // Diagnostic, not a target: the same bodies through the stateless POST /v1/fit (no storage), to
     // split the upload latency into fitting and storing.
-    auto r = run_phase("fit", cfg, cfg.rate, target, pid, 200, [&](httplib::Client& c, int w, long i, std::string* why) {
-      auto res = c.Post("/v1/fit", bodies[static_cast<std::size_t>((w + i) % kDistinctBodies)], "application/json");
-      if (!res) {
-        *why = "transport: " + httplib::to_string(res.error());
-        return -1;
-      }
-      if (res->status != 200) *why = "HTTP " + std::to_string(res->status) + " " + res->body.substr(0, 200);
-      return res->status;
-    });
+    auto r = run_phase(
+        "fit", cfg, cfg.rate, target, pid, 200,
+        [&](httplib::Client& c, int w, long i, std::string* why) {
+          auto res = c.Post("/v1/fit", bodies[static_cast<std::size_t>((w + i) % kDistinctBodies)],
+                            "application/json");
+          if (!res) {
+            *why = "transport: " + httplib::to_string(res.error());
+            return -1;
+          }
+          if (res->status != 200)
+            *why = "HTTP " + std::to_string(res->status) + " " + res->body.substr(0, 200);
+          return res->status;
+        });
     print(r, cfg);
     results.push_back(r);
   }
   if (do_fetch) {
     // Fetches are always measured at saturation (closed loop), whatever --rate says.
-    auto r = run_phase("fetch", cfg, 0.0, target, pid, 200, [&](httplib::Client& c, int w, long i, std::string* why) {
-      auto res = c.Get("/v1/devices/" + device(w + i * cfg.connections) + "/calibration");
-      if (!res) {
-        *why = "transport: " + httplib::to_string(res.error());
-        return -1;
-      }
-      if (res->status != 200) *why = "HTTP " + std::to_string(res->status) + " " + res->body.substr(0, 200);
-      return res->status;
-    });
+    auto r = run_phase(
+        "fetch", cfg, 0.0, target, pid, 200,
+        [&](httplib::Client& c, int w, long i, std::string* why) {
+          auto res = c.Get("/v1/devices/" + device(w + i * cfg.connections) + "/calibration");
+          if (!res) {
+            *why = "transport: " + httplib::to_string(res.error());
+            return -1;
+          }
+          if (res->status != 200)
+            *why = "HTTP " + std::to_string(res->status) + " " + res->body.substr(0, 200);
+          return res->status;
+        });
     print(r, cfg);
     const double rate = static_cast<double>(r.requests) / r.seconds;
     ok = ok && r.errors == 0 && rate >= kTargetFetchesPerSecond && r.p99_ms < kTargetP99Ms;
@@ -339,11 +370,13 @@ int main(int argc, char** argv) {
   long peak = 0;
   for (const auto& r : results) peak = std::max({peak, r.peak_rss_kib, r.max_rss_kib});
   if (pid > 0) {
-    std::printf("server peak RSS (VmHWM): %.1f MB  (target <= %.0f MB)\n", static_cast<double>(peak) / 1024.0, kTargetRssMb);
+    std::printf("server peak RSS (VmHWM): %.1f MB  (target <= %.0f MB)\n",
+                static_cast<double>(peak) / 1024.0, kTargetRssMb);
     ok = ok && static_cast<double>(peak) / 1024.0 <= kTargetRssMb;
   }
   std::printf("targets: >= %.0f uploads/s, >= %.0f fetches/s, p99 < %.0f ms, RSS <= %.0f MB: %s\n",
-              kTargetUploadsPerSecond, kTargetFetchesPerSecond, kTargetP99Ms, kTargetRssMb, ok ? "met" : "NOT met");
+              kTargetUploadsPerSecond, kTargetFetchesPerSecond, kTargetP99Ms, kTargetRssMb,
+              ok ? "met" : "NOT met");
   if (own) {
     auto status = own->stop();
     if (status && !(status->exited && status->code == 0))

@@ -124,8 +124,7 @@ class Writer {
 }  // namespace
 
 std::variant<ApplyStats, ApplyError> apply_stream(int in_fd, int out_fd, const Mat3& soft_iron,
-                                                  const Vec3& offset,
-                                                  const ApplyOptions& options) {
+                                                  const Vec3& offset, const ApplyOptions& options) {
   ApplyStats stats;
   Writer writer(out_fd, options.digits);
   std::vector<char> buf(kBufferBytes);

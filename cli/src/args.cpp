@@ -108,8 +108,10 @@ std::string help_text(const CommandSpec& spec) {
     text += std::string("\n") + title + ":\n";
     for (const auto& o : options) {
       std::string left = "  --" + o.name + (o.value_name.empty() ? "" : " " + o.value_name);
-      if (left.size() < 26) left.resize(26, ' ');
-      else left += "\n" + std::string(26, ' ');
+      if (left.size() < 26)
+        left.resize(26, ' ');
+      else
+        left += "\n" + std::string(26, ' ');
       text += left + o.help + "\n";
     }
   };

@@ -24,10 +24,10 @@ struct OptionSpec {
 };
 
 struct CommandSpec {
-  std::string name;        // "fit", "suit put", …
-  std::string synopsis;    // after "magcal ": "fit FILE.csv [--unit U] [--model M]"
-  std::string summary;     // one line for the command list
-  std::string description; // paragraphs for --help
+  std::string name;         // "fit", "suit put", …
+  std::string synopsis;     // after "magcal ": "fit FILE.csv [--unit U] [--model M]"
+  std::string summary;      // one line for the command list
+  std::string description;  // paragraphs for --help
   std::size_t min_positionals = 0;
   std::size_t max_positionals = 0;  // SIZE_MAX: unbounded
   std::vector<OptionSpec> options;

@@ -97,9 +97,11 @@ std::optional<std::vector<Vec3>> load_samples(const std::string& path, const std
   return std::get<std::vector<Vec3>>(std::move(parsed));
 }
 
-std::optional<std::string> checked_id(const std::string& id, const char* what, std::string* reason) {
+std::optional<std::string> checked_id(const std::string& id, const char* what,
+                                      std::string* reason) {
   if (!wire::valid_id(id)) {
-    *reason = std::string("invalid ") + what + " '" + id + "' (1-64 characters of A-Z a-z 0-9 . _ : -)";
+    *reason =
+        std::string("invalid ") + what + " '" + id + "' (1-64 characters of A-Z a-z 0-9 . _ : -)";
     return std::nullopt;
   }
   return id;
@@ -127,10 +129,13 @@ std::optional<Failure> check_fit_options(const ParsedArgs& a, Query* query) {
   if (auto r = a.value("reference-field"); r && !(parse_double(*r) && *parse_double(*r) > 0))
     return Failure{kExitUsage, "--reference-field must be a positive number, not '" + *r + "'"};
   if (auto t = a.value("recorded-at"); t && !wire::parse_rfc3339(*t))
-    return Failure{kExitUsage, "--recorded-at must be an RFC 3339 time such as "
-                               "2026-12-14T03:00:00Z, not '" + *t + "'"};
+    return Failure{kExitUsage,
+                   "--recorded-at must be an RFC 3339 time such as "
+                   "2026-12-14T03:00:00Z, not '" +
+                       *t + "'"};
   if (auto c = a.value("temperature"); c && !parse_double(*c))
-    return Failure{kExitUsage, "--temperature must be a number of degrees Celsius, not '" + *c + "'"};
+    return Failure{kExitUsage,
+                   "--temperature must be a number of degrees Celsius, not '" + *c + "'"};
   if (query) {
     query->add("unit", a.value("unit"));
     query->add("model", a.value("model"));
@@ -149,8 +154,8 @@ std::optional<json> expect_json(const HttpResult& r, Context& ctx, int* status) 
   }
   auto doc = json::parse(r.body, nullptr, false);
   if (doc.is_discarded()) {
-    *status = fail(kExitFailure, "the server's answer is not JSON (HTTP " +
-                                     std::to_string(r.status) + ")");
+    *status = fail(kExitFailure,
+                   "the server's answer is not JSON (HTTP " + std::to_string(r.status) + ")");
     return std::nullopt;
   }
   return doc;
@@ -169,7 +174,8 @@ class ProgressPrinter {
   explicit ProgressPrinter(bool enabled) : enabled_(enabled), tty_(::isatty(2) == 1) {}
   void operator()(std::size_t sent, std::size_t total) {
     if (!enabled_ || total == 0) return;
-    const int pct = static_cast<int>(100.0 * static_cast<double>(sent) / static_cast<double>(total));
+    const int pct =
+        static_cast<int>(100.0 * static_cast<double>(sent) / static_cast<double>(total));
     if (tty_) {
       std::fprintf(stderr, "\ruploading %3d %% (%.1f of %.1f MiB)", pct, sent / 1048576.0,
                    total / 1048576.0);
@@ -266,8 +272,10 @@ int cmd_fit(Context& ctx) {
   const json doc = wire::to_json(std::get<Calibration>(result));
   if (auto out = a.value("output"); out && !write_text_file(*out, doc.dump(2) + "\n", &reason))
     return fail(kExitFailure, reason);
-  if (ctx.json) print_json(doc);
-  else std::cout << describe_calibration(doc);
+  if (ctx.json)
+    print_json(doc);
+  else
+    std::cout << describe_calibration(doc);
   return doc["accepted"].get<bool>() ? kExitOk : kExitRefused;
 }
 
@@ -288,16 +296,19 @@ int cmd_upload(Context& ctx) {
   HttpClient* http = ctx.http();
   if (!http) return kExitUsage;
   const bool show = !ctx.quiet && data->size() > kProgressThresholdBytes;
-  if (show) std::fprintf(stderr, "%s: %zu samples, %.1f MiB\n", path.c_str(), samples->size(),
-                         data->size() / 1048576.0);
+  if (show)
+    std::fprintf(stderr, "%s: %zu samples, %.1f MiB\n", path.c_str(), samples->size(),
+                 data->size() / 1048576.0);
   ProgressPrinter progress(show);
   const HttpResult r = http->post("/v1/devices/" + *device + "/batches" + query.str(), *data,
                                   "text/csv", std::ref(progress));
   int status = kExitOk;
   const auto resp = expect_json(r, ctx, &status);
   if (!resp) return status;
-  if (ctx.json) print_json(*resp);
-  else std::cout << describe_upload(*device, *resp);
+  if (ctx.json)
+    print_json(*resp);
+  else
+    std::cout << describe_upload(*device, *resp);
   const auto& accepted = at(at(*resp, "calibration"), "accepted");
   return accepted.is_boolean() && accepted.get<bool>() ? kExitOk : kExitRefused;
 }
@@ -318,8 +329,8 @@ int cmd_get(Context& ctx) {
   HttpClient* http = ctx.http();
   if (!http) return kExitUsage;
   int status = kExitOk;
-  const auto resp = expect_json(http->get("/v1/devices/" + *device + "/calibration" + query.str()),
-                                ctx, &status);
+  const auto resp =
+      expect_json(http->get("/v1/devices/" + *device + "/calibration" + query.str()), ctx, &status);
   if (!resp) return status;
   if (auto out = a.value("output");
       out && !write_text_file(*out, at(*resp, "calibration").dump(2) + "\n", &reason))
@@ -333,7 +344,9 @@ int cmd_get(Context& ctx) {
   if (at(*resp, "age_seconds").is_number())
     std::cout << " (" << human_duration(resp->at("age_seconds").get<double>()) << " ago)";
   if (at(*resp, "temperature_c").is_number())
-    std::cout << ", at " << num(resp->at("temperature_c"), 3) << " \xC2\xB0" "C";
+    std::cout << ", at " << num(resp->at("temperature_c"), 3)
+              << " \xC2\xB0"
+                 "C";
   std::cout << "\n" << describe_calibration(at(*resp, "calibration"));
   return kExitOk;
 }
@@ -357,7 +370,8 @@ int cmd_history(Context& ctx) {
   std::optional<std::string> cursor;
   do {
     Query query;
-    const long long want = limit < 0 ? 100 : std::min<long long>(100, limit - static_cast<long long>(items.size()));
+    const long long want =
+        limit < 0 ? 100 : std::min<long long>(100, limit - static_cast<long long>(items.size()));
     query.add("limit", std::to_string(want));
     query.add("cursor", cursor);
     int status = kExitOk;
@@ -369,7 +383,8 @@ int cmd_history(Context& ctx) {
     if (at(*page, "next_cursor").is_string()) cursor = (*page)["next_cursor"].get<std::string>();
   } while (cursor && (limit < 0 || static_cast<long long>(items.size()) < limit));
   if (ctx.json) {
-    print_json(json{{"device_id", *device}, {"items", items},
+    print_json(json{{"device_id", *device},
+                    {"items", items},
                     {"next_cursor", cursor ? json(*cursor) : json(nullptr)}});
     return kExitOk;
   }
@@ -398,8 +413,9 @@ int cmd_devices(Context& ctx) {
   for (const auto& d : at(*resp, "devices")) {
     const auto& cur = at(d, "current");
     t.add({text(at(d, "device_id")), text(at(d, "batches")), text(at(d, "accepted_batches")),
-           text(at(d, "last_upload")), cur.is_object() ? "batch " + text(at(cur, "batch_id")) : "none",
-           num(at(cur, "rmse"), 3), num(at(cur, "field_strength"))});
+           text(at(d, "last_upload")),
+           cur.is_object() ? "batch " + text(at(cur, "batch_id")) : "none", num(at(cur, "rmse"), 3),
+           num(at(cur, "field_strength"))});
   }
   std::cout << t.render();
   return kExitOk;
@@ -444,9 +460,10 @@ int cmd_drift(Context& ctx) {
   std::cout << t.render();
   const auto& rep = at(*resp, "repeatability");
   if (rep.is_object())
-    std::cout << "repeatability over " << text(at(*resp, "count")) << " calibrations (RMSE): offset "
-              << vec(at(rep, "offset_rmse"), 3) << ", radii " << vec(at(rep, "radii_rmse"), 3)
-              << ", field " << num(at(rep, "field_rmse"), 3) << "\n";
+    std::cout << "repeatability over " << text(at(*resp, "count"))
+              << " calibrations (RMSE): offset " << vec(at(rep, "offset_rmse"), 3) << ", radii "
+              << vec(at(rep, "radii_rmse"), 3) << ", field " << num(at(rep, "field_rmse"), 3)
+              << "\n";
   const auto& change = at(*resp, "latest_change");
   if (change.is_object())
     std::cout << "latest change: offset " << vec(at(change, "offset_delta"), 3) << ", Mahalanobis "
@@ -472,7 +489,8 @@ int cmd_apply(Context& ctx) {
   std::string reason;
   const auto file = a.value("calibration");
   if (file.has_value() == !a.positionals.empty())
-    return fail(kExitUsage, "give either DEVICE or --calibration FILE.json (see magcal apply --help)");
+    return fail(kExitUsage,
+                "give either DEVICE or --calibration FILE.json (see magcal apply --help)");
   ApplyOptions options;
   if (auto d = a.value("digits")) {
     const auto v = parse_integer(*d);
@@ -507,10 +525,12 @@ int cmd_apply(Context& ctx) {
     source = *device + " batch " + text(at(*resp, "batch_id"));
   }
   const auto result = apply_stream(0, 1, cal->soft_iron, cal->offset, options);
-  if (const auto* e = std::get_if<ApplyError>(&result)) return fail(kExitFailure, "stdin " + e->message);
+  if (const auto* e = std::get_if<ApplyError>(&result))
+    return fail(kExitFailure, "stdin " + e->message);
   if (!ctx.quiet)
     std::fprintf(stderr, "calibrated %llu rows with %s\n",
-                 static_cast<unsigned long long>(std::get<ApplyStats>(result).rows), source.c_str());
+                 static_cast<unsigned long long>(std::get<ApplyStats>(result).rows),
+                 source.c_str());
   return kExitOk;
 }
 
@@ -532,15 +552,15 @@ int cmd_suit_get(Context& ctx) {
     }
     Table t({"DEVICE", "NAME"});
     for (const auto& m : at(*resp, "devices"))
-      t.add(m.is_string() ? std::vector<std::string>{text(m), ""}
-                          : std::vector<std::string>{text(at(m, "device_id")), text(at(m, "name"))});
+      t.add(m.is_string()
+                ? std::vector<std::string>{text(m), ""}
+                : std::vector<std::string>{text(at(m, "device_id")), text(at(m, "name"))});
     std::cout << t.render();
     return kExitOk;
   }
   const auto resp = expect_json(http->get("/v1/suits/" + *suit + "/calibration"), ctx, &status);
   if (!resp) return status;
-  if (auto out = a.value("output");
-      out && !write_text_file(*out, resp->dump(2) + "\n", &reason))
+  if (auto out = a.value("output"); out && !write_text_file(*out, resp->dump(2) + "\n", &reason))
     return fail(kExitFailure, reason);
   if (ctx.json) {
     print_json(*resp);
@@ -553,9 +573,9 @@ int cmd_suit_get(Context& ctx) {
     ++n;
     const bool r = at(d, "ready").is_boolean() && d["ready"].get<bool>();
     n_ready += r;
-    t.add({text(at(d, "device_id")), text(at(d, "name")), r ? "yes" : "NO",
-           text(at(d, "batch_id")), text(at(d, "recorded_at")),
-           num(at(at(d, "calibration"), "rmse"), 3), text(at(d, "reason"))});
+    t.add({text(at(d, "device_id")), text(at(d, "name")), r ? "yes" : "NO", text(at(d, "batch_id")),
+           text(at(d, "recorded_at")), num(at(at(d, "calibration"), "rmse"), 3),
+           text(at(d, "reason"))});
   }
   std::cout << "suit " << *suit << ": " << (ready ? "READY" : "NOT READY") << " (" << n_ready
             << " of " << n << " devices calibrated)\n"
@@ -585,8 +605,10 @@ int cmd_suit_put(Context& ctx) {
       http->put("/v1/suits/" + *suit, json{{"devices", devices}}.dump(), "application/json"), ctx,
       &status);
   if (!resp) return status;
-  if (ctx.json) print_json(*resp);
-  else std::cout << "suit " << *suit << ": " << devices.size() << " devices\n";
+  if (ctx.json)
+    print_json(*resp);
+  else
+    std::cout << "suit " << *suit << ": " << devices.size() << " devices\n";
   return kExitOk;
 }
 
@@ -599,8 +621,10 @@ int cmd_suit_delete(Context& ctx) {
   const HttpResult r = http->del("/v1/suits/" + *suit);
   if (r.status < 200 || r.status >= 300)
     return fail(failure_status(r), describe_failure(r, ctx.server.url));
-  if (ctx.json) std::cout << (r.body.empty() ? std::string("{}") : r.body) << "\n";
-  else std::cout << "suit " << *suit << " deleted\n";
+  if (ctx.json)
+    std::cout << (r.body.empty() ? std::string("{}") : r.body) << "\n";
+  else
+    std::cout << "suit " << *suit << " deleted\n";
   return kExitOk;
 }
 
@@ -619,8 +643,7 @@ int cmd_suit_upload(Context& ctx) {
   for (std::size_t i = 1; i < a.positionals.size(); ++i) {
     const std::string& word = a.positionals[i];
     const auto eq = word.find('=');
-    if (eq == std::string::npos)
-      return fail(kExitUsage, "'" + word + "' is not DEVICE=FILE.csv");
+    if (eq == std::string::npos) return fail(kExitUsage, "'" + word + "' is not DEVICE=FILE.csv");
     const auto id = checked_id(word.substr(0, eq), "device id", &reason);
     if (!id) return fail(kExitUsage, reason);
     if (batches.contains(*id)) return fail(kExitUsage, "device '" + *id + "' given twice");

@@ -112,8 +112,8 @@ HttpResult HttpClient::post(const std::string& target, std::string_view body,
     if (progress) progress(offset + n, body.size());
     return true;
   };
-  return to_result(impl_->client.Post(impl_->prefix + target, impl_->headers, body.size(),
-                                      provider, content_type));
+  return to_result(impl_->client.Post(impl_->prefix + target, impl_->headers, body.size(), provider,
+                                      content_type));
 }
 
 std::string url_encode(std::string_view value) {

@@ -26,11 +26,11 @@ struct ServerConfig {
 };
 
 struct HttpResult {
-  int status = 0;                   // 0 when the request never got an answer
+  int status = 0;  // 0 when the request never got an answer
   std::string body;
   std::string content_type;
   std::string etag;
-  std::string transport_error;      // set iff status == 0
+  std::string transport_error;  // set iff status == 0
 };
 
 // Upload progress: bytes sent so far, total.
@@ -50,8 +50,8 @@ class HttpClient {
   HttpResult put(const std::string& target, const std::string& body,
                  const std::string& content_type);
   // Sends `body` in 64 KiB pieces, calling `progress` after each (when set).
-  HttpResult post(const std::string& target, std::string_view body,
-                  const std::string& content_type, const Progress& progress = {});
+  HttpResult post(const std::string& target, std::string_view body, const std::string& content_type,
+                  const Progress& progress = {});
 
   const std::string& url() const { return url_; }
 

@@ -28,7 +28,9 @@ const OptionSpec kModel{"model", "M", "auto (default), offset, diagonal or full"
 const OptionSpec kReference{"reference-field", "F",
                             "expected field strength in the samples' unit (e.g. from WMM)"};
 const OptionSpec kRecordedAt{"recorded-at", "T", "when the batch was recorded (RFC 3339)"};
-const OptionSpec kTemperature{"temperature", "C", "sensor temperature during the batch, \xC2\xB0" "C"};
+const OptionSpec kTemperature{"temperature", "C",
+                              "sensor temperature during the batch, \xC2\xB0"
+                              "C"};
 
 struct Command {
   CommandSpec spec;
@@ -37,76 +39,118 @@ struct Command {
 
 const std::vector<Command>& commands() {
   static const std::vector<Command> table{
-      {{"fit", "fit FILE.csv [--unit U] [--model M] [--reference-field F] [--output CAL.json]",
+      {{"fit",
+        "fit FILE.csv [--unit U] [--model M] [--reference-field F] [--output CAL.json]",
         "Fit a calibration offline from a CSV of raw samples (no server).",
         "FILE.csv holds one x,y,z per line (optional header; ',' ';' tab or space separated);\n"
         "'-' reads stdin. Prints the calibration and its verdict; exit status 4 when the\n"
         "calibration is refused (the reasons say why).",
-        1, 1,
-        {kUnit, kModel, kReference,
+        1,
+        1,
+        {kUnit,
+         kModel,
+         kReference,
          {"output", "CAL.json", "also write the calibration document (for apply --calibration)"}}},
        cmd_fit},
-      {{"upload", "upload DEVICE FILE.csv [--unit U] [--model M] [--recorded-at T] [--temperature C]",
+      {{"upload",
+        "upload DEVICE FILE.csv [--unit U] [--model M] [--recorded-at T] [--temperature C]",
         "Upload a batch of raw samples for DEVICE; the server fits, stores and judges it.",
         "Prints the verdict in plain words: accepted (and whether it is now the device's\n"
         "current calibration) or refused and why, the coverage, the offset with its 1\xCF\x83 and\n"
         "the drift verdict against the previous calibration. Progress on stderr for files over\n"
         "1 MiB. Exit status 4 when the calibration is refused.",
-        2, 2, {kUnit, kModel, kReference, kRecordedAt, kTemperature}},
+        2,
+        2,
+        {kUnit, kModel, kReference, kRecordedAt, kTemperature}},
        cmd_upload},
-      {{"get", "get DEVICE [--at T] [--policy before|after|nearest] [--output CAL.json]",
-        "Show the calibration in force for DEVICE (now, or for a recording made at T).", "", 1, 1,
+      {{"get",
+        "get DEVICE [--at T] [--policy before|after|nearest] [--output CAL.json]",
+        "Show the calibration in force for DEVICE (now, or for a recording made at T).",
+        "",
+        1,
+        1,
         {{"at", "T", "time of the recording (RFC 3339); default: the current calibration"},
          {"policy", "P", "with --at: before (default), after or nearest"},
          {"output", "CAL.json", "also write the calibration document to a file"}}},
        cmd_get},
-      {{"history", "history DEVICE [--limit N] [--all]",
-        "List DEVICE's calibrations, newest first, refused ones included.", "", 1, 1,
+      {{"history",
+        "history DEVICE [--limit N] [--all]",
+        "List DEVICE's calibrations, newest first, refused ones included.",
+        "",
+        1,
+        1,
         {{"limit", "N", "at most N entries (default 50)"}, {"all", "", "every entry"}}},
        cmd_history},
-      {{"devices", "devices", "List all devices with a summary of their current calibration.",
-        "", 0, 0, {}},
+      {{"devices",
+        "devices",
+        "List all devices with a summary of their current calibration.",
+        "",
+        0,
+        0,
+        {}},
        cmd_devices},
-      {{"drift", "drift DEVICE [--last N] [--since T] [--until T] [--max-age S] [--temperature C]",
+      {{"drift",
+        "drift DEVICE [--last N] [--since T] [--until T] [--max-age S] [--temperature C]",
         "Drift of DEVICE's calibrations: series, repeatability, latest change, verdict.",
         "The verdict is stable, drifting or recalibrate; staleness (older than --max-age\n"
         "seconds, or calibrated far from the --temperature you report) is flagged.",
-        1, 1,
+        1,
+        1,
         {{"last", "N", "the last N accepted calibrations"},
          {"since", "T", "from this time (RFC 3339)"},
          {"until", "T", "up to this time (RFC 3339)"},
          {"max-age", "S", "flag the calibration stale when older than S seconds"},
-         {"temperature", "C", "flag it stale when made far from this temperature (\xC2\xB0" "C)"}}},
+         {"temperature", "C",
+          "flag it stale when made far from this temperature (\xC2\xB0"
+          "C)"}}},
        cmd_drift},
-      {{"apply", "apply DEVICE|--calibration CAL.json [--at T] [--digits N] < raw.csv > out.csv",
+      {{"apply",
+        "apply DEVICE|--calibration CAL.json [--at T] [--digits N] < raw.csv > out.csv",
         "Apply a calibration to a CSV stream: calibrated = soft_iron \xC2\xB7 (raw - offset).",
         "Reads x,y,z rows on stdin, writes calibrated x,y,z rows on stdout (a header line is\n"
         "copied). The calibration comes from the server (DEVICE, optionally --at T) or from a\n"
         "file written by 'fit --output' / 'get --output' (or any fetch response). Memory use is\n"
         "constant; millions of rows per second.",
-        0, 1,
+        0,
+        1,
         {{"calibration", "CAL.json", "use this calibration document instead of the server"},
          {"at", "T", "with DEVICE: the calibration in force at T (RFC 3339)"},
          {"digits", "N", "significant digits in the output (default: shortest exact)"}}},
        cmd_apply},
-      {{"suit get", "suit get SUIT [--members] [--output FILE.json]",
-        "Show whether every device of SUIT has a valid calibration (ready for a take).", "", 1, 1,
+      {{"suit get",
+        "suit get SUIT [--members] [--output FILE.json]",
+        "Show whether every device of SUIT has a valid calibration (ready for a take).",
+        "",
+        1,
+        1,
         {{"members", "", "show only the suit's members and names"},
          {"output", "FILE.json", "also write the whole suit calibration response"}}},
        cmd_suit_get},
-      {{"suit put", "suit put SUIT DEVICE[=NAME]...",
-        "Create or replace SUIT with these devices, e.g. imu-01=left_forearm.", "", 1,
-        SIZE_MAX, {}},
+      {{"suit put",
+        "suit put SUIT DEVICE[=NAME]...",
+        "Create or replace SUIT with these devices, e.g. imu-01=left_forearm.",
+        "",
+        1,
+        SIZE_MAX,
+        {}},
        cmd_suit_put},
-      {{"suit delete", "suit delete SUIT", "Delete SUIT (its devices and calibrations stay).", "",
-        1, 1, {}},
+      {{"suit delete",
+        "suit delete SUIT",
+        "Delete SUIT (its devices and calibrations stay).",
+        "",
+        1,
+        1,
+        {}},
        cmd_suit_delete},
       {{"suit upload",
-        "suit upload SUIT DEVICE=FILE.csv... [--unit U] [--model M] [--recorded-at T] [--temperature C]",
+        "suit upload SUIT DEVICE=FILE.csv... [--unit U] [--model M] [--recorded-at T] "
+        "[--temperature C]",
         "Upload one batch per device of SUIT in one request (the suit rotated together).",
         "All batches are stored in one transaction; prints each device's verdict and whether\n"
         "the suit is ready. Exit status 4 when any device's calibration is refused.",
-        2, SIZE_MAX, {kUnit, kModel, kRecordedAt, kTemperature}},
+        2,
+        SIZE_MAX,
+        {kUnit, kModel, kRecordedAt, kTemperature}},
        cmd_suit_upload},
   };
   return table;
@@ -166,7 +210,8 @@ int run(int argc, char** argv) {
       if (next < words.size() && (words[next] == "--help" || words[next] == "-h")) {
         std::cout << "usage: magcal suit get|put|delete|upload ...\n\n";
         for (const auto& c : commands())
-          if (c.spec.name.rfind("suit ", 0) == 0) std::cout << "  magcal " << c.spec.synopsis << "\n";
+          if (c.spec.name.rfind("suit ", 0) == 0)
+            std::cout << "  magcal " << c.spec.synopsis << "\n";
         return kExitOk;
       }
       print_error("suit needs an action: get, put, delete or upload");
@@ -194,10 +239,14 @@ int run(int argc, char** argv) {
   ctx.args = std::move(*parsed);
   ctx.json = ctx.args.flag("json");
   ctx.quiet = ctx.args.flag("quiet");
-  if (auto s = ctx.args.value("server")) ctx.server.url = *s;
-  else if (const char* env = std::getenv("MAGCAL_SERVER"); env && *env) ctx.server.url = env;
-  if (auto t = ctx.args.value("token")) ctx.server.token = *t;
-  else if (const char* env = std::getenv("MAGCAL_TOKEN"); env && *env) ctx.server.token = env;
+  if (auto s = ctx.args.value("server"))
+    ctx.server.url = *s;
+  else if (const char* env = std::getenv("MAGCAL_SERVER"); env && *env)
+    ctx.server.url = env;
+  if (auto t = ctx.args.value("token"))
+    ctx.server.token = *t;
+  else if (const char* env = std::getenv("MAGCAL_TOKEN"); env && *env)
+    ctx.server.token = env;
   if (auto t = ctx.args.value("timeout")) {
     const auto v = parse_double(*t);
     if (!v || *v <= 0) {

@@ -15,8 +15,7 @@ void print_error(const std::string& reason) {
 }
 
 std::string describe_failure(const HttpResult& result, const std::string& server_url) {
-  if (result.status == 0)
-    return "cannot reach " + server_url + ": " + result.transport_error;
+  if (result.status == 0) return "cannot reach " + server_url + ": " + result.transport_error;
   const auto doc = nlohmann::json::parse(result.body, nullptr, false);
   std::string slug, detail;
   if (doc.is_object()) {
@@ -24,13 +23,17 @@ std::string describe_failure(const HttpResult& result, const std::string& server
       slug = doc["type"].get<std::string>();
       if (const auto slash = slug.rfind('/'); slash != std::string::npos) slug.erase(0, slash + 1);
     }
-    if (doc.contains("detail") && doc["detail"].is_string()) detail = doc["detail"];
-    else if (doc.contains("title") && doc["title"].is_string()) detail = doc["title"];
+    if (doc.contains("detail") && doc["detail"].is_string())
+      detail = doc["detail"];
+    else if (doc.contains("title") && doc["title"].is_string())
+      detail = doc["title"];
   }
   std::string line = "HTTP " + std::to_string(result.status);
   if (!slug.empty()) line += " " + slug;
-  if (!detail.empty()) line += ": " + detail;
-  else if (slug.empty() && !result.body.empty()) line += ": " + result.body.substr(0, 200);
+  if (!detail.empty())
+    line += ": " + detail;
+  else if (slug.empty() && !result.body.empty())
+    line += ": " + result.body.substr(0, 200);
   return line;
 }
 
@@ -122,7 +125,8 @@ std::string describe_calibration(const nlohmann::json& c) {
   const auto& cov = field(c, "coverage");
   Table t({"verdict", verdict_line(c)});
   std::string model = text(field(c, "model"));
-  if (field(c, "requested_model").is_string()) model += " (requested " + text(c["requested_model"]) + ")";
+  if (field(c, "requested_model").is_string())
+    model += " (requested " + text(c["requested_model"]) + ")";
   t.add({"model", model});
   if (field(c, "model_reason").is_string() && !c["model_reason"].get<std::string>().empty())
     t.add({"", text(c["model_reason"])});
@@ -137,14 +141,16 @@ std::string describe_calibration(const nlohmann::json& c) {
   for (std::size_t r = 0; a.is_array() && r < a.size(); ++r)
     t.add({r == 0 ? "soft iron" : "", vec(a[r], 5)});
   if (field(c, "radii").is_array())
-    t.add({"radii", vec(c["radii"]) + " " + unit +
-                        (field(unc, "radii_std").is_array()
-                             ? " \xC2\xB1 " + vec(unc["radii_std"], 2)
-                             : "")});
-  t.add({"rmse", num(field(c, "rmse"), 3) + " " + unit + " (" + num(field(c, "rmse_pct"), 3) + " %)"});
+    t.add(
+        {"radii",
+         vec(c["radii"]) + " " + unit +
+             (field(unc, "radii_std").is_array() ? " \xC2\xB1 " + vec(unc["radii_std"], 2) : "")});
+  t.add({"rmse",
+         num(field(c, "rmse"), 3) + " " + unit + " (" + num(field(c, "rmse_pct"), 3) + " %)"});
   if (cov.is_object()) {
-    std::string line = num(field(cov, "fraction").is_number() ? cov["fraction"].get<double>() * 100 : NAN, 3) + " % of " +
-                       text(field(cov, "cells")) + " cells";
+    std::string line =
+        num(field(cov, "fraction").is_number() ? cov["fraction"].get<double>() * 100 : NAN, 3) +
+        " % of " + text(field(cov, "cells")) + " cells";
     if (field(cov, "empty_cells").is_array())
       line += " (" + std::to_string(cov["empty_cells"].size()) + " empty)";
     t.add({"coverage", line});
@@ -164,10 +170,14 @@ std::string human_duration(double s) {
   const bool negative = s < 0;
   s = std::abs(s);
   char buf[64];
-  if (s < 60) std::snprintf(buf, sizeof buf, "%.0f s", s);
-  else if (s < 3600) std::snprintf(buf, sizeof buf, "%.0f min", s / 60);
-  else if (s < 86400) std::snprintf(buf, sizeof buf, "%d h %d min", int(s / 3600), int(std::fmod(s, 3600) / 60));
-  else std::snprintf(buf, sizeof buf, "%d d %d h", int(s / 86400), int(std::fmod(s, 86400) / 3600));
+  if (s < 60)
+    std::snprintf(buf, sizeof buf, "%.0f s", s);
+  else if (s < 3600)
+    std::snprintf(buf, sizeof buf, "%.0f min", s / 60);
+  else if (s < 86400)
+    std::snprintf(buf, sizeof buf, "%d h %d min", int(s / 3600), int(std::fmod(s, 3600) / 60));
+  else
+    std::snprintf(buf, sizeof buf, "%d d %d h", int(s / 86400), int(std::fmod(s, 86400) / 3600));
   std::string out(negative ? "-" : "");
   out.append(buf);
   return out;

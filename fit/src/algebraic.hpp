@@ -29,14 +29,13 @@ NormalSums<K> design_sums(const std::vector<Vector3d>& ys, RowOf row_of) {
 
 // Sphere |y − b|² = R²:  2 b·y + k = |y|², R² = k + |b|².
 inline bool algebraic_sphere(const std::vector<Vector3d>& ys, Vector3d& b, double& radius) {
-  const NormalSums<4> sums =
-      design_sums<4>(ys, [](const Vector3d& y, double* row, double& rhs) {
-        row[0] = 2 * y[0];
-        row[1] = 2 * y[1];
-        row[2] = 2 * y[2];
-        row[3] = 1.0;
-        rhs = y.squaredNorm();
-      });
+  const NormalSums<4> sums = design_sums<4>(ys, [](const Vector3d& y, double* row, double& rhs) {
+    row[0] = 2 * y[0];
+    row[1] = 2 * y[1];
+    row[2] = 2 * y[2];
+    row[3] = 1.0;
+    rhs = y.squaredNorm();
+  });
   const Eigen::Vector4d sol = sums.jtj().ldlt().solve(sums.jtr());
   if (!sol.allFinite()) return false;
   b = sol.head<3>();
@@ -90,8 +89,7 @@ inline bool algebraic_ellipsoid(const std::vector<Vector3d>& ys, bool diagonal_o
   if (!(k > 0.0) || !b.allFinite()) return false;
   Eigen::SelfAdjointEigenSolver<Matrix3d> qk(q / k);
   if (qk.eigenvalues()[0] <= 0.0) return false;
-  m = qk.eigenvectors() * qk.eigenvalues().cwiseSqrt().asDiagonal() *
-      qk.eigenvectors().transpose();
+  m = qk.eigenvectors() * qk.eigenvalues().cwiseSqrt().asDiagonal() * qk.eigenvectors().transpose();
   return m.allFinite();
 }
 

@@ -142,8 +142,8 @@ void check_staleness(const DriftPoint& newest, const DriftOptions& o, DriftRepor
     r.age_s = static_cast<double>(*o.now_us - newest.time_us) / kMicrosPerSecond;
     if (o.max_age_s && *r.age_s > *o.max_age_s) {
       r.stale_reasons.push_back(StaleReason::age);
-      r.stale_notes.push_back(format("calibration is %.0f s old (limit %.0f s)", *r.age_s,
-                                     *o.max_age_s));
+      r.stale_notes.push_back(
+          format("calibration is %.0f s old (limit %.0f s)", *r.age_s, *o.max_age_s));
     }
   } else if (o.max_age_s) {
     info.push_back("age not checked: no current time given");
@@ -153,9 +153,11 @@ void check_staleness(const DriftPoint& newest, const DriftOptions& o, DriftRepor
       r.temperature_delta_c = *o.client_temperature_c - *newest.temperature_c;
       if (std::abs(*r.temperature_delta_c) > o.max_temperature_delta_c) {
         r.stale_reasons.push_back(StaleReason::temperature);
-        r.stale_notes.push_back(format(
-            "calibrated at %.1f \xC2\xB0" "C, client reports %.1f \xC2\xB0" "C (limit \xC2\xB1%.1f)",
-            *newest.temperature_c, *o.client_temperature_c, o.max_temperature_delta_c));
+        r.stale_notes.push_back(
+            format("calibrated at %.1f \xC2\xB0"
+                   "C, client reports %.1f \xC2\xB0"
+                   "C (limit \xC2\xB1%.1f)",
+                   *newest.temperature_c, *o.client_temperature_c, o.max_temperature_delta_c));
       }
     } else {
       info.push_back("temperature not checked: the calibration has no temperature");
@@ -299,8 +301,8 @@ DriftReport analyse_drift(std::span<const DriftPoint> pts, const DriftOptions& o
     r.repeatability = repeatability(pts);
     r.latest_change = compare_calibrations(pts[pts.size() - 2], newest, o);
     verdict = r.latest_change->verdict;
-    reasons.push_back(describe_change(*r.latest_change, newest.unit,
-                                      "since the previous calibration", o));
+    reasons.push_back(
+        describe_change(*r.latest_change, newest.unit, "since the previous calibration", o));
   } else {
     reasons.push_back("only one calibration: nothing to compare");
   }

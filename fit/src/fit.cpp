@@ -61,9 +61,9 @@
 #include <optional>
 #include <string>
 
-#include "magcal/fit.hpp"
 #include "algebraic.hpp"
 #include "lm.hpp"
+#include "magcal/fit.hpp"
 #include "robust.hpp"
 
 namespace magcal {
@@ -91,8 +91,8 @@ constexpr double kPolishSigmaFraction = 0.01;
 // A subsample polish only serves model choice or starts a full-data polish (the chosen model is
 // always polished again on all N), so it stops once its BIC is right to this much — a hundredth
 // of kBicMargin. Stopping before a step of Mahalanobis length L leaves RSS/σ̂² high by ≈ L²,
-// i.e. the BIC extrapolated by N/n by ≈ L²·N/n: the tolerance on L is √(kChoiceBicTolerance·n/N), never below kPolishSigmaFraction
-// (≈ 0.13 at N = 3,000, 0.04 at 30,000, 0.01 from 500,000 on).
+// i.e. the BIC extrapolated by N/n by ≈ L²·N/n: the tolerance on L is √(kChoiceBicTolerance·n/N),
+// never below kPolishSigmaFraction (≈ 0.13 at N = 3,000, 0.04 at 30,000, 0.01 from 500,000 on).
 constexpr double kChoiceBicTolerance = 0.1;
 // Huber's stage is convex and only has to bring the fit into Tukey's basin (a few σ of the
 // answer), so it runs on every other subsample point when that still leaves this many (≈ 17 per
@@ -200,8 +200,7 @@ std::optional<FitError> validate_options(const FitRequest& req) {
     return FitError{FitErrorCode::too_few_samples,
                     "model " + std::string(to_string(req.model)) + " needs at least " +
                         std::to_string(p + 1) + " samples (" + std::to_string(p) +
-                        " parameters + 1 for the noise), got " +
-                        std::to_string(req.samples.size()),
+                        " parameters + 1 for the noise), got " + std::to_string(req.samples.size()),
                     std::nullopt};
   return std::nullopt;
 }
@@ -245,8 +244,7 @@ std::variant<Prepared, FitError> prepare(std::span<const Vec3> raw) {
     return FitError{FitErrorCode::degenerate_samples, "all samples are identical", std::nullopt};
   if (ev[1] <= kCollinearRatio * ev[2])
     return FitError{FitErrorCode::degenerate_samples,
-                    "all samples lie on one line: no ellipsoid passes through them",
-                    std::nullopt};
+                    "all samples lie on one line: no ellipsoid passes through them", std::nullopt};
   Prepared p;
   p.raw = raw;
   p.centre = x0 + mean_d;
@@ -256,7 +254,8 @@ std::variant<Prepared, FitError> prepare(std::span<const Vec3> raw) {
   const std::size_t m = std::min(raw.size(), kSubsampleSize);
   p.sub.reserve(m);
   for (std::size_t k = 0; k < m; ++k) {
-    const std::size_t i = k * raw.size() / m;  // k < kSubsampleSize: no overflow below 3.6e16 samples
+    const std::size_t i =
+        k * raw.size() / m;  // k < kSubsampleSize: no overflow below 3.6e16 samples
     p.sub.push_back((to_eigen(raw[i]) - p.centre) * p.inv_scale);
   }
   return p;
@@ -295,7 +294,8 @@ struct ModelFit {
   // kWaldSkipMargin); every other field is unset.
   bool skipped = false;
   double bic_gap = 0.0;
-  // Solver state kept so a subsample fit can be polished on all N samples without new robust stages.
+  // Solver state kept so a subsample fit can be polished on all N samples without new robust
+  // stages.
   Eigen::VectorXd theta;
   double threshold = std::numeric_limits<double>::infinity();
 };
@@ -441,8 +441,8 @@ VecP<P> fit_subsample(const Prepared& prep, bool robust, double& threshold, LmSt
         sub.size(), t, point, [](std::size_t, double) { return 1.0; }, stats);
   } else {
     robust_stage<P>(huber_points(sub), t, Loss::huber, stats);
-    threshold = kTukeyC *
-                robust_stage<P>(sub, t, Loss::tukey, stats, out ? &out->weights : nullptr);
+    threshold =
+        kTukeyC * robust_stage<P>(sub, t, Loss::tukey, stats, out ? &out->weights : nullptr);
   }
   return t;
 }
@@ -492,9 +492,7 @@ ModelFit polish_on(const Prepared& prep, Model model, VecP<P> t, double threshol
     }
     truncated = 0.0;
     outliers.clear();
-    NormalSums<P> trial =
-        accumulate<P, false>(
-            n, VecP<P>(t + step), point, hard, visit);
+    NormalSums<P> trial = accumulate<P, false>(n, VecP<P>(t + step), point, hard, visit);
     if (!trial.valid || truncated > cost * (1.0 + kPolishSlack)) break;  // no further descent
     trial.take_jtj(first);
     t += step;
@@ -533,8 +531,8 @@ ModelFit polish_model(const Prepared& prep, Model model, VecP<P> t, double thres
 }
 
 template <int P>
-ModelFit solve_model(const Prepared& prep, Model model, bool robust, bool full_data,
-                     Handover* out, const Handover* in) {
+ModelFit solve_model(const Prepared& prep, Model model, bool robust, bool full_data, Handover* out,
+                     const Handover* in) {
   LmStats stats;
   double threshold = 0.0;
   const VecP<P> t = fit_subsample<P>(prep, robust, threshold, stats, out, in);
@@ -682,9 +680,11 @@ Choice choose(const Prepared& prep, Model requested, bool robust) {
         if (k == chosen) continue;
         const std::string mk(name(fits[k].model));
         if (fits[k].skipped)
-          c.reason += "; " + mk + format(" BIC ≈ %+.0f relative to full (Wald statistic of its "
-                                         "constraints on the full fit; not fitted)",
-                                         fits[k].bic_gap);
+          c.reason += "; " + mk +
+                      format(
+                          " BIC ≈ %+.0f relative to full (Wald statistic of its "
+                          "constraints on the full fit; not fitted)",
+                          fits[k].bic_gap);
         else if (!why[k].empty())
           c.reason += "; " + mk + " not identified: " + why[k];
         else
@@ -693,8 +693,8 @@ Choice choose(const Prepared& prep, Model requested, bool robust) {
                              fits[k].bic - fits[chosen].bic, kBicMargin);
       }
     } else {
-      c.reason = "requested " + std::string(name(requested)) + " is not identified (" +
-                 why.back() + "); fell back to " + std::string(name(fits[chosen].model));
+      c.reason = "requested " + std::string(name(requested)) + " is not identified (" + why.back() +
+                 "); fell back to " + std::string(name(fits[chosen].model));
       c.notes.push_back(c.reason);
     }
   }
@@ -702,15 +702,15 @@ Choice choose(const Prepared& prep, Model requested, bool robust) {
   for (int k = chosen + 1; k < int(fits.size()); ++k) {
     const ModelFit& rich = fits[k];
     if (!rich.valid) continue;
-    const double misfit = std::sqrt(std::max(0.0, fits[chosen].rmse * fits[chosen].rmse -
-                                                      rich.rmse * rich.rmse));
+    const double misfit =
+        std::sqrt(std::max(0.0, fits[chosen].rmse * fits[chosen].rmse - rich.rmse * rich.rmse));
     if (fits[chosen].bic - rich.bic > kBicMargin &&
         misfit > kMaxMisfitFraction * fits[chosen].field) {
       c.inadequate = true;
       c.inadequacy = std::string(name(rich.model)) + " model fits much better (rms misfit " +
-                       format("%.2f %% of F", 100 * misfit / fits[chosen].field) +
-                       ") but is not identified by these samples: soft iron is present that " +
-                       "the trajectory cannot pin down; rotate about all three axes";
+                     format("%.2f %% of F", 100 * misfit / fits[chosen].field) +
+                     ") but is not identified by these samples: soft iron is present that " +
+                     "the trajectory cannot pin down; rotate about all three axes";
       break;
     }
   }
@@ -810,8 +810,7 @@ void judge(Calibration& cal, const Prepared& prep, const ModelFit& f, const Choi
                kMinThicknessRatio));
   if (!f.valid || f.singular)
     add(cal, Reason::degenerate_geometry, "the samples do not determine the model's parameters");
-  if (!f.converged)
-    add(cal, Reason::degenerate_geometry, "the geometric fit did not converge");
+  if (!f.converged) add(cal, Reason::degenerate_geometry, "the geometric fit did not converge");
   if (!f.valid) return;
   if (cal.rmse_pct > kMaxRmsePct)
     add(cal, Reason::residual_too_high,
@@ -821,8 +820,8 @@ void judge(Calibration& cal, const Prepared& prep, const ModelFit& f, const Choi
     const double ratio = f.field / *req.options.reference_field;
     if (ratio > kMaxFieldRatio || ratio < 1.0 / kMaxFieldRatio)
       add(cal, Reason::implausible_field,
-          format("F = %.4g is %.2f× the reference field (allowed ratio within ×/÷ %.1f)",
-                 f.field, ratio, kMaxFieldRatio));
+          format("F = %.4g is %.2f× the reference field (allowed ratio within ×/÷ %.1f)", f.field,
+                 ratio, kMaxFieldRatio));
   } else if (ut) {
     const double f_ut = f.field * *ut;
     if (f_ut < kMinFieldMicrotesla || f_ut > kMaxFieldMicrotesla)
@@ -895,7 +894,8 @@ void apply(const Mat3& a, const Vec3& b, std::span<const Vec3> raw, std::span<Ve
   const std::size_t n = std::min(raw.size(), out.size());
   for (std::size_t i = 0; i < n; ++i) {
     const double d0 = raw[i][0] - b[0], d1 = raw[i][1] - b[1], d2 = raw[i][2] - b[2];
-    out[i] = {a[0][0] * d0 + a[0][1] * d1 + a[0][2] * d2, a[1][0] * d0 + a[1][1] * d1 + a[1][2] * d2,
+    out[i] = {a[0][0] * d0 + a[0][1] * d1 + a[0][2] * d2,
+              a[1][0] * d0 + a[1][1] * d1 + a[1][2] * d2,
               a[2][0] * d0 + a[2][1] * d1 + a[2][2] * d2};
   }
 }

@@ -95,9 +95,9 @@ VecP<P> levenberg_marquardt(std::size_t n, VecP<P> t, PointOf point, WeightOf we
     NormalSums<P> next = accumulate<P>(n, trial, point, weight);
     if (next.used >= cur.used && next.rss() < cur.rss()) {
       const double decrease = (cur.rss() - next.rss()) / std::max(cur.rss(), 1e-300);
-      const bool small_step = step.norm() <= kStepTolerance * (t.norm() + kStepTolerance) ||
-                              (sigma_tolerance > 0.0 &&
-                               mahalanobis_length<P>(cur, step) <= sigma_tolerance);
+      const bool small_step =
+          step.norm() <= kStepTolerance * (t.norm() + kStepTolerance) ||
+          (sigma_tolerance > 0.0 && mahalanobis_length<P>(cur, step) <= sigma_tolerance);
       t = trial;
       cur = next;
       lambda = std::max(lambda / 10.0, 1e-12);

@@ -36,8 +36,8 @@ constexpr int kBackupRetrySleepMs = 20;
 
 Status errno_status(const std::string& what) {
   const int error_number = errno;
-  const bool refused = error_number == EACCES || error_number == EROFS ||
-                       error_number == EPERM || error_number == ENOSPC;
+  const bool refused = error_number == EACCES || error_number == EROFS || error_number == EPERM ||
+                       error_number == ENOSPC;
   return {refused ? StatusCode::read_only : StatusCode::io_error,
           what + ": " + std::strerror(error_number)};
 }
@@ -55,8 +55,8 @@ Status copy_pages(Connection& source, Connection& destination) {
   sqlite3_backup* backup =
       sqlite3_backup_init(destination.handle(), "main", source.handle(), "main");
   if (backup == nullptr) {
-    return detail::status_from_sqlite(destination.handle(),
-                                      sqlite3_errcode(destination.handle()), "backup init");
+    return detail::status_from_sqlite(destination.handle(), sqlite3_errcode(destination.handle()),
+                                      "backup init");
   }
   int rc = SQLITE_OK;
   for (int waited_ms = 0;; waited_ms += kBackupRetrySleepMs) {

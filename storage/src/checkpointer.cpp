@@ -42,8 +42,10 @@ int Checkpointer::on_commit(void* self_ptr, sqlite3* db, const char* schema, int
     // does nothing. Below the hard cap that is fine (the next commit tries again, with even less
     // left); at the cap the writer waits for the background pass so the cap holds.
     std::unique_lock pass(self->pass_mutex_, std::defer_lock);
-    if (wal_frames >= self->policy_.hard_cap_frames) pass.lock();
-    else if (!pass.try_lock()) return SQLITE_OK;
+    if (wal_frames >= self->policy_.hard_cap_frames)
+      pass.lock();
+    else if (!pass.try_lock())
+      return SQLITE_OK;
     // Errors are not the commit's (it is durable already): ignore; the next commit retries.
     sqlite3_wal_checkpoint_v2(db, schema, SQLITE_CHECKPOINT_PASSIVE, nullptr, nullptr);
   } else {
@@ -105,8 +107,8 @@ void Checkpointer::checkpoint_once() {
   const uint64_t generation = wal_generation_.load();
   int wal_frames = 0;
   int copied_frames = 0;
-  const int rc = sqlite3_wal_checkpoint_v2(connection_->handle(), "main",
-                                           SQLITE_CHECKPOINT_PASSIVE, &wal_frames, &copied_frames);
+  const int rc = sqlite3_wal_checkpoint_v2(connection_->handle(), "main", SQLITE_CHECKPOINT_PASSIVE,
+                                           &wal_frames, &copied_frames);
   if (rc == SQLITE_OK) {
     ++checkpoints_;
     backfilled_.store(generation << 32 | static_cast<uint32_t>(std::max(0, copied_frames)));

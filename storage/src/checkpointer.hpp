@@ -8,8 +8,8 @@
 //
 // So the writer connection gets a WAL hook instead: after each commit it reports the WAL size
 // here, and every CheckpointPolicy::background_frames of WAL growth this thread runs a PASSIVE
-// checkpoint on its own connection (synchronous=FULL, so the database file is fsynced). A PASSIVE checkpoint
-// takes no lock the writer needs: the writer keeps appending to the WAL meanwhile.
+// checkpoint on its own connection (synchronous=FULL, so the database file is fsynced). A PASSIVE
+// checkpoint takes no lock the writer needs: the writer keeps appending to the WAL meanwhile.
 //
 // A PASSIVE checkpoint copies frames but never restarts the WAL: the WAL only starts again from
 // its beginning when a write transaction begins while every frame is already copied back. Under

@@ -319,10 +319,9 @@ Result<std::unique_ptr<Database>> Database::open(const OpenOptions& options) {
   auto impl = std::make_unique<Impl>(options, folder);
   status = impl->readers.open_all();
   if (!status.ok()) return failure<std::unique_ptr<Database>>(status);
-  impl->writer = std::make_unique<detail::Writer>(options.path, folder, options.busy_timeout_ms,
-                                                  options.max_group_commit,
-                                                  detail::CheckpointPolicy::every(options.wal_checkpoint_frames),
-                                                  std::move(*writer.value));
+  impl->writer = std::make_unique<detail::Writer>(
+      options.path, folder, options.busy_timeout_ms, options.max_group_commit,
+      detail::CheckpointPolicy::every(options.wal_checkpoint_frames), std::move(*writer.value));
   return success(std::unique_ptr<Database>(new Database(std::move(impl))));
 }
 
@@ -379,12 +378,9 @@ Result<CalibrationRow> Database::current_calibration(const std::string& device_i
   Status status = impl_->readers.with_connection([&](Connection& connection) {
     if (!at_us) return current_before(connection, device_id, kLatest, row);
     switch (policy) {
-      case TimePolicy::before:
-        return current_before(connection, device_id, *at_us, row);
-      case TimePolicy::after:
-        return current_after(connection, device_id, *at_us, row);
-      case TimePolicy::nearest:
-        break;
+      case TimePolicy::before: return current_before(connection, device_id, *at_us, row);
+      case TimePolicy::after: return current_after(connection, device_id, *at_us, row);
+      case TimePolicy::nearest: break;
     }
     Status begun = begin_read(connection);
     return begun.ok() ? current_nearest(connection, device_id, *at_us, row) : begun;
@@ -460,10 +456,11 @@ Result<BatchSamples> Database::batch_samples(const std::string& device_id, int64
     const int rc = query.step();
     if (rc == SQLITE_DONE) return Status{};
     if (rc != SQLITE_ROW) return query.error(rc, "read samples");
-    std::optional<std::vector<Sample>> samples = detail::decode_samples(query.blob(4), query.bytes(4));
+    std::optional<std::vector<Sample>> samples =
+        detail::decode_samples(query.blob(4), query.bytes(4));
     if (!samples || samples->size() != static_cast<size_t>(query.int64(3))) {
-      return Status{StatusCode::corrupt, "samples of batch " + std::to_string(batch_id) +
-                                             " have an impossible length"};
+      return Status{StatusCode::corrupt,
+                    "samples of batch " + std::to_string(batch_id) + " have an impossible length"};
     }
     found = BatchSamples{query.int64(0), query.text(1), query.text(2), std::move(*samples)};
     return Status{};
@@ -522,8 +519,8 @@ Result<Suit> Database::put_suit(const Suit& suit) {
   if (!status.ok()) return failure<Suit>(status);
   Suit stored = suit;
   stored.updated_at_us = now_us();
-  status = impl_->writer->submit(
-      [&](Connection& connection) { return write_suit(connection, stored); });
+  status =
+      impl_->writer->submit([&](Connection& connection) { return write_suit(connection, stored); });
   if (!status.ok()) return failure<Suit>(status);
   return success(std::move(stored));
 }
@@ -554,9 +551,8 @@ Result<bool> Database::delete_suit(const std::string& suit_id) {
   Status status = impl_->writer->submit([&](Connection& connection) {
     Result<sqlite3_stmt*> statement = connection.statement(Sql::delete_suit);
     if (!statement.ok()) return statement.status;
-    Status deleted = Query(connection, *statement.value)
-                         .bind(1, std::string_view(suit_id))
-                         .run("delete suit");
+    Status deleted =
+        Query(connection, *statement.value).bind(1, std::string_view(suit_id)).run("delete suit");
     if (deleted.ok() && sqlite3_changes(connection.handle()) == 0) {
       deleted = not_found("no suit " + suit_id);
     }
@@ -591,9 +587,8 @@ Result<std::vector<Suit>> Database::suits() {
 }
 
 Status Database::ping() {
-  return impl_->readers.with_connection([](Connection& connection) {
-    return connection.run(Sql::ping, "ping");
-  });
+  return impl_->readers.with_connection(
+      [](Connection& connection) { return connection.run(Sql::ping, "ping"); });
 }
 
 Status Database::backup_to(const std::string& out_path) {

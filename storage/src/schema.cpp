@@ -103,8 +103,8 @@ Status check_application_id(Connection& connection) {
   if (*application_id.value == ours) return {};
   if (*application_id.value != 0) {
     return corrupt("not a magcald database: application_id is " +
-                   std::to_string(*application_id.value) + ", expected " +
-                   std::to_string(ours) + "; refusing to touch it");
+                   std::to_string(*application_id.value) + ", expected " + std::to_string(ours) +
+                   "; refusing to touch it");
   }
   // application_id 0: acceptable only for a database with nothing in it yet.
   Result<int64_t> objects = connection.query_int("SELECT count(*) FROM sqlite_schema", "schema");
@@ -145,9 +145,9 @@ Status migrate(Connection& connection) {
     status = connection.exec(kMigrations[static_cast<size_t>(v)], "migrate schema");
   }
   if (status.ok() && version < kSchemaVersion) {
-    const std::string stamp = "PRAGMA application_id = " +
-                              std::to_string(static_cast<int32_t>(kApplicationId)) +
-                              "; PRAGMA user_version = " + std::to_string(kSchemaVersion);
+    const std::string stamp =
+        "PRAGMA application_id = " + std::to_string(static_cast<int32_t>(kApplicationId)) +
+        "; PRAGMA user_version = " + std::to_string(kSchemaVersion);
     status = connection.exec(stamp.c_str(), "stamp schema version");
   }
   if (!status.ok()) {
@@ -166,7 +166,8 @@ Status check_file_is_sqlite(const std::string& path) {
   file.read(header.data(), header.size());
   const auto got = static_cast<size_t>(file.gcount());
   if (got == 0) return {};  // an empty file is an empty database
-  if (got < kSqliteHeaderSize || std::memcmp(header.data(), kSqliteHeader, kSqliteHeaderSize) != 0) {
+  if (got < kSqliteHeaderSize ||
+      std::memcmp(header.data(), kSqliteHeader, kSqliteHeaderSize) != 0) {
     return corrupt("not a SQLite database: " + path + " (file left untouched)");
   }
   return {};

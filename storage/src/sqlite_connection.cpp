@@ -10,8 +10,8 @@ namespace magcal::storage::detail {
 namespace {
 
 // The columns of one CalibrationRow, in the order row readers expect (see read_calibration_row).
-#define MAGCAL_CALIBRATION_SELECT                                                         \
-  "SELECT c.batch_id, b.device_id, b.recorded_at_us, b.created_at_us, b.temperature_c, "  \
+#define MAGCAL_CALIBRATION_SELECT                                                            \
+  "SELECT c.batch_id, b.device_id, b.recorded_at_us, b.created_at_us, b.temperature_c, "     \
   "c.accepted, c.model, c.rmse, c.reasons_json, c.calibration_json, b.meta_json, b.suit_id " \
   "FROM calibrations AS c "
 #define MAGCAL_CALIBRATION_JOIN "JOIN batches AS b ON b.batch_id = c.batch_id "
@@ -102,22 +102,18 @@ StatusCode code_for(int rc, int system_errno) {
   switch (rc & 0xff) {
     case SQLITE_OK:
     case SQLITE_ROW:
-    case SQLITE_DONE:
-      return StatusCode::ok;
+    case SQLITE_DONE: return StatusCode::ok;
     case SQLITE_READONLY:
     case SQLITE_FULL:
     case SQLITE_PERM:
-    case SQLITE_AUTH:
-      return StatusCode::read_only;
+    case SQLITE_AUTH: return StatusCode::read_only;
     case SQLITE_IOERR:
     case SQLITE_CANTOPEN:
       return is_unwritable_errno(system_errno) ? StatusCode::read_only : StatusCode::io_error;
     case SQLITE_BUSY:
-    case SQLITE_LOCKED:
-      return StatusCode::busy;
+    case SQLITE_LOCKED: return StatusCode::busy;
     case SQLITE_CORRUPT:
-    case SQLITE_NOTADB:
-      return StatusCode::corrupt;
+    case SQLITE_NOTADB: return StatusCode::corrupt;
     case SQLITE_CONSTRAINT:
       if (rc == SQLITE_CONSTRAINT_UNIQUE || rc == SQLITE_CONSTRAINT_PRIMARYKEY) {
         return StatusCode::conflict;
@@ -125,10 +121,8 @@ StatusCode code_for(int rc, int system_errno) {
       return StatusCode::invalid;  // CHECK / NOT NULL / foreign key: the request was malformed
     case SQLITE_TOOBIG:
     case SQLITE_RANGE:
-    case SQLITE_MISMATCH:
-      return StatusCode::invalid;
-    default:
-      return StatusCode::io_error;
+    case SQLITE_MISMATCH: return StatusCode::invalid;
+    default: return StatusCode::io_error;
   }
 }
 
@@ -182,8 +176,8 @@ Query& Query::bind(int index, double value) {
 }
 
 Query& Query::bind(int index, std::string_view text) {
-  const int rc = sqlite3_bind_text64(statement_, index, text.data(), text.size(), SQLITE_STATIC,
-                                     SQLITE_UTF8);
+  const int rc =
+      sqlite3_bind_text64(statement_, index, text.data(), text.size(), SQLITE_STATIC, SQLITE_UTF8);
   if (bind_error_ == SQLITE_OK) bind_error_ = rc;
   return *this;
 }
@@ -276,8 +270,8 @@ Connection::~Connection() {
 Result<sqlite3_stmt*> Connection::statement(Sql id) {
   sqlite3_stmt*& slot = statements_[static_cast<size_t>(id)];
   if (slot == nullptr) {
-    const int rc = sqlite3_prepare_v3(db_, sql_text(id), -1, SQLITE_PREPARE_PERSISTENT, &slot,
-                                      nullptr);
+    const int rc =
+        sqlite3_prepare_v3(db_, sql_text(id), -1, SQLITE_PREPARE_PERSISTENT, &slot, nullptr);
     if (rc != SQLITE_OK) {
       slot = nullptr;
       return {status_from_sqlite(db_, rc, "prepare"), std::nullopt};

@@ -119,8 +119,8 @@ void Writer::run_group(const std::vector<Request*>& group) {
     if (sqlite3_get_autocommit(connection_->handle()) != 0) {
       // SQLite rolled the whole transaction back (I/O error, disk full): every request in it,
       // including the ones that had succeeded, is lost.
-      Status lost = results[i].ok() ? Status{StatusCode::io_error, "transaction rolled back"}
-                                    : results[i];
+      Status lost =
+          results[i].ok() ? Status{StatusCode::io_error, "transaction rolled back"} : results[i];
       drop_connection_after(lost);
       fail_all(group, lost);
       return;
@@ -151,8 +151,8 @@ Status Writer::ensure_connection() {
   Result<int64_t> version = connection.query_int("PRAGMA user_version", "user_version");
   if (!version.ok()) return version.status;
   if (*version.value != kSchemaVersion) {
-    return {StatusCode::corrupt, "database file was replaced (user_version " +
-                                     std::to_string(*version.value) + ")"};
+    return {StatusCode::corrupt,
+            "database file was replaced (user_version " + std::to_string(*version.value) + ")"};
   }
   connection_ = std::move(*opened.value);
   checkpointer_.attach(*connection_);
@@ -176,8 +176,8 @@ Status Writer::apply_in_savepoint(Request& request) {
 void Writer::finish_transaction(const std::vector<Request*>& group, std::vector<Status>& results) {
   const bool any_ok =
       std::any_of(results.begin(), results.end(), [](const Status& s) { return s.ok(); });
-  Status end = connection_->run(any_ok ? Sql::commit : Sql::rollback,
-                                any_ok ? "commit" : "rollback");
+  Status end =
+      connection_->run(any_ok ? Sql::commit : Sql::rollback, any_ok ? "commit" : "rollback");
   if (!end.ok()) {
     if (sqlite3_get_autocommit(connection_->handle()) == 0) {
       connection_->run(Sql::rollback, "rollback after failed commit");
@@ -190,8 +190,7 @@ void Writer::finish_transaction(const std::vector<Request*>& group, std::vector<
   } else if (any_ok) {
     ++transactions_;
     uint64_t seen = max_group_.load();
-    while (group.size() > seen && !max_group_.compare_exchange_weak(seen, group.size())) {
-    }
+    while (group.size() > seen && !max_group_.compare_exchange_weak(seen, group.size())) {}
   }
   for (size_t i = 0; i < group.size(); ++i) {
     if (!results[i].ok()) ++requests_failed_;

@@ -42,7 +42,8 @@ Result exact(std::string_view body, bool batch_fields) {
 std::string show(std::string_view body) {
   std::string out;
   for (unsigned char c : body.substr(0, 300)) {
-    if (c >= 0x20 && c < 0x7f) out += static_cast<char>(c);
+    if (c >= 0x20 && c < 0x7f)
+      out += static_cast<char>(c);
     else {
       char buf[8];
       std::snprintf(buf, sizeof buf, "\\x%02x", c);
@@ -54,36 +55,41 @@ std::string show(std::string_view body) {
 }
 
 bool same_bits(const std::optional<double>& a, const std::optional<double>& b) {
-  return a.has_value() == b.has_value() && (!a || std::bit_cast<uint64_t>(*a) == std::bit_cast<uint64_t>(*b));
+  return a.has_value() == b.has_value() &&
+         (!a || std::bit_cast<uint64_t>(*a) == std::bit_cast<uint64_t>(*b));
 }
 
 ::testing::AssertionResult same(const Result& got, const Result& want) {
   if (got.index() != want.index()) {
     const Result& p = std::holds_alternative<Problem>(got) ? got : want;
-    return ::testing::AssertionFailure() << (std::holds_alternative<Problem>(got) ? "got a problem" : "got an input")
-                                         << ", exact path the other; problem: " << std::get<Problem>(p).slug << " / "
-                                         << std::get<Problem>(p).detail;
+    return ::testing::AssertionFailure()
+           << (std::holds_alternative<Problem>(got) ? "got a problem" : "got an input")
+           << ", exact path the other; problem: " << std::get<Problem>(p).slug << " / "
+           << std::get<Problem>(p).detail;
   }
   if (const auto* g = std::get_if<Problem>(&got)) {
     const auto& w = std::get<Problem>(want);
     if (g->status != w.status || g->slug != w.slug || g->detail != w.detail)
-      return ::testing::AssertionFailure() << "problem " << g->status << " " << g->slug << " '" << g->detail
-                                           << "' vs exact " << w.status << " " << w.slug << " '" << w.detail << "'";
+      return ::testing::AssertionFailure()
+             << "problem " << g->status << " " << g->slug << " '" << g->detail << "' vs exact "
+             << w.status << " " << w.slug << " '" << w.detail << "'";
     return ::testing::AssertionSuccess();
   }
   const auto& g = std::get<SampleInput>(got);
   const auto& w = std::get<SampleInput>(want);
   if (g.samples.size() != w.samples.size())
-    return ::testing::AssertionFailure() << g.samples.size() << " samples vs exact " << w.samples.size();
+    return ::testing::AssertionFailure()
+           << g.samples.size() << " samples vs exact " << w.samples.size();
   for (std::size_t i = 0; i < g.samples.size(); ++i)
     for (std::size_t k = 0; k < 3; ++k)
       if (std::bit_cast<uint64_t>(g.samples[i][k]) != std::bit_cast<uint64_t>(w.samples[i][k]))
-        return ::testing::AssertionFailure() << "sample " << i << " axis " << k << ": " << g.samples[i][k]
-                                             << " vs exact " << w.samples[i][k];
+        return ::testing::AssertionFailure() << "sample " << i << " axis " << k << ": "
+                                             << g.samples[i][k] << " vs exact " << w.samples[i][k];
   if (g.unit != w.unit || g.model != w.model || !same_bits(g.reference_field, w.reference_field) ||
       g.recorded_at_us != w.recorded_at_us || !same_bits(g.temperature_c, w.temperature_c) ||
       g.meta_json != w.meta_json || g.kind != w.kind)
-    return ::testing::AssertionFailure() << "fields differ (meta " << g.meta_json << " vs " << w.meta_json << ")";
+    return ::testing::AssertionFailure()
+           << "fields differ (meta " << g.meta_json << " vs " << w.meta_json << ")";
   return ::testing::AssertionSuccess();
 }
 
@@ -96,7 +102,8 @@ bool check(std::string_view body) {
         << "batch_fields=" << batch_fields << " body: " << show(body);
     if (auto fast = parse_json_sample_body_fast(body, batch_fields)) {
       fast_answered = true;
-      EXPECT_TRUE(same(*fast, want)) << "fast reader, batch_fields=" << batch_fields << " body: " << show(body);
+      EXPECT_TRUE(same(*fast, want))
+          << "fast reader, batch_fields=" << batch_fields << " body: " << show(body);
     }
   }
   return fast_answered;
@@ -108,19 +115,20 @@ std::string with_samples(const std::string& rows, const std::string& rest = "") 
 
 // Number spellings at the edges of the JSON grammar and of double rounding.
 const std::vector<std::string> kNumberEdges = {
-    "0", "-0", "0.0", "-0.0", "0e0", "-0e-0", "0E+5", "-0.000e12", "1", "-1", "1.5", "-1.5e-3", "1E2", "1e+2",
-    "5e-324", "4.9406564584124654e-324", "2.4703282292062328e-324", "2.4703282292062327e-324", "3e-324",
-    "2e-324", "1e-400", "1e-320", "2.2250738585072011e-308", "2.2250738585072014e-308",
-    "1.7976931348623157e308", "1.7976931348623158e308", "1.7976931348623159e308", "1e308", "1e309", "1e999",
-    "-1e999", "9007199254740992", "9007199254740993", "-9007199254740993", "9223372036854775807",
-    "9223372036854775808", "-9223372036854775808", "-9223372036854775809", "18446744073709551615",
-    "18446744073709551616", "123456789012345678901234567890", "-123456789012345678901234567890e-10",
-    "0.1", "0.30000000000000004", "12.345678901234567", "-25.000000000000004",
-    "1" + std::string(400, '0'), "0." + std::string(600, '3') + "1", "1" + std::string(310, '0') + ".5",
+    "0", "-0", "0.0", "-0.0", "0e0", "-0e-0", "0E+5", "-0.000e12", "1", "-1", "1.5", "-1.5e-3",
+    "1E2", "1e+2", "5e-324", "4.9406564584124654e-324", "2.4703282292062328e-324",
+    "2.4703282292062327e-324", "3e-324", "2e-324", "1e-400", "1e-320", "2.2250738585072011e-308",
+    "2.2250738585072014e-308", "1.7976931348623157e308", "1.7976931348623158e308",
+    "1.7976931348623159e308", "1e308", "1e309", "1e999", "-1e999", "9007199254740992",
+    "9007199254740993", "-9007199254740993", "9223372036854775807", "9223372036854775808",
+    "-9223372036854775808", "-9223372036854775809", "18446744073709551615", "18446744073709551616",
+    "123456789012345678901234567890", "-123456789012345678901234567890e-10", "0.1",
+    "0.30000000000000004", "12.345678901234567", "-25.000000000000004", "1" + std::string(400, '0'),
+    "0." + std::string(600, '3') + "1", "1" + std::string(310, '0') + ".5",
     // Not JSON numbers (each must get the exact path's answer).
-    "01", "-01", "00", "1.", ".5", "-.5", "+1", "1e", "1e+", "1e-", "--1", "-", "1.e5", "1.5e5.2", "0x10",
-    "NaN", "nan", "Infinity", "-Infinity", "inf", "1_000", "1,5", "1 2", "١", "true", "false", "null", "\"1\"",
-    "[1]", "{}", "1e5x", "0.5.5"};
+    "01", "-01", "00", "1.", ".5", "-.5", "+1", "1e", "1e+", "1e-", "--1", "-", "1.e5", "1.5e5.2",
+    "0x10", "NaN", "nan", "Infinity", "-Infinity", "inf", "1_000", "1,5", "1 2", "١", "true",
+    "false", "null", "\"1\"", "[1]", "{}", "1e5x", "0.5.5"};
 
 TEST(JsonBodyDiff, NumberEdgesInEveryAxis) {
   int answered = 0;
@@ -143,56 +151,130 @@ std::string cat(std::string_view a, std::string_view b) {
 TEST(JsonBodyDiff, HandWrittenBodies) {
   const std::string row = "[1.5,-2.25,3e1]";
   const std::vector<std::string> bodies = {
-      "", " ", "{", "}", "{}", "[]", "null", "5", "\"x\"", "[[1,2,3]]", "{\"samples\":[]}", "{\"samples\" : [ ] }",
-      with_samples(row), cat(cat(" \t\r\n", with_samples(row)), " \t\r\n"), cat("\xEF\xBB\xBF", with_samples(row)),
-      with_samples(row) + "\xEF\xBB\xBF", with_samples(row) + " x", with_samples(row) + "}", with_samples(row) + ",",
-      with_samples(row) + "\f", cat("\f", with_samples(row)), with_samples(row).insert(1, "\xC2\xA0"),
-      with_samples(row) + std::string(1, '\0'), cat(std::string(1, '\0'), with_samples(row)),
+      "",
+      " ",
+      "{",
+      "}",
+      "{}",
+      "[]",
+      "null",
+      "5",
+      "\"x\"",
+      "[[1,2,3]]",
+      "{\"samples\":[]}",
+      "{\"samples\" : [ ] }",
+      with_samples(row),
+      cat(cat(" \t\r\n", with_samples(row)), " \t\r\n"),
+      cat("\xEF\xBB\xBF", with_samples(row)),
+      with_samples(row) + "\xEF\xBB\xBF",
+      with_samples(row) + " x",
+      with_samples(row) + "}",
+      with_samples(row) + ",",
+      with_samples(row) + "\f",
+      cat("\f", with_samples(row)),
+      with_samples(row).insert(1, "\xC2\xA0"),
+      with_samples(row) + std::string(1, '\0'),
+      cat(std::string(1, '\0'), with_samples(row)),
       R"({ "samples" : [ [ 1 , 2 , 3 ] , [4,5,6] ] , "unit" : "nT" })",
       "{\n  \"samples\": [\n    [\n      1,\n      2,\n      3\n    ]\n  ]\n}",
-      R"({"samples":[[1,2,3],]})", R"({"samples":[,[1,2,3]]})", R"({"samples":[[1,2,3][4,5,6]]})",
-      R"({"samples":[[1,2,3]],})", R"({,"samples":[[1,2,3]]})", R"({"samples":[[1,2,3]] "unit":"uT"})",
-      R"({"samples":[[1,2,3]],"unit":"uT",})", R"({"samples"[[1,2,3]]})", R"({samples:[[1,2,3]]})",
-      R"({'samples':[[1,2,3]]})", R"({"samples":[[1,2,3]]]})", R"({"samples":[[1,2,3]})", R"({"samples":[[1,2,3)",
-      R"({"samples":[[1,2,3]],"samples":[[4,5,6]]})", R"({"samples":[[1,2,3]],"samples":5})",
-      R"({"samples":5,"samples":[[1,2,3]]})", R"({"samples":[],"samples":[[1,2,3],[4,5,6]]})",
-      R"({"samples":[[1,2,3]],"unit":"uT","unit":"nT"})", R"({"samples":[[1,2,3]],"unit":"T","unit":"nT"})",
-      R"({"sam\u0070les":[[1,2,3]]})", R"({"samples":[[1,2,3]],"\u0075nit":"nT"})",
-      R"({"samples":[[1,2,3]],"unit":"n\u0054"})", R"({"samples":[[1,2,3]],"ünit":"nT"})",
-      R"({"samples":[[1,2,3]],"un\"it":"nT"})", "{\"samples\":[[1,2,3]],\"u\x01nit\":\"nT\"}",
-      R"({"samples":null})", R"({"samples":{}})", R"({"samples":"1,2,3"})", R"({"samples":[null]})",
-      R"({"samples":[[1,2]]})", R"({"samples":[[1,2,3,4]]})", R"({"samples":[[]]})", R"({"samples":[[[1,2,3]]]})",
-      R"({"samples":[[1,2,[3]]]})", R"({"samples":[[1,true,3]]})", R"({"samples":[[1,null,3]]})",
-      R"({"samples":[["1",2,3]]})", R"({"samples":[[1,2,{}]]})", R"({"samples":[[1,2,3],5]})",
-      R"({"samples":[[1,2,3],{"x":1}]})", R"({"samples":[[1,2,"3"]],"unit":5})", R"({"samples":[[1,2]],"unit":5})",
-      R"({"samples":[[1,2,1e999]],"unit":5})", R"({"unit":"uT"})", R"({"unit":5})",
+      R"({"samples":[[1,2,3],]})",
+      R"({"samples":[,[1,2,3]]})",
+      R"({"samples":[[1,2,3][4,5,6]]})",
+      R"({"samples":[[1,2,3]],})",
+      R"({,"samples":[[1,2,3]]})",
+      R"({"samples":[[1,2,3]] "unit":"uT"})",
+      R"({"samples":[[1,2,3]],"unit":"uT",})",
+      R"({"samples"[[1,2,3]]})",
+      R"({samples:[[1,2,3]]})",
+      R"({'samples':[[1,2,3]]})",
+      R"({"samples":[[1,2,3]]]})",
+      R"({"samples":[[1,2,3]})",
+      R"({"samples":[[1,2,3)",
+      R"({"samples":[[1,2,3]],"samples":[[4,5,6]]})",
+      R"({"samples":[[1,2,3]],"samples":5})",
+      R"({"samples":5,"samples":[[1,2,3]]})",
+      R"({"samples":[],"samples":[[1,2,3],[4,5,6]]})",
+      R"({"samples":[[1,2,3]],"unit":"uT","unit":"nT"})",
+      R"({"samples":[[1,2,3]],"unit":"T","unit":"nT"})",
+      R"({"sam\u0070les":[[1,2,3]]})",
+      R"({"samples":[[1,2,3]],"\u0075nit":"nT"})",
+      R"({"samples":[[1,2,3]],"unit":"n\u0054"})",
+      R"({"samples":[[1,2,3]],"ünit":"nT"})",
+      R"({"samples":[[1,2,3]],"un\"it":"nT"})",
+      "{\"samples\":[[1,2,3]],\"u\x01nit\":\"nT\"}",
+      R"({"samples":null})",
+      R"({"samples":{}})",
+      R"({"samples":"1,2,3"})",
+      R"({"samples":[null]})",
+      R"({"samples":[[1,2]]})",
+      R"({"samples":[[1,2,3,4]]})",
+      R"({"samples":[[]]})",
+      R"({"samples":[[[1,2,3]]]})",
+      R"({"samples":[[1,2,[3]]]})",
+      R"({"samples":[[1,true,3]]})",
+      R"({"samples":[[1,null,3]]})",
+      R"({"samples":[["1",2,3]]})",
+      R"({"samples":[[1,2,{}]]})",
+      R"({"samples":[[1,2,3],5]})",
+      R"({"samples":[[1,2,3],{"x":1}]})",
+      R"({"samples":[[1,2,"3"]],"unit":5})",
+      R"({"samples":[[1,2]],"unit":5})",
+      R"({"samples":[[1,2,1e999]],"unit":5})",
+      R"({"unit":"uT"})",
+      R"({"unit":5})",
       R"({"samples":[[1,2,3]],"unit":null,"model":null,"reference_field":null,"recorded_at":null,"temperature_c":null,"meta":null})",
       R"({"samples":[[1,2,3]],"unit":"G","model":"full","reference_field":0.5,"recorded_at":"2026-12-14T03:00:00.123456Z","temperature_c":-40,"meta":{"rig":"a","n":[1,2,{"x":null}]}})",
-      R"({"samples":[[1,2,3]],"unit":"furlongs"})", R"({"samples":[[1,2,3]],"unit":["uT"]})",
-      R"({"samples":[[1,2,3]],"model":"spline"})", R"({"samples":[[1,2,3]],"model":1})",
-      R"({"samples":[[1,2,3]],"reference_field":0})", R"({"samples":[[1,2,3]],"reference_field":-0.0})",
-      R"({"samples":[[1,2,3]],"reference_field":true})", R"({"samples":[[1,2,3]],"reference_field":"50"})",
-      R"({"samples":[[1,2,3]],"recorded_at":"2026-02-30T00:00:00Z"})", R"({"samples":[[1,2,3]],"recorded_at":1})",
-      R"({"samples":[[1,2,3]],"temperature_c":1000})", R"({"samples":[[1,2,3]],"temperature_c":1000.0000000000001})",
-      R"({"samples":[[1,2,3]],"temperature_c":[]})", R"({"samples":[[1,2,3]],"meta":[]})",
-      R"({"samples":[[1,2,3]],"meta":"x"})", R"({"samples":[[1,2,3]],"meta":{}})",
-      R"({"samples":[[1,2,3]],"meta":{"a":1,"a":2}})", R"({"samples":[[1,2,3]],"meta":{"b":1,"a":2}})",
+      R"({"samples":[[1,2,3]],"unit":"furlongs"})",
+      R"({"samples":[[1,2,3]],"unit":["uT"]})",
+      R"({"samples":[[1,2,3]],"model":"spline"})",
+      R"({"samples":[[1,2,3]],"model":1})",
+      R"({"samples":[[1,2,3]],"reference_field":0})",
+      R"({"samples":[[1,2,3]],"reference_field":-0.0})",
+      R"({"samples":[[1,2,3]],"reference_field":true})",
+      R"({"samples":[[1,2,3]],"reference_field":"50"})",
+      R"({"samples":[[1,2,3]],"recorded_at":"2026-02-30T00:00:00Z"})",
+      R"({"samples":[[1,2,3]],"recorded_at":1})",
+      R"({"samples":[[1,2,3]],"temperature_c":1000})",
+      R"({"samples":[[1,2,3]],"temperature_c":1000.0000000000001})",
+      R"({"samples":[[1,2,3]],"temperature_c":[]})",
+      R"({"samples":[[1,2,3]],"meta":[]})",
+      R"({"samples":[[1,2,3]],"meta":"x"})",
+      R"({"samples":[[1,2,3]],"meta":{}})",
+      R"({"samples":[[1,2,3]],"meta":{"a":1,"a":2}})",
+      R"({"samples":[[1,2,3]],"meta":{"b":1,"a":2}})",
       R"({"samples":[[1,2,3]],"meta":{"s":"é 漢字 😀 \u00e9 \ud83d\ude00 \" \\ \/ \b\f\n\r\t"}})",
-      R"({"samples":[[1,2,3]],"meta":{"s":"\ud800"}})", R"({"samples":[[1,2,3]],"meta":{"s":"\udc00\ud800"}})",
-      R"({"samples":[[1,2,3]],"meta":{"s":"\x"}})", R"({"samples":[[1,2,3]],"meta":{"s":"\u12"}})",
-      "{\"samples\":[[1,2,3]],\"meta\":{\"s\":\"\xff\"}}", "{\"samples\":[[1,2,3]],\"meta\":{\"s\":\"\xC3\"}}",
-      "{\"samples\":[[1,2,3]],\"meta\":{\"s\":\"\xED\xA0\x80\"}}", "{\"samples\":[[1,2,3]],\"meta\":{\"s\":\"a\nb\"}}",
-      "{\"samples\":[[1,2,3]],\"meta\":{\"s\":\"a\x7f" "b\"}}", R"({"samples":[[1,2,3]],"meta":{"s":"]}"}})",
-      R"({"samples":[[1,2,3]],"meta":{"s":"\\"}})", R"({"samples":[[1,2,3]],"meta":{"s":"\\\""}})",
-      R"({"samples":[[1,2,3]],"meta":{"a":[}]})", R"({"samples":[[1,2,3]],"meta":{"a":1]})",
-      R"({"samples":[[1,2,3]],"meta":{"a":1})", R"({"samples":[[1,2,3]],"meta":{"a":1}}})",
-      R"({"samples":[[1,2,3]],"extra":tru})", R"({"samples":[[1,2,3]],"extra":truee})",
-      R"({"samples":[[1,2,3]],"extra":true})", R"({"samples":[[1,2,3]],"extra":-})",
-      R"({"samples":[[1,2,3]],"extra":01})", R"({"samples":[[1,2,3]],"extra":1e999})",
-      R"({"samples":[[1,2,3]],"extra":"\u0000"})", R"({"samples":[[1,2,3]],"extra":})",
-      "{\"samples\":[[1,2,3]],\"extra\":\xEF\xBB\xBF" "5}", "{\"samples\":[[1,2,3]],\"extra\":\xEF\xBB\xBF{}}",
-      R"({"samples":[[1,2,3]],"extra":{"deep":[[[[[[[[[[1]]]]]]]]]]}})", R"({"samples":[[1,2,3]],"":1})",
-      R"({"":1,"samples":[[1,2,3]]})", R"({"samples":[[1,2,3]],"samples ":1})"};
+      R"({"samples":[[1,2,3]],"meta":{"s":"\ud800"}})",
+      R"({"samples":[[1,2,3]],"meta":{"s":"\udc00\ud800"}})",
+      R"({"samples":[[1,2,3]],"meta":{"s":"\x"}})",
+      R"({"samples":[[1,2,3]],"meta":{"s":"\u12"}})",
+      "{\"samples\":[[1,2,3]],\"meta\":{\"s\":\"\xff\"}}",
+      "{\"samples\":[[1,2,3]],\"meta\":{\"s\":\"\xC3\"}}",
+      "{\"samples\":[[1,2,3]],\"meta\":{\"s\":\"\xED\xA0\x80\"}}",
+      "{\"samples\":[[1,2,3]],\"meta\":{\"s\":\"a\nb\"}}",
+      "{\"samples\":[[1,2,3]],\"meta\":{\"s\":\"a\x7f"
+      "b\"}}",
+      R"({"samples":[[1,2,3]],"meta":{"s":"]}"}})",
+      R"({"samples":[[1,2,3]],"meta":{"s":"\\"}})",
+      R"({"samples":[[1,2,3]],"meta":{"s":"\\\""}})",
+      R"({"samples":[[1,2,3]],"meta":{"a":[}]})",
+      R"({"samples":[[1,2,3]],"meta":{"a":1]})",
+      R"({"samples":[[1,2,3]],"meta":{"a":1})",
+      R"({"samples":[[1,2,3]],"meta":{"a":1}}})",
+      R"({"samples":[[1,2,3]],"extra":tru})",
+      R"({"samples":[[1,2,3]],"extra":truee})",
+      R"({"samples":[[1,2,3]],"extra":true})",
+      R"({"samples":[[1,2,3]],"extra":-})",
+      R"({"samples":[[1,2,3]],"extra":01})",
+      R"({"samples":[[1,2,3]],"extra":1e999})",
+      R"({"samples":[[1,2,3]],"extra":"\u0000"})",
+      R"({"samples":[[1,2,3]],"extra":})",
+      "{\"samples\":[[1,2,3]],\"extra\":\xEF\xBB\xBF"
+      "5}",
+      "{\"samples\":[[1,2,3]],\"extra\":\xEF\xBB\xBF{}}",
+      R"({"samples":[[1,2,3]],"extra":{"deep":[[[[[[[[[[1]]]]]]]]]]}})",
+      R"({"samples":[[1,2,3]],"":1})",
+      R"({"":1,"samples":[[1,2,3]]})",
+      R"({"samples":[[1,2,3]],"samples ":1})"};
   int answered = 0;
   for (const std::string& b : bodies) answered += check(b);
   EXPECT_GT(answered, 30) << "the fast reader must read ordinary bodies";
@@ -234,9 +316,10 @@ std::string rows_text(std::size_t n, const char* row) {
 TEST(JsonBodyDiff, SampleCountLimit) {
   EXPECT_TRUE(check(with_samples(rows_text(kMaxSamplesPerBatch, "[1,2,3]"))));
   EXPECT_TRUE(check(with_samples(rows_text(kMaxSamplesPerBatch + 1, "[1,2,3]"))));  // 413 from both
-  check(with_samples(rows_text(kMaxSamplesPerBatch + 1, "[1,2,3]"), R"(,"unit":"T")"));  // unit first
-  check(with_samples(rows_text(kMaxSamplesPerBatch + 1, "[1,2,3]") + ",[1,2]"));         // 413 first
-  check(with_samples(rows_text(kMaxSamplesPerBatch + 1, "[1,2,3]") + ",[1,2,"));         // syntax first
+  check(
+      with_samples(rows_text(kMaxSamplesPerBatch + 1, "[1,2,3]"), R"(,"unit":"T")"));  // unit first
+  check(with_samples(rows_text(kMaxSamplesPerBatch + 1, "[1,2,3]") + ",[1,2]"));       // 413 first
+  check(with_samples(rows_text(kMaxSamplesPerBatch + 1, "[1,2,3]") + ",[1,2,"));  // syntax first
 }
 
 // ---- Generated bodies --------------------------------------------------------------------------
@@ -245,7 +328,9 @@ class BodyGen {
  public:
   explicit BodyGen(uint64_t seed) : rng_(seed) {}
 
-  std::size_t below(std::size_t n) { return std::uniform_int_distribution<std::size_t>(0, n - 1)(rng_); }
+  std::size_t below(std::size_t n) {
+    return std::uniform_int_distribution<std::size_t>(0, n - 1)(rng_);
+  }
   bool chance(double p) { return std::bernoulli_distribution(p)(rng_); }
 
   std::string space() {
@@ -262,11 +347,14 @@ class BodyGen {
       return json(std::normal_distribution<double>(0.0, 60.0)(rng_)).dump();
     }
     double x;
-    do x = std::bit_cast<double>(rng_()); while (!std::isfinite(x));
+    do x = std::bit_cast<double>(rng_());
+    while (!std::isfinite(x));
     switch (kind) {
       case 4: std::snprintf(buf, sizeof buf, "%.17g", x); return buf;
       case 5: std::snprintf(buf, sizeof buf, "%.*e", static_cast<int>(below(20)), x); return buf;
-      case 6: std::snprintf(buf, sizeof buf, "%.*f", static_cast<int>(below(12)), std::fmod(x, 1e6)); return buf;
+      case 6:
+        std::snprintf(buf, sizeof buf, "%.*f", static_cast<int>(below(12)), std::fmod(x, 1e6));
+        return buf;
       case 7: return std::to_string(static_cast<int64_t>(rng_()) >> below(64));
       case 8: return std::to_string(rng_() >> below(64));
       default: {
@@ -283,7 +371,8 @@ class BodyGen {
 
   std::string row() {
     if (chance(0.002)) {  // a wrong shape
-      static const char* kBad[] = {"[1,2]", "[1,2,3,4]", "[]", "5", "null", "[1,\"2\",3]", "[1,[2],3]", "{}"};
+      static const char* kBad[] = {"[1,2]", "[1,2,3,4]",   "[]",        "5",
+                                   "null",  "[1,\"2\",3]", "[1,[2],3]", "{}"};
       return kBad[below(std::size(kBad))];
     }
     std::string out = "[";
@@ -297,8 +386,14 @@ class BodyGen {
   }
 
   std::string string_text() {
-    static const char* kStrings[] = {"\"rig-a\"", "\"\"", "\"é 漢字 😀\"", "\"\\u00e9\\ud83d\\ude00\"",
-                                     "\"tab\\tquote\\\" slash\\\\\"", "\"]}{[,:\"", "\"\\ud800\"", "\"\xff\""};
+    static const char* kStrings[] = {"\"rig-a\"",
+                                     "\"\"",
+                                     "\"é 漢字 😀\"",
+                                     "\"\\u00e9\\ud83d\\ude00\"",
+                                     "\"tab\\tquote\\\" slash\\\\\"",
+                                     "\"]}{[,:\"",
+                                     "\"\\ud800\"",
+                                     "\"\xff\""};
     return chance(0.97) ? kStrings[below(6)] : kStrings[below(std::size(kStrings))];
   }
 
@@ -339,16 +434,20 @@ class BodyGen {
   std::string member_value(const std::string& name) {
     if (chance(0.05)) return value(1);  // any type at all
     if (name == "unit") {
-      static const char* k[] = {"\"uT\"", "\"nT\"", "\"mG\"", "\"G\"", "\"counts\"", "\"T\"", "null"};
+      static const char* k[] = {"\"uT\"",     "\"nT\"", "\"mG\"", "\"G\"",
+                                "\"counts\"", "\"T\"",  "null"};
       return k[below(std::size(k))];
     }
     if (name == "model") {
-      static const char* k[] = {"\"auto\"", "\"offset\"", "\"diagonal\"", "\"full\"", "\"quadric\"", "null"};
+      static const char* k[] = {"\"auto\"", "\"offset\"",  "\"diagonal\"",
+                                "\"full\"", "\"quadric\"", "null"};
       return k[below(std::size(k))];
     }
-    if (name == "reference_field" || name == "temperature_c") return chance(0.8) ? json(double(below(200))).dump() : number();
+    if (name == "reference_field" || name == "temperature_c")
+      return chance(0.8) ? json(double(below(200))).dump() : number();
     if (name == "recorded_at") {
-      static const char* k[] = {"\"2026-12-14T03:00:00Z\"", "\"2026-12-14T03:00:00.5+01:00\"", "\"yesterday\"", "12"};
+      static const char* k[] = {"\"2026-12-14T03:00:00Z\"", "\"2026-12-14T03:00:00.5+01:00\"",
+                                "\"yesterday\"", "12"};
       return k[below(std::size(k))];
     }
     if (name == "meta") return chance(0.9) ? "{" + space() + "\"rig\":" + value(2) + "}" : value(1);
@@ -356,13 +455,13 @@ class BodyGen {
   }
 
   std::string body() {
-    static const char* kNames[] = {"unit", "model", "reference_field", "recorded_at", "temperature_c", "meta", "extra",
-                                   "samples"};
+    static const char* kNames[] = {"unit",          "model", "reference_field", "recorded_at",
+                                   "temperature_c", "meta",  "extra",           "samples"};
     std::vector<std::string> names = {"samples"};
     for (std::size_t i = 0; i < 7; ++i)
       if (chance(0.4)) names.push_back(kNames[i]);
     if (chance(0.03)) names.push_back(kNames[below(std::size(kNames))]);  // a duplicate
-    if (chance(0.01)) names.erase(names.begin());                          // no samples
+    if (chance(0.01)) names.erase(names.begin());                         // no samples
     std::shuffle(names.begin(), names.end(), rng_);
     std::string out = space() + "{";
     for (std::size_t i = 0; i < names.size(); ++i) {
@@ -432,7 +531,8 @@ TEST(JsonBodyDiff, ClientBodiesTakeTheFastReader) {
   std::normal_distribution<double> gauss(0.0, 30.0);
   json samples = json::array();
   for (int i = 0; i < 1000; ++i) samples.push_back({gauss(rng), gauss(rng), gauss(rng)});
-  const json doc = {{"samples", samples}, {"unit", "uT"}, {"model", "auto"}, {"recorded_at", "2026-12-14T03:00:00Z"},
+  const json doc = {{"samples", samples},    {"unit", "uT"},
+                    {"model", "auto"},       {"recorded_at", "2026-12-14T03:00:00Z"},
                     {"temperature_c", 21.5}, {"meta", {{"rig", "bench-2"}, {"operator", "Zoë"}}}};
   EXPECT_TRUE(check(doc.dump()));
   EXPECT_TRUE(check(doc.dump(2)));

@@ -29,10 +29,11 @@ TEST(BodyKind, ContentTypes) {
 }
 
 TEST(SampleBody, JsonWithAllBatchFields) {
-  auto r = parse_sample_body(BodyKind::json,
-                             R"({"samples":[[1,2,3]],"unit":"nT","model":"diagonal","reference_field":48000,
+  auto r = parse_sample_body(
+      BodyKind::json,
+      R"({"samples":[[1,2,3]],"unit":"nT","model":"diagonal","reference_field":48000,
                                  "recorded_at":"2026-12-14T03:00:00+01:00","temperature_c":21.5,"meta":{"rig":"a"},"extra":1})",
-                             kNoQuery, true);
+      kNoQuery, true);
   ASSERT_TRUE(std::holds_alternative<SampleInput>(r)) << std::get<Problem>(r).detail;
   const SampleInput& in = std::get<SampleInput>(r);
   EXPECT_EQ(in.samples.size(), 1u);
@@ -45,7 +46,10 @@ TEST(SampleBody, JsonWithAllBatchFields) {
 }
 
 TEST(SampleBody, CsvTakesQueryParameters) {
-  Query q = {{"unit", "mG"}, {"model", "offset"}, {"recorded_at", "2026-12-14T03:00:00Z"}, {"temperature_c", "-5"}};
+  Query q = {{"unit", "mG"},
+             {"model", "offset"},
+             {"recorded_at", "2026-12-14T03:00:00Z"},
+             {"temperature_c", "-5"}};
   auto r = parse_sample_body(BodyKind::csv, "x,y,z\n1,2,3\n", q, true);
   ASSERT_TRUE(std::holds_alternative<SampleInput>(r)) << std::get<Problem>(r).detail;
   const SampleInput& in = std::get<SampleInput>(r);
@@ -57,24 +61,54 @@ TEST(SampleBody, CsvTakesQueryParameters) {
 }
 
 TEST(SampleBody, ClientMistakesMapToTheRightProblem) {
-  struct Case { BodyKind kind; const char* body; Query query; int status; const char* slug; };
+  struct Case {
+    BodyKind kind;
+    const char* body;
+    Query query;
+    int status;
+    const char* slug;
+  };
   const Case cases[] = {
       {BodyKind::json, "{", {}, 400, "malformed-body"},
-      {BodyKind::json, R"({"samples":[[1,2,NaN]]})", {}, 400, "malformed-body"},   // NaN is not JSON
+      {BodyKind::json, R"({"samples":[[1,2,NaN]]})", {}, 400, "malformed-body"},  // NaN is not JSON
       {BodyKind::json, "[[1,2,3]]", {}, 400, "malformed-body"},
       {BodyKind::json, R"({"unit":"uT"})", {}, 400, "malformed-body"},
       {BodyKind::json, R"({"samples":"1,2,3"})", {}, 400, "malformed-body"},
       {BodyKind::json, R"({"samples":[[1,2,"3"]]})", {}, 422, "invalid-samples"},
-      {BodyKind::json, R"({"samples":[[1,2,1e999]]})", {}, 400, "malformed-body"},  // overflow: a parse error
+      {BodyKind::json,
+       R"({"samples":[[1,2,1e999]]})",
+       {},
+       400,
+       "malformed-body"},  // overflow: a parse error
       {BodyKind::json, R"({"samples":[[1,2,3]],"unit":"T"})", {}, 400, "unknown-unit"},
       {BodyKind::json, R"({"samples":[[1,2,3]],"unit":5})", {}, 400, "unknown-unit"},
       {BodyKind::json, R"({"samples":[[1,2,3]],"model":"quadric"})", {}, 400, "unknown-model"},
-      {BodyKind::json, R"({"samples":[[1,2,3]],"reference_field":-1})", {}, 400, "invalid-parameter"},
-      {BodyKind::json, R"({"samples":[[1,2,3]],"reference_field":"50"})", {}, 400, "invalid-parameter"},
-      {BodyKind::json, R"({"samples":[[1,2,3]],"recorded_at":"yesterday"})", {}, 400, "invalid-parameter"},
+      {BodyKind::json,
+       R"({"samples":[[1,2,3]],"reference_field":-1})",
+       {},
+       400,
+       "invalid-parameter"},
+      {BodyKind::json,
+       R"({"samples":[[1,2,3]],"reference_field":"50"})",
+       {},
+       400,
+       "invalid-parameter"},
+      {BodyKind::json,
+       R"({"samples":[[1,2,3]],"recorded_at":"yesterday"})",
+       {},
+       400,
+       "invalid-parameter"},
       {BodyKind::json, R"({"samples":[[1,2,3]],"recorded_at":12})", {}, 400, "invalid-parameter"},
-      {BodyKind::json, R"({"samples":[[1,2,3]],"temperature_c":"warm"})", {}, 400, "invalid-parameter"},
-      {BodyKind::json, R"({"samples":[[1,2,3]],"temperature_c":1e6})", {}, 400, "invalid-parameter"},
+      {BodyKind::json,
+       R"({"samples":[[1,2,3]],"temperature_c":"warm"})",
+       {},
+       400,
+       "invalid-parameter"},
+      {BodyKind::json,
+       R"({"samples":[[1,2,3]],"temperature_c":1e6})",
+       {},
+       400,
+       "invalid-parameter"},
       {BodyKind::json, R"({"samples":[[1,2,3]],"meta":[1]})", {}, 400, "invalid-parameter"},
       {BodyKind::csv, "1,2\n", {}, 400, "malformed-body"},
       {BodyKind::csv, "1,2,nan\n", {}, 422, "invalid-samples"},
@@ -93,7 +127,8 @@ TEST(SampleBody, ClientMistakesMapToTheRightProblem) {
 }
 
 TEST(SampleBody, DeepNestingIsRefusedNotRecursed) {
-  std::string deep = R"({"samples":[[1,2,3]],"meta":)" + std::string(10000, '[') + std::string(10000, ']') + "}";
+  std::string deep =
+      R"({"samples":[[1,2,3]],"meta":)" + std::string(10000, '[') + std::string(10000, ']') + "}";
   Problem p = problem_of(parse_sample_body(BodyKind::json, deep, kNoQuery, true));
   EXPECT_EQ(p.status, 400);
   EXPECT_EQ(p.slug, "malformed-body");
@@ -108,7 +143,8 @@ TEST(SampleBody, TooManySamplesIs413) {
 }
 
 TEST(SampleBody, BatchFieldsIgnoredForPlainFit) {
-  auto r = parse_sample_body(BodyKind::json, R"({"samples":[[1,2,3]],"recorded_at":"bad"})", kNoQuery, false);
+  auto r = parse_sample_body(BodyKind::json, R"({"samples":[[1,2,3]],"recorded_at":"bad"})",
+                             kNoQuery, false);
   EXPECT_TRUE(std::holds_alternative<SampleInput>(r));
 }
 
@@ -117,10 +153,12 @@ TEST(SampleBody, SuitDefaultsApply) {
   defaults.unit = Unit::gauss;
   defaults.temperature_c = 30.0;
   defaults.meta_json = R"({"take":7})";
-  auto r = sample_input_from_json(nlohmann::json::parse(R"({"samples":[[1,2,3]],"model":"full"})"), true, defaults);
+  auto r = sample_input_from_json(nlohmann::json::parse(R"({"samples":[[1,2,3]],"model":"full"})"),
+                                  true, defaults);
   ASSERT_TRUE(std::holds_alternative<SampleInput>(r));
   EXPECT_EQ(std::get<SampleInput>(r).meta_json, R"({"take":7})");
-  auto own = sample_input_from_json(nlohmann::json::parse(R"({"samples":[[1,2,3]],"meta":{"k":1}})"), true, defaults);
+  auto own = sample_input_from_json(
+      nlohmann::json::parse(R"({"samples":[[1,2,3]],"meta":{"k":1}})"), true, defaults);
   EXPECT_EQ(std::get<SampleInput>(own).meta_json, R"({"k":1})");
   EXPECT_EQ(std::get<SampleInput>(r).unit, Unit::gauss);
   EXPECT_EQ(std::get<SampleInput>(r).temperature_c, 30.0);
@@ -128,7 +166,9 @@ TEST(SampleBody, SuitDefaultsApply) {
 }
 
 TEST(Query, NumbersIntegersTimes) {
-  Query q = {{"a", "1.5"}, {"b", "1.5x"}, {"c", "inf"}, {"n", "50"}, {"m", "0"}, {"t", "2026-12-14T03:00:00Z"}, {"u", "x"}};
+  Query q = {{"a", "1.5"}, {"b", "1.5x"}, {"c", "inf"},
+             {"n", "50"},  {"m", "0"},    {"t", "2026-12-14T03:00:00Z"},
+             {"u", "x"}};
   EXPECT_EQ(std::get<double>(query_number(q, "a")), 1.5);
   EXPECT_TRUE(std::holds_alternative<Problem>(query_number(q, "b")));
   EXPECT_TRUE(std::holds_alternative<Problem>(query_number(q, "c")));
@@ -182,13 +222,17 @@ TEST(SampleBody, JsonSamplesAreBitExactAndMatchTheDom) {
     nlohmann::json row = nlohmann::json::array();
     for (int k = 0; k < 3; ++k) {
       double x;
-      do x = std::bit_cast<double>(rng()); while (!std::isfinite(x));
-      if (i % 7 == 0) row.push_back(static_cast<int64_t>(rng() >> 12) - (int64_t{1} << 50));  // integers too
-      else row.push_back(x);
+      do x = std::bit_cast<double>(rng());
+      while (!std::isfinite(x));
+      if (i % 7 == 0)
+        row.push_back(static_cast<int64_t>(rng() >> 12) - (int64_t{1} << 50));  // integers too
+      else
+        row.push_back(x);
     }
     samples.push_back(row);
   }
-  nlohmann::json doc = {{"meta", {{"a", {1, {{"b", nullptr}}, "x"}}}}, {"samples", samples}, {"unit", "nT"}};
+  nlohmann::json doc = {
+      {"meta", {{"a", {1, {{"b", nullptr}}, "x"}}}}, {"samples", samples}, {"unit", "nT"}};
   const std::string text = doc.dump();
   auto fast = parse_sample_body(BodyKind::json, text, {}, true);
   auto dom = sample_input_from_json(nlohmann::json::parse(text), true, SampleInput{});
@@ -200,14 +244,19 @@ TEST(SampleBody, JsonSamplesAreBitExactAndMatchTheDom) {
   ASSERT_EQ(a.samples.size(), b.samples.size());
   for (std::size_t i = 0; i < a.samples.size(); ++i)
     for (std::size_t k = 0; k < 3; ++k)
-      ASSERT_EQ(std::bit_cast<uint64_t>(a.samples[i][k]), std::bit_cast<uint64_t>(b.samples[i][k])) << i;
+      ASSERT_EQ(std::bit_cast<uint64_t>(a.samples[i][k]), std::bit_cast<uint64_t>(b.samples[i][k]))
+          << i;
   EXPECT_EQ(a.unit, Unit::nanotesla);
   EXPECT_EQ(a.meta_json, b.meta_json);
   EXPECT_EQ(nlohmann::json::parse(a.meta_json), doc["meta"]);
 }
 
 TEST(SampleBody, JsonShapesOfSamples) {
-  struct Case { const char* body; int status; const char* slug; };
+  struct Case {
+    const char* body;
+    int status;
+    const char* slug;
+  };
   const Case cases[] = {
       {R"({"samples":[[1,2,3],[4,5]]})", 422, "invalid-samples"},
       {R"({"samples":[[1,2,3],[4,5,6,7]]})", 422, "invalid-samples"},
@@ -226,7 +275,8 @@ TEST(SampleBody, JsonShapesOfSamples) {
     EXPECT_EQ(std::get<Problem>(r).status, c.status) << c.body;
     EXPECT_EQ(std::get<Problem>(r).slug, c.slug) << c.body;
   }
-  auto ok = parse_sample_body(BodyKind::json, R"({"samples":[],"samples":[[1,2,3],[4,5,6]]})", {}, true);
+  auto ok =
+      parse_sample_body(BodyKind::json, R"({"samples":[],"samples":[[1,2,3],[4,5,6]]})", {}, true);
   ASSERT_TRUE(std::holds_alternative<SampleInput>(ok));
   EXPECT_EQ(std::get<SampleInput>(ok).samples.size(), 2u);
 }

@@ -14,7 +14,8 @@ namespace {
 
 std::string lower(std::string_view s) {
   std::string out(s);
-  std::transform(out.begin(), out.end(), out.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  std::transform(out.begin(), out.end(), out.begin(),
+                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
   return out;
 }
 
@@ -29,11 +30,14 @@ TEST(OpenApi, EveryRouteIsDocumentedAndEveryDocumentedRouteExists) {
   std::set<std::pair<std::string, std::string>> documented, served;
   for (auto& [path, item] : doc["paths"].items())
     for (auto& [method, op] : item.items())
-      if (method == "get" || method == "post" || method == "put" || method == "delete" || method == "patch")
+      if (method == "get" || method == "post" || method == "put" || method == "delete" ||
+          method == "patch")
         documented.insert({path, method});
   for (const Route& r : routes()) served.insert({std::string(r.path), lower(r.method)});
-  for (const auto& s : served) EXPECT_TRUE(documented.count(s)) << "undocumented: " << s.second << " " << s.first;
-  for (const auto& d : documented) EXPECT_TRUE(served.count(d)) << "documented but not served: " << d.second << " " << d.first;
+  for (const auto& s : served)
+    EXPECT_TRUE(documented.count(s)) << "undocumented: " << s.second << " " << s.first;
+  for (const auto& d : documented)
+    EXPECT_TRUE(served.count(d)) << "documented but not served: " << d.second << " " << d.first;
 }
 
 TEST(OpenApi, PathParametersAreDeclared) {
@@ -41,7 +45,8 @@ TEST(OpenApi, PathParametersAreDeclared) {
   for (const Route& r : routes()) {
     const auto& op = doc["paths"][std::string(r.path)][lower(r.method)];
     std::string path(r.path);
-    for (std::size_t open = path.find('{'); open != std::string::npos; open = path.find('{', open + 1)) {
+    for (std::size_t open = path.find('{'); open != std::string::npos;
+         open = path.find('{', open + 1)) {
       const std::string name = path.substr(open + 1, path.find('}', open) - open - 1);
       bool declared = false;
       for (const auto& p : op.value("parameters", nlohmann::json::array()))
@@ -53,13 +58,16 @@ TEST(OpenApi, PathParametersAreDeclared) {
 
 TEST(Routes, MatchTemplates) {
   PathParams p;
-  EXPECT_TRUE(match_template("/v1/devices/{device_id}/batches/{batch_id}/samples", "/v1/devices/imu-07/batches/42/samples", &p));
+  EXPECT_TRUE(match_template("/v1/devices/{device_id}/batches/{batch_id}/samples",
+                             "/v1/devices/imu-07/batches/42/samples", &p));
   EXPECT_EQ(p.device_id, "imu-07");
   EXPECT_EQ(p.batch_id, "42");
   EXPECT_TRUE(match_template("/healthz", "/healthz", &p));
   EXPECT_FALSE(match_template("/healthz", "/healthz/", &p));
-  EXPECT_FALSE(match_template("/v1/devices/{device_id}/calibration", "/v1/devices//calibration", &p));
-  EXPECT_FALSE(match_template("/v1/devices/{device_id}/calibration", "/v1/devices/a/calibration/x", &p));
+  EXPECT_FALSE(
+      match_template("/v1/devices/{device_id}/calibration", "/v1/devices//calibration", &p));
+  EXPECT_FALSE(
+      match_template("/v1/devices/{device_id}/calibration", "/v1/devices/a/calibration/x", &p));
   EXPECT_FALSE(match_template("/v1/devices/{device_id}/calibration", "/v1/devices/a", &p));
   EXPECT_FALSE(match_template("/v1/devices", "/", &p));
 }
@@ -83,10 +91,14 @@ TEST(Routes, MethodMatchingAndAllow) {
 
 TEST(Routes, AccessIsDeclaredPerRoute) {
   for (const Route& r : routes()) {
-    if (r.path == "/healthz" || r.path == "/readyz") EXPECT_EQ(r.access, Access::open) << r.path;
-    else if (r.method == "GET") EXPECT_EQ(r.access, Access::read) << r.path;
-    else if (r.method == "POST") EXPECT_EQ(r.access, Access::write) << r.path;
-    else EXPECT_EQ(r.access, Access::admin) << r.method << " " << r.path;
+    if (r.path == "/healthz" || r.path == "/readyz")
+      EXPECT_EQ(r.access, Access::open) << r.path;
+    else if (r.method == "GET")
+      EXPECT_EQ(r.access, Access::read) << r.path;
+    else if (r.method == "POST")
+      EXPECT_EQ(r.access, Access::write) << r.path;
+    else
+      EXPECT_EQ(r.access, Access::admin) << r.method << " " << r.path;
   }
 }
 

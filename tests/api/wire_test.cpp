@@ -46,9 +46,12 @@ Calibration sample_calibration() {
 
 TEST(CalibrationJson, HasEveryContractField) {
   nlohmann::json doc = to_json(sample_calibration());
-  for (const char* key : {"model", "requested_model", "model_reason", "unit", "offset", "soft_iron", "field_strength",
-                          "radii", "axes", "rmse", "rmse_pct", "uncertainty", "coverage", "samples", "samples_used",
-                          "outliers", "iterations", "converged", "accepted", "reasons", "notes"}) {
+  for (const char* key :
+       {"model",     "requested_model", "model_reason", "unit",     "offset",
+        "soft_iron", "field_strength",  "radii",        "axes",     "rmse",
+        "rmse_pct",  "uncertainty",     "coverage",     "samples",  "samples_used",
+        "outliers",  "iterations",      "converged",    "accepted", "reasons",
+        "notes"}) {
     EXPECT_TRUE(doc.contains(key)) << key;
   }
   EXPECT_EQ(doc["model"], "full");
@@ -56,7 +59,8 @@ TEST(CalibrationJson, HasEveryContractField) {
   EXPECT_EQ(doc["unit"], "uT");
   EXPECT_EQ(doc["coverage"]["cells"], 100);
   EXPECT_EQ(doc["coverage"]["empty_cells"], nlohmann::json::array({3, 17}));
-  EXPECT_EQ(doc["reasons"], nlohmann::json::array({"insufficient_coverage", "uncertainty_too_high"}));
+  EXPECT_EQ(doc["reasons"],
+            nlohmann::json::array({"insufficient_coverage", "uncertainty_too_high"}));
   EXPECT_EQ(doc["uncertainty"]["offset_cov"][2][2], 9e-4);
 }
 
@@ -96,7 +100,7 @@ TEST(CalibrationJson, MinimalHandWrittenDocument) {
 TEST(CalibrationJson, RejectsMalformedDocuments) {
   const char* bad[] = {
       R"([])",
-      R"({"unit":"uT","offset":[1,2,3],"soft_iron":[[1,0,0],[0,1,0],[0,0,1]],"field_strength":1})",         // no model
+      R"({"unit":"uT","offset":[1,2,3],"soft_iron":[[1,0,0],[0,1,0],[0,0,1]],"field_strength":1})",  // no model
       R"({"model":"auto","unit":"uT","offset":[1,2,3],"soft_iron":[[1,0,0],[0,1,0],[0,0,1]],"field_strength":1})",
       R"({"model":"full","unit":"T","offset":[1,2,3],"soft_iron":[[1,0,0],[0,1,0],[0,0,1]],"field_strength":1})",
       R"({"model":"full","unit":"uT","offset":[1,2],"soft_iron":[[1,0,0],[0,1,0],[0,0,1]],"field_strength":1})",
@@ -131,7 +135,8 @@ TEST(SamplesJson, ParsesAndRefuses) {
   }
   // JSON text cannot spell a non-finite number (nlohmann refuses 1e999 as a parse error), but a
   // document built in code can hold one.
-  nlohmann::json with_inf = nlohmann::json::array({{1, 2, 3}, {1, 2, std::numeric_limits<double>::infinity()}});
+  nlohmann::json with_inf =
+      nlohmann::json::array({{1, 2, 3}, {1, 2, std::numeric_limits<double>::infinity()}});
   auto inf = samples_from_json(with_inf);
   ASSERT_TRUE(std::holds_alternative<ParseError>(inf));
   EXPECT_EQ(std::get<ParseError>(inf).type, "invalid-samples");
@@ -160,12 +165,16 @@ TEST(SamplesCsv, EmptyInputGivesNoSamples) {
 }
 
 TEST(SamplesCsv, MalformedLinesAreNamed) {
-  struct Case { const char* text; const char* type; const char* where; };
+  struct Case {
+    const char* text;
+    const char* type;
+    const char* where;
+  };
   const Case cases[] = {
       {"1,2,3\n4,5\n", "malformed-body", "line 2"},
       {"1,2,3\n4,5,6,7\n", "malformed-body", "line 2"},
       {"1,2,3\n4,,6\n", "malformed-body", "line 2"},
-      {"1,2,3\nx,y,z\n", "malformed-body", "line 2"},   // a header is only allowed first
+      {"1,2,3\nx,y,z\n", "malformed-body", "line 2"},  // a header is only allowed first
       {"1,2,3\n4,5,6abc\n", "malformed-body", "line 2"},
       {"1,2,3\n4,nan,6\n", "invalid-samples", "line 2"},
       {"1,2,3\n4,5,inf\n", "invalid-samples", "line 2"},
@@ -177,7 +186,8 @@ TEST(SamplesCsv, MalformedLinesAreNamed) {
     auto r = samples_from_csv(c.text);
     ASSERT_TRUE(std::holds_alternative<ParseError>(r)) << c.text;
     EXPECT_EQ(std::get<ParseError>(r).type, c.type) << c.text;
-    EXPECT_NE(std::get<ParseError>(r).detail.find(c.where), std::string::npos) << std::get<ParseError>(r).detail;
+    EXPECT_NE(std::get<ParseError>(r).detail.find(c.where), std::string::npos)
+        << std::get<ParseError>(r).detail;
   }
 }
 
@@ -201,7 +211,8 @@ TEST(SamplesCsv, RoundTripIsBitExact) {
   while (samples.size() < 5000) {
     Vec3 v;
     for (double& x : v) {
-      do x = std::bit_cast<double>(rng()); while (!std::isfinite(x));
+      do x = std::bit_cast<double>(rng());
+      while (!std::isfinite(x));
     }
     samples.push_back(v);
   }
@@ -213,7 +224,8 @@ TEST(SamplesCsv, RoundTripIsBitExact) {
   ASSERT_EQ(out.size(), samples.size());
   for (std::size_t i = 0; i < out.size(); ++i)
     for (std::size_t k = 0; k < 3; ++k)
-      ASSERT_EQ(std::bit_cast<uint64_t>(out[i][k]), std::bit_cast<uint64_t>(samples[i][k])) << i << "," << k;
+      ASSERT_EQ(std::bit_cast<uint64_t>(out[i][k]), std::bit_cast<uint64_t>(samples[i][k]))
+          << i << "," << k;
 }
 
 TEST(Rfc3339, ParsesOffsetsAndFractions) {
@@ -223,17 +235,33 @@ TEST(Rfc3339, ParsesOffsetsAndFractions) {
   EXPECT_EQ(parse_rfc3339("1969-12-31T19:00:00-05:00"), 0);
   EXPECT_EQ(parse_rfc3339("2026-12-14T03:00:00Z"), int64_t{1797217200} * 1'000'000);
   EXPECT_EQ(parse_rfc3339("2026-12-14t03:00:00.123456z"), int64_t{1797217200} * 1'000'000 + 123456);
-  EXPECT_EQ(parse_rfc3339("2026-12-14T03:00:00.1234569Z"), int64_t{1797217200} * 1'000'000 + 123456);  // truncated
+  EXPECT_EQ(parse_rfc3339("2026-12-14T03:00:00.1234569Z"),
+            int64_t{1797217200} * 1'000'000 + 123456);  // truncated
   EXPECT_EQ(parse_rfc3339("2000-02-29T00:00:00Z"), int64_t{951782400} * 1'000'000);
   EXPECT_EQ(parse_rfc3339("1960-01-01T00:00:00Z"), int64_t{-315619200} * 1'000'000);
 }
 
 TEST(Rfc3339, RefusesAnythingLoose) {
-  for (const char* text : {"", "2026-12-14", "2026-12-14T03:00:00", "2026-12-14 03:00:00Z", "2026-12-14T03:00Z",
-                           "2026-13-01T00:00:00Z", "2026-00-01T00:00:00Z", "2026-02-29T00:00:00Z", "1900-02-29T00:00:00Z",
-                           "2026-04-31T00:00:00Z", "2026-12-14T24:00:00Z", "2026-12-14T03:60:00Z", "2026-12-14T03:00:61Z",
-                           "2026-12-14T03:00:00.Z", "2026-12-14T03:00:00+0100", "2026-12-14T03:00:00+24:00",
-                           "2026-12-14T03:00:00Zjunk", "2026-1-14T03:00:00Z", "+2026-12-14T03:00:00Z", "2026-12-14T03:00:00 Z"}) {
+  for (const char* text : {"",
+                           "2026-12-14",
+                           "2026-12-14T03:00:00",
+                           "2026-12-14 03:00:00Z",
+                           "2026-12-14T03:00Z",
+                           "2026-13-01T00:00:00Z",
+                           "2026-00-01T00:00:00Z",
+                           "2026-02-29T00:00:00Z",
+                           "1900-02-29T00:00:00Z",
+                           "2026-04-31T00:00:00Z",
+                           "2026-12-14T24:00:00Z",
+                           "2026-12-14T03:60:00Z",
+                           "2026-12-14T03:00:61Z",
+                           "2026-12-14T03:00:00.Z",
+                           "2026-12-14T03:00:00+0100",
+                           "2026-12-14T03:00:00+24:00",
+                           "2026-12-14T03:00:00Zjunk",
+                           "2026-1-14T03:00:00Z",
+                           "+2026-12-14T03:00:00Z",
+                           "2026-12-14T03:00:00 Z"}) {
     EXPECT_FALSE(parse_rfc3339(text)) << text;
   }
 }
@@ -244,7 +272,8 @@ TEST(Rfc3339, FormatsAndRoundTrips) {
   EXPECT_EQ(format_rfc3339(-1), "1969-12-31T23:59:59.999999Z");
   EXPECT_EQ(format_rfc3339(int64_t{1797217200} * 1'000'000), "2026-12-14T03:00:00Z");
   std::mt19937_64 rng(7);
-  std::uniform_int_distribution<int64_t> dist(int64_t{-2'000'000'000} * 1'000'000, int64_t{30'000'000'000} * 1'000'000);
+  std::uniform_int_distribution<int64_t> dist(int64_t{-2'000'000'000} * 1'000'000,
+                                              int64_t{30'000'000'000} * 1'000'000);
   for (int i = 0; i < 2000; ++i) {
     const int64_t t = dist(rng);
     EXPECT_EQ(parse_rfc3339(format_rfc3339(t)), t) << t;
@@ -257,7 +286,8 @@ TEST(ValidId, Alphabet) {
   EXPECT_TRUE(valid_id(std::string(64, 'x')));
   EXPECT_FALSE(valid_id(""));
   EXPECT_FALSE(valid_id(std::string(65, 'x')));
-  for (const char* bad : {"imu 07", "imu/07", "imu%07", "ü", "a\nb", "a\"b", "a,b"}) EXPECT_FALSE(valid_id(bad)) << bad;
+  for (const char* bad : {"imu 07", "imu/07", "imu%07", "ü", "a\nb", "a\"b", "a,b"})
+    EXPECT_FALSE(valid_id(bad)) << bad;
 }
 
 }  // namespace

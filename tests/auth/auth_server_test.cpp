@@ -21,10 +21,12 @@ class AuthServerTest : public ServerTest {
   test::ServerOptions options() override {
     // The file lives next to the database in a directory made for it; the admin token comes
     // from the environment so both sources are exercised.
-    token_dir_ = std::filesystem::temp_directory_path() / ("magcal-auth-" + std::to_string(::getpid()));
+    token_dir_ =
+        std::filesystem::temp_directory_path() / ("magcal-auth-" + std::to_string(::getpid()));
     std::filesystem::create_directories(token_dir_);
     const auto file = token_dir_ / "tokens";
-    std::ofstream(file) << "# test tokens\nread:" << kRead << " dashboard\nwrite:" << kWrite << "\n";
+    std::ofstream(file) << "# test tokens\nread:" << kRead << " dashboard\nwrite:" << kWrite
+                        << "\n";
     ::chmod(file.c_str(), 0600);
     test::ServerOptions o;
     o.args = {"--tokens", file.string()};
@@ -43,7 +45,8 @@ TEST_F(AuthServerTest, MissingOrUnknownTokenIs401Problem) {
   EXPECT_TRUE(is_problem(none, 401, "unauthorized"));
   ASSERT_TRUE(none);
   EXPECT_EQ(none->get_header_value("WWW-Authenticate").rfind("Bearer realm=", 0), 0u);
-  EXPECT_TRUE(is_problem(http().Get("/v1/devices", bearer("unknown-token-000000000")), 401, "unauthorized"));
+  EXPECT_TRUE(is_problem(http().Get("/v1/devices", bearer("unknown-token-000000000")), 401,
+                         "unauthorized"));
   EXPECT_TRUE(is_problem(http().Get("/v1/devices", {{"Authorization", "Basic " + kAdmin}}), 401,
                          "unauthorized"));
   EXPECT_TRUE(is_problem(http().Post(batches_path("a"), body_json(good_samples(1)), kJson), 401,
@@ -55,15 +58,18 @@ TEST_F(AuthServerTest, RolesAreEnforced) {
   auto denied = http().Post(batches_path("auth-1"), bearer(kRead), body, kJson);
   EXPECT_TRUE(is_problem(denied, 403, "forbidden"));
   ASSERT_TRUE(denied);
-  EXPECT_NE(denied->get_header_value("WWW-Authenticate").find("insufficient_scope"), std::string::npos);
+  EXPECT_NE(denied->get_header_value("WWW-Authenticate").find("insufficient_scope"),
+            std::string::npos);
   auto nothing = http().Get("/v1/devices/auth-1/calibrations", bearer(kRead));
-  EXPECT_TRUE(nothing && nothing->status == 404) << "a refused upload must leave nothing: " << describe(nothing);
+  EXPECT_TRUE(nothing && nothing->status == 404)
+      << "a refused upload must leave nothing: " << describe(nothing);
   auto up = http().Post(batches_path("auth-1"), bearer(kWrite), body, kJson);
   ASSERT_TRUE(up && up->status == 201) << describe(up);
   auto get = http().Get("/v1/devices/auth-1/calibration", bearer(kRead));
   EXPECT_TRUE(get && get->status == 200) << describe(get);
-  EXPECT_TRUE(is_problem(http().Put("/v1/suits/s1", bearer(kWrite), R"({"devices":["auth-1"]})", kJson), 403,
-                         "forbidden"));
+  EXPECT_TRUE(
+      is_problem(http().Put("/v1/suits/s1", bearer(kWrite), R"({"devices":["auth-1"]})", kJson),
+                 403, "forbidden"));
   auto put = http().Put("/v1/suits/s1", bearer(kAdmin), R"({"devices":["auth-1"]})", kJson);
   EXPECT_TRUE(put && put->status < 300) << describe(put);
   auto admin_upload = http().Post(batches_path("auth-1"), bearer(kAdmin), body, kJson);
@@ -105,7 +111,8 @@ TEST(AuthStartup, NoTokensRefusesNonLoopbackUnlessInsecureOpen) {
 }
 
 TEST(AuthStartup, BadTokenFileRefusedWithoutEchoingSecrets) {
-  const auto dir = std::filesystem::temp_directory_path() / ("magcal-auth-bad-" + std::to_string(::getpid()));
+  const auto dir =
+      std::filesystem::temp_directory_path() / ("magcal-auth-bad-" + std::to_string(::getpid()));
   std::filesystem::create_directories(dir);
   std::ofstream(dir / "tokens") << "reader:a-secret-that-is-long-enough\n";
   test::ServerOptions o;

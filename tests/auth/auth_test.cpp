@@ -20,9 +20,10 @@ const std::string kWriteToken = "write-token-0123456789abcdef";
 const std::string kAdminToken = "admin.token_0123456789~+/==";
 
 TokenTable three_roles() {
-  auto parsed = TokenTable::parse_file_text("read:" + kReadToken + " dashboard\n" + "write:" +
-                                                kWriteToken + "\n" + "admin:" + kAdminToken + "\n",
-                                            "tokens");
+  auto parsed =
+      TokenTable::parse_file_text("read:" + kReadToken + " dashboard\n" + "write:" + kWriteToken +
+                                      "\n" + "admin:" + kAdminToken + "\n",
+                                  "tokens");
   EXPECT_TRUE(std::holds_alternative<TokenTable>(parsed));
   return std::get<TokenTable>(parsed);
 }
@@ -76,10 +77,10 @@ TEST(Tokens, SyntaxBounds) {
 
 TEST(TokenFile, ParsesCommentsLabelsAndHashedEntries) {
   const std::string hashed = to_hex(sha256("hashed-token-0123456789"));
-  auto parsed = TokenTable::parse_file_text("# comment\n\n  read:" + kReadToken +
-                                                "   dashboard screen\r\n" + "write:sha256:" +
-                                                hashed + "\n",
-                                            "f");
+  auto parsed =
+      TokenTable::parse_file_text("# comment\n\n  read:" + kReadToken + "   dashboard screen\r\n" +
+                                      "write:sha256:" + hashed + "\n",
+                                  "f");
   ASSERT_EQ(error_of(parsed), "");
   const TokenTable& table = std::get<TokenTable>(parsed);
   EXPECT_EQ(table.size(), 2u);
@@ -90,7 +91,7 @@ TEST(TokenFile, ParsesCommentsLabelsAndHashedEntries) {
   const TokenEntry* write = table.find("hashed-token-0123456789");
   ASSERT_NE(write, nullptr);
   EXPECT_EQ(write->role, Role::write);
-  EXPECT_EQ(write->label, "file#4");  // line 1 comment, 2 blank, 3 read, 4 write
+  EXPECT_EQ(write->label, "file#4");                   // line 1 comment, 2 blank, 3 read, 4 write
   EXPECT_EQ(table.find("sha256:" + hashed), nullptr);  // the digest itself is not a token
   EXPECT_EQ(table.find(kReadToken + "x"), nullptr);
 }
@@ -107,9 +108,9 @@ TEST(TokenFile, ErrorsNameTheLineButNeverTheSecret) {
 
   EXPECT_NE(error_of(TokenTable::parse_file_text(kReadToken + "\n", "tok")), "");
   EXPECT_NE(error_of(TokenTable::parse_file_text("read:sha256:abcd\n", "tok")), "");
-  EXPECT_NE(error_of(TokenTable::parse_file_text("read:" + kReadToken + "\nadmin:" + kReadToken,
-                                                 "tok")),
-            "");  // one token, two roles: ambiguous
+  EXPECT_NE(
+      error_of(TokenTable::parse_file_text("read:" + kReadToken + "\nadmin:" + kReadToken, "tok")),
+      "");  // one token, two roles: ambiguous
 }
 
 TEST(TokenEnv, CommaOrSpaceSeparated) {

@@ -44,7 +44,8 @@ TEST_F(Offline, FitPrintsAcceptedCalibrationCloseToTheTruth) {
 
 TEST_F(Offline, FitReadsStdinAndHonoursModel) {
   write_recording(dir / "good.csv", 12);
-  const RunResult r = run_cli({"fit", "-", "--model", "offset", "--json"}, dir, {}, dir / "good.csv");
+  const RunResult r =
+      run_cli({"fit", "-", "--model", "offset", "--json"}, dir, {}, dir / "good.csv");
   ASSERT_EQ(r.exit_code == 0 || r.exit_code == 4, true) << r.err;
   const json doc = r.out_json();
   ASSERT_TRUE(doc.is_object()) << r.out;
@@ -85,16 +86,16 @@ TEST_F(Offline, MissingFileIsAnErrorNotAUsageError) {
 // readings of the same recording: every calibrated vector has length F.
 TEST_F(Offline, ApplyWithCalibrationFileMapsReadingsOntoSphereOfRadiusF) {
   const auto data = write_recording(dir / "good.csv", 14);
-  const RunResult f = run_cli({"fit", (dir / "good.csv").string(), "--output",
-                               (dir / "cal.json").string()}, dir);
+  const RunResult f =
+      run_cli({"fit", (dir / "good.csv").string(), "--output", (dir / "cal.json").string()}, dir);
   ASSERT_EQ(f.exit_code, 0) << f.err;
   const json cal = json::parse(read_all(dir / "cal.json"), nullptr, false);
   ASSERT_TRUE(cal.is_object());
   const double F = cal["field_strength"].get<double>();
 
   write_all(dir / "clean.csv", wire::samples_to_csv(data.clean_raw));  // with header
-  const RunResult r = run_cli({"apply", "--calibration", (dir / "cal.json").string()}, dir, {},
-                              dir / "clean.csv");
+  const RunResult r =
+      run_cli({"apply", "--calibration", (dir / "cal.json").string()}, dir, {}, dir / "clean.csv");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   bool header = false;
   const auto rows = parse_rows(r.out, &header);
@@ -111,8 +112,10 @@ TEST_F(Offline, ApplyWithCalibrationFileMapsReadingsOntoSphereOfRadiusF) {
 // the same doubles), across many 1 MiB buffer boundaries, with CR LF and mixed separators.
 TEST_F(Offline, ApplyIsBitExactWithTheLibraryAcrossBufferBoundaries) {
   const auto data = write_recording(dir / "good.csv", 15);
-  ASSERT_EQ(run_cli({"fit", (dir / "good.csv").string(), "--output", (dir / "cal.json").string()},
-                    dir).exit_code, 0);
+  ASSERT_EQ(
+      run_cli({"fit", (dir / "good.csv").string(), "--output", (dir / "cal.json").string()}, dir)
+          .exit_code,
+      0);
   std::string error;
   const auto cal = wire::calibration_from_json(json::parse(read_all(dir / "cal.json")), &error);
   ASSERT_TRUE(cal) << error;
@@ -123,8 +126,10 @@ TEST_F(Offline, ApplyIsBitExactWithTheLibraryAcrossBufferBoundaries) {
     const Vec3& v = data.raw[i % data.raw.size()];
     raw.push_back({v[0] + 1e-3 * static_cast<double>(i % 977), v[1], v[2]});
     char line[128];
-    std::snprintf(line, sizeof line, i % 3 == 0 ? "%.17g,%.17g,%.17g\r\n"
-                                     : i % 3 == 1 ? "%.17g; %.17g; %.17g\n" : "%.17g\t%.17g %.17g\n",
+    std::snprintf(line, sizeof line,
+                  i % 3 == 0   ? "%.17g,%.17g,%.17g\r\n"
+                  : i % 3 == 1 ? "%.17g; %.17g; %.17g\n"
+                               : "%.17g\t%.17g %.17g\n",
                   raw.back()[0], raw.back()[1], raw.back()[2]);
     input += line;
     if (i == 30000) input += "\n";  // a blank line is skipped
@@ -140,14 +145,15 @@ TEST_F(Offline, ApplyIsBitExactWithTheLibraryAcrossBufferBoundaries) {
   ASSERT_EQ(rows.size(), raw.size());
   std::vector<Vec3> expected(raw.size());
   apply(cal->soft_iron, cal->offset, raw, expected);
-  for (std::size_t i = 0; i < raw.size(); ++i)
-    ASSERT_EQ(rows[i], expected[i]) << "row " << i;
+  for (std::size_t i = 0; i < raw.size(); ++i) ASSERT_EQ(rows[i], expected[i]) << "row " << i;
 }
 
 TEST_F(Offline, ApplyStopsAtABadRowWithItsLineNumber) {
   write_recording(dir / "good.csv", 16);
-  ASSERT_EQ(run_cli({"fit", (dir / "good.csv").string(), "--output", (dir / "cal.json").string()},
-                    dir).exit_code, 0);
+  ASSERT_EQ(
+      run_cli({"fit", (dir / "good.csv").string(), "--output", (dir / "cal.json").string()}, dir)
+          .exit_code,
+      0);
   write_all(dir / "raw.csv", "x,y,z\n1,2,3\n4,5,6\n7,8\n");
   const RunResult r =
       run_cli({"apply", "--calibration", (dir / "cal.json").string()}, dir, {}, dir / "raw.csv");
@@ -203,8 +209,8 @@ TEST_F(Offline, UsageErrorsExitWith2AndOneLine) {
 
 TEST_F(Offline, EverySubcommandHasHelp) {
   const std::vector<std::vector<std::string>> commands{
-      {"fit"}, {"upload"}, {"get"}, {"history"}, {"devices"}, {"drift"}, {"apply"},
-      {"suit", "get"}, {"suit", "put"}, {"suit", "delete"}, {"suit", "upload"}};
+      {"fit"},   {"upload"},      {"get"},         {"history"},        {"devices"},       {"drift"},
+      {"apply"}, {"suit", "get"}, {"suit", "put"}, {"suit", "delete"}, {"suit", "upload"}};
   for (const auto& c : commands) {
     std::vector<std::string> args = c;
     args.push_back("--help");
@@ -230,7 +236,8 @@ TEST_F(Offline, UnreachableServerExitsWith3) {
   const RunResult r = run_cli({"get", "imu-1", "--server", "http://127.0.0.1:1"}, dir);
   EXPECT_EQ(r.exit_code, 3);
   expect_one_line_reason(r, "http://127.0.0.1:1");
-  const RunResult env = run_cli({"history", "imu-1"}, dir, {{"MAGCAL_SERVER", "http://127.0.0.1:1"}});
+  const RunResult env =
+      run_cli({"history", "imu-1"}, dir, {{"MAGCAL_SERVER", "http://127.0.0.1:1"}});
   EXPECT_EQ(env.exit_code, 3);
   expect_one_line_reason(env, "127.0.0.1:1");
   const RunResult bad = run_cli({"--server", "ftp://x", "get", "imu-1"}, dir);

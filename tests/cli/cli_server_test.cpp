@@ -163,8 +163,8 @@ TEST_F(WithServer, ApplyWithDeviceUsesTheServersCalibration) {
   for (const auto& v : rows) ASSERT_NEAR(norm(v), data.true_field, 0.3);
   // get --output writes the same calibration for offline use.
   ASSERT_EQ(cli({"get", "imu-4", "--output", (dir / "cal.json").string(), "--quiet"}).exit_code, 0);
-  const RunResult off = run_cli({"apply", "--calibration", (dir / "cal.json").string()}, dir, {},
-                                dir / "clean.csv");
+  const RunResult off =
+      run_cli({"apply", "--calibration", (dir / "cal.json").string()}, dir, {}, dir / "clean.csv");
   EXPECT_EQ(off.out, r.out);
 }
 
@@ -226,15 +226,17 @@ TEST_F(WithServer, DriftVerdictGoesFromStableToRecalibrate) {
 TEST_F(WithServer, SuitOfTwelveDevicesPutUploadGet) {
   if (!has_route("/v1/suits/{suit_id}") || !has_route("/v1/suits/{suit_id}/batches") ||
       !has_route("/v1/suits/{suit_id}/calibration"))
-    GTEST_SKIP() << "magcald lacks a suit route (PUT /v1/suits/{suit_id}, POST "
-                    "/v1/suits/{suit_id}/batches or GET /v1/suits/{suit_id}/calibration; issue 4 §2)";
+    GTEST_SKIP()
+        << "magcald lacks a suit route (PUT /v1/suits/{suit_id}, POST "
+           "/v1/suits/{suit_id}/batches or GET /v1/suits/{suit_id}/calibration; issue 4 §2)";
   std::vector<std::string> put{"suit", "put", "suit-a"};
   std::vector<std::string> upload{"suit", "upload", "suit-a"};
   for (int i = 1; i <= 12; ++i) {
     const std::string id = numbered("imu-", 100 + i);
     put.push_back(id + numbered("=segment_", i));
     const auto path = dir / (id + ".csv");
-    write_recording(path, 400 + static_cast<std::uint64_t>(i), 400, sim::Trajectory::random_orientations,
+    write_recording(path, 400 + static_cast<std::uint64_t>(i), 400,
+                    sim::Trajectory::random_orientations,
                     sim::random_device(400 + static_cast<std::uint64_t>(i)));
     upload.push_back(id + "=" + path.string());
   }

@@ -94,8 +94,10 @@ inline RunResult run_cli(const std::vector<std::string>& args, const TempDir& di
   posix_spawn_file_actions_init(&actions);
   const std::string in = stdin_path ? stdin_path->string() : "/dev/null";
   posix_spawn_file_actions_addopen(&actions, 0, in.c_str(), O_RDONLY, 0);
-  posix_spawn_file_actions_addopen(&actions, 1, out_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0600);
-  posix_spawn_file_actions_addopen(&actions, 2, err_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0600);
+  posix_spawn_file_actions_addopen(&actions, 1, out_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC,
+                                   0600);
+  posix_spawn_file_actions_addopen(&actions, 2, err_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC,
+                                   0600);
 
   std::vector<std::string> argv_s{MAGCAL_CLI_BINARY};
   argv_s.insert(argv_s.end(), args.begin(), args.end());
@@ -155,10 +157,10 @@ inline void expect_one_line_reason(const RunResult& r, const std::string& contai
 }
 
 // A seeded recording written as CSV with a header, plus its ground truth.
-inline sim::SimData write_recording(const std::filesystem::path& path, std::uint64_t seed,
-                                    std::size_t samples = 600,
-                                    sim::Trajectory trajectory = sim::Trajectory::random_orientations,
-                                    const sim::Device& device = {}) {
+inline sim::SimData write_recording(
+    const std::filesystem::path& path, std::uint64_t seed, std::size_t samples = 600,
+    sim::Trajectory trajectory = sim::Trajectory::random_orientations,
+    const sim::Device& device = {}) {
   sim::Options o;
   o.seed = seed;
   o.samples = samples;

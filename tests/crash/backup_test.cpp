@@ -34,7 +34,8 @@ std::string single_value(const std::filesystem::path& db, const char* sql) {
   std::string out = "<error>";
   if (sqlite3_open_v2(db.c_str(), &conn, SQLITE_OPEN_READONLY, nullptr) == SQLITE_OK) {
     sqlite3_stmt* stmt = nullptr;
-    if (sqlite3_prepare_v2(conn, sql, -1, &stmt, nullptr) == SQLITE_OK && sqlite3_step(stmt) == SQLITE_ROW) {
+    if (sqlite3_prepare_v2(conn, sql, -1, &stmt, nullptr) == SQLITE_OK &&
+        sqlite3_step(stmt) == SQLITE_ROW) {
       const unsigned char* t = sqlite3_column_text(stmt, 0);
       out = t ? reinterpret_cast<const char*>(t) : "NULL";
     }
@@ -91,15 +92,16 @@ TEST_F(BackupTest, BackupUnderLoadRestoresEveryAcknowledgedUpload) {
 
   const std::filesystem::path backup = server_->dir() / "backup.db";
   const std::string binary = server_->command_line().substr(0, server_->command_line().find(' '));
-  const std::string cmd = "'" + binary + "' backup --db '" + server_->db_path().string() + "' --out '" +
-                          backup.string() + "' >/dev/null 2>&1";
+  const std::string cmd = "'" + binary + "' backup --db '" + server_->db_path().string() +
+                          "' --out '" + backup.string() + "' >/dev/null 2>&1";
   const int rc = std::system(cmd.c_str());
   stop = true;
   for (auto& th : threads) th.join();
   ASSERT_TRUE(WIFEXITED(rc) && WEXITSTATUS(rc) == 0) << cmd << " → " << rc;
   EXPECT_EQ(single_value(backup, "PRAGMA integrity_check"), "ok");
-  EXPECT_EQ(single_value(backup, "SELECT count(*) FROM batches b WHERE NOT EXISTS "
-                                 "(SELECT 1 FROM calibrations c WHERE c.batch_id = b.batch_id)"),
+  EXPECT_EQ(single_value(backup,
+                         "SELECT count(*) FROM batches b WHERE NOT EXISTS "
+                         "(SELECT 1 FROM calibrations c WHERE c.batch_id = b.batch_id)"),
             "0");
 
   // Restore: a new magcald on a copy of the backup, in its own directory.
@@ -115,16 +117,19 @@ TEST_F(BackupTest, BackupUnderLoadRestoresEveryAcknowledgedUpload) {
   auto c = restored.make_client();
   for (const Acked& a : before) {
     SCOPED_TRACE(a.device + " batch " + std::to_string(a.batch_id));
-    auto r = c->Get("/v1/devices/" + a.device + "/batches/" + std::to_string(a.batch_id) + "/samples",
-                    {{"Accept", kJson}});
+    auto r =
+        c->Get("/v1/devices/" + a.device + "/batches/" + std::to_string(a.batch_id) + "/samples",
+               {{"Accept", kJson}});
     ASSERT_TRUE(r && r->status == 200) << describe(r);
     const json s = body_of(r)["samples"];
     ASSERT_EQ(s.size(), a.samples.size());
     for (std::size_t i = 0; i < s.size(); ++i)
-      for (std::size_t k = 0; k < 3; ++k) ASSERT_TRUE(same_bits(s[i][k].get<double>(), a.samples[i][k]));
+      for (std::size_t k = 0; k < 3; ++k)
+        ASSERT_TRUE(same_bits(s[i][k].get<double>(), a.samples[i][k]));
   }
-  std::printf("[ backup   ] %zu uploads acknowledged before the backup, %zu in all; backup holds %s\n",
-              before.size(), acked.size(), single_value(backup, "SELECT count(*) FROM batches").c_str());
+  std::printf(
+      "[ backup   ] %zu uploads acknowledged before the backup, %zu in all; backup holds %s\n",
+      before.size(), acked.size(), single_value(backup, "SELECT count(*) FROM batches").c_str());
 }
 
 }  // namespace

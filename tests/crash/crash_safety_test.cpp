@@ -2,7 +2,8 @@
 //
 // SigkillDuringUploads — the process-level version of SQLite's own crash testing: interrupt writes
 // at random, then check each transaction is all or nothing. Each round:
-//   1. kUploaders threads upload simulated batches (a fresh seed each, so every upload's samples are
+//   1. kUploaders threads upload simulated batches (a fresh seed each, so every upload's samples
+//   are
 //      distinct full-precision doubles) to their own devices as fast as the server takes them;
 //   2. after a random delay (kMinKillDelay–kMaxKillDelay) the server gets SIGKILL — no shutdown
 //      path runs, the WAL is left as it was mid-commit;
@@ -110,19 +111,22 @@ void check_database_consistent(const std::filesystem::path& db, int round) {
   SCOPED_TRACE("round " + std::to_string(round));
   EXPECT_EQ(sql_value(db, "PRAGMA integrity_check"), "ok");
   EXPECT_TRUE(sql_rows(db, "PRAGMA foreign_key_check").empty());
-  EXPECT_EQ(sql_value(db, "SELECT count(*) FROM batches b WHERE NOT EXISTS "
-                          "(SELECT 1 FROM calibrations c WHERE c.batch_id = b.batch_id)"),
+  EXPECT_EQ(sql_value(db,
+                      "SELECT count(*) FROM batches b WHERE NOT EXISTS "
+                      "(SELECT 1 FROM calibrations c WHERE c.batch_id = b.batch_id)"),
             "0")
       << "a batch without its calibration";
-  EXPECT_EQ(sql_value(db, "SELECT count(*) FROM calibrations c WHERE NOT EXISTS "
-                          "(SELECT 1 FROM batches b WHERE b.batch_id = c.batch_id)"),
+  EXPECT_EQ(sql_value(db,
+                      "SELECT count(*) FROM calibrations c WHERE NOT EXISTS "
+                      "(SELECT 1 FROM batches b WHERE b.batch_id = c.batch_id)"),
             "0")
       << "a calibration without its batch";
   // The per-device counters are updated in the same transaction as the rows they count.
-  EXPECT_EQ(sql_value(db, "SELECT count(*) FROM devices d WHERE d.batch_count != "
-                          "(SELECT count(*) FROM batches b WHERE b.device_id = d.device_id) OR "
-                          "d.accepted_count != (SELECT count(*) FROM calibrations c WHERE "
-                          "c.device_id = d.device_id AND c.accepted = 1)"),
+  EXPECT_EQ(sql_value(db,
+                      "SELECT count(*) FROM devices d WHERE d.batch_count != "
+                      "(SELECT count(*) FROM batches b WHERE b.device_id = d.device_id) OR "
+                      "d.accepted_count != (SELECT count(*) FROM calibrations c WHERE "
+                      "c.device_id = d.device_id AND c.accepted = 1)"),
             "0")
       << "device counters disagree with the rows";
 }
@@ -150,8 +154,8 @@ class CrashTest : public ServerTest {
       const uint64_t seed = next_seed->fetch_add(1);
       const bool refused = seed % kRefusedEvery == 0;
       std::vector<Vec3> samples = samples_for(seed, refused);
-      auto r = client->Post(batches_path(device), body_json(samples, {{"meta", {{"round", round}}}}),
-                            kJson);
+      auto r = client->Post(batches_path(device),
+                            body_json(samples, {{"meta", {{"round", round}}}}), kJson);
       if (!r) return;  // killed mid-request (or before connect): not acknowledged
       if (r->status != 201) {
         // 503 is legitimate while the server is being killed; anything else is a bug.
@@ -160,7 +164,8 @@ class CrashTest : public ServerTest {
       }
       json body = body_of(r);
       Acked a{device, body.value("batch_id", int64_t{0}), std::move(samples),
-              body["calibration"].value("accepted", false), body["calibration"].value("rmse", -1.0)};
+              body["calibration"].value("accepted", false),
+              body["calibration"].value("rmse", -1.0)};
       if (a.batch_id <= 0) ADD_FAILURE() << "201 without batch_id: " << r->body.substr(0, 300);
       std::lock_guard<std::mutex> lock(*mutex);
       acked->push_back(std::move(a));
@@ -169,9 +174,9 @@ class CrashTest : public ServerTest {
 
   void check_acked(const Acked& a) {
     SCOPED_TRACE(a.device + " batch " + std::to_string(a.batch_id));
-    auto r = http().Get("/v1/devices/" + a.device + "/batches/" + std::to_string(a.batch_id) +
-                            "/samples",
-                        {{"Accept", kJson}});
+    auto r = http().Get(
+        "/v1/devices/" + a.device + "/batches/" + std::to_string(a.batch_id) + "/samples",
+        {{"Accept", kJson}});
     ASSERT_TRUE(r && r->status == 200) << describe(r);
     json body = body_of(r);
     ASSERT_TRUE(body.contains("samples") && body["samples"].is_array()) << r->body.substr(0, 300);
@@ -232,7 +237,8 @@ TEST_F(CrashTest, SigkillDuringUploads) {
     for (auto& th : threads) th.join();
 
     std::string error;
-    ASSERT_TRUE(server_->start(&error)) << "restart after SIGKILL, round " << round << ": " << error;
+    ASSERT_TRUE(server_->start(&error))
+        << "restart after SIGKILL, round " << round << ": " << error;
     client_ = server_->make_client();
     check_database_consistent(server_->db_path(), round);
     for (const Acked& a : acked) check_acked(a);
@@ -246,8 +252,8 @@ TEST_F(CrashTest, SigkillDuringUploads) {
   const double seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
   std::printf("[ crash    ] %d rounds, %zu acknowledged uploads, %s batches stored, %.1f s\n",
-              n_rounds, total_acked, sql_value(server_->db_path(), "SELECT count(*) FROM batches").c_str(),
-              seconds);
+              n_rounds, total_acked,
+              sql_value(server_->db_path(), "SELECT count(*) FROM batches").c_str(), seconds);
   EXPECT_GT(total_acked, static_cast<std::size_t>(n_rounds)) << "too few uploads to mean anything";
 }
 
@@ -267,8 +273,8 @@ TEST_F(CrashTest, ReadOnlyDatabaseGives503AndRecovers) {
   const json first = upload("ro-dev", good_samples(1));
   ASSERT_TRUE(first.contains("batch_id"));
   const std::filesystem::path db = server_->db_path();
-  const std::vector<std::filesystem::path> paths = {db, db.string() + "-wal", db.string() + "-journal",
-                                                    db.parent_path()};
+  const std::vector<std::filesystem::path> paths = {db, db.string() + "-wal",
+                                                    db.string() + "-journal", db.parent_path()};
   if (!chattr("+i", paths)) {
     chattr("-i", paths);
     GTEST_SKIP() << "chattr +i refused on " << db.parent_path() << " (file system or privileges)";

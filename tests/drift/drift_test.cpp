@@ -115,7 +115,7 @@ TEST(Drift, FloorMakesZeroCovarianceUsableAndThresholdsAreChiSquareQuantiles) {
   EXPECT_EQ(verdict_for_dx(3.0), DriftVerdict::drifting);
   EXPECT_EQ(verdict_for_dx(4.0), DriftVerdict::drifting);
   EXPECT_EQ(verdict_for_dx(5.0), DriftVerdict::recalibrate);
-  EXPECT_NEAR(kDriftingChi2, 7.8147, 1e-3);     // χ²₃ 95 % quantile
+  EXPECT_NEAR(kDriftingChi2, 7.8147, 1e-3);      // χ²₃ 95 % quantile
   EXPECT_NEAR(kRecalibrateChi2, 16.2662, 1e-3);  // χ²₃ 99.9 % quantile
 }
 
@@ -225,10 +225,10 @@ TEST(Drift, FalseAlarmRateOfAnUnchangedSensorMatchesTheChiSquareLevel) {
   int not_stable = 0, recalibrate = 0;
   for (int t = 0; t < trials; ++t) {
     const Vec3 truth{12.0, -7.0, 3.0};
-    DriftPoint a = point({truth[0] + noise(rng), truth[1] + noise(rng), truth[2] + noise(rng)},
-                         sigma);
-    DriftPoint b = point({truth[0] + noise(rng), truth[1] + noise(rng), truth[2] + noise(rng)},
-                         sigma);
+    DriftPoint a =
+        point({truth[0] + noise(rng), truth[1] + noise(rng), truth[2] + noise(rng)}, sigma);
+    DriftPoint b =
+        point({truth[0] + noise(rng), truth[1] + noise(rng), truth[2] + noise(rng)}, sigma);
     b.radii_std = a.radii_std = {1e3, 1e3, 1e3};  // isolate the offset test
     const DriftChange c = compare_calibrations(a, b);
     not_stable += c.verdict != DriftVerdict::stable;
@@ -254,8 +254,8 @@ TEST(Drift, SimulatedCreepingOffsetChangesVerdictFromStableToRecalibrate) {
   std::vector<DriftVerdict> verdicts;
   for (int day = 0; day <= 20; ++day) {
     const double creep = day > 5 ? 0.3 * (day - 5) : 0.0;
-    pts.push_back(point({20.0 + creep + noise(rng), -5.0 + noise(rng), 8.0 + noise(rng)}, sigma,
-                        50.0, day));
+    pts.push_back(
+        point({20.0 + creep + noise(rng), -5.0 + noise(rng), 8.0 + noise(rng)}, sigma, 50.0, day));
     verdicts.push_back(analyse_drift(pts, {}).verdict);
   }
   for (int day = 0; day <= 5; ++day)

@@ -189,7 +189,8 @@ TEST(CoverageMap, CellIndexIsTheTextbookDefinition) {
     if (phi < 0) phi += 2 * std::numbers::pi;
     const double position = phi / (2 * std::numbers::pi) * kRings[ring];
     const int sector = std::min(int(position), kRings[ring] - 1);
-    const double to_edge = std::min(position - std::floor(position), std::ceil(position) - position);
+    const double to_edge =
+        std::min(position - std::floor(position), std::ceil(position) - position);
     const bool near_edge = to_edge * 2 * std::numbers::pi / kRings[ring] < 1e-9 ||
                            std::fabs(z - (1.0 - 2.0 * first / 100.0)) < 1e-12;
     if (coverage_cell_index(u) != first + sector && !near_edge) ++disagreements;
@@ -208,14 +209,16 @@ TEST(Accuracy, RandomOrientationsFullModel) {
   EXPECT_TRUE(c.converged);
   EXPECT_LE(max_offset_error(c, d), kSigmas * sigma * std::sqrt(3.0 / n));
   // F: residuals are radial, ∂r/∂F = −1, so var F ≈ σ²/N (plus σ²/F bias of the |·|, ≪ 1σ here).
-  EXPECT_NEAR(c.field_strength, d.true_field, kSigmas * sigma / std::sqrt(double(n)) + sigma * sigma / d.true_field);
+  EXPECT_NEAR(c.field_strength, d.true_field,
+              kSigmas * sigma / std::sqrt(double(n)) + sigma * sigma / d.true_field);
   for (int k = 0; k < 3; ++k) EXPECT_NEAR(c.radii[k], d.true_radii[k], 0.01 * d.true_field);
   // Heading: an offset error δ tilts headings by ≈ δ/(F cos I) rad; with δ ≤ 5σ√(3/N) = 0.063 µT
   // and F cos I = 25 µT that is ≤ 0.15°.
   EXPECT_LE(sim::rms_heading_error_deg(d, c.soft_iron, c.offset), 0.15);
   EXPECT_GE(c.coverage.fraction, 0.95);
   EXPECT_NEAR(c.coverage.direction_eigenvalues[0] + c.coverage.direction_eigenvalues[1] +
-                  c.coverage.direction_eigenvalues[2], 1.0, 1e-9);
+                  c.coverage.direction_eigenvalues[2],
+              1.0, 1e-9);
 }
 
 TEST(Accuracy, ThreeAxisRotationsAreAcceptedWithTheFullModel) {
@@ -283,7 +286,8 @@ TEST(Accuracy, UnitsGiveTheSameCalibration) {
     EXPECT_EQ(c.outliers, ref.outliers) << to_string(u);
     for (int i = 0; i < 3; ++i) {
       EXPECT_NEAR((c.offset[i] - extra[i]) / k, ref.offset[i], 1e-7 * ref.field_strength);
-      EXPECT_NEAR(c.uncertainty.offset_std[i] / k, ref.uncertainty.offset_std[i], 1e-6 * ref.uncertainty.offset_std[i]);
+      EXPECT_NEAR(c.uncertainty.offset_std[i] / k, ref.uncertainty.offset_std[i],
+                  1e-6 * ref.uncertainty.offset_std[i]);
       for (int j = 0; j < 3; ++j) EXPECT_NEAR(c.soft_iron[i][j], ref.soft_iron[i][j], 1e-7);
     }
     EXPECT_NEAR(c.field_strength / k, ref.field_strength, 1e-7 * ref.field_strength);
@@ -450,7 +454,8 @@ void expect_not_accepted_wrong(const sim::SimData& d, const Calibration& c, cons
     EXPECT_FALSE(c.notes.empty()) << what;
     return;
   }
-  EXPECT_LE(sim::rms_heading_error_deg(d, c.soft_iron, c.offset), 1.0) << what << ": " << c.model_reason;
+  EXPECT_LE(sim::rms_heading_error_deg(d, c.soft_iron, c.offset), 1.0)
+      << what << ": " << c.model_reason;
   EXPECT_LE(c.radii[0] / c.radii[2], 3.0) << what;  // kMaxAxisRatio
 }
 

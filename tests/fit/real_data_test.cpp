@@ -61,7 +61,8 @@ const Recording kRecordings[] = {
     {"rm3100_mxl_test1_axisrot", Unit::microtesla, true, "repeat of test0"},
     {"mpu9250_bbblue_mxl_test1_axisrot", Unit::microtesla, true,
      "same trajectory; 75 % sample-and-hold repeats only re-weight samples"},
-    {"hmc5883l_sunsided_set2_fullsphere", Unit::gauss, true, "multi-axis sweep covering the sphere"},
+    {"hmc5883l_sunsided_set2_fullsphere", Unit::gauss, true,
+     "multi-axis sweep covering the sphere"},
     {"hmc5883l_sunsided_set2_axisrot", Unit::gauss, true, "two 360° turns about each axis"},
     {"hmc5883l_sunsided_set1_tiltsphere", Unit::gauss, true, "tilt sweep over the sphere"},
     {"unknown_ckexplorer", Unit::counts, true,
@@ -102,14 +103,14 @@ TEST_F(RealData, EveryRecordingFitsAndIsJudgedAsExpected) {
     }
     const Calibration c = fit_recording(rec.name, rec.unit);
     std::printf("%-36s %-8s %6zu %7.2f %5.2f %8s %s\n", rec.name,
-                std::string(to_string(c.model)).c_str(), c.samples, c.rmse_pct,
-                c.coverage.fraction, c.accepted ? "yes" : "no", reasons(c).c_str());
+                std::string(to_string(c.model)).c_str(), c.samples, c.rmse_pct, c.coverage.fraction,
+                c.accepted ? "yes" : "no", reasons(c).c_str());
     // The noisy QMC5883L log is the one exception to the 3 % bound (see its entry): its rms is
     // bounded at 8 % — still one ellipsoid, with noise twice the acceptance limit.
     const double bound = std::string(rec.name) == "qmc5883l_tomisuarez" ? 8.0 : kNearlyConstantPct;
     EXPECT_LE(c.rmse_pct, bound) << rec.name;
-    EXPECT_EQ(c.accepted, rec.accept) << rec.name << " (" << rec.why << "): " << reasons(c)
-                                      << "\n  " << c.model_reason;
+    EXPECT_EQ(c.accepted, rec.accept)
+        << rec.name << " (" << rec.why << "): " << reasons(c) << "\n  " << c.model_reason;
   }
 }
 
@@ -131,7 +132,8 @@ TEST_F(RealData, PlanarRecordingIsRefused) {
 void expect_agree(const char* a, const char* b, Unit unit, double floor, const char* floor_why) {
   const Calibration ca = fit_recording(a, unit), cb = fit_recording(b, unit);
   for (int k = 0; k < 3; ++k) {
-    const double bound = 3.0 * std::hypot(ca.uncertainty.offset_std[k], cb.uncertainty.offset_std[k]) + floor;
+    const double bound =
+        3.0 * std::hypot(ca.uncertainty.offset_std[k], cb.uncertainty.offset_std[k]) + floor;
     std::printf("%s vs %s: offset[%d] %.4g vs %.4g (Δ %.3g, bound %.3g; %s)\n", a, b, k,
                 ca.offset[k], cb.offset[k], ca.offset[k] - cb.offset[k], bound, floor_why);
     EXPECT_NEAR(ca.offset[k], cb.offset[k], bound) << a << " vs " << b << " axis " << k;

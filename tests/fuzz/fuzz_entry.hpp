@@ -23,7 +23,7 @@
   std::fprintf(stderr, "fuzz property violated at %s:%d: %s\n", file, line, what);
   std::abort();
 }
-#define FUZZ_CHECK(cond) \
-  do {                   \
+#define FUZZ_CHECK(cond)                                       \
+  do {                                                         \
     if (!(cond)) fuzz_check_failed(#cond, __FILE__, __LINE__); \
   } while (0)

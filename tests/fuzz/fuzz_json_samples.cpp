@@ -31,8 +31,8 @@ void check_samples(const nlohmann::json& array) {
   FUZZ_CHECK(std::holds_alternative<std::vector<magcal::Vec3>>(reparsed));
   const auto& back = std::get<std::vector<magcal::Vec3>>(reparsed);
   FUZZ_CHECK(back.size() == samples.size());
-  FUZZ_CHECK(back.empty() || std::memcmp(back.data(), samples.data(),
-                                         samples.size() * sizeof(magcal::Vec3)) == 0);
+  FUZZ_CHECK(back.empty() ||
+             std::memcmp(back.data(), samples.data(), samples.size() * sizeof(magcal::Vec3)) == 0);
 }
 
 // The routes' JSON body reader (api/src/requests.cpp: a fast reader, the exact DOM path for
@@ -43,9 +43,10 @@ void check_body_reader(std::string_view text) {
   for (bool batch_fields : {false, true}) {
     const auto got = parse_sample_body(BodyKind::json, text, {}, batch_fields);
     auto doc = parse_json_body(text);
-    const auto want = std::holds_alternative<Problem>(doc)
-                          ? std::variant<SampleInput, Problem>(std::get<Problem>(doc))
-                          : sample_input_from_json(std::get<nlohmann::json>(doc), batch_fields, SampleInput{});
+    const auto want =
+        std::holds_alternative<Problem>(doc)
+            ? std::variant<SampleInput, Problem>(std::get<Problem>(doc))
+            : sample_input_from_json(std::get<nlohmann::json>(doc), batch_fields, SampleInput{});
     FUZZ_CHECK(got.index() == want.index());
     if (const auto* p = std::get_if<Problem>(&got)) {
       const auto& w = std::get<Problem>(want);
@@ -55,8 +56,8 @@ void check_body_reader(std::string_view text) {
     const auto& g = std::get<SampleInput>(got);
     const auto& w = std::get<SampleInput>(want);
     FUZZ_CHECK(g.samples.size() == w.samples.size());
-    FUZZ_CHECK(g.samples.empty() ||
-               std::memcmp(g.samples.data(), w.samples.data(), g.samples.size() * sizeof(magcal::Vec3)) == 0);
+    FUZZ_CHECK(g.samples.empty() || std::memcmp(g.samples.data(), w.samples.data(),
+                                                g.samples.size() * sizeof(magcal::Vec3)) == 0);
     FUZZ_CHECK(g.unit == w.unit && g.model == w.model && g.recorded_at_us == w.recorded_at_us &&
                g.meta_json == w.meta_json);
     FUZZ_CHECK(g.reference_field == w.reference_field && g.temperature_c == w.temperature_c);

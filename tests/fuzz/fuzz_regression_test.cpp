@@ -1,7 +1,7 @@
 // Replays the fuzz seeds (corpus/<target>/) and every crash input found so far
-// (regressions/<target>/, one file per finding, named after what it found) through the fuzz targets'
-// own code. A property violation aborts the process, so a regression fails this test loudly; under
-// scripts/sanitize the same inputs also run with ASan/UBSan.
+// (regressions/<target>/, one file per finding, named after what it found) through the fuzz
+// targets' own code. A property violation aborts the process, so a regression fails this test
+// loudly; under scripts/sanitize the same inputs also run with ASan/UBSan.
 #include <gtest/gtest.h>
 
 #include <cstdint>
@@ -25,7 +25,8 @@ std::vector<std::filesystem::path> inputs(const std::string& target, const char*
   const std::filesystem::path dir = std::filesystem::path(MAGCAL_FUZZ_DIR) / kind / target;
   if (!std::filesystem::is_directory(dir)) return out;
   for (const auto& entry : std::filesystem::directory_iterator(dir)) {
-    if (entry.is_regular_file() && entry.path().filename() != "README.md") out.push_back(entry.path());
+    if (entry.is_regular_file() && entry.path().filename() != "README.md")
+      out.push_back(entry.path());
   }
   return out;
 }
@@ -48,7 +49,9 @@ std::size_t replay(const std::string& target, Entry entry) {
 
 }  // namespace
 
-TEST(FuzzRegression, JsonSamples) { EXPECT_GT(replay("json_samples", magcal_fuzz_json_samples), 0u); }
+TEST(FuzzRegression, JsonSamples) {
+  EXPECT_GT(replay("json_samples", magcal_fuzz_json_samples), 0u);
+}
 TEST(FuzzRegression, CsvSamples) { EXPECT_GT(replay("csv_samples", magcal_fuzz_csv_samples), 0u); }
 TEST(FuzzRegression, RequestValidation) {
   EXPECT_GT(replay("request_validation", magcal_fuzz_request_validation), 0u);

@@ -35,8 +35,8 @@ bool reference_valid_id(std::string_view s) {
 const std::string kKnownToken = "fuzz-known-token-0123456789";
 
 const magcal::auth::TokenTable& fixed_table() {
-  static const magcal::auth::TokenTable table =
-      std::get<magcal::auth::TokenTable>(magcal::auth::TokenTable::parse_env("write:" + kKnownToken));
+  static const magcal::auth::TokenTable table = std::get<magcal::auth::TokenTable>(
+      magcal::auth::TokenTable::parse_env("write:" + kKnownToken));
   return table;
 }
 
@@ -50,9 +50,12 @@ void check_times(std::string_view text) {
 }
 
 void check_names(std::string_view text) {
-  if (auto unit = magcal::parse_unit(text)) FUZZ_CHECK(magcal::parse_unit(magcal::to_string(*unit)) == unit);
-  if (auto model = magcal::parse_model(text)) FUZZ_CHECK(magcal::parse_model(magcal::to_string(*model)) == model);
-  if (auto reason = magcal::parse_reason(text)) FUZZ_CHECK(magcal::parse_reason(magcal::to_string(*reason)) == reason);
+  if (auto unit = magcal::parse_unit(text))
+    FUZZ_CHECK(magcal::parse_unit(magcal::to_string(*unit)) == unit);
+  if (auto model = magcal::parse_model(text))
+    FUZZ_CHECK(magcal::parse_model(magcal::to_string(*model)) == model);
+  if (auto reason = magcal::parse_reason(text))
+    FUZZ_CHECK(magcal::parse_reason(magcal::to_string(*reason)) == reason);
 }
 
 void check_authorization(std::string_view header) {
@@ -93,7 +96,8 @@ void check_route_roles(std::string_view text) {
   const auto space = text.find(' ');
   if (space == std::string_view::npos) return;
   const auto role = magcal::auth::required_role(text.substr(0, space), text.substr(space + 1));
-  if (text.substr(0, space) != "GET" && text.substr(0, space) != "HEAD") FUZZ_CHECK(role.has_value());
+  if (text.substr(0, space) != "GET" && text.substr(0, space) != "HEAD")
+    FUZZ_CHECK(role.has_value());
 }
 
 }  // namespace

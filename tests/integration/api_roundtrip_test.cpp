@@ -19,10 +19,11 @@ TEST_F(RoundTrip, UploadThenFetchMatchesStatelessFit) {
   EXPECT_EQ(media_type(fit->get_header_value("Content-Type")), kJson);
   json fitted = body_of(fit);
   ASSERT_TRUE(fitted.is_object());
-  ASSERT_TRUE(fitted.value("accepted", false)) << "the simulator's ideal recording must be accepted: "
-                                               << fitted.dump();
+  ASSERT_TRUE(fitted.value("accepted", false))
+      << "the simulator's ideal recording must be accepted: " << fitted.dump();
 
-  json up = upload("imu-01", samples, {{"recorded_at", "2026-12-01T10:00:00Z"}, {"temperature_c", 21.5}});
+  json up =
+      upload("imu-01", samples, {{"recorded_at", "2026-12-01T10:00:00Z"}, {"temperature_c", 21.5}});
   ASSERT_TRUE(up.is_object());
   EXPECT_EQ(up["device_id"], "imu-01");
   EXPECT_TRUE(up["batch_id"].is_number_integer());
@@ -37,7 +38,8 @@ TEST_F(RoundTrip, UploadThenFetchMatchesStatelessFit) {
   EXPECT_EQ(cal["temperature_c"], 21.5);
   auto recorded = cal["recorded_at"].get<std::string>();
   EXPECT_EQ(recorded.substr(0, 19), "2026-12-01T10:00:00") << recorded;
-  EXPECT_EQ(cal["calibration"], fitted) << "diff: " << json::diff(fitted, cal["calibration"]).dump();
+  EXPECT_EQ(cal["calibration"], fitted)
+      << "diff: " << json::diff(fitted, cal["calibration"]).dump();
 
   // The device listing summarises it.
   json devices = json::parse(devices_listing(), nullptr, false);
@@ -62,7 +64,8 @@ TEST_F(RoundTrip, CsvUploadGivesTheSameCalibrationAsJson) {
                        body_csv(samples), kCsv);
   ASSERT_TRUE(r && r->status == 201) << describe(r);
   json b = body_of(r);
-  EXPECT_EQ(a["calibration"], b["calibration"]) << json::diff(a["calibration"], b["calibration"]).dump();
+  EXPECT_EQ(a["calibration"], b["calibration"])
+      << json::diff(a["calibration"], b["calibration"]).dump();
   EXPECT_EQ(b["recorded_at"].get<std::string>().substr(0, 19), "2026-12-01T10:00:00");
 }
 
@@ -109,7 +112,8 @@ std::vector<Vec3> parse_csv_exact(const std::string& text, std::string* error) {
   return out;
 }
 
-void expect_bit_exact(const std::vector<Vec3>& want, const std::vector<Vec3>& got, const char* what) {
+void expect_bit_exact(const std::vector<Vec3>& want, const std::vector<Vec3>& got,
+                      const char* what) {
   ASSERT_EQ(got.size(), want.size()) << what;
   for (std::size_t i = 0; i < want.size(); ++i)
     for (int k = 0; k < 3; ++k)
@@ -123,7 +127,8 @@ std::vector<Vec3> samples_from_json_body(const json& doc) {
   // object with "samples" (the upload's own shape).
   const json& arr = doc.is_object() ? doc.value("samples", json::array()) : doc;
   std::vector<Vec3> out;
-  for (const auto& s : arr) out.push_back({s.at(0).get<double>(), s.at(1).get<double>(), s.at(2).get<double>()});
+  for (const auto& s : arr)
+    out.push_back({s.at(0).get<double>(), s.at(1).get<double>(), s.at(2).get<double>()});
   return out;
 }
 
@@ -249,7 +254,8 @@ TEST_F(RoundTrip, EtagAnd304) {
   EXPECT_EQ(refused["calibration"]["accepted"], false) << refused["calibration"].dump();
   auto after_refused = http().Get("/v1/devices/etag-01/calibration", {{"If-None-Match", etag}});
   ASSERT_TRUE(after_refused);
-  EXPECT_EQ(after_refused->status, 304) << "refused upload changed the ETag: " << describe(after_refused);
+  EXPECT_EQ(after_refused->status, 304)
+      << "refused upload changed the ETag: " << describe(after_refused);
 
   // An accepted upload does.
   json second = upload("etag-01", good_samples(303), {{"recorded_at", "2026-12-03T00:00:00Z"}});
@@ -289,12 +295,14 @@ TEST_F(RoundTrip, AtReturnsTheCalibrationInForceAtThatTime) {
   auto after = http().Get("/v1/devices/at-01/calibration?at=2026-07-15T12:00:00Z&policy=after");
   ASSERT_TRUE(after && after->status == 200) << describe(after);
   EXPECT_EQ(body_of(after)["batch_id"], b["batch_id"]);
-  auto none_after = http().Get("/v1/devices/at-01/calibration?at=2026-10-01T00:00:00Z&policy=after");
+  auto none_after =
+      http().Get("/v1/devices/at-01/calibration?at=2026-10-01T00:00:00Z&policy=after");
   EXPECT_TRUE(is_problem(none_after, 404, "no-calibration"));
   auto nearest = http().Get("/v1/devices/at-01/calibration?at=2026-08-25T00:00:00Z&policy=nearest");
   ASSERT_TRUE(nearest && nearest->status == 200) << describe(nearest);
   EXPECT_EQ(body_of(nearest)["batch_id"], b["batch_id"]);
-  auto bad_policy = http().Get("/v1/devices/at-01/calibration?at=2026-08-25T00:00:00Z&policy=sideways");
+  auto bad_policy =
+      http().Get("/v1/devices/at-01/calibration?at=2026-08-25T00:00:00Z&policy=sideways");
   EXPECT_TRUE(is_problem(bad_policy, 400, "invalid-parameter"));
 }
 

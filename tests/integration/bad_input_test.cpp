@@ -24,12 +24,12 @@ struct BadCase {
   std::string name;
   std::string method;
   std::string path;
-  std::string content_type;               // empty: no Content-Type header
-  std::function<std::string()> body;      // evaluated when the test runs
-  std::vector<std::string> extra_headers; // raw "Name: value" lines
+  std::string content_type;                // empty: no Content-Type header
+  std::function<std::string()> body;       // evaluated when the test runs
+  std::vector<std::string> extra_headers;  // raw "Name: value" lines
   enum class Framing { length, chunked, none } framing = Framing::length;
   std::vector<Expect> expect;
-  bool expect_allow = false;              // 405: RFC 9110 requires an Allow header
+  bool expect_allow = false;  // 405: RFC 9110 requires an Allow header
 };
 
 constexpr char kDevice[] = "bad-01";
@@ -56,7 +56,8 @@ std::string csv_with_line(std::size_t at, const std::string& line) {
       continue;
     }
     char buf[128];
-    std::snprintf(buf, sizeof buf, "%.17g,%.17g,%.17g\n", samples[i][0], samples[i][1], samples[i][2]);
+    std::snprintf(buf, sizeof buf, "%.17g,%.17g,%.17g\n", samples[i][0], samples[i][1],
+                  samples[i][2]);
     csv += buf;
   }
   return csv;
@@ -68,8 +69,8 @@ std::vector<BadCase> cases() {
   const Expect invalid_samples{422, "invalid-samples"};
   const Expect invalid_parameter{400, "invalid-parameter"};
   std::vector<BadCase> c;
-  auto post = [&](std::string name, std::string path, std::string ct, std::function<std::string()> body,
-                  std::vector<Expect> expect) {
+  auto post = [&](std::string name, std::string path, std::string ct,
+                  std::function<std::string()> body, std::vector<Expect> expect) {
     BadCase b;
     b.name = std::move(name);
     b.method = "POST";
@@ -80,20 +81,25 @@ std::vector<BadCase> cases() {
     c.push_back(std::move(b));
   };
   // Malformed JSON.
-  post("json_truncated", kBatches, kJson, [] { return literal("{\"samples\": [[1,2,3],"); }, {malformed});
+  post("json_truncated", kBatches, kJson, [] { return literal("{\"samples\": [[1,2,3],"); },
+       {malformed});
   post("json_garbage", kBatches, kJson, [] { return literal("samples=1,2,3"); }, {malformed});
-  post("json_nan_literal", kBatches, kJson, [] { return literal("{\"samples\": [[NaN,1,2]]}"); }, {malformed});
+  post("json_nan_literal", kBatches, kJson, [] { return literal("{\"samples\": [[NaN,1,2]]}"); },
+       {malformed});
   post("json_empty_body", kBatches, kJson, [] { return literal(""); }, {malformed});
   post("json_top_level_array", kBatches, kJson, [] { return literal("[[1,2,3]]"); }, {malformed});
-  post("fit_json_truncated", "/v1/fit", kJson, [] { return literal("{\"samples\": [[1,2"); }, {malformed});
+  post("fit_json_truncated", "/v1/fit", kJson, [] { return literal("{\"samples\": [[1,2"); },
+       {malformed});
   // Wrong types.
-  post("json_sample_is_string", kBatches, kJson, [] {
+  post("json_sample_is_string", kBatches, kJson,
+       [] {
          json b = json::parse(good_json());
          b["samples"][17][1] = "2.5";
          return b.dump();
        },
        {invalid_samples});
-  post("json_sample_is_null", kBatches, kJson, [] {
+  post("json_sample_is_null", kBatches, kJson,
+       [] {
          json b = json::parse(good_json());
          b["samples"][17] = nullptr;
          return b.dump();
@@ -106,42 +112,48 @@ std::vector<BadCase> cases() {
          return json{{"samples", samples}}.dump();
        },
        {invalid_samples});
-  post("json_samples_not_array", kBatches, kJson, [] { return literal("{\"samples\": \"1,2,3\"}"); },
-       {malformed, invalid_samples});
+  post("json_samples_not_array", kBatches, kJson,
+       [] { return literal("{\"samples\": \"1,2,3\"}"); }, {malformed, invalid_samples});
   post("json_samples_missing", kBatches, kJson, [] { return literal("{\"unit\": \"uT\"}"); },
        {malformed, invalid_samples});
-  post("json_unit_not_string", kBatches, kJson, [] {
+  post("json_unit_not_string", kBatches, kJson,
+       [] {
          json b = json::parse(good_json());
          b["unit"] = 5;
          return b.dump();
        },
        {{400, "unknown-unit"}, malformed, invalid_parameter});
-  post("json_temperature_string", kBatches, kJson, [] {
+  post("json_temperature_string", kBatches, kJson,
+       [] {
          json b = json::parse(good_json());
          b["temperature_c"] = "warm";
          return b.dump();
        },
        {invalid_parameter, malformed});
-  post("json_recorded_at_not_rfc3339", kBatches, kJson, [] {
+  post("json_recorded_at_not_rfc3339", kBatches, kJson,
+       [] {
          json b = json::parse(good_json());
          b["recorded_at"] = "yesterday";
          return b.dump();
        },
        {invalid_parameter});
-  post("json_meta_not_object", kBatches, kJson, [] {
+  post("json_meta_not_object", kBatches, kJson,
+       [] {
          json b = json::parse(good_json());
          b["meta"] = 5;
          return b.dump();
        },
        {invalid_parameter, malformed});
-  post("json_reference_field_negative", kBatches, kJson, [] {
+  post("json_reference_field_negative", kBatches, kJson,
+       [] {
          json b = json::parse(good_json());
          b["reference_field"] = -50.0;
          return b.dump();
        },
        {invalid_parameter});
   // Non-finite values. JSON has no NaN literal; an overflowing number is the way to send ±Inf.
-  post("json_overflow_to_inf", kBatches, kJson, [] {
+  post("json_overflow_to_inf", kBatches, kJson,
+       [] {
          std::string b = good_json();
          auto pos = b.find("[[") + 2;
          return b.insert(pos, "1e999,0,0],[");
@@ -149,34 +161,48 @@ std::vector<BadCase> cases() {
        {invalid_samples, malformed});
   post("csv_nan", kBatches, kCsv, [] { return csv_with_line(17, "nan,1,2"); }, {invalid_samples});
   post("csv_inf", kBatches, kCsv, [] { return csv_with_line(17, "1,inf,2"); }, {invalid_samples});
-  post("csv_minus_infinity", kBatches, kCsv, [] { return csv_with_line(17, "1,2,-Infinity"); }, {invalid_samples});
-  post("fit_csv_nan", "/v1/fit", kCsv, [] { return csv_with_line(3, "NaN,NaN,NaN"); }, {invalid_samples});
+  post("csv_minus_infinity", kBatches, kCsv, [] { return csv_with_line(17, "1,2,-Infinity"); },
+       {invalid_samples});
+  post("fit_csv_nan", "/v1/fit", kCsv, [] { return csv_with_line(3, "NaN,NaN,NaN"); },
+       {invalid_samples});
   // Malformed CSV.
-  post("csv_two_fields", kBatches, kCsv, [] { return csv_with_line(17, "1,2"); }, {malformed, invalid_samples});
-  post("csv_four_fields", kBatches, kCsv, [] { return csv_with_line(17, "1,2,3,4"); }, {malformed, invalid_samples});
-  post("csv_word_in_data", kBatches, kCsv, [] { return csv_with_line(17, "1,banana,3"); }, {malformed, invalid_samples});
+  post("csv_two_fields", kBatches, kCsv, [] { return csv_with_line(17, "1,2"); },
+       {malformed, invalid_samples});
+  post("csv_four_fields", kBatches, kCsv, [] { return csv_with_line(17, "1,2,3,4"); },
+       {malformed, invalid_samples});
+  post("csv_word_in_data", kBatches, kCsv, [] { return csv_with_line(17, "1,banana,3"); },
+       {malformed, invalid_samples});
   // After a first data line, so that it cannot pass as a header line.
-  post("csv_binary", kBatches, kCsv, [] { return csv_with_line(17, std::string("\x01\x02\xff\xfe,\x00,\x07", 8)); },
+  post("csv_binary", kBatches, kCsv,
+       [] { return csv_with_line(17, std::string("\x01\x02\xff\xfe,\x00,\x07", 8)); },
        {malformed, invalid_samples});
   // Too few samples.
   post("json_three_samples", kBatches, kJson, [] { return body_json(good_samples(901, 3)); },
        {{422, "too-few-samples"}});
-  post("json_no_samples", kBatches, kJson, [] { return literal("{\"samples\": []}"); }, {{422, "too-few-samples"}});
-  post("csv_header_only", kBatches, kCsv, [] { return literal("x,y,z\n"); }, {{422, "too-few-samples"}});
+  post("json_no_samples", kBatches, kJson, [] { return literal("{\"samples\": []}"); },
+       {{422, "too-few-samples"}});
+  post("csv_header_only", kBatches, kCsv, [] { return literal("x,y,z\n"); },
+       {{422, "too-few-samples"}});
   // Unknown unit / model.
-  post("json_unknown_unit", kBatches, kJson, [] { return json_with("unit", "furlongs"); }, {{400, "unknown-unit"}});
+  post("json_unknown_unit", kBatches, kJson, [] { return json_with("unit", "furlongs"); },
+       {{400, "unknown-unit"}});
   post("csv_unknown_unit", kBatches + "?unit=furlongs", kCsv, good_csv, {{400, "unknown-unit"}});
-  post("json_unknown_model", kBatches, kJson, [] { return json_with("model", "spline"); }, {{400, "unknown-model"}});
+  post("json_unknown_model", kBatches, kJson, [] { return json_with("model", "spline"); },
+       {{400, "unknown-model"}});
   post("csv_unknown_model", kBatches + "?model=spline", kCsv, good_csv, {{400, "unknown-model"}});
-  post("fit_unknown_model", "/v1/fit", kJson, [] { return json_with("model", "spline"); }, {{400, "unknown-model"}});
-  post("csv_bad_temperature", kBatches + "?temperature_c=warm", kCsv, good_csv, {invalid_parameter});
-  post("csv_bad_recorded_at", kBatches + "?recorded_at=2026-13-45T99:00:00Z", kCsv, good_csv, {invalid_parameter});
+  post("fit_unknown_model", "/v1/fit", kJson, [] { return json_with("model", "spline"); },
+       {{400, "unknown-model"}});
+  post("csv_bad_temperature", kBatches + "?temperature_c=warm", kCsv, good_csv,
+       {invalid_parameter});
+  post("csv_bad_recorded_at", kBatches + "?recorded_at=2026-13-45T99:00:00Z", kCsv, good_csv,
+       {invalid_parameter});
   // Wrong Content-Type.
   const Expect unsupported{415, "unsupported-media-type"};
   post("content_type_text_plain", kBatches, "text/plain", good_json, {unsupported});
   post("content_type_xml", kBatches, "application/xml", good_json, {unsupported});
   post("content_type_missing", kBatches, "", good_json, {unsupported});
-  post("fit_content_type_form", "/v1/fit", "application/x-www-form-urlencoded", good_json, {unsupported});
+  post("fit_content_type_form", "/v1/fit", "application/x-www-form-urlencoded", good_json,
+       {unsupported});
   // Framing the 0.11 payload limit does not see: refused before the body is read.
   {
     BadCase b;
@@ -199,7 +225,9 @@ std::vector<BadCase> cases() {
     b.path = kBatches;
     b.content_type = kJson;
     // The bytes do not matter: the header alone must be refused (a gzip bomb passes the limit).
-    b.body = [] { return std::string("\x1f\x8b\x08\x00\x00\x00\x00\x00\x00\x03", 10) + std::string(64, 'A'); };
+    b.body = [] {
+      return std::string("\x1f\x8b\x08\x00\x00\x00\x00\x00\x00\x03", 10) + std::string(64, 'A');
+    };
     b.extra_headers = {"Content-Encoding: gzip"};
     b.expect = {{415, "unsupported-encoding"}};
     c.push_back(b);
@@ -264,14 +292,17 @@ std::vector<BadCase> cases() {
   post("device_id_space", "/v1/devices/bad%20id/batches", kJson, good_json, {bad_id});
   post("device_id_dollar", "/v1/devices/dev$1/batches", kJson, good_json, {bad_id});
   post("device_id_non_ascii", "/v1/devices/%C3%A9t%C3%A9/batches", kJson, good_json, {bad_id});
-  post("device_id_encoded_slash", "/v1/devices/a%2Fb/batches", kJson, good_json, {bad_id, not_found});
+  post("device_id_encoded_slash", "/v1/devices/a%2Fb/batches", kJson, good_json,
+       {bad_id, not_found});
   get("device_id_bad_calibration", "/v1/devices/dev$1/calibration", {bad_id});
   get("device_id_bad_history", "/v1/devices/" + long_id + "/calibrations", {bad_id});
   get("device_id_bad_samples", "/v1/devices/bad%20id/batches/1/samples", {bad_id});
   // Other bad parameters.
   get("batch_id_not_a_number", kBatches + "/abc/samples", {invalid_parameter, not_found});
-  get("samples_not_acceptable", kBatches + "/1/samples", {{406, "not-acceptable"}}, {"Accept: image/png"});
-  get("history_limit_not_a_number", "/v1/devices/bad-01/calibrations?limit=lots", {invalid_parameter});
+  get("samples_not_acceptable", kBatches + "/1/samples", {{406, "not-acceptable"}},
+      {"Accept: image/png"});
+  get("history_limit_not_a_number", "/v1/devices/bad-01/calibrations?limit=lots",
+      {invalid_parameter});
   get("at_not_a_time", "/v1/devices/bad-01/calibration?at=noon", {invalid_parameter});
   return c;
 }
@@ -301,7 +332,9 @@ std::string raw_request(const BadCase& c, const std::string& body) {
 }
 
 // gtest prints the case name instead of the object's bytes.
-void PrintTo(const BadCase& c, std::ostream* os) { *os << c.name << " (" << c.method << " " << c.path << ")"; }
+void PrintTo(const BadCase& c, std::ostream* os) {
+  *os << c.name << " (" << c.method << " " << c.path << ")";
+}
 
 class BadInput : public ServerTest, public ::testing::WithParamInterface<BadCase> {
  protected:
@@ -360,9 +393,12 @@ TEST_P(BadInput, GivesTheRightProblemAndWritesNothing) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Issue3, BadInput, ::testing::ValuesIn(cases()),
-                         [](const ::testing::TestParamInfo<BadCase>& info) { return info.param.name; });
+                         [](const ::testing::TestParamInfo<BadCase>& info) {
+                           return info.param.name;
+                         });
 
-// ---- body size limit: its own server with a small --max-body -------------------------------------
+// ---- body size limit: its own server with a small --max-body
+// -------------------------------------
 
 // 64 KiB: a 300-sample JSON batch (~20 KB) fits, a 2,000-sample one (~130 KB) does not.
 constexpr std::size_t kSmallMaxBody = 64 * 1024;
@@ -387,20 +423,24 @@ TEST_F(BodyLimit, OverTheLimitIs413AndNothingIsWritten) {
     const std::string body = csv ? body_csv(samples) : body_json(samples);
     ASSERT_GT(body.size(), kSmallMaxBody);
     for (const std::string path : {"/v1/devices/big-01/batches", "/v1/fit"}) {
-      std::string request = "POST " + path + " HTTP/1.1\r\nHost: 127.0.0.1\r\nConnection: close\r\n" +
-                            "Content-Type: " + (csv ? kCsv : kJson) +
-                            "\r\nContent-Length: " + std::to_string(body.size()) + "\r\n\r\n" + body;
+      std::string request =
+          "POST " + path + " HTTP/1.1\r\nHost: 127.0.0.1\r\nConnection: close\r\n" +
+          "Content-Type: " + (csv ? kCsv : kJson) +
+          "\r\nContent-Length: " + std::to_string(body.size()) + "\r\n\r\n" + body;
       std::string error;
-      auto res = test::raw_exchange(server_->host(), server_->port(), request, std::chrono::seconds(10), &error);
+      auto res = test::raw_exchange(server_->host(), server_->port(), request,
+                                    std::chrono::seconds(10), &error);
       ASSERT_TRUE(res.has_value()) << path << ": " << error;
       EXPECT_TRUE(is_problem(*res, 413, "payload-too-large")) << path;
     }
   }
   // A Content-Length far over the limit with no body sent at all is refused up front.
-  std::string request = "POST /v1/devices/big-01/batches HTTP/1.1\r\nHost: 127.0.0.1\r\n"
-                        "Content-Type: application/json\r\nContent-Length: 1000000000\r\n\r\n";
+  std::string request =
+      "POST /v1/devices/big-01/batches HTTP/1.1\r\nHost: 127.0.0.1\r\n"
+      "Content-Type: application/json\r\nContent-Length: 1000000000\r\n\r\n";
   std::string error;
-  auto res = test::raw_exchange(server_->host(), server_->port(), request, std::chrono::seconds(10), &error);
+  auto res = test::raw_exchange(server_->host(), server_->port(), request, std::chrono::seconds(10),
+                                &error);
   ASSERT_TRUE(res.has_value()) << error;
   EXPECT_TRUE(is_problem(*res, 413, "payload-too-large"));
 

@@ -56,7 +56,8 @@ std::vector<Instruction> parse_dockerfile(const std::string& text) {
     Instruction ins;
     ins.op = logical.substr(0, space);
     for (auto& c : ins.op) c = static_cast<char>(std::toupper(static_cast<unsigned char>(c)));
-    ins.args = space == std::string::npos ? "" : logical.substr(logical.find_first_not_of(" \t", space));
+    ins.args =
+        space == std::string::npos ? "" : logical.substr(logical.find_first_not_of(" \t", space));
     if (ins.op == "FROM") ++stage;
     ins.stage = stage;
     out.push_back(ins);
@@ -64,7 +65,8 @@ std::vector<Instruction> parse_dockerfile(const std::string& text) {
   };
   while (std::getline(in, line)) {
     auto first = line.find_first_not_of(" \t");
-    if (first != std::string::npos && line[first] == '#') continue;  // comments (also inside continuations)
+    if (first != std::string::npos && line[first] == '#')
+      continue;  // comments (also inside continuations)
     if (!line.empty() && line.back() == '\\') {
       logical += line.substr(0, line.size() - 1) + " ";
       continue;
@@ -156,10 +158,13 @@ TEST_F(DockerFiles, CopiedPathsExistAndAreNotIgnored) {
   // Every folder the top-level CMakeLists.txt always adds must be in the image's build context.
   const std::string top = read(kRoot / "CMakeLists.txt");
   std::regex sub(R"(^add_subdirectory\((\w+)\))", std::regex::multiline);
-  for (auto it = std::sregex_iterator(top.begin(), top.end(), sub); it != std::sregex_iterator(); ++it) {
+  for (auto it = std::sregex_iterator(top.begin(), top.end(), sub); it != std::sregex_iterator();
+       ++it) {
     const std::string dir = (*it)[1];
-    if (dir == "tests" || dir == "bench") continue;  // off in the image (MAGCAL_BUILD_TESTS/BENCH=OFF)
-    EXPECT_TRUE(copied_dirs.count(dir)) << "CMakeLists.txt builds " << dir << "/ but the Dockerfile does not COPY it";
+    if (dir == "tests" || dir == "bench")
+      continue;  // off in the image (MAGCAL_BUILD_TESTS/BENCH=OFF)
+    EXPECT_TRUE(copied_dirs.count(dir))
+        << "CMakeLists.txt builds " << dir << "/ but the Dockerfile does not COPY it";
   }
   EXPECT_TRUE(copied_dirs.count("CMakeLists.txt"));
   EXPECT_TRUE(copied_dirs.count("scripts"));
@@ -181,7 +186,8 @@ TEST_F(DockerFiles, RunsTheReadmeScriptsWithTheSameFlags) {
     if (i.op != "RUN") continue;
     build_stage_runs += i.args + "\n";
     std::regex script(R"(scripts/[A-Za-z0-9_.-]+)");
-    for (auto it = std::sregex_iterator(i.args.begin(), i.args.end(), script); it != std::sregex_iterator(); ++it)
+    for (auto it = std::sregex_iterator(i.args.begin(), i.args.end(), script);
+         it != std::sregex_iterator(); ++it)
       scripts.insert(it->str());
   }
   EXPECT_TRUE(scripts.count("scripts/deps")) << "the build stage must install through scripts/deps";
@@ -209,7 +215,8 @@ TEST_F(DockerFiles, RuntimeStageIsSmallNonRootAndHealthChecked) {
     if (i.op == "EXPOSE") expose += i.args + " ";
     if (i.op == "HEALTHCHECK") health = i.args;
     if (i.op == "CMD" || i.op == "ENTRYPOINT") cmd += i.args + " ";
-    if (i.op == "RUN" && i.args.find("apt-get install") != std::string::npos) installs += i.args + " ";
+    if (i.op == "RUN" && i.args.find("apt-get install") != std::string::npos)
+      installs += i.args + " ";
     if (i.op == "COPY" && i.args.rfind("--from=", 0) == 0) copy_from += i.args + "\n";
     if (i.op == "ENV") env += i.args + " ";
   }
@@ -222,21 +229,24 @@ TEST_F(DockerFiles, RuntimeStageIsSmallNonRootAndHealthChecked) {
   EXPECT_NE(health.find("/healthz"), std::string::npos);
   EXPECT_NE(health.find("8080"), std::string::npos);
   EXPECT_NE(installs.find(" curl"), std::string::npos) << "HEALTHCHECK uses curl: install it";
-  EXPECT_EQ(installs.find("-dev"), std::string::npos) << "no -dev packages at run time: " << installs;
+  EXPECT_EQ(installs.find("-dev"), std::string::npos)
+      << "no -dev packages at run time: " << installs;
   EXPECT_EQ(installs.find("build-essential"), std::string::npos);
   EXPECT_NE(cmd.find("0.0.0.0:8080"), std::string::npos) << cmd;
   EXPECT_NE(cmd.find("/var/lib/magcald/"), std::string::npos) << "database on the volume: " << cmd;
   // The copied binary is scripts/build's default output for Release: build/release/server/magcald.
   EXPECT_NE(copy_from.find("build/release/server/magcald"), std::string::npos) << copy_from;
-  EXPECT_NE(read(kRoot / "scripts/build").find("build/$(echo \"$type\" | tr '[:upper:]' '[:lower:]')"),
-            std::string::npos)
+  EXPECT_NE(
+      read(kRoot / "scripts/build").find("build/$(echo \"$type\" | tr '[:upper:]' '[:lower:]')"),
+      std::string::npos)
       << "scripts/build changed its output folder: update the Dockerfile's COPY --from=build";
   EXPECT_NE(read(kRoot / "server/CMakeLists.txt").find("magcald"), std::string::npos);
   // The dashboard: copied from the web stage and found through the variable magcald reads.
   if (copy_from.find("web/dist") != std::string::npos) {
     std::smatch m;
     ASSERT_TRUE(std::regex_search(env, m, std::regex(R"((MAGCAL_WEB_ROOT)=(\S+))"))) << env;
-    EXPECT_NE(copy_from.find(m[2].str()), std::string::npos) << "MAGCAL_WEB_ROOT is not where dist is copied";
+    EXPECT_NE(copy_from.find(m[2].str()), std::string::npos)
+        << "MAGCAL_WEB_ROOT is not where dist is copied";
     EXPECT_NE(read(kRoot / "server/main.cpp").find("MAGCAL_WEB_ROOT"), std::string::npos)
         << "magcald no longer reads MAGCAL_WEB_ROOT";
     struct stat st {};
@@ -274,20 +284,26 @@ TEST_F(DockerFiles, RuntimePackagesCoverTheBinarysLibraries) {
   if (shell("command -v dpkg-query ldd").empty()) GTEST_SKIP() << "no dpkg-query/ldd";
   std::string installs;
   for (const auto& i : stage(last_stage_))
-    if (i.op == "RUN" && i.args.find("apt-get install") != std::string::npos) installs += i.args + " ";
+    if (i.op == "RUN" && i.args.find("apt-get install") != std::string::npos)
+      installs += i.args + " ";
   std::set<std::string> allowed = {"libc6", "libstdc++6", "libgcc-s1"};
   for (const auto& w : words(installs)) {
-    if (w.empty() || w[0] == '-' || w == "apt-get" || w == "install" || w == "&&" || w == "rm" || w == "update") continue;
+    if (w.empty() || w[0] == '-' || w == "apt-get" || w == "install" || w == "&&" || w == "rm" ||
+        w == "update")
+      continue;
     allowed.insert(w);
     // direct Depends of the package: "libssl3 (>= 3.0.0), zlib1g (>= 1:1.1.4)" → names
     const std::string deps = shell("dpkg-query -W -f='${Depends}' " + w + " 2>/dev/null");
     std::regex name(R"((^|[,|]\s*)([a-z0-9][a-z0-9.+-]+))");
-    for (auto it = std::sregex_iterator(deps.begin(), deps.end(), name); it != std::sregex_iterator(); ++it)
+    for (auto it = std::sregex_iterator(deps.begin(), deps.end(), name);
+         it != std::sregex_iterator(); ++it)
       allowed.insert((*it)[2]);
   }
-  // ldd gives the path each library resolves to here ("libm.so.6 => /lib/x86_64-linux-gnu/libm.so.6");
-  // its owner in the dpkg database is the package (a glob would also match lib32 copies).
-  const std::string resolved = shell("ldd '" + binary + "' | sed -n 's/^\\s*\\(\\S*\\) => \\(\\/\\S*\\).*/\\1 \\2/p'");
+  // ldd gives the path each library resolves to here ("libm.so.6 =>
+  // /lib/x86_64-linux-gnu/libm.so.6"); its owner in the dpkg database is the package (a glob would
+  // also match lib32 copies).
+  const std::string resolved =
+      shell("ldd '" + binary + "' | sed -n 's/^\\s*\\(\\S*\\) => \\(\\/\\S*\\).*/\\1 \\2/p'");
   // One dpkg -S for all paths (it scans the whole package database per call): "pkg:arch: path".
   std::vector<std::pair<std::string, std::string>> libs;  // name, path
   std::string paths;
@@ -315,11 +331,12 @@ TEST_F(DockerFiles, RuntimePackagesCoverTheBinarysLibraries) {
     std::string owner = owner_of.count(path) ? owner_of[path] : "";
     if (owner.empty() && owner_of.count("/usr" + path)) owner = owner_of["/usr" + path];
     if (owner.empty()) {
-      ADD_FAILURE() << lib << " (" << path << "): no Debian package owns it (built locally? not in the image)";
+      ADD_FAILURE() << lib << " (" << path
+                    << "): no Debian package owns it (built locally? not in the image)";
       continue;
     }
-    EXPECT_TRUE(allowed.count(owner)) << lib << " comes from " << owner
-                                      << ", which the runtime stage does not install";
+    EXPECT_TRUE(allowed.count(owner))
+        << lib << " comes from " << owner << ", which the runtime stage does not install";
   }
   EXPECT_GT(libraries, 0);
 }

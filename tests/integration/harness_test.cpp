@@ -52,7 +52,8 @@ TEST_F(Harness, EarlyExitQuotesStderrAndStatus) {
   EXPECT_FALSE(s.start(&error));
   EXPECT_NE(error.find("exited (exit 3)"), std::string::npos) << error;
   EXPECT_NE(error.find("database is corrupt"), std::string::npos) << error;
-  EXPECT_NE(error.find("--listen 127.0.0.1:0 --db"), std::string::npos) << "command line quoted: " << error;
+  EXPECT_NE(error.find("--listen 127.0.0.1:0 --db"), std::string::npos)
+      << "command line quoted: " << error;
 }
 
 TEST_F(Harness, NoListeningLineTimesOutBoundedAndKills) {
@@ -71,8 +72,10 @@ TEST_F(Harness, NoListeningLineTimesOutBoundedAndKills) {
 TEST_F(Harness, ParsesListeningLineStopsAndRestarts) {
   ServerOptions o;
   // Prints the line, logs its arguments to stderr, exits 0 on SIGTERM.
-  o.binary = script("fake", "echo \"args: $*\" >&2\ntrap 'exit 0' TERM\necho 'listening on http://127.0.0.1:4321'\n"
-                            "while :; do sleep 0.05; done");
+  o.binary = script(
+      "fake",
+      "echo \"args: $*\" >&2\ntrap 'exit 0' TERM\necho 'listening on http://127.0.0.1:4321'\n"
+      "while :; do sleep 0.05; done");
   o.args = {"--max-body", "100"};
   o.env["MAGCAL_HARNESS_PROBE"] = "yes";
   TestServer s(o);
@@ -87,8 +90,9 @@ TEST_F(Harness, ParsesListeningLineStopsAndRestarts) {
   auto status = s.stop();
   ASSERT_TRUE(status.has_value());
   EXPECT_TRUE(status->exited && status->code == 0) << status->describe();
-  EXPECT_NE(s.stderr_text().find("--listen 127.0.0.1:0 --db " + s.db_path().string() + " --max-body 100"),
-            std::string::npos)
+  EXPECT_NE(
+      s.stderr_text().find("--listen 127.0.0.1:0 --db " + s.db_path().string() + " --max-body 100"),
+      std::string::npos)
       << s.stderr_text();
   const auto dir = s.dir();
   ASSERT_TRUE(s.restart(&error)) << error;
@@ -100,7 +104,9 @@ TEST_F(Harness, ParsesListeningLineStopsAndRestarts) {
 
 TEST_F(Harness, StopEscalatesToSigkillWhenSigtermIsIgnored) {
   ServerOptions o;
-  o.binary = script("stubborn", "trap '' TERM\necho 'listening on http://127.0.0.1:1'\nwhile :; do sleep 0.05; done");
+  o.binary =
+      script("stubborn",
+             "trap '' TERM\necho 'listening on http://127.0.0.1:1'\nwhile :; do sleep 0.05; done");
   TestServer s(o);
   std::string error;
   ASSERT_TRUE(s.start(&error)) << error;

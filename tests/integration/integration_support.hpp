@@ -105,7 +105,8 @@ inline json body_of(const httplib::Result& r) {
   return json::parse(r->body, nullptr, /*allow_exceptions=*/false);
 }
 
-// Media type without parameters, lower case ("application/json; charset=utf-8" → "application/json").
+// Media type without parameters, lower case ("application/json; charset=utf-8" →
+// "application/json").
 inline std::string media_type(const std::string& content_type) {
   std::string t = content_type.substr(0, content_type.find(';'));
   while (!t.empty() && t.back() == ' ') t.pop_back();
@@ -123,7 +124,8 @@ inline ::testing::AssertionResult is_problem(int status, const std::string& cont
            << content_type << " " << body.substr(0, 600) << ")";
   };
   if (status != want_status) return fail("wrong status");
-  if (media_type(content_type) != kProblem) return fail("Content-Type is not application/problem+json");
+  if (media_type(content_type) != kProblem)
+    return fail("Content-Type is not application/problem+json");
   json p = json::parse(body, nullptr, false);
   if (p.is_discarded() || !p.is_object()) return fail("body is not a JSON object");
   for (const char* key : {"type", "title", "detail"}) {
@@ -134,7 +136,8 @@ inline ::testing::AssertionResult is_problem(int status, const std::string& cont
     return fail("member 'status' missing or different from the HTTP status");
   const std::string type = p["type"];
   const std::string suffix = "/problems/" + want_slug;
-  if (type.size() < suffix.size() || type.compare(type.size() - suffix.size(), suffix.size(), suffix) != 0)
+  if (type.size() < suffix.size() ||
+      type.compare(type.size() - suffix.size(), suffix.size(), suffix) != 0)
     return fail("type is not …/problems/" + want_slug);
   return ::testing::AssertionSuccess();
 }
@@ -142,7 +145,8 @@ inline ::testing::AssertionResult is_problem(int status, const std::string& cont
 inline ::testing::AssertionResult is_problem(const httplib::Result& r, int want_status,
                                              const std::string& want_slug) {
   if (!r) return ::testing::AssertionFailure() << describe(r);
-  return is_problem(r->status, r->get_header_value("Content-Type"), r->body, want_status, want_slug);
+  return is_problem(r->status, r->get_header_value("Content-Type"), r->body, want_status,
+                    want_slug);
 }
 
 inline ::testing::AssertionResult is_problem(const test::RawResponse& r, int want_status,
@@ -168,7 +172,9 @@ class ServerTest : public ::testing::Test {
 
   httplib::Client& http() { return *client_; }
 
-  std::string batches_path(const std::string& device) { return "/v1/devices/" + device + "/batches"; }
+  std::string batches_path(const std::string& device) {
+    return "/v1/devices/" + device + "/batches";
+  }
 
   // Uploads JSON samples; returns the parsed 201 body (test fails otherwise).
   json upload(const std::string& device, const std::vector<Vec3>& samples,

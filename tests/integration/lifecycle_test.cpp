@@ -16,17 +16,19 @@ class Lifecycle : public ServerTest {};
 
 // Everything a client can read comes back identical after SIGTERM + start on the same file.
 TEST_F(Lifecycle, RestartKeepsEverything) {
-  upload("keep-01", good_samples(601), {{"recorded_at", "2026-12-01T00:00:00Z"}, {"meta", {{"rig", "A"}}}});
+  upload("keep-01", good_samples(601),
+         {{"recorded_at", "2026-12-01T00:00:00Z"}, {"meta", {{"rig", "A"}}}});
   upload("keep-01", refused_samples(602), {{"recorded_at", "2026-12-02T00:00:00Z"}});
   json b = upload("keep-02", good_samples(603), {{"recorded_at", "2026-12-03T00:00:00Z"}});
   ASSERT_TRUE(b.is_object());
-  const auto samples_path = "/v1/devices/keep-02/batches/" + std::to_string(b["batch_id"].get<long long>()) + "/samples";
+  const auto samples_path =
+      "/v1/devices/keep-02/batches/" + std::to_string(b["batch_id"].get<long long>()) + "/samples";
 
   auto snapshot = [&] {
     std::vector<std::string> s;
-    for (const std::string path : {"/v1/devices", "/v1/devices/keep-01/calibration",
-                                   "/v1/devices/keep-01/calibrations", "/v1/devices/keep-02/calibration",
-                                   "/v1/devices/keep-02/calibrations"}) {
+    for (const std::string path :
+         {"/v1/devices", "/v1/devices/keep-01/calibration", "/v1/devices/keep-01/calibrations",
+          "/v1/devices/keep-02/calibration", "/v1/devices/keep-02/calibrations"}) {
       auto r = http().Get(path);
       EXPECT_TRUE(r && r->status == 200) << path << ": " << describe(r);
       json doc = body_of(r);
@@ -44,7 +46,8 @@ TEST_F(Lifecycle, RestartKeepsEverything) {
   client_.reset();
   auto status = server_->stop();
   ASSERT_TRUE(status.has_value());
-  EXPECT_TRUE(status->exited && status->code == 0) << status->describe() << "\n" << server_->stderr_text();
+  EXPECT_TRUE(status->exited && status->code == 0) << status->describe() << "\n"
+                                                   << server_->stderr_text();
   std::string error;
   ASSERT_TRUE(server_->restart(&error)) << error;
   client_ = server_->make_client();
@@ -86,7 +89,8 @@ TEST_F(Lifecycle, ConcurrentUploadsFromEightThreads) {
     threads.emplace_back([&, t] {
       auto client = server_->make_client();
       for (int i = 0; i < kPerThread; ++i) {
-        // Half the threads share one device (contention on one device's "current"), half have their own.
+        // Half the threads share one device (contention on one device's "current"), half have their
+        // own.
         const std::string device = t % 2 == 0 ? "conc-shared" : "conc-" + std::to_string(t);
         auto r = client->Post("/v1/devices/" + device + "/batches",
                               body_json(good_samples(1000 + t * 100 + i)), kJson);
@@ -130,9 +134,10 @@ TEST_F(Lifecycle, SigtermFinishesInFlightUploadsAndExitsZero) {
   ASSERT_TRUE(in_flight.send("GET /healthz HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n"));
   auto hello = in_flight.read_response(std::chrono::seconds(10));
   ASSERT_TRUE(hello && hello->status == 200);
-  const std::string head = "POST /v1/devices/term-01/batches HTTP/1.1\r\nHost: 127.0.0.1\r\n"
-                           "Content-Type: application/json\r\nConnection: close\r\nContent-Length: " +
-                           std::to_string(body.size()) + "\r\n\r\n";
+  const std::string head =
+      "POST /v1/devices/term-01/batches HTTP/1.1\r\nHost: 127.0.0.1\r\n"
+      "Content-Type: application/json\r\nConnection: close\r\nContent-Length: " +
+      std::to_string(body.size()) + "\r\n\r\n";
   ASSERT_TRUE(in_flight.send(head + body.substr(0, body.size() / 2)));
 
   // 2. Background load on four more connections.
@@ -161,7 +166,8 @@ TEST_F(Lifecycle, SigtermFinishesInFlightUploadsAndExitsZero) {
   std::this_thread::sleep_for(std::chrono::milliseconds(200));
 
   // 3. The rest of the in-flight body: it must still be served.
-  ASSERT_TRUE(in_flight.send(body.substr(body.size() / 2))) << "the server dropped an in-flight request";
+  ASSERT_TRUE(in_flight.send(body.substr(body.size() / 2)))
+      << "the server dropped an in-flight request";
   auto done = in_flight.read_response(std::chrono::seconds(10));
   ASSERT_TRUE(done.has_value()) << "no answer to the in-flight upload";
   EXPECT_EQ(done->status, 201) << done->body;
@@ -170,7 +176,8 @@ TEST_F(Lifecycle, SigtermFinishesInFlightUploadsAndExitsZero) {
 
   auto status = server_->wait_exit(std::chrono::seconds(15));
   ASSERT_TRUE(status.has_value()) << "magcald did not exit within 15 s of SIGTERM";
-  EXPECT_TRUE(status->exited && status->code == 0) << status->describe() << "\n" << server_->stderr_text();
+  EXPECT_TRUE(status->exited && status->code == 0) << status->describe() << "\n"
+                                                   << server_->stderr_text();
   EXPECT_TRUE(bad.empty()) << bad.size() << " bad answers during shutdown, first: " << bad.front();
 
   // 4. Everything acknowledged is there after a restart.
@@ -179,8 +186,10 @@ TEST_F(Lifecycle, SigtermFinishesInFlightUploadsAndExitsZero) {
   client_ = server_->make_client();
   std::set<long long> stored;
   for (int t = 0; t < 4; ++t)
-    for (const auto& it : history("term-bg-" + std::to_string(t), 200)) stored.insert(it["batch_id"].get<long long>());
-  for (auto id : acknowledged) EXPECT_TRUE(stored.count(id)) << "acknowledged batch " << id << " lost";
+    for (const auto& it : history("term-bg-" + std::to_string(t), 200))
+      stored.insert(it["batch_id"].get<long long>());
+  for (auto id : acknowledged)
+    EXPECT_TRUE(stored.count(id)) << "acknowledged batch " << id << " lost";
   json term = body_of(http().Get("/v1/devices/term-01/calibrations"));
   EXPECT_EQ(term["items"].size(), 1u);
 }

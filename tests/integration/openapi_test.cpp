@@ -76,7 +76,8 @@ class OpenApi : public ServerTest {
   std::string body_for(const std::string& method, const std::string& templ) {
     if (method == "PUT" && normalise(templ) == "/v1/suits/{}") return R"({"devices": ["oa-dev"]})";
     if (method == "POST" && normalise(templ) == "/v1/suits/{}/batches")
-      return json{{"batches", {{"oa-dev", {{"samples", samples_array(good_samples(1202))}}}}}}.dump();
+      return json{{"batches", {{"oa-dev", {{"samples", samples_array(good_samples(1202))}}}}}}
+          .dump();
     if (method == "POST") return body_json(good_samples(1203));
     return "{}";
   }
@@ -123,10 +124,12 @@ TEST_F(OpenApi, DocumentAndRoutesMatchBothWays) {
   ASSERT_TRUE(doc.contains("openapi") && doc["openapi"].is_string());
   EXPECT_EQ(doc["openapi"].get<std::string>().rfind("3.1", 0), 0u) << doc["openapi"];
   ASSERT_TRUE(doc.contains("paths") && doc["paths"].is_object());
-  EXPECT_TRUE(doc.contains("info") && doc["info"].contains("title") && doc["info"].contains("version"));
+  EXPECT_TRUE(doc.contains("info") && doc["info"].contains("title") &&
+              doc["info"].contains("version"));
 
-  static const std::set<std::string> kHttpMethods = {"get", "put", "post", "delete", "options", "head", "patch", "trace"};
-  std::set<std::pair<std::string, std::string>> documented;  // (METHOD, normalised path)
+  static const std::set<std::string> kHttpMethods = {"get",     "put",  "post",  "delete",
+                                                     "options", "head", "patch", "trace"};
+  std::set<std::pair<std::string, std::string>> documented;     // (METHOD, normalised path)
   std::vector<std::pair<std::string, std::string>> operations;  // (METHOD, template)
   std::set<std::string> documented_paths;
   for (auto it = doc["paths"].begin(); it != doc["paths"].end(); ++it) {
@@ -137,25 +140,29 @@ TEST_F(OpenApi, DocumentAndRoutesMatchBothWays) {
       std::transform(method.begin(), method.end(), method.begin(), ::toupper);
       documented.insert({method, normalise(it.key())});
       operations.emplace_back(method, it.key());
-      EXPECT_TRUE(op.value().contains("responses")) << method << " " << it.key() << " has no responses";
+      EXPECT_TRUE(op.value().contains("responses"))
+          << method << " " << it.key() << " has no responses";
     }
   }
   ASSERT_FALSE(operations.empty());
 
   // 1. Every documented operation is answered.
-  std::stable_sort(operations.begin(), operations.end(),
-                   [](const auto& a, const auto& b) { return method_order(a.first) < method_order(b.first); });
+  std::stable_sort(operations.begin(), operations.end(), [](const auto& a, const auto& b) {
+    return method_order(a.first) < method_order(b.first);
+  });
   for (const auto& [method, templ] : operations) {
     if (method == "HEAD" || method == "OPTIONS" || method == "TRACE") continue;
-    EXPECT_TRUE(answered(send(method, templ))) << "documented but not served: " << method << " " << templ;
+    EXPECT_TRUE(answered(send(method, templ)))
+        << "documented but not served: " << method << " " << templ;
   }
 
   // 2. Every known route the server answers is documented; issue 3's must be answered.
   //    (Re-create the suit in case the document's DELETE ran above.)
   http().Put(concrete("/v1/suits/{suit_id}"), body_for("PUT", "/v1/suits/{suit_id}"), kJson);
   auto routes = known_routes();
-  std::stable_sort(routes.begin(), routes.end(),
-                   [](const Route& a, const Route& b) { return method_order(a.method) < method_order(b.method); });
+  std::stable_sort(routes.begin(), routes.end(), [](const Route& a, const Route& b) {
+    return method_order(a.method) < method_order(b.method);
+  });
   for (const auto& route : routes) {
     auto res = send(route.method, route.path);
     const bool is_answered = static_cast<bool>(answered(res));

@@ -86,20 +86,23 @@ TEST_F(Operational, MetricsParseMoveAndNeverNameDevices) {
         return true;
     return false;
   };
-  // The contract fixes the prefix and the _total suffix, not the name: magcald_[http_]requests_total.
-  const bool has_request_counter =
-      families.count("magcald_requests_total") > 0 || families.count("magcald_http_requests_total") > 0;
+  // The contract fixes the prefix and the _total suffix, not the name:
+  // magcald_[http_]requests_total.
+  const bool has_request_counter = families.count("magcald_requests_total") > 0 ||
+                                   families.count("magcald_http_requests_total") > 0;
   EXPECT_TRUE(has_request_counter) << "no request counter";
   EXPECT_TRUE(has_prefix("magcald_", "_seconds_bucket")) << "no latency histogram";
   EXPECT_TRUE(has_prefix("magcald_fit", "_total")) << "no fit counter";
   EXPECT_TRUE(has_prefix("magcald_db", "_total")) << "no database error counter";
 
   // Labels: the request counter carries route and status.
-  const std::string request_family =
-      families.count("magcald_requests_total") ? "magcald_requests_total" : "magcald_http_requests_total";
+  const std::string request_family = families.count("magcald_requests_total")
+                                         ? "magcald_requests_total"
+                                         : "magcald_http_requests_total";
   bool labelled = false;
   for (const auto& s : *first)
-    if (s.name == request_family && s.labels.count("route") && s.labels.count("status")) labelled = true;
+    if (s.name == request_family && s.labels.count("route") && s.labels.count("status"))
+      labelled = true;
   EXPECT_TRUE(labelled) << request_family << " without route and status labels";
 
   // Counters move.
@@ -111,9 +114,11 @@ TEST_F(Operational, MetricsParseMoveAndNeverNameDevices) {
   // The fit counter family moved by at least the one upload.
   double fits_before = 0, fits_after = 0;
   for (const auto& s : *first)
-    if (s.name.rfind("magcald_fit", 0) == 0 && s.name.find("_total") != std::string::npos) fits_before += s.value;
+    if (s.name.rfind("magcald_fit", 0) == 0 && s.name.find("_total") != std::string::npos)
+      fits_before += s.value;
   for (const auto& s : second)
-    if (s.name.rfind("magcald_fit", 0) == 0 && s.name.find("_total") != std::string::npos) fits_after += s.value;
+    if (s.name.rfind("magcald_fit", 0) == 0 && s.name.find("_total") != std::string::npos)
+      fits_after += s.value;
   EXPECT_GE(fits_after, fits_before + 1);
 }
 
@@ -164,9 +169,10 @@ TEST_F(Operational, AccessLogHasOneJsonLinePerRequest) {
   }
   for (const auto& [id, status] : sent) {
     SCOPED_TRACE(id);
-    ASSERT_EQ(by_id[id].size(), 1u) << "want exactly one access-log line; stderr tail:\n"
-                                    << server_->stderr_text().substr(
-                                           server_->stderr_text().size() > 2000 ? server_->stderr_text().size() - 2000 : 0);
+    ASSERT_EQ(by_id[id].size(), 1u)
+        << "want exactly one access-log line; stderr tail:\n"
+        << server_->stderr_text().substr(
+               server_->stderr_text().size() > 2000 ? server_->stderr_text().size() - 2000 : 0);
     const json& j = by_id[id][0];
     EXPECT_EQ(j.value("method", ""), "GET") << j.dump();
     EXPECT_EQ(j.value("status", 0), status) << j.dump();
@@ -191,7 +197,8 @@ TEST_F(Operational, AccessLogHasOneJsonLinePerRequest) {
 TEST_F(Operational, PrintsExactlyOneListeningLineWithTheRealPort) {
   EXPECT_GT(server_->port(), 0);
   const std::string out = server_->stdout_text();
-  const std::string want = "listening on http://127.0.0.1:" + std::to_string(server_->port()) + "\n";
+  const std::string want =
+      "listening on http://127.0.0.1:" + std::to_string(server_->port()) + "\n";
   EXPECT_NE(out.find(want), std::string::npos) << out;
   EXPECT_EQ(out.find("listening on"), out.rfind("listening on")) << out;
 }
@@ -219,7 +226,8 @@ TEST_F(Operational, ThirtyTwoSimultaneousConnectsAllCompleteWhileTheServerAccept
   int connected = 0;
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::milliseconds(kWaitMs);
   for (int fd : fds) {
-    const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now());
+    const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(
+        deadline - std::chrono::steady_clock::now());
     pollfd p{fd, POLLOUT, 0};
     int error = 0;
     socklen_t len = sizeof error;
@@ -229,7 +237,8 @@ TEST_F(Operational, ThirtyTwoSimultaneousConnectsAllCompleteWhileTheServerAccept
   }
   ASSERT_EQ(::kill(server_->pid(), SIGCONT), 0);
   for (int fd : fds) ::close(fd);
-  EXPECT_EQ(connected, kClients) << "connections beyond the listen backlog wait for a SYN retransmission";
+  EXPECT_EQ(connected, kClients)
+      << "connections beyond the listen backlog wait for a SYN retransmission";
   auto r = http().Get("/healthz");  // and the server carries on
   EXPECT_TRUE(r && r->status == 200) << describe(r);
 }
@@ -261,7 +270,8 @@ TEST(OperationalFlags, DatabaseFolderIsCreatedAndEnvironmentIsHonoured) {
 
 TEST(OperationalFlags, BadFlagsFailWithAMessageNotACrash) {
   for (const std::vector<std::string>& args :
-       {std::vector<std::string>{"--listen", "not-an-address"}, std::vector<std::string>{"--no-such-flag"}}) {
+       {std::vector<std::string>{"--listen", "not-an-address"},
+        std::vector<std::string>{"--no-such-flag"}}) {
     test::ServerOptions o;
     o.args = args;
     o.start_timeout = std::chrono::milliseconds(5000);

@@ -31,8 +31,8 @@
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
-#include <mutex>
 #include <limits>
+#include <mutex>
 #include <numeric>
 #include <string>
 #include <thread>
@@ -50,7 +50,7 @@ constexpr int kUploaders = 3;
 constexpr int kFetchers = 5;
 constexpr int kDevices = 8;
 constexpr std::chrono::milliseconds kRssPeriod{500};
-constexpr long kRssSlackKiB = 12 * 1024;   // allocator noise: arenas trimming/growing by a few MB
+constexpr long kRssSlackKiB = 12 * 1024;  // allocator noise: arenas trimming/growing by a few MB
 constexpr double kRssSlackFraction = 0.10;
 
 int load_seconds() {
@@ -105,10 +105,11 @@ class LoadTest : public ServerTest {
 };
 
 void report(const char* kind, const Stats& s, double seconds) {
-  std::printf("[ load     ] %-10s %7zu req %8.1f req/s  p50 %7.2f ms  p99 %7.2f ms  max %7.2f ms  "
-              "5xx %ld  no-response %ld\n",
-              kind, s.ms.size(), s.ms.size() / seconds, percentile(s.ms, 0.50),
-              percentile(s.ms, 0.99), percentile(s.ms, 1.0), s.count_5xx, s.no_response);
+  std::printf(
+      "[ load     ] %-10s %7zu req %8.1f req/s  p50 %7.2f ms  p99 %7.2f ms  max %7.2f ms  "
+      "5xx %ld  no-response %ld\n",
+      kind, s.ms.size(), s.ms.size() / seconds, percentile(s.ms, 0.50), percentile(s.ms, 0.99),
+      percentile(s.ms, 1.0), s.count_5xx, s.no_response);
 }
 
 TEST_F(LoadTest, MixedLoad) {
@@ -129,7 +130,8 @@ TEST_F(LoadTest, MixedLoad) {
       for (const auto& rec : recordings) bodies.push_back(body_json(rec));
       for (long i = 0; !stop.load(); ++i) {
         const std::string path = batches_path("load-" + std::to_string((t + i) % kDevices));
-        timed(&upload_stats[t], [&] { return c->Post(path, bodies[i % bodies.size()], kJson); }, {201});
+        timed(&upload_stats[t], [&] { return c->Post(path, bodies[i % bodies.size()], kJson); },
+              {201});
       }
     });
   }
@@ -141,17 +143,21 @@ TEST_F(LoadTest, MixedLoad) {
         const int d = static_cast<int>((t * 7 + i) % kDevices);
         const std::string dev = "/v1/devices/load-" + std::to_string(d);
         switch (i % 10) {
-          case 0: timed(&fetch_stats[t], [&] { return c->Get(dev + "/calibrations?limit=20"); }, {200}); break;
+          case 0:
+            timed(&fetch_stats[t], [&] { return c->Get(dev + "/calibrations?limit=20"); }, {200});
+            break;
           case 1: timed(&fetch_stats[t], [&] { return c->Get("/v1/devices"); }, {200}); break;
           case 2: timed(&fetch_stats[t], [&] { return c->Get("/metrics"); }, {200}); break;
           default: {
             httplib::Headers h;
             if (i % 2 == 0 && !etags[d].empty()) h.emplace("If-None-Match", etags[d]);
-            timed(&fetch_stats[t], [&] {
-              auto r = c->Get(dev + "/calibration", h);
-              if (r && r->status == 200) etags[d] = r->get_header_value("ETag");
-              return r;
-            }, {200, 304});
+            timed(&fetch_stats[t],
+                  [&] {
+                    auto r = c->Get(dev + "/calibration", h);
+                    if (r && r->status == 200) etags[d] = r->get_header_value("ETag");
+                    return r;
+                  },
+                  {200, 304});
           }
         }
       }
@@ -186,7 +192,8 @@ TEST_F(LoadTest, MixedLoad) {
   report("all", all, elapsed);
 
   EXPECT_EQ(uploads.count_5xx + fetches.count_5xx, 0) << uploads.first_error << fetches.first_error;
-  EXPECT_EQ(uploads.no_response + fetches.no_response, 0) << uploads.first_error << fetches.first_error;
+  EXPECT_EQ(uploads.no_response + fetches.no_response, 0)
+      << uploads.first_error << fetches.first_error;
   EXPECT_EQ(uploads.other_unexpected + fetches.other_unexpected, 0)
       << uploads.first_error << fetches.first_error;
   EXPECT_GT(uploads.ms.size(), 0u);
@@ -196,16 +203,17 @@ TEST_F(LoadTest, MixedLoad) {
   const long after_warmup = rss[warm - 1];
   const long late_max = *std::max_element(rss.begin() + 2 * rss.size() / 3, rss.end());
   const long allowed = std::max(kRssSlackKiB, static_cast<long>(kRssSlackFraction * after_warmup));
-  std::printf("[ load     ] RSS KiB: start %ld, end of warm-up %ld, late max %ld, end %ld, peak %ld "
-              "(allowed growth %ld)\n",
-              rss.front(), after_warmup, late_max, rss.back(), *std::max_element(rss.begin(), rss.end()),
-              allowed);
+  std::printf(
+      "[ load     ] RSS KiB: start %ld, end of warm-up %ld, late max %ld, end %ld, peak %ld "
+      "(allowed growth %ld)\n",
+      rss.front(), after_warmup, late_max, rss.back(), *std::max_element(rss.begin(), rss.end()),
+      allowed);
   EXPECT_LE(late_max - after_warmup, allowed) << "resident memory grows after warm-up";
 }
 
 // ---- slow clients ------------------------------------------------------------------------
 
-constexpr int kSlowClients = 32;  // half the default pool of 64
+constexpr int kSlowClients = 32;                             // half the default pool of 64
 constexpr std::chrono::milliseconds kTrickleInterval{1000};  // < 5 s read timeout: never times out
 constexpr std::chrono::milliseconds kNormalDeadline{1000};   // issue 5: "answers quickly"
 constexpr int kNormalRequests = 5;
@@ -217,7 +225,8 @@ class Tricklers {
     for (int i = 0; i < n; ++i) {
       auto c = std::make_unique<test::RawConnection>();
       std::string error;
-      if (c->connect("127.0.0.1", port, &error) && c->send("GET /healthz HTTP/1.1\r\nHost: x\r\n")) {
+      if (c->connect("127.0.0.1", port, &error) &&
+          c->send("GET /healthz HTTP/1.1\r\nHost: x\r\n")) {
         conns_.push_back(std::move(c));
       }
     }
@@ -269,8 +278,9 @@ TEST_F(SlowClientTest, SlowClientsDoNotStarveNormalRequests) {
   std::this_thread::sleep_for(std::chrono::milliseconds(300));  // let them occupy their threads
   const auto ms = normal_latencies(*server_, samples, 10, /*allow_503=*/false);
   for (std::size_t i = 0; i < ms.size(); ++i) {
-    EXPECT_LT(ms[i], kNormalDeadline.count()) << "normal request " << i << " behind " << kSlowClients
-                                              << " slow clients took " << ms[i] << " ms";
+    EXPECT_LT(ms[i], kNormalDeadline.count())
+        << "normal request " << i << " behind " << kSlowClients << " slow clients took " << ms[i]
+        << " ms";
   }
   std::printf("[ slow     ] %d slow clients: normal requests max %.1f ms\n", kSlowClients,
               *std::max_element(ms.begin(), ms.end()));

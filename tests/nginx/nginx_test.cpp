@@ -112,7 +112,8 @@ class TlsTrickle {
     std::string out;
     char buf[4096];
     int n;
-    while (ssl_ && (n = SSL_read(ssl_, buf, sizeof buf)) > 0) out.append(buf, static_cast<std::size_t>(n));
+    while (ssl_ && (n = SSL_read(ssl_, buf, sizeof buf)) > 0)
+      out.append(buf, static_cast<std::size_t>(n));
     return out;
   }
 
@@ -128,17 +129,19 @@ class NginxTest : public ServerTest {
     const bool have_nginx = std::filesystem::exists("/usr/sbin/nginx") ||
                             std::system("command -v nginx >/dev/null 2>&1") == 0;
     if (!have_nginx || std::system("command -v openssl >/dev/null 2>&1") != 0) {
-      GTEST_SKIP() << "nginx or openssl not installed (MAGCAL_DEPS_TEST=1 scripts/deps installs them)";
+      GTEST_SKIP()
+          << "nginx or openssl not installed (MAGCAL_DEPS_TEST=1 scripts/deps installs them)";
     }
     ServerTest::SetUp();
     if (HasFatalFailure()) return;
     dir_ = server_->dir() / "nginx";
     std::filesystem::create_directories(dir_);
-    const std::string cmd = "openssl req -x509 -newkey ec -pkeyopt ec_paramgen_curve:prime256v1 -nodes "
-                            "-keyout '" + (dir_ / "key.pem").string() + "' -out '" +
-                            (dir_ / "cert.pem").string() +
-                            "' -days 1 -subj /CN=localhost "
-                            "-addext subjectAltName=DNS:localhost,IP:127.0.0.1 >/dev/null 2>&1";
+    const std::string cmd =
+        "openssl req -x509 -newkey ec -pkeyopt ec_paramgen_curve:prime256v1 -nodes "
+        "-keyout '" +
+        (dir_ / "key.pem").string() + "' -out '" + (dir_ / "cert.pem").string() +
+        "' -days 1 -subj /CN=localhost "
+        "-addext subjectAltName=DNS:localhost,IP:127.0.0.1 >/dev/null 2>&1";
     ASSERT_EQ(std::system(cmd.c_str()), 0) << "openssl could not make a certificate";
     ASSERT_NO_FATAL_FAILURE(start_nginx());
   }
@@ -160,13 +163,15 @@ class NginxTest : public ServerTest {
       https_port_ = free_port();
       http_port_ = free_port();
       std::string conf = tmpl;
-      conf = replace_all(conf, "${MAGCALD_UPSTREAM}", "127.0.0.1:" + std::to_string(server_->port()));
+      conf =
+          replace_all(conf, "${MAGCALD_UPSTREAM}", "127.0.0.1:" + std::to_string(server_->port()));
       conf = replace_all(conf, "${NGINX_HTTPS_LISTEN}", "127.0.0.1:" + std::to_string(https_port_));
       conf = replace_all(conf, "${NGINX_HTTP_LISTEN}", "127.0.0.1:" + std::to_string(http_port_));
       conf = replace_all(conf, "${NGINX_SERVER_NAME}", "localhost");
       conf = replace_all(conf, "${TLS_CERT}", (dir_ / "cert.pem").string());
       conf = replace_all(conf, "${TLS_KEY}", (dir_ / "key.pem").string());
-      ASSERT_EQ(conf.find("${"), std::string::npos) << "template has a variable the test does not set";
+      ASSERT_EQ(conf.find("${"), std::string::npos)
+          << "template has a variable the test does not set";
       std::ofstream(dir_ / "magcald.conf") << conf;
       const std::string d = dir_.string();
       // Test-only main file: temp paths inside the test dir; root workers so they can use them.
@@ -177,7 +182,8 @@ class NginxTest : public ServerTest {
           << "/body;\n  proxy_temp_path " << d << "/proxy;\n  fastcgi_temp_path " << d
           << "/fcgi;\n  uwsgi_temp_path " << d << "/uwsgi;\n  scgi_temp_path " << d
           << "/scgi;\n  include " << d << "/magcald.conf;\n}\n";
-      std::vector<std::string> args = {"nginx", "-p", d, "-c", d + "/nginx.conf", "-e", d + "/error.log"};
+      std::vector<std::string> args = {"nginx",         "-p", d, "-c", d + "/nginx.conf", "-e",
+                                       d + "/error.log"};
       std::vector<char*> argv;
       for (auto& a : args) argv.push_back(a.data());
       argv.push_back(nullptr);
@@ -240,7 +246,8 @@ TEST_F(NginxTest, ApiRoundTripOverTls) {
   const json back = body_of(raw)["samples"];
   ASSERT_EQ(back.size(), samples.size());
   for (std::size_t i = 0; i < samples.size(); ++i)
-    for (std::size_t k = 0; k < 3; ++k) ASSERT_TRUE(same_bits(back[i][k].get<double>(), samples[i][k]));
+    for (std::size_t k = 0; k < 3; ++k)
+      ASSERT_TRUE(same_bits(back[i][k].get<double>(), samples[i][k]));
 
   auto health = c->Get("/healthz");
   EXPECT_TRUE(health && health->status == 200) << describe(health);
@@ -274,7 +281,8 @@ TEST_F(NginxTest, ChunkedUploadIsBufferedIntoAPlainRequest) {
     const std::string body = body_json(good_samples(32));
     std::ostringstream req;
     req << "POST /v1/devices/nginx-chunked/batches HTTP/1.1\r\nHost: localhost\r\n"
-        << "Content-Type: application/json\r\nTransfer-Encoding: chunked\r\nConnection: close\r\n\r\n";
+        << "Content-Type: application/json\r\nTransfer-Encoding: chunked\r\nConnection: "
+           "close\r\n\r\n";
     for (std::size_t pos = 0; pos < body.size(); pos += 4096) {
       const std::string part = body.substr(pos, 4096);
       req << std::hex << part.size() << "\r\n" << part << "\r\n";
@@ -307,7 +315,8 @@ TEST_F(NginxTest, SlowClientsDoNotStarveNormalRequests) {
   std::atomic<bool> stop{false};
   std::thread trickler([&] {
     for (int n = 0; !stop.load(); ++n) {
-      for (std::size_t i = 0; i < slow.size(); ++i) slow[i]->send(i < kSlowHeaderClients ? "X" : "[");
+      for (std::size_t i = 0; i < slow.size(); ++i)
+        slow[i]->send(i < kSlowHeaderClients ? "X" : "[");
       std::this_thread::sleep_for(kTrickleInterval);
     }
   });
@@ -318,7 +327,8 @@ TEST_F(NginxTest, SlowClientsDoNotStarveNormalRequests) {
   for (int i = 0; i < 6; ++i) {
     auto c = tls_client();  // a new client each time: new TCP + TLS handshake
     const auto t0 = Clock::now();
-    auto r = i % 2 ? c->Get("/v1/devices") : c->Post("/v1/devices/nginx-normal/batches", body_json(samples), kJson);
+    auto r = i % 2 ? c->Get("/v1/devices")
+                   : c->Post("/v1/devices/nginx-normal/batches", body_json(samples), kJson);
     const double ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
     worst = std::max(worst, ms);
     EXPECT_TRUE(r && r->status < 300) << describe(r);
@@ -328,8 +338,9 @@ TEST_F(NginxTest, SlowClientsDoNotStarveNormalRequests) {
   trickler.join();
   slow.clear();
   SSL_CTX_free(ctx);
-  std::printf("[ nginx    ] %d slow-header + %d slow-body TLS clients: normal requests max %.1f ms\n",
-              kSlowHeaderClients, kSlowBodyClients, worst);
+  std::printf(
+      "[ nginx    ] %d slow-header + %d slow-body TLS clients: normal requests max %.1f ms\n",
+      kSlowHeaderClients, kSlowBodyClients, worst);
 }
 
 TEST_F(NginxTest, RateLimitAnswers429Problems) {
@@ -338,7 +349,8 @@ TEST_F(NginxTest, RateLimitAnswers429Problems) {
   for (int i = 0; i < 300; ++i) {
     auto r = c->Get("/v1/devices");
     ASSERT_TRUE(r) << httplib::to_string(r.error());
-    if (r->status == 200) ++ok;
+    if (r->status == 200)
+      ++ok;
     else if (r->status == 429) {
       if (limited++ == 0) {
         EXPECT_TRUE(is_problem(r, 429, "rate-limited"));

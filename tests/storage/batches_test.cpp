@@ -109,7 +109,8 @@ TEST_F(BatchesTest, FailedCalibrationInsertLeavesNoBatch) {
   auto db = open_db();
   ASSERT_TRUE(db);
   NewCalibration broken = make_calibration(true);
-  broken.reasons_json = "[not json";  // violates CHECK(json_valid(reasons_json)) after the batch row
+  broken.reasons_json =
+      "[not json";  // violates CHECK(json_valid(reasons_json)) after the batch row
   Result<BatchRef> ref = db->insert_batch(make_batch("dev", 1), broken);
   EXPECT_EQ(ref.status.code, StatusCode::invalid) << ref.status.message;
   EXPECT_FALSE(*db->device_exists("dev").value);
@@ -120,7 +121,10 @@ TEST_F(BatchesTest, FailedCalibrationInsertLeavesNoBatch) {
 }
 
 TEST_F(BatchesTest, SchemaRefusesABatchWithoutItsCalibration) {
-  { auto db = open_db(); ASSERT_TRUE(db); }
+  {
+    auto db = open_db();
+    ASSERT_TRUE(db);
+  }
   RawDb raw(db_path());
   ASSERT_EQ(raw.exec("PRAGMA foreign_keys = ON"), SQLITE_OK);
   ASSERT_EQ(raw.exec("BEGIN; INSERT INTO devices VALUES ('d', 1, 1, 0, 1); "

@@ -61,9 +61,11 @@ TEST_F(ConcurrencyTest, AFailingRequestInAGroupFailsAlone) {
         NewCalibration calibration = make_calibration(true);
         const bool poison = (t + i) % 3 == 0;
         if (poison) calibration.reasons_json = "{broken";
-        Result<BatchRef> ref = db->insert_batch(make_batch(std::string("dev-").append(std::to_string(t)), i + 1), calibration);
+        Result<BatchRef> ref = db->insert_batch(
+            make_batch(std::string("dev-").append(std::to_string(t)), i + 1), calibration);
         (ref.ok() ? ok : refused)++;
-        if (ref.ok() == poison) ADD_FAILURE() << "request " << t << "/" << i << ": " << ref.status.message;
+        if (ref.ok() == poison)
+          ADD_FAILURE() << "request " << t << "/" << i << ": " << ref.status.message;
       }
     });
   }
@@ -82,7 +84,7 @@ TEST_F(ConcurrencyTest, ContinuousWritesKeepTheWalBounded) {
   constexpr int kBackgroundFrames = 64;
   constexpr int kHardCapFrames = 16 * kBackgroundFrames;
   constexpr int kWriters = 8;
-  constexpr int kBatchesPerWriter = 160;     // 1,000 samples: 24 KB, ~7 frames per batch
+  constexpr int kBatchesPerWriter = 160;             // 1,000 samples: 24 KB, ~7 frames per batch
   constexpr std::uintmax_t kFrameBytes = 4096 + 24;  // page + WAL frame header
   constexpr std::uintmax_t kWalHeaderBytes = 32;
   OpenOptions options;
@@ -94,7 +96,9 @@ TEST_F(ConcurrencyTest, ContinuousWritesKeepTheWalBounded) {
   for (int t = 0; t < kWriters; ++t) {
     threads.emplace_back([&, t] {
       for (int i = 0; i < kBatchesPerWriter; ++i) {
-        if (db->insert_batch(make_batch("wal-" + std::to_string(t), i + 1, 1000), make_calibration(true)).ok())
+        if (db->insert_batch(make_batch("wal-" + std::to_string(t), i + 1, 1000),
+                             make_calibration(true))
+                .ok())
           ++stored;
       }
     });
@@ -102,12 +106,14 @@ TEST_F(ConcurrencyTest, ContinuousWritesKeepTheWalBounded) {
   for (std::thread& thread : threads) thread.join();
   ASSERT_EQ(stored.load(), kWriters * kBatchesPerWriter);
   const std::uintmax_t database_bytes = std::filesystem::file_size(db_path());
-  const std::uintmax_t wal_frames = (std::filesystem::file_size(db_path() + "-wal") - kWalHeaderBytes) / kFrameBytes;
+  const std::uintmax_t wal_frames =
+      (std::filesystem::file_size(db_path() + "-wal") - kWalHeaderBytes) / kFrameBytes;
   // The data really went through the WAL many times over ...
   ASSERT_GT(database_bytes / 4096, static_cast<std::uintmax_t>(4 * kHardCapFrames));
   // ... yet the file never grew past the hard cap plus the last group's transaction (at most
   // max_group_commit batches of ~8 frames).
-  EXPECT_LE(wal_frames, static_cast<std::uintmax_t>(kHardCapFrames + 64 * 8)) << "WAL of " << wal_frames << " frames";
+  EXPECT_LE(wal_frames, static_cast<std::uintmax_t>(kHardCapFrames + 64 * 8))
+      << "WAL of " << wal_frames << " frames";
   EXPECT_GT(db->stats().checkpoints, 0u);
   EXPECT_TRUE(db->verify().ok());
 }
@@ -118,7 +124,8 @@ TEST_F(ConcurrencyTest, ReopenKeepsEverything) {
     auto db = open_db();
     ASSERT_TRUE(db);
     for (int i = 0; i < 20; ++i) {
-      ids.push_back(db->insert_batch(make_batch("dev", 100 + i, 50), make_calibration(i % 4 != 0)).value->batch_id);
+      ids.push_back(db->insert_batch(make_batch("dev", 100 + i, 50), make_calibration(i % 4 != 0))
+                        .value->batch_id);
     }
     ASSERT_TRUE(db->put_suit({"suit", {{"dev", "left_forearm"}, {"other", ""}}, 0}).ok());
   }
@@ -136,7 +143,8 @@ TEST_F(ConcurrencyTest, ReopenKeepsEverything) {
   EXPECT_EQ(db->batch_samples("dev", ids[3]).value->samples, make_batch("dev", 0, 50).samples);
   EXPECT_EQ(db->get_suit("suit").value->members.size(), 2u);
   // New ids continue after the old ones.
-  EXPECT_GT(db->insert_batch(make_batch("dev", 1), make_calibration(true)).value->batch_id, ids.back());
+  EXPECT_GT(db->insert_batch(make_batch("dev", 1), make_calibration(true)).value->batch_id,
+            ids.back());
   EXPECT_TRUE(db->verify().ok());
 }
 
@@ -175,7 +183,9 @@ TEST_F(ConcurrencyTest, ManyReadersAndWritersAtOnce) {
   for (int t = 0; t < 4; ++t) {
     writers.emplace_back([&, t] {
       for (int i = 0; i < 20; ++i) {
-        EXPECT_TRUE(db->insert_batch(make_batch("dev-" + std::to_string(t), i), make_calibration(true)).ok());
+        EXPECT_TRUE(
+            db->insert_batch(make_batch("dev-" + std::to_string(t), i), make_calibration(true))
+                .ok());
       }
     });
   }
@@ -197,7 +207,8 @@ TEST_F(ConcurrencyTest, BackupWhileWritingOpensCleanWithEveryAcknowledgedUpload)
   std::atomic<bool> stop{false};
   std::thread writer([&] {
     for (int i = 0; !stop; ++i) {
-      if (db->insert_batch(make_batch("dev", 1000 + i, 500), make_calibration(true)).ok()) ++acknowledged;
+      if (db->insert_batch(make_batch("dev", 1000 + i, 500), make_calibration(true)).ok())
+        ++acknowledged;
     }
   });
   while (acknowledged < 30) std::this_thread::yield();

@@ -54,7 +54,10 @@ NewBatch crash_batch(int thread, int64_t sequence) {
 using CrashTest = StorageTest;
 
 TEST_F(CrashTest, SigkillNeverLosesAnAcknowledgedUpload) {
-  { auto db = open_db(); ASSERT_TRUE(db); }  // create the file up front
+  {
+    auto db = open_db();
+    ASSERT_TRUE(db);
+  }  // create the file up front
   std::mt19937 random(12345);
   std::uniform_int_distribution<int> kill_after_ms(30, 250);
   std::vector<std::array<int64_t, 3>> acknowledged;
@@ -77,7 +80,8 @@ TEST_F(CrashTest, SigkillNeverLosesAnAcknowledgedUpload) {
     int wait_status = 0;
     waitpid(child, &wait_status, 0);
     EXPECT_TRUE(WIFSIGNALED(wait_status)) << "child exited early with " << WEXITSTATUS(wait_status);
-    while (read(fds[0], record.data(), sizeof record) == sizeof record) acknowledged.push_back(record);
+    while (read(fds[0], record.data(), sizeof record) == sizeof record)
+      acknowledged.push_back(record);
     close(fds[0]);
 
     auto db = open_db();  // recovery happens here
@@ -97,7 +101,10 @@ TEST_F(CrashTest, SigkillNeverLosesAnAcknowledgedUpload) {
 // process uploads, then check the copy is clean and holds everything acknowledged before the
 // backup began.
 TEST_F(CrashTest, BackupFileWhileAnotherProcessWrites) {
-  { auto db = open_db(); ASSERT_TRUE(db); }
+  {
+    auto db = open_db();
+    ASSERT_TRUE(db);
+  }
   int fds[2];
   ASSERT_EQ(pipe(fds), 0);
   const pid_t child = fork();
@@ -115,7 +122,8 @@ TEST_F(CrashTest, BackupFileWhileAnotherProcessWrites) {
   const std::string copy = (dir() / "copy.db").string();
   const Status backed_up = backup_file(db_path(), copy);
   size_t after_backup = 0;
-  for (; after_backup < 10 && read(fds[0], record.data(), sizeof record) == sizeof record;) ++after_backup;
+  for (; after_backup < 10 && read(fds[0], record.data(), sizeof record) == sizeof record;)
+    ++after_backup;
   kill(child, SIGKILL);
   waitpid(child, nullptr, 0);
   close(fds[0]);

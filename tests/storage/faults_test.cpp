@@ -128,7 +128,10 @@ TEST_F(FaultsTest, ReadOnlyDatabaseGivesReadOnlyStatusesAndRecovers) {
 }
 
 TEST_F(FaultsTest, OpeningAReadOnlyDatabaseIsReadOnly) {
-  { auto db = open_db(); ASSERT_TRUE(db); }
+  {
+    auto db = open_db();
+    ASSERT_TRUE(db);
+  }
   const std::string folder = std::filesystem::path(db_path()).parent_path().string();
   ReadOnlyGuard guard(db_path(), folder);
   const std::string why = guard.apply();

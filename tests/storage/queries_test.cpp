@@ -19,7 +19,8 @@ class QueriesTest : public StorageTest {
     StorageTest::TearDown();
   }
   int64_t insert(const std::string& device, int64_t recorded_at_us, bool accepted = true) {
-    Result<BatchRef> ref = db_->insert_batch(make_batch(device, recorded_at_us), make_calibration(accepted));
+    Result<BatchRef> ref =
+        db_->insert_batch(make_batch(device, recorded_at_us), make_calibration(accepted));
     EXPECT_TRUE(ref.ok()) << ref.status.message;
     return ref.ok() ? ref.value->batch_id : -1;
   }
@@ -76,7 +77,8 @@ TEST_F(QueriesTest, AtTimeHandlesExtremeTimesWithoutOverflow) {
 
 TEST_F(QueriesTest, HistoryIsNewestFirstWithStableCursorPages) {
   std::vector<int64_t> expected;  // newest first
-  for (int i = 0; i < 23; ++i) expected.insert(expected.begin(), insert("dev", 1000 + i / 2, i % 3 != 0));
+  for (int i = 0; i < 23; ++i)
+    expected.insert(expected.begin(), insert("dev", 1000 + i / 2, i % 3 != 0));
   // Ties in recorded time are ordered by batch_id, so "newest first" is still total.
   std::vector<int64_t> seen;
   std::optional<std::string> cursor;

@@ -10,7 +10,10 @@ using SchemaTest = StorageTest;
 
 TEST_F(SchemaTest, CreatesFolderAndStampsVersionAndApplicationId) {
   ASSERT_FALSE(std::filesystem::exists(std::filesystem::path(db_path()).parent_path()));
-  { auto db = open_db(); ASSERT_TRUE(db); }
+  {
+    auto db = open_db();
+    ASSERT_TRUE(db);
+  }
   RawDb raw(db_path(), SQLITE_OPEN_READONLY);
   EXPECT_EQ(raw.scalar("PRAGMA user_version"), kSchemaVersion);
   EXPECT_EQ(raw.scalar("PRAGMA application_id"), static_cast<int32_t>(kApplicationId));
@@ -25,14 +28,25 @@ TEST_F(SchemaTest, CreatesFolderAndStampsVersionAndApplicationId) {
 }
 
 TEST_F(SchemaTest, ReopeningACurrentFileDoesNotMigrateAgain) {
-  { auto db = open_db(); ASSERT_TRUE(db); ASSERT_TRUE(db->insert_batch(make_batch("d", 1), make_calibration(true)).ok()); }
-  { auto db = open_db(); ASSERT_TRUE(db); EXPECT_TRUE(db->verify().ok()); }
+  {
+    auto db = open_db();
+    ASSERT_TRUE(db);
+    ASSERT_TRUE(db->insert_batch(make_batch("d", 1), make_calibration(true)).ok());
+  }
+  {
+    auto db = open_db();
+    ASSERT_TRUE(db);
+    EXPECT_TRUE(db->verify().ok());
+  }
   RawDb raw(db_path(), SQLITE_OPEN_READONLY);
   EXPECT_EQ(raw.scalar("SELECT count(*) FROM batches"), 1);
 }
 
 TEST_F(SchemaTest, RefusesNewerSchemaVersionWithoutTouchingTheFile) {
-  { auto db = open_db(); ASSERT_TRUE(db); }
+  {
+    auto db = open_db();
+    ASSERT_TRUE(db);
+  }
   {
     RawDb raw(db_path());
     ASSERT_EQ(raw.exec("PRAGMA user_version = " + std::to_string(kSchemaVersion + 1)), SQLITE_OK);
@@ -63,7 +77,10 @@ TEST_F(SchemaTest, RefusesForeignApplicationIdWithoutTouchingTheFile) {
 
 TEST_F(SchemaTest, RefusesSomeoneElsesDatabaseWithoutApplicationId) {
   std::filesystem::create_directories(std::filesystem::path(db_path()).parent_path());
-  { RawDb raw(db_path()); ASSERT_EQ(raw.exec("CREATE TABLE notes(x)"), SQLITE_OK); }
+  {
+    RawDb raw(db_path());
+    ASSERT_EQ(raw.exec("CREATE TABLE notes(x)"), SQLITE_OK);
+  }
   const std::string before = read_bytes(db_path());
   Result<std::unique_ptr<Database>> opened = Database::open({.path = db_path()});
   EXPECT_EQ(opened.status.code, StatusCode::corrupt) << opened.status.message;
@@ -102,7 +119,8 @@ TEST_F(SchemaTest, QuickCheckFailureIsCorrupt) {
     ASSERT_TRUE(db);
     for (int i = 0; i < 50; ++i) {
       ASSERT_TRUE(db->insert_batch(make_batch("dev-" + std::to_string(i % 5), i + 1, 200),
-                                   make_calibration(true)).ok());
+                                   make_calibration(true))
+                      .ok());
     }
   }  // closing checkpoints (TRUNCATE): everything is in the main file
   {

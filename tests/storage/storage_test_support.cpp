@@ -81,6 +81,8 @@ int64_t RawDb::scalar(const std::string& sql) {
   return value;
 }
 
-int RawDb::exec(const std::string& sql) { return sqlite3_exec(db, sql.c_str(), nullptr, nullptr, nullptr); }
+int RawDb::exec(const std::string& sql) {
+  return sqlite3_exec(db, sql.c_str(), nullptr, nullptr, nullptr);
+}
 
 }  // namespace magcal::storage::testing

@@ -16,7 +16,8 @@ TEST_F(SuitsTest, CreateGetReplaceListDelete) {
   auto db = open_db();
   ASSERT_TRUE(db);
   // Members may name devices that have never uploaded.
-  Result<Suit> created = db->put_suit({"suit-a", {{"imu-3", "left_forearm"}, {"imu-1", "head"}}, 0});
+  Result<Suit> created =
+      db->put_suit({"suit-a", {{"imu-3", "left_forearm"}, {"imu-1", "head"}}, 0});
   ASSERT_TRUE(created.ok()) << created.status.message;
   EXPECT_GT(created.value->updated_at_us, 0);
 

@@ -144,7 +144,8 @@ std::optional<std::string> TokenTable::add(std::string_view entry, std::string l
   } else {
     if (!valid_token(secret)) {
       return std::string(where) + ": token must be " + std::to_string(kMinTokenLength) + "–" +
-             std::to_string(kMaxTokenLength) + " characters of [A-Za-z0-9-._~+/] (then '=' padding)";
+             std::to_string(kMaxTokenLength) +
+             " characters of [A-Za-z0-9-._~+/] (then '=' padding)";
     }
     parsed.digest = sha256(secret);
   }
@@ -158,7 +159,7 @@ std::optional<std::string> TokenTable::add(std::string_view entry, std::string l
 }
 
 std::variant<TokenTable, std::string> TokenTable::parse_file_text(std::string_view text,
-                                                                 std::string_view source) {
+                                                                  std::string_view source) {
   TokenTable table;
   std::size_t line_number = 0;
   while (!text.empty()) {
@@ -193,7 +194,8 @@ std::variant<TokenTable, std::string> TokenTable::parse_env(std::string_view val
     while (end < value.size() && !is_space(value[end]) && value[end] != ',') ++end;
     ++index;
     const std::string where = "MAGCAL_TOKENS entry " + std::to_string(index);
-    if (auto error = table.add(value.substr(pos, end - pos), "env#" + std::to_string(index), where)) {
+    if (auto error =
+            table.add(value.substr(pos, end - pos), "env#" + std::to_string(index), where)) {
       return *error;
     }
     pos = end;
@@ -269,11 +271,10 @@ AuthResult authorize(const TokenTable& tokens, std::string_view authorization_he
     return deny(Decision::unauthorized, "unknown bearer token", "invalid_token");
   }
   if (static_cast<int>(entry->role) < static_cast<int>(required_role)) {
-    AuthResult result =
-        deny(Decision::forbidden,
-             "this route needs the " + std::string(to_string(required_role)) + " role; the token has " +
-                 std::string(to_string(entry->role)),
-             "insufficient_scope");
+    AuthResult result = deny(Decision::forbidden,
+                             "this route needs the " + std::string(to_string(required_role)) +
+                                 " role; the token has " + std::string(to_string(entry->role)),
+                             "insufficient_scope");
     result.role = entry->role;
     result.label = entry->label;
     return result;
@@ -294,7 +295,8 @@ std::optional<Role> required_role(std::string_view method, std::string_view path
   if (method == "POST") {
     if (path == "/v1/fit") return Role::write;
     // /v1/devices/{id}/batches and /v1/suits/{id}/batches: one id segment, nothing after.
-    for (std::string_view prefix : {std::string_view("/v1/devices/"), std::string_view("/v1/suits/")}) {
+    for (std::string_view prefix :
+         {std::string_view("/v1/devices/"), std::string_view("/v1/suits/")}) {
       if (!path.starts_with(prefix)) continue;
       const std::string_view rest = path.substr(prefix.size());
       const auto slash = rest.find('/');

@@ -35,7 +35,9 @@ using nlohmann::json;
 
 json vec_json(const Vec3& v) { return json::array({v[0], v[1], v[2]}); }
 
-json mat_json(const Mat3& m) { return json::array({vec_json(m[0]), vec_json(m[1]), vec_json(m[2])}); }
+json mat_json(const Mat3& m) {
+  return json::array({vec_json(m[0]), vec_json(m[1]), vec_json(m[2])});
+}
 
 json reasons_json(const std::vector<Reason>& reasons) {
   json out = json::array();
@@ -77,7 +79,8 @@ bool read_vec(const json& value, Vec3* out) {
   return true;
 }
 
-bool read_vec_field(const json& doc, const char* key, Vec3* out, bool required, std::string* error) {
+bool read_vec_field(const json& doc, const char* key, Vec3* out, bool required,
+                    std::string* error) {
   const json* it = find_field(doc, key);
   if (!it) return absent_field(key, required, error);
   if (!read_vec(*it, out)) {
@@ -87,7 +90,8 @@ bool read_vec_field(const json& doc, const char* key, Vec3* out, bool required, 
   return true;
 }
 
-bool read_mat_field(const json& doc, const char* key, Mat3* out, bool required, std::string* error) {
+bool read_mat_field(const json& doc, const char* key, Mat3* out, bool required,
+                    std::string* error) {
   const json* it = find_field(doc, key);
   if (!it) return absent_field(key, required, error);
   bool ok = it->is_array() && it->size() == 3;
@@ -148,8 +152,8 @@ bool read_bool(const json& doc, const char* key, bool* out, std::string* error) 
 bool read_model(const json& doc, const char* key, Model* out, bool required, std::string* error) {
   const json* it = find_field(doc, key);
   if (!it) return absent_field(key, required, error);
-  std::optional<Model> m = it->is_string() ? parse_model(it->get_ref<const std::string&>())
-                                           : std::nullopt;
+  std::optional<Model> m =
+      it->is_string() ? parse_model(it->get_ref<const std::string&>()) : std::nullopt;
   if (!m) {
     *error = std::string("field '") + key + "' must be one of auto, offset, diagonal, full";
     return false;
@@ -219,8 +223,10 @@ bool is_blank(std::string_view line) {
 }
 
 std::string_view trim(std::string_view s) {
-  while (!s.empty() && (s.front() == ' ' || s.front() == '\t' || s.front() == '\r')) s.remove_prefix(1);
-  while (!s.empty() && (s.back() == ' ' || s.back() == '\t' || s.back() == '\r')) s.remove_suffix(1);
+  while (!s.empty() && (s.front() == ' ' || s.front() == '\t' || s.front() == '\r'))
+    s.remove_prefix(1);
+  while (!s.empty() && (s.back() == ' ' || s.back() == '\t' || s.back() == '\r'))
+    s.remove_suffix(1);
   return s;
 }
 
@@ -251,7 +257,8 @@ enum class NumberParse { ok, not_a_number };
 
 // from_chars does not take a leading '+'; RFC 4180-ish files sometimes carry one.
 NumberParse parse_double(std::string_view text, double* out) {
-  if (text.size() > 1 && text.front() == '+' && text[1] != '-' && text[1] != '+') text.remove_prefix(1);
+  if (text.size() > 1 && text.front() == '+' && text[1] != '-' && text[1] != '+')
+    text.remove_prefix(1);
   const char* first = text.data();
   const char* last = text.data() + text.size();
   auto [ptr, ec] = std::from_chars(first, last, *out);
@@ -261,7 +268,8 @@ NumberParse parse_double(std::string_view text, double* out) {
     // setlocale) tells them apart: ±HUGE_VAL → refused later as non-finite, tiny → 0 or subnormal.
     std::string copy(text);
     *out = std::strtod(copy.c_str(), nullptr);
-    if (std::fabs(*out) == HUGE_VAL) *out = std::copysign(std::numeric_limits<double>::infinity(), *out);
+    if (std::fabs(*out) == HUGE_VAL)
+      *out = std::copysign(std::numeric_limits<double>::infinity(), *out);
     return NumberParse::ok;
   }
   if (ec != std::errc()) return NumberParse::not_a_number;
@@ -373,18 +381,21 @@ std::optional<Calibration> calibration_from_json(const nlohmann::json& doc, std:
   Calibration c;
   auto unit_it = doc.find("unit");
   std::optional<Unit> unit;
-  if (unit_it != doc.end() && unit_it->is_string()) unit = parse_unit(unit_it->get_ref<const std::string&>());
+  if (unit_it != doc.end() && unit_it->is_string())
+    unit = parse_unit(unit_it->get_ref<const std::string&>());
   if (!unit) {
     *error = "field 'unit' must be one of uT, nT, mG, G, counts";
     return std::nullopt;
   }
   c.unit = *unit;
   auto reason_it = doc.find("model_reason");
-  if (reason_it != doc.end() && reason_it->is_string()) c.model_reason = reason_it->get<std::string>();
+  if (reason_it != doc.end() && reason_it->is_string())
+    c.model_reason = reason_it->get<std::string>();
   double samples = 0, samples_used = 0, iterations = 0;
   const bool ok =
       read_model(doc, "model", &c.model, true, error) &&
-      (c.model != Model::automatic || (*error = "field 'model' must be offset, diagonal or full", false)) &&
+      (c.model != Model::automatic ||
+       (*error = "field 'model' must be offset, diagonal or full", false)) &&
       read_model(doc, "requested_model", &c.requested_model, false, error) &&
       read_vec_field(doc, "offset", &c.offset, true, error) &&
       read_mat_field(doc, "soft_iron", &c.soft_iron, true, error) &&
@@ -415,13 +426,15 @@ std::optional<Calibration> calibration_from_json(const nlohmann::json& doc, std:
 // ---- samples ---------------------------------------------------------------------------------
 
 std::variant<std::vector<Vec3>, ParseError> samples_from_json(const nlohmann::json& array) {
-  if (!array.is_array()) return ParseError{"malformed-body", "'samples' must be an array of [x, y, z] arrays"};
+  if (!array.is_array())
+    return ParseError{"malformed-body", "'samples' must be an array of [x, y, z] arrays"};
   std::vector<Vec3> out;
   out.reserve(array.size());
   for (std::size_t i = 0; i < array.size(); ++i) {
     const json& row = array[i];
     if (!row.is_array() || row.size() != 3) {
-      return ParseError{"invalid-samples", "sample " + std::to_string(i) + " is not an array of 3 numbers"};
+      return ParseError{"invalid-samples",
+                        "sample " + std::to_string(i) + " is not an array of 3 numbers"};
     }
     Vec3 v{};
     for (std::size_t k = 0; k < 3; ++k) {
@@ -471,16 +484,17 @@ std::variant<std::vector<Vec3>, ParseError> samples_from_csv(std::string_view te
     first_content_line = false;
     if (!numeric) {
       if (header_allowed) continue;  // a header line such as "x,y,z" or "mx;my;mz"
-      return ParseError{"malformed-body",
-                        where + ": " + axis_name(bad_axis) + " is not a number"};
+      return ParseError{"malformed-body", where + ": " + axis_name(bad_axis) + " is not a number"};
     }
     for (std::size_t k = 0; k < 3; ++k) {
       if (!std::isfinite(v[k])) {
-        return ParseError{"invalid-samples", where + " has a non-finite " + std::string(axis_name(k))};
+        return ParseError{"invalid-samples",
+                          where + " has a non-finite " + std::string(axis_name(k))};
       }
     }
     if (out.size() >= max_rows) {
-      return ParseError{"payload-too-large", "more than " + std::to_string(max_rows) + " sample rows"};
+      return ParseError{"payload-too-large",
+                        "more than " + std::to_string(max_rows) + " sample rows"};
     }
     out.push_back(v);
   }
@@ -512,8 +526,9 @@ std::optional<int64_t> parse_rfc3339(std::string_view text) {
   int year = 0, month = 0, day = 0, hour = 0, minute = 0, second = 0;
   if (!digits(text, &pos, 4, &year) || !expect(text, &pos, '-') || !digits(text, &pos, 2, &month) ||
       !expect(text, &pos, '-') || !digits(text, &pos, 2, &day) || !expect(text, &pos, 'T', 't') ||
-      !digits(text, &pos, 2, &hour) || !expect(text, &pos, ':') || !digits(text, &pos, 2, &minute) ||
-      !expect(text, &pos, ':') || !digits(text, &pos, 2, &second)) {
+      !digits(text, &pos, 2, &hour) || !expect(text, &pos, ':') ||
+      !digits(text, &pos, 2, &minute) || !expect(text, &pos, ':') ||
+      !digits(text, &pos, 2, &second)) {
     return std::nullopt;
   }
   if (month < 1 || month > 12 || day < 1 ||
@@ -550,7 +565,8 @@ std::optional<int64_t> parse_rfc3339(std::string_view text) {
     return std::nullopt;
   }
   if (pos != text.size()) return std::nullopt;
-  const int64_t days = days_from_civil(year, static_cast<unsigned>(month), static_cast<unsigned>(day));
+  const int64_t days =
+      days_from_civil(year, static_cast<unsigned>(month), static_cast<unsigned>(day));
   const int64_t seconds = days * kSecondsPerDay + hour * 3600 + minute * 60 + second - offset_s;
   // An offset can carry 0000-01-01 or 9999-12-31 outside the four-digit years format_rfc3339
   // can write back; refuse those (found by tests/fuzz: the time would not round-trip).
@@ -580,7 +596,8 @@ std::string format_rfc3339(int64_t micros) {
   int n = std::snprintf(buf, sizeof buf, "%04lld-%02u-%02uT%02lld:%02lld:%02lld",
                         static_cast<long long>(y), m, d, static_cast<long long>(sod / 3600),
                         static_cast<long long>(sod / 60 % 60), static_cast<long long>(sod % 60));
-  if (frac != 0) n += std::snprintf(buf + n, sizeof buf - n, ".%06lld", static_cast<long long>(frac));
+  if (frac != 0)
+    n += std::snprintf(buf + n, sizeof buf - n, ".%06lld", static_cast<long long>(frac));
   std::snprintf(buf + n, sizeof buf - n, "Z");
   return buf;
 }

@@ -80,23 +80,22 @@ inline constexpr double kDefaultMaxTemperatureDeltaC = 10.0;
 
 // One accepted calibration as the drift analysis sees it.
 struct DriftPoint {
-  int64_t time_us = 0;                     // recorded_at, µs since epoch (UTC)
-  int64_t batch_id = 0;                    // for the caller's bookkeeping; not used in the math
-  Unit unit = Unit::microtesla;            // for the human reasons only
+  int64_t time_us = 0;           // recorded_at, µs since epoch (UTC)
+  int64_t batch_id = 0;          // for the caller's bookkeeping; not used in the math
+  Unit unit = Unit::microtesla;  // for the human reasons only
   Vec3 offset{};
-  Vec3 radii{};                            // major radii, descending
+  Vec3 radii{};  // major radii, descending
   double field_strength = 0.0;
   double rmse = 0.0;
   std::optional<double> temperature_c;
   Vec3 offset_std{};
   Vec3 radii_std{};
-  Mat3 offset_cov{};                       // all zero = unknown: diag(offset_std²) is used
+  Mat3 offset_cov{};  // all zero = unknown: diag(offset_std²) is used
 };
 
 // Builds a DriftPoint from a fitted Calibration (offset, radii, F, rmse and its uncertainty).
 DriftPoint drift_point(const Calibration& calibration, int64_t time_us,
-                       std::optional<double> temperature_c = std::nullopt,
-                       int64_t batch_id = 0);
+                       std::optional<double> temperature_c = std::nullopt, int64_t batch_id = 0);
 
 enum class DriftVerdict { stable, drifting, recalibrate };
 // Wire names: "stable", "drifting", "recalibrate".
@@ -108,9 +107,9 @@ enum class StaleReason { age, temperature };
 std::string_view to_string(StaleReason reason);
 
 struct DriftOptions {
-  std::optional<int64_t> now_us;                // needed for the age check (and age_s)
-  std::optional<double> max_age_s;              // unset: no age check
-  std::optional<double> client_temperature_c;   // unset: no temperature check
+  std::optional<int64_t> now_us;               // needed for the age check (and age_s)
+  std::optional<double> max_age_s;             // unset: no age check
+  std::optional<double> client_temperature_c;  // unset: no temperature check
   double max_temperature_delta_c = kDefaultMaxTemperatureDeltaC;
   double drifting_chi2 = kDriftingChi2;
   double recalibrate_chi2 = kRecalibrateChi2;
@@ -132,30 +131,30 @@ struct Repeatability {
 struct DriftChange {
   int64_t from_batch_id = 0;
   int64_t to_batch_id = 0;
-  double elapsed_s = 0.0;                   // to.time − from.time
-  Vec3 offset_delta{};                      // to − from
+  double elapsed_s = 0.0;  // to.time − from.time
+  Vec3 offset_delta{};     // to − from
   double offset_delta_norm = 0.0;
   Vec3 radii_delta{};
   double field_delta = 0.0;
-  double mahalanobis = 0.0;                 // √D² of the offset delta
-  double mahalanobis_squared = 0.0;         // D², ≈ χ²₃ when nothing changed
-  double radii_mahalanobis_squared = 0.0;   // same for the radii (diagonal covariance)
-  bool covariance_floored = false;          // the floor s dominated (σ_fit < s on some axis)
+  double mahalanobis = 0.0;                // √D² of the offset delta
+  double mahalanobis_squared = 0.0;        // D², ≈ χ²₃ when nothing changed
+  double radii_mahalanobis_squared = 0.0;  // same for the radii (diagonal covariance)
+  bool covariance_floored = false;         // the floor s dominated (σ_fit < s on some axis)
   DriftVerdict verdict = DriftVerdict::stable;
 };
 
 struct DriftReport {
   std::size_t count = 0;
-  std::optional<Repeatability> repeatability;   // count ≥ 2
-  std::optional<DriftChange> latest_change;     // newest vs previous, count ≥ 2
-  std::optional<DriftChange> baseline_change;   // newest vs oldest, count ≥ 3
+  std::optional<Repeatability> repeatability;  // count ≥ 2
+  std::optional<DriftChange> latest_change;    // newest vs previous, count ≥ 2
+  std::optional<DriftChange> baseline_change;  // newest vs oldest, count ≥ 3
   DriftVerdict verdict = DriftVerdict::recalibrate;
-  std::string reason;                           // one human sentence (or a few joined by "; ")
+  std::string reason;  // one human sentence (or a few joined by "; ")
   bool stale = false;
   std::vector<StaleReason> stale_reasons;
-  std::vector<std::string> stale_notes;         // human, one per entry of stale_reasons
-  std::optional<double> age_s;                  // of the newest, when now_us given
-  std::optional<double> temperature_delta_c;    // client − calibration, when both known
+  std::vector<std::string> stale_notes;       // human, one per entry of stale_reasons
+  std::optional<double> age_s;                // of the newest, when now_us given
+  std::optional<double> temperature_delta_c;  // client − calibration, when both known
 };
 
 // Compares `to` against `from` (see 2. and 3. above). Never throws.

@@ -80,51 +80,51 @@ struct FitRequest {
 };
 
 struct Coverage {
-  double fraction = 0.0;           // share of the equal-area cells holding ≥ 1 sample
-  int cell_count = 0;              // number of equal-area cells of the sphere (80–100)
-  std::vector<int> empty_cells;    // indices of the cells without samples
-  std::vector<int> cell_counts;    // samples per cell, size cell_count
+  double fraction = 0.0;         // share of the equal-area cells holding ≥ 1 sample
+  int cell_count = 0;            // number of equal-area cells of the sphere (80–100)
+  std::vector<int> empty_cells;  // indices of the cells without samples
+  std::vector<int> cell_counts;  // samples per cell, size cell_count
   // Eigenvalues (descending) of the scatter matrix of unit calibrated directions, (1/N)Σ u uᵀ.
   // Sum is 1; a full sphere gives ≈ 1/3 each; a planar rotation has the smallest ≈ 0.
   Vec3 direction_eigenvalues{};
 };
 
 struct Uncertainty {
-  Vec3 offset_std{};   // 1σ of b, per axis, in the samples' unit
-  Vec3 radii_std{};    // 1σ of the three major radii (same order as Calibration::radii)
+  Vec3 offset_std{};       // 1σ of b, per axis, in the samples' unit
+  Vec3 radii_std{};        // 1σ of the three major radii (same order as Calibration::radii)
   double field_std = 0.0;  // 1σ of F
-  Mat3 offset_cov{};   // covariance of b (for drift tests: Mahalanobis distance)
+  Mat3 offset_cov{};       // covariance of b (for drift tests: Mahalanobis distance)
 };
 
 struct Calibration {
-  Model model = Model::full;           // the model actually fitted
+  Model model = Model::full;  // the model actually fitted
   Model requested_model = Model::automatic;
-  std::string model_reason;            // why this model (human text; for auto, the evidence)
+  std::string model_reason;  // why this model (human text; for auto, the evidence)
   Unit unit = Unit::microtesla;
 
-  Vec3 offset{};                       // hard iron b
-  Mat3 soft_iron{};                    // symmetric A: calibrated = A·(raw − b)
-  double field_strength = 0.0;         // F, radius of the calibrated sphere
+  Vec3 offset{};                // hard iron b
+  Mat3 soft_iron{};             // symmetric A: calibrated = A·(raw − b)
+  double field_strength = 0.0;  // F, radius of the calibrated sphere
 
   // The fitted ellipsoid of raw readings: centre = offset, semi-axes `radii` (descending) along
   // the unit column vectors of `axes` (axes[row][k] is component `row` of axis k).
   Vec3 radii{};
   Mat3 axes{};
 
-  double rmse = 0.0;                   // rms of |A(x−b)| − F over the samples used
-  double rmse_pct = 0.0;               // rmse as % of F
+  double rmse = 0.0;      // rms of |A(x−b)| − F over the samples used
+  double rmse_pct = 0.0;  // rmse as % of F
   Uncertainty uncertainty;
   Coverage coverage;
 
-  std::size_t samples = 0;             // samples given
-  std::size_t samples_used = 0;        // samples after outlier rejection
-  std::vector<std::size_t> outliers;   // indices (into the input) of rejected samples
-  int iterations = 0;                  // Levenberg–Marquardt iterations of the final fit
+  std::size_t samples = 0;            // samples given
+  std::size_t samples_used = 0;       // samples after outlier rejection
+  std::vector<std::size_t> outliers;  // indices (into the input) of rejected samples
+  int iterations = 0;                 // Levenberg–Marquardt iterations of the final fit
   bool converged = false;
 
   bool accepted = false;
-  std::vector<Reason> reasons;         // empty iff accepted
-  std::vector<std::string> notes;      // human explanations of each reason / fallback
+  std::vector<Reason> reasons;     // empty iff accepted
+  std::vector<std::string> notes;  // human explanations of each reason / fallback
 };
 
 enum class FitErrorCode {
@@ -137,8 +137,8 @@ std::string_view to_string(FitErrorCode code);
 
 struct FitError {
   FitErrorCode code;
-  std::string detail;               // human, e.g. "sample 17 has a non-finite y"
-  std::optional<std::size_t> index; // offending sample, when there is one
+  std::string detail;                // human, e.g. "sample 17 has a non-finite y"
+  std::optional<std::size_t> index;  // offending sample, when there is one
 };
 
 using FitResult = std::variant<Calibration, FitError>;

@@ -31,15 +31,15 @@ inline constexpr uint32_t kApplicationId = 0x4D41474Cu;
 
 enum class StatusCode {
   ok,
-  not_found,       // no such device / batch / suit / calibration
-  conflict,        // e.g. unique constraint
-  invalid,         // argument rejected (bad cursor, bad id)
-  read_only,       // database or disk not writable (→ 503, recovers when writable)
-  busy,            // database locked past busy_timeout (→ 503)
-  corrupt,         // quick_check failed / not a database / foreign application_id
-  too_new,         // user_version newer than this binary understands
-  io_error,        // anything else from SQLite or the file system
-  shutting_down,   // writer stopped
+  not_found,      // no such device / batch / suit / calibration
+  conflict,       // e.g. unique constraint
+  invalid,        // argument rejected (bad cursor, bad id)
+  read_only,      // database or disk not writable (→ 503, recovers when writable)
+  busy,           // database locked past busy_timeout (→ 503)
+  corrupt,        // quick_check failed / not a database / foreign application_id
+  too_new,        // user_version newer than this binary understands
+  io_error,       // anything else from SQLite or the file system
+  shutting_down,  // writer stopped
 };
 
 struct Status {
@@ -56,10 +56,10 @@ struct Result {
 };
 
 struct OpenOptions {
-  std::string path;                 // created (with its folder) if missing
+  std::string path;  // created (with its folder) if missing
   int busy_timeout_ms = 5000;
-  int reader_connections = 4;       // pool of read-only connections
-  int max_group_commit = 64;        // most requests one transaction may carry
+  int reader_connections = 4;  // pool of read-only connections
+  int max_group_commit = 64;   // most requests one transaction may carry
   // WAL growth (4 KiB frames) between background checkpoints; the writer's own checkpoint
   // thresholds are multiples of it (see storage/src/checkpointer.hpp). 1,024 frames = 4 MiB
   // (~150 uploads of 1,000 samples): each checkpoint's burst of database writes and its fsync
@@ -74,18 +74,18 @@ using Sample = std::array<double, 3>;
 
 struct NewBatch {
   std::string device_id;
-  std::vector<Sample> samples;      // stored losslessly (float64 BLOB, little-endian)
-  std::string unit;                 // wire name, e.g. "uT"
-  std::string source_format;        // "json" | "csv"
-  int64_t recorded_at_us = 0;       // when the batch was recorded (defaults to upload time)
+  std::vector<Sample> samples;  // stored losslessly (float64 BLOB, little-endian)
+  std::string unit;             // wire name, e.g. "uT"
+  std::string source_format;    // "json" | "csv"
+  int64_t recorded_at_us = 0;   // when the batch was recorded (defaults to upload time)
   std::optional<double> temperature_c;
-  std::string meta_json = "{}";     // free-form client object, stored verbatim
-  std::optional<std::string> suit_id;     // set when uploaded as part of a suit batch
+  std::string meta_json = "{}";        // free-form client object, stored verbatim
+  std::optional<std::string> suit_id;  // set when uploaded as part of a suit batch
 };
 
 struct NewCalibration {
   bool accepted = false;
-  std::string model;                // "offset" | "diagonal" | "full"
+  std::string model;  // "offset" | "diagonal" | "full"
   double rmse = 0.0;
   std::string reasons_json = "[]";  // JSON array of reason strings
   std::string calibration_json;     // full wire document (api codec)
@@ -93,7 +93,7 @@ struct NewCalibration {
 
 struct BatchRef {
   int64_t batch_id = 0;
-  int64_t created_at_us = 0;        // server receive time
+  int64_t created_at_us = 0;  // server receive time
 };
 
 // One calibration row as read back.
@@ -116,15 +116,15 @@ struct BatchSamples {
   int64_t batch_id = 0;
   std::string device_id;
   std::string unit;
-  std::vector<Sample> samples;      // bit-exact as uploaded
+  std::vector<Sample> samples;  // bit-exact as uploaded
 };
 
 struct DeviceSummary {
   std::string device_id;
   int64_t batch_count = 0;
   int64_t accepted_count = 0;
-  int64_t last_upload_us = 0;                  // created_at of the newest batch
-  std::optional<CalibrationRow> current;       // latest accepted calibration, if any
+  int64_t last_upload_us = 0;             // created_at of the newest batch
+  std::optional<CalibrationRow> current;  // latest accepted calibration, if any
 };
 
 // Cursor pagination: `cursor` is opaque to clients (storage encodes/decodes it).

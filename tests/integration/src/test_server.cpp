@@ -46,9 +46,7 @@ constexpr std::size_t kStartErrorStderrTail = 4000;
 // Client timeouts: generous for a loaded machine, bounded so a hung server fails a test.
 constexpr int kClientTimeoutSeconds = 10;
 
-std::string errno_text(const char* what) {
-  return std::string(what) + ": " + std::strerror(errno);
-}
+std::string errno_text(const char* what) { return std::string(what) + ": " + std::strerror(errno); }
 
 std::string default_binary() {
   if (const char* env = std::getenv("MAGCALD_BINARY"); env != nullptr && *env != '\0') return env;
@@ -239,7 +237,8 @@ bool TestServer::start(std::string* error) {
       if (pos != std::string::npos) {
         auto end = pipes->out.find('\n', pos);
         if (end != std::string::npos) {
-          line = pipes->out.substr(pos + kListeningPrefix.size(), end - pos - kListeningPrefix.size());
+          line =
+              pipes->out.substr(pos + kListeningPrefix.size(), end - pos - kListeningPrefix.size());
           found = true;
           break;
         }
@@ -504,16 +503,16 @@ std::optional<RawResponse> RawConnection::read_response(std::chrono::millisecond
     auto colon = line.find(':');
     if (colon == std::string::npos) continue;
     std::string name = line.substr(0, colon);
-    std::transform(name.begin(), name.end(), name.begin(), [](unsigned char c) {
-      return static_cast<char>(std::tolower(c));
-    });
+    std::transform(name.begin(), name.end(), name.begin(),
+                   [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
     std::string value = line.substr(colon + 1);
     value.erase(0, value.find_first_not_of(" \t"));
     res.headers.emplace(std::move(name), std::move(value));
   }
   buffer_.erase(0, head_end + 4);
 
-  const bool no_body = res.status == 204 || res.status == 304 || (res.status >= 100 && res.status < 200);
+  const bool no_body =
+      res.status == 204 || res.status == 304 || (res.status >= 100 && res.status < 200);
   if (no_body) return res;
   if (auto te = res.header("transfer-encoding"); te.find("chunked") != std::string::npos) {
     for (;;) {
@@ -539,8 +538,7 @@ std::optional<RawResponse> RawConnection::read_response(std::chrono::millisecond
     buffer_.erase(0, length);
     return res;
   }
-  while (fill(deadline)) {
-  }
+  while (fill(deadline)) {}
   res.body = std::move(buffer_);
   buffer_.clear();
   return res;
@@ -562,18 +560,19 @@ bool RawConnection::wait_closed(std::chrono::milliseconds timeout) {
   }
 }
 
-std::optional<RawResponse> raw_exchange(const std::string& host, int port,
-                                        std::string_view request,
+std::optional<RawResponse> raw_exchange(const std::string& host, int port, std::string_view request,
                                         std::chrono::milliseconds timeout, std::string* error) {
   RawConnection conn;
   if (!conn.connect(host, port, error)) return std::nullopt;
   conn.send(request);  // a refused oversized body may be cut short by the server: read anyway
   auto res = conn.read_response(timeout);
-  if (!res && error) *error = "no (complete) response within " + std::to_string(timeout.count()) + " ms";
+  if (!res && error)
+    *error = "no (complete) response within " + std::to_string(timeout.count()) + " ms";
   return res;
 }
 
-// ---- Prometheus text format -----------------------------------------------------------------------
+// ---- Prometheus text format
+// -----------------------------------------------------------------------
 
 std::optional<std::vector<MetricSample>> parse_prometheus_text(std::string_view text,
                                                                std::string* error) {
@@ -583,8 +582,12 @@ std::optional<std::vector<MetricSample>> parse_prometheus_text(std::string_view 
     if (error) *error = "line " + std::to_string(line_no) + ": " + why + ": " + std::string(line);
     return std::nullopt;
   };
-  auto is_name_start = [](char c) { return std::isalpha(static_cast<unsigned char>(c)) || c == '_' || c == ':'; };
-  auto is_name_char = [&](char c) { return is_name_start(c) || std::isdigit(static_cast<unsigned char>(c)); };
+  auto is_name_start = [](char c) {
+    return std::isalpha(static_cast<unsigned char>(c)) || c == '_' || c == ':';
+  };
+  auto is_name_char = [&](char c) {
+    return is_name_start(c) || std::isdigit(static_cast<unsigned char>(c));
+  };
   while (!text.empty()) {
     ++line_no;
     auto nl = text.find('\n');
@@ -649,7 +652,8 @@ std::optional<std::vector<MetricSample>> parse_prometheus_text(std::string_view 
     } else if (value_text == "NaN") {
       s.value = NAN;
     } else {
-      auto [p, ec] = std::from_chars(value_text.data(), value_text.data() + value_text.size(), s.value);
+      auto [p, ec] =
+          std::from_chars(value_text.data(), value_text.data() + value_text.size(), s.value);
       if (ec != std::errc() || p != value_text.data() + value_text.size())
         return fail("bad value '" + value_text + "'", line);
     }

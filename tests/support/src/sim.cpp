@@ -182,8 +182,7 @@ SimData simulate(const Device& device, const Options& options_in) {
   const double inc = device.inclination_deg * kDeg;
   const Vector3d h_world = device.field * Vector3d(std::cos(inc), 0.0, std::sin(inc));
   const double scale = unit_scale(o);
-  const Vector3d extra =
-      o.unit == Unit::counts ? to_eigen(o.counts_offset) : Vector3d::Zero();
+  const Vector3d extra = o.unit == Unit::counts ? to_eigen(o.counts_offset) : Vector3d::Zero();
 
   SimData d;
   d.unit = o.unit;

@@ -51,7 +51,7 @@
 namespace magcal::auth {
 
 enum class Role { read = 1, write = 2, admin = 3 };
-std::string_view to_string(Role role);                 // "read" | "write" | "admin"
+std::string_view to_string(Role role);                  // "read" | "write" | "admin"
 std::optional<Role> parse_role(std::string_view text);  // exact, lower case
 
 // Shortest token accepted: 16 b64token characters carry ≥ 96 bits when drawn at random, far out
@@ -87,7 +87,7 @@ class TokenTable {
   // Parses the file format above. Takes the file's text and a name used in messages.
   // Returns the table, or an error message naming `source` and the line (never the secret).
   static std::variant<TokenTable, std::string> parse_file_text(std::string_view text,
-                                                              std::string_view source);
+                                                               std::string_view source);
   // Parses the environment format above (MAGCAL_TOKENS).
   static std::variant<TokenTable, std::string> parse_env(std::string_view value);
   // Reads and parses `path`. Fails if the file cannot be read or does not parse. A file that is

@@ -31,25 +31,26 @@ class Service;
 class Metrics;
 
 struct AccessRefusal {
-  Problem problem;                                          // 401 unauthorized / 403 forbidden
-  std::vector<std::pair<std::string, std::string>> headers; // e.g. WWW-Authenticate (RFC 6750 §3)
+  Problem problem;                                           // 401 unauthorized / 403 forbidden
+  std::vector<std::pair<std::string, std::string>> headers;  // e.g. WWW-Authenticate (RFC 6750 §3)
 };
 
 struct HttpOptions {
   std::size_t max_body_bytes = 8u << 20;  // 8 MiB: a 200,000-sample CSV batch fits
-  int threads = 64;                       // pool size: ≥ the concurrent keep-alive connections served
+  int threads = 64;  // pool size: ≥ the concurrent keep-alive connections served
   int read_timeout_s = 5;
   int write_timeout_s = 5;
-  int keep_alive_timeout_s = 2;           // short: an idle keep-alive holds a pool thread
+  int keep_alive_timeout_s = 2;  // short: an idle keep-alive holds a pool thread
   int keep_alive_max_count = 100;
-  std::string web_root;                   // dashboard files; empty or missing → placeholder page
+  std::string web_root;  // dashboard files; empty or missing → placeholder page
   bool access_log = true;
   // The access-control seam (issue 5). Called in the pre-routing step — before any body byte is
   // read — for every request that matches a route, with that route's declared access (routes.hpp
   // is the one place that declares it) and the Authorization header value (empty when absent).
   // Return a refusal (401/403 problem plus e.g. WWW-Authenticate) to refuse, nullopt to allow.
   // Dashboard files and unknown paths never reach it. Unset: everything allowed (open mode).
-  std::function<std::optional<AccessRefusal>(Access required, std::string_view authorization)> authorize;
+  std::function<std::optional<AccessRefusal>(Access required, std::string_view authorization)>
+      authorize;
 };
 
 class HttpServer {

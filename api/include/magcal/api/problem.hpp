@@ -42,7 +42,8 @@ Problem problem_from_fit_error(const FitError& error);
 // A storage failure → problem. read_only / busy / io_error / corrupt / too_new / shutting_down →
 // 503 `unavailable` with a fixed sentence (storage's message may contain paths: never sent);
 // not_found → 404 `what_missing` slug; invalid → 400 invalid-parameter; conflict → 409.
-Problem problem_from_storage(const storage::Status& status, std::string_view not_found_slug = "not-found",
+Problem problem_from_storage(const storage::Status& status,
+                             std::string_view not_found_slug = "not-found",
                              std::string_view not_found_detail = "not found");
 
 // True for the storage codes that count as database errors in /metrics (not client mistakes).

@@ -66,7 +66,7 @@ std::variant<SampleInput, Problem> parse_sample_body(BodyKind kind, std::string_
 // for the same bytes — or nullopt when only the exact path may decide (every malformed body,
 // and unusual valid ones). Cannot fail otherwise. Public for the differential test and benches.
 std::optional<std::variant<SampleInput, Problem>> parse_json_sample_body_fast(std::string_view body,
-                                                                             bool batch_fields);
+                                                                              bool batch_fields);
 // The same from an already parsed JSON object (suit uploads carry one per device); `defaults`
 // supplies unit/model/recorded_at/temperature_c the object does not set.
 std::variant<SampleInput, Problem> sample_input_from_json(const nlohmann::json& object,
@@ -76,10 +76,13 @@ std::variant<SampleInput, Problem> sample_input_from_json(const nlohmann::json& 
 // Query helpers. Each returns nullopt when the parameter is absent, the Problem (400
 // invalid-parameter) when present but malformed.
 std::optional<std::string> query_value(const Query& query, std::string_view name);
-std::variant<std::monostate, int64_t, Problem> query_time(const Query& query, std::string_view name);
-std::variant<std::monostate, double, Problem> query_number(const Query& query, std::string_view name);
-std::variant<std::monostate, int64_t, Problem> query_integer(const Query& query, std::string_view name,
-                                                             int64_t min, int64_t max);
+std::variant<std::monostate, int64_t, Problem> query_time(const Query& query,
+                                                          std::string_view name);
+std::variant<std::monostate, double, Problem> query_number(const Query& query,
+                                                           std::string_view name);
+std::variant<std::monostate, int64_t, Problem> query_integer(const Query& query,
+                                                             std::string_view name, int64_t min,
+                                                             int64_t max);
 
 // Strict decimal parse of a whole string (from_chars; no spaces, no trailing text).
 std::optional<double> parse_number(std::string_view text);
@@ -87,7 +90,8 @@ std::optional<int64_t> parse_integer(std::string_view text);
 
 // Content negotiation for a small set of offered media types, in preference order. Takes the
 // Accept header (empty = anything); returns the index of the chosen type or nullopt (406).
-std::optional<std::size_t> negotiate(std::string_view accept, const std::vector<std::string_view>& offered);
+std::optional<std::size_t> negotiate(std::string_view accept,
+                                     const std::vector<std::string_view>& offered);
 
 // If-None-Match: true when `etag` (quoted) is listed, or the header is "*". Weak comparison
 // (RFC 9110 §13.1.2: W/ prefixes are ignored for If-None-Match).

@@ -20,19 +20,31 @@ enum class Access { open, read, write, admin };
 std::string_view to_string(Access access);
 
 enum class RouteId {
-  healthz, readyz, metrics, openapi,
+  healthz,
+  readyz,
+  metrics,
+  openapi,
   fit,
-  devices, device_batches_post, device_calibration, device_calibrations, batch_samples,
+  devices,
+  device_batches_post,
+  device_calibration,
+  device_calibrations,
+  batch_samples,
   device_drift,
-  suits, suit_put, suit_get, suit_delete, suit_calibration, suit_batches_post,
+  suits,
+  suit_put,
+  suit_get,
+  suit_delete,
+  suit_calibration,
+  suit_batches_post,
 };
 
 struct Route {
   RouteId id;
-  std::string_view method;        // "GET", "POST", "PUT", "DELETE" (GET also answers HEAD)
-  std::string_view path;          // template, e.g. "/v1/devices/{device_id}/calibration"
+  std::string_view method;  // "GET", "POST", "PUT", "DELETE" (GET also answers HEAD)
+  std::string_view path;    // template, e.g. "/v1/devices/{device_id}/calibration"
   Access access;
-  bool has_body;                  // POST/PUT with a JSON (or CSV) body
+  bool has_body;  // POST/PUT with a JSON (or CSV) body
 };
 
 std::span<const Route> routes();
@@ -47,9 +59,9 @@ struct PathParams {
 bool match_template(std::string_view templ, std::string_view path, PathParams* params);
 
 struct RouteMatch {
-  const Route* route = nullptr;   // set when path and method match
+  const Route* route = nullptr;  // set when path and method match
   PathParams params;
-  std::string_view path_template; // the template the path matched (any method), else empty
+  std::string_view path_template;         // the template the path matched (any method), else empty
   std::vector<std::string_view> allowed;  // methods the path answers to (for 405 Allow)
 };
 // `method` HEAD is treated as GET.

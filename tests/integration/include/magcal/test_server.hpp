@@ -70,9 +70,9 @@ struct ServerOptions {
 
 // How a magcald process ended.
 struct ExitStatus {
-  bool exited = false;   // exited normally (then `code` is the exit code)
+  bool exited = false;  // exited normally (then `code` is the exit code)
   int code = -1;
-  bool signaled = false; // killed by a signal (then `signal` is its number)
+  bool signaled = false;  // killed by a signal (then `signal` is its number)
   int signal = 0;
   std::string describe() const;  // "exit 0", "signal 9 (Killed)"
 };
@@ -183,8 +183,7 @@ class RawConnection {
 };
 
 // One-shot: connect, send `request`, read one response.
-std::optional<RawResponse> raw_exchange(const std::string& host, int port,
-                                        std::string_view request,
+std::optional<RawResponse> raw_exchange(const std::string& host, int port, std::string_view request,
                                         std::chrono::milliseconds timeout, std::string* error);
 
 // Prometheus text exposition parsed into samples: "name{labels}" → value.

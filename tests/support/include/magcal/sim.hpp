@@ -20,7 +20,8 @@
 //   axis_rotations       one full 360° turn about body x, then y, then z, from a fixed home pose,
 //                        with a small hand wobble (the "three rotations" procedure)
 //   figure_eight         waving a figure-8: yaw ±amplitude, pitch ±amplitude/2 at twice the rate
-//                        about a random base pose; `figure_eight_loops` loops (1 = "a single short one")
+//                        about a random base pose; `figure_eight_loops` loops (1 = "a single short
+//                        one")
 //   level_only           yaw anywhere, tilt (roll/pitch) ≤ `max_tilt_deg` (device kept level)
 //   planar               rotation about one body axis only (`planar_axis`), e.g. yaw on a table
 //
@@ -44,12 +45,12 @@ enum class Trajectory { random_orientations, axis_rotations, figure_eight, level
 
 // The sensor, in µT.
 struct Device {
-  Vec3 offset{12.0, -25.0, 8.0};  // hard iron b
-  Mat3 soft_iron{{{1.06, 0.03, -0.02},   // symmetric S: raw = S·h_body + b
+  Vec3 offset{12.0, -25.0, 8.0};        // hard iron b
+  Mat3 soft_iron{{{1.06, 0.03, -0.02},  // symmetric S: raw = S·h_body + b
                   {0.03, 0.94, 0.04},
                   {-0.02, 0.04, 1.01}}};
-  double field = 50.0;             // |h|, µT
-  double inclination_deg = 60.0;   // dip angle of the field below the horizon
+  double field = 50.0;            // |h|, µT
+  double inclination_deg = 60.0;  // dip angle of the field below the horizon
 };
 
 // A plausible random MEMS device: |b| up to ~60 µT, axis gains 0.85–1.15, small cross-coupling.
@@ -59,25 +60,25 @@ struct Options {
   Trajectory trajectory = Trajectory::random_orientations;
   std::size_t samples = 300;
   std::uint64_t seed = 1;
-  double noise = 0.4;                // σ of the white noise per axis, µT
-  double outlier_fraction = 0.0;     // share of disturbed samples (0..1)
-  double outlier_min = 30.0;         // disturbance magnitude range, µT
+  double noise = 0.4;             // σ of the white noise per axis, µT
+  double outlier_fraction = 0.0;  // share of disturbed samples (0..1)
+  double outlier_min = 30.0;      // disturbance magnitude range, µT
   double outlier_max = 90.0;
-  std::size_t outlier_burst = 1;     // consecutive samples per disturbance
-  Unit unit = Unit::microtesla;      // unit of the output samples
-  double counts_per_microtesla = 6.67;   // for Unit::counts (≈0.15 µT/LSB, AK8963-like)
+  std::size_t outlier_burst = 1;                // consecutive samples per disturbance
+  Unit unit = Unit::microtesla;                 // unit of the output samples
+  double counts_per_microtesla = 6.67;          // for Unit::counts (≈0.15 µT/LSB, AK8963-like)
   Vec3 counts_offset{3000.0, -2000.0, 4500.0};  // extra constant ADC offset, counts
-  double quantum = 0.0;              // quantisation step in the output unit (0 = none)
-  double max_tilt_deg = 40.0;        // level_only: largest tilt
-  int planar_axis = 2;               // planar: the body axis rotated about (0=x,1=y,2=z)
+  double quantum = 0.0;                         // quantisation step in the output unit (0 = none)
+  double max_tilt_deg = 40.0;                   // level_only: largest tilt
+  int planar_axis = 2;                          // planar: the body axis rotated about (0=x,1=y,2=z)
   double figure_eight_amplitude_deg = 60.0;
   int figure_eight_loops = 1;
-  double wobble_deg = 3.0;           // axis_rotations / planar: hand wobble (1σ, degrees)
-  bool record_truth = true;          // keep per-sample orientations/body fields (memory: 120 B/sample)
+  double wobble_deg = 3.0;   // axis_rotations / planar: hand wobble (1σ, degrees)
+  bool record_truth = true;  // keep per-sample orientations/body fields (memory: 120 B/sample)
 };
 
 struct SimData {
-  std::vector<Vec3> raw;               // samples in `unit`
+  std::vector<Vec3> raw;  // samples in `unit`
   // Per sample (when record_truth): body → world rotation and the true body-frame field
   // direction (unit vector of Rᵀ h_world) — for heading/direction errors.
   std::vector<Mat3> orientation;
@@ -85,15 +86,15 @@ struct SimData {
   // Per sample (when record_truth): the noise-free, disturbance-free, unquantised reading in
   // `unit`. Applying a calibration to these isolates the calibration's own error from the noise.
   std::vector<Vec3> clean_raw;
-  std::vector<std::size_t> outliers;   // indices of disturbed samples, ascending
+  std::vector<std::size_t> outliers;  // indices of disturbed samples, ascending
   Unit unit = Unit::microtesla;
-  double unit_per_microtesla = 1.0;    // scale of the output unit (counts: counts_per_microtesla)
+  double unit_per_microtesla = 1.0;  // scale of the output unit (counts: counts_per_microtesla)
   // Ground truth in the output unit, engine convention (det A = 1):
-  Vec3 true_offset{};                  // b (counts: including counts_offset)
-  Mat3 true_soft_iron{};               // A = det(S)^{1/3} S⁻¹
-  double true_field = 0.0;             // F = det(S)^{1/3} |h|
-  Vec3 true_radii{};                   // |h|·eig(S), descending
-  double noise = 0.0;                  // σ in the output unit
+  Vec3 true_offset{};       // b (counts: including counts_offset)
+  Mat3 true_soft_iron{};    // A = det(S)^{1/3} S⁻¹
+  double true_field = 0.0;  // F = det(S)^{1/3} |h|
+  Vec3 true_radii{};        // |h|·eig(S), descending
+  double noise = 0.0;       // σ in the output unit
 };
 
 // Takes a device and options; returns the simulated recording. Never fails (options are clamped:
