@@ -19,7 +19,11 @@ add_custom_command(
   DEPENDS ${MAGCAL_OPENAPI_SOURCE} ${CMAKE_CURRENT_SOURCE_DIR}/embed.cmake
   COMMENT "Embedding api/openapi.json")
 
+# Access control (magcal/auth.hpp): the route table names auth::Role, the dispatcher checks it.
+add_subdirectory(auth)
+
 add_library(magcal_api
+  src/access.cpp
   src/problem.cpp
   src/requests.cpp
   src/routes.cpp
@@ -31,12 +35,7 @@ add_library(magcal_api
   ${MAGCAL_OPENAPI_CPP})
 target_include_directories(magcal_api PUBLIC include)
 target_link_libraries(magcal_api
-  PUBLIC magcal_json magcal_fit magcal_storage
+  PUBLIC magcal_json magcal_fit magcal_storage magcal_auth
   PRIVATE PkgConfig::HTTPLIB Threads::Threads)
 target_compile_definitions(magcal_api PRIVATE
   MAGCAL_OPENAPI_PATH="${MAGCAL_OPENAPI_SOURCE}")
-
-# Access control (magcal/auth.hpp), written separately; built when present.
-if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/auth/CMakeLists.txt)
-  add_subdirectory(auth)
-endif()

@@ -209,15 +209,6 @@ bool is_loopback(const std::string& host) {
   return host == "localhost" || host == "::1" || host.rfind("127.", 0) == 0;
 }
 
-// Route access (api/routes.cpp) → token role; open routes never reach the check.
-magcal::auth::Role role_for(magcal::api::Access access) {
-  switch (access) {
-    case magcal::api::Access::read: return magcal::auth::Role::read;
-    case magcal::api::Access::write: return magcal::auth::Role::write;
-    default: return magcal::auth::Role::admin;
-  }
-}
-
 int run_backup(int argc, char** argv) {
   std::string db, out;
   for (int i = 2; i < argc; ++i) {
@@ -285,22 +276,7 @@ int main(int argc, char** argv) {
     http_options.threads = config.threads;
     http_options.web_root = config.web_root;
     http_options.access_log = config.access_log;
-    if (!tokens.empty()) {
-      http_options.authorize =
-          [&tokens](magcal::api::Access required,
-                    std::string_view header) -> std::optional<magcal::api::AccessRefusal> {
-        if (required == magcal::api::Access::open) return std::nullopt;
-        const magcal::auth::AuthResult r =
-            magcal::auth::authorize(tokens, header, role_for(required));
-        if (r.decision == magcal::auth::Decision::allow) return std::nullopt;
-        const bool forbidden = r.decision == magcal::auth::Decision::forbidden;
-        magcal::api::AccessRefusal refusal;
-        refusal.problem = forbidden ? magcal::api::Problem{403, "forbidden", r.detail}
-                                    : magcal::api::Problem{401, "unauthorized", r.detail};
-        refusal.headers.emplace_back("WWW-Authenticate", r.www_authenticate);
-        return refusal;
-      };
-    }
+    http_options.tokens = tokens;
     magcal::api::HttpServer server(service, metrics, http_options);
 
     std::string error;

@@ -2,11 +2,13 @@
 // (and it includes nothing of Eigen: see the top CMakeLists for why the two must stay apart).
 //
 // Request life on one pool thread:
-//   pre-routing   request id; refuse bodies httplib would not bound (chunked, compressed,
-//                 length missing or over the limit) before a byte of body is read, and close
-//                 that connection (the unread body would otherwise be parsed as the next request);
+//   pre-routing   request id; the matched route's access check (401/403); refuse bodies
+//                 httplib would not bound (chunked, compressed, length missing or over the
+//                 limit) before a byte of body is read, and close that connection (the unread
+//                 body would otherwise be parsed as the next request);
 //   dispatch      one catch-all handler per method: route table match → 404 / 405 + Allow /
-//                 access hook / Service::handle(); GET paths outside the API → dashboard files;
+//                 the query parameters the route declares (400) / Service::handle(); GET paths
+//                 outside the API → dashboard files;
 //   error handler gives every bodyless ≥ 400 response (httplib's own, too) a problem body;
 //   exception     500 problem, headers reset: nothing of the exception reaches the client;
 //   logger        one JSON line on stderr, and the metrics — after the response is written.
@@ -29,6 +31,7 @@
 #include <sstream>
 #include <thread>
 
+#include "magcal/api/access.hpp"
 #include "magcal/api/metrics.hpp"
 #include "magcal/api/requests.hpp"
 #include "magcal/api/service.hpp"
@@ -168,11 +171,6 @@ std::string allow_header(const RouteMatch& match) {
     if (m == "GET") allow += ", HEAD";
   }
   return allow;
-}
-
-bool is_api_path(std::string_view path) {
-  return path == "/v1" || path.rfind("/v1/", 0) == 0 || path == "/healthz" || path == "/readyz" ||
-         path == "/metrics";
 }
 
 std::string content_type_for(const fs::path& file) {
@@ -317,9 +315,9 @@ httplib::Server::HandlerResponse HttpServer::Impl::pre_routing(const httplib::Re
     return refuse({404, "not-found", "no such route"});
   }
   // Access control before anything else about the request is judged or read.
-  if (match.route != nullptr && options.authorize) {
+  if (match.route != nullptr) {
     if (std::optional<AccessRefusal> refused =
-            options.authorize(match.route->access, req.get_header_value("Authorization"))) {
+            check_access(options.tokens, *match.route, req.get_header_value("Authorization"))) {
       for (const auto& [name, value] : refused->headers) res.set_header(name, value);
       return refuse(refused->problem);
     }
@@ -381,6 +379,12 @@ void HttpServer::Impl::dispatch(const httplib::Request& req, httplib::Response& 
   }
   g_context.route = match.route->path;  // access was checked in pre_routing()
   const std::string content_type = req.get_header_value("Content-Type");
+  const std::optional<BodyKind> kind =
+      match.route->has_body ? body_kind(content_type) : std::nullopt;
+  if (std::optional<Problem> refused = check_query(*match.route, req.params, kind)) {
+    set_problem(res, *refused, req);
+    return;
+  }
   const std::string accept = req.get_header_value("Accept");
   const std::string if_none_match = req.get_header_value("If-None-Match");
   ApiRequest request;

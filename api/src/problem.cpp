@@ -14,6 +14,7 @@ constexpr SlugTitle kTitles[] = {
     {"malformed-body", "Malformed body"},
     {"invalid-device-id", "Invalid device id"},
     {"invalid-parameter", "Invalid parameter"},
+    {"unknown-parameter", "Unknown parameter"},
     {"invalid-samples", "Invalid samples"},
     {"too-few-samples", "Too few samples"},
     {"unknown-unit", "Unknown unit"},

@@ -1,4 +1,4 @@
-// routes.cpp — the route table and template matching.
+// routes.cpp — the route table, the API namespace derived from it, and template matching.
 #include "magcal/api/routes.hpp"
 
 #include <algorithm>
@@ -6,28 +6,62 @@
 namespace magcal::api {
 namespace {
 
+using auth::Role;
+
+// The sample settings of a text/csv body; a JSON body carries them as fields.
+constexpr QueryParam kFitQuery[] = {{"unit", true}, {"model", true}, {"reference_field", true}};
+constexpr QueryParam kUploadQuery[] = {{"unit", true},
+                                       {"model", true},
+                                       {"reference_field", true},
+                                       {"recorded_at", true},
+                                       {"temperature_c", true}};
+constexpr QueryParam kCalibrationQuery[] = {{"at"}, {"policy"}};
+constexpr QueryParam kHistoryQuery[] = {{"limit"}, {"cursor"}};
+constexpr QueryParam kDriftQuery[] = {
+    {"since"}, {"until"}, {"last"}, {"max_age"}, {"temperature_c"}};
+constexpr QueryParam kSuitCalibrationQuery[] = {{"max_age"}, {"temperature_c"}};
+
 constexpr Route kRoutes[] = {
-    {RouteId::healthz, "GET", "/healthz", Access::open, false},
-    {RouteId::readyz, "GET", "/readyz", Access::open, false},
-    {RouteId::metrics, "GET", "/metrics", Access::read, false},
-    {RouteId::openapi, "GET", "/v1/openapi.json", Access::read, false},
-    {RouteId::fit, "POST", "/v1/fit", Access::write, true},
-    {RouteId::devices, "GET", "/v1/devices", Access::read, false},
-    {RouteId::device_batches_post, "POST", "/v1/devices/{device_id}/batches", Access::write, true},
-    {RouteId::device_calibration, "GET", "/v1/devices/{device_id}/calibration", Access::read,
-     false},
-    {RouteId::device_calibrations, "GET", "/v1/devices/{device_id}/calibrations", Access::read,
-     false},
-    {RouteId::batch_samples, "GET", "/v1/devices/{device_id}/batches/{batch_id}/samples",
-     Access::read, false},
-    {RouteId::device_drift, "GET", "/v1/devices/{device_id}/drift", Access::read, false},
-    {RouteId::suits, "GET", "/v1/suits", Access::read, false},
-    {RouteId::suit_put, "PUT", "/v1/suits/{suit_id}", Access::admin, true},
-    {RouteId::suit_get, "GET", "/v1/suits/{suit_id}", Access::read, false},
-    {RouteId::suit_delete, "DELETE", "/v1/suits/{suit_id}", Access::admin, false},
-    {RouteId::suit_calibration, "GET", "/v1/suits/{suit_id}/calibration", Access::read, false},
-    {RouteId::suit_batches_post, "POST", "/v1/suits/{suit_id}/batches", Access::write, true},
+    {RouteId::healthz, "GET", "/healthz", Role::open, false, {}},
+    {RouteId::readyz, "GET", "/readyz", Role::open, false, {}},
+    {RouteId::metrics, "GET", "/metrics", Role::read, false, {}},
+    {RouteId::openapi, "GET", "/v1/openapi.json", Role::read, false, {}},
+    {RouteId::fit, "POST", "/v1/fit", Role::write, true, kFitQuery},
+    {RouteId::devices, "GET", "/v1/devices", Role::read, false, {}},
+    {RouteId::device_batches_post, "POST", "/v1/devices/{device_id}/batches", Role::write, true,
+     kUploadQuery},
+    {RouteId::device_calibration, "GET", "/v1/devices/{device_id}/calibration", Role::read, false,
+     kCalibrationQuery},
+    {RouteId::device_calibrations, "GET", "/v1/devices/{device_id}/calibrations", Role::read, false,
+     kHistoryQuery},
+    {RouteId::batch_samples,
+     "GET",
+     "/v1/devices/{device_id}/batches/{batch_id}/samples",
+     Role::read,
+     false,
+     {}},
+    {RouteId::device_drift, "GET", "/v1/devices/{device_id}/drift", Role::read, false, kDriftQuery},
+    {RouteId::suits, "GET", "/v1/suits", Role::read, false, {}},
+    {RouteId::suit_put, "PUT", "/v1/suits/{suit_id}", Role::admin, true, {}},
+    {RouteId::suit_get, "GET", "/v1/suits/{suit_id}", Role::read, false, {}},
+    {RouteId::suit_delete, "DELETE", "/v1/suits/{suit_id}", Role::admin, false, {}},
+    {RouteId::suit_calibration, "GET", "/v1/suits/{suit_id}/calibration", Role::read, false,
+     kSuitCalibrationQuery},
+    {RouteId::suit_batches_post, "POST", "/v1/suits/{suit_id}/batches", Role::write, true, {}},
 };
+
+// Longest stretch of a client's parameter name quoted back in a problem detail.
+constexpr std::size_t kMaxQuotedName = 64;
+
+std::string accepted_list(const Route& route) {
+  if (route.query.empty()) return "this route takes no query parameters";
+  std::string list = "accepted: ";
+  for (std::size_t i = 0; i < route.query.size(); ++i) {
+    if (i > 0) list += ", ";
+    list += route.query[i].name;
+  }
+  return list;
+}
 
 std::string_view next_segment(std::string_view* rest) {
   std::size_t end = rest->find('/');
@@ -38,17 +72,18 @@ std::string_view next_segment(std::string_view* rest) {
 
 }  // namespace
 
-std::string_view to_string(Access access) {
-  switch (access) {
-    case Access::open: return "open";
-    case Access::read: return "read";
-    case Access::write: return "write";
-    case Access::admin: return "admin";
-  }
-  return "admin";
-}
-
 std::span<const Route> routes() { return kRoutes; }
+
+bool is_api_path(std::string_view path) {
+  if (path.empty() || path[0] != '/') return false;
+  path.remove_prefix(1);
+  const std::string_view first = next_segment(&path);
+  for (const Route& route : kRoutes) {
+    std::string_view templ = route.path.substr(1);
+    if (next_segment(&templ) == first) return true;
+  }
+  return false;
+}
 
 bool match_template(std::string_view templ, std::string_view path, PathParams* params) {
   if (templ.empty() || path.empty() || templ[0] != '/' || path[0] != '/') return false;
@@ -93,6 +128,27 @@ RouteMatch match_route(std::string_view method, std::string_view path) {
     }
   }
   return match;
+}
+
+std::optional<Problem> check_query(const Route& route, const Query& query,
+                                   std::optional<BodyKind> body) {
+  for (auto it = query.begin(); it != query.end(); it = query.upper_bound(it->first)) {
+    const std::string& name = it->first;
+    std::string quoted(1, '\'');  // built by appends: GCC 12 misreports "'" + s (-Wrestrict)
+    quoted.append(name, 0, kMaxQuotedName).push_back('\'');
+    const auto declared = std::find_if(route.query.begin(), route.query.end(),
+                                       [&](const QueryParam& p) { return p.name == name; });
+    if (declared == route.query.end())
+      return Problem{400, "unknown-parameter",
+                     "unknown query parameter " + quoted + "; " + accepted_list(route)};
+    if (query.count(name) > 1)
+      return Problem{400, "invalid-parameter", "query parameter " + quoted + " is given twice"};
+    if (declared->csv_body_only && body == BodyKind::json)
+      return Problem{400, "invalid-parameter",
+                     "query parameter " + quoted +
+                         " is for text/csv bodies; a JSON body carries it as a field"};
+  }
+  return std::nullopt;
 }
 
 }  // namespace magcal::api

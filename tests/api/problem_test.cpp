@@ -60,12 +60,16 @@ TEST(Problem, StorageFailuresNeverLeakTheirMessage) {
 }
 
 TEST(Problem, EveryContractSlugHasATitle) {
-  for (const char* slug :
-       {"malformed-body", "invalid-device-id", "invalid-parameter", "invalid-samples",
-        "too-few-samples", "unknown-unit", "unknown-model", "payload-too-large",
-        "unsupported-media-type", "length-required", "unsupported-encoding", "not-found",
-        "no-calibration", "method-not-allowed", "not-acceptable", "unauthorized", "forbidden",
-        "unavailable", "internal"}) {
+  for (const char* slug : {"malformed-body",     "invalid-device-id",
+                           "invalid-parameter",  "unknown-parameter",
+                           "invalid-samples",    "too-few-samples",
+                           "unknown-unit",       "unknown-model",
+                           "payload-too-large",  "unsupported-media-type",
+                           "length-required",    "unsupported-encoding",
+                           "not-found",          "no-calibration",
+                           "method-not-allowed", "not-acceptable",
+                           "unauthorized",       "forbidden",
+                           "unavailable",        "internal"}) {
     EXPECT_NE(problem_title(slug), "Error") << slug;
   }
 }

@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <set>
+#include <stdexcept>
 
 #include <nlohmann/json.hpp>
 
@@ -56,6 +57,57 @@ TEST(OpenApi, PathParametersAreDeclared) {
   }
 }
 
+// The query parameters each route accepts are declared once, in the table; the document lists
+// the same names (both directions).
+TEST(OpenApi, QueryParametersAreTheTablesBothWays) {
+  auto doc = nlohmann::json::parse(openapi_document());
+  for (const Route& r : routes()) {
+    const auto& op = doc["paths"][std::string(r.path)][lower(r.method)];
+    std::set<std::string> documented, declared;
+    for (const auto& p : op.value("parameters", nlohmann::json::array()))
+      if (p["in"] == "query") documented.insert(p["name"].get<std::string>());
+    for (const QueryParam& q : r.query) declared.insert(std::string(q.name));
+    EXPECT_EQ(declared, documented) << r.method << " " << r.path;
+  }
+}
+
+const Route& route_of(RouteId id) {
+  for (const Route& r : routes())
+    if (r.id == id) return r;
+  throw std::logic_error("no such route");
+}
+
+TEST(Routes, QueryCheckRefusesWhatTheRouteDoesNotDeclare) {
+  const Route& upload = route_of(RouteId::device_batches_post);
+  EXPECT_FALSE(check_query(upload, {}, BodyKind::csv));
+  EXPECT_FALSE(check_query(upload, {{"unit", "counts"}, {"recorded_at", "x"}}, BodyKind::csv));
+
+  std::optional<Problem> p = check_query(upload, {{"units", "counts"}}, BodyKind::csv);
+  ASSERT_TRUE(p);
+  EXPECT_EQ(p->status, 400);
+  EXPECT_EQ(p->slug, "unknown-parameter");
+  EXPECT_NE(p->detail.find("'units'"), std::string::npos) << p->detail;
+  for (const QueryParam& q : upload.query)
+    EXPECT_NE(p->detail.find(q.name), std::string::npos) << p->detail;
+
+  p = check_query(upload, {{"unit", "uT"}, {"unit", "counts"}}, BodyKind::csv);
+  ASSERT_TRUE(p);
+  EXPECT_EQ(p->slug, "invalid-parameter");
+  EXPECT_NE(p->detail.find("twice"), std::string::npos) << p->detail;
+
+  // A JSON body carries the sample settings itself: the query form would be ignored.
+  p = check_query(upload, {{"unit", "counts"}}, BodyKind::json);
+  ASSERT_TRUE(p);
+  EXPECT_EQ(p->slug, "invalid-parameter");
+
+  const Route& history = route_of(RouteId::device_calibrations);
+  EXPECT_FALSE(check_query(history, {{"limit", "5"}, {"cursor", "abc"}}, std::nullopt));
+  p = check_query(route_of(RouteId::healthz), {{"x", ""}}, std::nullopt);
+  ASSERT_TRUE(p);
+  EXPECT_EQ(p->slug, "unknown-parameter");
+  EXPECT_NE(p->detail.find("takes no query parameters"), std::string::npos) << p->detail;
+}
+
 TEST(Routes, MatchTemplates) {
   PathParams p;
   EXPECT_TRUE(match_template("/v1/devices/{device_id}/batches/{batch_id}/samples",
@@ -89,17 +141,31 @@ TEST(Routes, MethodMatchingAndAllow) {
   EXPECT_TRUE(m.allowed.empty());
 }
 
-TEST(Routes, AccessIsDeclaredPerRoute) {
+// The role each route requires is declared once, in the table; the document states it as the
+// operation's `security` (OpenAPI 3.1 role names): [] for open routes, [{"bearer": [role]}] else.
+TEST(OpenApi, SecurityNamesTheRoleEachRouteRequires) {
+  auto doc = nlohmann::json::parse(openapi_document());
+  ASSERT_TRUE(doc["components"]["securitySchemes"].contains("bearer"));
   for (const Route& r : routes()) {
-    if (r.path == "/healthz" || r.path == "/readyz")
-      EXPECT_EQ(r.access, Access::open) << r.path;
-    else if (r.method == "GET")
-      EXPECT_EQ(r.access, Access::read) << r.path;
-    else if (r.method == "POST")
-      EXPECT_EQ(r.access, Access::write) << r.path;
-    else
-      EXPECT_EQ(r.access, Access::admin) << r.method << " " << r.path;
+    const auto& op = doc["paths"][std::string(r.path)][lower(r.method)];
+    ASSERT_TRUE(op.contains("security")) << r.method << " " << r.path;
+    const nlohmann::json expected =
+        r.access == auth::Role::open
+            ? nlohmann::json::array()
+            : nlohmann::json::array({{{"bearer", {std::string(auth::to_string(r.access))}}}});
+    EXPECT_EQ(op["security"], expected) << r.method << " " << r.path;
   }
+}
+
+TEST(Routes, ApiNamespaceIsTheTemplatesFirstSegments) {
+  for (const Route& r : routes()) EXPECT_TRUE(is_api_path(r.path)) << r.path;
+  EXPECT_TRUE(is_api_path("/v1"));
+  EXPECT_TRUE(is_api_path("/v1/nothing/here"));
+  EXPECT_FALSE(is_api_path("/"));
+  EXPECT_FALSE(is_api_path("/index.html"));
+  EXPECT_FALSE(is_api_path("/assets/app.js"));
+  EXPECT_FALSE(is_api_path("/v1x"));
+  EXPECT_FALSE(is_api_path(""));
 }
 
 }  // namespace

@@ -1,8 +1,5 @@
-# tests/auth — unit tests of magcal_auth (token parsing, SHA-256 vectors, decisions, route roles).
-if(NOT TARGET magcal_auth)
-  # api/CMakeLists.txt normally adds api/auth; until it does, build it from here.
-  add_subdirectory(${PROJECT_SOURCE_DIR}/api/auth ${CMAKE_BINARY_DIR}/api/auth)
-endif()
+# tests/auth — unit tests of magcal_auth (token parsing, SHA-256 vectors, decisions) and the access
+# control of the real magcald against the route table.
 add_executable(auth_test auth_test.cpp)
 target_link_libraries(auth_test PRIVATE magcal_auth GTest::gtest_main)
 gtest_discover_tests(auth_test PROPERTIES LABELS auth)  # one label: gtest_discover_tests splits lists (tests/crash)
@@ -11,7 +8,7 @@ gtest_discover_tests(auth_test PROPERTIES LABELS auth)  # one label: gtest_disco
 if(TARGET magcald AND TARGET magcal_testserver)
   add_executable(auth_server_test auth_server_test.cpp)
   target_include_directories(auth_server_test PRIVATE ${PROJECT_SOURCE_DIR}/tests/integration)
-  target_link_libraries(auth_server_test PRIVATE magcal_testserver magcal_sim nlohmann_json::nlohmann_json
+  target_link_libraries(auth_server_test PRIVATE magcal_testserver magcal_sim magcal_api nlohmann_json::nlohmann_json
                         GTest::gtest_main)
   add_dependencies(auth_server_test magcald)
   gtest_discover_tests(auth_server_test DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 120 LABELS auth)

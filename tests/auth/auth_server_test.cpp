@@ -1,11 +1,13 @@
-// Access control through the real magcald (issue 5 §1): tokens from a file and from MAGCAL_TOKENS,
-// 401/403 problem+json, open health routes, /metrics behind read, loopback-only without tokens.
+// Access control through the real magcald: tokens from a file and from MAGCAL_TOKENS, 401/403
+// problem+json, every route of the table enforcing its declared access, loopback-only without
+// tokens.
 #include <gtest/gtest.h>
 #include <sys/stat.h>
 
 #include <fstream>
 
 #include "integration_support.hpp"
+#include "magcal/api/routes.hpp"
 
 namespace magcal::itest {
 namespace {
@@ -84,6 +86,42 @@ TEST_F(AuthServerTest, HealthOpenMetricsNeedRead) {
   EXPECT_TRUE(is_problem(http().Get("/metrics"), 401, "unauthorized"));
   auto m = http().Get("/metrics", bearer(kRead));
   EXPECT_TRUE(m && m->status == 200) << describe(m);
+}
+
+// Every route of the table, asked by no token and by each role: the server refuses exactly what
+// the route's declared access says (401 without a token, 403 below the role) and nothing more.
+TEST_F(AuthServerTest, EveryRouteEnforcesItsDeclaredAccess) {
+  using auth::Role;
+  const std::pair<std::optional<Role>, std::string> callers[] = {
+      {std::nullopt, ""}, {Role::read, kRead}, {Role::write, kWrite}, {Role::admin, kAdmin}};
+  for (const api::Route& route : api::routes()) {
+    std::string path;  // the template with every {placeholder} filled with "1"
+    for (std::size_t i = 0; i < route.path.size(); ++i) {
+      if (route.path[i] != '{') {
+        path.push_back(route.path[i]);
+        continue;
+      }
+      i = route.path.find('}', i);
+      path.push_back('1');
+    }
+    for (const auto& [role, token] : callers) {
+      httplib::Headers headers;
+      if (role) headers = bearer(token);
+      httplib::Result r = route.method == "GET"    ? http().Get(path, headers)
+                          : route.method == "POST" ? http().Post(path, headers, "{}", kJson)
+                          : route.method == "PUT"  ? http().Put(path, headers, "{}", kJson)
+                                                   : http().Delete(path, headers);
+      ASSERT_TRUE(r) << route.method << " " << path;
+      const std::string who = role ? std::string(auth::to_string(*role)) : "anonymous";
+      if (route.access != Role::open && !role)
+        EXPECT_TRUE(is_problem(r, 401, "unauthorized")) << route.method << " " << path;
+      else if (role && *role < route.access)
+        EXPECT_TRUE(is_problem(r, 403, "forbidden")) << who << " " << route.method << " " << path;
+      else
+        EXPECT_TRUE(r->status != 401 && r->status != 403)
+            << who << " " << route.method << " " << path << ": " << describe(r);
+    }
+  }
 }
 
 TEST_F(AuthServerTest, TokensNeverLogged) {

@@ -212,26 +212,9 @@ TEST(Authorize, SchemeIsCaseInsensitiveAndSpacesTolerated) {
   EXPECT_EQ(authorize(table, "Bearer" + kReadToken, Role::read).decision, Decision::unauthorized);
 }
 
-TEST(RequiredRole, RouteTable) {
-  EXPECT_EQ(required_role("GET", "/healthz"), std::nullopt);
-  EXPECT_EQ(required_role("GET", "/readyz"), std::nullopt);
-  EXPECT_EQ(required_role("GET", "/"), std::nullopt);
-  EXPECT_EQ(required_role("GET", "/assets/app.js"), std::nullopt);
-  EXPECT_EQ(required_role("GET", "/metrics"), Role::read);
-  EXPECT_EQ(required_role("HEAD", "/metrics"), Role::read);
-  EXPECT_EQ(required_role("GET", "/v1/openapi.json"), Role::read);
-  EXPECT_EQ(required_role("GET", "/v1/devices"), Role::read);
-  EXPECT_EQ(required_role("GET", "/v1/devices/imu-1/calibration"), Role::read);
-  EXPECT_EQ(required_role("GET", "/v1/devices/imu-1/drift"), Role::read);
-  EXPECT_EQ(required_role("GET", "/v1/suits/s1/calibration"), Role::read);
-  EXPECT_EQ(required_role("POST", "/v1/fit"), Role::write);
-  EXPECT_EQ(required_role("POST", "/v1/devices/imu-1/batches"), Role::write);
-  EXPECT_EQ(required_role("POST", "/v1/suits/s1/batches"), Role::write);
-  EXPECT_EQ(required_role("POST", "/v1/devices//batches"), Role::admin);
-  EXPECT_EQ(required_role("POST", "/v1/devices/a/b/batches"), Role::admin);
-  EXPECT_EQ(required_role("POST", "/v1/devices/imu-1/batches/7"), Role::admin);
-  EXPECT_EQ(required_role("PUT", "/v1/suits/s1"), Role::admin);
-  EXPECT_EQ(required_role("DELETE", "/v1/suits/s1"), Role::admin);
-  EXPECT_EQ(required_role("DELETE", "/healthz"), Role::admin);
-  EXPECT_EQ(required_role("POST", "/nowhere"), Role::admin);
+TEST(Authorize, OpenRequirementNeedsNoToken) {
+  const TokenTable table = three_roles();
+  EXPECT_EQ(authorize(table, "", Role::open).decision, Decision::allow);
+  EXPECT_EQ(authorize(table, "Bearer unknown-token-0000000", Role::open).decision, Decision::allow);
+  EXPECT_FALSE(parse_role("open"));  // a token cannot be configured with it
 }

@@ -11,12 +11,8 @@
 set(MAGCAL_FUZZ_TARGETS json_samples csv_samples request_validation fit)
 set(fuzz_libs_json_samples magcal_api magcal_json)
 set(fuzz_libs_csv_samples magcal_json)
-set(fuzz_libs_request_validation magcal_json magcal_auth)
+set(fuzz_libs_request_validation magcal_api magcal_json magcal_auth)
 set(fuzz_libs_fit magcal_fit)
-
-if(NOT TARGET magcal_auth)
-  add_subdirectory(${PROJECT_SOURCE_DIR}/api/auth ${CMAKE_BINARY_DIR}/api/auth)
-endif()
 
 option(MAGCAL_FUZZ "Build the libFuzzer targets (clang only; scripts/fuzz sets it)" OFF)
 if(MAGCAL_FUZZ)

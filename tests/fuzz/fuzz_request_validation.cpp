@@ -1,18 +1,22 @@
 // Fuzz target: the small validators every request goes through before any work is done —
 // device/suit ids, RFC 3339 times (recorded_at, ?at=, since/until), unit/model names, the
-// Authorization header and the token configuration syntax (magcal_auth), and the route → role
-// table. Properties, each checked against an independent restatement of the rule:
+// Authorization header and the token configuration syntax (magcal_auth), and the access check of
+// the route table. Properties, each checked against an independent restatement of the rule:
 //   * valid_id(s) ⇔ 1–64 characters of [A-Za-z0-9._:-];
 //   * a parsed RFC 3339 time formats back to text that parses to the same µs value;
 //   * parse_x(to_string(v)) == v for units and models that parse;
 //   * authorize() against a fixed table allows only the exact configured token (or its role's
 //     superiors), and its detail is one of its fixed sentences (never echoes the input);
 //   * parsing token configuration never crashes, and its error messages never contain the input's
-//     secrets (checked by planting a known secret).
+//     secrets (checked by planting a known secret);
+//   * for any "METHOD PATH" the table matches, the access check refuses an anonymous request iff
+//     the route is not open (401) and a write token iff the route needs admin (403).
 #include <string>
 #include <string_view>
 
 #include "fuzz_entry.hpp"
+#include "magcal/api/access.hpp"
+#include "magcal/api/routes.hpp"
 #include "magcal/auth.hpp"
 #include "magcal/wire.hpp"
 
@@ -92,12 +96,23 @@ void check_token_config(std::string_view text) {
   (void)TokenTable::parse_env(text);
 }
 
-void check_route_roles(std::string_view text) {
+// "METHOD PATH": whatever route the table matches, the access check of the dispatcher enforces
+// that route's declared requirement — nothing else (no path rule of its own) decides.
+void check_route_access(std::string_view text) {
+  using magcal::auth::Role;
   const auto space = text.find(' ');
   if (space == std::string_view::npos) return;
-  const auto role = magcal::auth::required_role(text.substr(0, space), text.substr(space + 1));
-  if (text.substr(0, space) != "GET" && text.substr(0, space) != "HEAD")
-    FUZZ_CHECK(role.has_value());
+  const std::string_view path = text.substr(space + 1);
+  const magcal::api::RouteMatch match = magcal::api::match_route(text.substr(0, space), path);
+  if (match.route == nullptr) return;
+  FUZZ_CHECK(magcal::api::is_api_path(path));
+  const magcal::api::Route& route = *match.route;
+  const auto anonymous = magcal::api::check_access(fixed_table(), route, "");
+  FUZZ_CHECK(anonymous.has_value() == (route.access != Role::open));
+  if (anonymous) FUZZ_CHECK(anonymous->problem.status == 401);
+  const auto with_write = magcal::api::check_access(fixed_table(), route, "Bearer " + kKnownToken);
+  FUZZ_CHECK(with_write.has_value() == (route.access == Role::admin));
+  if (with_write) FUZZ_CHECK(with_write->problem.status == 403);
 }
 
 }  // namespace
@@ -110,6 +125,6 @@ extern "C" int MAGCAL_FUZZ_ENTRY(const uint8_t* data, std::size_t size) {
   check_names(text);
   check_authorization(text);
   check_token_config(text);
-  check_route_roles(text);
+  check_route_access(text);
   return 0;
 }

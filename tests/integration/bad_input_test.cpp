@@ -196,6 +196,13 @@ std::vector<BadCase> cases() {
        {invalid_parameter});
   post("csv_bad_recorded_at", kBatches + "?recorded_at=2026-13-45T99:00:00Z", kCsv, good_csv,
        {invalid_parameter});
+  // Query parameters the route does not declare, or cannot use, are refused, never ignored.
+  const Expect unknown_parameter{400, "unknown-parameter"};
+  post("csv_misspelt_parameter", kBatches + "?units=counts", kCsv, good_csv, {unknown_parameter});
+  post("fit_misspelt_parameter", "/v1/fit?modle=full", kCsv, good_csv, {unknown_parameter});
+  post("json_with_csv_parameter", kBatches + "?unit=counts", kJson, good_json, {invalid_parameter});
+  post("csv_parameter_twice", kBatches + "?unit=uT&unit=counts", kCsv, good_csv,
+       {invalid_parameter});
   // Wrong Content-Type.
   const Expect unsupported{415, "unsupported-media-type"};
   post("content_type_text_plain", kBatches, "text/plain", good_json, {unsupported});
@@ -304,6 +311,8 @@ std::vector<BadCase> cases() {
   get("history_limit_not_a_number", "/v1/devices/bad-01/calibrations?limit=lots",
       {invalid_parameter});
   get("at_not_a_time", "/v1/devices/bad-01/calibration?at=noon", {invalid_parameter});
+  get("history_misspelt_parameter", "/v1/devices/bad-01/calibrations?limt=5", {unknown_parameter});
+  get("devices_unknown_parameter", "/v1/devices?page=2", {unknown_parameter});
   return c;
 }
 
@@ -396,6 +405,20 @@ INSTANTIATE_TEST_SUITE_P(Issue3, BadInput, ::testing::ValuesIn(cases()),
                          [](const ::testing::TestParamInfo<BadCase>& info) {
                            return info.param.name;
                          });
+
+// The refusal of an unknown query parameter says which one and what the route takes instead.
+TEST_F(ServerTest, UnknownQueryParameterIsNamedWithTheAcceptedOnes) {
+  auto r = http().Post(kBatches + "?units=counts", body_csv(good_samples(902)), kCsv);
+  ASSERT_TRUE(is_problem(r, 400, "unknown-parameter")) << describe(r);
+  const std::string detail = body_of(r).value("detail", "");
+  EXPECT_NE(detail.find("'units'"), std::string::npos) << detail;
+  for (const char* accepted : {"unit", "model", "reference_field", "recorded_at", "temperature_c"})
+    EXPECT_NE(detail.find(accepted), std::string::npos) << accepted << " in: " << detail;
+  EXPECT_EQ(history_size(kDevice), -1) << "a refused upload must store nothing";
+  auto h = http().Get("/healthz?verbose=1");
+  ASSERT_TRUE(is_problem(h, 400, "unknown-parameter")) << describe(h);
+  EXPECT_NE(body_of(h).value("detail", "").find("takes no query parameters"), std::string::npos);
+}
 
 // ---- body size limit: its own server with a small --max-body
 // -------------------------------------

@@ -62,6 +62,7 @@ AuthResult deny(Decision decision, std::string detail, std::string_view error_co
 
 std::string_view to_string(Role role) {
   switch (role) {
+    case Role::open: return "open";
     case Role::read: return "read";
     case Role::write: return "write";
     case Role::admin: return "admin";
@@ -246,7 +247,7 @@ const TokenEntry* TokenTable::find(std::string_view token) const {
 
 AuthResult authorize(const TokenTable& tokens, std::string_view authorization_header,
                      Role required_role) {
-  if (tokens.empty()) {
+  if (tokens.empty() || required_role == Role::open) {
     AuthResult open;
     open.decision = Decision::allow;
     return open;
@@ -284,28 +285,6 @@ AuthResult authorize(const TokenTable& tokens, std::string_view authorization_he
   result.role = entry->role;
   result.label = entry->label;
   return result;
-}
-
-std::optional<Role> required_role(std::string_view method, std::string_view path) {
-  const bool is_get = method == "GET" || method == "HEAD";
-  if (is_get) {
-    if (path == "/metrics" || path == "/v1" || path.starts_with("/v1/")) return Role::read;
-    return std::nullopt;  // /healthz, /readyz, dashboard files
-  }
-  if (method == "POST") {
-    if (path == "/v1/fit") return Role::write;
-    // /v1/devices/{id}/batches and /v1/suits/{id}/batches: one id segment, nothing after.
-    for (std::string_view prefix :
-         {std::string_view("/v1/devices/"), std::string_view("/v1/suits/")}) {
-      if (!path.starts_with(prefix)) continue;
-      const std::string_view rest = path.substr(prefix.size());
-      const auto slash = rest.find('/');
-      if (slash != std::string_view::npos && slash > 0 && rest.substr(slash) == "/batches") {
-        return Role::write;
-      }
-    }
-  }
-  return Role::admin;
 }
 
 }  // namespace magcal::auth

@@ -3,13 +3,10 @@
 // How it works
 // ------------
 // Tokens are configured when the server starts, from a file (--tokens FILE) and/or the environment
-// variable MAGCAL_TOKENS. Each token carries one role:
-//
-//   read   GET calibrations, history, drift, suits, devices, samples, /metrics, /v1/openapi.json
-//   write  uploads (device and suit batches, the stateless /v1/fit) and everything `read` may do
-//   admin  suit definitions (PUT/DELETE), deletes, and everything else
-//
-// Roles are ordered read < write < admin: a token satisfies every requirement up to its own role.
+// variable MAGCAL_TOKENS. Each token carries one role — read, write or admin — and roles are
+// ordered read < write < admin: a token satisfies every requirement up to its own role. Which
+// role each route requires is declared once, in api/'s route table (magcal/api/routes.hpp); this
+// library only decides whether a presented token meets a given requirement.
 //
 // Only SHA-256 digests of the tokens are kept in memory; the plain text is dropped as soon as it
 // is hashed. A presented token is hashed and compared against *every* configured digest with a
@@ -50,9 +47,14 @@
 
 namespace magcal::auth {
 
-enum class Role { read = 1, write = 2, admin = 3 };
-std::string_view to_string(Role role);                  // "read" | "write" | "admin"
-std::optional<Role> parse_role(std::string_view text);  // exact, lower case
+// Access levels, ordered open < read < write < admin. A route requires one (api/'s route table is
+// the one place that says which); a token grants one of read, write or admin — never open, which
+// only a route can require (it means "no token needed").
+enum class Role { open = 0, read = 1, write = 2, admin = 3 };
+std::string_view to_string(Role role);  // "open" | "read" | "write" | "admin"
+// A token's role in the configuration syntax: "read", "write" or "admin" (exact, lower case);
+// nullopt for anything else, "open" included.
+std::optional<Role> parse_role(std::string_view text);
 
 // Shortest token accepted: 16 b64token characters carry ≥ 96 bits when drawn at random, far out
 // of reach of online guessing; shorter strings are almost always passwords typed by hand.
@@ -130,25 +132,13 @@ struct AuthResult {
 
 // The decision for one request.
 //   takes    the table (empty = open mode: everything allowed), the raw Authorization header
-//            value (empty string when absent) and the role the route requires;
+//            value (empty string when absent) and the role the route requires (open: allowed
+//            whatever the header says);
 //   returns  allow / unauthorized (401) / forbidden (403) with detail and WWW-Authenticate;
 //   never    throws, logs, or echoes the header.
 // The scheme "Bearer" is matched case-insensitively (RFC 7235 §2.1), separated from the token by
 // one or more spaces.
 AuthResult authorize(const TokenTable& tokens, std::string_view authorization_header,
                      Role required_role);
-
-// The role a route needs when tokens are configured, or nullopt for routes that stay open.
-// `path` is the request path without the query string.
-//   GET/HEAD  /metrics, /v1/openapi.json, /v1/...          → read
-//   GET/HEAD  anything else (/healthz, /readyz, the static
-//             dashboard files under / — issue 6)           → open
-//   POST      /v1/fit, /v1/devices/{id}/batches,
-//             /v1/suits/{id}/batches                       → write
-//   anything else (PUT/DELETE, other POSTs, unknown paths) → admin
-// The dashboard's static files hold no data (the page calls /v1 with a token), and a browser
-// cannot attach a bearer token to a plain navigation, so they stay open. Non-GET requests to
-// unknown paths need admin, so an anonymous client learns nothing about which routes exist.
-std::optional<Role> required_role(std::string_view method, std::string_view path);
 
 }  // namespace magcal::auth

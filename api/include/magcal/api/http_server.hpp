@@ -5,7 +5,7 @@
 //   * a pre-routing check that refuses request bodies httplib 0.11 would not bound
 //     (Transfer-Encoding → 411, Content-Encoding → 415, POST/PUT without Content-Length → 411,
 //     Content-Length over the limit → 413) and closes those connections;
-//   * routing by the table in routes.hpp: 404 unknown path, 405 with Allow, the access hook;
+//   * routing by the table in routes.hpp: 404 unknown path, 405 with Allow, the access check;
 //   * the dashboard's static files from web_root for GET paths that are not API routes;
 //   * request ids (X-Request-ID honoured when sane, else generated; echoed), the JSON-lines
 //     access log on stderr, metrics per route template;
@@ -14,7 +14,6 @@
 #pragma once
 
 #include <cstddef>
-#include <functional>
 #include <memory>
 #include <optional>
 #include <string>
@@ -22,18 +21,12 @@
 #include <utility>
 #include <vector>
 
-#include "magcal/api/problem.hpp"
-#include "magcal/api/routes.hpp"
+#include "magcal/auth.hpp"
 
 namespace magcal::api {
 
 class Service;
 class Metrics;
-
-struct AccessRefusal {
-  Problem problem;                                           // 401 unauthorized / 403 forbidden
-  std::vector<std::pair<std::string, std::string>> headers;  // e.g. WWW-Authenticate (RFC 6750 §3)
-};
 
 struct HttpOptions {
   std::size_t max_body_bytes = 8u << 20;  // 8 MiB: a 200,000-sample CSV batch fits
@@ -44,13 +37,10 @@ struct HttpOptions {
   int keep_alive_max_count = 100;
   std::string web_root;  // dashboard files; empty or missing → placeholder page
   bool access_log = true;
-  // The access-control seam (issue 5). Called in the pre-routing step — before any body byte is
-  // read — for every request that matches a route, with that route's declared access (routes.hpp
-  // is the one place that declares it) and the Authorization header value (empty when absent).
-  // Return a refusal (401/403 problem plus e.g. WWW-Authenticate) to refuse, nullopt to allow.
-  // Dashboard files and unknown paths never reach it. Unset: everything allowed (open mode).
-  std::function<std::optional<AccessRefusal>(Access required, std::string_view authorization)>
-      authorize;
+  // Bearer tokens with their roles; empty: open mode (every route allowed). Each request that
+  // matches a route is checked against the route's declared access (access.hpp) before any body
+  // byte is read.
+  auth::TokenTable tokens;
 };
 
 class HttpServer {

@@ -1,10 +1,16 @@
 // magcal/api/routes.hpp — the route table: every route magcald serves, in one place.
 //
-// The dispatcher (http_server.cpp) matches a request path against these templates, answers 405
-// with Allow when the path exists under another method, and checks `access` before calling the
-// handler — the single place where a route declares the role it needs (issue 5 plugs its token
-// check in there; see HttpOptions::authorize). tests/api compares this table with
-// api/openapi.json in both directions.
+// Each row declares a route's method, path template, the access level it requires (the one
+// place that says which token role a route needs: the dispatcher's access check in access.hpp
+// reads it, and nothing else decides) and the query parameters it accepts (the dispatcher refuses
+// any other with 400 unknown-parameter before the handler runs: a misspelt `?units=` is a
+// mistake, never silently ignored). The dispatcher (http_server.cpp) matches a request path
+// against these templates, answers 405 with Allow when the path exists under another method, and
+// checks access before calling the handler. The paths outside the API namespace (the first
+// segments of these templates) are the dashboard's static files.
+//
+// tests/api compares this table with api/openapi.json in both directions: routes, path and query
+// parameters, and the required role (the document's `security`).
 #pragma once
 
 #include <optional>
@@ -13,11 +19,11 @@
 #include <string_view>
 #include <vector>
 
-namespace magcal::api {
+#include "magcal/api/problem.hpp"
+#include "magcal/api/requests.hpp"
+#include "magcal/auth.hpp"
 
-// Who may call a route once tokens are configured (ordered: open < read < write < admin).
-enum class Access { open, read, write, admin };
-std::string_view to_string(Access access);
+namespace magcal::api {
 
 enum class RouteId {
   healthz,
@@ -39,15 +45,29 @@ enum class RouteId {
   suit_batches_post,
 };
 
+// A query parameter a route accepts. `csv_body_only`: a setting that a text/csv body cannot carry
+// itself (unit, model, …); a JSON body carries it as a field, so on a JSON body the parameter
+// would be ignored and is refused instead.
+struct QueryParam {
+  std::string_view name;
+  bool csv_body_only = false;
+};
+
 struct Route {
   RouteId id;
-  std::string_view method;  // "GET", "POST", "PUT", "DELETE" (GET also answers HEAD)
-  std::string_view path;    // template, e.g. "/v1/devices/{device_id}/calibration"
-  Access access;
-  bool has_body;  // POST/PUT with a JSON (or CSV) body
+  std::string_view method;            // "GET", "POST", "PUT", "DELETE" (GET also answers HEAD)
+  std::string_view path;              // template, e.g. "/v1/devices/{device_id}/calibration"
+  auth::Role access;                  // open: no token needed even when tokens are configured
+  bool has_body;                      // POST/PUT with a JSON (or CSV) body
+  std::span<const QueryParam> query;  // every query parameter the route accepts; others → 400
 };
 
 std::span<const Route> routes();
+
+// True for paths in the API's namespace: the first segment is the first segment of some route
+// template ("/v1/…", "/healthz", …). GET paths outside it are the dashboard's static files; a
+// path inside it that matches no route is a 404 problem, never a file.
+bool is_api_path(std::string_view path);
 
 struct PathParams {
   std::string device_id, suit_id, batch_id;
@@ -66,5 +86,15 @@ struct RouteMatch {
 };
 // `method` HEAD is treated as GET.
 RouteMatch match_route(std::string_view method, std::string_view path);
+
+// The query-string check of one request to `route`.
+//   takes    the route, the parsed query parameters and the kind of body (nullopt: none or not
+//            one the route reads);
+//   returns  nullopt when every parameter is declared by the route and given once; else the 400
+//            problem naming the parameter — `unknown-parameter` (with the accepted ones listed)
+//            for a name the route does not declare, `invalid-parameter` for one given twice or a
+//            text/csv-only setting sent with a JSON body.
+std::optional<Problem> check_query(const Route& route, const Query& query,
+                                   std::optional<BodyKind> body);
 
 }  // namespace magcal::api
