@@ -5,7 +5,7 @@
 #   magcal_api   request parsing, problem mapping, route table, service logic (httplib-free TUs)
 #                plus http_server.cpp, the only TU that includes httplib.h.
 
-add_library(magcal_json json/src/wire.cpp)
+add_library(magcal_json json/src/wire.cpp json/src/responses.cpp)
 target_include_directories(magcal_json PUBLIC json/include)
 target_link_libraries(magcal_json PUBLIC magcal_fit nlohmann_json::nlohmann_json)
 
@@ -29,8 +29,13 @@ add_library(magcal_api
   src/routes.cpp
   src/metrics.cpp
   src/calibration_cache.cpp
+  src/replies.cpp
+  src/upload.cpp
+  src/operations.cpp
+  src/devices.cpp
+  src/suits.cpp
+  src/drift.cpp
   src/service.cpp
-  src/service_suits.cpp
   src/http_server.cpp
   ${MAGCAL_OPENAPI_CPP})
 target_include_directories(magcal_api PUBLIC include)

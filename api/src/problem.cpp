@@ -3,6 +3,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include "magcal/wire/responses.hpp"
+
 namespace magcal::api {
 namespace {
 
@@ -44,14 +46,14 @@ std::string problem_title(std::string_view slug) {
 
 std::string render_problem(const Problem& problem, std::string_view instance,
                            std::string_view request_id) {
-  nlohmann::json doc = {{"type", std::string(kProblemTypeBase) + problem.slug},
-                        {"title", problem_title(problem.slug)},
-                        {"status", problem.status},
-                        {"detail", problem.detail},
-                        {"instance", std::string(instance)}};
-  if (!request_id.empty()) doc["request_id"] = std::string(request_id);
+  const wire::ProblemBody body{std::string(kProblemTypeBase) + problem.slug,
+                               problem_title(problem.slug),
+                               problem.status,
+                               problem.detail,
+                               std::string(instance),
+                               std::string(request_id)};
   // Replace invalid UTF-8 (a detail may quote a client's bytes) instead of throwing.
-  return doc.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
+  return wire::to_json(body).dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
 }
 
 Problem problem_for_status(int status) {

@@ -19,6 +19,8 @@
 // are truncated: storage keeps integer µs).
 #include "magcal/wire.hpp"
 
+#include "magcal/wire/responses.hpp"
+
 #include <charconv>
 #include <cmath>
 #include <cstdio>
@@ -37,12 +39,6 @@ json vec_json(const Vec3& v) { return json::array({v[0], v[1], v[2]}); }
 
 json mat_json(const Mat3& m) {
   return json::array({vec_json(m[0]), vec_json(m[1]), vec_json(m[2])});
-}
-
-json reasons_json(const std::vector<Reason>& reasons) {
-  json out = json::array();
-  for (Reason r : reasons) out.push_back(std::string(to_string(r)));
-  return out;
 }
 
 // ---- calibration reading: every accessor checks the type first ------------------------------
@@ -366,7 +362,7 @@ nlohmann::json to_json(const Calibration& c) {
   doc["iterations"] = c.iterations;
   doc["converged"] = c.converged;
   doc["accepted"] = c.accepted;
-  doc["reasons"] = reasons_json(c.reasons);
+  doc["reasons"] = to_json(c.reasons);
   doc["notes"] = c.notes;
   return doc;
 }

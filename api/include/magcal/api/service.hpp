@@ -1,10 +1,16 @@
 // magcal/api/service.hpp — what each route does, free of any HTTP library.
 //
-// The HTTP glue (http_server.cpp) matches the route, checks access, and hands an ApiRequest to
-// Service::handle(); the Reply it gets back is written as is. Handlers never throw for client
-// mistakes: they return a Reply built from a Problem. Nothing here serialises requests: the only
-// shared state is the calibration cache and the metrics (both briefly locked), and storage does
-// its own group commit.
+// The HTTP glue (http_server.cpp) matches the route, checks access and the query parameters, and
+// hands an ApiRequest to Service::handle(); the Reply it gets back is written as is. Handlers never
+// throw for client mistakes: they return a Reply built from a Problem. Nothing here serialises
+// requests: the only shared state is the calibration cache and the metrics (both briefly locked),
+// and storage does its own group commit.
+//
+// The handlers live in one file per job (api/src): devices.cpp (fit, device upload, current
+// calibration, history, samples, device list), suits.cpp (suit definitions, suit calibration,
+// suit upload), drift.cpp (the drift report and the drift verdict of an upload), operations.cpp
+// (health, readiness, metrics, the OpenAPI document); both uploads run the one pipeline of
+// upload.hpp.
 #pragma once
 
 #include <atomic>
@@ -50,6 +56,19 @@ struct ServiceOptions {
   std::optional<double> default_max_age_s;
 };
 
+// What the route handlers share: the database, the metrics, the current-calibration cache and
+// the options. One per Service; the handlers (devices, suits, drift, operations) take it by
+// reference.
+struct ServiceContext {
+  ServiceContext(storage::Database& database, Metrics& counters, ServiceOptions service_options)
+      : db(database), metrics(counters), options(std::move(service_options)) {}
+  storage::Database& db;
+  Metrics& metrics;
+  ServiceOptions options;
+  CalibrationCache cache;
+  std::atomic<bool> ready{false};
+};
+
 class Service {
  public:
   Service(storage::Database& db, Metrics& metrics, ServiceOptions options = {});
@@ -59,37 +78,11 @@ class Service {
   Reply handle(const Route& route, const ApiRequest& request);
 
   // Readiness (GET /readyz): false before the database is open and once shutdown has begun.
-  void set_ready(bool ready) { ready_.store(ready); }
-  bool ready() const { return ready_.load(); }
+  void set_ready(bool ready) { context_.ready.store(ready); }
+  bool ready() const { return context_.ready.load(); }
 
  private:
-  Reply healthz();
-  Reply readyz();
-  Reply metrics_text();
-  Reply openapi();
-  Reply fit(const ApiRequest& request);
-  Reply devices();
-  Reply upload_batch(const ApiRequest& request);
-  Reply calibration(const ApiRequest& request);
-  Reply calibrations(const ApiRequest& request);
-  Reply batch_samples(const ApiRequest& request);
-  Reply drift(const ApiRequest& request);
-  Reply suits();
-  Reply suit_put(const ApiRequest& request);
-  Reply suit_get(const ApiRequest& request);
-  Reply suit_delete(const ApiRequest& request);
-  Reply suit_calibration(const ApiRequest& request);
-  Reply suit_upload(const ApiRequest& request);
-
-  Reply storage_problem(const storage::Status& status, std::string_view not_found_slug,
-                        std::string not_found_detail);
-  void count_fit(const FitResult& result);
-
-  storage::Database& db_;
-  Metrics& metrics_;
-  ServiceOptions options_;
-  CalibrationCache cache_;
-  std::atomic<bool> ready_{false};
+  ServiceContext context_;
 };
 
 // The embedded api/openapi.json (generated at build time).

@@ -1,5 +1,6 @@
 // magcal/wire.hpp — the wire formats shared by the server (api/) and the client (cli/):
-// the calibration JSON document, sample parsers (JSON and CSV) and RFC 3339 times.
+// the calibration JSON document, sample parsers (JSON and CSV) and RFC 3339 times. Every other
+// response body is in magcal/wire/responses.hpp.
 //
 // Library `magcal_json`: depends on fit/'s public header and nlohmann-json only — no httplib, no
 // SQLite, no Eigen — so both api/ and cli/ translation units may include it.

@@ -1,0 +1,129 @@
+// upload.cpp — the upload pipeline (see upload.hpp for its steps and why they are in this order).
+#include "upload.hpp"
+
+#include <algorithm>
+#include <atomic>
+#include <cassert>
+#include <thread>
+
+#include "drift.hpp"
+#include "magcal/wire.hpp"
+
+namespace magcal::api {
+namespace {
+
+// Fits every item, on up to hardware_concurrency threads when there are several (a suit's dozen
+// batches fit in about the time of one on a many-core server).
+std::vector<FitResult> fit_all(const std::vector<UploadItem>& items) {
+  std::vector<std::optional<FitResult>> results(items.size());
+  std::atomic<std::size_t> next{0};
+  auto worker = [&] {
+    for (std::size_t i = next++; i < items.size(); i = next++)
+      results[i] = fit_batch(items[i].input);
+  };
+  const std::size_t threads =
+      std::min<std::size_t>(items.size(), std::max(1u, std::thread::hardware_concurrency()));
+  std::vector<std::thread> pool;
+  for (std::size_t t = 1; t < threads; ++t) pool.emplace_back(worker);
+  worker();
+  for (std::thread& t : pool) t.join();
+  std::vector<FitResult> out;
+  out.reserve(results.size());
+  for (auto& r : results) out.push_back(std::move(*r));
+  return out;
+}
+
+struct BatchRows {
+  storage::NewBatch batch;
+  storage::NewCalibration calibration;
+};
+
+// The stored form of one item and its calibration. Moves the samples out of the item.
+BatchRows batch_rows(UploadItem& item, const Calibration& calibration, int64_t received_us,
+                     const std::optional<std::string>& suit_id) {
+  BatchRows rows;
+  storage::NewBatch& b = rows.batch;
+  b.device_id = item.device_id;
+  b.samples = std::move(item.input.samples);
+  b.unit = std::string(to_string(item.input.unit));
+  b.source_format = item.input.kind == BodyKind::json ? "json" : "csv";
+  b.recorded_at_us = item.input.recorded_at_us.value_or(received_us);
+  b.temperature_c = item.input.temperature_c;
+  b.meta_json = item.input.meta_json;
+  b.suit_id = suit_id;
+  storage::NewCalibration& c = rows.calibration;
+  c.accepted = calibration.accepted;
+  c.model = std::string(to_string(calibration.model));
+  c.rmse = calibration.rmse;
+  c.reasons_json = dump(wire::to_json(calibration.reasons));
+  c.calibration_json = dump(wire::to_json(calibration));
+  return rows;
+}
+
+// A suit upload's problem names the member it is about; a device upload's is about the one batch.
+Problem about_item(Problem problem, const Upload& upload, const UploadItem& item) {
+  if (upload.suit_id) problem.detail = "device '" + item.device_id + "': " + problem.detail;
+  return problem;
+}
+
+}  // namespace
+
+FitResult fit_batch(const SampleInput& input) {
+  return fit(
+      FitRequest{input.samples, input.unit, input.model, FitOptions{true, input.reference_field}});
+}
+
+std::variant<std::vector<wire::UploadResult>, Problem> run_upload(ServiceContext& context,
+                                                                  Upload upload) {
+  assert(!upload.items.empty() && "an upload carries at least one batch");
+  // fit
+  std::vector<FitResult> results = fit_all(upload.items);
+  for (std::size_t i = 0; i < results.size(); ++i) {
+    count_fit(context, results[i]);
+    if (auto* e = std::get_if<FitError>(&results[i]))
+      return about_item(problem_from_fit_error(*e), upload, upload.items[i]);
+  }
+  // previous
+  std::vector<std::optional<storage::CalibrationRow>> previous(upload.items.size());
+  for (std::size_t i = 0; i < upload.items.size(); ++i) {
+    auto row = context.db.current_calibration(upload.items[i].device_id);
+    if (!row.ok() && row.status.code != storage::StatusCode::not_found)
+      return storage_failure(context, row.status);
+    if (row.ok()) previous[i] = std::move(row.value);
+  }
+  // rows
+  const int64_t received_us = now_us();
+  std::vector<wire::UploadResult> answers(upload.items.size());
+  std::vector<storage::NewBatch> batches;
+  std::vector<storage::NewCalibration> calibrations;
+  for (std::size_t i = 0; i < upload.items.size(); ++i) {
+    UploadItem& item = upload.items[i];
+    wire::UploadResult& answer = answers[i];
+    answer.device_id = item.device_id;
+    answer.calibration = std::get<Calibration>(std::move(results[i]));
+    answer.temperature_c = item.input.temperature_c;
+    BatchRows rows = batch_rows(item, answer.calibration, received_us, upload.suit_id);
+    answer.recorded_at_us = rows.batch.recorded_at_us;
+    batches.push_back(std::move(rows.batch));
+    calibrations.push_back(std::move(rows.calibration));
+  }
+  // insert, invalidate
+  auto refs = context.db.insert_batches(batches, calibrations);
+  for (const UploadItem& item : upload.items) context.cache.invalidate(item.device_id);
+  if (!refs.ok()) return storage_failure(context, refs.status);
+  // answer
+  for (std::size_t i = 0; i < answers.size(); ++i) {
+    wire::UploadResult& answer = answers[i];
+    answer.batch_id = (*refs.value)[i].batch_id;
+    answer.created_at_us = (*refs.value)[i].created_at_us;
+    if (answer.calibration.accepted) {
+      auto now_current = context.db.current_calibration(answer.device_id);
+      answer.current = now_current.ok() && now_current.value->batch_id == answer.batch_id;
+    }
+    answer.drift = drift::upload_drift(previous[i], answer.calibration, answer.recorded_at_us,
+                                       answer.temperature_c);
+  }
+  return answers;
+}
+
+}  // namespace magcal::api

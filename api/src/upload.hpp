@@ -1,0 +1,65 @@
+// upload.hpp — the one upload pipeline behind POST /v1/devices/{id}/batches and
+// POST /v1/suits/{id}/batches (private to api/src).
+//
+//   parse      the route turns its body into an Upload (requests.hpp: one SampleInput per
+//              device); every client mistake is a 4xx before anything else runs;
+//   fit        fit_batch() for each item — in parallel when there are several; a FitError (input
+//              that cannot be fitted at all) refuses the whole upload with 422 and stores nothing;
+//              a refused calibration (accepted == false) is stored with its reasons, so history
+//              shows failed attempts, but storage never makes it current;
+//   previous   each device's current calibration, read before the insert (the drift verdict
+//              compares against it);
+//   rows       batch_rows() turns each item and its calibration into storage's NewBatch +
+//              NewCalibration (the stored calibration document is wire::to_json's);
+//   insert     all items in one transaction (Database::insert_batches): all or nothing, and
+//              acknowledged only once the commit is durable (group commit, fsync);
+//   invalidate each device's cached current-calibration answer — also after a failed insert:
+//              cheap, and never leaves a stale answer;
+//   answer     one wire::UploadResult per item: batch id, whether it became current, the drift
+//              verdict against the previous calibration, the calibration itself.
+//
+// Where coming features go, each in one place: accelerometer columns and an alignment block are
+// new SampleInput members (filled by the parsers of requests.cpp and the CSV grammar of the wire
+// library), fitted in fit_batch(), stored by batch_rows() and answered through UploadResult's
+// calibration document; a thermal-compensated offset is computed in fit_batch() from the input's
+// temperature_c; an Idempotency-Key is a member of Upload, looked up before the fit and stored by
+// the same insert; a second storage backend is another storage::Database — the pipeline only uses
+// its interface.
+#pragma once
+
+#include <optional>
+#include <string>
+#include <variant>
+#include <vector>
+
+#include "handlers.hpp"
+#include "magcal/api/problem.hpp"
+#include "magcal/api/requests.hpp"
+#include "magcal/wire/responses.hpp"
+
+namespace magcal::api {
+
+// One device's batch of an upload, as parsed from the request.
+struct UploadItem {
+  std::string device_id;
+  SampleInput input;
+};
+
+// An upload: one device's batch, or one batch per member of a suit; stored all or nothing.
+struct Upload {
+  std::vector<UploadItem> items;       // at least one
+  std::optional<std::string> suit_id;  // set for a suit upload (stored with each batch)
+};
+
+// The fit of one batch, exactly as POST /v1/fit runs it.
+FitResult fit_batch(const SampleInput& input);
+
+// Runs the pipeline above.
+//   takes    the service context and a parsed upload (ids already valid);
+//   returns  one UploadResult per item, in order — or the Problem that refused the whole upload
+//            (422 for an item that cannot be fitted, naming the device in a suit upload; 503 and
+//            friends for storage failures); nothing is stored then.
+std::variant<std::vector<wire::UploadResult>, Problem> run_upload(ServiceContext& context,
+                                                                  Upload upload);
+
+}  // namespace magcal::api
