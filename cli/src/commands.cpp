@@ -20,6 +20,7 @@
 #include "apply_stream.hpp"
 #include "magcal/fit.hpp"
 #include "magcal/wire.hpp"
+#include "magcal/wire/responses.hpp"
 #include "output.hpp"
 
 namespace magcal::cli {
@@ -33,7 +34,7 @@ constexpr std::size_t kProgressThresholdBytes = 1 << 20;
 // Largest CSV the CLI reads into memory for fit/upload (the server's default body limit is
 // 8 MiB; offline fits may be larger, but not unbounded).
 constexpr std::size_t kMaxInputBytes = std::size_t{1} << 30;
-// Pages fetched by `history` (server page size ≤ 100 by contract default 50).
+// Entries `history` shows without --limit or --all (the server's own default page size).
 constexpr long long kDefaultHistoryLimit = 50;
 
 struct Failure {
@@ -146,24 +147,32 @@ std::optional<Failure> check_fit_options(const ParsedArgs& a, Query* query) {
   return std::nullopt;
 }
 
-// Sends a request's result through the common checks: transport, 2xx, JSON body.
-std::optional<json> expect_json(const HttpResult& r, Context& ctx, int* status) {
+// A 2xx answer decoded as T, the wire type of the route's body (magcal/wire/responses.hpp): the
+// typed body for the human output, and the JSON as received for --json (scripts see exactly the
+// wire contract).
+template <class T>
+struct Answer {
+  json doc;
+  T body;
+};
+
+// Sends a request's result through the common checks: transport, 2xx, a body that decodes as T.
+// nullopt after printing why, with *status set to the exit status.
+template <class T>
+std::optional<Answer<T>> expect(const HttpResult& r, Context& ctx, int* status) {
   if (r.status < 200 || r.status >= 300) {
     *status = fail(failure_status(r), describe_failure(r, ctx.server.url));
     return std::nullopt;
   }
-  auto doc = json::parse(r.body, nullptr, false);
-  if (doc.is_discarded()) {
-    *status = fail(kExitFailure,
-                   "the server's answer is not JSON (HTTP " + std::to_string(r.status) + ")");
+  Answer<T> answer;
+  answer.doc = json::parse(r.body, nullptr, false);
+  std::string error = "not JSON";
+  if (answer.doc.is_discarded() || !wire::from_json(answer.doc, &answer.body, &error)) {
+    *status = fail(kExitFailure, "the server's answer (HTTP " + std::to_string(r.status) +
+                                     ") is not what this client expects: " + error);
     return std::nullopt;
   }
-  return doc;
-}
-
-const json& at(const json& doc, const char* key) {
-  static const json null;
-  return doc.is_object() && doc.contains(key) ? doc[key] : null;
+  return answer;
 }
 
 void print_json(const json& doc) { std::cout << doc.dump(2) << "\n"; }
@@ -193,45 +202,36 @@ class ProgressPrinter {
   int next_pct_ = 25;
 };
 
-std::string coverage_text(const json& c) {
-  const auto& cov = at(c, "coverage");
-  if (!at(cov, "fraction").is_number()) return "-";
-  return num(cov["fraction"].get<double>() * 100, 3) + " %";
-}
+std::string coverage_text(const Calibration& c) { return num(c.coverage.fraction * 100, 3) + " %"; }
 
 // The plain-words outcome of an upload (one device).
-std::string describe_upload(const std::string& device, const json& resp) {
-  const auto& cal = at(resp, "calibration");
+std::string describe_upload(const wire::UploadResult& result) {
+  const Calibration& cal = result.calibration;
   std::ostringstream out;
-  const bool accepted = at(cal, "accepted").is_boolean() && cal["accepted"].get<bool>();
-  out << "batch " << text(at(resp, "batch_id")) << " for " << device << ": ";
-  if (accepted) {
-    out << "accepted";
-    if (at(resp, "current").is_boolean())
-      out << (resp["current"].get<bool>() ? ", now the current calibration"
-                                          : ", but a newer recording stays current");
-    out << "\n";
+  out << "batch " << result.batch_id << " for " << result.device_id << ": ";
+  if (cal.accepted) {
+    out << "accepted"
+        << (result.current ? ", now the current calibration"
+                           : ", but a newer recording stays current")
+        << "\n";
   } else {
     out << "REFUSED, the device keeps its previous calibration\n";
-    const auto& notes = at(cal, "notes");
-    const auto& reasons = at(cal, "reasons");
-    for (std::size_t i = 0; reasons.is_array() && i < reasons.size(); ++i)
-      out << "  why: " << text(reasons[i])
-          << (notes.is_array() && i < notes.size() ? " - " + text(notes[i]) : "") << "\n";
+    for (std::size_t i = 0; i < cal.reasons.size(); ++i)
+      out << "  why: " << to_string(cal.reasons[i])
+          << (i < cal.notes.size() ? " - " + cal.notes[i] : "") << "\n";
   }
-  const std::string unit = text(at(cal, "unit"));
-  out << "coverage " << coverage_text(cal) << ", offset " << vec(at(cal, "offset")) << " " << unit
-      << " \xC2\xB1 " << vec(at(at(cal, "uncertainty"), "offset_std"), 2) << " (1\xCF\x83), rmse "
-      << num(at(cal, "rmse"), 3) << " " << unit << ", field " << num(at(cal, "field_strength"))
-      << " " << unit << "\n";
-  const auto& drift = at(resp, "drift");
-  if (drift.is_object())
-    out << "drift: " << text(at(drift, "verdict")) << " - " << text(at(drift, "reason")) << "\n";
+  const std::string unit(to_string(cal.unit));
+  out << "coverage " << coverage_text(cal) << ", offset " << vec(cal.offset) << " " << unit
+      << " \xC2\xB1 " << vec(cal.uncertainty.offset_std, 2) << " (1\xCF\x83), rmse "
+      << num(cal.rmse, 3) << " " << unit << ", field " << num(cal.field_strength) << " " << unit
+      << "\n";
+  if (result.drift)
+    out << "drift: " << to_string(result.drift->verdict) << " - " << result.drift->reason << "\n";
   return out.str();
 }
 
-// Calibration (soft iron, offset) for apply: from a file (a calibration document or a fetch
-// response holding one under "calibration") or from the server.
+// Calibration (soft iron, offset) for apply from a file: a calibration document, or a saved
+// fetch response holding one under "calibration".
 std::optional<Calibration> calibration_from_doc(const json& doc, std::string* reason) {
   const json& cal = doc.is_object() && doc.contains("calibration") ? doc["calibration"] : doc;
   std::string error;
@@ -239,6 +239,8 @@ std::optional<Calibration> calibration_from_doc(const json& doc, std::string* re
   if (!c) *reason = "not a calibration document: " + error;
   return c;
 }
+
+std::string bool_text(bool value) { return value ? "yes" : "no"; }
 
 }  // namespace
 
@@ -269,14 +271,15 @@ int cmd_fit(Context& ctx) {
   const FitResult result = fit(request);
   if (const auto* e = std::get_if<FitError>(&result))
     return fail(kExitFailure, "cannot fit " + path + ": " + e->detail);
-  const json doc = wire::to_json(std::get<Calibration>(result));
+  const Calibration& calibration = std::get<Calibration>(result);
+  const json doc = wire::to_json(calibration);
   if (auto out = a.value("output"); out && !write_text_file(*out, doc.dump(2) + "\n", &reason))
     return fail(kExitFailure, reason);
   if (ctx.json)
     print_json(doc);
   else
-    std::cout << describe_calibration(doc);
-  return doc["accepted"].get<bool>() ? kExitOk : kExitRefused;
+    std::cout << describe_calibration(calibration);
+  return calibration.accepted ? kExitOk : kExitRefused;
 }
 
 // ---- upload ----------------------------------------------------------------------------------
@@ -303,14 +306,13 @@ int cmd_upload(Context& ctx) {
   const HttpResult r = http->post("/v1/devices/" + *device + "/batches" + query.str(), *data,
                                   "text/csv", std::ref(progress));
   int status = kExitOk;
-  const auto resp = expect_json(r, ctx, &status);
-  if (!resp) return status;
+  const auto answer = expect<wire::UploadResult>(r, ctx, &status);
+  if (!answer) return status;
   if (ctx.json)
-    print_json(*resp);
+    print_json(answer->doc);
   else
-    std::cout << describe_upload(*device, *resp);
-  const auto& accepted = at(at(*resp, "calibration"), "accepted");
-  return accepted.is_boolean() && accepted.get<bool>() ? kExitOk : kExitRefused;
+    std::cout << describe_upload(answer->body);
+  return answer->body.calibration.accepted ? kExitOk : kExitRefused;
 }
 
 // ---- get -------------------------------------------------------------------------------------
@@ -329,25 +331,25 @@ int cmd_get(Context& ctx) {
   HttpClient* http = ctx.http();
   if (!http) return kExitUsage;
   int status = kExitOk;
-  const auto resp =
-      expect_json(http->get("/v1/devices/" + *device + "/calibration" + query.str()), ctx, &status);
-  if (!resp) return status;
+  const auto answer = expect<wire::CalibrationFetch>(
+      http->get("/v1/devices/" + *device + "/calibration" + query.str()), ctx, &status);
+  if (!answer) return status;
+  const wire::CalibrationFetch& fetch = answer->body;
   if (auto out = a.value("output");
-      out && !write_text_file(*out, at(*resp, "calibration").dump(2) + "\n", &reason))
+      out && !write_text_file(*out, answer->doc["calibration"].dump(2) + "\n", &reason))
     return fail(kExitFailure, reason);
   if (ctx.json) {
-    print_json(*resp);
+    print_json(answer->doc);
     return kExitOk;
   }
-  std::cout << *device << ": batch " << text(at(*resp, "batch_id")) << ", recorded "
-            << text(at(*resp, "recorded_at"));
-  if (at(*resp, "age_seconds").is_number())
-    std::cout << " (" << human_duration(resp->at("age_seconds").get<double>()) << " ago)";
-  if (at(*resp, "temperature_c").is_number())
-    std::cout << ", at " << num(resp->at("temperature_c"), 3)
+  std::cout << *device << ": batch " << fetch.batch_id << ", recorded "
+            << wire::format_rfc3339(fetch.recorded_at_us);
+  if (fetch.at) std::cout << " (" << human_duration(fetch.at->age_s) << " ago)";
+  if (fetch.temperature_c)
+    std::cout << ", at " << num(*fetch.temperature_c, 3)
               << " \xC2\xB0"
                  "C";
-  std::cout << "\n" << describe_calibration(at(*resp, "calibration"));
+  std::cout << "\n" << describe_calibration(fetch.calibration);
   return kExitOk;
 }
 
@@ -366,33 +368,36 @@ int cmd_history(Context& ctx) {
   if (a.flag("all")) limit = -1;
   HttpClient* http = ctx.http();
   if (!http) return kExitUsage;
-  json items = json::array();
+  std::vector<wire::CalibrationSummary> items;
+  json raw_items = json::array();  // as received, for --json
   std::optional<std::string> cursor;
   do {
     Query query;
-    const long long want =
-        limit < 0 ? 100 : std::min<long long>(100, limit - static_cast<long long>(items.size()));
-    query.add("limit", std::to_string(want));
+    const long long left =
+        limit < 0 ? wire::kMaxPageSize : limit - static_cast<long long>(items.size());
+    query.add("limit", std::to_string(std::min<long long>(wire::kMaxPageSize, left)));
     query.add("cursor", cursor);
     int status = kExitOk;
-    const auto page = expect_json(
+    const auto page = expect<wire::HistoryPage>(
         http->get("/v1/devices/" + *device + "/calibrations" + query.str()), ctx, &status);
     if (!page) return status;
-    for (const auto& item : at(*page, "items")) items.push_back(item);
-    cursor.reset();
-    if (at(*page, "next_cursor").is_string()) cursor = (*page)["next_cursor"].get<std::string>();
+    items.insert(items.end(), page->body.items.begin(), page->body.items.end());
+    for (const auto& item : page->doc["items"]) raw_items.push_back(item);
+    cursor = page->body.next_cursor;
   } while (cursor && (limit < 0 || static_cast<long long>(items.size()) < limit));
   if (ctx.json) {
     print_json(json{{"device_id", *device},
-                    {"items", items},
+                    {"items", raw_items},
                     {"next_cursor", cursor ? json(*cursor) : json(nullptr)}});
     return kExitOk;
   }
   Table t({"BATCH", "RECORDED", "ACCEPTED", "MODEL", "RMSE", "FIELD", "TEMP", "OFFSET", "REASONS"});
-  for (const auto& i : items)
-    t.add({text(at(i, "batch_id")), text(at(i, "recorded_at")), text(at(i, "accepted")),
-           text(at(i, "model")), num(at(i, "rmse"), 3), num(at(i, "field_strength")),
-           num(at(i, "temperature_c"), 3), vec(at(i, "offset")), join_strings(at(i, "reasons"))});
+  for (const wire::CalibrationSummary& i : items) {
+    const auto& n = i.numbers;
+    t.add({std::to_string(i.batch_id), wire::format_rfc3339(i.recorded_at_us),
+           bool_text(i.accepted), i.model, num(i.rmse, 3), n ? num(n->field_strength) : "-",
+           num(i.temperature_c, 3), n ? vec(n->offset) : "-", reasons_text(i.reasons)});
+  }
   std::cout << t.render();
   if (cursor) std::cout << "(more: --limit N or --all)\n";
   return kExitOk;
@@ -403,19 +408,19 @@ int cmd_devices(Context& ctx) {
   HttpClient* http = ctx.http();
   if (!http) return kExitUsage;
   int status = kExitOk;
-  const auto resp = expect_json(http->get("/v1/devices"), ctx, &status);
-  if (!resp) return status;
+  const auto answer = expect<wire::DeviceList>(http->get("/v1/devices"), ctx, &status);
+  if (!answer) return status;
   if (ctx.json) {
-    print_json(*resp);
+    print_json(answer->doc);
     return kExitOk;
   }
   Table t({"DEVICE", "BATCHES", "ACCEPTED", "LAST UPLOAD", "CURRENT", "RMSE", "FIELD"});
-  for (const auto& d : at(*resp, "devices")) {
-    const auto& cur = at(d, "current");
-    t.add({text(at(d, "device_id")), text(at(d, "batches")), text(at(d, "accepted_batches")),
-           text(at(d, "last_upload")),
-           cur.is_object() ? "batch " + text(at(cur, "batch_id")) : "none", num(at(cur, "rmse"), 3),
-           num(at(cur, "field_strength"))});
+  for (const wire::DeviceEntry& d : answer->body.devices) {
+    const auto& cur = d.current;
+    t.add({d.device_id, std::to_string(d.batches), std::to_string(d.accepted_batches),
+           time_text(d.last_upload_us), cur ? "batch " + std::to_string(cur->batch_id) : "none",
+           cur ? num(cur->rmse, 3) : "-",
+           cur && cur->numbers ? num(cur->numbers->field_strength) : "-"});
   }
   std::cout << t.render();
   return kExitOk;
@@ -445,41 +450,36 @@ int cmd_drift(Context& ctx) {
   HttpClient* http = ctx.http();
   if (!http) return kExitUsage;
   int status = kExitOk;
-  const auto resp =
-      expect_json(http->get("/v1/devices/" + *device + "/drift" + query.str()), ctx, &status);
-  if (!resp) return status;
+  const auto answer = expect<wire::DriftAnswer>(
+      http->get("/v1/devices/" + *device + "/drift" + query.str()), ctx, &status);
+  if (!answer) return status;
   if (ctx.json) {
-    print_json(*resp);
+    print_json(answer->doc);
     return kExitOk;
   }
+  const DriftReport& report = answer->body.report;
   Table t({"BATCH", "RECORDED", "OFFSET", "OFFSET 1\xCF\x83", "RADII", "FIELD", "RMSE", "TEMP"});
-  for (const auto& s : at(*resp, "series"))
-    t.add({text(at(s, "batch_id")), text(at(s, "recorded_at")), vec(at(s, "offset")),
-           vec(at(s, "offset_std"), 2), vec(at(s, "radii")), num(at(s, "field_strength")),
-           num(at(s, "rmse"), 3), num(at(s, "temperature_c"), 3)});
+  for (const wire::DriftSeriesPoint& s : answer->body.series)
+    t.add({std::to_string(s.batch_id), wire::format_rfc3339(s.recorded_at_us), vec(s.offset),
+           vec(s.offset_std, 2), vec(s.radii), num(s.field_strength), num(s.rmse, 3),
+           num(s.temperature_c, 3)});
   std::cout << t.render();
-  const auto& rep = at(*resp, "repeatability");
-  if (rep.is_object())
-    std::cout << "repeatability over " << text(at(*resp, "count"))
-              << " calibrations (RMSE): offset " << vec(at(rep, "offset_rmse"), 3) << ", radii "
-              << vec(at(rep, "radii_rmse"), 3) << ", field " << num(at(rep, "field_rmse"), 3)
-              << "\n";
-  const auto& change = at(*resp, "latest_change");
-  if (change.is_object())
-    std::cout << "latest change: offset " << vec(at(change, "offset_delta"), 3) << ", Mahalanobis "
-              << num(at(change, "mahalanobis"), 3) << ", radii "
-              << vec(at(change, "radii_delta"), 3) << "\n";
-  const auto& baseline = at(*resp, "baseline_change");
-  if (baseline.is_object())
-    std::cout << "since the oldest in the window: offset " << vec(at(baseline, "offset_delta"), 3)
-              << ", Mahalanobis " << num(at(baseline, "mahalanobis"), 3) << "\n";
+  if (const auto& rep = report.repeatability)
+    std::cout << "repeatability over " << report.count << " calibrations (RMSE): offset "
+              << vec(rep->offset_rmse, 3) << ", radii " << vec(rep->radii_rmse, 3) << ", field "
+              << num(rep->field_rmse, 3) << "\n";
+  if (const auto& change = report.latest_change)
+    std::cout << "latest change: offset " << vec(change->offset_delta, 3) << ", Mahalanobis "
+              << num(change->mahalanobis, 3) << ", radii " << vec(change->radii_delta, 3) << "\n";
+  if (const auto& baseline = report.baseline_change)
+    std::cout << "since the oldest in the window: offset " << vec(baseline->offset_delta, 3)
+              << ", Mahalanobis " << num(baseline->mahalanobis, 3) << "\n";
   // The analysis' reason starts with the verdict word ("recalibrate: …"); say it once.
-  const std::string verdict = text(at(*resp, "verdict"));
-  std::string why = text(at(*resp, "reason"));
+  const std::string verdict(to_string(report.verdict));
+  std::string why = report.reason;
   if (why.rfind(verdict + ": ", 0) == 0) why.erase(0, verdict.size() + 2);
   std::cout << "verdict: " << verdict << " - " << why << "\n";
-  if (at(*resp, "stale").is_boolean() && (*resp)["stale"].get<bool>())
-    std::cout << "stale: " << join_strings(at(*resp, "stale_notes"), "; ") << "\n";
+  if (report.stale) std::cout << "stale: " << join(report.stale_notes, "; ") << "\n";
   return kExitOk;
 }
 
@@ -517,12 +517,11 @@ int cmd_apply(Context& ctx) {
     HttpClient* http = ctx.http();
     if (!http) return kExitUsage;
     int status = kExitOk;
-    const auto resp = expect_json(
+    const auto answer = expect<wire::CalibrationFetch>(
         http->get("/v1/devices/" + *device + "/calibration" + query.str()), ctx, &status);
-    if (!resp) return status;
-    cal = calibration_from_doc(*resp, &reason);
-    if (!cal) return fail(kExitFailure, "server sent " + reason);
-    source = *device + " batch " + text(at(*resp, "batch_id"));
+    if (!answer) return status;
+    cal = answer->body.calibration;
+    source = *device + " batch " + std::to_string(answer->body.batch_id);
   }
   const auto result = apply_stream(0, 1, cal->soft_iron, cal->offset, options);
   if (const auto* e = std::get_if<ApplyError>(&result))
@@ -544,41 +543,37 @@ int cmd_suit_get(Context& ctx) {
   if (!http) return kExitUsage;
   int status = kExitOk;
   if (a.flag("members")) {
-    const auto resp = expect_json(http->get("/v1/suits/" + *suit), ctx, &status);
-    if (!resp) return status;
+    const auto answer = expect<wire::SuitBody>(http->get("/v1/suits/" + *suit), ctx, &status);
+    if (!answer) return status;
     if (ctx.json) {
-      print_json(*resp);
+      print_json(answer->doc);
       return kExitOk;
     }
     Table t({"DEVICE", "NAME"});
-    for (const auto& m : at(*resp, "devices"))
-      t.add(m.is_string()
-                ? std::vector<std::string>{text(m), ""}
-                : std::vector<std::string>{text(at(m, "device_id")), text(at(m, "name"))});
+    for (const wire::SuitMember& m : answer->body.devices) t.add({m.device_id, m.name});
     std::cout << t.render();
     return kExitOk;
   }
-  const auto resp = expect_json(http->get("/v1/suits/" + *suit + "/calibration"), ctx, &status);
-  if (!resp) return status;
-  if (auto out = a.value("output"); out && !write_text_file(*out, resp->dump(2) + "\n", &reason))
+  const auto answer =
+      expect<wire::SuitCalibration>(http->get("/v1/suits/" + *suit + "/calibration"), ctx, &status);
+  if (!answer) return status;
+  if (auto out = a.value("output");
+      out && !write_text_file(*out, answer->doc.dump(2) + "\n", &reason))
     return fail(kExitFailure, reason);
   if (ctx.json) {
-    print_json(*resp);
+    print_json(answer->doc);
     return kExitOk;
   }
-  const bool ready = at(*resp, "ready").is_boolean() && (*resp)["ready"].get<bool>();
-  std::size_t n = 0, n_ready = 0;
+  std::size_t n_ready = 0;
   Table t({"DEVICE", "NAME", "READY", "BATCH", "RECORDED", "RMSE", "REASON"});
-  for (const auto& d : at(*resp, "devices")) {
-    ++n;
-    const bool r = at(d, "ready").is_boolean() && d["ready"].get<bool>();
-    n_ready += r;
-    t.add({text(at(d, "device_id")), text(at(d, "name")), r ? "yes" : "NO", text(at(d, "batch_id")),
-           text(at(d, "recorded_at")), num(at(at(d, "calibration"), "rmse"), 3),
-           text(at(d, "reason"))});
+  for (const wire::SuitMemberCalibration& d : answer->body.devices) {
+    n_ready += d.ready;
+    t.add({d.device_id, d.name, d.ready ? "yes" : "NO",
+           d.batch_id ? std::to_string(*d.batch_id) : "-", time_text(d.recorded_at_us),
+           d.calibration ? num(d.calibration->rmse, 3) : "-", d.reason.value_or("-")});
   }
-  std::cout << "suit " << *suit << ": " << (ready ? "READY" : "NOT READY") << " (" << n_ready
-            << " of " << n << " devices calibrated)\n"
+  std::cout << "suit " << *suit << ": " << (answer->body.ready ? "READY" : "NOT READY") << " ("
+            << n_ready << " of " << answer->body.devices.size() << " devices calibrated)\n"
             << t.render();
   return kExitOk;
 }
@@ -601,14 +596,14 @@ int cmd_suit_put(Context& ctx) {
   HttpClient* http = ctx.http();
   if (!http) return kExitUsage;
   int status = kExitOk;
-  const auto resp = expect_json(
+  const auto answer = expect<wire::SuitBody>(
       http->put("/v1/suits/" + *suit, json{{"devices", devices}}.dump(), "application/json"), ctx,
       &status);
-  if (!resp) return status;
+  if (!answer) return status;
   if (ctx.json)
-    print_json(*resp);
+    print_json(answer->doc);
   else
-    std::cout << "suit " << *suit << ": " << devices.size() << " devices\n";
+    std::cout << "suit " << *suit << ": " << answer->body.devices.size() << " devices\n";
   return kExitOk;
 }
 
@@ -663,27 +658,24 @@ int cmd_suit_upload(Context& ctx) {
   const bool show = !ctx.quiet && payload.size() > kProgressThresholdBytes;
   ProgressPrinter progress(show);
   int status = kExitOk;
-  const auto resp = expect_json(http->post("/v1/suits/" + *suit + "/batches", payload,
-                                           "application/json", std::ref(progress)),
-                                ctx, &status);
-  if (!resp) return status;
-  bool all_accepted = true;
+  const auto answer =
+      expect<wire::SuitUploadAnswer>(http->post("/v1/suits/" + *suit + "/batches", payload,
+                                                "application/json", std::ref(progress)),
+                                     ctx, &status);
+  if (!answer) return status;
   Table t({"DEVICE", "BATCH", "VERDICT", "COVERAGE", "RMSE", "OFFSET 1\xCF\x83"});
-  for (const auto& d : at(*resp, "devices")) {
-    const auto& cal = at(d, "calibration");
-    const bool ok = at(d, "accepted").is_boolean() && d["accepted"].get<bool>();
-    all_accepted = all_accepted && ok;
-    t.add({text(at(d, "device_id")), text(at(d, "batch_id")),
-           ok ? "accepted" : "refused: " + join_strings(at(d, "reasons")), coverage_text(cal),
-           num(at(cal, "rmse"), 3), vec(at(at(cal, "uncertainty"), "offset_std"), 2)});
+  for (const wire::UploadResult& d : answer->body.devices) {
+    const Calibration& cal = d.calibration;
+    t.add({d.device_id, std::to_string(d.batch_id),
+           cal.accepted ? "accepted" : "refused: " + reasons_text(cal.reasons), coverage_text(cal),
+           num(cal.rmse, 3), vec(cal.uncertainty.offset_std, 2)});
   }
-  if (ctx.json) {
-    print_json(*resp);
-  } else {
-    const bool ready = at(*resp, "ready").is_boolean() && (*resp)["ready"].get<bool>();
-    std::cout << "suit " << *suit << ": " << (ready ? "READY" : "NOT READY") << "\n" << t.render();
-  }
-  return all_accepted ? kExitOk : kExitRefused;
+  if (ctx.json)
+    print_json(answer->doc);
+  else
+    std::cout << "suit " << *suit << ": " << (answer->body.ready ? "READY" : "NOT READY") << "\n"
+              << t.render();
+  return answer->body.all_accepted ? kExitOk : kExitRefused;
 }
 
 }  // namespace magcal::cli

@@ -1,9 +1,15 @@
+// output.cpp — tables, numbers, calibration summaries and error lines of `magcal`.
 #include "output.hpp"
 
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <iostream>
+
+#include <nlohmann/json.hpp>
+
+#include "magcal/wire.hpp"
+#include "magcal/wire/responses.hpp"
 
 namespace magcal::cli {
 
@@ -16,24 +22,16 @@ void print_error(const std::string& reason) {
 
 std::string describe_failure(const HttpResult& result, const std::string& server_url) {
   if (result.status == 0) return "cannot reach " + server_url + ": " + result.transport_error;
-  const auto doc = nlohmann::json::parse(result.body, nullptr, false);
-  std::string slug, detail;
-  if (doc.is_object()) {
-    if (doc.contains("type") && doc["type"].is_string()) {
-      slug = doc["type"].get<std::string>();
-      if (const auto slash = slug.rfind('/'); slash != std::string::npos) slug.erase(0, slash + 1);
-    }
-    if (doc.contains("detail") && doc["detail"].is_string())
-      detail = doc["detail"];
-    else if (doc.contains("title") && doc["title"].is_string())
-      detail = doc["title"];
-  }
+  wire::ProblemBody problem;
+  std::string ignored;
   std::string line = "HTTP " + std::to_string(result.status);
-  if (!slug.empty()) line += " " + slug;
-  if (!detail.empty())
-    line += ": " + detail;
-  else if (slug.empty() && !result.body.empty())
-    line += ": " + result.body.substr(0, 200);
+  if (wire::from_json(nlohmann::json::parse(result.body, nullptr, false), &problem, &ignored)) {
+    line.append(" ").append(wire::problem_slug(problem));
+    const std::string& words = problem.detail.empty() ? problem.title : problem.detail;
+    if (!words.empty()) line += ": " + words;
+  } else if (!result.body.empty()) {
+    line += ": " + result.body.substr(0, 200);  // not a problem document: show its start
+  }
   return line;
 }
 
@@ -80,88 +78,58 @@ std::string num(double value, int digits) {
   return buf;
 }
 
-std::string num(const nlohmann::json& value, int digits) {
-  return value.is_number() ? num(value.get<double>(), digits) : "-";
+std::string num(const std::optional<double>& value, int digits) {
+  return value ? num(*value, digits) : "-";
 }
 
-std::string vec(const nlohmann::json& array, int digits) {
-  if (!array.is_array()) return "-";
-  std::string out = "[";
-  for (std::size_t i = 0; i < array.size(); ++i) out += (i ? ", " : "") + num(array[i], digits);
-  return out + "]";
+std::string vec(const Vec3& v, int digits) {
+  std::string out(1, '[');  // appended, not "[" + …: GCC 12 misreports that (-Wrestrict)
+  for (std::size_t i = 0; i < 3; ++i) out.append(i ? ", " : "").append(num(v[i], digits));
+  return out.append("]");
 }
 
-std::string text(const nlohmann::json& value) {
-  if (value.is_string()) return value.get<std::string>();
-  if (value.is_null()) return "-";
-  if (value.is_boolean()) return value.get<bool>() ? "yes" : "no";
-  if (value.is_number()) return num(value);
-  return value.dump();
+std::string time_text(const std::optional<int64_t>& micros) {
+  return micros ? wire::format_rfc3339(*micros) : "-";
 }
 
-std::string join_strings(const nlohmann::json& array, const std::string& separator) {
-  if (!array.is_array()) return "";
+std::string join(const std::vector<std::string>& items, const std::string& separator) {
   std::string out;
-  for (const auto& item : array) out += (out.empty() ? "" : separator) + text(item);
+  for (const std::string& item : items) out += (out.empty() ? "" : separator) + item;
   return out;
 }
 
-namespace {
-const nlohmann::json& field(const nlohmann::json& doc, const char* key) {
-  static const nlohmann::json null;
-  return doc.is_object() && doc.contains(key) ? doc[key] : null;
+std::string reasons_text(const std::vector<Reason>& reasons) {
+  std::vector<std::string> names;
+  for (Reason r : reasons) names.emplace_back(to_string(r));
+  return join(names);
 }
-}  // namespace
 
-std::string verdict_line(const nlohmann::json& c) {
-  if (field(c, "accepted").is_boolean() && c["accepted"].get<bool>()) return "accepted";
-  const std::string reasons = join_strings(field(c, "reasons"));
+std::string verdict_line(const Calibration& c) {
+  if (c.accepted) return "accepted";
+  const std::string reasons = reasons_text(c.reasons);
   return "refused" + (reasons.empty() ? std::string() : ": " + reasons);
 }
 
-std::string describe_calibration(const nlohmann::json& c) {
-  const std::string unit = text(field(c, "unit"));
-  const auto& unc = field(c, "uncertainty");
-  const auto& cov = field(c, "coverage");
+std::string describe_calibration(const Calibration& c) {
+  const std::string unit(to_string(c.unit));
+  const Uncertainty& unc = c.uncertainty;
   Table t({"verdict", verdict_line(c)});
-  std::string model = text(field(c, "model"));
-  if (field(c, "requested_model").is_string())
-    model += " (requested " + text(c["requested_model"]) + ")";
-  t.add({"model", model});
-  if (field(c, "model_reason").is_string() && !c["model_reason"].get<std::string>().empty())
-    t.add({"", text(c["model_reason"])});
-  t.add({"field strength", num(field(c, "field_strength")) + " " + unit +
-                               (field(unc, "field_std").is_number()
-                                    ? " \xC2\xB1 " + num(unc["field_std"], 2) + " (1\xCF\x83)"
-                                    : "")});
-  t.add({"offset", vec(field(c, "offset")) + " " + unit});
-  if (field(unc, "offset_std").is_array())
-    t.add({"offset 1\xCF\x83", vec(unc["offset_std"], 2) + " " + unit});
-  const auto& a = field(c, "soft_iron");
-  for (std::size_t r = 0; a.is_array() && r < a.size(); ++r)
-    t.add({r == 0 ? "soft iron" : "", vec(a[r], 5)});
-  if (field(c, "radii").is_array())
-    t.add(
-        {"radii",
-         vec(c["radii"]) + " " + unit +
-             (field(unc, "radii_std").is_array() ? " \xC2\xB1 " + vec(unc["radii_std"], 2) : "")});
-  t.add({"rmse",
-         num(field(c, "rmse"), 3) + " " + unit + " (" + num(field(c, "rmse_pct"), 3) + " %)"});
-  if (cov.is_object()) {
-    std::string line =
-        num(field(cov, "fraction").is_number() ? cov["fraction"].get<double>() * 100 : NAN, 3) +
-        " % of " + text(field(cov, "cells")) + " cells";
-    if (field(cov, "empty_cells").is_array())
-      line += " (" + std::to_string(cov["empty_cells"].size()) + " empty)";
-    t.add({"coverage", line});
-  }
-  t.add({"samples", text(field(c, "samples")) + " given, " + text(field(c, "samples_used")) +
-                        " used, " +
-                        std::to_string(field(c, "outliers").is_array() ? c["outliers"].size() : 0) +
-                        " outliers"});
-  const auto& notes = field(c, "notes");
-  for (std::size_t i = 0; notes.is_array() && i < notes.size(); ++i)
-    t.add({i == 0 ? "notes" : "", text(notes[i])});
+  t.add({"model", std::string(to_string(c.model)) + " (requested " +
+                      std::string(to_string(c.requested_model)) + ")"});
+  if (!c.model_reason.empty()) t.add({"", c.model_reason});
+  t.add({"field strength", num(c.field_strength) + " " + unit + " \xC2\xB1 " +
+                               num(unc.field_std, 2) + " (1\xCF\x83)"});
+  t.add({"offset", vec(c.offset) + " " + unit});
+  t.add({"offset 1\xCF\x83", vec(unc.offset_std, 2) + " " + unit});
+  for (std::size_t r = 0; r < 3; ++r) t.add({r == 0 ? "soft iron" : "", vec(c.soft_iron[r], 5)});
+  t.add({"radii", vec(c.radii) + " " + unit + " \xC2\xB1 " + vec(unc.radii_std, 2)});
+  t.add({"rmse", num(c.rmse, 3) + " " + unit + " (" + num(c.rmse_pct, 3) + " %)"});
+  t.add({"coverage", num(c.coverage.fraction * 100, 3) + " % of " +
+                         std::to_string(c.coverage.cell_count) + " cells (" +
+                         std::to_string(c.coverage.empty_cells.size()) + " empty)"});
+  t.add({"samples", std::to_string(c.samples) + " given, " + std::to_string(c.samples_used) +
+                        " used, " + std::to_string(c.outliers.size()) + " outliers"});
+  for (std::size_t i = 0; i < c.notes.size(); ++i) t.add({i == 0 ? "notes" : "", c.notes[i]});
   return t.render();
 }
 

@@ -2,13 +2,13 @@
 // one-line error reasons (server problems and transport failures) with their exit status.
 #pragma once
 
+#include <cstdint>
 #include <optional>
 #include <string>
 #include <vector>
 
-#include <nlohmann/json.hpp>
-
 #include "http.hpp"
+#include "magcal/fit.hpp"
 
 namespace magcal::cli {
 
@@ -41,16 +41,17 @@ class Table {
 
 // Numbers for humans: `digits` significant digits, no exponent for ordinary magnitudes.
 std::string num(double value, int digits = 4);
-std::string num(const nlohmann::json& value, int digits = 4);  // "-" when not a number
-std::string vec(const nlohmann::json& array, int digits = 4);  // "[a, b, c]"
-std::string text(const nlohmann::json& value);                 // strings unquoted, null "-"
-std::string join_strings(const nlohmann::json& array, const std::string& separator = ", ");
+std::string num(const std::optional<double>& value, int digits = 4);  // "-" when absent
+std::string vec(const Vec3& v, int digits = 4);                       // "[a, b, c]"
+std::string time_text(const std::optional<int64_t>& micros);          // RFC 3339, "-" when absent
+std::string join(const std::vector<std::string>& items, const std::string& separator = ", ");
+std::string reasons_text(const std::vector<Reason>& reasons);  // "a, b" (wire names)
 
-// The human block for a calibration document (the wire JSON): verdict, model, field, offset ±1σ,
-// soft iron, radii, rmse, coverage, samples, notes.
-std::string describe_calibration(const nlohmann::json& calibration);
+// The human block for a calibration: verdict, model, field, offset ±1σ, soft iron, radii, rmse,
+// coverage, samples, notes.
+std::string describe_calibration(const Calibration& calibration);
 // One line: "accepted" or "refused: insufficient_coverage, residual_too_high".
-std::string verdict_line(const nlohmann::json& calibration);
+std::string verdict_line(const Calibration& calibration);
 
 // "3 h 12 min", "2 d 4 h", "45 s".
 std::string human_duration(double seconds);

@@ -1,0 +1,202 @@
+// Unit tests of the typed response bodies (magcal/wire/responses.hpp): every body survives
+// to_json → text → from_json → to_json unchanged, decoders name a missing or mistyped member,
+// and ignore members they do not know (a newer server may add some).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <limits>
+
+#include "magcal/wire.hpp"
+#include "magcal/wire/responses.hpp"
+
+namespace magcal::wire {
+namespace {
+
+using nlohmann::json;
+
+Calibration calibration() {
+  Calibration c;
+  c.model = Model::diagonal;
+  c.requested_model = Model::automatic;
+  c.unit = Unit::microtesla;
+  c.offset = {1.5, -2.25, 3.125};
+  c.soft_iron = {{{1.01, 0, 0}, {0, 0.99, 0}, {0, 0, 1.0}}};
+  c.field_strength = 48.5;
+  c.radii = {49, 48.5, 48};
+  c.rmse = 0.4;
+  c.coverage.fraction = 0.9;
+  c.coverage.cell_count = 100;
+  c.samples = 300;
+  c.samples_used = 298;
+  c.accepted = false;
+  c.reasons = {Reason::insufficient_coverage};
+  c.notes = {"coverage 90 %"};
+  return c;
+}
+
+// to_json → text → from_json → to_json: the same JSON, and the decoder accepts it.
+template <class T>
+void expect_round_trip(const T& value) {
+  const json first = to_json(value);
+  T back{};
+  std::string error;
+  ASSERT_TRUE(from_json(json::parse(first.dump()), &back, &error)) << error << "\n" << first;
+  EXPECT_EQ(to_json(back), first);
+}
+
+UploadResult upload_result() {
+  UploadResult u;
+  u.batch_id = 42;
+  u.device_id = "imu-07";
+  u.recorded_at_us = 1'797'217'200'000'000;
+  u.created_at_us = 1'797'217'201'500'000;
+  u.temperature_c = 21.5;
+  u.current = true;
+  u.drift = UploadDrift{DriftVerdict::drifting, "offset moved", 3.2, 41};
+  u.calibration = calibration();
+  return u;
+}
+
+TEST(Responses, UploadBodiesRoundTrip) {
+  UploadResult u = upload_result();
+  expect_round_trip(u);
+  u.drift.reset();
+  u.temperature_c.reset();
+  expect_round_trip(u);
+  const json doc = to_json(u);
+  EXPECT_EQ(doc["accepted"], false);  // the verdict repeated at the top level
+  EXPECT_EQ(doc["reasons"], json::array({"insufficient_coverage"}));
+  EXPECT_TRUE(doc["drift"].is_null());
+
+  SuitUploadAnswer a;
+  a.suit_id = "suit-a";
+  a.ready = false;
+  a.devices = {upload_result(), upload_result()};
+  a.not_ready = {{"imu-09", "no accepted calibration"}};
+  expect_round_trip(a);
+  EXPECT_TRUE(to_json(a)["devices"][0].contains("current"));
+}
+
+TEST(Responses, FetchBodiesRoundTrip) {
+  CalibrationFetch f;
+  f.device_id = "imu-07";
+  f.batch_id = 7;
+  f.recorded_at_us = 1'000'000;
+  f.created_at_us = 2'000'000;
+  f.calibration = calibration();
+  expect_round_trip(f);
+  f.at = CalibrationFetch::At{5'000'000, "nearest", 4.0};
+  f.suit_id = "suit-a";
+  expect_round_trip(f);
+  // The server's rendering with the stored document spliced in is the same JSON.
+  const std::string document = to_json(f.calibration).dump();
+  EXPECT_EQ(json::parse(render_calibration_fetch(f, document)), to_json(f));
+}
+
+TEST(Responses, SummaryBodiesRoundTrip) {
+  CalibrationSummary s;
+  s.batch_id = 3;
+  s.recorded_at_us = 10;
+  s.created_at_us = 20;
+  s.model = "full";
+  s.rmse = 0.5;
+  s.reasons = {Reason::residual_too_high, Reason::uncertainty_too_high};
+  HistoryPage page{"imu-1", {s}, "cursor-1"};
+  expect_round_trip(page);
+  s.numbers = summary_numbers(calibration());
+  s.suit_id = "suit-a";
+  s.rmse = std::numeric_limits<double>::quiet_NaN();  // unknown: sent as null
+  page.items.push_back(s);
+  page.next_cursor.reset();
+  expect_round_trip(page);
+  EXPECT_TRUE(to_json(page)["items"][1]["rmse"].is_null());
+
+  DeviceList list;
+  list.devices.push_back({"imu-1", 4, 3, 99, s});
+  list.devices.push_back({"imu-2", 1, 0, std::nullopt, std::nullopt});
+  expect_round_trip(list);
+}
+
+TEST(Responses, DriftSamplesAndSuitBodiesRoundTrip) {
+  DriftAnswer d;
+  d.device_id = "imu-1";
+  d.report.count = 3;
+  d.report.verdict = DriftVerdict::recalibrate;
+  d.report.reason = "recalibrate: moved";
+  d.report.stale = true;
+  d.report.stale_reasons = {StaleReason::age};
+  d.report.stale_notes = {"older than 30 days"};
+  d.report.age_s = 3e6;
+  d.report.repeatability = Repeatability{3, {1, 2, 3}, {4, 5, 6}, 0.5, {7, 8, 9}, {1, 1, 1}, 48};
+  DriftChange change;
+  change.from_batch_id = 1;
+  change.to_batch_id = 3;
+  change.mahalanobis = 5;
+  change.verdict = DriftVerdict::recalibrate;
+  d.report.latest_change = change;
+  d.series.push_back(
+      {1, 100, {1, 2, 3}, {4, 5, 6}, 48, 0.4, 20.0, {.1, .1, .1}, {.2, .2, .2}, Unit::nanotesla});
+  expect_round_trip(d);
+
+  expect_round_trip(BatchSamplesBody{"imu-1", 5, "uT", {{1, 2, 3}, {-0.5, 0, 1e-300}}});
+
+  SuitBody suit{"suit-a", {{"imu-1", "left_forearm"}, {"imu-2", ""}}, 1234};
+  expect_round_trip(suit);
+  expect_round_trip(SuitList{{suit, SuitBody{"suit-b", {}, std::nullopt}}});
+
+  SuitCalibration sc;
+  sc.suit_id = "suit-a";
+  SuitMemberCalibration ready{"imu-1", "left", true, std::nullopt, 5, 100, 20.0, calibration()};
+  SuitMemberCalibration missing{"imu-2",      "",           false,        "no accepted calibration",
+                                std::nullopt, std::nullopt, std::nullopt, std::nullopt};
+  sc.devices = {ready, missing};
+  sc.not_ready = {{"imu-2", "no accepted calibration"}};
+  expect_round_trip(sc);
+}
+
+TEST(Responses, ProblemAndStatusBodiesRoundTrip) {
+  ProblemBody p{"https://magcald.dev/problems/invalid-samples",
+                "Invalid samples",
+                422,
+                "line 3 has a non-finite y",
+                "/v1/fit",
+                "abc123"};
+  expect_round_trip(p);
+  EXPECT_EQ(problem_slug(p), "invalid-samples");
+  p.request_id.clear();
+  EXPECT_FALSE(to_json(p).contains("request_id"));
+  expect_round_trip(StatusBody{"ready"});
+}
+
+TEST(Responses, DecodersNameWhatIsWrongAndIgnoreUnknownMembers) {
+  json doc = to_json(upload_result());
+  doc["added_by_a_newer_server"] = {1, 2, 3};
+  UploadResult back;
+  std::string error;
+  EXPECT_TRUE(from_json(doc, &back, &error)) << error;
+
+  doc.erase("batch_id");
+  EXPECT_FALSE(from_json(doc, &back, &error));
+  EXPECT_NE(error.find("batch_id"), std::string::npos) << error;
+
+  doc = to_json(upload_result());
+  doc["calibration"]["offset"] = "here";
+  EXPECT_FALSE(from_json(doc, &back, &error));
+  EXPECT_NE(error.find("calibration"), std::string::npos) << error;
+  EXPECT_NE(error.find("offset"), std::string::npos) << error;
+
+  SuitUploadAnswer answer;
+  doc = to_json(SuitUploadAnswer{"s", true, true, {upload_result()}, {}});
+  doc["devices"][0]["recorded_at"] = "yesterday";
+  EXPECT_FALSE(from_json(doc, &answer, &error));
+  EXPECT_NE(error.find("devices[0]"), std::string::npos) << error;
+  EXPECT_NE(error.find("recorded_at"), std::string::npos) << error;
+
+  for (const char* text : {"null", "[]", "\"x\"", "7"}) {
+    HistoryPage page;
+    EXPECT_FALSE(from_json(json::parse(text), &page, &error)) << text;
+  }
+}
+
+}  // namespace
+}  // namespace magcal::wire
