@@ -5,7 +5,7 @@
 #   magcal_api   request parsing, problem mapping, route table, service logic (httplib-free TUs)
 #                plus http_server.cpp, the only TU that includes httplib.h.
 
-add_library(magcal_json json/src/wire.cpp json/src/responses.cpp)
+add_library(magcal_json json/src/wire.cpp json/src/csv.cpp json/src/responses.cpp)
 target_include_directories(magcal_json PUBLIC json/include)
 target_link_libraries(magcal_json PUBLIC magcal_fit nlohmann_json::nlohmann_json)
 

@@ -2,14 +2,18 @@
 #
 # http.cpp is the only TU that includes httplib.h (needs PkgConfig::HTTPLIB's Cflags); no TU here
 # includes Eigen: the CLI only sees fit/'s Eigen-free headers (fit.hpp, drift.hpp).
+# The apply stream is a library of its own so bench/cli measures exactly what `magcal apply` runs.
+add_library(magcal_apply_stream src/apply_stream.cpp)
+target_include_directories(magcal_apply_stream PUBLIC src)
+target_link_libraries(magcal_apply_stream PUBLIC magcal_fit magcal_json)
+
 add_executable(magcal
   src/main.cpp
   src/args.cpp
   src/commands.cpp
   src/output.cpp
-  src/apply_stream.cpp
   src/http.cpp
 )
-target_link_libraries(magcal PRIVATE magcal_fit magcal_json nlohmann_json::nlohmann_json
-                      PkgConfig::HTTPLIB)
+target_link_libraries(magcal PRIVATE magcal_apply_stream magcal_fit magcal_json
+                      nlohmann_json::nlohmann_json PkgConfig::HTTPLIB)
 install(TARGETS magcal RUNTIME DESTINATION bin)

@@ -87,6 +87,15 @@ Problem problem_from_fit_error(const FitError& error) {
   return {422, "invalid-samples", error.detail};
 }
 
+Problem problem_from_parse_error(const wire::ParseError& error) {
+  switch (error.code) {
+    case wire::ParseErrorCode::malformed: return {400, "malformed-body", error.detail};
+    case wire::ParseErrorCode::invalid_samples: return {422, "invalid-samples", error.detail};
+    case wire::ParseErrorCode::too_many_rows: return {413, "payload-too-large", error.detail};
+  }
+  return {400, "malformed-body", error.detail};
+}
+
 bool is_database_error(storage::StatusCode code) {
   using storage::StatusCode;
   return code == StatusCode::read_only || code == StatusCode::busy || code == StatusCode::corrupt ||

@@ -105,12 +105,7 @@ std::variant<SampleInput, Problem> from_csv(std::string_view body, const Query& 
     }
   }
   auto parsed = wire::samples_from_csv(body, kMaxSamplesPerBatch);
-  if (auto* e = std::get_if<wire::ParseError>(&parsed)) {
-    const int status = e->type == "invalid-samples"     ? 422
-                       : e->type == "payload-too-large" ? 413
-                                                        : 400;
-    return Problem{status, e->type, e->detail};
-  }
+  if (auto* e = std::get_if<wire::ParseError>(&parsed)) return problem_from_parse_error(*e);
   input.samples = std::move(std::get<std::vector<Vec3>>(parsed));
   return finish(std::move(input));
 }
@@ -208,8 +203,7 @@ std::variant<SampleInput, Problem> sample_input_from_json(const json& object, bo
     return Problem{400, "malformed-body", "missing 'samples': an array of [x, y, z] arrays"};
   if (it->is_array() && it->size() > kMaxSamplesPerBatch) return too_many_samples();
   auto parsed = wire::samples_from_json(*it);
-  if (auto* e = std::get_if<wire::ParseError>(&parsed))
-    return Problem{e->type == "invalid-samples" ? 422 : 400, e->type, e->detail};
+  if (auto* e = std::get_if<wire::ParseError>(&parsed)) return problem_from_parse_error(*e);
   input.samples = std::move(std::get<std::vector<Vec3>>(parsed));
   return finish(std::move(input));
 }

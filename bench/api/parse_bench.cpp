@@ -7,6 +7,7 @@
 //                    get<double> per number) — what every body cost before the fast reader, and
 //                    still the path of any body the fast reader hands back.
 //   BM_ParseSample   parse_sample_body as the routes call it (fast reader; exact path on refusal).
+//   BM_ParseCsv      the same samples as a text/csv body (the wire library's CSV row grammar).
 //
 // Bodies: magcal/bench/upload_body.hpp, the generator bench_load sends too: a full-sphere
 // recording, offset (12, −25, 8) µT, gains 1.06/0.94/1.01, |h| = 50 µT, σ = 0.4 µT, rendered by
@@ -22,6 +23,7 @@
 
 #include "magcal/api/requests.hpp"
 #include "magcal/bench/upload_body.hpp"
+#include "magcal/wire.hpp"
 
 namespace {
 
@@ -62,6 +64,26 @@ void BM_ParseSample(benchmark::State& state) {
   });
 }
 BENCHMARK(BM_ParseSample)->Arg(1000)->Arg(3000)->Unit(benchmark::kMicrosecond);
+
+// The same samples as a text/csv body (samples_to_csv: shortest round-trip decimals, ~50 KB per
+// 1,000 samples), through parse_sample_body as the routes call it: the wire library's CSV row
+// grammar, the one `magcal apply` reads with too.
+void BM_ParseCsv(benchmark::State& state) {
+  const auto doc = nlohmann::json::parse(upload_body(static_cast<int>(state.range(0)), 1000u));
+  const auto samples =
+      std::get<std::vector<magcal::Vec3>>(magcal::wire::samples_from_json(doc["samples"]));
+  const std::string body = magcal::wire::samples_to_csv(samples);
+  std::size_t parsed = 0;
+  for (auto _ : state) {
+    auto r = magcal::api::parse_sample_body(magcal::api::BodyKind::csv, body, {}, true);
+    if (auto* in = std::get_if<SampleInput>(&r)) parsed = in->samples.size();
+    benchmark::DoNotOptimize(r);
+  }
+  if (parsed != samples.size()) state.SkipWithError("wrong sample count");
+  state.SetBytesProcessed(static_cast<int64_t>(state.iterations() * body.size()));
+  state.SetItemsProcessed(static_cast<int64_t>(state.iterations() * samples.size()));
+}
+BENCHMARK(BM_ParseCsv)->Arg(1000)->Arg(3000)->Unit(benchmark::kMicrosecond);
 
 }  // namespace
 

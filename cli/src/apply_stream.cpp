@@ -1,3 +1,4 @@
+// apply_stream.cpp — `magcal apply`: read, parse, calibrate and write in constant memory.
 #include "apply_stream.hpp"
 
 #include <unistd.h>
@@ -8,7 +9,10 @@
 #include <cmath>
 #include <cstring>
 #include <span>
+#include <string_view>
 #include <vector>
+
+#include "magcal/wire/csv.hpp"
 
 namespace magcal::cli {
 namespace {
@@ -21,54 +25,6 @@ constexpr std::size_t kBufferBytes = 1 << 20;
 constexpr std::size_t kMaxLineBytes = 4096;
 // Room one output row needs at most: 3 × 24 chars (shortest double) + 2 commas + newline.
 constexpr std::size_t kMaxRowChars = 80;
-
-bool is_separator(char c) { return c == ',' || c == ';' || c == '\t' || c == ' '; }
-
-// numbers: a sample; blank: skipped; text: not numeric (a header if first); non_finite: a NaN/Inf
-// sample, always an error (it is data, not a header).
-enum class RowKind { numbers, blank, text, non_finite };
-
-// Parses one line (without its '\n') into three doubles.
-RowKind parse_row(const char* p, const char* end, Vec3& out, std::string* why) {
-  if (end > p && end[-1] == '\r') --end;
-  while (p < end && (*p == ' ' || *p == '\t')) ++p;
-  while (end > p && (end[-1] == ' ' || end[-1] == '\t')) --end;
-  if (p == end) return RowKind::blank;
-  int field = 0;
-  while (true) {
-    if (field == 3) {
-      *why = "more than 3 fields";
-      return RowKind::text;
-    }
-    if (p < end && *p == '+') ++p;  // from_chars does not take a leading '+'
-    double v = 0.0;
-    const auto [next, ec] = std::from_chars(p, end, v);
-    if (ec != std::errc() || next == p) {
-      *why = "field " + std::to_string(field + 1) + " is not a number";
-      return RowKind::text;
-    }
-    if (!std::isfinite(v)) {
-      *why = "field " + std::to_string(field + 1) + " is not finite";
-      return RowKind::non_finite;
-    }
-    out[field++] = v;
-    p = next;
-    if (p == end) break;
-    // One separator, allowing spaces around it ("1, 2, 3" and "1 2 3").
-    while (p < end && *p == ' ') ++p;
-    if (p < end && is_separator(*p)) ++p;
-    while (p < end && *p == ' ') ++p;
-    if (p == end) {
-      *why = "trailing separator";
-      return RowKind::text;
-    }
-  }
-  if (field != 3) {
-    *why = "expected 3 fields, found " + std::to_string(field);
-    return RowKind::text;
-  }
-  return RowKind::numbers;
-}
 
 bool write_all(int fd, const char* data, std::size_t n) {
   while (n > 0) {
@@ -130,10 +86,8 @@ std::variant<ApplyStats, ApplyError> apply_stream(int in_fd, int out_fd, const M
   std::vector<char> buf(kBufferBytes);
   std::vector<Vec3> raw(kApplyBlockRows), cal(kApplyBlockRows);
   std::size_t block = 0, have = 0;
-  std::uint64_t line = 0;
-  bool seen_data_or_header = false;
+  wire::CsvRowReader reader;  // the one CSV grammar (magcal/wire/csv.hpp), line by line
   bool eof = false;
-  std::string why;
 
   const auto flush_block = [&]() -> bool {
     if (block == 0) return true;
@@ -168,31 +122,33 @@ std::variant<ApplyStats, ApplyError> apply_stream(int in_fd, int out_fd, const M
           static_cast<const char*>(std::memchr(p, '\n', static_cast<std::size_t>(end - p)));
       if (!nl && !eof) break;  // incomplete line: keep it for the next read
       const char* line_end = nl ? nl : end;
-      ++line;
-      const RowKind kind = parse_row(p, line_end, raw[block], &why);
-      if (kind == RowKind::numbers) {
-        seen_data_or_header = true;
-        if (++block == kApplyBlockRows && !flush_block()) return write_failed();
-      } else if (kind == RowKind::non_finite) {
-        return bad_row(ApplyError{"line " + std::to_string(line) + ": " + why, line});
-      } else if (kind == RowKind::text) {
-        if (seen_data_or_header)
-          return bad_row(ApplyError{"line " + std::to_string(line) + ": " + why, line});
-        // The first non-blank line is not numeric: the header, copied through.
-        seen_data_or_header = true;
-        stats.header = true;
-        std::size_t n = static_cast<std::size_t>(line_end - p);
-        if (n > 0 && p[n - 1] == '\r') --n;
-        if (!writer.put_text(p, n)) return write_failed();
+      const std::string_view text(p, static_cast<std::size_t>(line_end - p));
+      switch (reader.next(text, raw[block])) {
+        case wire::CsvRowReader::Line::row:
+          if (++block == kApplyBlockRows && !flush_block()) return write_failed();
+          break;
+        case wire::CsvRowReader::Line::header: {
+          // Copied through, without a CR of its own line end.
+          const std::size_t n =
+              !text.empty() && text.back() == '\r' ? text.size() - 1 : text.size();
+          stats.header = true;
+          if (!writer.put_text(text.data(), n)) return write_failed();
+          break;
+        }
+        case wire::CsvRowReader::Line::blank: break;
+        case wire::CsvRowReader::Line::error:
+          return bad_row(ApplyError{reader.error().detail, reader.line_number()});
       }
       p = nl ? nl + 1 : end;
     }
     // Move the incomplete tail to the front of the buffer.
     const std::size_t tail = static_cast<std::size_t>(end - p);
-    if (tail > kMaxLineBytes)
-      return bad_row(ApplyError{"line " + std::to_string(line + 1) + ": longer than " +
+    if (tail > kMaxLineBytes) {
+      const std::uint64_t line = reader.line_number() + 1;
+      return bad_row(ApplyError{"line " + std::to_string(line) + ": longer than " +
                                     std::to_string(kMaxLineBytes) + " bytes",
-                                line + 1});
+                                line});
+    }
     std::memmove(buf.data(), p, tail);
     have = tail;
   }

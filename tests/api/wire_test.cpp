@@ -126,12 +126,12 @@ TEST(SamplesJson, ParsesAndRefuses) {
 
   auto not_array = samples_from_json(nlohmann::json::parse(R"({"a":1})"));
   ASSERT_TRUE(std::holds_alternative<ParseError>(not_array));
-  EXPECT_EQ(std::get<ParseError>(not_array).type, "malformed-body");
+  EXPECT_EQ(std::get<ParseError>(not_array).code, ParseErrorCode::malformed);
 
   for (const char* text : {"[[1,2]]", "[[1,2,3,4]]", R"([[1,"2",3]])", "[[1,null,3]]", "[5]"}) {
     auto r = samples_from_json(nlohmann::json::parse(text));
     ASSERT_TRUE(std::holds_alternative<ParseError>(r)) << text;
-    EXPECT_EQ(std::get<ParseError>(r).type, "invalid-samples") << text;
+    EXPECT_EQ(std::get<ParseError>(r).code, ParseErrorCode::invalid_samples) << text;
   }
   // JSON text cannot spell a non-finite number (nlohmann refuses 1e999 as a parse error), but a
   // document built in code can hold one.
@@ -139,7 +139,7 @@ TEST(SamplesJson, ParsesAndRefuses) {
       nlohmann::json::array({{1, 2, 3}, {1, 2, std::numeric_limits<double>::infinity()}});
   auto inf = samples_from_json(with_inf);
   ASSERT_TRUE(std::holds_alternative<ParseError>(inf));
-  EXPECT_EQ(std::get<ParseError>(inf).type, "invalid-samples");
+  EXPECT_EQ(std::get<ParseError>(inf).code, ParseErrorCode::invalid_samples);
   EXPECT_NE(std::get<ParseError>(inf).detail.find("sample 1"), std::string::npos);
 }
 
@@ -167,25 +167,36 @@ TEST(SamplesCsv, EmptyInputGivesNoSamples) {
 TEST(SamplesCsv, MalformedLinesAreNamed) {
   struct Case {
     const char* text;
-    const char* type;
+    ParseErrorCode code;
     const char* where;
   };
+  constexpr ParseErrorCode malformed = ParseErrorCode::malformed;
+  constexpr ParseErrorCode invalid = ParseErrorCode::invalid_samples;
   const Case cases[] = {
-      {"1,2,3\n4,5\n", "malformed-body", "line 2"},
-      {"1,2,3\n4,5,6,7\n", "malformed-body", "line 2"},
-      {"1,2,3\n4,,6\n", "malformed-body", "line 2"},
-      {"1,2,3\nx,y,z\n", "malformed-body", "line 2"},  // a header is only allowed first
-      {"1,2,3\n4,5,6abc\n", "malformed-body", "line 2"},
-      {"1,2,3\n4,nan,6\n", "invalid-samples", "line 2"},
-      {"1,2,3\n4,5,inf\n", "invalid-samples", "line 2"},
-      {"1,2,3\n4,5,-Infinity\n", "invalid-samples", "line 2"},
-      {"1,2,3\n4,5,1e400\n", "invalid-samples", "line 2"},
-      {"a,b\n", "malformed-body", "line 1"},
+      {"1,2,3\n4,5\n", malformed, "line 2"},
+      {"1,2,3\n4,5,6,7\n", malformed, "line 2"},
+      {"1,2,3\n4,,6\n", malformed, "line 2"},
+      {"1,2,3\nx,y,z\n", malformed, "line 2"},  // a header is only allowed first
+      {"1,2,3\n4,5,6abc\n", malformed, "line 2"},
+      {"1,2,3\n4,nan,6\n", invalid, "line 2"},
+      {"1,2,3\n4,5,inf\n", invalid, "line 2"},
+      {"1,2,3\n4,5,-Infinity\n", invalid, "line 2"},
+      {"1,2,3\n4,5,1e400\n", invalid, "line 2"},
+      {"a,b\n", malformed, "line 1"},
+      // A first line that looks like data is data, never a header.
+      {"1e400,2,3\n4,5,6\n", invalid, "line 1"},
+      {"nan,nan,nan\n", invalid, "line 1"},
+      {"+-1,2,3\n4,5,6\n", malformed, "line 1"},
+      {"1,2,3\n+-1,2,3\n", malformed, "line 2"},
+      // One kind of separator per line: with a ',' present, a tab does not separate.
+      {"1\t2,3\n", malformed, "line 1"},
+      {"1,2,3\n1\t2,3\n", malformed, "line 2"},
+      {",,\n", malformed, "line 1"},
   };
   for (const Case& c : cases) {
     auto r = samples_from_csv(c.text);
     ASSERT_TRUE(std::holds_alternative<ParseError>(r)) << c.text;
-    EXPECT_EQ(std::get<ParseError>(r).type, c.type) << c.text;
+    EXPECT_EQ(std::get<ParseError>(r).code, c.code) << c.text;
     EXPECT_NE(std::get<ParseError>(r).detail.find(c.where), std::string::npos)
         << std::get<ParseError>(r).detail;
   }
@@ -200,7 +211,7 @@ TEST(SamplesCsv, UnderflowIsNotAnError) {
 TEST(SamplesCsv, RowLimitIsEnforced) {
   auto r = samples_from_csv("1,2,3\n4,5,6\n7,8,9\n", 2);
   ASSERT_TRUE(std::holds_alternative<ParseError>(r));
-  EXPECT_EQ(std::get<ParseError>(r).type, "payload-too-large");
+  EXPECT_EQ(std::get<ParseError>(r).code, ParseErrorCode::too_many_rows);
   EXPECT_TRUE(std::holds_alternative<std::vector<Vec3>>(samples_from_csv("1,2,3\n4,5,6\n", 2)));
 }
 
@@ -226,6 +237,46 @@ TEST(SamplesCsv, RoundTripIsBitExact) {
     for (std::size_t k = 0; k < 3; ++k)
       ASSERT_EQ(std::bit_cast<uint64_t>(out[i][k]), std::bit_cast<uint64_t>(samples[i][k]))
           << i << "," << k;
+}
+
+// The one-pass reading of plain rows is a shortcut only: for every line, the reader with it gives
+// the same answer (kind, values bit for bit, error code and text) as the reader without it.
+TEST(CsvRowReader, ShortcutChangesNoAnswer) {
+  std::vector<std::string> lines = {
+      "1,2,3",     "1, 2, 3",    " 1 ,2 ; 3 ", "1;2;3",   "1 2 3",     "1\t2\t3",   "1  2\t 3",
+      "1 2,3",     "1,2 3",      "1\t2,3",     "1,2",     "1,2,3,4",   "1 2",       "1 2 3 4",
+      "1,,3",      ",2,3",       "1,2,",       "+1,2,3",  "+-1,2,3",   "-1,-2,-3",  ".5,5.,5e1",
+      "1e400,0,0", "1e-400,0,0", "nan,1,2",    "inf,1,2", "0x10,1,2",  "1,2,3\r",   "1\r,2,3",
+      "x,y,z",     "1,2,3abc",   "1e,2,3",     "-,1,2",   "1 , 2 , 3", "1,\t2,\t3", "--1,2,3"};
+  std::mt19937_64 rng(7);
+  const char alphabet[] = "0123456789+-.eE,; \tnax";
+  for (int i = 0; i < 5000; ++i) {
+    std::string line;
+    const std::size_t n = rng() % 16;
+    for (std::size_t k = 0; k < n; ++k) line += alphabet[rng() % (sizeof alphabet - 1)];
+    lines.push_back(line);
+  }
+  for (const std::string& line : lines) {
+    for (bool first : {true, false}) {  // as the first content line (header rule) and later
+      CsvRowReader with, without(magnetometer_columns(), /*plain_row_shortcut=*/false);
+      Vec3 a{}, b{};
+      if (!first) {
+        with.next("0,0,0", a);
+        without.next("0,0,0", b);
+      }
+      const auto kind_with = with.next(line, a);
+      const auto kind_without = without.next(line, b);
+      ASSERT_EQ(kind_with, kind_without) << "'" << line << "'";
+      if (kind_with == CsvRowReader::Line::row) {
+        for (std::size_t k = 0; k < 3; ++k)
+          ASSERT_EQ(std::bit_cast<uint64_t>(a[k]), std::bit_cast<uint64_t>(b[k])) << line;
+      }
+      if (kind_with == CsvRowReader::Line::error) {
+        EXPECT_EQ(with.error().code, without.error().code) << line;
+        EXPECT_EQ(with.error().detail, without.error().detail) << line;
+      }
+    }
+  }
 }
 
 TEST(Rfc3339, ParsesOffsetsAndFractions) {

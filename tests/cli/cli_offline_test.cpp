@@ -174,6 +174,37 @@ TEST_F(Offline, ApplyStopsAtABadRowWithItsLineNumber) {
   expect_one_line_reason(c, "not a calibration");
 }
 
+// apply reads CSV with the server's grammar (magcal/wire/csv.hpp): what a text/csv upload
+// refuses, apply refuses on the same line; what the server takes, apply calibrates row for row.
+TEST_F(Offline, ApplyAndTheServerReadCsvAlike) {
+  write_recording(dir / "good.csv", 17);
+  ASSERT_EQ(
+      run_cli({"fit", (dir / "good.csv").string(), "--output", (dir / "cal.json").string()}, dir)
+          .exit_code,
+      0);
+  const std::string cases[] = {"1e400,2,3\n4,5,6\n",
+                               "1\t2,3\n",
+                               "+-1,2,3\n4,5,6\n",
+                               "x,y,z\n1,2,3\n+-1,2,3\n",
+                               "1,2,3\n1,2\n",
+                               "nan,nan,nan\n",
+                               "x,y,z\r\n1; 2; 3\r\n\n 4 5\t6 \n+7,-8e-1,.9\n"};
+  for (const std::string& text : cases) {
+    write_all(dir / "in.csv", text);
+    const RunResult r = run_cli({"apply", "--calibration", (dir / "cal.json").string(), "--quiet"},
+                                dir, {}, dir / "in.csv");
+    const auto server = wire::samples_from_csv(text);
+    if (const auto* e = std::get_if<wire::ParseError>(&server)) {
+      EXPECT_EQ(r.exit_code, 1) << text;
+      const std::string line = e->detail.substr(0, e->detail.find(':'));  // "line N"
+      EXPECT_NE(r.err.find(line + ":"), std::string::npos) << text << " → " << r.err;
+    } else {
+      EXPECT_EQ(r.exit_code, 0) << text << " → " << r.err;
+      EXPECT_EQ(parse_rows(r.out).size(), std::get<std::vector<Vec3>>(server).size()) << text;
+    }
+  }
+}
+
 TEST_F(Offline, UsageErrorsExitWith2AndOneLine) {
   const std::vector<std::vector<std::string>> cases{
       {"frobnicate"},

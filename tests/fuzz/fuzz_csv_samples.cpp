@@ -18,7 +18,7 @@ extern "C" int MAGCAL_FUZZ_ENTRY(const uint8_t* data, std::size_t size) {
   const std::string_view text(reinterpret_cast<const char*>(data), size);
   auto parsed = magcal::wire::samples_from_csv(text, kMaxRows);
   if (!std::holds_alternative<std::vector<magcal::Vec3>>(parsed)) {
-    FUZZ_CHECK(!std::get<magcal::wire::ParseError>(parsed).type.empty());
+    FUZZ_CHECK(!std::get<magcal::wire::ParseError>(parsed).detail.empty());
     return 0;
   }
   const auto& samples = std::get<std::vector<magcal::Vec3>>(parsed);

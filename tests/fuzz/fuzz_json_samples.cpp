@@ -18,7 +18,7 @@ constexpr std::size_t kMaxInput = 8u << 20;
 void check_samples(const nlohmann::json& array) {
   auto parsed = magcal::wire::samples_from_json(array);
   if (!std::holds_alternative<std::vector<magcal::Vec3>>(parsed)) {
-    FUZZ_CHECK(!std::get<magcal::wire::ParseError>(parsed).type.empty());
+    FUZZ_CHECK(!std::get<magcal::wire::ParseError>(parsed).detail.empty());
     return;
   }
   const auto& samples = std::get<std::vector<magcal::Vec3>>(parsed);

@@ -210,68 +210,6 @@ bool read_reasons(const json& doc, std::vector<Reason>* out, std::string* error)
   return true;
 }
 
-// ---- CSV -------------------------------------------------------------------------------------
-
-bool is_blank(std::string_view line) {
-  for (char c : line)
-    if (c != ' ' && c != '\t' && c != '\r') return false;
-  return true;
-}
-
-std::string_view trim(std::string_view s) {
-  while (!s.empty() && (s.front() == ' ' || s.front() == '\t' || s.front() == '\r'))
-    s.remove_prefix(1);
-  while (!s.empty() && (s.back() == ' ' || s.back() == '\t' || s.back() == '\r'))
-    s.remove_suffix(1);
-  return s;
-}
-
-// Splits one line into fields. With ',' or ';' present those separate (surrounding blanks
-// trimmed, so "1, 2, 3" works); otherwise runs of tabs/spaces separate ("1 2 3", "1\t2\t3").
-// Returns false when the line does not have exactly three non-empty fields.
-bool split_fields(std::string_view line, std::string_view fields[3]) {
-  line = trim(line);
-  const bool explicit_sep = line.find_first_of(",;") != std::string_view::npos;
-  std::size_t n = 0;
-  std::size_t pos = 0;
-  while (pos <= line.size()) {
-    std::size_t end = explicit_sep ? line.find_first_of(",;", pos) : line.find_first_of(" \t", pos);
-    if (end == std::string_view::npos) end = line.size();
-    std::string_view field = trim(line.substr(pos, end - pos));
-    if (field.empty()) return false;
-    if (n == 3) return false;
-    fields[n++] = field;
-    pos = end + 1;
-    if (!explicit_sep)
-      while (pos < line.size() && (line[pos] == ' ' || line[pos] == '\t')) ++pos;
-    if (end == line.size()) break;
-  }
-  return n == 3;
-}
-
-enum class NumberParse { ok, not_a_number };
-
-// from_chars does not take a leading '+'; RFC 4180-ish files sometimes carry one.
-NumberParse parse_double(std::string_view text, double* out) {
-  if (text.size() > 1 && text.front() == '+' && text[1] != '-' && text[1] != '+')
-    text.remove_prefix(1);
-  const char* first = text.data();
-  const char* last = text.data() + text.size();
-  auto [ptr, ec] = std::from_chars(first, last, *out);
-  if (ptr != last) return NumberParse::not_a_number;
-  if (ec == std::errc::result_out_of_range) {
-    // from_chars leaves *out untouched on overflow and underflow; strtod (C locale: we never call
-    // setlocale) tells them apart: ±HUGE_VAL → refused later as non-finite, tiny → 0 or subnormal.
-    std::string copy(text);
-    *out = std::strtod(copy.c_str(), nullptr);
-    if (std::fabs(*out) == HUGE_VAL)
-      *out = std::copysign(std::numeric_limits<double>::infinity(), *out);
-    return NumberParse::ok;
-  }
-  if (ec != std::errc()) return NumberParse::not_a_number;
-  return NumberParse::ok;
-}
-
 const char* axis_name(std::size_t i) { return i == 0 ? "x" : i == 1 ? "y" : "z"; }
 
 // ---- time ------------------------------------------------------------------------------------
@@ -423,24 +361,24 @@ std::optional<Calibration> calibration_from_json(const nlohmann::json& doc, std:
 
 std::variant<std::vector<Vec3>, ParseError> samples_from_json(const nlohmann::json& array) {
   if (!array.is_array())
-    return ParseError{"malformed-body", "'samples' must be an array of [x, y, z] arrays"};
+    return ParseError{ParseErrorCode::malformed, "'samples' must be an array of [x, y, z] arrays"};
   std::vector<Vec3> out;
   out.reserve(array.size());
   for (std::size_t i = 0; i < array.size(); ++i) {
     const json& row = array[i];
     if (!row.is_array() || row.size() != 3) {
-      return ParseError{"invalid-samples",
+      return ParseError{ParseErrorCode::invalid_samples,
                         "sample " + std::to_string(i) + " is not an array of 3 numbers"};
     }
     Vec3 v{};
     for (std::size_t k = 0; k < 3; ++k) {
       if (!row[k].is_number()) {
-        return ParseError{"invalid-samples",
+        return ParseError{ParseErrorCode::invalid_samples,
                           "sample " + std::to_string(i) + " has a non-number " + axis_name(k)};
       }
       v[k] = row[k].get<double>();
       if (!std::isfinite(v[k])) {
-        return ParseError{"invalid-samples",
+        return ParseError{ParseErrorCode::invalid_samples,
                           "sample " + std::to_string(i) + " has a non-finite " + axis_name(k)};
       }
     }
@@ -452,46 +390,19 @@ std::variant<std::vector<Vec3>, ParseError> samples_from_json(const nlohmann::js
 std::variant<std::vector<Vec3>, ParseError> samples_from_csv(std::string_view text,
                                                              std::size_t max_rows) {
   std::vector<Vec3> out;
-  std::size_t line_no = 0;
-  bool first_content_line = true;
+  CsvRowReader reader;
   std::size_t pos = 0;
   while (pos < text.size()) {
     std::size_t end = text.find('\n', pos);
     if (end == std::string_view::npos) end = text.size();
-    std::string_view line = text.substr(pos, end - pos);
-    pos = end + 1;
-    ++line_no;
-    if (is_blank(line)) continue;
-    const std::string where = "line " + std::to_string(line_no);
-    std::string_view fields[3];
-    if (!split_fields(line, fields)) {
-      return ParseError{"malformed-body", where + " does not have exactly 3 fields (x,y,z)"};
-    }
     Vec3 v{};
-    bool numeric = true;
-    std::size_t bad_axis = 0;
-    for (std::size_t k = 0; k < 3 && numeric; ++k) {
-      if (parse_double(fields[k], &v[k]) != NumberParse::ok) {
-        numeric = false;
-        bad_axis = k;
-      }
-    }
-    const bool header_allowed = first_content_line;
-    first_content_line = false;
-    if (!numeric) {
-      if (header_allowed) continue;  // a header line such as "x,y,z" or "mx;my;mz"
-      return ParseError{"malformed-body", where + ": " + axis_name(bad_axis) + " is not a number"};
-    }
-    for (std::size_t k = 0; k < 3; ++k) {
-      if (!std::isfinite(v[k])) {
-        return ParseError{"invalid-samples",
-                          where + " has a non-finite " + std::string(axis_name(k))};
-      }
-    }
-    if (out.size() >= max_rows) {
-      return ParseError{"payload-too-large",
+    const CsvRowReader::Line line = reader.next(text.substr(pos, end - pos), v);
+    pos = end + 1;
+    if (line == CsvRowReader::Line::error) return reader.error();
+    if (line != CsvRowReader::Line::row) continue;
+    if (out.size() >= max_rows)
+      return ParseError{ParseErrorCode::too_many_rows,
                         "more than " + std::to_string(max_rows) + " sample rows"};
-    }
     out.push_back(v);
   }
   return out;

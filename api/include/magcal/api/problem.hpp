@@ -12,6 +12,7 @@
 
 #include "magcal/fit.hpp"
 #include "magcal/storage.hpp"
+#include "magcal/wire/csv.hpp"
 
 namespace magcal::api {
 
@@ -38,6 +39,10 @@ Problem problem_for_status(int status);
 // A fit that could not run at all → 422 (`too-few-samples` or `invalid-samples`), or 400
 // `invalid-parameter` for a bad option. The detail is fit/'s human text (it names the sample).
 Problem problem_from_fit_error(const FitError& error);
+
+// A sample body the wire parsers refused → 400 malformed-body, 422 invalid-samples or 413
+// payload-too-large, with the parser's detail (it names the line or the sample).
+Problem problem_from_parse_error(const wire::ParseError& error);
 
 // A storage failure → problem. read_only / busy / io_error / corrupt / too_new / shutting_down →
 // 503 `unavailable` with a fixed sentence (storage's message may contain paths: never sent);

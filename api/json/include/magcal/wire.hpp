@@ -16,6 +16,7 @@
 #include <nlohmann/json.hpp>
 
 #include "magcal/fit.hpp"
+#include "magcal/wire/csv.hpp"
 
 namespace magcal::wire {
 
@@ -26,17 +27,14 @@ nlohmann::json to_json(const Calibration& calibration);
 std::optional<Calibration> calibration_from_json(const nlohmann::json& doc, std::string* error);
 
 // ---- samples -----------------------------------------------------------------------------
-struct ParseError {
-  std::string type;    // problem slug, e.g. "malformed-body", "invalid-samples"
-  std::string detail;  // human, names the line / index
-};
+// (ParseError and its codes: magcal/wire/csv.hpp.)
 
-// JSON array of [x, y, z] arrays of numbers. Non-finite or non-number → invalid-samples.
+// JSON array of [x, y, z] arrays of numbers. Not an array → malformed; a row that is not 3
+// numbers, or a non-finite number → invalid_samples.
 std::variant<std::vector<Vec3>, ParseError> samples_from_json(const nlohmann::json& array);
 
-// CSV: one `x,y,z` per line; optional header line (any non-numeric first line with 3 fields);
-// blank lines and CR line ends tolerated; separators ',' ';' tab or spaces. Numbers parsed with
-// std::from_chars (locale-independent, round-trip exact). `max_rows` bounds memory.
+// A whole CSV text in the grammar of magcal/wire/csv.hpp (x,y,z rows, optional header line).
+// More than `max_rows` rows → too_many_rows (the bound on memory).
 std::variant<std::vector<Vec3>, ParseError> samples_from_csv(std::string_view text,
                                                              std::size_t max_rows = SIZE_MAX);
 
