@@ -2,10 +2,12 @@ cmake_minimum_required(VERSION 3.25)
 project(magcald VERSION 0.1.0 LANGUAGES CXX)
 
 # magcald — networked calibration service for MEMS magnetometers.
-# Module boundaries (enforced by link dependencies, not just convention):
-#   fit/      numeric engine (Eigen)            — no HTTP, no SQLite
-#   storage/  SQLite persistence                — no HTTP, no Eigen
-#   api/      HTTP routes → fit + storage       — httplib, never Eigen in the same TU
+# Module boundaries (enforced by link dependencies, not just convention; docs/architecture.md):
+#   fit/      numeric engine (Eigen)              — no HTTP, no SQLite
+#   storage/  persistence                         — no HTTP, no Eigen
+#   wire/     wire formats shared by api and cli  — no HTTP, no SQLite, no Eigen
+#   auth/     bearer tokens and roles             — no HTTP, no SQLite, no Eigen
+#   api/      HTTP routes → fit + storage         — httplib, never Eigen in the same TU
 #   server/   the magcald binary (flags, signals, logging)
 #   cli/      the magcal client command
 
@@ -39,6 +41,8 @@ pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
 
 add_subdirectory(fit)
 add_subdirectory(storage)
+add_subdirectory(wire)
+add_subdirectory(auth)
 add_subdirectory(api)
 add_subdirectory(server)
 add_subdirectory(cli)
@@ -47,6 +51,13 @@ if(MAGCAL_BUILD_TESTS)
   enable_testing()
   find_package(GTest REQUIRED)
   include(GoogleTest)
+endif()
+# tests/support (the simulator, the magcald process harness, latency statistics) serves both the
+# tests and the benchmarks.
+if(MAGCAL_BUILD_TESTS OR MAGCAL_BUILD_BENCH)
+  add_subdirectory(tests/support)
+endif()
+if(MAGCAL_BUILD_TESTS)
   add_subdirectory(tests)
 endif()
 if(MAGCAL_BUILD_BENCH)

@@ -1,13 +1,7 @@
-# api/ — HTTP routes mapping requests to fit/ and storage/; api/json is the shared wire codec.
-#
-#   magcal_json  the wire codec (calibration document, sample parsers, RFC 3339); no httplib, so
-#                cli/ links it too.
-#   magcal_api   request parsing, problem mapping, route table, service logic (httplib-free TUs)
-#                plus http_server.cpp, the only TU that includes httplib.h.
-
-add_library(magcal_json json/src/wire.cpp json/src/csv.cpp json/src/responses.cpp)
-target_include_directories(magcal_json PUBLIC json/include)
-target_link_libraries(magcal_json PUBLIC magcal_fit nlohmann_json::nlohmann_json)
+# api/ — HTTP routes mapping requests to fit/ and storage/ (library magcal_api): request parsing,
+# problem mapping, the route table and its access check, the route handlers and the upload
+# pipeline (httplib-free TUs), plus http_server.cpp, the only TU that includes httplib.h.
+# Uses the wire formats (wire/) and the token check (auth/).
 
 # The OpenAPI document is embedded at build time so the binary is self-contained.
 set(MAGCAL_OPENAPI_SOURCE ${CMAKE_CURRENT_SOURCE_DIR}/openapi.json)
@@ -18,9 +12,6 @@ add_custom_command(
           -P ${CMAKE_CURRENT_SOURCE_DIR}/embed.cmake
   DEPENDS ${MAGCAL_OPENAPI_SOURCE} ${CMAKE_CURRENT_SOURCE_DIR}/embed.cmake
   COMMENT "Embedding api/openapi.json")
-
-# Access control (magcal/auth.hpp): the route table names auth::Role, the dispatcher checks it.
-add_subdirectory(auth)
 
 add_library(magcal_api
   src/access.cpp
@@ -40,7 +31,7 @@ add_library(magcal_api
   ${MAGCAL_OPENAPI_CPP})
 target_include_directories(magcal_api PUBLIC include)
 target_link_libraries(magcal_api
-  PUBLIC magcal_json magcal_fit magcal_storage magcal_auth
+  PUBLIC magcal_wire magcal_fit magcal_storage magcal_auth
   PRIVATE PkgConfig::HTTPLIB Threads::Threads)
 target_compile_definitions(magcal_api PRIVATE
   MAGCAL_OPENAPI_PATH="${MAGCAL_OPENAPI_SOURCE}")

@@ -1,6 +1,6 @@
-# Google Benchmark programs. Not run by ctest; see bench/README.md.
-foreach(sub fit load api cli)
-  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${sub}/CMakeLists.txt)
-    add_subdirectory(${sub})
-  endif()
-endforeach()
+# Google Benchmark programs and the load driver. Not run by ctest; see bench/README.md.
+add_subdirectory(fit)
+add_subdirectory(api)
+add_subdirectory(cli)
+add_subdirectory(storage)
+add_subdirectory(load)

@@ -5,7 +5,7 @@
 # The apply stream is a library of its own so bench/cli measures exactly what `magcal apply` runs.
 add_library(magcal_apply_stream src/apply_stream.cpp)
 target_include_directories(magcal_apply_stream PUBLIC src)
-target_link_libraries(magcal_apply_stream PUBLIC magcal_fit magcal_json)
+target_link_libraries(magcal_apply_stream PUBLIC magcal_fit magcal_wire)
 
 add_executable(magcal
   src/main.cpp
@@ -14,6 +14,6 @@ add_executable(magcal
   src/output.cpp
   src/http.cpp
 )
-target_link_libraries(magcal PRIVATE magcal_apply_stream magcal_fit magcal_json
+target_link_libraries(magcal PRIVATE magcal_apply_stream magcal_fit magcal_wire
                       nlohmann_json::nlohmann_json PkgConfig::HTTPLIB)
 install(TARGETS magcal RUNTIME DESTINATION bin)

@@ -17,6 +17,8 @@ RUN scripts/deps && rm -rf /var/lib/apt/lists/*
 COPY CMakeLists.txt ./
 COPY fit/ fit/
 COPY storage/ storage/
+COPY wire/ wire/
+COPY auth/ auth/
 COPY api/ api/
 COPY server/ server/
 COPY cli/ cli/

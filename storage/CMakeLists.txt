@@ -11,9 +11,3 @@ add_library(magcal_storage
 target_include_directories(magcal_storage PUBLIC include PRIVATE src)
 target_link_libraries(magcal_storage PUBLIC SQLite::SQLite3 Threads::Threads)
 target_compile_features(magcal_storage PUBLIC cxx_std_20)
-
-if(MAGCAL_BUILD_BENCH)
-  find_package(benchmark REQUIRED)
-  add_executable(bench_storage bench_storage.cpp)
-  target_link_libraries(bench_storage PRIVATE magcal_storage benchmark::benchmark)
-endif()

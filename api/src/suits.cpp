@@ -36,6 +36,12 @@ wire::SuitBody suit_body(const storage::Suit& suit) {
   return body;
 }
 
+// A storage failure of a route about one suit: not_found means there is no such suit.
+Reply suit_failure(ServiceContext& context, const storage::Status& status,
+                   const std::string& suit_id) {
+  return problem_reply(storage_failure(context, status, "not-found", "no suit '" + suit_id + "'"));
+}
+
 // 415 unless the body is JSON (suit routes take no CSV).
 std::optional<Reply> require_json(const ApiRequest& request) {
   if (body_kind(request.content_type) != BodyKind::json)
@@ -131,9 +137,7 @@ Reply get(ServiceContext& context, const ApiRequest& request) {
   const std::string& suit_id = request.params.suit_id;
   if (!wire::valid_id(suit_id)) return invalid_id("suit_id");
   auto suit = context.db.get_suit(suit_id);
-  if (!suit.ok())
-    return problem_reply(
-        storage_failure(context, suit.status, "not-found", "no suit '" + suit_id + "'"));
+  if (!suit.ok()) return suit_failure(context, suit.status, suit_id);
   return json_reply(200, dump(wire::to_json(suit_body(*suit.value))));
 }
 
@@ -141,9 +145,7 @@ Reply remove(ServiceContext& context, const ApiRequest& request) {
   const std::string& suit_id = request.params.suit_id;
   if (!wire::valid_id(suit_id)) return invalid_id("suit_id");
   auto deleted = context.db.delete_suit(suit_id);
-  if (!deleted.ok())
-    return problem_reply(
-        storage_failure(context, deleted.status, "not-found", "no suit '" + suit_id + "'"));
+  if (!deleted.ok()) return suit_failure(context, deleted.status, suit_id);
   Reply r;
   r.status = 204;
   r.content_type.clear();
@@ -156,9 +158,7 @@ Reply calibration(ServiceContext& context, const ApiRequest& request) {
   auto staleness = drift::read_staleness(*request.query, context.options.default_max_age_s);
   if (auto* p = std::get_if<Problem>(&staleness)) return problem_reply(*p);
   auto suit = context.db.get_suit(suit_id);
-  if (!suit.ok())
-    return problem_reply(
-        storage_failure(context, suit.status, "not-found", "no suit '" + suit_id + "'"));
+  if (!suit.ok()) return suit_failure(context, suit.status, suit_id);
   wire::SuitCalibration body;
   body.suit_id = suit_id;
   body.ready = true;
@@ -201,9 +201,7 @@ Reply upload(ServiceContext& context, const ApiRequest& request) {
   const SampleInput& base = std::get<SampleInput>(defaults);
 
   auto suit = context.db.get_suit(suit_id);
-  if (!suit.ok())
-    return problem_reply(
-        storage_failure(context, suit.status, "not-found", "no suit '" + suit_id + "'"));
+  if (!suit.ok()) return suit_failure(context, suit.status, suit_id);
   std::set<std::string> members;
   for (const storage::SuitMember& m : suit.value->members) members.insert(m.device_id);
 

@@ -1,5 +1,3 @@
 # Engine benchmark: the whole fit (auto model, robust IRLS, covariance, coverage) per N.
-if(TARGET magcal_sim)
-  add_executable(fit_bench fit_bench.cpp)
-  target_link_libraries(fit_bench PRIVATE magcal_sim magcal_fit benchmark::benchmark)
-endif()
+add_executable(fit_bench fit_bench.cpp)
+target_link_libraries(fit_bench PRIVATE magcal_sim magcal_fit benchmark::benchmark)

@@ -1,12 +1,7 @@
 # bench/load — bench_load, the HTTP load benchmark of magcald (see bench/load/README.md).
-# Not run by ctest: it measures, it does not test. Uses the magcald process harness of
-# tests/integration (magcal_testserver); defines it here when the tests are not configured.
-if(NOT TARGET magcal_testserver)
-  include(${PROJECT_SOURCE_DIR}/tests/integration/testserver.cmake)
-endif()
+# Not run by ctest: it measures, it does not test. Starts the real magcald through the process
+# harness of tests/support (magcal_testserver), whose latency summary tests/load uses too.
 add_executable(bench_load bench_load.cpp)
 target_link_libraries(bench_load PRIVATE magcal_testserver nlohmann_json::nlohmann_json)
 target_include_directories(bench_load PRIVATE ${PROJECT_SOURCE_DIR}/bench/include)
-if(TARGET magcald)
-  add_dependencies(bench_load magcald)
-endif()
+add_dependencies(bench_load magcald)

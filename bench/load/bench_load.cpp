@@ -1,11 +1,11 @@
-// bench_load — load benchmark of a running magcald over HTTP (issue 3 §6).
+// bench_load — load benchmark of a running magcald over HTTP.
 //
 // Phases, each for --seconds at --connections concurrent keep-alive connections (one client
 // thread per connection, closed loop: a thread sends its next request when the previous answer
 // has arrived, so the figures are the server's throughput and latency under that concurrency):
 //   upload  POST /v1/devices/load-NN/batches, JSON batches of --samples samples (default 1,000).
 //           A 201 means the batch is committed (synchronous=FULL), so the latency measured here
-//           is the durable-upload latency the issue asks about.
+//           is the durable-upload latency a capture client waits for.
 //   fit     (only when asked, --phases upload,fit,fetch) POST /v1/fit with the same bodies: the
 //           fitting part of an upload without storage — a diagnostic, no target.
 //   fetch   GET /v1/devices/load-NN/calibration (the devices the upload phase wrote).
@@ -18,7 +18,7 @@
 // server that is already running (then --pid gives RSS). The client runs on the same machine and
 // competes for the same cores: on 2 cores the figures are a lower bound of the server alone.
 //
-// Targets (issue 3): ≥ 1,000 uploads/s, ≥ 20,000 fetches/s, p99 < 20 ms, RSS ≤ 150 MB at 32
+// Targets: ≥ 1,000 uploads/s, ≥ 20,000 fetches/s, p99 < 20 ms, RSS ≤ 150 MB at 32
 // connections. --check makes the exit status non-zero when one is missed. The upload p99 is only
 // judged in open loop (--rate): in closed loop 32 connections at 1,000 uploads/s wait 32 ms on
 // average by Little's law (32 / 1,000 s⁻¹), so p99 < 20 ms there would need > 1,600 uploads/s
@@ -42,13 +42,15 @@
 #include <nlohmann/json.hpp>
 
 #include "magcal/bench/upload_body.hpp"
+#include "magcal/latency.hpp"
 #include "magcal/test_server.hpp"
 
 namespace {
 
 using Clock = std::chrono::steady_clock;
 
-// Targets from issue 3 §6.
+// The service targets: a studio uploads a suit of batches per take and every capture client
+// fetches calibrations, on one modest server.
 constexpr double kTargetUploadsPerSecond = 1000.0;
 constexpr double kTargetFetchesPerSecond = 20000.0;
 constexpr double kTargetP99Ms = 20.0;
@@ -141,12 +143,6 @@ struct PhaseResult {
   long peak_rss_kib = 0;
 };
 
-double percentile(std::vector<double>& sorted, double p) {
-  if (sorted.empty()) return 0;
-  std::size_t idx = static_cast<std::size_t>(std::ceil(p * static_cast<double>(sorted.size()))) - 1;
-  return sorted[std::min(idx, sorted.size() - 1)];
-}
-
 struct Target {
   std::string host;
   int port = 0;
@@ -224,11 +220,11 @@ PhaseResult run_phase(const std::string& name, const Config& cfg, double rate, c
   std::vector<double> all;
   for (auto& l : latencies) all.insert(all.end(), l.begin(), l.end());
   for (auto e : errors) r.errors += e;
-  std::sort(all.begin(), all.end());
-  r.requests = static_cast<long>(all.size());
-  r.p50_ms = percentile(all, 0.50);
-  r.p99_ms = percentile(all, 0.99);
-  r.max_ms = all.empty() ? 0 : all.back();
+  const magcal::test::LatencySummary latency = magcal::test::summarize(std::move(all));
+  r.requests = static_cast<long>(latency.count);
+  r.p50_ms = latency.p50_ms;
+  r.p99_ms = latency.p99_ms;
+  r.max_ms = latency.max_ms;
   r.max_rss_kib = max_rss;
   if (pid > 0) r.peak_rss_kib = proc_kib(pid, "VmHWM").value_or(0);
   return r;

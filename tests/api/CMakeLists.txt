@@ -8,5 +8,5 @@ add_executable(magcal_api_tests
   problem_test.cpp
   routes_test.cpp
   responses_test.cpp)
-target_link_libraries(magcal_api_tests PRIVATE magcal_api magcal_json GTest::gtest_main)
+target_link_libraries(magcal_api_tests PRIVATE magcal_api magcal_wire GTest::gtest_main)
 gtest_discover_tests(magcal_api_tests DISCOVERY_TIMEOUT 30)

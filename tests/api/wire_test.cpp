@@ -1,4 +1,5 @@
-// Unit tests of magcal_json: calibration document, sample parsers, RFC 3339, ids.
+// Unit tests of magcal_wire: calibration document, sample parsers and the CSV row grammar, RFC
+// 3339, ids.
 #include <gtest/gtest.h>
 
 #include <bit>

@@ -9,9 +9,9 @@
 # When clang++ and libFuzzer are installed the normal build also registers `fuzz_short`, a bounded
 # scripts/fuzz pass (label `fuzz`).
 set(MAGCAL_FUZZ_TARGETS json_samples csv_samples request_validation fit)
-set(fuzz_libs_json_samples magcal_api magcal_json)
-set(fuzz_libs_csv_samples magcal_json)
-set(fuzz_libs_request_validation magcal_api magcal_json magcal_auth)
+set(fuzz_libs_json_samples magcal_api magcal_wire)
+set(fuzz_libs_csv_samples magcal_wire)
+set(fuzz_libs_request_validation magcal_api magcal_wire magcal_auth)
 set(fuzz_libs_fit magcal_fit)
 
 option(MAGCAL_FUZZ "Build the libFuzzer targets (clang only; scripts/fuzz sets it)" OFF)

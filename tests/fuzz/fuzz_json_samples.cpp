@@ -1,5 +1,5 @@
 // Fuzz target: JSON request bodies → nlohmann parser → the wire codec's sample and calibration
-// readers (api/json). Properties: never throws, never crashes; samples that parse are finite and
+// readers (wire/). Properties: never throws, never crashes; samples that parse are finite and
 // survive a JSON render/parse round trip bit-exactly; a calibration document that parses renders
 // again without throwing; the routes' body reader (parse_sample_body) answers as the exact path.
 #include <cmath>

@@ -1,9 +1,5 @@
-# tests/integration — the real magcald binary on port 0 with a real SQLite file, over HTTP.
-#
-# magcal_testserver: the harness library (starts/stops magcald, raw HTTP, Prometheus parser).
-# Reused by bench/load (load benchmark) and meant for the crash, soak and nginx tests of issue 5.
-# It includes httplib.h and never Eigen.
-include(${CMAKE_CURRENT_SOURCE_DIR}/testserver.cmake)
+# tests/integration — the real magcald binary on port 0 with a real SQLite file, over HTTP,
+# through the process harness of tests/support (magcal_testserver, magcal_itest).
 
 # The harness's own tests (stand-in programs, no magcald needed).
 add_executable(harness_test harness_test.cpp)
@@ -14,9 +10,7 @@ gtest_discover_tests(harness_test DISCOVERY_TIMEOUT 30 PROPERTIES LABELS integra
 add_executable(docker_files_test docker_files_test.cpp)
 target_link_libraries(docker_files_test PRIVATE GTest::gtest_main)
 target_compile_definitions(docker_files_test PRIVATE MAGCAL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-if(TARGET magcald)
-  target_compile_definitions(docker_files_test PRIVATE MAGCALD_BINARY_PATH="$<TARGET_FILE:magcald>")
-endif()
+target_compile_definitions(docker_files_test PRIVATE MAGCALD_BINARY_PATH="$<TARGET_FILE:magcald>")
 gtest_discover_tests(docker_files_test DISCOVERY_TIMEOUT 30 PROPERTIES LABELS docker)
 
 add_executable(integration_test
@@ -26,16 +20,8 @@ add_executable(integration_test
   operational_test.cpp
   openapi_test.cpp
 )
-target_link_libraries(integration_test PRIVATE magcal_testserver magcal_sim nlohmann_json::nlohmann_json
-                      GTest::gtest_main)
-
-# The API tests need the binary: until server/ defines the target they are built but not
-# registered (the configure log says so rather than registering tests that cannot run).
-if(TARGET magcald)
-  # The tests start the binary: building the tests builds it.
-  add_dependencies(integration_test magcald)
-  # Each test starts its own magcald (a few ms), so tests can run in parallel under ctest -j.
-  gtest_discover_tests(integration_test DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 120 LABELS integration)
-else()
-  message(STATUS "tests/integration: no magcald target yet — API integration tests not registered")
-endif()
+target_link_libraries(integration_test PRIVATE magcal_itest GTest::gtest_main)
+# The tests start the binary: building the tests builds it. Each test starts its own magcald (a
+# few ms), so tests can run in parallel under ctest -j.
+add_dependencies(integration_test magcald)
+gtest_discover_tests(integration_test DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 120 LABELS integration)

@@ -1,4 +1,4 @@
-// Bounded mixed load and slow clients against the real magcald (issue 5 §4).
+// Bounded mixed load and slow clients against the real magcald.
 //
 // MixedLoad — closed-loop load on loopback for MAGCAL_LOAD_SECONDS (default kDefaultSeconds):
 // kUploaders connections upload simulated 300-sample JSON batches to kDevices devices while
@@ -39,6 +39,7 @@
 #include <vector>
 
 #include "integration_support.hpp"
+#include "magcal/latency.hpp"
 
 namespace magcal::itest {
 namespace {
@@ -66,13 +67,6 @@ struct Stats {
   long other_unexpected = 0;
   std::string first_error;
 };
-
-double percentile(std::vector<double> v, double p) {
-  if (v.empty()) return 0.0;
-  std::sort(v.begin(), v.end());
-  const std::size_t i = std::min(v.size() - 1, static_cast<std::size_t>(p * (v.size() - 1) + 0.5));
-  return v[i];
-}
 
 class LoadTest : public ServerTest {
  protected:
@@ -105,11 +99,11 @@ class LoadTest : public ServerTest {
 };
 
 void report(const char* kind, const Stats& s, double seconds) {
+  const test::LatencySummary l = test::summarize(s.ms);
   std::printf(
       "[ load     ] %-10s %7zu req %8.1f req/s  p50 %7.2f ms  p99 %7.2f ms  max %7.2f ms  "
       "5xx %ld  no-response %ld\n",
-      kind, s.ms.size(), s.ms.size() / seconds, percentile(s.ms, 0.50), percentile(s.ms, 0.99),
-      percentile(s.ms, 1.0), s.count_5xx, s.no_response);
+      kind, l.count, l.count / seconds, l.p50_ms, l.p99_ms, l.max_ms, s.count_5xx, s.no_response);
 }
 
 TEST_F(LoadTest, MixedLoad) {
@@ -215,7 +209,7 @@ TEST_F(LoadTest, MixedLoad) {
 
 constexpr int kSlowClients = 32;                             // half the default pool of 64
 constexpr std::chrono::milliseconds kTrickleInterval{1000};  // < 5 s read timeout: never times out
-constexpr std::chrono::milliseconds kNormalDeadline{1000};   // issue 5: "answers quickly"
+constexpr std::chrono::milliseconds kNormalDeadline{1000};   // "answers quickly": a human waits
 constexpr int kNormalRequests = 5;
 
 // Opens `n` connections that send a request line and then trickle header bytes until `stop`.

@@ -186,7 +186,7 @@ bool read_coverage(const json& doc, Coverage* out, std::string* error) {
       !read_vec_field(*it, "direction_eigenvalues", &out->direction_eigenvalues, false, error)) {
     return false;
   }
-  // Range-check before the cast: a double outside int's range is UB (found by tests/fuzz).
+  // Range-check before the cast: a double outside int's range is undefined behaviour.
   if (!(cells >= 0.0 && cells <= 1e6)) {
     *error = "field 'coverage.cells' out of range";
     return false;
@@ -476,7 +476,7 @@ std::optional<int64_t> parse_rfc3339(std::string_view text) {
       days_from_civil(year, static_cast<unsigned>(month), static_cast<unsigned>(day));
   const int64_t seconds = days * kSecondsPerDay + hour * 3600 + minute * 60 + second - offset_s;
   // An offset can carry 0000-01-01 or 9999-12-31 outside the four-digit years format_rfc3339
-  // can write back; refuse those (found by tests/fuzz: the time would not round-trip).
+  // can write back; refuse those (the time would not round-trip).
   constexpr int64_t kFirstSecond = -62'167'219'200;  // 0000-01-01T00:00:00Z
   constexpr int64_t kLastSecond = 253'402'300'799;   // 9999-12-31T23:59:59Z
   if (seconds < kFirstSecond || seconds > kLastSecond) return std::nullopt;

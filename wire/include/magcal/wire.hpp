@@ -2,7 +2,7 @@
 // the calibration JSON document, sample parsers (JSON and CSV) and RFC 3339 times. Every other
 // response body is in magcal/wire/responses.hpp.
 //
-// Library `magcal_json`: depends on fit/'s public header and nlohmann-json only — no httplib, no
+// Library `magcal_wire`: depends on fit/'s public header and nlohmann-json only — no httplib, no
 // SQLite, no Eigen — so both api/ and cli/ translation units may include it.
 #pragma once
 

@@ -3,6 +3,7 @@
 // make a decoder fail but never throw; the first failure is kept as the error, naming the member.
 #pragma once
 
+#include <cassert>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -22,6 +23,7 @@ class ObjectReader {
  public:
   // `doc` must outlive the reader; `error` receives the first failure (not null).
   ObjectReader(const nlohmann::json& doc, std::string* error) : doc_(doc), error_(error) {
+    assert(error != nullptr && "a decoder reports its failure");
     if (!doc.is_object()) fail("expected a JSON object");
   }
   bool ok() const { return ok_; }

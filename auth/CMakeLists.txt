@@ -1,5 +1,6 @@
-# api/auth — bearer-token access control (magcal/auth.hpp). No httplib, no SQLite, no Eigen:
-# server/ calls authorize() from its pre-routing handler; tests/auth and tests/fuzz use it directly.
+# auth/ — bearer-token access control (magcal/auth.hpp, namespace magcal::auth): the token table,
+# its file and environment syntax, and the authorize() decision. No httplib, no SQLite, no Eigen.
+# api/ checks each route's declared role with it (api/access.hpp); server/ loads the tokens.
 # SHA-256 and the constant-time comparison come from OpenSSL's libcrypto (see the header for why).
 find_package(OpenSSL REQUIRED COMPONENTS Crypto)
 add_library(magcal_auth src/auth.cpp)

@@ -1,5 +1,5 @@
-// magcal/test_server.hpp — runs the real magcald binary for integration tests, load benchmarks and
-// (later) the crash, soak and nginx tests.
+// magcal/test_server.hpp — runs the real magcald binary for the tests that talk to it
+// (integration, auth, CLI, crash, load, nginx) and for the load benchmark (bench/load).
 //
 // What it does, in order:
 //   1. creates a private temporary directory (mkdtemp) that holds the SQLite file
