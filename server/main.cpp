@@ -1,7 +1,7 @@
 // magcald — the calibration service binary.
 //
 //   magcald [--listen HOST:PORT] [--db PATH] [--max-body BYTES] [--threads N] [--web-root DIR]
-//           [--tokens FILE] [--insecure-open]      (access control: api/auth, issue 5)
+//           [--tokens FILE] [--insecure-open]      (access control: auth/)
 //   magcald backup --db PATH --out FILE
 //
 // Start-up: flags (environment variables as fallback, then built-in defaults) → open the database
@@ -43,7 +43,8 @@ namespace {
 
 constexpr const char* kDefaultListen = "127.0.0.1:8080";
 constexpr const char* kDefaultDb = "./data/magcald.db";
-constexpr std::size_t kDefaultMaxBody = 8u << 20;  // 8 MiB (issue 3 §4)
+// 8 MiB: a 200,000-sample CSV batch (the most one batch may carry) fits.
+constexpr std::size_t kDefaultMaxBody = 8u << 20;
 // Pool threads: httplib serves one keep-alive connection per thread for its whole life, so the
 // pool must exceed the connections expected at once (the load target is 32) or they queue.
 constexpr int kDefaultThreads = 64;
@@ -68,7 +69,7 @@ constexpr const char* kUsage =
     "                       default " MAGCAL_DEFAULT_WEB_ROOT
     "\n"
     "  --tokens FILE        bearer tokens with roles (read/write/admin), one role:token a line;\n"
-    "                       MAGCAL_TOKENS adds comma-separated role:token entries (issue 5)\n"
+    "                       MAGCAL_TOKENS adds comma-separated role:token entries\n"
     "  --insecure-open      without tokens, allow listening on a non-loopback address\n"
     "  --no-access-log      do not write the JSON-lines access log to stderr\n"
     "  -h, --help           this text\n"
@@ -186,7 +187,7 @@ bool split_listen(const std::string& listen, std::string* host, int* port) {
   return true;
 }
 
-// Access control (issue 5): tokens from --tokens FILE and/or MAGCAL_TOKENS. Messages name the
+// Access control: tokens from --tokens FILE and/or MAGCAL_TOKENS. Messages name the
 // file and line, never a token (magcal_auth guarantees it).
 magcal::auth::TokenTable load_tokens(const Config& config) {
   magcal::auth::TokenTable tokens;

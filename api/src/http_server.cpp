@@ -20,6 +20,7 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <cassert>
 #include <chrono>
 #include <condition_variable>
 #include <cstdio>
@@ -119,7 +120,8 @@ constexpr int kListenBacklog = SOMAXCONN;
 // Longest X-Request-ID honoured; longer (or odd characters) → a generated id instead, so log
 // lines and headers never carry client junk.
 constexpr std::size_t kMaxRequestIdLength = 128;
-// Largest static file served (the dashboard bundle is well under 1 MB; issue 6).
+// Largest static file served: the dashboard bundle is well under 1 MB, so anything near this is
+// not one of its files.
 constexpr std::uintmax_t kMaxStaticFileBytes = 16u << 20;
 
 struct RequestContext {
@@ -445,7 +447,7 @@ void HttpServer::Impl::serve_static(const httplib::Request& req, httplib::Respon
   std::ifstream in(canonical_file, std::ios::binary);
   std::ostringstream content;
   content << in.rdbuf();
-  // index.html is revalidated every time; Vite's hashed assets never change under one name.
+  // index.html is revalidated every time; the bundler's hashed assets never change under one name.
   const bool hashed_asset = rel.rfind("/assets/", 0) == 0;
   res.set_header("Cache-Control",
                  hashed_asset ? "public, max-age=31536000, immutable" : "no-cache");
@@ -503,6 +505,7 @@ HttpServer::HttpServer(Service& service, Metrics& metrics, HttpOptions options)
 HttpServer::~HttpServer() = default;
 
 std::optional<int> HttpServer::bind(const std::string& host, int port, std::string* error) {
+  assert(error != nullptr && port >= 0 && port <= 65535);
   int bound = port;
   if (port == 0)
     bound = impl_->server.bind_to_any_port(host);

@@ -2,6 +2,7 @@
 #include "magcal/api/requests.hpp"
 
 #include <algorithm>
+#include <cassert>
 #include <charconv>
 #include <cmath>
 #include <cstdio>
@@ -506,6 +507,7 @@ std::variant<std::monostate, double, Problem> query_number(const Query& query,
 std::variant<std::monostate, int64_t, Problem> query_integer(const Query& query,
                                                              std::string_view name, int64_t min,
                                                              int64_t max) {
+  assert(min <= max && "a non-empty range");
   auto v = query_value(query, name);
   if (!v) return std::monostate{};
   auto n = parse_integer(*v);

@@ -1,5 +1,5 @@
 // Unit tests of magcal_auth. The SHA-256 vectors are the FIPS 180-2 / NIST CAVP examples, i.e.
-// independent of our code; the decision tests follow issue 5 (missing/unknown → 401,
+// independent of our code; the decision tests follow the access contract (missing/unknown → 401,
 // insufficient role → 403) and RFC 6750 §3 for the WWW-Authenticate error codes.
 #include "magcal/auth.hpp"
 

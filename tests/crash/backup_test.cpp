@@ -1,5 +1,5 @@
-// `magcald backup --db PATH --out FILE` while the server is under upload load, then restore
-// (issue 5 §5). Restoring is: stop magcald, replace the database file with the backup (remove any
+// `magcald backup --db PATH --out FILE` while the server is under upload load, then restore.
+// Restoring is: stop magcald, replace the database file with the backup (remove any
 // stale -wal/-shm next to it), start magcald on it — the steps below, done by the test.
 //
 // Checks: the backup command exits 0 while uploads continue; the backup passes

@@ -1,4 +1,4 @@
-// Crash safety of magcald (issue 5 §3), against the real binary and a real SQLite file.
+// Crash safety of magcald, against the real binary and a real SQLite file.
 //
 // SigkillDuringUploads — the process-level version of SQLite's own crash testing: interrupt writes
 // at random, then check each transaction is all or nothing. Each round:
@@ -14,7 +14,7 @@
 //      ones — is there: samples bit-exact over GET …/samples, history entry with the same batch
 //      id, accepted flag and rmse as the 201 said, and the current calibration of its device is
 //      the newest accepted acknowledged batch or a newer (unacknowledged but committed) one.
-// Rounds: MAGCAL_CRASH_ROUNDS (default kDefaultRounds = 20, the issue's minimum).
+// Rounds: MAGCAL_CRASH_ROUNDS (default kDefaultRounds = 20, the contract's minimum).
 //
 // ReadOnlyDatabaseGives503AndRecovers — the database file, its WAL and its folder are made
 // immutable (chattr +i: as root this makes even writes through already-open descriptors fail with
@@ -41,7 +41,7 @@
 namespace magcal::itest {
 namespace {
 
-constexpr int kDefaultRounds = 20;  // issue 5: at least 20 rounds
+constexpr int kDefaultRounds = 20;  // the crash contract asks for at least 20 kill rounds
 constexpr int kUploaders = 4;       // > 1 so group commit carries several requests per transaction
 // Kill window: long enough for several commits (a 200-sample upload takes a few ms), short enough
 // that 20 rounds stay well under the 90 s budget. Uniform in between, so kills land in fits,

@@ -1,6 +1,6 @@
 // Fuzz target: text/csv request bodies → wire::samples_from_csv. Properties: never crashes; rows
 // are bounded by max_rows; every parsed value is finite; samples_to_csv → samples_from_csv gives
-// the identical doubles (the "raw samples exactly as uploaded" promise of issue 3).
+// the identical doubles (raw samples are kept exactly as uploaded).
 #include <cmath>
 #include <cstring>
 #include <string_view>

@@ -291,7 +291,7 @@ TEST_F(RoundTrip, AtReturnsTheCalibrationInForceAtThatTime) {
       << "before the first calibration there is none";
   EXPECT_TRUE(is_problem(at("yesterday"), 400, "invalid-parameter"));
 
-  // policy=after / nearest (issue 4).
+  // policy=after / nearest.
   auto after = http().Get("/v1/devices/at-01/calibration?at=2026-07-15T12:00:00Z&policy=after");
   ASSERT_TRUE(after && after->status == 200) << describe(after);
   EXPECT_EQ(body_of(after)["batch_id"], b["batch_id"]);

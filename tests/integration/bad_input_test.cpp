@@ -1,4 +1,4 @@
-// bad_input_test.cpp — every bad-input class of issue 3 §4 against the real magcald: the right
+// bad_input_test.cpp — every class of bad input against the real magcald: the right
 // 4xx RFC 9457 problem (status, application/problem+json, type/title/status/detail, our stable
 // slug), never a 5xx, and nothing written (the device's history and the device listing are
 // byte-for-byte what they were before).
@@ -401,7 +401,7 @@ TEST_P(BadInput, GivesTheRightProblemAndWritesNothing) {
   EXPECT_TRUE(server_->running());
 }
 
-INSTANTIATE_TEST_SUITE_P(Issue3, BadInput, ::testing::ValuesIn(cases()),
+INSTANTIATE_TEST_SUITE_P(Requests, BadInput, ::testing::ValuesIn(cases()),
                          [](const ::testing::TestParamInfo<BadCase>& info) {
                            return info.param.name;
                          });

@@ -78,7 +78,7 @@ TEST_F(Operational, MetricsParseMoveAndNeverNameDevices) {
       }
     }
   }
-  // Issue 3 §2: requests by route and status, a latency histogram, fits by verdict, db errors.
+  // Requests by route and status, a latency histogram, fits by verdict, db errors.
   auto has_prefix = [&](const std::string& prefix, const std::string& suffix) {
     for (const auto& f : families)
       if (f.rfind(prefix, 0) == 0 && f.size() >= suffix.size() &&
@@ -143,7 +143,7 @@ TEST_F(Operational, RequestIdIsEchoedOrGenerated) {
 }
 
 // One JSON object per line on stderr per request: time, request_id, method, route, status,
-// duration (issue 3 §1).
+// duration.
 TEST_F(Operational, AccessLogHasOneJsonLinePerRequest) {
   upload("log-01", good_samples(811));
   std::vector<std::pair<std::string, int>> sent;  // request id, expected status
@@ -243,7 +243,7 @@ TEST_F(Operational, ThirtyTwoSimultaneousConnectsAllCompleteWhileTheServerAccept
   EXPECT_TRUE(r && r->status == 200) << describe(r);
 }
 
-// The database path from the environment and the folder created when missing (issue 3 §1).
+// The database path from the environment and the folder created when missing.
 TEST(OperationalFlags, DatabaseFolderIsCreatedAndEnvironmentIsHonoured) {
   test::ServerOptions o;
   o.pass_db = false;

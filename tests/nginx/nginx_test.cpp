@@ -1,5 +1,5 @@
 // Debian's nginx, configured with the shipped docker/nginx/templates/magcald.conf.template, in
-// front of a real magcald (issue 5 §4). Nothing is mocked: a self-signed certificate is made with
+// front of a real magcald. Nothing is mocked: a self-signed certificate is made with
 // the openssl CLI, the template is rendered the way the nginx image's envsubst does, nginx runs
 // as a real process on free loopback ports, and the client speaks TLS to it.
 //

@@ -4,7 +4,7 @@
 // parameters, and return either the parsed input or the Problem to send. That keeps every
 // client-mistake decision (400 vs 413 vs 415 vs 422) in one testable place.
 //
-// Body forms (issue 3 §2, docs/api-contract.md):
+// Body forms (docs/api-contract.md):
 //   application/json  {"samples": [[x,y,z]...], "unit"?, "model"?, "reference_field"?,
 //                      "recorded_at"?, "temperature_c"?, "meta"?}
 //   text/csv          x,y,z lines; unit, model, reference_field, recorded_at, temperature_c as
