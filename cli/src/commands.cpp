@@ -108,6 +108,14 @@ std::optional<std::string> checked_id(const std::string& id, const char* what,
   return id;
 }
 
+// The first positional (DEVICE or SUIT), checked; nullopt after printing the usage error.
+std::optional<std::string> id_argument(const ParsedArgs& args, const char* what) {
+  std::string reason;
+  auto id = checked_id(args.positionals[0], what, &reason);
+  if (!id) print_error(reason);
+  return id;
+}
+
 // Builds "?a=1&b=2" from the options present.
 class Query {
  public:
@@ -286,8 +294,8 @@ int cmd_fit(Context& ctx) {
 int cmd_upload(Context& ctx) {
   const auto& a = ctx.args;
   std::string reason;
-  const auto device = checked_id(a.positionals[0], "device id", &reason);
-  if (!device) return fail(kExitUsage, reason);
+  const auto device = id_argument(a, "device id");
+  if (!device) return kExitUsage;
   Query query;
   if (auto f = check_fit_options(a, &query)) return fail(f->status, f->reason);
   const std::string& path = a.positionals[1];
@@ -319,8 +327,8 @@ int cmd_upload(Context& ctx) {
 int cmd_get(Context& ctx) {
   const auto& a = ctx.args;
   std::string reason;
-  const auto device = checked_id(a.positionals[0], "device id", &reason);
-  if (!device) return fail(kExitUsage, reason);
+  const auto device = id_argument(a, "device id");
+  if (!device) return kExitUsage;
   if (auto t = a.value("at"); t && !wire::parse_rfc3339(*t))
     return fail(kExitUsage, "--at must be an RFC 3339 time such as 2026-12-14T03:00:00Z");
   if (auto p = a.value("policy"); p && *p != "before" && *p != "after" && *p != "nearest")
@@ -357,8 +365,8 @@ int cmd_get(Context& ctx) {
 int cmd_history(Context& ctx) {
   const auto& a = ctx.args;
   std::string reason;
-  const auto device = checked_id(a.positionals[0], "device id", &reason);
-  if (!device) return fail(kExitUsage, reason);
+  const auto device = id_argument(a, "device id");
+  if (!device) return kExitUsage;
   long long limit = kDefaultHistoryLimit;
   if (auto l = a.value("limit")) {
     const auto v = parse_integer(*l);
@@ -430,8 +438,8 @@ int cmd_devices(Context& ctx) {
 int cmd_drift(Context& ctx) {
   const auto& a = ctx.args;
   std::string reason;
-  const auto device = checked_id(a.positionals[0], "device id", &reason);
-  if (!device) return fail(kExitUsage, reason);
+  const auto device = id_argument(a, "device id");
+  if (!device) return kExitUsage;
   for (const char* t : {"since", "until"})
     if (auto v = a.value(t); v && !wire::parse_rfc3339(*v))
       return fail(kExitUsage, std::string("--") + t + " must be an RFC 3339 time");
@@ -508,8 +516,8 @@ int cmd_apply(Context& ctx) {
     if (!cal) return fail(kExitFailure, *file + ": " + reason);
     source = *file;
   } else {
-    const auto device = checked_id(a.positionals[0], "device id", &reason);
-    if (!device) return fail(kExitUsage, reason);
+    const auto device = id_argument(a, "device id");
+    if (!device) return kExitUsage;
     if (auto t = a.value("at"); t && !wire::parse_rfc3339(*t))
       return fail(kExitUsage, "--at must be an RFC 3339 time such as 2026-12-14T03:00:00Z");
     Query query;
@@ -537,8 +545,8 @@ int cmd_apply(Context& ctx) {
 int cmd_suit_get(Context& ctx) {
   const auto& a = ctx.args;
   std::string reason;
-  const auto suit = checked_id(a.positionals[0], "suit id", &reason);
-  if (!suit) return fail(kExitUsage, reason);
+  const auto suit = id_argument(a, "suit id");
+  if (!suit) return kExitUsage;
   HttpClient* http = ctx.http();
   if (!http) return kExitUsage;
   int status = kExitOk;
@@ -581,8 +589,8 @@ int cmd_suit_get(Context& ctx) {
 int cmd_suit_put(Context& ctx) {
   const auto& a = ctx.args;
   std::string reason;
-  const auto suit = checked_id(a.positionals[0], "suit id", &reason);
-  if (!suit) return fail(kExitUsage, reason);
+  const auto suit = id_argument(a, "suit id");
+  if (!suit) return kExitUsage;
   json devices = json::array();
   for (std::size_t i = 1; i < a.positionals.size(); ++i) {
     const std::string& word = a.positionals[i];
@@ -608,9 +616,8 @@ int cmd_suit_put(Context& ctx) {
 }
 
 int cmd_suit_delete(Context& ctx) {
-  std::string reason;
-  const auto suit = checked_id(ctx.args.positionals[0], "suit id", &reason);
-  if (!suit) return fail(kExitUsage, reason);
+  const auto suit = id_argument(ctx.args, "suit id");
+  if (!suit) return kExitUsage;
   HttpClient* http = ctx.http();
   if (!http) return kExitUsage;
   const HttpResult r = http->del("/v1/suits/" + *suit);
@@ -626,8 +633,8 @@ int cmd_suit_delete(Context& ctx) {
 int cmd_suit_upload(Context& ctx) {
   const auto& a = ctx.args;
   std::string reason;
-  const auto suit = checked_id(a.positionals[0], "suit id", &reason);
-  if (!suit) return fail(kExitUsage, reason);
+  const auto suit = id_argument(a, "suit id");
+  if (!suit) return kExitUsage;
   if (auto f = check_fit_options(a, nullptr)) return fail(f->status, f->reason);
   json body = json::object();
   if (auto t = a.value("recorded-at")) body["recorded_at"] = *t;
