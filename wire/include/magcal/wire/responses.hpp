@@ -82,6 +82,15 @@ struct SuitUploadAnswer {
 };
 
 // ---- GET /v1/devices/{id}/calibration -----------------------------------------------------------
+// Only with ?at=: the time asked about, the policy used and at − recorded_at. (At namespace scope,
+// not nested: a nested struct with member initialisers is not default-constructible for
+// std::optional until its enclosing class is complete, which clang enforces.)
+struct FetchAt {
+  int64_t at_us = 0;
+  std::string policy = "before";
+  double age_s = 0.0;
+};
+
 struct CalibrationFetch {
   std::string device_id;
   int64_t batch_id = 0;
@@ -89,12 +98,7 @@ struct CalibrationFetch {
   int64_t created_at_us = 0;
   std::optional<double> temperature_c;
   bool accepted = true;
-  // Only with ?at=: the time asked about, the policy used and at − recorded_at.
-  struct At {
-    int64_t at_us = 0;
-    std::string policy = "before";
-    double age_s = 0.0;
-  };
+  using At = FetchAt;
   std::optional<At> at;
   std::optional<std::string> suit_id;
   Calibration calibration;
@@ -108,6 +112,18 @@ std::string render_calibration_fetch(const CalibrationFetch& fetch,
                                      std::string_view calibration_document);
 
 // ---- GET /v1/devices/{id}/calibrations (items), GET /v1/devices (current) ----------------------
+// The numbers a summary shows of a calibration document (namespace scope: see FetchAt).
+struct SummaryNumbers {
+  Vec3 offset{};
+  Vec3 radii{};
+  double field_strength = 0.0;
+  double rmse_pct = 0.0;
+  Vec3 offset_std{};
+  Vec3 radii_std{};
+  double coverage_fraction = 0.0;
+  Unit unit = Unit::microtesla;
+};
+
 // One stored calibration, summarised. The numbers from the calibration document are present when
 // the stored document reads back (always, unless the row is damaged).
 struct CalibrationSummary {
@@ -119,16 +135,7 @@ struct CalibrationSummary {
   double rmse = 0.0;  // NaN when unknown (sent as null)
   std::optional<double> temperature_c;
   std::vector<Reason> reasons;
-  struct Numbers {
-    Vec3 offset{};
-    Vec3 radii{};
-    double field_strength = 0.0;
-    double rmse_pct = 0.0;
-    Vec3 offset_std{};
-    Vec3 radii_std{};
-    double coverage_fraction = 0.0;
-    Unit unit = Unit::microtesla;
-  };
+  using Numbers = SummaryNumbers;
   std::optional<Numbers> numbers;  // flattened into the object (offset, radii, … at the top)
   std::optional<std::string> suit_id;
 };
