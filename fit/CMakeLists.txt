@@ -1,8 +1,12 @@
 # fit/ — the calibration engine. Eigen inside, plain std:: types at the boundary (magcal/fit.hpp).
 add_library(magcal_fit
   src/names.cpp
-  src/coverage.cpp
   src/fit.cpp
+  src/prepare.cpp
+  src/polish.cpp
+  src/model_choice.cpp
+  src/coverage.cpp
+  src/verdict.cpp
   src/drift.cpp
 )
 target_include_directories(magcal_fit PUBLIC include)

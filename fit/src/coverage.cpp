@@ -1,4 +1,5 @@
-// Coverage map geometry: 100 equal-area cells in 9 rings of constant z (layout in magcal/fit.hpp).
+// coverage.cpp — step 8 of fit() (see fit.cpp's essay) and the coverage map's geometry: 100
+// equal-area cells in 9 rings of constant z (layout in magcal/fit.hpp).
 //
 // Equal area follows from Archimedes: the area of a sphere zone between z₁ and z₂ is 2π(z₂ − z₁),
 // proportional to its height. A ring of n cells of area 4π/100 therefore spans a height of
@@ -10,6 +11,7 @@
 #include <numbers>
 #include <vector>
 
+#include "engine.hpp"
 #include "magcal/fit.hpp"
 
 namespace magcal {
@@ -129,4 +131,70 @@ void coverage_cell_indices(std::span<const Vec3> directions, std::span<int> cell
   for (std::size_t i = 0; i < n; ++i) cells[i] = cell_of(directions[i]);
 }
 
+namespace detail {
+
+Coverage compute_coverage(const Prepared& prep, const ModelFit& f) {
+  Coverage cov;
+  cov.cell_count = kCoverageCellCount;
+  cov.cell_counts.assign(kCoverageCellCount, 0);
+  // Calibrated direction of raw x: M(y − b) with y = (x − c)/s, i.e. (M/s)(x − x₀), x₀ = c + s·b.
+  const Matrix3d a = f.m * prep.inv_scale;
+  const Vector3d x0 = prep.centre + prep.scale * f.b;
+  double sxx = 0, syy = 0, szz = 0, sxy = 0, sxz = 0, syz = 0;  // Σ dir·dirᵀ
+  // Directions are binned a block at a time (coverage_cell_indices: one tight loop).
+  constexpr std::size_t kBlock = 256;
+  std::array<Vec3, kBlock> block;
+  std::array<int, kBlock> cells;
+  std::size_t filled_in_block = 0;
+  const auto bin_block = [&] {
+    coverage_cell_indices(std::span<const Vec3>(block.data(), filled_in_block),
+                          std::span<int>(cells.data(), filled_in_block));
+    for (std::size_t k = 0; k < filled_in_block; ++k)
+      if (cells[k] >= 0) ++cov.cell_counts[cells[k]];
+    filled_in_block = 0;
+  };
+  std::size_t next = 0, n = 0;
+  for (std::size_t i = 0; i < prep.raw.size(); ++i) {
+    if (next < f.outliers.size() && f.outliers[next] == i) {
+      ++next;
+      continue;
+    }
+    const Vec3& x = prep.raw[i];
+    const double d0 = x[0] - x0[0], d1 = x[1] - x0[1], d2 = x[2] - x0[2];
+    const Vec3 u = {a(0, 0) * d0 + a(0, 1) * d1 + a(0, 2) * d2,
+                    a(1, 0) * d0 + a(1, 1) * d1 + a(1, 2) * d2,
+                    a(2, 0) * d0 + a(2, 1) * d1 + a(2, 2) * d2};
+    const double len2 = u[0] * u[0] + u[1] * u[1] + u[2] * u[2];
+    if (!(len2 > 0.0)) continue;
+    const double inv = 1.0 / len2;
+    sxx += u[0] * u[0] * inv;
+    syy += u[1] * u[1] * inv;
+    szz += u[2] * u[2] * inv;
+    sxy += u[0] * u[1] * inv;
+    sxz += u[0] * u[2] * inv;
+    syz += u[1] * u[2] * inv;
+    ++n;
+    block[filled_in_block++] = u;
+    if (filled_in_block == kBlock) bin_block();
+  }
+  bin_block();
+  Matrix3d scatter;
+  scatter << sxx, sxy, sxz, sxy, syy, syz, sxz, syz, szz;
+  int filled = 0;
+  for (int k = 0; k < kCoverageCellCount; ++k) {
+    if (cov.cell_counts[k] > 0)
+      ++filled;
+    else
+      cov.empty_cells.push_back(k);
+  }
+  cov.fraction = double(filled) / kCoverageCellCount;
+  if (n > 0) {
+    Eigen::SelfAdjointEigenSolver<Matrix3d> eig(scatter / double(n));
+    const Vector3d ev = eig.eigenvalues();
+    cov.direction_eigenvalues = {ev[2], ev[1], ev[0]};
+  }
+  return cov;
+}
+
+}  // namespace detail
 }  // namespace magcal

@@ -81,7 +81,7 @@ struct FitRequest {
 
 struct Coverage {
   double fraction = 0.0;         // share of the equal-area cells holding ≥ 1 sample
-  int cell_count = 0;            // number of equal-area cells of the sphere (80–100)
+  int cell_count = 0;            // number of equal-area cells: kCoverageCellCount (100)
   std::vector<int> empty_cells;  // indices of the cells without samples
   std::vector<int> cell_counts;  // samples per cell, size cell_count
   // Eigenvalues (descending) of the scatter matrix of unit calibrated directions, (1/N)Σ u uᵀ.
