@@ -38,6 +38,7 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
 
 add_subdirectory(fit)
+add_subdirectory(export)
 add_subdirectory(storage)
 add_subdirectory(api)
 add_subdirectory(server)
