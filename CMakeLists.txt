@@ -4,6 +4,7 @@ project(magcald VERSION 0.1.0 LANGUAGES CXX)
 # magcald — networked calibration service for MEMS magnetometers.
 # Module boundaries (enforced by link dependencies, not just convention):
 #   fit/      numeric engine (Eigen)            — no HTTP, no SQLite
+#   export/   calibrations in firmware formats  — fit's public types only, no Eigen, no HTTP
 #   storage/  SQLite persistence                — no HTTP, no Eigen
 #   api/      HTTP routes → fit + storage       — httplib, never Eigen in the same TU
 #   server/   the magcald binary (flags, signals, logging)
