@@ -277,7 +277,7 @@ Mat3 aligned_matrix(const Prepared& calibration) {
 
 std::string soft_iron_size(const Mat3& soft_iron) {
   return "largest |A − I| entry " +
-         number(std::round(max_abs_difference(soft_iron, identity3()) * 1e4) / 1e4);
+         number_rounded(max_abs_difference(soft_iron, identity3()), 1e-4);
 }
 
 bool is_identity(const Mat3& soft_iron) {

@@ -7,6 +7,7 @@
 #include <span>
 
 #include "mat3.hpp"
+#include "text.hpp"
 
 namespace magcal::exporting {
 namespace {
@@ -135,11 +136,7 @@ Mat3 nearest_right_angle(const Mat3& r) {
   return best;
 }
 
-std::string describe(double degrees) {
-  char text[32];
-  std::snprintf(text, sizeof text, "%.2f°", degrees);
-  return text;
-}
+std::string describe(double degrees) { return number_rounded(degrees, 0.01) + "°"; }
 
 }  // namespace
 
@@ -175,6 +172,15 @@ std::variant<OrientationChoice, ExportError> choose_orientation(const Mat3& alig
   // unless a table is edited wrongly.
   return ExportError{ExportErrorCode::alignment_not_representable,
                      title + " has no orientation value for this right-angle rotation"};
+}
+
+std::optional<std::string> fine_rotation_lost(const OrientationChoice& choice,
+                                              std::string_view parameter, std::string_view matrix) {
+  if (choice.fine_deg < kNegligibleRotationDeg) return std::nullopt;
+  return "the alignment's fine rotation of " + number_rounded(choice.fine_deg, 0.001) +
+         "° is not applied: " + std::string(parameter) + " takes the right-angle part (" +
+         choice.name + ") and " + std::string(matrix) +
+         " is symmetric, so it cannot hold a rotation; headings are off by up to that angle";
 }
 
 }  // namespace magcal::exporting

@@ -27,6 +27,10 @@ struct OrientationChoice {
 
 enum class OrientationTable { ardupilot, px4 };
 
+// A fine rotation below this is floating-point rounding of an exact right angle (acos near 1 turns
+// 1e-16 into ~1e-6°), not a mounting error, and not worth a "lost" sentence.
+inline constexpr double kNegligibleRotationDeg = 0.001;
+
 // Takes an orthonormal alignment R; returns the enum for its right-angle part, or
 // alignment_not_representable when R is a reflection (det −1: neither firmware rotates by one) or
 // more than kRightAngleToleranceDeg from every right-angle rotation. `target_title` names the
@@ -35,10 +39,10 @@ std::variant<OrientationChoice, ExportError> choose_orientation(const Mat3& alig
                                                                 OrientationTable table,
                                                                 std::string_view target_title);
 
-}  // namespace magcal::exporting
+// The `lost` sentence for a target that takes only the right-angle part, or nullopt when the fine
+// rotation is negligible. `parameter` is the orientation parameter (e.g. "COMPASS_ORIENT"),
+// `matrix` the target's name for its symmetric soft-iron matrix.
+std::optional<std::string> fine_rotation_lost(const OrientationChoice& choice,
+                                              std::string_view parameter, std::string_view matrix);
 
-namespace magcal::exporting {
-// A fine rotation below this is floating-point rounding of an exact right angle (acos near 1 turns
-// 1e-16 into ~1e-6°), not a mounting error, and not worth a "lost" sentence.
-inline constexpr double kNegligibleRotationDeg = 0.001;
 }  // namespace magcal::exporting

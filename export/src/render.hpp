@@ -34,6 +34,10 @@ struct RenderInput {
 
 using Rendered = ExportResult;
 
+// Each renderer takes a validated RenderInput (options checked, calibration finite and symmetric,
+// alignment orthonormal, units converted) and returns the file, or an ExportError for what its
+// format cannot hold (alignment_not_representable, value_out_of_range). None throws but
+// std::bad_alloc.
 Rendered render_ardupilot(const RenderInput& input);
 Rendered render_px4(const RenderInput& input);
 Rendered render_fusion(const RenderInput& input);

@@ -23,7 +23,11 @@
 // 17–39) skips lines starting with '#', splits on ' ', ',' and '\t', keeps lines of exactly two
 // items and reads the value with double.Parse (invariant culture); MAVProxy reads the same lines.
 #include <cmath>
+#include <cstdint>
+#include <optional>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "mat3.hpp"
 #include "orientation.hpp"
@@ -49,50 +53,13 @@ std::string param(std::string_view group, int instance, std::string_view axis = 
   return name;
 }
 
-}  // namespace
-
-Rendered render_ardupilot(const RenderInput& input) {
-  const Prepared& cal = input.calibration;
-  const int n = input.instance;
-  std::vector<std::string> lost;
-  std::vector<std::string> notes = input.notes;
-
-  Mat3 e = identity3();
-  OrientationChoice orientation{0, "ROTATION_NONE", e, 0.0};
-  if (cal.alignment) {
-    auto choice = choose_orientation(*cal.alignment, OrientationTable::ardupilot, "ArduPilot");
-    if (auto* failure = std::get_if<ExportError>(&choice)) return *failure;
-    orientation = std::get<OrientationChoice>(choice);
-    e = orientation.right_angle;
-    if (orientation.fine_deg >= kNegligibleRotationDeg)
-      lost.push_back("the alignment's fine rotation of " +
-                     number(std::round(orientation.fine_deg * 1000) / 1000) + "° is not applied: " +
-                     param("ORIENT", n) + " takes the right-angle part (" + orientation.name +
-                     ") and ArduPilot's soft-iron matrix (DIA/ODI) is symmetric, "
-                     "so it cannot hold a rotation; headings are off by up to that angle");
-  } else {
-    notes.push_back("no alignment given: " + param("ORIENT", n) +
-                    " is set to 0 (None) because ArduPilot adds the offsets after rotating; the "
-                    "samples magcald fitted must be the compass readings before that rotation");
-  }
-  notes.push_back(param("ORIENT", n) +
-                  " applies to an external compass only (rotate_field); an "
-                  "internal compass follows AHRS_ORIENTATION, which turns the whole board");
-
+// The parameter lines, in file order: OFS = −E·b, DIA/ODI from M = E·A·Eᵀ, SCALE = 1, ORIENT = E.
+std::vector<std::pair<std::string, std::string>> parameters(const Prepared& cal, int n,
+                                                            const OrientationChoice& orientation,
+                                                            std::optional<std::int64_t> dev_id) {
+  const Mat3& e = orientation.right_angle;
   const Vec3 ofs = scaled(multiply(e, cal.offset), -1.0);
   const Mat3 m = multiply(multiply(e, cal.soft_iron), transpose(e));
-  const double ofs_length = std::sqrt(ofs[0] * ofs[0] + ofs[1] * ofs[1] + ofs[2] * ofs[2]);
-  if (ofs_length > kOffsetsMaxDefaultMilligauss)
-    notes.push_back(
-        "the offset is " + number(std::round(ofs_length)) +
-        " mG long: above the default COMPASS_OFFS_MAX (1800 mG) ArduPilot refuses to arm");
-  if (!input.options.device_id_param)
-    notes.push_back(param("DEV_ID", n) +
-                    " is not written: the values apply to whichever compass "
-                    "holds slot " +
-                    std::to_string(n) + "; give device_id_param to pin them");
-  notes.push_back("COMPASS_MOT_* (motor interference) is left as configured");
-
   std::vector<std::pair<std::string, std::string>> values{
       {param("OFS", n, "X"), number(ofs[0])},
       {param("OFS", n, "Y"), number(ofs[1])},
@@ -106,8 +73,50 @@ Rendered render_ardupilot(const RenderInput& input) {
       {param("SCALE", n), "1"},
       {param("ORIENT", n), std::to_string(orientation.value)},
   };
-  if (input.options.device_id_param)
-    values.emplace_back(param("DEV_ID", n), std::to_string(*input.options.device_id_param));
+  if (dev_id) values.emplace_back(param("DEV_ID", n), std::to_string(*dev_id));
+  return values;
+}
+
+// What the user must know besides what is lost: where ORIENT acts, DEV_ID, OFFS_MAX, COMPASS_MOT.
+void add_notes(const Prepared& cal, const RenderInput& input, std::vector<std::string>& notes) {
+  const int n = input.instance;
+  if (!cal.alignment)
+    notes.push_back("no alignment given: " + param("ORIENT", n) +
+                    " is set to 0 (None) because ArduPilot adds the offsets after rotating; the "
+                    "samples magcald fitted must be the compass readings before that rotation");
+  notes.push_back(param("ORIENT", n) +
+                  " applies to an external compass only (rotate_field); an internal compass "
+                  "follows AHRS_ORIENTATION, which turns the whole board");
+  const double ofs_length =
+      std::sqrt(cal.offset[0] * cal.offset[0] + cal.offset[1] * cal.offset[1] +
+                cal.offset[2] * cal.offset[2]);  // E keeps the length
+  if (ofs_length > kOffsetsMaxDefaultMilligauss)
+    notes.push_back("the offset is " + number_rounded(ofs_length, 1) +
+                    " mG long: above the default COMPASS_OFFS_MAX (1800 mG) ArduPilot refuses to "
+                    "arm");
+  if (!input.options.device_id_param)
+    notes.push_back(param("DEV_ID", n) + " is not written: the values apply to whichever compass " +
+                    "holds slot " + std::to_string(n) + "; give device_id_param to pin them");
+  notes.push_back("COMPASS_MOT_* (motor interference) is left as configured");
+}
+
+}  // namespace
+
+Rendered render_ardupilot(const RenderInput& input) {
+  const Prepared& cal = input.calibration;
+  const int n = input.instance;
+  std::vector<std::string> lost;
+  std::vector<std::string> notes = input.notes;
+  OrientationChoice orientation{0, "ROTATION_NONE", identity3(), 0.0};
+  if (cal.alignment) {
+    auto choice = choose_orientation(*cal.alignment, OrientationTable::ardupilot, "ArduPilot");
+    if (auto* failure = std::get_if<ExportError>(&choice)) return *failure;
+    orientation = std::get<OrientationChoice>(choice);
+    if (auto sentence = fine_rotation_lost(orientation, param("ORIENT", n),
+                                           "ArduPilot's soft-iron matrix (DIA/ODI)"))
+      lost.push_back(*sentence);
+  }
+  add_notes(cal, input, notes);
 
   std::string body;
   append_comments(
@@ -116,7 +125,8 @@ Rendered render_ardupilot(const RenderInput& input) {
                    "out_mG = M·(SCALE·(ORIENT·raw_mG + OFS)), M = [[DIA_X, ODI_X, "
                    "ODI_Y], [ODI_X, DIA_Y, ODI_Z], [ODI_Y, ODI_Z, DIA_Z]]",
                    lost, notes));
-  for (const auto& [name, value] : values) body += name + "," + value + "\n";
+  for (const auto& [name, value] : parameters(cal, n, orientation, input.options.device_id_param))
+    body += name + "," + value + "\n";
   return ExportedFile{std::move(body), "text/plain; charset=utf-8", input.stem + "-ardupilot.parm",
                       std::move(lost), std::move(notes)};
 }

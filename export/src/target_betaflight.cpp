@@ -10,7 +10,9 @@
 // What is written: mag_calibration = round(s·b). Kept: the offset, to the nearest count. Lost:
 // the soft iron (Betaflight has no scale or matrix), the sub-count part of the offset, and any
 // alignment (mag_align stays as configured).
+#include <array>
 #include <cmath>
+#include <cstdint>
 #include <limits>
 #include <string>
 
@@ -41,7 +43,7 @@ Rendered render_betaflight(const RenderInput& input) {
                    "): Betaflight subtracts offsets only");
   if (worst_rounding > 0)
     lost.push_back("the offset is rounded to whole counts (up to " +
-                   number(std::round(worst_rounding * 1000) / 1000) + " counts per axis)");
+                   number_rounded(worst_rounding, 0.001) + " counts per axis)");
   if (cal.alignment) lost.push_back("the alignment is not exported: set mag_align yourself");
   notes.push_back(
       "Betaflight subtracts mag_calibration after its mag_align rotation: the samples "

@@ -13,7 +13,9 @@
 //   i (for a diagonal A that is F_t/A_ii, and then INAV's output is exactly 1024·A·(raw − b)/F: the
 //   calibrated field normalised so that |field| = 1024). Kept: offset and per-axis gains, to the
 //   nearest count. Lost: the off-diagonal soft iron, the rounding, and any alignment.
+#include <array>
 #include <cmath>
+#include <cstdint>
 #include <limits>
 #include <string>
 
@@ -70,16 +72,16 @@ Rendered render_inav(const RenderInput& input) {
                    "): INAV scales each axis on its own; maggain is the field's extent per axis");
   if (worst_zero > 0)
     lost.push_back("magzero is rounded to whole counts (up to " +
-                   number(std::round(worst_zero * 1000) / 1000) + " counts per axis)");
+                   number_rounded(worst_zero, 0.001) + " counts per axis)");
   if (worst_gain > 0)
     lost.push_back("maggain is rounded to whole counts (up to " +
-                   number(std::round(worst_gain * 1e6) / 1e4) + " % per axis)");
+                   number_rounded(worst_gain * 100, 1e-4) + " % per axis)");
   if (cal.alignment) lost.push_back("the alignment is not exported: set align_mag yourself");
   notes.push_back(
       "INAV subtracts magzero and scales by 1024/maggain before its alignment: the "
       "samples magcald fitted must be the sensor's own counts");
   notes.push_back("INAV's output is normalised: the field reads about " + number(kInavUnityGain) +
-                  " counts long, not " + number(std::round(cal.field)));
+                  " counts long, not " + number_rounded(cal.field, 1));
 
   std::string body;
   append_comments(body, "# ",

@@ -27,7 +27,10 @@
 // than the connected vehicle's rejects the whole file; the type must be the parameter's
 // MAV_PARAM_TYPE (6 INT32 for ID and ROT, 9 REAL32 for the rest) or the row is skipped.
 #include <cmath>
+#include <cstdint>
+#include <optional>
 #include <string>
+#include <vector>
 
 #include "mat3.hpp"
 #include "orientation.hpp"
@@ -44,93 +47,87 @@ constexpr int kMavParamTypeReal32 = 9;  // MAV_PARAM_TYPE_REAL32
 
 double length(const Vec3& v) { return std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]); }
 
-std::string rounded(double value, double step) { return number(std::round(value / step) * step); }
+// One `lost` sentence per CAL_MAG vector PX4 itself will ignore: a non-zero change from its boot
+// value (`from`) no longer than kPx4ChangeThreshold.
+void add_ignored(std::string_view what, const Vec3& change, std::string_view unit,
+                 std::vector<std::string>& lost) {
+  const double size = length(change);
+  if (size > 0 && size <= kPx4ChangeThreshold)
+    lost.push_back("the " + std::string(what) + " (" + number_rounded(size, 1e-5) +
+                   std::string(unit) + " from its default) is ignored: PX4 takes a new CAL_MAG " +
+                   "vector only when it moves by more than 0.01 from the value held");
+}
+
+struct Row {
+  std::string name, value;
+  int type;  // MAV_PARAM_TYPE
+};
+
+std::vector<Row> rows_of(const Prepared& cal, const std::string& prefix,
+                         const std::optional<OrientationChoice>& orientation,
+                         std::optional<std::int64_t> dev_id) {
+  const Mat3& a = cal.soft_iron;
+  std::vector<Row> rows{
+      {prefix + "XOFF", number(cal.offset[0]), kMavParamTypeReal32},
+      {prefix + "YOFF", number(cal.offset[1]), kMavParamTypeReal32},
+      {prefix + "ZOFF", number(cal.offset[2]), kMavParamTypeReal32},
+      {prefix + "XSCALE", number(a[0][0]), kMavParamTypeReal32},
+      {prefix + "YSCALE", number(a[1][1]), kMavParamTypeReal32},
+      {prefix + "ZSCALE", number(a[2][2]), kMavParamTypeReal32},
+      {prefix + "XODIAG", number(a[0][1]), kMavParamTypeReal32},
+      {prefix + "YODIAG", number(a[0][2]), kMavParamTypeReal32},
+      {prefix + "ZODIAG", number(a[1][2]), kMavParamTypeReal32},
+  };
+  if (orientation)
+    rows.push_back({prefix + "ROT", std::to_string(orientation->value), kMavParamTypeInt32});
+  if (dev_id) rows.push_back({prefix + "ID", std::to_string(*dev_id), kMavParamTypeInt32});
+  return rows;
+}
+
+void add_notes(const RenderInput& input, const std::string& prefix, bool rotation_written,
+               std::vector<std::string>& notes) {
+  if (rotation_written)
+    notes.push_back(prefix + "ROT is honoured for an external magnetometer only; an internal one " +
+                    "follows SENS_BOARD_ROT and PX4 resets its " + prefix + "ROT to -1");
+  else
+    notes.push_back("no alignment given: " + prefix + "ROT is not written (PX4 applies offset " +
+                    "and scale before the rotation, so any configured rotation stays valid)");
+  notes.push_back(
+      "PX4 applies a changed CAL_MAG vector only when it moves by more than 0.01 from "
+      "the value in use: reboot after loading the file");
+  if (!input.options.device_id_param)
+    notes.push_back(prefix + "ID is not written: PX4 uses a calibration slot only for the sensor " +
+                    "whose device id it holds; give device_id_param");
+  notes.push_back(prefix + "COMP (power compensation) and " + prefix +
+                  "PRIO are left as configured");
+}
 
 }  // namespace
 
 Rendered render_px4(const RenderInput& input) {
   const Prepared& cal = input.calibration;
+  const Mat3& a = cal.soft_iron;
   const std::string prefix = "CAL_MAG" + std::to_string(input.instance) + "_";
+  if (!(a[0][0] > 0 && a[1][1] > 0 && a[2][2] > 0))
+    return ExportError{ExportErrorCode::value_out_of_range,
+                       "a diagonal soft-iron entry is not > 0, which PX4's set_scale() refuses"};
   std::vector<std::string> lost;
   std::vector<std::string> notes = input.notes;
-
   std::optional<OrientationChoice> orientation;
   if (cal.alignment) {
     auto choice = choose_orientation(*cal.alignment, OrientationTable::px4, "PX4");
     if (auto* failure = std::get_if<ExportError>(&choice)) return *failure;
     orientation = std::get<OrientationChoice>(choice);
-    if (orientation->fine_deg >= kNegligibleRotationDeg)
-      lost.push_back("the alignment's fine rotation of " + rounded(orientation->fine_deg, 0.001) +
-                     "° is not applied: " + prefix + "ROT takes the right-angle part (" +
-                     orientation->name +
-                     ") and PX4's scale matrix is symmetric, so it cannot hold "
-                     "a rotation; headings are off by up to that angle");
-    notes.push_back(prefix +
-                    "ROT is honoured for an external magnetometer only; an internal one "
-                    "follows SENS_BOARD_ROT and PX4 resets its " +
-                    prefix + "ROT to -1");
-  } else {
-    notes.push_back("no alignment given: " + prefix +
-                    "ROT is not written (PX4 applies offset and "
-                    "scale before the rotation, so any configured rotation stays valid)");
+    if (auto sentence = fine_rotation_lost(*orientation, prefix + "ROT", "PX4's scale matrix"))
+      lost.push_back(*sentence);
   }
+  add_ignored("offset", cal.offset, " G", lost);
+  add_ignored("scale", {a[0][0] - 1, a[1][1] - 1, a[2][2] - 1}, "", lost);
+  add_ignored("off-diagonal soft iron", {a[0][1], a[0][2], a[1][2]}, "", lost);
+  add_notes(input, prefix, orientation.has_value(), notes);
 
-  const Mat3& a = cal.soft_iron;
-  const Vec3 scale{a[0][0], a[1][1], a[2][2]};
-  const Vec3 offdiagonal{a[0][1], a[0][2], a[1][2]};
-  if (length(cal.offset) <= kPx4ChangeThreshold && length(cal.offset) > 0)
-    lost.push_back("the offset (" + rounded(length(cal.offset), 1e-5) +
-                   " G long) is ignored: PX4 "
-                   "takes a new CAL_MAG offset only when it moves by more than 0.01 G from zero");
-  const Vec3 scale_change{scale[0] - 1, scale[1] - 1, scale[2] - 1};
-  if (length(scale_change) <= kPx4ChangeThreshold && length(scale_change) > 0)
-    lost.push_back(
-        "the scale (" + rounded(length(scale_change), 1e-5) +
-        " from (1,1,1)) is ignored: "
-        "PX4 takes a new CAL_MAG scale only when it moves by more than 0.01 from identity");
-  if (length(offdiagonal) <= kPx4ChangeThreshold && length(offdiagonal) > 0)
-    lost.push_back(
-        "the off-diagonal soft iron (" + rounded(length(offdiagonal), 1e-5) +
-        " long) is "
-        "ignored: PX4 takes new ODIAG values only when they move by more than 0.01 from 0");
-  if (!(scale[0] > 0 && scale[1] > 0 && scale[2] > 0))
-    return ExportError{ExportErrorCode::value_out_of_range,
-                       "a diagonal soft-iron entry is not > 0, which PX4's set_scale() refuses"};
-  notes.push_back(
-      "PX4 applies a changed CAL_MAG vector only when it moves by more than 0.01 from "
-      "the value in use: reboot after loading the file");
-  if (!input.options.device_id_param)
-    notes.push_back(prefix +
-                    "ID is not written: PX4 uses a calibration slot only for the sensor "
-                    "whose device id it holds; give device_id_param");
-  notes.push_back(prefix + "COMP (power compensation) and " + prefix +
-                  "PRIO are left as configured");
-
-  struct Row {
-    std::string name, value;
-    int type;
-  };
-  std::vector<Row> rows{
-      {prefix + "XOFF", number(cal.offset[0]), kMavParamTypeReal32},
-      {prefix + "YOFF", number(cal.offset[1]), kMavParamTypeReal32},
-      {prefix + "ZOFF", number(cal.offset[2]), kMavParamTypeReal32},
-      {prefix + "XSCALE", number(scale[0]), kMavParamTypeReal32},
-      {prefix + "YSCALE", number(scale[1]), kMavParamTypeReal32},
-      {prefix + "ZSCALE", number(scale[2]), kMavParamTypeReal32},
-      {prefix + "XODIAG", number(offdiagonal[0]), kMavParamTypeReal32},
-      {prefix + "YODIAG", number(offdiagonal[1]), kMavParamTypeReal32},
-      {prefix + "ZODIAG", number(offdiagonal[2]), kMavParamTypeReal32},
-  };
-  if (orientation)
-    rows.push_back({prefix + "ROT", std::to_string(orientation->value), kMavParamTypeInt32});
-  if (input.options.device_id_param)
-    rows.push_back(
-        {prefix + "ID", std::to_string(*input.options.device_id_param), kMavParamTypeInt32});
-
-  std::string body;
-  body +=
-      "# Onboard parameters for Vehicle " + std::to_string(input.options.mavlink_system_id) + "\n";
-  body += "#\n";
+  const int vehicle = input.options.mavlink_system_id;
+  std::string body = "# Onboard parameters for Vehicle " + std::to_string(vehicle) + "\n#\n";
   append_comments(body, "# ",
                   header_lines(input.options.header,
                                "PX4 (magnetometer slot " + std::to_string(input.instance) + ")",
@@ -138,9 +135,9 @@ Rendered render_px4(const RenderInput& input) {
                                "YODIAG], [XODIAG, YSCALE, ZODIAG], [YODIAG, ZODIAG, ZSCALE]]",
                                lost, notes));
   body += "#\n# Vehicle-Id Component-Id Name Value Type\n";
-  const std::string ids = std::to_string(input.options.mavlink_system_id) + "\t" +
-                          std::to_string(input.options.mavlink_component_id) + "\t";
-  for (const Row& row : rows)
+  const std::string ids =
+      std::to_string(vehicle) + "\t" + std::to_string(input.options.mavlink_component_id) + "\t";
+  for (const Row& row : rows_of(cal, prefix, orientation, input.options.device_id_param))
     body += ids + row.name + "\t" + row.value + "\t" + std::to_string(row.type) + "\n";
   return ExportedFile{std::move(body), "text/plain; charset=utf-8", input.stem + "-px4.params",
                       std::move(lost), std::move(notes)};

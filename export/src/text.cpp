@@ -18,6 +18,10 @@ std::string number(double value) {
   return std::string(buffer, result.ptr);
 }
 
+std::string number_rounded(double value, double step) {
+  return number(std::round(value / step) * step);
+}
+
 std::string c_float(double value) {
   std::string text = number(value);
   if (text.find('.') == std::string::npos) text += ".0";

@@ -18,6 +18,8 @@ namespace magcal::exporting {
 
 // Shortest round-trip fixed-notation decimal ("-0" written as "0"). Requires a finite value.
 std::string number(double value);
+// number() of `value` rounded to a multiple of `step` (for sentences: "2.2°", "0.467 counts").
+std::string number_rounded(double value, double step);
 // A C/C++ float literal of `value`: number(value) with a decimal point ensured, then "f".
 std::string c_float(double value);
 // `text` with every control character, DEL and backslash replaced by '?'.
