@@ -132,6 +132,19 @@ const std::vector<AlignmentCase> kExactAlignments{{"none", std::nullopt},
                                                   {"mpu9250+fine", kMpu9250Fine},
                                                   {"generic", kGeneric}};
 
+// For targets whose orientation is an enum (ArduPilot, PX4): the alignment given, the frame the
+// target keeps exactly (the right-angle part), and whether a fine rotation is lost.
+struct EnumAlignmentCase {
+  const char* name;
+  std::optional<Mat3> alignment;
+  Mat3 kept;
+  bool fine_lost;
+};
+const std::vector<EnumAlignmentCase> kEnumAlignments{
+    {"none", std::nullopt, kIdentity, false},
+    {"mpu9250", kMpu9250, kMpu9250, false},
+    {"mpu9250+fine", kMpu9250Fine, kMpu9250, true}};
+
 // All 24 proper signed permutation matrices.
 std::vector<Mat3> right_angle_rotations() {
   const int perms[6][3] = {{0, 1, 2}, {0, 2, 1}, {1, 0, 2}, {1, 2, 0}, {2, 0, 1}, {2, 1, 0}};
@@ -200,11 +213,10 @@ std::string trace(Unit unit, const char* alignment) {
 
 TEST(ArduPilot, ReproducesTheCalibratedFieldInMilligaussForEveryUnitAndSlot) {
   for (const Unit unit : kUnits) {
-    for (const char* name : {"none", "mpu9250"}) {
-      const std::optional<Mat3> alignment =
-          std::string(name) == "none" ? std::nullopt : std::optional<Mat3>(kMpu9250);
+    for (const EnumAlignmentCase& a : kEnumAlignments) {
+      const std::optional<Mat3>& alignment = a.alignment;
       for (const int slot : {1, 2, 3}) {
-        SCOPED_TRACE(trace(unit, name) + ", compass " + std::to_string(slot));
+        SCOPED_TRACE(trace(unit, a.name) + ", compass " + std::to_string(slot));
         const Fixture f = make_fixture(unit);
         ExportOptions o = options_for("ardupilot");
         o.instance = slot;
@@ -212,11 +224,10 @@ TEST(ArduPilot, ReproducesTheCalibratedFieldInMilligaussForEveryUnitAndSlot) {
         const ExportedFile file = must_export(f.calibration, alignment, o);
         const auto params = parse_mission_planner(file.body);
         for (const Vec3& raw : f.data.raw)
-          expect_field(
-              ardupilot_correct(params, slot, times(raw, milligauss_per(unit))),
-              expected(f.calibration, alignment.value_or(kIdentity), raw, milligauss_per(unit)),
-              "sample");
-        EXPECT_TRUE(file.lost.empty());
+          expect_field(ardupilot_correct(params, slot, times(raw, milligauss_per(unit))),
+                       expected(f.calibration, a.kept, raw, milligauss_per(unit)), "sample");
+        EXPECT_EQ(mentions(file.lost, "fine rotation of 2.2°"), a.fine_lost);
+        EXPECT_EQ(file.lost.size(), a.fine_lost ? 1u : 0u);
         EXPECT_EQ(file.filename, "imu-07-ardupilot.parm");
       }
     }
@@ -263,11 +274,10 @@ TEST(ArduPilot, NoAlignmentPinsOrientationToNoneAndDeviceIdIsWrittenWhenGiven) {
 
 TEST(PX4, ReproducesTheCalibratedFieldInGaussForEveryUnitAndSlot) {
   for (const Unit unit : kUnits) {
-    for (const char* name : {"none", "mpu9250"}) {
-      const std::optional<Mat3> alignment =
-          std::string(name) == "none" ? std::nullopt : std::optional<Mat3>(kMpu9250);
+    for (const EnumAlignmentCase& a : kEnumAlignments) {
+      const std::optional<Mat3>& alignment = a.alignment;
       for (const int slot : {0, 3}) {
-        SCOPED_TRACE(trace(unit, name) + ", slot " + std::to_string(slot));
+        SCOPED_TRACE(trace(unit, a.name) + ", slot " + std::to_string(slot));
         const Fixture f = make_fixture(unit);
         ExportOptions o = options_for("px4");
         o.instance = slot;
@@ -279,14 +289,14 @@ TEST(PX4, ReproducesTheCalibratedFieldInGaussForEveryUnitAndSlot) {
         const Px4Magnetometer mag = px4_from_params(*rows, slot);
         for (const Vec3& raw : f.data.raw)
           expect_field(mag.correct(times(raw, gauss_per(unit))),
-                       expected(f.calibration, alignment.value_or(kIdentity), raw, gauss_per(unit)),
-                       "sample");
+                       expected(f.calibration, a.kept, raw, gauss_per(unit)), "sample");
         const std::string id = "CAL_MAG" + std::to_string(slot) + "_ID";
         ASSERT_TRUE(rows->count(id));
         EXPECT_EQ(rows->at(id).value, 396825.0);
         EXPECT_EQ(rows->at(id).type, 6);  // MAV_PARAM_TYPE_INT32
         EXPECT_EQ(rows->count("CAL_MAG" + std::to_string(slot) + "_ROT"), alignment ? 1u : 0u);
-        EXPECT_TRUE(file.lost.empty());
+        EXPECT_EQ(mentions(file.lost, "fine rotation of 2.2°"), a.fine_lost);
+        EXPECT_EQ(file.lost.size(), a.fine_lost ? 1u : 0u);
       }
     }
   }
@@ -432,10 +442,9 @@ TEST(Json, ReproducesTheCalibratedFieldForEveryUnitAndAlignment) {
 
 TEST(Betaflight, KeepsTheOffsetToTheNearestCountAndStatesTheSoftIronAsLost) {
   for (const Unit unit : kUnits) {
-    for (const char* name : {"none", "mpu9250"}) {
-      const std::optional<Mat3> alignment =
-          std::string(name) == "none" ? std::nullopt : std::optional<Mat3>(kMpu9250);
-      SCOPED_TRACE(trace(unit, name));
+    for (const EnumAlignmentCase& a : kEnumAlignments) {
+      const std::optional<Mat3>& alignment = a.alignment;
+      SCOPED_TRACE(trace(unit, a.name));
       const Fixture f = make_fixture(unit);
       ExportOptions o = options_for("betaflight");
       if (unit != Unit::counts) o.counts_per_ut = kCountsPerMicrotesla;
@@ -485,40 +494,43 @@ TEST(INAV, KeepsOffsetAndPerAxisGainAndStatesWhatIsLost) {
   diagonal.soft_iron = {{{1.45, 0, 0}, {0, 0.80, 0}, {0, 0, 1.10}}};
   for (const Unit unit : kUnits) {
     for (const bool full : {false, true}) {
-      SCOPED_TRACE(trace(unit, "none") + (full ? ", full soft iron" : ", diagonal soft iron"));
-      const sim::Device device = full ? strong_device() : diagonal;
-      const Fixture f = make_fixture(unit, device);
-      ExportOptions o = options_for("inav");
-      if (unit != Unit::counts) o.counts_per_ut = kCountsPerMicrotesla;
-      const ExportedFile file = must_export(f.calibration, std::nullopt, o);
-      const auto cli = parse_cli(file.body);
-      const Vec3 extent = extents_in_counts(device);
-      std::array<int, 3> zero{}, gain{};
-      const char axes[] = {'x', 'y', 'z'};
-      for (int i = 0; i < 3; ++i) {
-        zero[i] = std::stoi(cli.at(std::string("magzero_") + axes[i]));
-        gain[i] = std::stoi(cli.at(std::string("maggain_") + axes[i]));
-        EXPECT_LE(std::abs(zero[i] - f.calibration.offset[i] * counts_per(unit)), 0.5);
-        EXPECT_LE(std::abs(gain[i] - extent[i]), 0.5 + 1e-9 * extent[i]);
-      }
-      EXPECT_EQ(mentions(file.lost, "off-diagonal"), full);
-      EXPECT_TRUE(mentions(file.lost, "rounded"));
-      if (full) continue;
-      // INAV's integer formula on integer counts, against 1024·A·(raw − b)/F (the calibrated field
-      // normalised to 1024). Bound per axis, from what is rounded: the reading (±0.5) and magzero
-      // (±0.5) move the result by 1024/gain each, the gain (±0.5) by |out|·0.5/(gain − 0.5), and
-      // the integer division truncates by < 1.
-      for (const Vec3& raw : f.data.raw) {
-        const Vec3 raw_counts = times(raw, counts_per(unit));
-        const std::array<std::int32_t, 3> reading{
-            static_cast<std::int32_t>(std::lround(raw_counts[0])),
-            static_cast<std::int32_t>(std::lround(raw_counts[1])),
-            static_cast<std::int32_t>(std::lround(raw_counts[2]))};
-        const auto out = inav_mag(zero, gain, reading);
-        const Vec3 want = times(apply(f.calibration, raw), 1024.0 / f.calibration.field_strength);
+      for (const EnumAlignmentCase& a : kEnumAlignments) {
+        SCOPED_TRACE(trace(unit, a.name) + (full ? ", full soft iron" : ", diagonal soft iron"));
+        const sim::Device device = full ? strong_device() : diagonal;
+        const Fixture f = make_fixture(unit, device);
+        ExportOptions o = options_for("inav");
+        if (unit != Unit::counts) o.counts_per_ut = kCountsPerMicrotesla;
+        const ExportedFile file = must_export(f.calibration, a.alignment, o);
+        const auto cli = parse_cli(file.body);
+        const Vec3 extent = extents_in_counts(device);
+        std::array<int, 3> zero{}, gain{};
+        const char axes[] = {'x', 'y', 'z'};
         for (int i = 0; i < 3; ++i) {
-          const double bound = 1024.0 / gain[i] + std::abs(want[i]) * 0.5 / (gain[i] - 0.5) + 1.0;
-          EXPECT_LE(std::abs(out[i] - want[i]), bound) << "axis " << i;
+          zero[i] = std::stoi(cli.at(std::string("magzero_") + axes[i]));
+          gain[i] = std::stoi(cli.at(std::string("maggain_") + axes[i]));
+          EXPECT_LE(std::abs(zero[i] - f.calibration.offset[i] * counts_per(unit)), 0.5);
+          EXPECT_LE(std::abs(gain[i] - extent[i]), 0.5 + 1e-9 * extent[i]);
+        }
+        EXPECT_EQ(mentions(file.lost, "off-diagonal"), full);
+        EXPECT_TRUE(mentions(file.lost, "rounded"));
+        EXPECT_EQ(mentions(file.lost, "alignment"), a.alignment.has_value());
+        if (full) continue;
+        // INAV's integer formula on integer counts, against 1024·A·(raw − b)/F (the calibrated
+        // field normalised to 1024). Bound per axis, from what is rounded: the reading (±0.5) and
+        // magzero (±0.5) move the result by 1024/gain each, the gain (±0.5) by |out|·0.5/(gain −
+        // 0.5), and the integer division truncates by < 1.
+        for (const Vec3& raw : f.data.raw) {
+          const Vec3 raw_counts = times(raw, counts_per(unit));
+          const std::array<std::int32_t, 3> reading{
+              static_cast<std::int32_t>(std::lround(raw_counts[0])),
+              static_cast<std::int32_t>(std::lround(raw_counts[1])),
+              static_cast<std::int32_t>(std::lround(raw_counts[2]))};
+          const auto out = inav_mag(zero, gain, reading);
+          const Vec3 want = times(apply(f.calibration, raw), 1024.0 / f.calibration.field_strength);
+          for (int i = 0; i < 3; ++i) {
+            const double bound = 1024.0 / gain[i] + std::abs(want[i]) * 0.5 / (gain[i] - 0.5) + 1.0;
+            EXPECT_LE(std::abs(out[i] - want[i]), bound) << "axis " << i;
+          }
         }
       }
     }
