@@ -16,6 +16,7 @@ COPY scripts/ scripts/
 RUN scripts/deps && rm -rf /var/lib/apt/lists/*
 COPY CMakeLists.txt ./
 COPY fit/ fit/
+COPY export/ export/
 COPY storage/ storage/
 COPY api/ api/
 COPY server/ server/
