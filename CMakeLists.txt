@@ -4,7 +4,7 @@ project(magcald VERSION 0.1.0 LANGUAGES CXX)
 # magcald — networked calibration service for MEMS magnetometers.
 # Module boundaries (enforced by link dependencies, not just convention):
 #   fit/      numeric engine (Eigen)            — no HTTP, no SQLite
-#   storage/  SQLite persistence                — no HTTP, no Eigen
+#   storage/  SQLite / PostgreSQL persistence   — no HTTP, no Eigen
 #   api/      HTTP routes → fit + storage       — httplib, never Eigen in the same TU
 #   server/   the magcald binary (flags, signals, logging)
 #   cli/      the magcal client command
@@ -36,6 +36,8 @@ find_package(PkgConfig REQUIRED)
 # define CPPHTTPLIB_OPENSSL/ZLIB/BROTLI_SUPPORT, which every TU including httplib.h must see
 # (class layouts differ otherwise). Linking PkgConfig::HTTPLIB carries those flags.
 pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+# libpq (Debian libpq-dev): the PostgreSQL backend of storage/, and the PostgreSQL test harness.
+pkg_check_modules(LIBPQ REQUIRED IMPORTED_TARGET GLOBAL libpq)
 
 add_subdirectory(fit)
 add_subdirectory(storage)

@@ -20,6 +20,7 @@
 #include <memory>
 #include <thread>
 
+#include "common.hpp"
 #include "magcal/storage.hpp"
 #include "schema.hpp"
 #include "sqlite_connection.hpp"
@@ -115,6 +116,7 @@ Status write_copy(Connection& source, const std::string& partial_path) {
 }  // namespace
 
 Status backup_file(const std::string& db_path, const std::string& out_path) {
+  if (is_postgres_uri(db_path)) return {StatusCode::invalid, std::string(detail::kUsePgDump)};
   if (out_path.empty()) return {StatusCode::invalid, "empty backup path"};
   std::error_code error;
   if (std::filesystem::equivalent(db_path, out_path, error)) {

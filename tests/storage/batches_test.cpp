@@ -11,7 +11,7 @@ namespace {
 
 using BatchesTest = StorageTest;
 
-TEST_F(BatchesTest, SamplesRoundTripBitExact) {
+TEST_P(BatchesTest, SamplesRoundTripBitExact) {
   using L = std::numeric_limits<double>;
   const double nan_with_payload = std::bit_cast<double>(uint64_t{0x7ff8dead'beef0001});
   NewBatch batch = make_batch("imu-07", 1'000'000, 0);
@@ -36,7 +36,7 @@ TEST_F(BatchesTest, SamplesRoundTripBitExact) {
   EXPECT_TRUE(std::signbit(back.value->samples[0][0]));
 }
 
-TEST_F(BatchesTest, LargeBatchRoundTrips) {
+TEST_P(BatchesTest, LargeBatchRoundTrips) {
   NewBatch batch = make_batch("big", 5, 0);
   for (int i = 0; i < 100'000; ++i) {
     batch.samples.push_back({std::sin(i * 1e-3), std::cos(i * 1e-3) * 1e300, i * 1e-310});
@@ -52,7 +52,7 @@ TEST_F(BatchesTest, LargeBatchRoundTrips) {
             0);
 }
 
-TEST_F(BatchesTest, SamplesOfAnotherDeviceOrUnknownBatchAreNotFound) {
+TEST_P(BatchesTest, SamplesOfAnotherDeviceOrUnknownBatchAreNotFound) {
   auto db = open_db();
   ASSERT_TRUE(db);
   Result<BatchRef> ref = db->insert_batch(make_batch("a", 1), make_calibration(true));
@@ -61,7 +61,7 @@ TEST_F(BatchesTest, SamplesOfAnotherDeviceOrUnknownBatchAreNotFound) {
   EXPECT_EQ(db->batch_samples("a", ref.value->batch_id + 1).status.code, StatusCode::not_found);
 }
 
-TEST_F(BatchesTest, StoredFieldsReadBack) {
+TEST_P(BatchesTest, StoredFieldsReadBack) {
   auto db = open_db();
   ASSERT_TRUE(db);
   NewBatch batch = make_batch("dev", 1'700'000'000'000'000);
@@ -86,7 +86,7 @@ TEST_F(BatchesTest, StoredFieldsReadBack) {
   EXPECT_TRUE(row.value->accepted);
 }
 
-TEST_F(BatchesTest, RecordedAtDefaultsToUploadTime) {
+TEST_P(BatchesTest, RecordedAtDefaultsToUploadTime) {
   auto db = open_db();
   ASSERT_TRUE(db);
   Result<BatchRef> ref = db->insert_batch(make_batch("dev", 0), make_calibration(true));
@@ -95,7 +95,7 @@ TEST_F(BatchesTest, RecordedAtDefaultsToUploadTime) {
   EXPECT_EQ(db->current_calibration("dev").value->recorded_at_us, ref.value->created_at_us);
 }
 
-TEST_F(BatchesTest, NanRmseOfARefusedFitIsStoredAsNan) {
+TEST_P(BatchesTest, NanRmseOfARefusedFitIsStoredAsNan) {
   auto db = open_db();
   ASSERT_TRUE(db);
   ASSERT_TRUE(db->insert_batch(make_batch("dev", 1), make_calibration(false, std::nan(""))).ok());
@@ -105,7 +105,7 @@ TEST_F(BatchesTest, NanRmseOfARefusedFitIsStoredAsNan) {
   EXPECT_TRUE(std::isnan(page.value->items[0].rmse));
 }
 
-TEST_F(BatchesTest, FailedCalibrationInsertLeavesNoBatch) {
+TEST_P(BatchesTest, FailedCalibrationInsertLeavesNoBatch) {
   auto db = open_db();
   ASSERT_TRUE(db);
   NewCalibration broken = make_calibration(true);
@@ -115,39 +115,42 @@ TEST_F(BatchesTest, FailedCalibrationInsertLeavesNoBatch) {
   EXPECT_EQ(ref.status.code, StatusCode::invalid) << ref.status.message;
   EXPECT_FALSE(*db->device_exists("dev").value);
   EXPECT_TRUE(db->verify().ok());
-  RawDb raw(db_path(), SQLITE_OPEN_READONLY);
-  EXPECT_EQ(raw.scalar("SELECT count(*) FROM batches"), 0);
-  EXPECT_EQ(raw.scalar("SELECT count(*) FROM devices"), 0);
+  EXPECT_EQ(raw()->scalar("SELECT count(*) FROM batches"), 0);
+  EXPECT_EQ(raw()->scalar("SELECT count(*) FROM devices"), 0);
 }
 
-TEST_F(BatchesTest, SchemaRefusesABatchWithoutItsCalibration) {
+TEST_P(BatchesTest, SchemaRefusesABatchWithoutItsCalibration) {
   {
     auto db = open_db();
     ASSERT_TRUE(db);
   }
-  RawDb raw(db_path());
-  ASSERT_EQ(raw.exec("PRAGMA foreign_keys = ON"), SQLITE_OK);
-  ASSERT_EQ(raw.exec("BEGIN; INSERT INTO devices VALUES ('d', 1, 1, 0, 1); "
-                     "INSERT INTO batches(device_id, recorded_at_us, created_at_us, unit, "
-                     "source_format, meta_json, sample_count, samples) "
-                     "VALUES ('d', 1, 1, 'uT', 'json', '{}', 0, x'')"),
-            SQLITE_OK);
-  EXPECT_EQ(raw.exec("COMMIT"), SQLITE_CONSTRAINT);  // deferred FK batches → calibrations
-  raw.exec("ROLLBACK");
-  EXPECT_EQ(raw.scalar("SELECT count(*) FROM batches"), 0);
+  std::unique_ptr<RawBackend> raw = this->raw();
+  const std::string empty_samples = is_sqlite() ? "x''" : "''::bytea";
+  std::string error;
+  ASSERT_TRUE(
+      raw->exec("BEGIN; INSERT INTO devices VALUES ('d', 1, 1, 0, 1); "
+                "INSERT INTO batches(device_id, recorded_at_us, created_at_us, unit, "
+                "source_format, meta_json, sample_count, samples) "
+                "VALUES ('d', 1, 1, 'uT', 'json', '{}', 0, " +
+                    empty_samples + ")",
+                &error))
+      << error;
+  EXPECT_FALSE(raw->exec("COMMIT"));  // deferred FK batches → calibrations
+  raw->exec("ROLLBACK");
+  EXPECT_EQ(raw->scalar("SELECT count(*) FROM batches"), 0);
 }
 
-TEST_F(BatchesTest, SchemaRefusesACalibrationThatDisagreesWithItsBatch) {
+TEST_P(BatchesTest, SchemaRefusesACalibrationThatDisagreesWithItsBatch) {
   auto db = open_db();
   ASSERT_TRUE(db);
   ASSERT_TRUE(db->insert_batch(make_batch("d", 5), make_calibration(true)).ok());
-  RawDb raw(db_path());
-  ASSERT_EQ(raw.exec("PRAGMA foreign_keys = ON"), SQLITE_OK);
-  EXPECT_EQ(raw.exec("UPDATE calibrations SET recorded_at_us = 6"), SQLITE_CONSTRAINT);
-  EXPECT_EQ(raw.exec("UPDATE batches SET sample_count = 3"), SQLITE_CONSTRAINT);  // blob length
+  std::unique_ptr<RawBackend> raw = this->raw();
+  EXPECT_FALSE(raw->exec("UPDATE calibrations SET recorded_at_us = 6"));  // composite FK
+  EXPECT_FALSE(raw->exec("UPDATE batches SET sample_count = 3"));         // samples length
+  EXPECT_TRUE(raw->exec("UPDATE batches SET unit = 'nT'"));  // the raw connection does work
 }
 
-TEST_F(BatchesTest, RefusedFitIsStoredButNeverCurrent) {
+TEST_P(BatchesTest, RefusedFitIsStoredButNeverCurrent) {
   auto db = open_db();
   ASSERT_TRUE(db);
   Result<BatchRef> good = db->insert_batch(make_batch("dev", 100), make_calibration(true));
@@ -172,7 +175,7 @@ TEST_F(BatchesTest, RefusedFitIsStoredButNeverCurrent) {
   EXPECT_EQ(devices.value->at(0).current->batch_id, good.value->batch_id);
 }
 
-TEST_F(BatchesTest, OnlyRefusedFitsMeansNoCurrentCalibration) {
+TEST_P(BatchesTest, OnlyRefusedFitsMeansNoCurrentCalibration) {
   auto db = open_db();
   ASSERT_TRUE(db);
   ASSERT_TRUE(db->insert_batch(make_batch("dev", 1), make_calibration(false)).ok());
@@ -181,7 +184,7 @@ TEST_F(BatchesTest, OnlyRefusedFitsMeansNoCurrentCalibration) {
   EXPECT_FALSE(db->devices().value->at(0).current.has_value());
 }
 
-TEST_F(BatchesTest, RejectsEmptyDeviceAndNonFiniteTemperature) {
+TEST_P(BatchesTest, RejectsEmptyDeviceAndNonFiniteTemperature) {
   auto db = open_db();
   ASSERT_TRUE(db);
   EXPECT_EQ(db->insert_batch(make_batch("", 1), make_calibration(true)).status.code,
@@ -195,7 +198,7 @@ TEST_F(BatchesTest, RejectsEmptyDeviceAndNonFiniteTemperature) {
   EXPECT_FALSE(*db->device_exists("d").value);
 }
 
-TEST_F(BatchesTest, InsertBatchesIsAllOrNothing) {
+TEST_P(BatchesTest, InsertBatchesIsAllOrNothing) {
   auto db = open_db();
   ASSERT_TRUE(db);
   std::vector<NewBatch> batches = {make_batch("s-1", 10), make_batch("s-2", 10),
@@ -220,6 +223,8 @@ TEST_F(BatchesTest, InsertBatchesIsAllOrNothing) {
   EXPECT_EQ(db->insert_batches(batches, {}).status.code, StatusCode::invalid);
   EXPECT_TRUE(db->verify().ok());
 }
+
+MAGCAL_BOTH_BACKENDS(BatchesTest);
 
 }  // namespace
 }  // namespace magcal::storage::testing

@@ -9,11 +9,12 @@ namespace magcal::storage::testing {
 namespace {
 
 using ConcurrencyTest = StorageTest;
+using SqliteConcurrencyTest = SqliteTest;
 
 constexpr int kThreads = 8;
 constexpr int kPerThread = 25;
 
-TEST_F(ConcurrencyTest, EightThreadsInsertAllPresentIdsUniqueAndGroupCommitGroups) {
+TEST_P(ConcurrencyTest, EightThreadsInsertAllPresentIdsUniqueAndGroupCommitGroups) {
   auto db = open_db();
   ASSERT_TRUE(db);
   std::vector<std::vector<int64_t>> ids(kThreads);
@@ -41,15 +42,18 @@ TEST_F(ConcurrencyTest, EightThreadsInsertAllPresentIdsUniqueAndGroupCommitGroup
   const StorageStats stats = db->stats();
   EXPECT_EQ(stats.write_requests, static_cast<uint64_t>(kThreads * kPerThread));
   EXPECT_EQ(stats.write_requests_failed, 0u);
-  // With 8 callers blocked on fsync-bound commits, requests queue up behind each COMMIT and are
-  // carried by the next transaction: strictly fewer transactions than requests.
-  EXPECT_LT(stats.transactions, stats.write_requests);
-  EXPECT_GT(stats.max_group_size, 1u);
-  EXPECT_LE(stats.max_group_size, static_cast<uint64_t>(kThreads));
+  if (is_sqlite()) {
+    // With 8 callers blocked on fsync-bound commits, requests queue up behind each COMMIT and
+    // are carried by the next transaction: strictly fewer transactions than requests. (On
+    // PostgreSQL each request is its own transaction; the server shares their WAL flushes.)
+    EXPECT_LT(stats.transactions, stats.write_requests);
+    EXPECT_GT(stats.max_group_size, 1u);
+    EXPECT_LE(stats.max_group_size, static_cast<uint64_t>(kThreads));
+  }
   EXPECT_TRUE(db->verify().ok());
 }
 
-TEST_F(ConcurrencyTest, AFailingRequestInAGroupFailsAlone) {
+TEST_P(ConcurrencyTest, AFailingRequestInAGroupFailsAlone) {
   OpenOptions options;
   auto db = open_db(options);
   ASSERT_TRUE(db);
@@ -70,8 +74,7 @@ TEST_F(ConcurrencyTest, AFailingRequestInAGroupFailsAlone) {
     });
   }
   for (std::thread& thread : threads) thread.join();
-  RawDb raw(db_path(), SQLITE_OPEN_READONLY);
-  EXPECT_EQ(raw.scalar("SELECT count(*) FROM batches"), ok.load());
+  EXPECT_EQ(raw()->scalar("SELECT count(*) FROM batches"), ok.load());
   EXPECT_GT(refused.load(), 0);
   EXPECT_TRUE(db->verify().ok());
 }
@@ -80,7 +83,7 @@ TEST_F(ConcurrencyTest, AFailingRequestInAGroupFailsAlone) {
 // because the writer takes part (storage/src/checkpointer.hpp). Thresholds shrunk to 64 frames
 // (writer helps from 256, hard cap 1,024) and ~10,000 frames written: without the restart the WAL
 // file would hold them all.
-TEST_F(ConcurrencyTest, ContinuousWritesKeepTheWalBounded) {
+TEST_F(SqliteConcurrencyTest, ContinuousWritesKeepTheWalBounded) {
   constexpr int kBackgroundFrames = 64;
   constexpr int kHardCapFrames = 16 * kBackgroundFrames;
   constexpr int kWriters = 8;
@@ -118,7 +121,7 @@ TEST_F(ConcurrencyTest, ContinuousWritesKeepTheWalBounded) {
   EXPECT_TRUE(db->verify().ok());
 }
 
-TEST_F(ConcurrencyTest, ReopenKeepsEverything) {
+TEST_P(ConcurrencyTest, ReopenKeepsEverything) {
   std::vector<int64_t> ids;
   {
     auto db = open_db();
@@ -129,9 +132,11 @@ TEST_F(ConcurrencyTest, ReopenKeepsEverything) {
     }
     ASSERT_TRUE(db->put_suit({"suit", {{"dev", "left_forearm"}, {"other", ""}}, 0}).ok());
   }
-  EXPECT_FALSE(std::filesystem::exists(db_path() + "-wal") &&
-               std::filesystem::file_size(db_path() + "-wal") > 0)
-      << "close should checkpoint(TRUNCATE) the WAL";
+  if (is_sqlite()) {
+    EXPECT_FALSE(std::filesystem::exists(db_path() + "-wal") &&
+                 std::filesystem::file_size(db_path() + "-wal") > 0)
+        << "close should checkpoint(TRUNCATE) the WAL";
+  }
   auto db = open_db();
   ASSERT_TRUE(db);
   Result<Page> page = db->history("dev", 100, std::nullopt);
@@ -148,21 +153,24 @@ TEST_F(ConcurrencyTest, ReopenKeepsEverything) {
   EXPECT_TRUE(db->verify().ok());
 }
 
-TEST_F(ConcurrencyTest, WriterLockedByAnotherConnectionGivesBusyThenRecovers) {
+TEST_P(ConcurrencyTest, WriterLockedByAnotherConnectionGivesBusyThenRecovers) {
   OpenOptions options;
   options.busy_timeout_ms = 100;
   auto db = open_db(options);
   ASSERT_TRUE(db);
-  RawDb other(db_path());
-  ASSERT_EQ(other.exec("BEGIN IMMEDIATE"), SQLITE_OK);  // another process holding the write lock
+  // Another process holding the write lock (PostgreSQL: a lock on the table uploads write,
+  // which still lets readers read).
+  std::unique_ptr<RawBackend> other = raw();
+  ASSERT_TRUE(
+      other->exec(is_sqlite() ? "BEGIN IMMEDIATE" : "BEGIN; LOCK TABLE devices IN EXCLUSIVE MODE"));
   Result<BatchRef> blocked = db->insert_batch(make_batch("dev", 1), make_calibration(true));
   EXPECT_EQ(blocked.status.code, StatusCode::busy) << blocked.status.message;
   EXPECT_TRUE(db->history("dev", 10, std::nullopt).ok());  // readers are not blocked by writers
-  ASSERT_EQ(other.exec("COMMIT"), SQLITE_OK);
+  ASSERT_TRUE(other->exec("COMMIT"));
   EXPECT_TRUE(db->insert_batch(make_batch("dev", 1), make_calibration(true)).ok());
 }
 
-TEST_F(ConcurrencyTest, ManyReadersAndWritersAtOnce) {
+TEST_P(ConcurrencyTest, ManyReadersAndWritersAtOnce) {
   OpenOptions options;
   options.reader_connections = 2;
   auto db = open_db(options);
@@ -196,7 +204,7 @@ TEST_F(ConcurrencyTest, ManyReadersAndWritersAtOnce) {
   EXPECT_EQ(db->devices().value->size(), 4u);
 }
 
-TEST_F(ConcurrencyTest, BackupWhileWritingOpensCleanWithEveryAcknowledgedUpload) {
+TEST_F(SqliteConcurrencyTest, BackupWhileWritingOpensCleanWithEveryAcknowledgedUpload) {
   auto db = open_db();
   ASSERT_TRUE(db);
   std::atomic<int> acknowledged{0};
@@ -236,6 +244,8 @@ TEST_F(ConcurrencyTest, BackupWhileWritingOpensCleanWithEveryAcknowledgedUpload)
   EXPECT_EQ(backup_file((dir() / "missing.db").string(), copy).code, StatusCode::not_found);
   EXPECT_EQ(backup_file(db_path(), db_path()).code, StatusCode::invalid);
 }
+
+MAGCAL_BOTH_BACKENDS(ConcurrencyTest);
 
 }  // namespace
 }  // namespace magcal::storage::testing

@@ -19,7 +19,10 @@
 namespace magcal::storage::testing {
 namespace {
 
-constexpr int kRounds = 6;
+// SIGKILL rounds per backend: on PostgreSQL at least 10 (the replica acknowledges only after a
+// COMMIT the server made durable; the server itself survives the kill of its client).
+constexpr int kSqliteRounds = 6;
+constexpr int kPostgresRounds = 10;
 constexpr int kChildThreads = 4;
 constexpr int kSamples = 300;
 
@@ -52,12 +55,14 @@ NewBatch crash_batch(int thread, int64_t sequence) {
 }
 
 using CrashTest = StorageTest;
+using SqliteCrashTest = SqliteTest;
 
-TEST_F(CrashTest, SigkillNeverLosesAnAcknowledgedUpload) {
+TEST_P(CrashTest, SigkillNeverLosesAnAcknowledgedUpload) {
   {
     auto db = open_db();
     ASSERT_TRUE(db);
-  }  // create the file up front
+  }  // create the file / schema up front
+  const int kRounds = is_sqlite() ? kSqliteRounds : kPostgresRounds;
   std::mt19937 random(12345);
   std::uniform_int_distribution<int> kill_after_ms(30, 250);
   std::vector<std::array<int64_t, 3>> acknowledged;
@@ -68,7 +73,7 @@ TEST_F(CrashTest, SigkillNeverLosesAnAcknowledgedUpload) {
     ASSERT_GE(child, 0);
     if (child == 0) {
       close(fds[0]);
-      run_child(db_path(), fds[1], round);
+      run_child(location(), fds[1], round);
     }
     close(fds[1]);
     // Kill at a random moment once uploads are flowing (a slow start, e.g. under a sanitizer,
@@ -100,7 +105,7 @@ TEST_F(CrashTest, SigkillNeverLosesAnAcknowledgedUpload) {
 // `magcald backup` runs in its own process while the server writes: back up while a child
 // process uploads, then check the copy is clean and holds everything acknowledged before the
 // backup began.
-TEST_F(CrashTest, BackupFileWhileAnotherProcessWrites) {
+TEST_F(SqliteCrashTest, BackupFileWhileAnotherProcessWrites) {
   {
     auto db = open_db();
     ASSERT_TRUE(db);
@@ -140,6 +145,8 @@ TEST_F(CrashTest, BackupFileWhileAnotherProcessWrites) {
     EXPECT_EQ(samples.value->samples, crash_batch(static_cast<int>(thread), sequence).samples);
   }
 }
+
+MAGCAL_BOTH_BACKENDS(CrashTest);
 
 }  // namespace
 }  // namespace magcal::storage::testing

@@ -95,7 +95,7 @@ class ReadOnlyGuard {
   bool applied_ = false;
 };
 
-using FaultsTest = StorageTest;
+using FaultsTest = SqliteTest;
 
 TEST_F(FaultsTest, ReadOnlyDatabaseGivesReadOnlyStatusesAndRecovers) {
   auto db = open_db();

@@ -11,6 +11,7 @@ class QueriesTest : public StorageTest {
  protected:
   void SetUp() override {
     StorageTest::SetUp();
+    if (IsSkipped() || HasFatalFailure()) return;
     db_ = open_db();
     ASSERT_TRUE(db_);
   }
@@ -33,14 +34,14 @@ class QueriesTest : public StorageTest {
 
 constexpr int64_t kNotFound = -static_cast<int64_t>(StatusCode::not_found);
 
-TEST_F(QueriesTest, CurrentIsLatestAcceptedByRecordedTimeNotUploadOrder) {
+TEST_P(QueriesTest, CurrentIsLatestAcceptedByRecordedTimeNotUploadOrder) {
   const int64_t late = insert("dev", 300);
   insert("dev", 100);  // uploaded later, recorded earlier: not current
   EXPECT_EQ(db_->current_calibration("dev").value->batch_id, late);
   EXPECT_EQ(db_->current_calibration("nobody").status.code, StatusCode::not_found);
 }
 
-TEST_F(QueriesTest, AtTimePoliciesIncludingTies) {
+TEST_P(QueriesTest, AtTimePoliciesIncludingTies) {
   const int64_t b100 = insert("dev", 100);
   const int64_t b200_first = insert("dev", 200);
   const int64_t b200_second = insert("dev", 200);  // same recorded time: the later upload wins
@@ -67,7 +68,7 @@ TEST_F(QueriesTest, AtTimePoliciesIncludingTies) {
   EXPECT_EQ(at(1000, TimePolicy::nearest), b300);
 }
 
-TEST_F(QueriesTest, AtTimeHandlesExtremeTimesWithoutOverflow) {
+TEST_P(QueriesTest, AtTimeHandlesExtremeTimesWithoutOverflow) {
   const int64_t low = insert("dev", std::numeric_limits<int64_t>::min() + 1);
   const int64_t high = insert("dev", std::numeric_limits<int64_t>::max() - 1);
   // From 0: low is 2^63 - 1 away, high 2^63 - 2. From -1: low 2^63 - 2, high 2^63 - 1.
@@ -75,7 +76,7 @@ TEST_F(QueriesTest, AtTimeHandlesExtremeTimesWithoutOverflow) {
   EXPECT_EQ(at(-1, TimePolicy::nearest), low);
 }
 
-TEST_F(QueriesTest, HistoryIsNewestFirstWithStableCursorPages) {
+TEST_P(QueriesTest, HistoryIsNewestFirstWithStableCursorPages) {
   std::vector<int64_t> expected;  // newest first
   for (int i = 0; i < 23; ++i)
     expected.insert(expected.begin(), insert("dev", 1000 + i / 2, i % 3 != 0));
@@ -95,7 +96,7 @@ TEST_F(QueriesTest, HistoryIsNewestFirstWithStableCursorPages) {
   EXPECT_EQ(db_->history("other", 5, std::nullopt).value->items.size(), 0u);
 }
 
-TEST_F(QueriesTest, ExactlyFullLastPageHasNoCursor) {
+TEST_P(QueriesTest, ExactlyFullLastPageHasNoCursor) {
   for (int i = 0; i < 10; ++i) insert("dev", i + 1);
   Result<Page> first = db_->history("dev", 5, std::nullopt);
   ASSERT_TRUE(first.value->next_cursor);
@@ -104,7 +105,7 @@ TEST_F(QueriesTest, ExactlyFullLastPageHasNoCursor) {
   EXPECT_FALSE(second.value->next_cursor);
 }
 
-TEST_F(QueriesTest, PaginationIsStableUnderConcurrentInserts) {
+TEST_P(QueriesTest, PaginationIsStableUnderConcurrentInserts) {
   std::vector<int64_t> before;  // what existed when paging started, newest first
   for (int i = 0; i < 30; ++i) before.insert(before.begin(), insert("dev", 1000 + i));
   std::atomic<bool> stop{false};
@@ -135,7 +136,7 @@ TEST_F(QueriesTest, PaginationIsStableUnderConcurrentInserts) {
   EXPECT_EQ(old_rows_in_order, before);
 }
 
-TEST_F(QueriesTest, InvalidCursorsAndLimitsAreRefused) {
+TEST_P(QueriesTest, InvalidCursorsAndLimitsAreRefused) {
   insert("dev", 1);
   for (const std::string& cursor :
        {std::string(""), std::string("not a cursor!"), std::string("YWJj") /* "abc" */,
@@ -148,7 +149,7 @@ TEST_F(QueriesTest, InvalidCursorsAndLimitsAreRefused) {
   EXPECT_TRUE(db_->history("dev", 1000, std::nullopt).ok());
 }
 
-TEST_F(QueriesTest, AcceptedBetweenIsOldestFirstAndHonoursWindowAndLastN) {
+TEST_P(QueriesTest, AcceptedBetweenIsOldestFirstAndHonoursWindowAndLastN) {
   std::vector<int64_t> accepted;
   for (int i = 1; i <= 10; ++i) {
     const int64_t id = insert("dev", i * 100, i != 5);
@@ -171,7 +172,7 @@ TEST_F(QueriesTest, AcceptedBetweenIsOldestFirstAndHonoursWindowAndLastN) {
             StatusCode::invalid);
 }
 
-TEST_F(QueriesTest, DevicesSummarisesEveryDevice) {
+TEST_P(QueriesTest, DevicesSummarisesEveryDevice) {
   insert("b-dev", 10);
   insert("a-dev", 10, false);
   const int64_t newest = insert("b-dev", 20);
@@ -191,6 +192,8 @@ TEST_F(QueriesTest, DevicesSummarisesEveryDevice) {
   EXPECT_TRUE(db_->ping().ok());
   EXPECT_TRUE(db_->verify().ok());
 }
+
+MAGCAL_BOTH_BACKENDS(QueriesTest);
 
 }  // namespace
 }  // namespace magcal::storage::testing

@@ -6,7 +6,7 @@
 namespace magcal::storage::testing {
 namespace {
 
-using SchemaTest = StorageTest;
+using SchemaTest = SqliteTest;
 
 TEST_F(SchemaTest, CreatesFolderAndStampsVersionAndApplicationId) {
   ASSERT_FALSE(std::filesystem::exists(std::filesystem::path(db_path()).parent_path()));

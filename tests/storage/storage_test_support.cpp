@@ -1,26 +1,102 @@
 #include "storage_test_support.hpp"
 
+#include <libpq-fe.h>
+
 #include <fstream>
 #include <sstream>
 
-namespace magcal::storage::testing {
+#include "magcal/pg_cluster.hpp"
 
-void StorageTest::SetUp() {
+namespace magcal::storage::testing {
+namespace {
+
+class RawSqlite final : public RawBackend {
+ public:
+  explicit RawSqlite(const std::string& path) : raw_(path) {
+    raw_.exec("PRAGMA foreign_keys = ON");
+  }
+  bool exec(const std::string& sql, std::string* error) override {
+    const bool ok = raw_.exec(sql) == SQLITE_OK;
+    if (!ok && error) *error = sqlite3_errmsg(raw_.db);
+    return ok;
+  }
+  int64_t scalar(const std::string& sql) override { return raw_.scalar(sql); }
+
+ private:
+  RawDb raw_;
+};
+
+class RawPostgres final : public RawBackend {
+ public:
+  explicit RawPostgres(const std::string& uri) : connection_(PQconnectdb(uri.c_str())) {
+    if (PQstatus(connection_) != CONNECTION_OK) {
+      ADD_FAILURE() << "raw connect failed: " << PQerrorMessage(connection_);
+    }
+  }
+  ~RawPostgres() override { PQfinish(connection_); }
+  bool exec(const std::string& sql, std::string* error) override {
+    PGresult* result = PQexec(connection_, sql.c_str());
+    const ExecStatusType status = PQresultStatus(result);
+    const bool ok = status == PGRES_COMMAND_OK || status == PGRES_TUPLES_OK;
+    if (!ok && error) *error = PQresultErrorMessage(result);
+    PQclear(result);
+    return ok;
+  }
+  int64_t scalar(const std::string& sql) override {
+    PGresult* result = PQexec(connection_, sql.c_str());
+    int64_t value = -1;
+    if (PQresultStatus(result) == PGRES_TUPLES_OK && PQntuples(result) > 0) {
+      value = std::stoll(PQgetvalue(result, 0, 0));
+    } else {
+      ADD_FAILURE() << sql << ": " << PQresultErrorMessage(result);
+    }
+    PQclear(result);
+    return value;
+  }
+
+ private:
+  PGconn* connection_;
+};
+
+}  // namespace
+
+std::string backend_name(const ::testing::TestParamInfo<Backend>& info) {
+  return info.param == Backend::sqlite ? "Sqlite" : "Postgres";
+}
+
+void StorageFixture::set_up(Backend backend) {
+  backend_ = backend;
   std::string pattern = (std::filesystem::temp_directory_path() / "magcal-storage-XXXXXX").string();
   ASSERT_NE(mkdtemp(pattern.data()), nullptr);
   dir_ = pattern;
+  location_ = db_path();
+  if (backend == Backend::sqlite) return;
+  std::string error;
+  test::PgCluster* cluster = test::PgCluster::shared(&error);
+  if (cluster == nullptr && error.find("not installed") != std::string::npos) {
+    GTEST_SKIP() << error;
+  }
+  ASSERT_NE(cluster, nullptr) << error;
+  std::optional<std::string> uri = cluster->new_database_uri(&error);
+  ASSERT_TRUE(uri) << error;
+  location_ = *uri;
 }
 
-void StorageTest::TearDown() {
+void StorageFixture::tear_down() {
   std::error_code ignored;
   std::filesystem::remove_all(dir_, ignored);
 }
 
-std::unique_ptr<Database> StorageTest::open_db(OpenOptions options) {
-  options.path = db_path();
+std::unique_ptr<Database> StorageFixture::open_db(OpenOptions options) {
+  options.path = location_;
   Result<std::unique_ptr<Database>> opened = Database::open(options);
   EXPECT_TRUE(opened.ok()) << opened.status.message;
   return opened.ok() ? std::move(*opened.value) : nullptr;
+}
+
+std::unique_ptr<RawBackend> StorageFixture::raw() {
+  if (is_sqlite()) return std::make_unique<RawSqlite>(location_);
+  return std::make_unique<RawPostgres>(location_);
 }
 
 NewBatch make_batch(const std::string& device_id, int64_t recorded_at_us, size_t samples) {

@@ -12,7 +12,7 @@ std::vector<std::string> member_ids(const Suit& suit) {
   return ids;
 }
 
-TEST_F(SuitsTest, CreateGetReplaceListDelete) {
+TEST_P(SuitsTest, CreateGetReplaceListDelete) {
   auto db = open_db();
   ASSERT_TRUE(db);
   // Members may name devices that have never uploaded.
@@ -44,11 +44,10 @@ TEST_F(SuitsTest, CreateGetReplaceListDelete) {
   EXPECT_EQ(db->delete_suit("suit-a").status.code, StatusCode::not_found);
   EXPECT_EQ(db->get_suit("suit-a").status.code, StatusCode::not_found);
   EXPECT_EQ(db->suits().value->size(), 1u);
-  RawDb raw(db_path(), SQLITE_OPEN_READONLY);
-  EXPECT_EQ(raw.scalar("SELECT count(*) FROM suit_members WHERE suit_id = 'suit-a'"), 0);
+  EXPECT_EQ(raw()->scalar("SELECT count(*) FROM suit_members WHERE suit_id = 'suit-a'"), 0);
 }
 
-TEST_F(SuitsTest, InvalidSuitLeavesTheStoredOneUntouched) {
+TEST_P(SuitsTest, InvalidSuitLeavesTheStoredOneUntouched) {
   auto db = open_db();
   ASSERT_TRUE(db);
   ASSERT_TRUE(db->put_suit({"s", {{"a", ""}, {"b", ""}}, 0}).ok());
@@ -58,7 +57,7 @@ TEST_F(SuitsTest, InvalidSuitLeavesTheStoredOneUntouched) {
   EXPECT_EQ(member_ids(*db->get_suit("s").value), (std::vector<std::string>{"a", "b"}));
 }
 
-TEST_F(SuitsTest, DeletingASuitKeepsItsBatchHistory) {
+TEST_P(SuitsTest, DeletingASuitKeepsItsBatchHistory) {
   auto db = open_db();
   ASSERT_TRUE(db);
   ASSERT_TRUE(db->put_suit({"s", {{"a", ""}}, 0}).ok());
@@ -68,6 +67,8 @@ TEST_F(SuitsTest, DeletingASuitKeepsItsBatchHistory) {
   ASSERT_TRUE(db->delete_suit("s").ok());
   EXPECT_EQ(db->current_calibration("a").value->suit_id, "s");
 }
+
+MAGCAL_BOTH_BACKENDS(SuitsTest);
 
 }  // namespace
 }  // namespace magcal::storage::testing

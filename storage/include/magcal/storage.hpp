@@ -1,11 +1,19 @@
-// magcal/storage.hpp — SQLite persistence for batches, calibrations and suits.
+// magcal/storage.hpp — persistence for batches, calibrations and suits: one interface, two
+// backends.
 //
 // Knows nothing of HTTP and nothing of Eigen. The calibration itself is stored as an opaque JSON
 // document (rendered by api/'s codec) next to the few columns storage must query or order by.
 //
-// Durability: WAL + synchronous=FULL. An insert_batch() that has returned ok has been committed
-// and fsynced; concurrent inserts are grouped into one transaction by a single writer thread
-// (group commit), each request in its own SAVEPOINT, and none is acknowledged before the commit.
+// Backends (chosen by Database::open from OpenOptions::path; callers never know which they have):
+//   - SQLite (a file path; the default): one process owns the file (an exclusive lock next to it
+//     refuses a second server). WAL + synchronous=FULL; concurrent inserts are grouped into one
+//     transaction by a single writer thread (group commit), each request in its own SAVEPOINT,
+//     and none is acknowledged before the commit was fsynced.
+//   - PostgreSQL (a `postgresql://` or `postgres://` URI, a libpq connection string): several
+//     magcald processes share one server. Each write is one transaction committed with
+//     synchronous_commit=on before it returns; concurrent commits share WAL flushes (PostgreSQL's
+//     own group commit). Every committed change is announced with NOTIFY in the same transaction
+//     so that the other processes can drop what they cached (set_change_listener).
 //
 // Times are integer microseconds since the Unix epoch (UTC). Ordering of a device's calibrations
 // is by (recorded_at_us, batch_id).
@@ -15,6 +23,7 @@
 
 #include <array>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <string>
@@ -23,9 +32,10 @@
 
 namespace magcal::storage {
 
-// Schema version this binary writes (PRAGMA user_version); a file with a larger one is refused
-// with too_new. Files are marked with PRAGMA application_id = kApplicationId ("MAGL"); a file
-// with another non-zero id is refused with corrupt and never modified.
+// Schema version this binary writes (SQLite: PRAGMA user_version; PostgreSQL: the schema_version
+// table); a database with a larger one is refused with too_new. SQLite files are marked with
+// PRAGMA application_id = kApplicationId ("MAGL"); a file with another non-zero id is refused with
+// corrupt and never modified.
 inline constexpr int kSchemaVersion = 1;
 inline constexpr uint32_t kApplicationId = 0x4D41474Cu;
 
@@ -33,12 +43,13 @@ enum class StatusCode {
   ok,
   not_found,      // no such device / batch / suit / calibration
   conflict,       // e.g. unique constraint
-  invalid,        // argument rejected (bad cursor, bad id)
-  read_only,      // database or disk not writable (→ 503, recovers when writable)
-  busy,           // database locked past busy_timeout (→ 503)
-  corrupt,        // quick_check failed / not a database / foreign application_id
-  too_new,        // user_version newer than this binary understands
-  io_error,       // anything else from SQLite or the file system
+  invalid,        // argument rejected (bad cursor, bad id, malformed connection string)
+  read_only,      // database or disk not writable, or a PostgreSQL standby (→ 503, recovers)
+  busy,           // database locked past busy_timeout; SQLite file in use by another process
+  corrupt,        // quick_check failed / not a database / foreign application_id or tables
+  too_new,        // schema version newer than this binary understands
+  io_error,       // anything else from SQLite or the file system; PostgreSQL unreachable or
+                  // the connection lost (→ 503, reconnects by itself)
   shutting_down,  // writer stopped
 };
 
@@ -55,11 +66,19 @@ struct Result {
   bool ok() const { return status.ok(); }
 };
 
+// True when `path` names a PostgreSQL server (starts with "postgresql://" or "postgres://"),
+// false for anything else (a SQLite file path).
+bool is_postgres_uri(std::string_view path);
+
 struct OpenOptions {
-  std::string path;  // created (with its folder) if missing
+  // SQLite: the file, created (with its folder) if missing. PostgreSQL: a libpq URI; nothing is
+  // created on the local file system.
+  std::string path;
   int busy_timeout_ms = 5000;
-  int reader_connections = 4;  // pool of read-only connections
-  int max_group_commit = 64;   // most requests one transaction may carry
+  int reader_connections = 4;  // SQLite: pool of read-only connections
+  int max_group_commit = 64;   // SQLite: most requests one transaction may carry
+  // PostgreSQL: connections in the pool (reads and writes). 0 means kDefaultPoolConnections.
+  int pool_connections = 0;
   // WAL growth (4 KiB frames) between background checkpoints; the writer's own checkpoint
   // thresholds are multiples of it (see storage/src/checkpointer.hpp). 1,024 frames = 4 MiB
   // (~150 uploads of 1,000 samples): each checkpoint's burst of database writes and its fsync
@@ -69,6 +88,12 @@ struct OpenOptions {
   // Tests shrink it to exercise the WAL restart without writing hundreds of MiB.
   int wal_checkpoint_frames = 1024;
 };
+
+// Pool size when OpenOptions::pool_connections is 0. An upload holds a connection only for its
+// one-statement transaction (~1 ms plus the commit's WAL flush) and a read for one query, while
+// the fit before it takes longer, so a pool a quarter of magcald's 64 HTTP workers keeps every
+// core busy; two replicas of 16 stay far below PostgreSQL's default max_connections (100).
+inline constexpr int kDefaultPoolConnections = 16;
 
 using Sample = std::array<double, 3>;
 
@@ -150,6 +175,23 @@ struct StorageStats {
   uint64_t checkpoints = 0;            // background WAL checkpoints completed
 };
 
+// A change committed to the database, by this process or (PostgreSQL) another one. Delivered to
+// the change listener (Database::set_change_listener) so that caches can drop what it replaces.
+struct Change {
+  enum class Kind {
+    device,      // a batch was stored for `id` (its current calibration may have changed)
+    suit,        // suit `id` was created, replaced or deleted
+    everything,  // anything may have changed: drop every cached answer (see `live`)
+  };
+  Kind kind = Kind::everything;
+  std::string id;  // device or suit id; empty for everything
+  // everything only. false: changes may go unannounced from now on (PostgreSQL: the LISTEN
+  // connection was lost), so nothing read from now on may be cached until a later everything
+  // with live = true (listening again; whatever was missed meanwhile is covered by this flush).
+  bool live = true;
+};
+using ChangeListener = std::function<void(const Change&)>;
+
 struct SuitMember {
   std::string device_id;
   std::string name;  // e.g. "left_forearm"; may be empty
@@ -162,101 +204,126 @@ struct Suit {
 
 class Database {
  public:
-  // Opens (creating if missing) and migrates via PRAGMA user_version; sets WAL,
-  // synchronous=FULL, foreign_keys=ON, busy_timeout on every connection; runs quick_check.
-  // Fails with corrupt (not a SQLite file, foreign application_id, quick_check not ok) or
-  // too_new, leaving the file untouched.
-  //   takes:    options.path (its folder is created if missing)
+  // Opens the backend `options.path` names: a PostgreSQL URI (is_postgres_uri) or a SQLite file.
+  //
+  // SQLite: opens (creating the file and its folder if missing), takes the exclusive process
+  // lock, migrates via PRAGMA user_version; sets WAL, synchronous=FULL, foreign_keys=ON,
+  // busy_timeout on every connection; runs quick_check. Fails with corrupt (not a SQLite file,
+  // foreign application_id, quick_check not ok) or too_new, leaving the file untouched.
+  //
+  // PostgreSQL: connects, checks and migrates the schema (under an advisory lock, so replicas
+  // starting together migrate once) and starts listening for other processes' changes. If the
+  // server cannot be reached the database is returned anyway and keeps reconnecting with backoff:
+  // every call fails with io_error (ping() too, so /readyz says 503) until the server answers.
+  //   takes:    options (see OpenOptions)
   //   returns:  the open database
-  //   can fail: corrupt, too_new (file untouched); read_only (file/folder not writable — open
-  //             needs write access even when no migration is due); busy; io_error; invalid
-  //             (empty path)
+  //   can fail: corrupt, too_new (file untouched / nothing written); read_only (file/folder not
+  //             writable — open needs write access even when no migration is due); busy (SQLite
+  //             file in use by another process, message names its pid); io_error; invalid (empty
+  //             path, malformed URI)
   static Result<std::unique_ptr<Database>> open(const OpenOptions& options);
-  ~Database();  // stops the writer after draining it; checkpoints (TRUNCATE); closes
+  // SQLite: stops the writer after draining it; checkpoints (TRUNCATE); closes; releases the
+  // lock. PostgreSQL: stops listening, closes the pool (every call has returned by then).
+  virtual ~Database() = default;
   Database(const Database&) = delete;
   Database& operator=(const Database&) = delete;
 
   // Stores the raw batch and its calibration in one transaction. Blocks until committed
-  // (group commit with other callers). Thread-safe.
+  // (SQLite: group commit with other callers). Thread-safe.
   //   takes:    batch.recorded_at_us == 0 means "now" (the created_at time); the device row is
   //             created on first upload; calibration.rmse NaN is stored as NULL, read as NaN
-  //   returns:  batch id and server receive time — only after the COMMIT was fsynced
+  //   returns:  batch id and server receive time — only after the COMMIT was durable (SQLite:
+  //             fsynced; PostgreSQL: COMMIT returned with synchronous_commit=on)
   //   can fail: invalid (empty device id, non-finite temperature, meta_json / reasons_json not
-  //             valid JSON, too big); read_only (file, folder or disk not writable / full);
-  //             busy (another process holds the write lock past busy_timeout); io_error;
+  //             valid JSON, too big); read_only (file, folder or disk not writable / full;
+  //             PostgreSQL standby); busy (another process holds the write lock past
+  //             busy_timeout); io_error (also: PostgreSQL unreachable — whether a batch whose
+  //             connection broke during COMMIT was stored is then unknown: never acknowledged);
   //             shutting_down. On failure nothing of the batch is stored.
-  Result<BatchRef> insert_batch(const NewBatch& batch, const NewCalibration& calibration);
+  virtual Result<BatchRef> insert_batch(const NewBatch& batch,
+                                        const NewCalibration& calibration) = 0;
   // Several batches all-or-nothing (suit upload). Same durability; returns refs in order.
   //   can fail: as insert_batch; invalid also for an empty list or mismatched sizes; the
   //             message names the failing index ("batch 3: ..."). Nothing is stored on failure.
-  Result<std::vector<BatchRef>> insert_batches(const std::vector<NewBatch>& batches,
-                                               const std::vector<NewCalibration>& calibrations);
+  virtual Result<std::vector<BatchRef>> insert_batches(
+      const std::vector<NewBatch>& batches, const std::vector<NewCalibration>& calibrations) = 0;
 
   // Latest accepted calibration (by recorded_at). With `at`: the accepted calibration that
   // applies at that time under `policy` (before: recorded ≤ at; after: ≥ at; nearest: either).
   // Ties in recorded_at: the higher batch_id. Refused fits are never returned.
   //   can fail: not_found (no accepted calibration on that side); io_error / corrupt
-  Result<CalibrationRow> current_calibration(const std::string& device_id,
-                                             std::optional<int64_t> at_us = std::nullopt,
-                                             TimePolicy policy = TimePolicy::before);
+  virtual Result<CalibrationRow> current_calibration(const std::string& device_id,
+                                                     std::optional<int64_t> at_us = std::nullopt,
+                                                     TimePolicy policy = TimePolicy::before) = 0;
   // All calibrations (accepted or not), newest first. limit 1..1000; invalid cursor → invalid.
   // Ordered by (recorded_at_us, batch_id) descending; the cursor is the position of the last
   // item, so pages never repeat or skip rows that existed when paging began, whatever is
   // inserted meanwhile. next_cursor is absent on the last page. Unknown device: empty page.
-  Result<Page> history(const std::string& device_id, int limit,
-                       const std::optional<std::string>& cursor);
+  virtual Result<Page> history(const std::string& device_id, int limit,
+                               const std::optional<std::string>& cursor) = 0;
   // Accepted calibrations in [since, until], oldest first, or the last `last_n` accepted.
   // Both may be given: the last `last_n` within the window. No limit without last_n.
   //   can fail: invalid (since > until, last_n < 1)
-  Result<std::vector<CalibrationRow>> accepted_between(const std::string& device_id,
-                                                       std::optional<int64_t> since_us,
-                                                       std::optional<int64_t> until_us,
-                                                       std::optional<int> last_n);
+  virtual Result<std::vector<CalibrationRow>> accepted_between(const std::string& device_id,
+                                                               std::optional<int64_t> since_us,
+                                                               std::optional<int64_t> until_us,
+                                                               std::optional<int> last_n) = 0;
   // not_found unless batch_id belongs to device_id.
-  Result<BatchSamples> batch_samples(const std::string& device_id, int64_t batch_id);
+  virtual Result<BatchSamples> batch_samples(const std::string& device_id, int64_t batch_id) = 0;
   // Every device that has uploaded, ordered by device_id, with its latest accepted calibration.
-  Result<std::vector<DeviceSummary>> devices();
+  virtual Result<std::vector<DeviceSummary>> devices() = 0;
   // True once the device has uploaded at least one batch (accepted or not).
-  Result<bool> device_exists(const std::string& device_id);
+  virtual Result<bool> device_exists(const std::string& device_id) = 0;
 
   // Create or replace; the member list is replaced atomically and keeps its order. Members
   // may name devices that have not uploaded yet (they are not foreign keys). updated_at_us in
-  // the argument is ignored and set to now. Goes through the writer (same durability and
-  // read_only/busy failures as insert_batch); invalid for an empty id or a duplicate device.
-  Result<Suit> put_suit(const Suit& suit);
-  Result<Suit> get_suit(const std::string& suit_id);
+  // the argument is ignored and set to now. Same durability and read_only/busy/io_error
+  // failures as insert_batch; invalid for an empty id or a duplicate device.
+  virtual Result<Suit> put_suit(const Suit& suit) = 0;
+  virtual Result<Suit> get_suit(const std::string& suit_id) = 0;
   // not_found when absent. Batches uploaded with the suit keep their suit_id.
-  Result<bool> delete_suit(const std::string& suit_id);
-  Result<std::vector<Suit>> suits();
+  virtual Result<bool> delete_suit(const std::string& suit_id) = 0;
+  virtual Result<std::vector<Suit>> suits() = 0;
 
-  // Readiness: a trivial read on a reader connection.
-  Status ping();
-  // Online backup (sqlite3_backup_*) of the live database to `out_path`. One consistent
+  // Readiness: a trivial read (SQLite: on a reader connection; PostgreSQL: on a pooled
+  // connection, with the schema checked). io_error while PostgreSQL is unreachable.
+  virtual Status ping() = 0;
+  // SQLite: online backup (sqlite3_backup_*) of the live database to `out_path`. One consistent
   // snapshot, taken while uploads continue; written to "<out>.partial", integrity_check'ed,
   // fsynced, then renamed over out_path (replacing it). Same contract as backup_file.
-  Status backup_to(const std::string& out_path);
+  // PostgreSQL: invalid — back up the server with pg_dump or its replication.
+  virtual Status backup_to(const std::string& out_path) = 0;
 
-  // Whether writes can currently succeed: the database file and its folder are writable
-  // (access(2) with the effective ids). ok or read_only. The writer makes this same check before
-  // every transaction, so read_only here means uploads are being refused right now.
-  Status check_writable();
-  // Full consistency check (slow: O(database)): PRAGMA integrity_check and foreign_key_check,
-  // no batch without its calibration, device counters equal to the rows. ok or corrupt.
-  Status verify();
-  StorageStats stats() const;
+  // Whether writes can currently succeed. SQLite: the database file and its folder are writable
+  // (access(2) with the effective ids); the writer makes this same check before every
+  // transaction. PostgreSQL: the server answers and is not a read-only standby. ok, read_only
+  // (uploads are being refused right now) or io_error (PostgreSQL unreachable).
+  virtual Status check_writable() = 0;
+  // Full consistency check (slow: O(database)): no batch without its calibration, device
+  // counters equal to the rows (SQLite also PRAGMA integrity_check and foreign_key_check;
+  // PostgreSQL enforces its foreign keys itself). ok or corrupt.
+  virtual Status verify() = 0;
+  virtual StorageStats stats() const = 0;
 
-  struct Impl;
+  // Registers the one function told about every committed change (see Change), replacing any
+  // earlier one; nullptr unregisters. It is called at once with {everything, live} stating
+  // whether changes are announced right now, then after each change: SQLite from the thread
+  // whose write committed, PostgreSQL from the listening thread, for this process's writes and
+  // other processes' alike, within milliseconds of their COMMIT. When this returns, the previous
+  // listener is not running and will not be called again.
+  //   takes:    a listener that is quick and never calls back into this Database
+  virtual void set_change_listener(ChangeListener listener) = 0;
 
- private:
-  explicit Database(std::unique_ptr<Impl> impl);
-  std::unique_ptr<Impl> impl_;
+ protected:
+  Database() = default;
 };
 
-// Backs up a database file that another process may be writing (used by `magcald backup`).
+// Backs up a SQLite database file that another process may be writing (used by `magcald backup`).
 //   returns:  ok once out_path holds a complete copy that passed PRAGMA integrity_check
 //   can fail: not_found (no db_path); corrupt (not a magcald file, or the copy failed its
-//             check); invalid (out_path empty or the database itself); read_only / io_error
-//             (destination not writable); busy. out_path is never left half-written.
+//             check); invalid (out_path empty or the database itself; db_path a PostgreSQL URI:
+//             the message says to use pg_dump); read_only / io_error (destination not
+//             writable); busy. out_path is never left half-written.
 Status backup_file(const std::string& db_path, const std::string& out_path);
 
 std::string_view to_string(StatusCode code);

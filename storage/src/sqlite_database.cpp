@@ -1,7 +1,7 @@
-// database.cpp — magcal::storage::Database: open, writes through the Writer, reads from the pool.
+// sqlite_database.cpp — the SQLite backend: open, writes through the Writer, reads from the pool.
 //
 // Open sequence (nothing is written until the file is known to be ours):
-//   1. create the parent folder if missing;
+//   1. create the parent folder if missing; take the process lock (process_lock.hpp);
 //   2. an existing non-empty file must start with the SQLite header (else corrupt, untouched);
 //   3. open the writer connection; refuse it if SQLite opened it read-only;
 //   4. application_id ours (or an empty database), user_version ≤ kSchemaVersion, quick_check ok;
@@ -21,61 +21,15 @@
 #include <system_error>
 
 #include "codec.hpp"
+#include "common.hpp"
+#include "sqlite_database.hpp"
+
 #include "magcal/storage.hpp"
-#include "reader_pool.hpp"
 #include "schema.hpp"
 #include "sqlite_connection.hpp"
-#include "writer.hpp"
 
-namespace magcal::storage {
-
-using detail::Connection;
-using detail::Query;
-using detail::Sql;
-
+namespace magcal::storage::detail {
 namespace {
-
-// history() page size bounds (the API documents limit 1..1000).
-constexpr int kMinPageLimit = 1;
-constexpr int kMaxPageLimit = 1000;
-// Longest id storage accepts. The API allows 64 characters; this only stops pathological input
-// reaching the database if a caller forgets to validate.
-constexpr size_t kMaxIdLength = 256;
-constexpr int64_t kEarliest = std::numeric_limits<int64_t>::min();
-constexpr int64_t kLatest = std::numeric_limits<int64_t>::max();
-
-int64_t now_us() {
-  return std::chrono::duration_cast<std::chrono::microseconds>(
-             std::chrono::system_clock::now().time_since_epoch())
-      .count();
-}
-
-Status invalid(std::string message) { return {StatusCode::invalid, std::move(message)}; }
-Status not_found(std::string message) { return {StatusCode::not_found, std::move(message)}; }
-
-template <class T>
-Result<T> failure(Status status) {
-  return {std::move(status), std::nullopt};
-}
-template <class T>
-Result<T> success(T value) {
-  return {{}, std::move(value)};
-}
-
-Status check_id(std::string_view what, const std::string& id) {
-  if (id.empty()) return invalid(std::string(what) + " is empty");
-  if (id.size() > kMaxIdLength) return invalid(std::string(what) + " is too long");
-  return {};
-}
-
-Status check_new_batch(const NewBatch& batch) {
-  Status status = check_id("device_id", batch.device_id);
-  if (!status.ok()) return status;
-  if (batch.temperature_c && !std::isfinite(*batch.temperature_c)) {
-    return invalid("temperature_c is not finite");
-  }
-  return {};
-}
 
 // Column order: see MAGCAL_CALIBRATION_COLUMNS in sqlite_connection.cpp.
 CalibrationRow read_calibration_row(const Query& query) {
@@ -132,26 +86,13 @@ Status current_after(Connection& connection, const std::string& device_id, int64
   return one_row(query, row, "calibration after");
 }
 
-// |a - b| without overflow (times may be anywhere in int64).
-uint64_t distance(int64_t a, int64_t b) {
-  return a > b ? static_cast<uint64_t>(a) - static_cast<uint64_t>(b)
-               : static_cast<uint64_t>(b) - static_cast<uint64_t>(a);
-}
-
 Status current_nearest(Connection& connection, const std::string& device_id, int64_t at_us,
                        std::optional<CalibrationRow>& row) {
   std::optional<CalibrationRow> before, after;
   Status status = current_before(connection, device_id, at_us, before);
   if (status.ok()) status = current_after(connection, device_id, at_us, after);
-  if (!status.ok()) return status;
-  if (before && after) {
-    const bool after_is_closer =
-        distance(after->recorded_at_us, at_us) < distance(at_us, before->recorded_at_us);
-    row = after_is_closer ? std::move(after) : std::move(before);
-  } else {
-    row = before ? std::move(before) : std::move(after);
-  }
-  return {};
+  if (status.ok()) row = pick_nearest(std::move(before), std::move(after), at_us);
+  return status;
 }
 
 // Starts a read transaction on a pooled reader; the pool ends it at check-in.
@@ -162,7 +103,7 @@ Status begin_read(Connection& connection) {
 Status write_one_batch(Connection& connection, const NewBatch& batch,
                        const NewCalibration& calibration, int64_t created_at_us, BatchRef& ref) {
   const int64_t recorded_at_us = batch.recorded_at_us != 0 ? batch.recorded_at_us : created_at_us;
-  const std::string samples = detail::encode_samples(batch.samples);
+  const std::string samples = encode_samples(batch.samples);
   const int64_t accepted = calibration.accepted ? 1 : 0;
 
   Result<sqlite3_stmt*> device = connection.statement(Sql::upsert_device);
@@ -245,19 +186,6 @@ Status write_suit(Connection& connection, const Suit& suit) {
   return status;
 }
 
-Status check_suit(const Suit& suit) {
-  Status status = check_id("suit_id", suit.suit_id);
-  std::set<std::string_view> seen;
-  for (const SuitMember& member : suit.members) {
-    if (!status.ok()) break;
-    status = check_id("member device_id", member.device_id);
-    if (status.ok() && !seen.insert(member.device_id).second) {
-      status = invalid("device " + member.device_id + " is listed twice in suit " + suit.suit_id);
-    }
-  }
-  return status;
-}
-
 Status single_count_is_zero(Connection& connection, Sql id, std::string_view what) {
   Result<sqlite3_stmt*> statement = connection.statement(id);
   if (!statement.ok()) return statement.status;
@@ -287,23 +215,14 @@ Status create_folder(const std::string& folder) {
 
 }  // namespace
 
-struct Database::Impl {
-  Impl(const OpenOptions& options, std::string folder)
-      : options(options),
-        readers(options.path, options.busy_timeout_ms, options.reader_connections),
-        folder(std::move(folder)) {}
-
-  OpenOptions options;
-  detail::ReaderPool readers;
-  std::string folder;
-  std::unique_ptr<detail::Writer> writer;
-};
-
-Result<std::unique_ptr<Database>> Database::open(const OpenOptions& options) {
+Result<std::unique_ptr<Database>> SqliteDatabase::open(const OpenOptions& options) {
   if (options.path.empty()) return failure<std::unique_ptr<Database>>(invalid("empty path"));
   const std::string folder = parent_folder(options.path);
   Status status = create_folder(folder);
-  if (status.ok()) status = detail::check_file_is_sqlite(options.path);
+  Result<ProcessLock> lock =
+      status.ok() ? ProcessLock::acquire(options.path) : Result<ProcessLock>{status, std::nullopt};
+  if (lock.ok()) status = check_file_is_sqlite(options.path);
+  if (!lock.ok()) status = lock.status;
   if (!status.ok()) return failure<std::unique_ptr<Database>>(status);
 
   Result<std::unique_ptr<Connection>> writer = Connection::open(
@@ -313,53 +232,54 @@ Result<std::unique_ptr<Database>> Database::open(const OpenOptions& options) {
     return failure<std::unique_ptr<Database>>(
         {StatusCode::read_only, "database file is not writable: " + options.path});
   }
-  status = detail::check_and_migrate(**writer.value);
+  status = check_and_migrate(**writer.value);
   if (!status.ok()) return failure<std::unique_ptr<Database>>(status);
 
-  auto impl = std::make_unique<Impl>(options, folder);
-  status = impl->readers.open_all();
+  std::unique_ptr<SqliteDatabase> database(
+      new SqliteDatabase(options, folder, std::move(*lock.value)));
+  status = database->readers_.open_all();
   if (!status.ok()) return failure<std::unique_ptr<Database>>(status);
-  impl->writer = std::make_unique<detail::Writer>(
+  database->writer_ = std::make_unique<Writer>(
       options.path, folder, options.busy_timeout_ms, options.max_group_commit,
-      detail::CheckpointPolicy::every(options.wal_checkpoint_frames), std::move(*writer.value));
-  return success(std::unique_ptr<Database>(new Database(std::move(impl))));
+      CheckpointPolicy::every(options.wal_checkpoint_frames), std::move(*writer.value));
+  return success(std::unique_ptr<Database>(std::move(database)));
 }
 
-Database::Database(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+SqliteDatabase::SqliteDatabase(const OpenOptions& options, std::string folder, ProcessLock lock)
+    : options_(options),
+      folder_(std::move(folder)),
+      lock_(std::move(lock)),
+      readers_(options.path, options.busy_timeout_ms, options.reader_connections) {}
 
-Database::~Database() {
-  impl_->writer->stop();  // drains: every queued request is answered
-  impl_->readers.close_all();
-  impl_->writer->checkpoint_and_close();
+SqliteDatabase::~SqliteDatabase() {
+  if (writer_) writer_->stop();  // drains: every queued request is answered
+  readers_.close_all();
+  if (writer_) writer_->checkpoint_and_close();
 }
 
-Result<BatchRef> Database::insert_batch(const NewBatch& batch, const NewCalibration& calibration) {
+Result<BatchRef> SqliteDatabase::insert_batch(const NewBatch& batch,
+                                              const NewCalibration& calibration) {
   Status status = check_new_batch(batch);
   if (!status.ok()) return failure<BatchRef>(status);
   const int64_t created_at_us = now_us();
   BatchRef ref;
-  status = impl_->writer->submit([&](Connection& connection) {
+  status = writer_->submit([&](Connection& connection) {
     return write_one_batch(connection, batch, calibration, created_at_us, ref);
   });
   if (!status.ok()) return failure<BatchRef>(status);
+  changes_.device(batch.device_id);
   return success(ref);
 }
 
-Result<std::vector<BatchRef>> Database::insert_batches(
+Result<std::vector<BatchRef>> SqliteDatabase::insert_batches(
     const std::vector<NewBatch>& batches, const std::vector<NewCalibration>& calibrations) {
   using Refs = std::vector<BatchRef>;
-  if (batches.empty()) return failure<Refs>(invalid("no batches"));
-  if (batches.size() != calibrations.size()) {
-    return failure<Refs>(invalid("batches and calibrations differ in number"));
-  }
-  for (const NewBatch& batch : batches) {
-    Status status = check_new_batch(batch);
-    if (!status.ok()) return failure<Refs>(status);
-  }
+  Status checked = check_new_batches(batches, calibrations);
+  if (!checked.ok()) return failure<Refs>(checked);
   const int64_t created_at_us = now_us();
   Refs refs(batches.size());
   // One request = one SAVEPOINT: if any batch fails, all of them roll back together.
-  Status status = impl_->writer->submit([&](Connection& connection) {
+  Status status = writer_->submit([&](Connection& connection) {
     Status written;
     for (size_t i = 0; i < batches.size() && written.ok(); ++i) {
       written = write_one_batch(connection, batches[i], calibrations[i], created_at_us, refs[i]);
@@ -368,14 +288,15 @@ Result<std::vector<BatchRef>> Database::insert_batches(
     return written;
   });
   if (!status.ok()) return failure<Refs>(status);
+  changes_.devices(batches);
   return success(std::move(refs));
 }
 
-Result<CalibrationRow> Database::current_calibration(const std::string& device_id,
-                                                     std::optional<int64_t> at_us,
-                                                     TimePolicy policy) {
+Result<CalibrationRow> SqliteDatabase::current_calibration(const std::string& device_id,
+                                                           std::optional<int64_t> at_us,
+                                                           TimePolicy policy) {
   std::optional<CalibrationRow> row;
-  Status status = impl_->readers.with_connection([&](Connection& connection) {
+  Status status = readers_.with_connection([&](Connection& connection) {
     if (!at_us) return current_before(connection, device_id, kLatest, row);
     switch (policy) {
       case TimePolicy::before: return current_before(connection, device_id, *at_us, row);
@@ -390,19 +311,13 @@ Result<CalibrationRow> Database::current_calibration(const std::string& device_i
   return success(std::move(*row));
 }
 
-Result<Page> Database::history(const std::string& device_id, int limit,
-                               const std::optional<std::string>& cursor) {
-  if (limit < kMinPageLimit || limit > kMaxPageLimit) {
-    return failure<Page>(invalid("limit must be 1..1000"));
-  }
-  detail::CursorPosition position{kLatest, kLatest};
-  if (cursor) {
-    std::optional<detail::CursorPosition> decoded = detail::decode_cursor(*cursor);
-    if (!decoded) return failure<Page>(invalid("invalid cursor"));
-    position = *decoded;
-  }
+Result<Page> SqliteDatabase::history(const std::string& device_id, int limit,
+                                     const std::optional<std::string>& cursor) {
+  CursorPosition position;
+  Status checked = check_history_request(limit, cursor, position.recorded_at_us, position.batch_id);
+  if (!checked.ok()) return failure<Page>(checked);
   Page page;
-  Status status = impl_->readers.with_connection([&](Connection& connection) {
+  Status status = readers_.with_connection([&](Connection& connection) {
     Result<sqlite3_stmt*> statement = connection.statement(Sql::history_page);
     if (!statement.ok()) return statement.status;
     Query query(connection, *statement.value);
@@ -413,25 +328,20 @@ Result<Page> Database::history(const std::string& device_id, int limit,
     return collect_rows(query, page.items, "history");
   });
   if (!status.ok()) return failure<Page>(status);
-  if (page.items.size() > static_cast<size_t>(limit)) {
-    page.items.resize(static_cast<size_t>(limit));
-    const CalibrationRow& last = page.items.back();
-    page.next_cursor = detail::encode_cursor({last.recorded_at_us, last.batch_id});
-  }
+  finish_history_page(page, limit);
   return success(std::move(page));
 }
 
-Result<std::vector<CalibrationRow>> Database::accepted_between(const std::string& device_id,
-                                                               std::optional<int64_t> since_us,
-                                                               std::optional<int64_t> until_us,
-                                                               std::optional<int> last_n) {
+Result<std::vector<CalibrationRow>> SqliteDatabase::accepted_between(
+    const std::string& device_id, std::optional<int64_t> since_us, std::optional<int64_t> until_us,
+    std::optional<int> last_n) {
   using Rows = std::vector<CalibrationRow>;
   const int64_t since = since_us.value_or(kEarliest);
   const int64_t until = until_us.value_or(kLatest);
-  if (since > until) return failure<Rows>(invalid("since is after until"));
-  if (last_n && *last_n < 1) return failure<Rows>(invalid("last must be at least 1"));
+  Status checked = check_window(since, until, last_n);
+  if (!checked.ok()) return failure<Rows>(checked);
   Rows rows;
-  Status status = impl_->readers.with_connection([&](Connection& connection) {
+  Status status = readers_.with_connection([&](Connection& connection) {
     Result<sqlite3_stmt*> statement = connection.statement(Sql::accepted_between);
     if (!statement.ok()) return statement.status;
     Query query(connection, *statement.value);
@@ -446,9 +356,9 @@ Result<std::vector<CalibrationRow>> Database::accepted_between(const std::string
   return success(std::move(rows));
 }
 
-Result<BatchSamples> Database::batch_samples(const std::string& device_id, int64_t batch_id) {
+Result<BatchSamples> SqliteDatabase::batch_samples(const std::string& device_id, int64_t batch_id) {
   std::optional<BatchSamples> found;
-  Status status = impl_->readers.with_connection([&](Connection& connection) {
+  Status status = readers_.with_connection([&](Connection& connection) {
     Result<sqlite3_stmt*> statement = connection.statement(Sql::batch_samples);
     if (!statement.ok()) return statement.status;
     Query query(connection, *statement.value);
@@ -456,8 +366,7 @@ Result<BatchSamples> Database::batch_samples(const std::string& device_id, int64
     const int rc = query.step();
     if (rc == SQLITE_DONE) return Status{};
     if (rc != SQLITE_ROW) return query.error(rc, "read samples");
-    std::optional<std::vector<Sample>> samples =
-        detail::decode_samples(query.blob(4), query.bytes(4));
+    std::optional<std::vector<Sample>> samples = decode_samples(query.blob(4), query.bytes(4));
     if (!samples || samples->size() != static_cast<size_t>(query.int64(3))) {
       return Status{StatusCode::corrupt,
                     "samples of batch " + std::to_string(batch_id) + " have an impossible length"};
@@ -472,10 +381,10 @@ Result<BatchSamples> Database::batch_samples(const std::string& device_id, int64
   return success(std::move(*found));
 }
 
-Result<std::vector<DeviceSummary>> Database::devices() {
+Result<std::vector<DeviceSummary>> SqliteDatabase::devices() {
   using Summaries = std::vector<DeviceSummary>;
   Summaries summaries;
-  Status status = impl_->readers.with_connection([&](Connection& connection) {
+  Status status = readers_.with_connection([&](Connection& connection) {
     Status begun = begin_read(connection);
     if (!begun.ok()) return begun;
     Result<sqlite3_stmt*> statement = connection.statement(Sql::list_devices);
@@ -498,9 +407,9 @@ Result<std::vector<DeviceSummary>> Database::devices() {
   return success(std::move(summaries));
 }
 
-Result<bool> Database::device_exists(const std::string& device_id) {
+Result<bool> SqliteDatabase::device_exists(const std::string& device_id) {
   bool exists = false;
-  Status status = impl_->readers.with_connection([&](Connection& connection) {
+  Status status = readers_.with_connection([&](Connection& connection) {
     Result<sqlite3_stmt*> statement = connection.statement(Sql::device_exists);
     if (!statement.ok()) return statement.status;
     Query query(connection, *statement.value);
@@ -514,20 +423,20 @@ Result<bool> Database::device_exists(const std::string& device_id) {
   return success(exists);
 }
 
-Result<Suit> Database::put_suit(const Suit& suit) {
+Result<Suit> SqliteDatabase::put_suit(const Suit& suit) {
   Status status = check_suit(suit);
   if (!status.ok()) return failure<Suit>(status);
   Suit stored = suit;
   stored.updated_at_us = now_us();
-  status =
-      impl_->writer->submit([&](Connection& connection) { return write_suit(connection, stored); });
+  status = writer_->submit([&](Connection& connection) { return write_suit(connection, stored); });
   if (!status.ok()) return failure<Suit>(status);
+  changes_.suit(stored.suit_id);
   return success(std::move(stored));
 }
 
-Result<Suit> Database::get_suit(const std::string& suit_id) {
+Result<Suit> SqliteDatabase::get_suit(const std::string& suit_id) {
   std::optional<Suit> suit;
-  Status status = impl_->readers.with_connection([&](Connection& connection) {
+  Status status = readers_.with_connection([&](Connection& connection) {
     Status begun = begin_read(connection);
     if (!begun.ok()) return begun;
     Result<sqlite3_stmt*> statement = connection.statement(Sql::get_suit);
@@ -547,8 +456,8 @@ Result<Suit> Database::get_suit(const std::string& suit_id) {
   return success(std::move(*suit));
 }
 
-Result<bool> Database::delete_suit(const std::string& suit_id) {
-  Status status = impl_->writer->submit([&](Connection& connection) {
+Result<bool> SqliteDatabase::delete_suit(const std::string& suit_id) {
+  Status status = writer_->submit([&](Connection& connection) {
     Result<sqlite3_stmt*> statement = connection.statement(Sql::delete_suit);
     if (!statement.ok()) return statement.status;
     Status deleted =
@@ -559,12 +468,13 @@ Result<bool> Database::delete_suit(const std::string& suit_id) {
     return deleted;
   });
   if (!status.ok()) return failure<bool>(status);
+  changes_.suit(suit_id);
   return success(true);
 }
 
-Result<std::vector<Suit>> Database::suits() {
+Result<std::vector<Suit>> SqliteDatabase::suits() {
   std::vector<Suit> list;
-  Status status = impl_->readers.with_connection([&](Connection& connection) {
+  Status status = readers_.with_connection([&](Connection& connection) {
     Status begun = begin_read(connection);
     if (!begun.ok()) return begun;
     Result<sqlite3_stmt*> statement = connection.statement(Sql::list_suits);
@@ -586,19 +496,19 @@ Result<std::vector<Suit>> Database::suits() {
   return success(std::move(list));
 }
 
-Status Database::ping() {
-  return impl_->readers.with_connection(
+Status SqliteDatabase::ping() {
+  return readers_.with_connection(
       [](Connection& connection) { return connection.run(Sql::ping, "ping"); });
 }
 
-Status Database::backup_to(const std::string& out_path) {
-  return backup_file(impl_->options.path, out_path);
+Status SqliteDatabase::backup_to(const std::string& out_path) {
+  return backup_file(options_.path, out_path);
 }
 
-Status Database::check_writable() { return impl_->writer->probe_writable(); }
+Status SqliteDatabase::check_writable() { return writer_->probe_writable(); }
 
-Status Database::verify() {
-  return impl_->readers.with_connection([](Connection& connection) {
+Status SqliteDatabase::verify() {
+  return readers_.with_connection([](Connection& connection) {
     Status status = begin_read(connection);
     if (!status.ok()) return status;
     Result<std::string> integrity = connection.query_text("PRAGMA integrity_check", "integrity");
@@ -619,27 +529,17 @@ Status Database::verify() {
   });
 }
 
-StorageStats Database::stats() const {
+void SqliteDatabase::set_change_listener(ChangeListener listener) {
+  // This process is the only one writing the file (ProcessLock), so every change is its own
+  // and is announced by the call that committed it: always live.
+  changes_.set(std::move(listener));
+}
+
+StorageStats SqliteDatabase::stats() const {
   StorageStats stats;
-  impl_->writer->add_stats(stats);
-  stats.reader_connections = static_cast<uint64_t>(impl_->readers.size());
+  writer_->add_stats(stats);
+  stats.reader_connections = static_cast<uint64_t>(readers_.size());
   return stats;
 }
 
-std::string_view to_string(StatusCode code) {
-  switch (code) {
-    case StatusCode::ok: return "ok";
-    case StatusCode::not_found: return "not_found";
-    case StatusCode::conflict: return "conflict";
-    case StatusCode::invalid: return "invalid";
-    case StatusCode::read_only: return "read_only";
-    case StatusCode::busy: return "busy";
-    case StatusCode::corrupt: return "corrupt";
-    case StatusCode::too_new: return "too_new";
-    case StatusCode::io_error: return "io_error";
-    case StatusCode::shutting_down: return "shutting_down";
-  }
-  return "unknown";
-}
-
-}  // namespace magcal::storage
+}  // namespace magcal::storage::detail

@@ -1,0 +1,436 @@
+// pg_database.cpp — the PostgreSQL backend (see pg_database.hpp).
+//
+// Every argument rule, limit and the nearest choice come from common.hpp, shared with SQLite; the
+// statements are in pg_statements.cpp. Reads that need one snapshot (nearest, devices, suits)
+// are single statements. Writes: insert_batch is one statement (an implicit transaction);
+// insert_batches and put_suit are explicit transactions, rolled back on the first failure.
+#include "pg/pg_database.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "codec.hpp"
+#include "pg/pg_schema.hpp"
+
+namespace magcal::storage::detail {
+namespace {
+
+// Columns of one CalibrationRow from `first` on (see MAGCAL_PG_CALIBRATION_COLUMNS).
+CalibrationRow read_calibration_row(const PgRow& row, int first) {
+  CalibrationRow out;
+  out.batch_id = row.int64(first + 0);
+  out.device_id = row.text(first + 1);
+  out.recorded_at_us = row.int64(first + 2);
+  out.created_at_us = row.int64(first + 3);
+  out.temperature_c = row.optional_real(first + 4);
+  out.accepted = row.boolean(first + 5);
+  out.model = row.text(first + 6);
+  // As in SQLite, NaN (a refused fit without a finite rmse) is stored as NULL and read as NaN.
+  out.rmse =
+      row.is_null(first + 7) ? std::numeric_limits<double>::quiet_NaN() : row.real(first + 7);
+  out.reasons_json = row.text(first + 8);
+  out.calibration_json = row.text(first + 9);
+  out.meta_json = row.text(first + 10);
+  out.suit_id = row.optional_text(first + 11);
+  return out;
+}
+
+Status collect_rows(PgConnection& connection, PgSql id, const PgParams& params,
+                    std::vector<CalibrationRow>& rows, std::string_view context) {
+  Result<PgResult> result = connection.run(id, params, context);
+  if (!result.ok()) return result.status;
+  const int count = PQntuples(result.value->get());
+  for (int i = 0; i < count; ++i) rows.push_back(read_calibration_row({result.value->get(), i}, 0));
+  return {};
+}
+
+Status one_row(PgConnection& connection, PgSql id, const PgParams& params,
+               std::optional<CalibrationRow>& row, std::string_view context) {
+  std::vector<CalibrationRow> rows;
+  Status status = collect_rows(connection, id, params, rows, context);
+  if (status.ok() && !rows.empty()) row = std::move(rows.front());
+  return status;
+}
+
+Status current_nearest(PgConnection& connection, const std::string& device_id, int64_t at_us,
+                       std::optional<CalibrationRow>& row) {
+  Result<PgResult> result = connection.run(
+      PgSql::current_nearest, PgParams().text(device_id).int64(at_us), "nearest calibration");
+  if (!result.ok()) return result.status;
+  std::optional<CalibrationRow> before, after;
+  for (int i = 0; i < PQntuples(result.value->get()); ++i) {
+    const PgRow pg_row(result.value->get(), i);
+    (pg_row.int64(0) == 0 ? before : after) = read_calibration_row(pg_row, 1);
+  }
+  row = pick_nearest(std::move(before), std::move(after), at_us);
+  return {};
+}
+
+Status write_one_batch(PgConnection& connection, const NewBatch& batch,
+                       const NewCalibration& calibration, int64_t created_at_us, BatchRef& ref) {
+  const int64_t recorded_at_us = batch.recorded_at_us != 0 ? batch.recorded_at_us : created_at_us;
+  const std::string samples = encode_samples(batch.samples);
+  PgParams params;
+  params.text(batch.device_id)
+      .int64(created_at_us)
+      .int64(calibration.accepted ? 1 : 0)
+      .int64(recorded_at_us)
+      .text(batch.unit)
+      .text(batch.source_format)
+      .real(batch.temperature_c)
+      .text(batch.meta_json)
+      .optional_text(batch.suit_id)
+      .int64(static_cast<int64_t>(batch.samples.size()))
+      .bytes(samples)
+      .text(calibration.model)
+      .real(calibration.rmse)
+      .text(calibration.reasons_json)
+      .text(calibration.calibration_json);
+  Result<PgResult> result = connection.run(PgSql::insert_batch, params, "insert batch");
+  if (!result.ok()) return result.status;
+  if (PQntuples(result.value->get()) != 1) return {StatusCode::io_error, "insert gave no batch id"};
+  ref = BatchRef{PgRow(result.value->get(), 0).int64(0), created_at_us};
+  return {};
+}
+
+// Runs `body` between BEGIN and COMMIT; rolls back if it (or the COMMIT) fails.
+template <class Fn>
+Status in_transaction(PgConnection& connection, Fn&& body) {
+  Status status = connection.exec("BEGIN", "begin transaction");
+  if (!status.ok()) return status;
+  status = body();
+  if (status.ok()) return connection.exec("COMMIT", "commit");
+  if (!connection.broken()) connection.exec("ROLLBACK", "rollback");
+  return status;
+}
+
+Status write_suit(PgConnection& connection, const Suit& suit) {
+  Result<PgResult> done = connection.run(
+      PgSql::upsert_suit, PgParams().text(suit.suit_id).int64(suit.updated_at_us), "store suit");
+  if (done.ok()) {
+    done = connection.run(PgSql::delete_suit_members, PgParams().text(suit.suit_id),
+                          "clear suit members");
+  }
+  for (size_t position = 0; position < suit.members.size() && done.ok(); ++position) {
+    const SuitMember& member = suit.members[position];
+    done = connection.run(PgSql::insert_suit_member,
+                          PgParams()
+                              .text(suit.suit_id)
+                              .int64(static_cast<int64_t>(position))
+                              .text(member.device_id)
+                              .text(member.name),
+                          "store suit member");
+  }
+  if (done.ok()) {
+    done = connection.run(PgSql::announce_suit, PgParams().text(suit.suit_id), "announce suit");
+  }
+  return done.status;
+}
+
+// Rows of get_suit / list_suits (suit_id, updated_at_us, member device_id, member name) grouped
+// into suits; an empty suit has one row with NULL member columns.
+std::vector<Suit> suits_from(const PGresult* result) {
+  std::vector<Suit> suits;
+  for (int i = 0; i < PQntuples(result); ++i) {
+    const PgRow row(result, i);
+    const std::string suit_id = row.text(0);
+    if (suits.empty() || suits.back().suit_id != suit_id) {
+      suits.push_back(Suit{suit_id, {}, row.int64(1)});
+    }
+    if (!row.is_null(2)) suits.back().members.push_back(SuitMember{row.text(2), row.text(3)});
+  }
+  return suits;
+}
+
+Status count_is_zero(PgConnection& connection, PgSql id, std::string_view what) {
+  Result<PgResult> result = connection.run(id, {}, what);
+  if (!result.ok()) return result.status;
+  const int64_t count = PgRow(result.value->get(), 0).int64(0);
+  if (count != 0) return {StatusCode::corrupt, std::string(what) + ": " + std::to_string(count)};
+  return {};
+}
+
+}  // namespace
+
+PgDatabase::PgDatabase(const OpenOptions& options)
+    : pool_(options.path,
+            options.pool_connections > 0 ? options.pool_connections : kDefaultPoolConnections,
+            options.busy_timeout_ms,
+            [](PgConnection& connection) { return check_and_migrate_pg(connection); }) {
+  // Not live until the listener has connected (it says so itself, just below).
+  changes_.set_live(false);
+  listener_ =
+      std::make_unique<PgListener>(options.path, changes_, [this] { pool_.discard_idle(); });
+}
+
+PgDatabase::~PgDatabase() {
+  listener_.reset();
+  pool_.close();
+}
+
+Result<std::unique_ptr<Database>> PgDatabase::open(const OpenOptions& options) {
+  Status status = PgConnection::check_conninfo(options.path);
+  if (!status.ok()) return failure<std::unique_ptr<Database>>(status);
+  std::unique_ptr<PgDatabase> database(new PgDatabase(options));
+  // One connection now: a schema that is not ours, or too new, refuses the start. An unreachable
+  // server does not: the pool keeps reconnecting and ping() reports io_error meanwhile.
+  status = database->ping();
+  const bool refuse = status.code == StatusCode::corrupt || status.code == StatusCode::too_new ||
+                      status.code == StatusCode::invalid || status.code == StatusCode::read_only;
+  if (refuse) return failure<std::unique_ptr<Database>>(status);
+  return success(std::unique_ptr<Database>(std::move(database)));
+}
+
+template <class Fn>
+Status PgDatabase::write(Fn&& fn) {
+  ++write_requests_;
+  Status status = pool_.with_connection(fn, /*retry_once=*/false);
+  if (!status.ok()) ++write_requests_failed_;
+  return status;
+}
+
+Result<BatchRef> PgDatabase::insert_batch(const NewBatch& batch,
+                                          const NewCalibration& calibration) {
+  Status status = check_new_batch(batch);
+  if (!status.ok()) return failure<BatchRef>(status);
+  const int64_t created_at_us = now_us();
+  BatchRef ref;
+  status = write([&](PgConnection& connection) {
+    return write_one_batch(connection, batch, calibration, created_at_us, ref);
+  });
+  if (!status.ok()) return failure<BatchRef>(status);
+  return success(ref);
+}
+
+Result<std::vector<BatchRef>> PgDatabase::insert_batches(
+    const std::vector<NewBatch>& batches, const std::vector<NewCalibration>& calibrations) {
+  using Refs = std::vector<BatchRef>;
+  Status status = check_new_batches(batches, calibrations);
+  if (!status.ok()) return failure<Refs>(status);
+  const int64_t created_at_us = now_us();
+  Refs refs(batches.size());
+  status = write([&](PgConnection& connection) {
+    return in_transaction(connection, [&] {
+      Status written;
+      for (size_t i = 0; i < batches.size() && written.ok(); ++i) {
+        written = write_one_batch(connection, batches[i], calibrations[i], created_at_us, refs[i]);
+        if (!written.ok()) written.message = "batch " + std::to_string(i) + ": " + written.message;
+      }
+      return written;
+    });
+  });
+  if (!status.ok()) return failure<Refs>(status);
+  return success(std::move(refs));
+}
+
+Result<CalibrationRow> PgDatabase::current_calibration(const std::string& device_id,
+                                                       std::optional<int64_t> at_us,
+                                                       TimePolicy policy) {
+  std::optional<CalibrationRow> row;
+  Status status = read([&](PgConnection& connection) {
+    row.reset();
+    if (at_us && policy == TimePolicy::nearest) {
+      return current_nearest(connection, device_id, *at_us, row);
+    }
+    const bool after = at_us && policy == TimePolicy::after;
+    return one_row(connection, after ? PgSql::current_after : PgSql::current_before,
+                   PgParams().text(device_id).int64(at_us.value_or(kLatest)), row,
+                   "current calibration");
+  });
+  if (status.ok() && !row) status = not_found("no accepted calibration for device " + device_id);
+  if (!status.ok()) return failure<CalibrationRow>(status);
+  return success(std::move(*row));
+}
+
+Result<Page> PgDatabase::history(const std::string& device_id, int limit,
+                                 const std::optional<std::string>& cursor) {
+  int64_t recorded_at_us = 0, batch_id = 0;
+  Status status = check_history_request(limit, cursor, recorded_at_us, batch_id);
+  if (!status.ok()) return failure<Page>(status);
+  Page page;
+  status = read([&](PgConnection& connection) {
+    page.items.clear();
+    // One extra row tells whether a next page exists.
+    return collect_rows(
+        connection, PgSql::history_page,
+        PgParams().text(device_id).int64(recorded_at_us).int64(batch_id).int64(limit + 1),
+        page.items, "history");
+  });
+  if (!status.ok()) return failure<Page>(status);
+  finish_history_page(page, limit);
+  return success(std::move(page));
+}
+
+Result<std::vector<CalibrationRow>> PgDatabase::accepted_between(const std::string& device_id,
+                                                                 std::optional<int64_t> since_us,
+                                                                 std::optional<int64_t> until_us,
+                                                                 std::optional<int> last_n) {
+  using Rows = std::vector<CalibrationRow>;
+  const int64_t since = since_us.value_or(kEarliest);
+  const int64_t until = until_us.value_or(kLatest);
+  Status status = check_window(since, until, last_n);
+  if (!status.ok()) return failure<Rows>(status);
+  Rows rows;
+  status = read([&](PgConnection& connection) {
+    rows.clear();
+    const std::optional<int64_t> limit =
+        last_n ? std::optional<int64_t>(*last_n) : std::nullopt;  // NULL: no limit
+    return collect_rows(connection, PgSql::accepted_between,
+                        PgParams().text(device_id).int64(since).int64(until).optional_int64(limit),
+                        rows, "accepted calibrations");
+  });
+  if (!status.ok()) return failure<Rows>(status);
+  std::reverse(rows.begin(), rows.end());  // the query walks newest first (for last_n)
+  return success(std::move(rows));
+}
+
+Result<BatchSamples> PgDatabase::batch_samples(const std::string& device_id, int64_t batch_id) {
+  std::optional<BatchSamples> found;
+  Status status = read([&](PgConnection& connection) {
+    Result<PgResult> result = connection.run(
+        PgSql::batch_samples, PgParams().int64(batch_id).text(device_id), "read samples");
+    if (!result.ok()) return result.status;
+    if (PQntuples(result.value->get()) == 0) return Status{};
+    const PgRow row(result.value->get(), 0);
+    const std::string_view bytes = row.bytes(4);
+    std::optional<std::vector<Sample>> samples = decode_samples(bytes.data(), bytes.size());
+    if (!samples || samples->size() != static_cast<size_t>(row.int64(3))) {
+      return Status{StatusCode::corrupt,
+                    "samples of batch " + std::to_string(batch_id) + " have an impossible length"};
+    }
+    found = BatchSamples{row.int64(0), row.text(1), row.text(2), std::move(*samples)};
+    return Status{};
+  });
+  if (status.ok() && !found) {
+    status = not_found("no batch " + std::to_string(batch_id) + " for device " + device_id);
+  }
+  if (!status.ok()) return failure<BatchSamples>(status);
+  return success(std::move(*found));
+}
+
+Result<std::vector<DeviceSummary>> PgDatabase::devices() {
+  using Summaries = std::vector<DeviceSummary>;
+  Summaries summaries;
+  Status status = read([&](PgConnection& connection) {
+    summaries.clear();
+    Result<PgResult> result = connection.run(PgSql::list_devices, {}, "list devices");
+    if (!result.ok()) return result.status;
+    for (int i = 0; i < PQntuples(result.value->get()); ++i) {
+      const PgRow row(result.value->get(), i);
+      DeviceSummary summary{row.text(0), row.int64(1), row.int64(2), row.int64(3), {}};
+      if (!row.is_null(4)) summary.current = read_calibration_row(row, 4);
+      summaries.push_back(std::move(summary));
+    }
+    return Status{};
+  });
+  if (!status.ok()) return failure<Summaries>(status);
+  return success(std::move(summaries));
+}
+
+Result<bool> PgDatabase::device_exists(const std::string& device_id) {
+  bool exists = false;
+  Status status = read([&](PgConnection& connection) {
+    Result<PgResult> result =
+        connection.run(PgSql::device_exists, PgParams().text(device_id), "device exists");
+    if (result.ok()) exists = PQntuples(result.value->get()) > 0;
+    return result.status;
+  });
+  if (!status.ok()) return failure<bool>(status);
+  return success(exists);
+}
+
+Result<Suit> PgDatabase::put_suit(const Suit& suit) {
+  Status status = check_suit(suit);
+  if (!status.ok()) return failure<Suit>(status);
+  Suit stored = suit;
+  stored.updated_at_us = now_us();
+  status = write([&](PgConnection& connection) {
+    return in_transaction(connection, [&] { return write_suit(connection, stored); });
+  });
+  if (!status.ok()) return failure<Suit>(status);
+  return success(std::move(stored));
+}
+
+Result<Suit> PgDatabase::get_suit(const std::string& suit_id) {
+  std::vector<Suit> found;
+  Status status = read([&](PgConnection& connection) {
+    Result<PgResult> result = connection.run(PgSql::get_suit, PgParams().text(suit_id), "get suit");
+    if (result.ok()) found = suits_from(result.value->get());
+    return result.status;
+  });
+  if (status.ok() && found.empty()) status = not_found("no suit " + suit_id);
+  if (!status.ok()) return failure<Suit>(status);
+  return success(std::move(found.front()));
+}
+
+Result<bool> PgDatabase::delete_suit(const std::string& suit_id) {
+  int64_t deleted = 0;
+  Status status = write([&](PgConnection& connection) {
+    Result<PgResult> result =
+        connection.run(PgSql::delete_suit, PgParams().text(suit_id), "delete suit");
+    if (result.ok()) deleted = PgRow(result.value->get(), 0).int64(0);
+    return result.status;
+  });
+  if (status.ok() && deleted == 0) status = not_found("no suit " + suit_id);
+  if (!status.ok()) return failure<bool>(status);
+  return success(true);
+}
+
+Result<std::vector<Suit>> PgDatabase::suits() {
+  std::vector<Suit> list;
+  Status status = read([&](PgConnection& connection) {
+    Result<PgResult> result = connection.run(PgSql::list_suits, {}, "list suits");
+    if (result.ok()) list = suits_from(result.value->get());
+    return result.status;
+  });
+  if (!status.ok()) return failure<std::vector<Suit>>(status);
+  return success(std::move(list));
+}
+
+Status PgDatabase::ping() {
+  return read(
+      [](PgConnection& connection) { return connection.run(PgSql::ping, {}, "ping").status; });
+}
+
+Status PgDatabase::backup_to(const std::string&) { return invalid(std::string(kUsePgDump)); }
+
+Status PgDatabase::check_writable() {
+  bool writable = false;
+  Status status = read([&](PgConnection& connection) {
+    Result<PgResult> result = connection.run(PgSql::writable, {}, "check writable");
+    if (result.ok()) writable = PgRow(result.value->get(), 0).boolean(0);
+    return result.status;
+  });
+  if (status.ok() && !writable) {
+    return {StatusCode::read_only, "the PostgreSQL server is read-only (a standby?)"};
+  }
+  return status;
+}
+
+Status PgDatabase::verify() {
+  return read([](PgConnection& connection) {
+    Status status =
+        count_is_zero(connection, PgSql::count_orphan_batches, "batches without their calibration");
+    if (!status.ok()) return status;
+    return count_is_zero(connection, PgSql::count_device_mismatches,
+                         "device counters that disagree with their rows");
+  });
+}
+
+StorageStats PgDatabase::stats() const {
+  StorageStats stats;
+  stats.write_requests = write_requests_.load();
+  stats.write_requests_failed = write_requests_failed_.load();
+  // Each write request is its own transaction (PostgreSQL groups the WAL flushes of concurrent
+  // commits itself).
+  stats.transactions = stats.write_requests - stats.write_requests_failed;
+  stats.max_group_size = stats.transactions > 0 ? 1 : 0;
+  stats.writer_reopens = pool_.connects();
+  stats.reader_connections = static_cast<uint64_t>(pool_.size());
+  return stats;
+}
+
+void PgDatabase::set_change_listener(ChangeListener listener) { changes_.set(std::move(listener)); }
+
+}  // namespace magcal::storage::detail

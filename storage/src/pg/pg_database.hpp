@@ -1,0 +1,73 @@
+// pg_database.hpp — the PostgreSQL backend of magcal::storage::Database (internal).
+//
+// Stateless replicas: any number of magcald processes open the same database. Every call runs on
+// a pooled connection (pg_pool.hpp); each write is one transaction that also NOTIFYs the change
+// (pg_statements.cpp), and a PgListener hears every process's changes and announces them to the
+// change listener. The schema is checked (and migrated once, under an advisory lock) on every new
+// connection, so a replica started before the server — or before another replica migrated — and
+// one that outlived a server restart all end up checked without being restarted.
+#pragma once
+
+#include <atomic>
+#include <memory>
+#include <string>
+
+#include "common.hpp"
+#include "magcal/storage.hpp"
+#include "pg/pg_connection.hpp"
+#include "pg/pg_listener.hpp"
+#include "pg/pg_pool.hpp"
+
+namespace magcal::storage::detail {
+
+class PgDatabase final : public Database {
+ public:
+  // Database::open for a PostgreSQL URI (see storage.hpp for the whole contract).
+  static Result<std::unique_ptr<Database>> open(const OpenOptions& options);
+  ~PgDatabase() override;
+
+  Result<BatchRef> insert_batch(const NewBatch& batch, const NewCalibration& calibration) override;
+  Result<std::vector<BatchRef>> insert_batches(
+      const std::vector<NewBatch>& batches,
+      const std::vector<NewCalibration>& calibrations) override;
+  Result<CalibrationRow> current_calibration(const std::string& device_id,
+                                             std::optional<int64_t> at_us,
+                                             TimePolicy policy) override;
+  Result<Page> history(const std::string& device_id, int limit,
+                       const std::optional<std::string>& cursor) override;
+  Result<std::vector<CalibrationRow>> accepted_between(const std::string& device_id,
+                                                       std::optional<int64_t> since_us,
+                                                       std::optional<int64_t> until_us,
+                                                       std::optional<int> last_n) override;
+  Result<BatchSamples> batch_samples(const std::string& device_id, int64_t batch_id) override;
+  Result<std::vector<DeviceSummary>> devices() override;
+  Result<bool> device_exists(const std::string& device_id) override;
+  Result<Suit> put_suit(const Suit& suit) override;
+  Result<Suit> get_suit(const std::string& suit_id) override;
+  Result<bool> delete_suit(const std::string& suit_id) override;
+  Result<std::vector<Suit>> suits() override;
+  Status ping() override;
+  Status backup_to(const std::string& out_path) override;
+  Status check_writable() override;
+  Status verify() override;
+  StorageStats stats() const override;
+  void set_change_listener(ChangeListener listener) override;
+
+ private:
+  explicit PgDatabase(const OpenOptions& options);
+  // A write on a pooled connection, counted in the stats.
+  template <class Fn>
+  Status write(Fn&& fn);
+  template <class Fn>
+  Status read(Fn&& fn) {
+    return pool_.with_connection(fn, /*retry_once=*/true);
+  }
+
+  ChangeAnnouncer changes_;
+  PgPool pool_;
+  std::unique_ptr<PgListener> listener_;
+  std::atomic<uint64_t> write_requests_{0};
+  std::atomic<uint64_t> write_requests_failed_{0};
+};
+
+}  // namespace magcal::storage::detail

@@ -1,0 +1,126 @@
+// pg_statements.cpp — the text of every statement the PostgreSQL backend prepares (PgSql).
+//
+// Table names are unqualified: they resolve in the connection's current schema (pg_schema.hpp).
+// Every parameter carries an explicit cast, so its type never depends on PostgreSQL's inference.
+// Each write is a single statement where possible — one round trip, one implicit transaction,
+// committed (synchronous_commit=on) before the call returns — and announces itself with
+// pg_notify in that same statement: the NOTIFY is delivered if and only if the change commits.
+// Text orderings use COLLATE "C" (byte order), the order SQLite gives, whatever the database's
+// collation.
+#include <array>
+
+#include "pg/pg_connection.hpp"
+
+namespace magcal::storage::detail {
+namespace {
+
+// The columns of one CalibrationRow, in the order read_calibration_row (pg_database.cpp) expects.
+#define MAGCAL_PG_CALIBRATION_COLUMNS                                                        \
+  "c.batch_id, b.device_id, b.recorded_at_us, b.created_at_us, b.temperature_c, "            \
+  "c.accepted, c.model, c.rmse, c.reasons_json, c.calibration_json, b.meta_json, b.suit_id " \
+  "FROM calibrations AS c JOIN batches AS b ON b.batch_id = c.batch_id "
+#define MAGCAL_PG_BEFORE_BODY                                                       \
+  MAGCAL_PG_CALIBRATION_COLUMNS                                                     \
+  "WHERE c.device_id = $1::text AND c.accepted AND c.recorded_at_us <= $2::bigint " \
+  "ORDER BY c.recorded_at_us DESC, c.batch_id DESC LIMIT 1"
+// The earliest recording time >= at; among ties the latest upload.
+#define MAGCAL_PG_AFTER_BODY                                                    \
+  MAGCAL_PG_CALIBRATION_COLUMNS                                                 \
+  "WHERE c.device_id = $1::text AND c.accepted AND c.recorded_at_us = "         \
+  "(SELECT min(recorded_at_us) FROM calibrations "                              \
+  " WHERE device_id = $1::text AND accepted AND recorded_at_us >= $2::bigint) " \
+  "ORDER BY c.batch_id DESC LIMIT 1"
+#define MAGCAL_PG_CHANNEL "'magcald.' || current_schema()"
+
+constexpr std::array<const char*, kPgSqlCount> kTexts = {
+    /* insert_batch: $1 device, $2 created_at, $3 accepted (0/1), $4 recorded_at, $5 unit,
+       $6 source_format, $7 temperature, $8 meta, $9 suit, $10 sample_count, $11 samples,
+       $12 model, $13 rmse, $14 reasons, $15 calibration document. Returns the batch id. */
+    "WITH device AS ("
+    " INSERT INTO devices AS d (device_id, first_seen_us, batch_count, accepted_count, "
+    "  last_upload_us) VALUES ($1::text, $2::bigint, 1, $3::bigint, $2::bigint) "
+    " ON CONFLICT (device_id) DO UPDATE SET batch_count = d.batch_count + 1, "
+    "  accepted_count = d.accepted_count + excluded.accepted_count, "
+    "  last_upload_us = greatest(d.last_upload_us, excluded.last_upload_us)), "
+    "batch AS ("
+    " INSERT INTO batches (device_id, recorded_at_us, created_at_us, unit, source_format, "
+    "  temperature_c, meta_json, suit_id, sample_count, samples) "
+    " VALUES ($1::text, $4::bigint, $2::bigint, $5::text, $6::text, $7::float8, $8::text, "
+    "  $9::text, $10::bigint, $11::bytea) RETURNING batch_id), "
+    "calibration AS ("
+    " INSERT INTO calibrations (batch_id, device_id, recorded_at_us, accepted, model, rmse, "
+    "  reasons_json, calibration_json) "
+    " SELECT batch_id, $1::text, $4::bigint, $3::bigint = 1, $12::text, $13::float8, "
+    "  $14::text, $15::text FROM batch RETURNING batch_id) "
+    "SELECT calibration.batch_id FROM calibration, "
+    " (SELECT pg_notify(" MAGCAL_PG_CHANNEL ", 'device:' || $1::text)) AS announced",
+    /* current_before: $1 device, $2 at (INT64_MAX for "latest") */
+    "SELECT " MAGCAL_PG_BEFORE_BODY,
+    /* current_after */
+    "SELECT " MAGCAL_PG_AFTER_BODY,
+    /* current_nearest: both sides in one statement (one snapshot); column 0 says which */
+    "(SELECT 0::bigint AS side, " MAGCAL_PG_BEFORE_BODY
+    ") UNION ALL (SELECT 1::bigint AS side, " MAGCAL_PG_AFTER_BODY ")",
+    /* history_page: $2,$3 = cursor position (exclusive), $4 = limit */
+    "SELECT " MAGCAL_PG_CALIBRATION_COLUMNS
+    "WHERE c.device_id = $1::text AND (c.recorded_at_us, c.batch_id) < ($2::bigint, $3::bigint) "
+    "ORDER BY c.recorded_at_us DESC, c.batch_id DESC LIMIT $4::bigint",
+    /* accepted_between: newest first (reversed by the caller), $4 = limit or NULL (all) */
+    "SELECT " MAGCAL_PG_CALIBRATION_COLUMNS
+    "WHERE c.device_id = $1::text AND c.accepted AND "
+    "c.recorded_at_us BETWEEN $2::bigint AND $3::bigint "
+    "ORDER BY c.recorded_at_us DESC, c.batch_id DESC LIMIT $4::bigint",
+    /* batch_samples */
+    "SELECT batch_id, device_id, unit, sample_count, samples FROM batches "
+    "WHERE batch_id = $1::bigint AND device_id = $2::text",
+    /* device_exists */ "SELECT device_id FROM devices WHERE device_id = $1::text",
+    /* list_devices: every device with its current calibration (columns 4..15, NULL if none) */
+    "SELECT d.device_id, d.batch_count, d.accepted_count, d.last_upload_us, cur.* "
+    "FROM devices AS d LEFT JOIN LATERAL (SELECT " MAGCAL_PG_CALIBRATION_COLUMNS
+    " WHERE c.device_id = d.device_id AND c.accepted "
+    " ORDER BY c.recorded_at_us DESC, c.batch_id DESC LIMIT 1) AS cur ON true "
+    "ORDER BY d.device_id COLLATE \"C\"",
+    /* upsert_suit */
+    "INSERT INTO suits (suit_id, updated_at_us) VALUES ($1::text, $2::bigint) "
+    "ON CONFLICT (suit_id) DO UPDATE SET updated_at_us = excluded.updated_at_us",
+    /* delete_suit_members */ "DELETE FROM suit_members WHERE suit_id = $1::text",
+    /* insert_suit_member */
+    "INSERT INTO suit_members (suit_id, position, device_id, name) "
+    "VALUES ($1::text, $2::integer, $3::text, $4::text)",
+    /* announce_suit (inside put_suit's transaction) */
+    "SELECT 1::bigint FROM (SELECT pg_notify(" MAGCAL_PG_CHANNEL
+    ", 'suit:' || $1::text)) AS announced",
+    /* get_suit: the suit and its members in order (member columns NULL for an empty suit) */
+    "SELECT s.suit_id, s.updated_at_us, m.device_id, m.name FROM suits AS s "
+    "LEFT JOIN suit_members AS m ON m.suit_id = s.suit_id WHERE s.suit_id = $1::text "
+    "ORDER BY m.position",
+    /* list_suits */
+    "SELECT s.suit_id, s.updated_at_us, m.device_id, m.name FROM suits AS s "
+    "LEFT JOIN suit_members AS m ON m.suit_id = s.suit_id "
+    "ORDER BY s.suit_id COLLATE \"C\", m.position",
+    /* delete_suit: how many suits were deleted (0 or 1); members go by ON DELETE CASCADE */
+    "WITH gone AS (DELETE FROM suits WHERE suit_id = $1::text RETURNING suit_id) "
+    "SELECT count(*) FROM gone, "
+    " (SELECT pg_notify(" MAGCAL_PG_CHANNEL ", 'suit:' || $1::text)) AS announced",
+    /* count_orphan_batches: batches without their calibration (must be 0) */
+    "SELECT count(*) FROM batches AS b WHERE NOT EXISTS "
+    "(SELECT 1 FROM calibrations AS c WHERE c.batch_id = b.batch_id)",
+    /* count_device_mismatches: device counters that disagree with the rows (must be 0) */
+    "SELECT count(*) FROM devices AS d WHERE "
+    "d.batch_count <> (SELECT count(*) FROM batches WHERE device_id = d.device_id) OR "
+    "d.accepted_count <> (SELECT count(*) FROM calibrations "
+    "                     WHERE device_id = d.device_id AND accepted)",
+    /* ping */ "SELECT version FROM schema_version",
+    /* writable: false on a standby or a read-only session */
+    "SELECT NOT pg_is_in_recovery() AND current_setting('transaction_read_only') = 'off'",
+};
+#undef MAGCAL_PG_CHANNEL
+#undef MAGCAL_PG_AFTER_BODY
+#undef MAGCAL_PG_BEFORE_BODY
+#undef MAGCAL_PG_CALIBRATION_COLUMNS
+
+}  // namespace
+
+const char* pg_sql_text(PgSql id) { return kTexts[static_cast<size_t>(id)]; }
+
+}  // namespace magcal::storage::detail
