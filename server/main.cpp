@@ -1,11 +1,14 @@
 // magcald — the calibration service binary.
 //
-//   magcald [--listen HOST:PORT] [--db PATH] [--max-body BYTES] [--threads N] [--web-root DIR]
-//           [--tokens FILE] [--insecure-open]      (access control: api/auth, issue 5)
+//   magcald [--listen HOST:PORT] [--db PATH|URI] [--db-pool N] [--max-body BYTES] [--threads N]
+//           [--web-root DIR] [--tokens FILE] [--insecure-open]
 //   magcald backup --db PATH --out FILE
+//   magcald migrate --from PATH --to URI [--force]
 //
 // Start-up: flags (environment variables as fallback, then built-in defaults) → open the database
-// (created with its folder; a corrupt or foreign file is refused and left alone) → bind → print
+// (SQLite: created with its folder; a corrupt or foreign file, or one another magcald holds, is
+// refused and left alone. PostgreSQL: a URI; nothing local is created, and an unreachable server
+// is retried while /readyz says 503) → bind → print
 // exactly one line "listening on http://HOST:PORT" on stdout (the real port when 0 was asked
 // for; flushed, since tests and scripts wait for it) → serve.
 //
@@ -48,18 +51,25 @@ constexpr std::size_t kDefaultMaxBody = 8u << 20;  // 8 MiB (issue 3 §4)
 // pool must exceed the connections expected at once (the load target is 32) or they queue.
 constexpr int kDefaultThreads = 64;
 constexpr int kMaxThreads = 1024;
+// More pooled connections than this per replica would exhaust a PostgreSQL server's
+// max_connections long before it helped (each connection is a server process).
+constexpr int kMaxDbPool = 256;
 
 constexpr const char* kUsage =
     "magcald — calibration service for MEMS magnetometers\n"
     "\n"
     "usage: magcald [options]\n"
     "       magcald backup --db PATH --out FILE\n"
+    "       magcald migrate --from PATH --to postgresql://... [--force]\n"
     "\n"
     "options (environment variable in brackets):\n"
     "  --listen HOST:PORT   address to serve on; port 0 picks a free one  [MAGCAL_LISTEN]\n"
     "                       default 127.0.0.1:8080\n"
-    "  --db PATH            SQLite database file, created with its folder  [MAGCAL_DB]\n"
-    "                       default ./data/magcald.db\n"
+    "  --db PATH|URI        SQLite database file, created with its folder  [MAGCAL_DB]\n"
+    "                       (one process per file), or a postgresql:// URI\n"
+    "                       shared by several replicas; default ./data/magcald.db\n"
+    "  --db-pool N          PostgreSQL connections per process             [MAGCAL_DB_POOL]\n"
+    "                       default 16\n"
     "  --max-body BYTES     largest request body accepted (413 above)     [MAGCAL_MAX_BODY]\n"
     "                       default 8388608 (8 MiB); suffixes K, M allowed\n"
     "  --threads N          HTTP worker threads                            [MAGCAL_THREADS]\n"
@@ -79,6 +89,7 @@ constexpr const char* kUsage =
 struct Config {
   std::string listen = kDefaultListen;
   std::string db = kDefaultDb;
+  int db_pool = 0;  // 0: storage's default (kDefaultPoolConnections)
   std::size_t max_body = kDefaultMaxBody;
   int threads = kDefaultThreads;
   std::string web_root = MAGCAL_DEFAULT_WEB_ROOT;
@@ -112,6 +123,11 @@ void apply_setting(Config& config, std::string_view name, const std::string& val
   } else if (name == "db") {
     if (value.empty()) fail("--db needs a path");
     config.db = value;
+  } else if (name == "db-pool") {
+    auto v = parse_size(value);
+    if (!v || *v > static_cast<std::size_t>(kMaxDbPool))
+      fail("--db-pool needs a number from 1 to " + std::to_string(kMaxDbPool));
+    config.db_pool = static_cast<int>(*v);
   } else if (name == "max-body") {
     auto v = parse_size(value);
     if (!v) fail("--max-body needs a positive number of bytes");
@@ -133,8 +149,9 @@ Config parse_config(int argc, char** argv) {
   Config config;
   const std::pair<const char*, const char*> env[] = {
       {"listen", "MAGCAL_LISTEN"},     {"db", "MAGCAL_DB"},
-      {"max-body", "MAGCAL_MAX_BODY"}, {"threads", "MAGCAL_THREADS"},
-      {"web-root", "MAGCAL_WEB_ROOT"}, {"tokens", "MAGCAL_TOKENS_FILE"}};
+      {"db-pool", "MAGCAL_DB_POOL"},   {"max-body", "MAGCAL_MAX_BODY"},
+      {"threads", "MAGCAL_THREADS"},   {"web-root", "MAGCAL_WEB_ROOT"},
+      {"tokens", "MAGCAL_TOKENS_FILE"}};
   for (auto [name, var] : env)
     if (const char* v = std::getenv(var); v && *v) apply_setting(config, name, v);
   for (int i = 1; i < argc; ++i) {
@@ -158,8 +175,8 @@ Config parse_config(int argc, char** argv) {
       value = name.substr(eq + 1);
       name = name.substr(0, eq);
     }
-    if (name != "listen" && name != "db" && name != "max-body" && name != "threads" &&
-        name != "web-root" && name != "tokens")
+    if (name != "listen" && name != "db" && name != "db-pool" && name != "max-body" &&
+        name != "threads" && name != "web-root" && name != "tokens")
       fail("unknown option '--" + name + "' (see --help)");
     if (eq == std::string::npos) {
       if (i + 1 >= argc) fail("--" + name + " needs a value");
@@ -231,9 +248,64 @@ int run_backup(int argc, char** argv) {
       fail("backup: unexpected argument '" + arg + "'");
   }
   if (db.empty() || out.empty()) fail("backup needs --db PATH and --out FILE");
+  if (magcal::storage::is_postgres_uri(db)) {
+    fail("backup: " + db +
+             " is a PostgreSQL database: back it up with pg_dump (or the server's replication / "
+             "point-in-time recovery); magcald backup copies SQLite files",
+         1);
+  }
   magcal::storage::Status status = magcal::storage::backup_file(db, out);
   if (!status.ok()) fail("backup failed: " + status.message, 1);
   std::cout << "backed up " << db << " to " << out << "\n";
+  return 0;
+}
+
+// The database location for messages: a URI's password (postgresql://user:secret@host/db) is
+// replaced by "***" so that it never reaches a log.
+std::string shown_location(const std::string& location) {
+  const auto scheme = location.find("://");
+  if (!magcal::storage::is_postgres_uri(location) || scheme == std::string::npos) return location;
+  const auto authority = scheme + 3;
+  const auto at = location.find('@', authority);
+  const auto slash = location.find('/', authority);
+  if (at == std::string::npos || (slash != std::string::npos && slash < at)) return location;
+  const auto colon = location.find(':', authority);
+  if (colon == std::string::npos || colon > at) return location;
+  return location.substr(0, colon + 1) + "***" + location.substr(at);
+}
+
+// magcald migrate --from PATH --to URI [--force]: SQLite file → PostgreSQL, verified.
+int run_migrate(int argc, char** argv) {
+  std::string from, to;
+  bool force = false;
+  for (int i = 2; i < argc; ++i) {
+    std::string arg = argv[i];
+    if ((arg == "--from" || arg == "--to") && i + 1 < argc)
+      (arg == "--from" ? from : to) = argv[++i];
+    else if (arg == "--force")
+      force = true;
+    else if (arg == "-h" || arg == "--help") {
+      std::cout << kUsage;
+      return 0;
+    } else
+      fail("migrate: unexpected argument '" + arg + "'");
+  }
+  if (from.empty() || to.empty()) fail("migrate needs --from PATH and --to postgresql://...");
+  magcal::storage::MigrationReport report;
+  magcal::storage::Status status =
+      magcal::storage::migrate_sqlite_to_postgres(from, to, force, &report);
+  if (!status.ok()) {
+    fail("migrate to " + shown_location(to) + " failed (" +
+             std::string(magcal::storage::to_string(status.code)) + "): " + status.message +
+             "; the PostgreSQL database was left as it was",
+         1);
+  }
+  char hash[17];
+  std::snprintf(hash, sizeof hash, "%016llx", static_cast<unsigned long long>(report.content_hash));
+  std::cout << "migrated " << from << ": " << report.devices << " devices, " << report.batches
+            << " batches, " << report.calibrations << " calibrations, " << report.suits
+            << " suits (" << report.suit_members << " members); verified counts and content hash "
+            << hash << "\n";
   return 0;
 }
 
@@ -241,6 +313,7 @@ int run_backup(int argc, char** argv) {
 
 int main(int argc, char** argv) {
   if (argc >= 2 && std::string_view(argv[1]) == "backup") return run_backup(argc, argv);
+  if (argc >= 2 && std::string_view(argv[1]) == "migrate") return run_migrate(argc, argv);
   Config config = parse_config(argc, argv);
   std::string host;
   int port = 0;
@@ -261,20 +334,23 @@ int main(int argc, char** argv) {
   pthread_sigmask(SIG_BLOCK, &shutdown_signals, nullptr);
   signal(SIGPIPE, SIG_IGN);
 
-  std::error_code ec;
-  const std::filesystem::path db_path(config.db);
-  if (db_path.has_parent_path()) std::filesystem::create_directories(db_path.parent_path(), ec);
-  if (ec) fail("cannot create the folder of " + config.db + ": " + ec.message(), 1);
+  // The SQLite backend creates the file's folder itself; a PostgreSQL URI creates nothing here.
   magcal::storage::OpenOptions open_options;
   open_options.path = config.db;
+  open_options.pool_connections = config.db_pool;
   auto opened = magcal::storage::Database::open(open_options);
   if (!opened.ok()) {
-    fail("cannot open database " + config.db + " (" +
+    fail("cannot open database " + shown_location(config.db) + " (" +
              std::string(magcal::storage::to_string(opened.status.code)) +
              "): " + opened.status.message,
          1);
   }
   std::unique_ptr<magcal::storage::Database> db = std::move(*opened.value);
+  if (magcal::storage::Status ping = db->ping(); !ping.ok()) {
+    std::cerr << "magcald: database not reachable yet, retrying in the background (/readyz "
+                 "answers 503 until it is): "
+              << ping.message << "\n";
+  }
 
   int exit_code = 0;
   {

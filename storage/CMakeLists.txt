@@ -5,6 +5,7 @@ add_library(magcal_storage
   src/checkpointer.cpp
   src/codec.cpp
   src/common.cpp
+  src/migrate.cpp
   src/open.cpp
   src/process_lock.cpp
   src/reader_pool.cpp

@@ -7,7 +7,7 @@ std::shared_ptr<const CalibrationCache::Entry> CalibrationCache::get(
     const std::string& device_id) const {
   std::lock_guard lock(mutex_);
   auto it = slots_.find(device_id);
-  return it == slots_.end() ? nullptr : it->second.entry;
+  return it == slots_.end() || !enabled_ ? nullptr : it->second.entry;
 }
 
 uint64_t CalibrationCache::generation(const std::string& device_id) const {
@@ -23,6 +23,7 @@ void CalibrationCache::put(const std::string& device_id, uint64_t generation_bef
   const uint64_t now =
       (global_generation_ << 32) ^ (it == slots_.end() ? 0 : it->second.generation);
   if (now != generation_before_read) return;  // an upload invalidated meanwhile: don't store stale
+  if (!enabled_) return;
   if (it == slots_.end()) {
     if (slots_.size() >= kMaxEntries) {
       slots_.clear();
@@ -45,6 +46,13 @@ void CalibrationCache::clear() {
   std::lock_guard lock(mutex_);
   slots_.clear();
   ++global_generation_;
+}
+
+void CalibrationCache::set_enabled(bool enabled) {
+  std::lock_guard lock(mutex_);
+  slots_.clear();
+  ++global_generation_;
+  enabled_ = enabled;
 }
 
 }  // namespace magcal::api

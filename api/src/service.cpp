@@ -91,6 +91,11 @@ using detail::now_us;
 using detail::optional_number;
 using detail::stored_calibration;
 
+// Retry-After on a 503 caused by the database: storage reconnects with a backoff of at most a
+// second (PostgreSQL) and a read-only SQLite file recovers as soon as it is writable, so clients
+// may try again after one second.
+constexpr const char* kRetryAfterSeconds = "1";
+
 Reply invalid_id(std::string_view what) {
   return problem_reply({400, "invalid-device-id",
                         std::string(what) + " must be 1-64 characters of A-Z a-z 0-9 . _ : -"});
@@ -194,7 +199,14 @@ json device_current(const storage::CalibrationRow& row) {
 }  // namespace
 
 Service::Service(storage::Database& db, Metrics& metrics, ServiceOptions options)
-    : db_(db), metrics_(metrics), options_(std::move(options)) {}
+    : db_(db), metrics_(metrics), options_(std::move(options)) {
+  db_.set_change_listener([this](const storage::Change& change) {
+    if (change.kind == storage::Change::Kind::device) cache_.invalidate(change.id);
+    if (change.kind == storage::Change::Kind::everything) cache_.set_enabled(change.live);
+  });
+}
+
+Service::~Service() { db_.set_change_listener(nullptr); }
 
 Reply Service::handle(const Route& route, const ApiRequest& request) {
   switch (route.id) {
@@ -226,7 +238,9 @@ Reply Service::storage_problem(const storage::Status& status, std::string_view n
     detail::log_event("storage_error",
                       std::string(storage::to_string(status.code)) + ": " + status.message);
   }
-  return problem_reply(problem_from_storage(status, not_found_slug, not_found_detail));
+  Reply reply = problem_reply(problem_from_storage(status, not_found_slug, not_found_detail));
+  if (reply.status == 503) reply.headers.emplace_back("Retry-After", kRetryAfterSeconds);
+  return reply;
 }
 
 void Service::count_fit(const FitResult& result) {

@@ -326,6 +326,36 @@ class Database {
 //             writable); busy. out_path is never left half-written.
 Status backup_file(const std::string& db_path, const std::string& out_path);
 
+// What `magcald migrate` copied (and verified) from a SQLite file to PostgreSQL.
+struct MigrationReport {
+  uint64_t devices = 0;
+  uint64_t batches = 0;
+  uint64_t calibrations = 0;
+  uint64_t suits = 0;
+  uint64_t suit_members = 0;
+  // FNV-1a 64 over every copied row in a canonical byte form (each field tagged and length-
+  // prefixed: ids, times and counters as int64, doubles as their bit patterns, texts and the
+  // samples as their bytes, NULLs marked), computed over the rows read from the SQLite file and
+  // again over the rows read back from PostgreSQL; the copy is committed only if both agree.
+  uint64_t content_hash = 0;
+};
+
+// Copies a SQLite database (`from`, a file path) into an empty PostgreSQL database (`to`, a
+// URI): devices, batches with their ids, times and bit-exact samples, calibrations with their
+// byte-exact documents, suits and members. Holds the SQLite file's process lock (no server may be
+// running on it), reads one snapshot, writes everything in one PostgreSQL transaction, then
+// verifies row counts and the content hash inside that transaction before COMMIT: the target
+// gets all of it or none. The batch id sequence continues after the highest copied id.
+//   takes:    replace_existing — false: a target that already has magcald rows is refused;
+//             true: its magcald rows are deleted first (in the same transaction)
+//   returns:  ok and *report filled
+//   can fail: invalid (`to` not a PostgreSQL URI, `from` one); not_found (no file at `from`);
+//             conflict (target not empty and !replace_existing); busy (a server holds the file);
+//             corrupt / too_new (either side not a magcald database this binary understands, or
+//             the verification failed); io_error (PostgreSQL unreachable)
+Status migrate_sqlite_to_postgres(const std::string& from, const std::string& to,
+                                  bool replace_existing, MigrationReport* report);
+
 std::string_view to_string(StatusCode code);
 
 }  // namespace magcal::storage

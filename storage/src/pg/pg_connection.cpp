@@ -26,6 +26,11 @@ constexpr size_t kDefaultCount = std::size(kDefaultKeywords);
 constexpr int kInt8Bytes = 8;
 constexpr int kFloat8Bytes = 8;
 
+// Server notices (e.g. "terminating connection due to immediate shutdown") would go to stderr
+// through libpq's default processor, as lines that are not JSON; what matters reaches us as
+// errors anyway.
+void ignore_notice(void*, const char*) {}
+
 std::string trimmed(const char* message) {
   std::string text = message != nullptr ? message : "";
   while (!text.empty() && (text.back() == '\n' || text.back() == ' ')) text.pop_back();
@@ -183,6 +188,7 @@ Result<std::unique_ptr<PgConnection>> PgConnection::connect(const std::string& c
                  (raw != nullptr ? trimmed(PQerrorMessage(raw)) : std::string("out of memory"))},
             std::nullopt};
   }
+  PQsetNoticeProcessor(raw, ignore_notice, nullptr);
   const std::string session =
       "SET synchronous_commit TO on; SET client_encoding TO 'UTF8'; "
       "SET lock_timeout TO " +

@@ -66,6 +66,12 @@ enum class PgSql : int {
   count_device_mismatches,
   ping,
   writable,
+  // `magcald migrate` (migrate.cpp): rows copied with their own ids and times.
+  import_device,
+  import_batch,
+  import_calibration,
+  import_suit,
+  import_suit_member,
   count_,  // number of statements; keep last
 };
 inline constexpr int kPgSqlCount = static_cast<int>(PgSql::count_);

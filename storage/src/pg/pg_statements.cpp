@@ -113,6 +113,23 @@ constexpr std::array<const char*, kPgSqlCount> kTexts = {
     /* ping */ "SELECT version FROM schema_version",
     /* writable: false on a standby or a read-only session */
     "SELECT NOT pg_is_in_recovery() AND current_setting('transaction_read_only') = 'off'",
+    /* import_device */
+    "INSERT INTO devices (device_id, first_seen_us, batch_count, accepted_count, last_upload_us) "
+    "VALUES ($1::text, $2::bigint, $3::bigint, $4::bigint, $5::bigint)",
+    /* import_batch */
+    "INSERT INTO batches (batch_id, device_id, recorded_at_us, created_at_us, unit, "
+    "source_format, temperature_c, meta_json, suit_id, sample_count, samples) VALUES "
+    "($1::bigint, $2::text, $3::bigint, $4::bigint, $5::text, $6::text, $7::float8, $8::text, "
+    "$9::text, $10::bigint, $11::bytea)",
+    /* import_calibration */
+    "INSERT INTO calibrations (batch_id, device_id, recorded_at_us, accepted, model, rmse, "
+    "reasons_json, calibration_json) VALUES ($1::bigint, $2::text, $3::bigint, $4::bigint = 1, "
+    "$5::text, $6::float8, $7::text, $8::text)",
+    /* import_suit */
+    "INSERT INTO suits (suit_id, updated_at_us) VALUES ($1::text, $2::bigint)",
+    /* import_suit_member */
+    "INSERT INTO suit_members (suit_id, position, device_id, name) "
+    "VALUES ($1::text, $2::integer, $3::text, $4::text)",
 };
 #undef MAGCAL_PG_CHANNEL
 #undef MAGCAL_PG_AFTER_BODY

@@ -4,6 +4,12 @@
 // changes when the device gets an upload, so the rendered body and its ETag are kept in memory
 // and dropped by every upload to that device.
 //
+// Other writers: the cache only hears of uploads made through this process, so the service also
+// registers with storage's change listener (Database::set_change_listener), which invalidates a
+// device when any process committed a batch for it. While storage cannot promise to announce
+// every change (PostgreSQL's LISTEN connection is down) the cache is disabled: it is emptied and
+// stores nothing, so nothing it serves can have missed a change.
+//
 // Race: a reader may load from the database, an upload may commit and invalidate, and only then
 // the reader stores its (now stale) answer. A per-device generation prevents that: the reader
 // notes the generation before reading, and put() stores only if no invalidation happened since.
@@ -32,6 +38,8 @@ class CalibrationCache {
   void put(const std::string& device_id, uint64_t generation_before_read, Entry entry);
   void invalidate(const std::string& device_id);
   void clear();
+  // Empties the cache either way; while disabled, get() finds nothing and put() stores nothing.
+  void set_enabled(bool enabled);
 
  private:
   struct Slot {
@@ -41,6 +49,7 @@ class CalibrationCache {
   mutable std::mutex mutex_;
   std::unordered_map<std::string, Slot> slots_;
   uint64_t global_generation_ = 0;  // bumped by clear(); part of every generation
+  bool enabled_ = true;
 };
 
 }  // namespace magcal::api

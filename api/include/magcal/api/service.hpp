@@ -52,7 +52,12 @@ struct ServiceOptions {
 
 class Service {
  public:
+  // Registers with db's change listener (the calibration cache hears of every process's
+  // writes); the destructor unregisters, so db may outlive the service.
   Service(storage::Database& db, Metrics& metrics, ServiceOptions options = {});
+  ~Service();
+  Service(const Service&) = delete;
+  Service& operator=(const Service&) = delete;
 
   // Runs the route's handler. Takes the matched route and the request; returns the reply.
   // Throws only std::bad_alloc (the glue maps any exception to a 500 problem).
