@@ -165,7 +165,9 @@ std::string column_list(const Table& table, bool for_postgres) {
   for (const Column& column : table.columns) {
     if (!list.empty()) list += ", ";
     list += column.name;
+    // Read back as int8 whatever the column's width (suit_members.position is an integer).
     if (for_postgres && column.kind == Kind::flag) list += "::integer::bigint";
+    if (for_postgres && column.kind == Kind::integer) list += "::bigint";
   }
   return list;
 }

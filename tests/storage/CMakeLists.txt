@@ -10,7 +10,8 @@ add_executable(storage_tests
   suits_test.cpp
   faults_test.cpp
   crash_test.cpp
-  process_lock_test.cpp)
+  process_lock_test.cpp
+  pg_test.cpp)
 target_link_libraries(storage_tests PRIVATE magcal_storage magcal_pg_cluster SQLite::SQLite3
                       PkgConfig::LIBPQ GTest::gtest_main)
 gtest_discover_tests(storage_tests PROPERTIES TIMEOUT 120 LABELS storage

@@ -24,6 +24,7 @@ constexpr size_t kDefaultCount = std::size(kDefaultKeywords);
 
 // Binary sizes of the types PgRow reads.
 constexpr int kInt8Bytes = 8;
+constexpr int kInt4Bytes = 4;
 constexpr int kFloat8Bytes = 8;
 
 // Server notices (e.g. "terminating connection due to immediate shutdown") would go to stderr
@@ -104,8 +105,17 @@ PgParams& PgParams::bytes(const std::string& value) {
 bool PgRow::is_null(int column) const { return PQgetisnull(result_, row_, column) != 0; }
 
 int64_t PgRow::int64(int column) const {
-  if (is_null(column) || PQgetlength(result_, row_, column) != kInt8Bytes) return 0;
-  return static_cast<int64_t>(big_endian_64(PQgetvalue(result_, row_, column)));
+  if (is_null(column)) return 0;
+  const char* data = PQgetvalue(result_, row_, column);
+  switch (PQgetlength(result_, row_, column)) {
+    case kInt8Bytes: return static_cast<int64_t>(big_endian_64(data));
+    case kInt4Bytes: {
+      uint32_t bits = 0;
+      std::memcpy(&bits, data, sizeof bits);
+      return static_cast<int32_t>(be32toh(bits));
+    }
+    default: return 0;
+  }
 }
 
 double PgRow::real(int column) const {

@@ -105,7 +105,7 @@ class PgRow {
  public:
   PgRow(const PGresult* result, int row) : result_(result), row_(row) {}
   bool is_null(int column) const;
-  int64_t int64(int column) const;  // int8 (0 if the column is not 8 bytes: see valid())
+  int64_t int64(int column) const;  // int8 or int4 (0 for NULL or another width)
   double real(int column) const;    // float8
   bool boolean(int column) const;
   std::string text(int column) const;
