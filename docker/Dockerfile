@@ -34,9 +34,10 @@ RUN web/build.sh && rm -rf /var/lib/apt/lists/*
 
 FROM debian:12 AS runtime
 # Runtime libraries of the build stage's -dev packages: cpp-httplib 0.11 (pulls libssl3, zlib1g,
-# libbrotli1), SQLite; curl for the HEALTHCHECK. Nothing else.
+# libbrotli1), SQLite, libpq (the PostgreSQL client library; no server); curl for the
+# HEALTHCHECK. Nothing else.
 RUN apt-get update \
- && apt-get install -y --no-install-recommends libcpp-httplib0.11 libsqlite3-0 libssl3 curl \
+ && apt-get install -y --no-install-recommends libcpp-httplib0.11 libsqlite3-0 libpq5 libssl3 curl \
  && rm -rf /var/lib/apt/lists/*
 # A system user without a shell owns the database folder; the server never runs as root.
 RUN useradd --system --uid 10001 --user-group --home-dir /var/lib/magcald --shell /usr/sbin/nologin magcald \

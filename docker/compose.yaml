@@ -1,4 +1,6 @@
 # docker compose -f docker/compose.yaml up --build
+#   one magcald on a SQLite file: the default, and enough for a studio. Several replicas on
+#   PostgreSQL behind nginx: docker/compose.replicas.yaml (README "Scaling out").
 # The build context is the repository root (the Dockerfile runs scripts/deps and scripts/build).
 services:
   magcald:

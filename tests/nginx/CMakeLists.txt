@@ -8,8 +8,10 @@ endif()
 find_package(OpenSSL REQUIRED COMPONENTS SSL Crypto)
 add_executable(nginx_test nginx_test.cpp)
 target_include_directories(nginx_test PRIVATE ${PROJECT_SOURCE_DIR}/tests/integration)
-target_link_libraries(nginx_test PRIVATE magcal_testserver magcal_sim nlohmann_json::nlohmann_json
+target_link_libraries(nginx_test PRIVATE magcal_testserver magcal_sim magcal_pg_cluster
+                      nlohmann_json::nlohmann_json
                       OpenSSL::SSL OpenSSL::Crypto GTest::gtest_main)
 target_compile_definitions(nginx_test PRIVATE MAGCAL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(nginx_test magcald)
-gtest_discover_tests(nginx_test DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 120 LABELS "nginx")
+gtest_discover_tests(nginx_test DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 120 LABELS "nginx"
+                     ${MAGCAL_POSTGRES_TEST_PROPERTIES})

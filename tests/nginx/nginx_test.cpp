@@ -13,7 +13,9 @@
 //   * slow clients: kSlowHeaderClients TLS connections trickling header bytes plus
 //     kSlowBodyClients trickling a body — more than magcald's 64 worker threads — do not delay
 //     normal requests beyond kNormalDeadline (nginx holds them; magcald never sees them);
-//   * the rate limit answers 429 problem+json and never a 5xx.
+//   * the rate limit answers 429 problem+json and never a 5xx;
+//   * two replicas on one PostgreSQL server behind the template's upstream (least_conn): one
+//     replica is SIGKILLed and requests keep succeeding through the other.
 // Skips with a message when nginx or openssl is not installed (scripts/deps installs both with
 // MAGCAL_DEPS_TEST=1).
 #include <arpa/inet.h>
@@ -34,6 +36,7 @@
 #include <thread>
 
 #include "integration_support.hpp"
+#include "magcal/pg_cluster.hpp"
 
 extern char** environ;
 
@@ -155,6 +158,9 @@ class NginxTest : public ServerTest {
     ServerTest::TearDown();
   }
 
+  // The upstream group: the one magcald of ServerTest (NginxReplicasTest: its replicas).
+  virtual std::vector<int> upstream_ports() { return {server_->port()}; }
+
   void start_nginx() {
     const std::string tmpl = read_file(std::filesystem::path(MAGCAL_SOURCE_DIR) /
                                        "docker/nginx/templates/magcald.conf.template");
@@ -163,8 +169,14 @@ class NginxTest : public ServerTest {
       https_port_ = free_port();
       http_port_ = free_port();
       std::string conf = tmpl;
-      conf =
-          replace_all(conf, "${MAGCALD_UPSTREAM}", "127.0.0.1:" + std::to_string(server_->port()));
+      // Several replicas: the variable's one server line becomes one line per replica, with the
+      // template's parameters repeated (what a name resolving to several addresses gives).
+      std::string upstream;
+      for (int port : upstream_ports()) {
+        if (!upstream.empty()) upstream += " max_fails=0;\n    server ";
+        upstream += "127.0.0.1:" + std::to_string(port);
+      }
+      conf = replace_all(conf, "${MAGCALD_UPSTREAM}", upstream);
       conf = replace_all(conf, "${NGINX_HTTPS_LISTEN}", "127.0.0.1:" + std::to_string(https_port_));
       conf = replace_all(conf, "${NGINX_HTTP_LISTEN}", "127.0.0.1:" + std::to_string(http_port_));
       conf = replace_all(conf, "${NGINX_SERVER_NAME}", "localhost");
@@ -365,6 +377,56 @@ TEST_F(NginxTest, RateLimitAnswers429Problems) {
   EXPECT_GT(limited, 0) << "300 back-to-back requests must meet the 50 r/s limit";
   EXPECT_EQ(other, 0);
   std::printf("[ nginx    ] rate limit: %d passed, %d limited of 300 back-to-back\n", ok, limited);
+}
+
+// Two replicas on one PostgreSQL schema behind nginx; the SQLite magcald of ServerTest is unused.
+class NginxReplicasTest : public NginxTest {
+ protected:
+  void SetUp() override {
+    std::string error;
+    test::PgCluster* cluster = test::PgCluster::shared(&error);
+    if (cluster == nullptr && error.find("not installed") != std::string::npos) {
+      GTEST_SKIP() << error;
+    }
+    ASSERT_NE(cluster, nullptr) << error;
+    std::optional<std::string> uri = cluster->new_database_uri(&error);
+    ASSERT_TRUE(uri) << error;
+    for (auto& replica : replicas_) {
+      test::ServerOptions options;
+      options.pass_db = false;
+      options.args = {"--db", *uri};
+      replica = std::make_unique<TestServer>(options);
+      ASSERT_TRUE(replica->start(&error)) << error;
+    }
+    NginxTest::SetUp();
+  }
+  std::vector<int> upstream_ports() override {
+    return {replicas_[0]->port(), replicas_[1]->port()};
+  }
+  std::unique_ptr<TestServer> replicas_[2];
+};
+
+TEST_F(NginxReplicasTest, OneReplicaKilledRequestsKeepSucceedingThroughTheOther) {
+  // Within the template's per-address limits (writes: 10/s, burst 20; all: 50/s, burst 100).
+  constexpr int kUploadsEachPhase = 5, kFetchesEachPhase = 20;
+  auto c = tls_client();
+  auto phase = [&](const std::string& device, int seed) {
+    for (int i = 0; i < kUploadsEachPhase; ++i) {
+      auto up =
+          c->Post("/v1/devices/" + device + "/batches", body_json(good_samples(seed + i)), kJson);
+      ASSERT_TRUE(up && up->status == 201) << describe(up) << read_file(dir_ / "error.log");
+    }
+    for (int i = 0; i < kFetchesEachPhase; ++i) {
+      auto cal = c->Get("/v1/devices/" + device + "/calibration");
+      ASSERT_TRUE(cal && cal->status == 200) << describe(cal);
+    }
+  };
+  ASSERT_NO_FATAL_FAILURE(phase("before-kill", 100));
+  replicas_[0]->kill();
+  ASSERT_NO_FATAL_FAILURE(phase("after-kill", 200));
+  // What was written before the kill is still served (by the survivor).
+  auto cal = c->Get("/v1/devices/before-kill/calibration");
+  EXPECT_TRUE(cal && cal->status == 200) << describe(cal);
 }
 
 }  // namespace
