@@ -18,7 +18,8 @@ add_library(magcal_storage
   src/pg/pg_listener.cpp
   src/pg/pg_pool.cpp
   src/pg/pg_schema.cpp
-  src/pg/pg_statements.cpp)
+  src/pg/pg_statements.cpp
+  src/pg/pg_writer.cpp)
 target_include_directories(magcal_storage PUBLIC include PRIVATE src)
 target_link_libraries(magcal_storage PUBLIC SQLite::SQLite3 Threads::Threads PRIVATE PkgConfig::LIBPQ)
 target_compile_features(magcal_storage PUBLIC cxx_std_20)

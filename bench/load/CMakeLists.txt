@@ -10,3 +10,8 @@ target_include_directories(bench_load PRIVATE ${PROJECT_SOURCE_DIR}/bench/includ
 if(TARGET magcald)
   add_dependencies(bench_load magcald)
 endif()
+# --postgres starts a private PostgreSQL server through the test harness (tests on).
+if(TARGET magcal_pg_cluster)
+  target_link_libraries(bench_load PRIVATE magcal_pg_cluster)
+  target_compile_definitions(bench_load PRIVATE MAGCAL_BENCH_POSTGRES)
+endif()

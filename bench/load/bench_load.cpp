@@ -18,6 +18,13 @@
 // server that is already running (then --pid gives RSS). The client runs on the same machine and
 // competes for the same cores: on 2 cores the figures are a lower bound of the server alone.
 //
+// --postgres: starts a private PostgreSQL 15 server (magcal/pg_cluster.hpp: fsync=on) and
+// --replicas N magcald processes (default 2) on one fresh schema of it; connection w talks to
+// replica w mod N. RSS is reported per replica, and for PostgreSQL as the sum of the Pss of its
+// processes (/proc/PID/smaps_rollup: shared buffers divided among the processes that map them,
+// so the sum is the server's real footprint). Targets then: ≥ 600 durable uploads/s and
+// ≥ 15,000 fetches/s through the replicas, no error (the machine also runs PostgreSQL).
+//
 // Targets (issue 3): ≥ 1,000 uploads/s, ≥ 20,000 fetches/s, p99 < 20 ms, RSS ≤ 150 MB at 32
 // connections. --check makes the exit status non-zero when one is missed. The upload p99 is only
 // judged in open loop (--rate): in closed loop 32 connections at 1,000 uploads/s wait 32 ms on
@@ -43,6 +50,11 @@
 
 #include "magcal/bench/upload_body.hpp"
 #include "magcal/test_server.hpp"
+#ifdef MAGCAL_BENCH_POSTGRES
+#include <filesystem>
+
+#include "magcal/pg_cluster.hpp"
+#endif
 
 namespace {
 
@@ -53,6 +65,9 @@ constexpr double kTargetUploadsPerSecond = 1000.0;
 constexpr double kTargetFetchesPerSecond = 20000.0;
 constexpr double kTargetP99Ms = 20.0;
 constexpr double kTargetRssMb = 150.0;
+// Targets of the replicas on PostgreSQL (issue 11), on the same 2 cores that also run the server.
+constexpr double kPostgresTargetUploadsPerSecond = 600.0;
+constexpr double kPostgresTargetFetchesPerSecond = 15000.0;
 // RSS sampling period: short enough to catch a transient peak of a few hundred ms.
 constexpr std::chrono::milliseconds kRssSamplePeriod{50};
 // Distinct upload bodies cycled by the workers (so the server cannot benefit from identical input).
@@ -69,6 +84,8 @@ struct Config {
   double rate = 0;  // requests/s offered over all connections (open loop); 0: closed loop
   std::vector<std::string> server_args;
   bool check = false;
+  bool postgres = false;  // --postgres: replicas on a private PostgreSQL server
+  int replicas = 2;       // --replicas N (with --postgres)
 };
 
 void usage() {
@@ -76,7 +93,7 @@ void usage() {
                "usage: bench_load [--seconds S] [--connections N] [--samples N] [--devices N]\n"
                "                  [--phases upload,fetch] [--rate REQ_PER_S] [--url "
                "http://HOST:PORT [--pid PID]]\n"
-               "                  [--server-arg ARG]... [--check]\n");
+               "                  [--server-arg ARG]... [--check] [--postgres [--replicas N]]\n");
 }
 
 std::optional<Config> parse_args(int argc, char** argv) {
@@ -90,6 +107,10 @@ std::optional<Config> parse_args(int argc, char** argv) {
     std::optional<std::string> v;
     if (a == "--check") {
       c.check = true;
+      continue;
+    }
+    if (a == "--postgres") {
+      c.postgres = true;
       continue;
     }
     if (a == "--help" || a == "-h") return std::nullopt;
@@ -110,12 +131,15 @@ std::optional<Config> parse_args(int argc, char** argv) {
       c.phases = *v;
     else if (a == "--rate")
       c.rate = std::atof(v->c_str());
+    else if (a == "--replicas")
+      c.replicas = std::atoi(v->c_str());
     else if (a == "--server-arg")
       c.server_args.push_back(*v);
     else
       return std::nullopt;
   }
-  if (c.connections < 1 || c.samples < 1 || c.devices < 1 || c.seconds <= 0 || c.rate < 0)
+  if (c.connections < 1 || c.samples < 1 || c.devices < 1 || c.seconds <= 0 || c.rate < 0 ||
+      c.replicas < 1)
     return std::nullopt;
   return c;
 }
@@ -130,6 +154,27 @@ std::optional<long> proc_kib(long pid, const std::string& key) {
   return std::nullopt;
 }
 
+// Pss of a process in KiB (its share of shared pages counted once over all sharers).
+long proc_kib_smaps(long pid) {
+  std::ifstream in("/proc/" + std::to_string(pid) + "/smaps_rollup");
+  for (std::string line; std::getline(in, line);) {
+    if (line.rfind("Pss:", 0) == 0) return std::atol(line.c_str() + 4);
+  }
+  return 0;
+}
+
+long parent_of(long pid) {
+  std::ifstream in("/proc/" + std::to_string(pid) + "/stat");
+  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const auto close = text.rfind(')');  // the command name may contain spaces
+  if (close == std::string::npos) return 0;
+  std::istringstream rest(text.substr(close + 2));
+  std::string state;
+  long parent = 0;
+  rest >> state >> parent;
+  return parent;
+}
+
 struct PhaseResult {
   std::string name;
   long requests = 0;
@@ -137,8 +182,8 @@ struct PhaseResult {
   std::string first_error;
   double seconds = 0;
   double p50_ms = 0, p99_ms = 0, max_ms = 0;
-  long max_rss_kib = 0;
-  long peak_rss_kib = 0;
+  std::vector<long> max_rss_kib;   // per server process
+  std::vector<long> peak_rss_kib;  // per server process
 };
 
 double percentile(std::vector<double>& sorted, double p) {
@@ -170,16 +215,17 @@ httplib::Client make_client(const Target& target) {
 // start + (i·connections + w)/R; a worker that is behind sends at once, and latency counts from
 // the due time, so waiting for a free connection is part of it (no coordinated omission).
 template <class Request>
-PhaseResult run_phase(const std::string& name, const Config& cfg, double rate, const Target& target,
-                      long pid, int expected_status, Request request) {
+PhaseResult run_phase(const std::string& name, const Config& cfg, double rate,
+                      const std::vector<Target>& targets, const std::vector<long>& pids,
+                      int expected_status, Request request) {
   PhaseResult r;
   r.name = name;
   std::atomic<bool> stop{false};
-  std::atomic<long> max_rss{0};
+  std::vector<long> max_rss(pids.size(), 0);  // written by the sampler only
   std::thread sampler([&] {
     while (!stop) {
-      if (pid > 0)
-        if (auto v = proc_kib(pid, "VmRSS")) max_rss = std::max(max_rss.load(), *v);
+      for (std::size_t p = 0; p < pids.size(); ++p)
+        if (auto v = proc_kib(pids[p], "VmRSS")) max_rss[p] = std::max(max_rss[p], *v);
       std::this_thread::sleep_for(kRssSamplePeriod);
     }
   });
@@ -192,7 +238,7 @@ PhaseResult run_phase(const std::string& name, const Config& cfg, double rate, c
   std::vector<std::thread> workers;
   for (int w = 0; w < cfg.connections; ++w) {
     workers.emplace_back([&, w] {
-      httplib::Client client = make_client(target);
+      httplib::Client client = make_client(targets[static_cast<std::size_t>(w) % targets.size()]);
       auto& lat = latencies[static_cast<std::size_t>(w)];
       lat.reserve(1 << 16);
       for (long i = 0; Clock::now() < deadline; ++i) {
@@ -230,7 +276,7 @@ PhaseResult run_phase(const std::string& name, const Config& cfg, double rate, c
   r.p99_ms = percentile(all, 0.99);
   r.max_ms = all.empty() ? 0 : all.back();
   r.max_rss_kib = max_rss;
-  if (pid > 0) r.peak_rss_kib = proc_kib(pid, "VmHWM").value_or(0);
+  for (long pid : pids) r.peak_rss_kib.push_back(proc_kib(pid, "VmHWM").value_or(0));
   return r;
 }
 
@@ -238,10 +284,14 @@ void print(const PhaseResult& r, const Config& cfg) {
   const double rate = r.seconds > 0 ? static_cast<double>(r.requests) / r.seconds : 0;
   std::printf(
       "%-7s conns=%d  %7ld req in %5.1f s  %9.1f req/s  p50 %7.2f ms  p99 %7.2f ms  max %8.2f ms  "
-      "errors %ld  RSS max %.1f MB (peak since start %.1f MB)\n",
+      "errors %ld\n",
       r.name.c_str(), cfg.connections, r.requests, r.seconds, rate, r.p50_ms, r.p99_ms, r.max_ms,
-      r.errors, static_cast<double>(r.max_rss_kib) / 1024.0,
-      static_cast<double>(r.peak_rss_kib) / 1024.0);
+      r.errors);
+  for (std::size_t p = 0; p < r.max_rss_kib.size(); ++p) {
+    std::printf("        magcald %zu RSS max %.1f MB (peak since start %.1f MB)\n", p,
+                static_cast<double>(r.max_rss_kib[p]) / 1024.0,
+                static_cast<double>(r.peak_rss_kib[p]) / 1024.0);
+  }
   if (!r.first_error.empty()) std::printf("        first error: %s\n", r.first_error.c_str());
   std::fflush(stdout);
 }
@@ -256,31 +306,62 @@ int main(int argc, char** argv) {
   }
   const Config cfg = *parsed;
 
-  std::unique_ptr<magcal::test::TestServer> own;
-  Target target;
-  long pid = cfg.pid;
+  std::vector<std::unique_ptr<magcal::test::TestServer>> own;
+  std::vector<Target> targets;
+  std::vector<long> pids;
+  if (cfg.pid > 0) pids.push_back(cfg.pid);
+#ifdef MAGCAL_BENCH_POSTGRES
+  std::unique_ptr<magcal::test::PgCluster> cluster;
+#endif
   if (cfg.url.empty()) {
     magcal::test::ServerOptions o;
     o.capture_stderr = false;
     o.args = cfg.server_args;
-    own = std::make_unique<magcal::test::TestServer>(o);
-    std::string error;
-    if (!own->start(&error)) {
-      std::fprintf(stderr, "bench_load: %s\n", error.c_str());
-      return 1;
+    int servers = 1;
+    if (cfg.postgres) {
+#ifdef MAGCAL_BENCH_POSTGRES
+      std::string error;
+      cluster = magcal::test::PgCluster::start(&error);
+      std::optional<std::string> uri = cluster ? cluster->new_database_uri(&error) : std::nullopt;
+      if (!uri) {
+        std::fprintf(stderr, "bench_load: no PostgreSQL: %s\n", error.c_str());
+        return 1;
+      }
+      o.pass_db = false;
+      o.args.insert(o.args.begin(), {"--db", *uri});
+      servers = cfg.replicas;
+      std::printf("PostgreSQL 15 on 127.0.0.1:%d (fsync=on), %d replicas\n", cluster->port(),
+                  servers);
+#else
+      std::fprintf(stderr, "bench_load: built without the PostgreSQL harness (tests off)\n");
+      return 2;
+#endif
     }
-    target = {own->host(), own->port()};
-    pid = own->pid();
-    std::printf("magcald %s (pid %d, db %s)\n", own->base_url().c_str(), static_cast<int>(pid),
-                own->db_path().c_str());
+    for (int k = 0; k < servers; ++k) {
+      own.push_back(std::make_unique<magcal::test::TestServer>(o));
+      std::string error;
+      if (!own.back()->start(&error)) {
+        std::fprintf(stderr, "bench_load: %s\n", error.c_str());
+        return 1;
+      }
+      targets.push_back({own.back()->host(), own.back()->port()});
+      pids.push_back(own.back()->pid());
+      std::printf("magcald %s (pid %d%s)\n", own.back()->base_url().c_str(),
+                  static_cast<int>(own.back()->pid()),
+                  cfg.postgres ? "" : (", db " + own.back()->db_path().string()).c_str());
+    }
   } else {
     const std::string prefix = "http://";
     std::string hp = cfg.url.rfind(prefix, 0) == 0 ? cfg.url.substr(prefix.size()) : cfg.url;
     if (auto slash = hp.find('/'); slash != std::string::npos) hp.resize(slash);
     auto colon = hp.rfind(':');
-    target = {hp.substr(0, colon),
-              colon == std::string::npos ? 80 : std::atoi(hp.c_str() + colon + 1)};
+    targets.push_back(
+        {hp.substr(0, colon), colon == std::string::npos ? 80 : std::atoi(hp.c_str() + colon + 1)});
   }
+  const double upload_target =
+      cfg.postgres ? kPostgresTargetUploadsPerSecond : kTargetUploadsPerSecond;
+  const double fetch_target =
+      cfg.postgres ? kPostgresTargetFetchesPerSecond : kTargetFetchesPerSecond;
   std::printf(
       "bench_load: %d connections, %.0f s per phase, %d samples per upload, %d devices, %u cores\n",
       cfg.connections, cfg.seconds, cfg.samples, cfg.devices, std::thread::hardware_concurrency());
@@ -299,14 +380,14 @@ int main(int argc, char** argv) {
 
   if (!do_upload && do_fetch) {
     // Fetch only: make sure every device has a calibration.
-    httplib::Client c = make_client(target);
+    httplib::Client c = make_client(targets.front());
     for (int d = 0; d < cfg.devices; ++d)
       c.Post("/v1/devices/" + device(d) + "/batches",
              bodies[static_cast<std::size_t>(d % kDistinctBodies)], "application/json");
   }
   if (do_upload) {
     auto r =
-        run_phase("upload", cfg, cfg.rate, target, pid, 201,
+        run_phase("upload", cfg, cfg.rate, targets, pids, 201,
                   [&](httplib::Client& c, int w, long i, std::string* why) {
                     auto res = c.Post("/v1/devices/" + device(w + i * cfg.connections) + "/batches",
                                       bodies[static_cast<std::size_t>((w + i) % kDistinctBodies)],
@@ -324,8 +405,7 @@ int main(int argc, char** argv) {
     // Open loop: the offered rate must be carried (2 % slack for the schedule's ramp and tail),
     // and the p99 is judged; closed loop: throughput only (Little's law, see the header).
     const bool open_loop = cfg.rate > 0;
-    const double needed =
-        open_loop ? std::min(kTargetUploadsPerSecond, 0.98 * cfg.rate) : kTargetUploadsPerSecond;
+    const double needed = open_loop ? std::min(upload_target, 0.98 * cfg.rate) : upload_target;
     ok = ok && r.errors == 0 && rate >= needed && (!open_loop || r.p99_ms < kTargetP99Ms);
     results.push_back(r);
   }
@@ -333,7 +413,7 @@ int main(int argc, char** argv) {
     // Diagnostic, not a target: the same bodies through the stateless POST /v1/fit (no storage), to
     // split the upload latency into fitting and storing.
     auto r = run_phase(
-        "fit", cfg, cfg.rate, target, pid, 200,
+        "fit", cfg, cfg.rate, targets, pids, 200,
         [&](httplib::Client& c, int w, long i, std::string* why) {
           auto res = c.Post("/v1/fit", bodies[static_cast<std::size_t>((w + i) % kDistinctBodies)],
                             "application/json");
@@ -351,7 +431,7 @@ int main(int argc, char** argv) {
   if (do_fetch) {
     // Fetches are always measured at saturation (closed loop), whatever --rate says.
     auto r = run_phase(
-        "fetch", cfg, 0.0, target, pid, 200,
+        "fetch", cfg, 0.0, targets, pids, 200,
         [&](httplib::Client& c, int w, long i, std::string* why) {
           auto res = c.Get("/v1/devices/" + device(w + i * cfg.connections) + "/calibration");
           if (!res) {
@@ -364,21 +444,35 @@ int main(int argc, char** argv) {
         });
     print(r, cfg);
     const double rate = static_cast<double>(r.requests) / r.seconds;
-    ok = ok && r.errors == 0 && rate >= kTargetFetchesPerSecond && r.p99_ms < kTargetP99Ms;
+    ok = ok && r.errors == 0 && rate >= fetch_target && r.p99_ms < kTargetP99Ms;
     results.push_back(r);
   }
-  long peak = 0;
-  for (const auto& r : results) peak = std::max({peak, r.peak_rss_kib, r.max_rss_kib});
-  if (pid > 0) {
-    std::printf("server peak RSS (VmHWM): %.1f MB  (target <= %.0f MB)\n",
+  for (std::size_t p = 0; p < pids.size(); ++p) {
+    long peak = 0;
+    for (const auto& r : results) peak = std::max({peak, r.peak_rss_kib[p], r.max_rss_kib[p]});
+    std::printf("magcald %zu peak RSS (VmHWM): %.1f MB  (target <= %.0f MB)\n", p,
                 static_cast<double>(peak) / 1024.0, kTargetRssMb);
     ok = ok && static_cast<double>(peak) / 1024.0 <= kTargetRssMb;
   }
+#ifdef MAGCAL_BENCH_POSTGRES
+  if (cluster) {
+    // The server's processes are the postmaster (first line of postmaster.pid) and its children.
+    std::ifstream pid_file(cluster->folder() + "/data/postmaster.pid");
+    long postmaster = 0;
+    pid_file >> postmaster;
+    long pss = proc_kib_smaps(postmaster), processes = 1;
+    for (const auto& entry : std::filesystem::directory_iterator("/proc")) {
+      const long child = std::atol(entry.path().filename().c_str());
+      if (child > 0 && parent_of(child) == postmaster) pss += proc_kib_smaps(child), ++processes;
+    }
+    std::printf("PostgreSQL: %ld processes, Pss total %.1f MB\n", processes,
+                static_cast<double>(pss) / 1024.0);
+  }
+#endif
   std::printf("targets: >= %.0f uploads/s, >= %.0f fetches/s, p99 < %.0f ms, RSS <= %.0f MB: %s\n",
-              kTargetUploadsPerSecond, kTargetFetchesPerSecond, kTargetP99Ms, kTargetRssMb,
-              ok ? "met" : "NOT met");
-  if (own) {
-    auto status = own->stop();
+              upload_target, fetch_target, kTargetP99Ms, kTargetRssMb, ok ? "met" : "NOT met");
+  for (auto& server : own) {
+    auto status = server->stop();
     if (status && !(status->exited && status->code == 0))
       std::printf("magcald ended with %s\n", status->describe().c_str());
   }

@@ -42,14 +42,11 @@ TEST_P(ConcurrencyTest, EightThreadsInsertAllPresentIdsUniqueAndGroupCommitGroup
   const StorageStats stats = db->stats();
   EXPECT_EQ(stats.write_requests, static_cast<uint64_t>(kThreads * kPerThread));
   EXPECT_EQ(stats.write_requests_failed, 0u);
-  if (is_sqlite()) {
-    // With 8 callers blocked on fsync-bound commits, requests queue up behind each COMMIT and
-    // are carried by the next transaction: strictly fewer transactions than requests. (On
-    // PostgreSQL each request is its own transaction; the server shares their WAL flushes.)
-    EXPECT_LT(stats.transactions, stats.write_requests);
-    EXPECT_GT(stats.max_group_size, 1u);
-    EXPECT_LE(stats.max_group_size, static_cast<uint64_t>(kThreads));
-  }
+  // With 8 callers blocked on fsync-bound commits, requests queue up behind each COMMIT and are
+  // carried by the next transaction: strictly fewer transactions than requests.
+  EXPECT_LT(stats.transactions, stats.write_requests);
+  EXPECT_GT(stats.max_group_size, 1u);
+  EXPECT_LE(stats.max_group_size, static_cast<uint64_t>(kThreads));
   EXPECT_TRUE(db->verify().ok());
 }
 

@@ -2,8 +2,10 @@
 //
 // Every argument rule, limit and the nearest choice come from common.hpp, shared with SQLite; the
 // statements are in pg_statements.cpp. Reads that need one snapshot (nearest, devices, suits)
-// are single statements. Writes: insert_batch is one statement (an implicit transaction);
-// insert_batches and put_suit are explicit transactions, rolled back on the first failure.
+// are single statements on a pooled connection. Writes go through the PgWriter (group commit):
+// each call is one request, run in its own SAVEPOINT of the group's transaction — so
+// insert_batches (all its batches in one request) and put_suit (suit row, members, NOTIFY) are
+// all-or-nothing.
 #include "pg/pg_database.hpp"
 
 #include <algorithm>
@@ -94,17 +96,6 @@ Status write_one_batch(PgConnection& connection, const NewBatch& batch,
   return {};
 }
 
-// Runs `body` between BEGIN and COMMIT; rolls back if it (or the COMMIT) fails.
-template <class Fn>
-Status in_transaction(PgConnection& connection, Fn&& body) {
-  Status status = connection.exec("BEGIN", "begin transaction");
-  if (!status.ok()) return status;
-  status = body();
-  if (status.ok()) return connection.exec("COMMIT", "commit");
-  if (!connection.broken()) connection.exec("ROLLBACK", "rollback");
-  return status;
-}
-
 Status write_suit(PgConnection& connection, const Suit& suit) {
   Result<PgResult> done = connection.run(
       PgSql::upsert_suit, PgParams().text(suit.suit_id).int64(suit.updated_at_us), "store suit");
@@ -162,9 +153,11 @@ PgDatabase::PgDatabase(const OpenOptions& options)
   changes_.set_live(false);
   listener_ =
       std::make_unique<PgListener>(options.path, changes_, [this] { pool_.discard_idle(); });
+  writer_ = std::make_unique<PgWriter>(pool_, options.max_group_commit);
 }
 
 PgDatabase::~PgDatabase() {
+  writer_.reset();  // drains: every queued request is answered
   listener_.reset();
   pool_.close();
 }
@@ -182,21 +175,13 @@ Result<std::unique_ptr<Database>> PgDatabase::open(const OpenOptions& options) {
   return success(std::unique_ptr<Database>(std::move(database)));
 }
 
-template <class Fn>
-Status PgDatabase::write(Fn&& fn) {
-  ++write_requests_;
-  Status status = pool_.with_connection(fn, /*retry_once=*/false);
-  if (!status.ok()) ++write_requests_failed_;
-  return status;
-}
-
 Result<BatchRef> PgDatabase::insert_batch(const NewBatch& batch,
                                           const NewCalibration& calibration) {
   Status status = check_new_batch(batch);
   if (!status.ok()) return failure<BatchRef>(status);
   const int64_t created_at_us = now_us();
   BatchRef ref;
-  status = write([&](PgConnection& connection) {
+  status = writer_->submit([&](PgConnection& connection) {
     return write_one_batch(connection, batch, calibration, created_at_us, ref);
   });
   if (!status.ok()) return failure<BatchRef>(status);
@@ -210,15 +195,14 @@ Result<std::vector<BatchRef>> PgDatabase::insert_batches(
   if (!status.ok()) return failure<Refs>(status);
   const int64_t created_at_us = now_us();
   Refs refs(batches.size());
-  status = write([&](PgConnection& connection) {
-    return in_transaction(connection, [&] {
-      Status written;
-      for (size_t i = 0; i < batches.size() && written.ok(); ++i) {
-        written = write_one_batch(connection, batches[i], calibrations[i], created_at_us, refs[i]);
-        if (!written.ok()) written.message = "batch " + std::to_string(i) + ": " + written.message;
-      }
-      return written;
-    });
+  // One request = one SAVEPOINT: if any batch fails, all of them roll back together.
+  status = writer_->submit([&](PgConnection& connection) {
+    Status written;
+    for (size_t i = 0; i < batches.size() && written.ok(); ++i) {
+      written = write_one_batch(connection, batches[i], calibrations[i], created_at_us, refs[i]);
+      if (!written.ok()) written.message = "batch " + std::to_string(i) + ": " + written.message;
+    }
+    return written;
   });
   if (!status.ok()) return failure<Refs>(status);
   return success(std::move(refs));
@@ -345,9 +329,8 @@ Result<Suit> PgDatabase::put_suit(const Suit& suit) {
   if (!status.ok()) return failure<Suit>(status);
   Suit stored = suit;
   stored.updated_at_us = now_us();
-  status = write([&](PgConnection& connection) {
-    return in_transaction(connection, [&] { return write_suit(connection, stored); });
-  });
+  status =
+      writer_->submit([&](PgConnection& connection) { return write_suit(connection, stored); });
   if (!status.ok()) return failure<Suit>(status);
   return success(std::move(stored));
 }
@@ -366,7 +349,7 @@ Result<Suit> PgDatabase::get_suit(const std::string& suit_id) {
 
 Result<bool> PgDatabase::delete_suit(const std::string& suit_id) {
   int64_t deleted = 0;
-  Status status = write([&](PgConnection& connection) {
+  Status status = writer_->submit([&](PgConnection& connection) {
     Result<PgResult> result =
         connection.run(PgSql::delete_suit, PgParams().text(suit_id), "delete suit");
     if (result.ok()) deleted = PgRow(result.value->get(), 0).int64(0);
@@ -420,12 +403,7 @@ Status PgDatabase::verify() {
 
 StorageStats PgDatabase::stats() const {
   StorageStats stats;
-  stats.write_requests = write_requests_.load();
-  stats.write_requests_failed = write_requests_failed_.load();
-  // Each write request is its own transaction (PostgreSQL groups the WAL flushes of concurrent
-  // commits itself).
-  stats.transactions = stats.write_requests - stats.write_requests_failed;
-  stats.max_group_size = stats.transactions > 0 ? 1 : 0;
+  writer_->add_stats(stats);
   stats.writer_reopens = pool_.connects();
   stats.reader_connections = static_cast<uint64_t>(pool_.size());
   return stats;

@@ -1,11 +1,12 @@
 // pg_database.hpp — the PostgreSQL backend of magcal::storage::Database (internal).
 //
-// Stateless replicas: any number of magcald processes open the same database. Every call runs on
-// a pooled connection (pg_pool.hpp); each write is one transaction that also NOTIFYs the change
-// (pg_statements.cpp), and a PgListener hears every process's changes and announces them to the
-// change listener. The schema is checked (and migrated once, under an advisory lock) on every new
-// connection, so a replica started before the server — or before another replica migrated — and
-// one that outlived a server restart all end up checked without being restarted.
+// Stateless replicas: any number of magcald processes open the same database. Reads run on a
+// pooled connection (pg_pool.hpp); writes go through the PgWriter (group commit, pg_writer.hpp),
+// each NOTIFYing its change in the same transaction (pg_statements.cpp), and a PgListener hears
+// every process's changes and announces them to the change listener. The schema is checked (and
+// migrated once, under an advisory lock) on every new connection, so a replica started before the
+// server — or before another replica migrated — and one that outlived a server restart all end up
+// checked without being restarted.
 #pragma once
 
 #include <atomic>
@@ -17,6 +18,7 @@
 #include "pg/pg_connection.hpp"
 #include "pg/pg_listener.hpp"
 #include "pg/pg_pool.hpp"
+#include "pg/pg_writer.hpp"
 
 namespace magcal::storage::detail {
 
@@ -55,9 +57,6 @@ class PgDatabase final : public Database {
 
  private:
   explicit PgDatabase(const OpenOptions& options);
-  // A write on a pooled connection, counted in the stats.
-  template <class Fn>
-  Status write(Fn&& fn);
   template <class Fn>
   Status read(Fn&& fn) {
     return pool_.with_connection(fn, /*retry_once=*/true);
@@ -66,8 +65,7 @@ class PgDatabase final : public Database {
   ChangeAnnouncer changes_;
   PgPool pool_;
   std::unique_ptr<PgListener> listener_;
-  std::atomic<uint64_t> write_requests_{0};
-  std::atomic<uint64_t> write_requests_failed_{0};
+  std::unique_ptr<PgWriter> writer_;
 };
 
 }  // namespace magcal::storage::detail

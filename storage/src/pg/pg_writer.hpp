@@ -1,0 +1,85 @@
+// pg_writer.hpp — group commit for the PostgreSQL backend (internal).
+//
+// Why: every write NOTIFYs in its own transaction, and PostgreSQL serialises the commits of
+// NOTIFYing transactions (PreCommit_Notify takes one database-wide lock and holds it until the
+// commit's WAL flush is done, so that notifications queue in commit order). One transaction per
+// upload therefore pays one WAL flush per upload, one after the other — measured on the 2-core
+// dev VM: 85 uploads/s from 32 connections, with 28 of 32 backends waiting on that lock. Grouping
+// the uploads that arrive together into one transaction pays one flush, and one hold of that
+// lock, per group.
+//
+// How (the same shape as the SQLite writer, writer.hpp): submit() queues the work and blocks; the
+// writer thread takes every queued request (≤ max_group_commit, never waiting for more: a lone
+// request commits at once, and requests arriving during a commit form the next group), checks a
+// connection out of the pool, BEGIN, runs the requests (optimistically without savepoints; if one
+// fails, the group is rolled back and run again with one SAVEPOINT per request, so that a request
+// that fails is rolled back alone — its NOTIFY with it — and gets its own error), COMMIT
+// (synchronous_commit=on: durable when it returns), and only then completes every request. If the
+// transaction as a whole is lost (the connection broke, COMMIT failed) every request in it gets
+// that error: nothing is acknowledged without its COMMIT.
+#pragma once
+
+#include <atomic>
+#include <condition_variable>
+#include <deque>
+#include <functional>
+#include <future>
+#include <mutex>
+#include <thread>
+#include <vector>
+
+#include "magcal/storage.hpp"
+#include "pg/pg_connection.hpp"
+#include "pg/pg_pool.hpp"
+
+namespace magcal::storage::detail {
+
+class PgWriter {
+ public:
+  using Work = std::function<Status(PgConnection&)>;
+
+  PgWriter(PgPool& pool, int max_group_commit);
+  ~PgWriter();  // stop()
+  PgWriter(const PgWriter&) = delete;
+  PgWriter& operator=(const PgWriter&) = delete;
+
+  // Runs `work` inside the next group transaction. Blocks until committed.
+  //   returns: work's own status if it failed; else the transaction's (ok once committed);
+  //            shutting_down after stop().
+  Status submit(Work work);
+  // Refuses new work, completes everything already queued, joins the thread.
+  void stop();
+  void add_stats(StorageStats& stats) const;
+
+ private:
+  struct Request {
+    Work work;
+    std::promise<Status> done;
+  };
+  void run();
+  std::vector<Request*> take_group();
+  void run_group(const std::vector<Request*>& group);
+  Status run_transaction(PgConnection& connection, const std::vector<Request*>& group,
+                         std::vector<Status>& results);
+  // BEGIN and every request (each in its SAVEPOINT if asked); leaves the transaction open. Not
+  // ok when the transaction as a whole failed; without savepoints it stops at the first failed
+  // request (whose status is in results).
+  Status run_all(PgConnection& connection, const std::vector<Request*>& group,
+                 std::vector<Status>& results, bool savepoints);
+
+  PgPool& pool_;
+  const size_t max_group_commit_;
+  std::mutex mutex_;
+  std::condition_variable wake_;
+  std::deque<Request*> queue_;
+  bool stopping_ = false;
+  std::thread thread_;
+
+  std::atomic<uint64_t> requests_{0};
+  std::atomic<uint64_t> requests_failed_{0};
+  std::atomic<uint64_t> transactions_{0};
+  std::atomic<uint64_t> transactions_failed_{0};
+  std::atomic<uint64_t> max_group_{0};
+};
+
+}  // namespace magcal::storage::detail
