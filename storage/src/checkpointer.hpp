@@ -3,8 +3,7 @@
 // With SQLite's automatic checkpoint, the connection whose COMMIT pushes the WAL past the
 // threshold copies the WAL back into the database and fsyncs it before that COMMIT returns — the
 // writer thread stalls for tens of milliseconds every few hundred uploads, and every request
-// queued behind it waits too. Measured on the 2-core dev VM with 1,000-sample batches from 32
-// threads: 1.3k inserts/s with auto-checkpoints vs 3.6k/s with none.
+// queued behind it waits too (bench/README.md has the figures).
 //
 // So the writer connection gets a WAL hook instead: after each commit it reports the WAL size
 // here, and every CheckpointPolicy::background_frames of WAL growth this thread runs a PASSIVE
@@ -20,10 +19,7 @@
 //     to copy: a short copy and fsync on the writer, and the next transaction restarts the WAL;
 //   - at hard_cap_frames it checkpoints inline whatever is left (readers that pin old snapshots,
 //     or a disk slower than the uploads): the WAL never grows past that.
-// Before, the writer checkpointed inline at 16,384 frames whatever was left (up to 16 MiB and
-// a database fsync): closed-loop upload p99 at 32 connections was ≈ 110 ms against a p50 of
-// ≈ 25 ms. With the chase, a 1/64 backlog and 4 MiB background bursts it is ≈ 42 ms, and at
-// 1,000 uploads/s offered ≈ 40 ms (bench_load, bench/README.md).
+// Why these steps and thresholds (measured with bench_load): bench/README.md.
 #pragma once
 
 #include <atomic>

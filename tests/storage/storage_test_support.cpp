@@ -64,6 +64,10 @@ std::string backend_name(const ::testing::TestParamInfo<Backend>& info) {
   return info.param == Backend::sqlite ? "Sqlite" : "Postgres";
 }
 
+void PrintTo(Backend backend, std::ostream* out) {
+  *out << (backend == Backend::sqlite ? "sqlite" : "postgres");
+}
+
 void StorageFixture::set_up(Backend backend) {
   backend_ = backend;
   std::string pattern = (std::filesystem::temp_directory_path() / "magcal-storage-XXXXXX").string();

@@ -23,6 +23,8 @@ namespace magcal::storage::testing {
 
 enum class Backend { sqlite, postgres };
 std::string backend_name(const ::testing::TestParamInfo<Backend>& info);
+// How gtest (and so ctest's test list) prints a Backend parameter.
+void PrintTo(Backend backend, std::ostream* out);
 
 // One raw connection to the backend under test (SQLite: foreign_keys on; PostgreSQL: the test's
 // schema). exec() returns true on success; *error says why not.

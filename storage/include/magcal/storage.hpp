@@ -79,13 +79,12 @@ struct OpenOptions {
   int max_group_commit = 64;   // SQLite: most requests one transaction may carry
   // PostgreSQL: connections in the pool (reads and writes). 0 means kDefaultPoolConnections.
   int pool_connections = 0;
-  // WAL growth (4 KiB frames) between background checkpoints; the writer's own checkpoint
+  // SQLite: WAL growth (4 KiB frames) between background checkpoints; the writer's own checkpoint
   // thresholds are multiples of it (see storage/src/checkpointer.hpp). 1,024 frames = 4 MiB
   // (~150 uploads of 1,000 samples): each checkpoint's burst of database writes and its fsync
   // delay the commits queued behind them on the same disk, so short bursts keep the upload tail
-  // short. Measured with bench_load at 1,000 uploads/s offered: p99 28–58 ms at 1,024 frames vs
-  // 60–78 ms at 4,096, and closed-loop throughput no lower (1,358–1,376/s vs 1,238–1,355/s).
-  // Tests shrink it to exercise the WAL restart without writing hundreds of MiB.
+  // short without lowering throughput (figures in bench/README.md). Tests shrink it to exercise
+  // the WAL restart without writing hundreds of MiB.
   int wal_checkpoint_frames = 1024;
 };
 

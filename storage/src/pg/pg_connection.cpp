@@ -223,18 +223,71 @@ Result<PgResult> PgConnection::checked(PGresult* raw, std::string_view context) 
   return {{}, std::move(result)};
 }
 
-Result<PgResult> PgConnection::run(PgSql id, const PgParams& params, std::string_view context) {
-  const std::string name = "magcald_" + std::to_string(static_cast<int>(id));
+std::string PgConnection::statement_name(PgSql id) {
+  return "magcald_" + std::to_string(static_cast<int>(id));
+}
+
+Status PgConnection::prepare(PgSql id) {
   bool& prepared = prepared_[static_cast<size_t>(id)];
-  if (!prepared) {
-    Result<PgResult> made = checked(
-        PQprepare(connection_, name.c_str(), pg_sql_text(id), 0, nullptr), "prepare statement");
-    if (!made.ok()) return made;
-    prepared = true;
-  }
-  return checked(PQexecPrepared(connection_, name.c_str(), params.size(), params.values(),
-                                params.lengths(), params.formats(), /*resultFormat=*/1),
+  if (prepared) return {};
+  Result<PgResult> made =
+      checked(PQprepare(connection_, statement_name(id).c_str(), pg_sql_text(id), 0, nullptr),
+              "prepare statement");
+  if (made.ok()) prepared = true;
+  return made.status;
+}
+
+Result<PgResult> PgConnection::run(PgSql id, const PgParams& params, std::string_view context) {
+  Status status = prepare(id);
+  if (!status.ok()) return {status, std::nullopt};
+  return checked(PQexecPrepared(connection_, statement_name(id).c_str(), params.size(),
+                                params.values(), params.lengths(), params.formats(),
+                                /*resultFormat=*/1),
                  context);
+}
+
+Status PgConnection::pipeline(const std::vector<Pipelined>& statements) {
+  for (const Pipelined& statement : statements) {
+    Status status = prepare(statement.id);
+    if (!status.ok()) return status;
+  }
+  if (PQenterPipelineMode(connection_) == 0)
+    return status_from_pg(connection_, nullptr, "pipeline");
+  // Sent: BEGIN, every statement, COMMIT, one Sync — a single round trip.
+  bool sent = PQsendQueryParams(connection_, "BEGIN", 0, nullptr, nullptr, nullptr, nullptr, 1);
+  for (const Pipelined& statement : statements) {
+    sent = sent &&
+           PQsendQueryPrepared(connection_, statement_name(statement.id).c_str(),
+                               statement.params->size(), statement.params->values(),
+                               statement.params->lengths(), statement.params->formats(), 1) != 0;
+  }
+  sent = sent && PQsendQueryParams(connection_, "COMMIT", 0, nullptr, nullptr, nullptr, nullptr, 1);
+  sent = sent && PQpipelineSync(connection_) != 0;
+  Status status = sent ? Status{} : status_from_pg(connection_, nullptr, "send pipeline");
+  // Results, in order: one per command (each followed by a NULL), then the Sync. After an error
+  // the server skips the rest (PGRES_PIPELINE_ABORTED) up to the Sync.
+  const size_t commands = statements.size() + 2;
+  for (size_t i = 0; sent && i < commands; ++i) {
+    PgResult result(PQgetResult(connection_));
+    if (result == nullptr) break;
+    const bool is_statement = i >= 1 && i <= statements.size();
+    Status step = status_from_pg(connection_, result.get(), "pipelined statement");
+    if (PQresultStatus(result.get()) == PGRES_PIPELINE_ABORTED) {
+      step = {StatusCode::io_error, "skipped after an earlier error"};
+    } else if (step.ok() && is_statement) {
+      step = statements[i - 1].on_result(result.get());
+    }
+    if (status.ok() && !step.ok()) status = step;
+    while (PGresult* extra = PQgetResult(connection_)) PQclear(extra);  // up to this one's NULL
+  }
+  while (sent && !broken()) {  // the Sync
+    PgResult result(PQgetResult(connection_));
+    if (result == nullptr || PQresultStatus(result.get()) == PGRES_PIPELINE_SYNC) break;
+  }
+  if (PQexitPipelineMode(connection_) == 0 && status.ok()) {
+    status = status_from_pg(connection_, nullptr, "leave pipeline");
+  }
+  return status;
 }
 
 Result<PgResult> PgConnection::query(const char* sql, const PgParams& params,

@@ -29,6 +29,7 @@
 #include <array>
 #include <cstdint>
 #include <deque>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <string>
@@ -79,6 +80,11 @@ const char* pg_sql_text(PgSql id);
 
 class PgParams {
  public:
+  PgParams() = default;
+  // Not copyable: values() points into owned_.
+  PgParams(const PgParams&) = delete;
+  PgParams& operator=(const PgParams&) = delete;
+
   PgParams& text(const std::string& value);
   PgParams& optional_text(const std::optional<std::string>& value);
   PgParams& int64(int64_t value);
@@ -144,6 +150,18 @@ class PgConnection {
   // Runs prepared statement `id` (prepared on first use) with binary results.
   //   returns:  the result (PGRES_TUPLES_OK or PGRES_COMMAND_OK); can fail: as mapped above
   Result<PgResult> run(PgSql id, const PgParams& params, std::string_view context);
+  // One statement of pipeline(): its parameters (must outlive the call) and what to do with its
+  // result (called only for a statement that succeeded).
+  struct Pipelined {
+    PgSql id;
+    const PgParams* params;
+    std::function<Status(const PGresult*)> on_result;
+  };
+  // BEGIN, `statements`, COMMIT in libpq's pipeline mode: one round trip for the whole group.
+  //   returns:  ok once COMMIT returned; the first failure otherwise (a statement's own error,
+  //             or the connection's) — the server then skipped the rest, the transaction is
+  //             aborted (the caller rolls back) and nothing was committed
+  Status pipeline(const std::vector<Pipelined>& statements);
   // Runs SQL text with parameters (unprepared), binary results. For one-off statements
   // (schema checks, migrations, the SQLite import).
   Result<PgResult> query(const char* sql, const PgParams& params, std::string_view context);
@@ -152,6 +170,8 @@ class PgConnection {
 
  private:
   explicit PgConnection(PGconn* connection) : connection_(connection) {}
+  static std::string statement_name(PgSql id);
+  Status prepare(PgSql id);
   Result<PgResult> checked(PGresult* result, std::string_view context);
   PGconn* connection_;
   std::array<bool, kPgSqlCount> prepared_{};

@@ -69,11 +69,11 @@ Status current_nearest(PgConnection& connection, const std::string& device_id, i
   return {};
 }
 
-Status write_one_batch(PgConnection& connection, const NewBatch& batch,
-                       const NewCalibration& calibration, int64_t created_at_us, BatchRef& ref) {
+// The parameters of PgSql::insert_batch; they borrow from the arguments and `samples` (the
+// encoded samples), which must outlive them.
+void batch_params(PgParams& params, const NewBatch& batch, const NewCalibration& calibration,
+                  int64_t created_at_us, const std::string& samples) {
   const int64_t recorded_at_us = batch.recorded_at_us != 0 ? batch.recorded_at_us : created_at_us;
-  const std::string samples = encode_samples(batch.samples);
-  PgParams params;
   params.text(batch.device_id)
       .int64(created_at_us)
       .int64(calibration.accepted ? 1 : 0)
@@ -89,11 +89,22 @@ Status write_one_batch(PgConnection& connection, const NewBatch& batch,
       .real(calibration.rmse)
       .text(calibration.reasons_json)
       .text(calibration.calibration_json);
+}
+
+Status read_batch_id(const PGresult* result, int64_t created_at_us, BatchRef& ref) {
+  if (PQntuples(result) != 1) return {StatusCode::io_error, "insert gave no batch id"};
+  ref = BatchRef{PgRow(result, 0).int64(0), created_at_us};
+  return {};
+}
+
+Status write_one_batch(PgConnection& connection, const NewBatch& batch,
+                       const NewCalibration& calibration, int64_t created_at_us, BatchRef& ref) {
+  const std::string samples = encode_samples(batch.samples);
+  PgParams params;
+  batch_params(params, batch, calibration, created_at_us, samples);
   Result<PgResult> result = connection.run(PgSql::insert_batch, params, "insert batch");
   if (!result.ok()) return result.status;
-  if (PQntuples(result.value->get()) != 1) return {StatusCode::io_error, "insert gave no batch id"};
-  ref = BatchRef{PgRow(result.value->get(), 0).int64(0), created_at_us};
-  return {};
+  return read_batch_id(result.value->get(), created_at_us, ref);
 }
 
 Status write_suit(PgConnection& connection, const Suit& suit) {
@@ -181,9 +192,19 @@ Result<BatchRef> PgDatabase::insert_batch(const NewBatch& batch,
   if (!status.ok()) return failure<BatchRef>(status);
   const int64_t created_at_us = now_us();
   BatchRef ref;
-  status = writer_->submit([&](PgConnection& connection) {
-    return write_one_batch(connection, batch, calibration, created_at_us, ref);
-  });
+  const std::string samples = encode_samples(batch.samples);
+  PgParams params;
+  batch_params(params, batch, calibration, created_at_us, samples);
+  auto on_result = [&](const PGresult* result) {
+    return read_batch_id(result, created_at_us, ref);
+  };
+  const PgWriter::Single single{PgSql::insert_batch, &params, on_result};
+  status = writer_->submit(
+      [&](PgConnection& connection) {
+        Result<PgResult> result = connection.run(PgSql::insert_batch, params, "insert batch");
+        return result.ok() ? on_result(result.value->get()) : result.status;
+      },
+      &single);
   if (!status.ok()) return failure<BatchRef>(status);
   return success(ref);
 }

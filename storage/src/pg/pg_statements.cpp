@@ -14,22 +14,31 @@
 namespace magcal::storage::detail {
 namespace {
 
-// The columns of one CalibrationRow, in the order read_calibration_row (pg_database.cpp) expects.
-#define MAGCAL_PG_CALIBRATION_COLUMNS                                                        \
+// Row queries first pick the batch ids from calibrations alone — through its (partial) index, in
+// the order and with the limit asked for — and only then join each picked id to calibrations and
+// batches by primary key. Written as one join instead, the planner may hash-join with a scan of
+// all of batches whenever its statistics call the table small (a fresh or freshly grown
+// database: measured, a cached generic plan did so with a few hundred rows and kept doing it as
+// the table grew), making every read O(batches).
+//
+// The columns of one CalibrationRow, in the order read_calibration_row (pg_database.cpp) expects,
+// for the ids that `pick` (a SELECT of batch_id) chose.
+#define MAGCAL_PG_ROWS(pick)                                                                 \
   "c.batch_id, b.device_id, b.recorded_at_us, b.created_at_us, b.temperature_c, "            \
   "c.accepted, c.model, c.rmse, c.reasons_json, c.calibration_json, b.meta_json, b.suit_id " \
-  "FROM calibrations AS c JOIN batches AS b ON b.batch_id = c.batch_id "
-#define MAGCAL_PG_BEFORE_BODY                                                       \
-  MAGCAL_PG_CALIBRATION_COLUMNS                                                     \
-  "WHERE c.device_id = $1::text AND c.accepted AND c.recorded_at_us <= $2::bigint " \
-  "ORDER BY c.recorded_at_us DESC, c.batch_id DESC LIMIT 1"
+  "FROM (" pick                                                                              \
+  ") AS pick JOIN calibrations AS c ON c.batch_id = pick.batch_id "                          \
+  "JOIN batches AS b ON b.batch_id = pick.batch_id "
+#define MAGCAL_PG_NEWEST_FIRST "ORDER BY c.recorded_at_us DESC, c.batch_id DESC"
+#define MAGCAL_PG_PICK_BEFORE                                                      \
+  "SELECT batch_id FROM calibrations WHERE device_id = $1::text AND accepted AND " \
+  "recorded_at_us <= $2::bigint ORDER BY recorded_at_us DESC, batch_id DESC LIMIT 1"
 // The earliest recording time >= at; among ties the latest upload.
-#define MAGCAL_PG_AFTER_BODY                                                    \
-  MAGCAL_PG_CALIBRATION_COLUMNS                                                 \
-  "WHERE c.device_id = $1::text AND c.accepted AND c.recorded_at_us = "         \
-  "(SELECT min(recorded_at_us) FROM calibrations "                              \
-  " WHERE device_id = $1::text AND accepted AND recorded_at_us >= $2::bigint) " \
-  "ORDER BY c.batch_id DESC LIMIT 1"
+#define MAGCAL_PG_PICK_AFTER                                                       \
+  "SELECT batch_id FROM calibrations WHERE device_id = $1::text AND accepted AND " \
+  "recorded_at_us = (SELECT min(recorded_at_us) FROM calibrations "                \
+  " WHERE device_id = $1::text AND accepted AND recorded_at_us >= $2::bigint) "    \
+  "ORDER BY batch_id DESC LIMIT 1"
 #define MAGCAL_PG_CHANNEL "'magcald.' || current_schema()"
 
 constexpr std::array<const char*, kPgSqlCount> kTexts = {
@@ -55,30 +64,31 @@ constexpr std::array<const char*, kPgSqlCount> kTexts = {
     "SELECT calibration.batch_id FROM calibration, "
     " (SELECT pg_notify(" MAGCAL_PG_CHANNEL ", 'device:' || $1::text)) AS announced",
     /* current_before: $1 device, $2 at (INT64_MAX for "latest") */
-    "SELECT " MAGCAL_PG_BEFORE_BODY,
+    "SELECT " MAGCAL_PG_ROWS(MAGCAL_PG_PICK_BEFORE),
     /* current_after */
-    "SELECT " MAGCAL_PG_AFTER_BODY,
+    "SELECT " MAGCAL_PG_ROWS(MAGCAL_PG_PICK_AFTER),
     /* current_nearest: both sides in one statement (one snapshot); column 0 says which */
-    "(SELECT 0::bigint AS side, " MAGCAL_PG_BEFORE_BODY
-    ") UNION ALL (SELECT 1::bigint AS side, " MAGCAL_PG_AFTER_BODY ")",
+    "SELECT 0::bigint AS side, " MAGCAL_PG_ROWS(MAGCAL_PG_PICK_BEFORE)
+    "UNION ALL SELECT 1::bigint AS side, " MAGCAL_PG_ROWS(MAGCAL_PG_PICK_AFTER),
     /* history_page: $2,$3 = cursor position (exclusive), $4 = limit */
-    "SELECT " MAGCAL_PG_CALIBRATION_COLUMNS
-    "WHERE c.device_id = $1::text AND (c.recorded_at_us, c.batch_id) < ($2::bigint, $3::bigint) "
-    "ORDER BY c.recorded_at_us DESC, c.batch_id DESC LIMIT $4::bigint",
+    "SELECT " MAGCAL_PG_ROWS(
+        "SELECT batch_id FROM calibrations WHERE device_id = $1::text AND "
+        "(recorded_at_us, batch_id) < ($2::bigint, $3::bigint) "
+        "ORDER BY recorded_at_us DESC, batch_id DESC LIMIT $4::bigint") MAGCAL_PG_NEWEST_FIRST,
     /* accepted_between: newest first (reversed by the caller), $4 = limit or NULL (all) */
-    "SELECT " MAGCAL_PG_CALIBRATION_COLUMNS
-    "WHERE c.device_id = $1::text AND c.accepted AND "
-    "c.recorded_at_us BETWEEN $2::bigint AND $3::bigint "
-    "ORDER BY c.recorded_at_us DESC, c.batch_id DESC LIMIT $4::bigint",
+    "SELECT " MAGCAL_PG_ROWS(
+        "SELECT batch_id FROM calibrations WHERE device_id = $1::text AND accepted AND "
+        "recorded_at_us BETWEEN $2::bigint AND $3::bigint "
+        "ORDER BY recorded_at_us DESC, batch_id DESC LIMIT $4::bigint") MAGCAL_PG_NEWEST_FIRST,
     /* batch_samples */
     "SELECT batch_id, device_id, unit, sample_count, samples FROM batches "
     "WHERE batch_id = $1::bigint AND device_id = $2::text",
     /* device_exists */ "SELECT device_id FROM devices WHERE device_id = $1::text",
     /* list_devices: every device with its current calibration (columns 4..15, NULL if none) */
     "SELECT d.device_id, d.batch_count, d.accepted_count, d.last_upload_us, cur.* "
-    "FROM devices AS d LEFT JOIN LATERAL (SELECT " MAGCAL_PG_CALIBRATION_COLUMNS
-    " WHERE c.device_id = d.device_id AND c.accepted "
-    " ORDER BY c.recorded_at_us DESC, c.batch_id DESC LIMIT 1) AS cur ON true "
+    "FROM devices AS d LEFT JOIN LATERAL (SELECT " MAGCAL_PG_ROWS(
+        "SELECT batch_id FROM calibrations WHERE device_id = d.device_id AND accepted "
+        "ORDER BY recorded_at_us DESC, batch_id DESC LIMIT 1") ") AS cur ON true "
     "ORDER BY d.device_id COLLATE \"C\"",
     /* upsert_suit */
     "INSERT INTO suits (suit_id, updated_at_us) VALUES ($1::text, $2::bigint) "
@@ -132,9 +142,10 @@ constexpr std::array<const char*, kPgSqlCount> kTexts = {
     "VALUES ($1::text, $2::integer, $3::text, $4::text)",
 };
 #undef MAGCAL_PG_CHANNEL
-#undef MAGCAL_PG_AFTER_BODY
-#undef MAGCAL_PG_BEFORE_BODY
-#undef MAGCAL_PG_CALIBRATION_COLUMNS
+#undef MAGCAL_PG_PICK_AFTER
+#undef MAGCAL_PG_PICK_BEFORE
+#undef MAGCAL_PG_NEWEST_FIRST
+#undef MAGCAL_PG_ROWS
 
 }  // namespace
 

@@ -13,8 +13,8 @@ PgWriter::PgWriter(PgPool& pool, int max_group_commit)
 
 PgWriter::~PgWriter() { stop(); }
 
-Status PgWriter::submit(Work work) {
-  Request request{std::move(work), {}};
+Status PgWriter::submit(Work work, const Single* single) {
+  Request request{std::move(work), single, {}};
   std::future<Status> done = request.done.get_future();
   {
     std::lock_guard lock(mutex_);
@@ -90,6 +90,17 @@ Status PgWriter::run_transaction(PgConnection& connection, const std::vector<Req
   // fail (the api validates first); if one does, the transaction is aborted, rolled back, and the
   // group runs again with a savepoint per request. Requests are re-runnable: they only write
   // their results.
+  const bool all_single = std::all_of(group.begin(), group.end(),
+                                      [](const Request* request) { return request->single; });
+  if (all_single) {
+    std::vector<PgConnection::Pipelined> statements;
+    for (const Request* request : group) statements.push_back(*request->single);
+    const Status pipelined = connection.pipeline(statements);
+    if (pipelined.ok()) return {};              // committed; every request succeeded
+    if (connection.broken()) return pipelined;  // lost with the connection (maybe committed)
+    connection.exec("ROLLBACK", "rollback");
+    return run_with_savepoints(connection, group, results);
+  }
   Status status = run_all(connection, group, results, /*savepoints=*/false);
   const bool all_ok =
       std::all_of(results.begin(), results.end(), [](const Status& s) { return s.ok(); });
@@ -98,7 +109,12 @@ Status PgWriter::run_transaction(PgConnection& connection, const std::vector<Req
     return status.ok() ? Status{StatusCode::io_error, "connection lost"} : status;
   connection.exec("ROLLBACK", "rollback");
   if (!status.ok()) return status;
-  status = run_all(connection, group, results, /*savepoints=*/true);
+  return run_with_savepoints(connection, group, results);
+}
+
+Status PgWriter::run_with_savepoints(PgConnection& connection, const std::vector<Request*>& group,
+                                     std::vector<Status>& results) {
+  Status status = run_all(connection, group, results, /*savepoints=*/true);
   const bool any_ok =
       std::any_of(results.begin(), results.end(), [](const Status& s) { return s.ok(); });
   if (status.ok()) {

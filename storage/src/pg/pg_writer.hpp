@@ -11,9 +11,11 @@
 // How (the same shape as the SQLite writer, writer.hpp): submit() queues the work and blocks; the
 // writer thread takes every queued request (≤ max_group_commit, never waiting for more: a lone
 // request commits at once, and requests arriving during a commit form the next group), checks a
-// connection out of the pool, BEGIN, runs the requests (optimistically without savepoints; if one
-// fails, the group is rolled back and run again with one SAVEPOINT per request, so that a request
-// that fails is rolled back alone — its NOTIFY with it — and gets its own error), COMMIT
+// connection out of the pool, BEGIN, runs the requests — optimistically without savepoints, and
+// when every request is one statement (uploads are) all of them in libpq's pipeline mode: BEGIN,
+// the statements and COMMIT in one round trip. If one fails, the group is rolled back and run
+// again statement by statement with one SAVEPOINT per request, so that a request that fails is
+// rolled back alone — its NOTIFY with it — and gets its own error. Then COMMIT
 // (synchronous_commit=on: durable when it returns), and only then completes every request. If the
 // transaction as a whole is lost (the connection broke, COMMIT failed) every request in it gets
 // that error: nothing is acknowledged without its COMMIT.
@@ -37,6 +39,9 @@ namespace magcal::storage::detail {
 class PgWriter {
  public:
   using Work = std::function<Status(PgConnection&)>;
+  // A write that is a single prepared statement, which the writer may send pipelined with the
+  // rest of its group (one round trip for the whole group instead of one per request).
+  using Single = PgConnection::Pipelined;
 
   PgWriter(PgPool& pool, int max_group_commit);
   ~PgWriter();  // stop()
@@ -46,7 +51,9 @@ class PgWriter {
   // Runs `work` inside the next group transaction. Blocks until committed.
   //   returns: work's own status if it failed; else the transaction's (ok once committed);
   //            shutting_down after stop().
-  Status submit(Work work);
+  // `single`, if given, is the same write as `work` as one statement (both must outlive the
+  // call, which they do: submit blocks).
+  Status submit(Work work, const Single* single = nullptr);
   // Refuses new work, completes everything already queued, joins the thread.
   void stop();
   void add_stats(StorageStats& stats) const;
@@ -54,6 +61,7 @@ class PgWriter {
  private:
   struct Request {
     Work work;
+    const Single* single = nullptr;
     std::promise<Status> done;
   };
   void run();
@@ -64,6 +72,9 @@ class PgWriter {
   // BEGIN and every request (each in its SAVEPOINT if asked); leaves the transaction open. Not
   // ok when the transaction as a whole failed; without savepoints it stops at the first failed
   // request (whose status is in results).
+  // The careful way: every request in its own SAVEPOINT; COMMIT if any succeeded.
+  Status run_with_savepoints(PgConnection& connection, const std::vector<Request*>& group,
+                             std::vector<Status>& results);
   Status run_all(PgConnection& connection, const std::vector<Request*>& group,
                  std::vector<Status>& results, bool savepoints);
 
