@@ -198,13 +198,17 @@ bool PgCluster::start_again(std::string* error) { return pg_ctl("start", error);
 bool PgCluster::restart_immediate(std::string* error) { return pg_ctl("restart", error); }
 
 std::string PgCluster::base_uri() const {
-  return "postgresql://postgres@127.0.0.1:" + std::to_string(port_) + "/postgres";
+  // No TLS or GSSAPI negotiation on loopback: the test server offers neither, and skipping them
+  // keeps Kerberos / OpenSSL initialisation (and their one-time allocations, which
+  // LeakSanitizer would report) out of every test process.
+  return "postgresql://postgres@127.0.0.1:" + std::to_string(port_) +
+         "/postgres?sslmode=disable&gssencmode=disable";
 }
 
 std::optional<std::string> PgCluster::new_database_uri(std::string* error) {
   const std::string schema = "t_" + random_suffix();
   if (!query(base_uri(), "CREATE SCHEMA " + schema, error)) return std::nullopt;
-  return base_uri() + "?options=-csearch_path%3D" + schema;
+  return base_uri() + "&options=-csearch_path%3D" + schema;
 }
 
 std::optional<std::string> PgCluster::query(const std::string& uri, const std::string& sql,

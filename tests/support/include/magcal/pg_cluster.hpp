@@ -47,7 +47,8 @@ class PgCluster {
   PgCluster& operator=(const PgCluster&) = delete;
 
   // A fresh empty schema in database `postgres`, and a URI whose search_path selects it:
-  // postgresql://postgres@127.0.0.1:PORT/postgres?options=-csearch_path%3D<schema>
+  // postgresql://postgres@127.0.0.1:PORT/postgres?sslmode=disable&gssencmode=disable&
+  //   options=-csearch_path%3D<schema>
   std::optional<std::string> new_database_uri(std::string* error);
   // The URI of the `postgres` database itself (its public schema).
   std::string base_uri() const;
