@@ -37,6 +37,13 @@ void CalibrationCache::put(const std::string& device_id, uint64_t generation_bef
 
 void CalibrationCache::invalidate(const std::string& device_id) {
   std::lock_guard lock(mutex_);
+  // Other replicas announce every device they write to, cached here or not: the slots kept for
+  // their generations are bounded like the entries (clearing bumps every generation).
+  if (slots_.size() >= kMaxEntries && slots_.find(device_id) == slots_.end()) {
+    slots_.clear();
+    ++global_generation_;
+    return;
+  }
   Slot& slot = slots_[device_id];  // keeps the slot (its generation) even for a new device
   ++slot.generation;
   slot.entry.reset();

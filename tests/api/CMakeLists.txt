@@ -6,6 +6,7 @@ add_executable(magcal_api_tests
   requests_test.cpp
   json_body_diff_test.cpp
   problem_test.cpp
-  routes_test.cpp)
+  routes_test.cpp
+  calibration_cache_test.cpp)
 target_link_libraries(magcal_api_tests PRIVATE magcal_api magcal_json GTest::gtest_main)
 gtest_discover_tests(magcal_api_tests DISCOVERY_TIMEOUT 30)

@@ -276,8 +276,8 @@ std::string shell(const std::string& cmd) {
 }
 
 // Each DT_NEEDED library of the built binary belongs to a package that the runtime stage installs,
-// or that one of those depends on directly, or that debian:12 always has (libc6, libstdc++6,
-// libgcc-s1). Uses this machine's dpkg database (Debian 12 as well).
+// or that one of those depends on (directly or through others), or that debian:12 always has
+// (libc6, libstdc++6, libgcc-s1). Uses this machine's dpkg database (Debian 12 as well).
 TEST_F(DockerFiles, RuntimePackagesCoverTheBinarysLibraries) {
   const std::string binary = MAGCALD_BINARY_PATH;
   if (!fs::exists(binary)) GTEST_SKIP() << "magcald not built yet: " << binary;
@@ -287,17 +287,25 @@ TEST_F(DockerFiles, RuntimePackagesCoverTheBinarysLibraries) {
     if (i.op == "RUN" && i.args.find("apt-get install") != std::string::npos)
       installs += i.args + " ";
   std::set<std::string> allowed = {"libc6", "libstdc++6", "libgcc-s1"};
+  // The installed packages and everything apt installs with them (Depends, transitively: libpq5
+  // brings libgssapi-krb5-2, which brings libkrb5-3, ...).
+  std::vector<std::string> pending;
   for (const auto& w : words(installs)) {
     if (w.empty() || w[0] == '-' || w == "apt-get" || w == "install" || w == "&&" || w == "rm" ||
         w == "update")
       continue;
-    allowed.insert(w);
-    // direct Depends of the package: "libssl3 (>= 3.0.0), zlib1g (>= 1:1.1.4)" → names
-    const std::string deps = shell("dpkg-query -W -f='${Depends}' " + w + " 2>/dev/null");
-    std::regex name(R"((^|[,|]\s*)([a-z0-9][a-z0-9.+-]+))");
+    pending.push_back(w);
+  }
+  const std::regex name(R"((^|[,|]\s*)([a-z0-9][a-z0-9.+-]+))");
+  while (!pending.empty()) {
+    const std::string package = pending.back();
+    pending.pop_back();
+    if (!allowed.insert(package).second) continue;
+    // Depends of the package: "libssl3 (>= 3.0.0), zlib1g (>= 1:1.1.4)" → names
+    const std::string deps = shell("dpkg-query -W -f='${Depends}' " + package + " 2>/dev/null");
     for (auto it = std::sregex_iterator(deps.begin(), deps.end(), name);
          it != std::sregex_iterator(); ++it)
-      allowed.insert((*it)[2]);
+      pending.push_back((*it)[2]);
   }
   // ldd gives the path each library resolves to here ("libm.so.6 =>
   // /lib/x86_64-linux-gnu/libm.so.6"); its owner in the dpkg database is the package (a glob would
