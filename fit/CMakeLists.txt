@@ -3,7 +3,10 @@ add_library(magcal_fit
   src/names.cpp
   src/coverage.cpp
   src/fit.cpp
+  src/series.cpp
+  src/distributions.cpp
   src/drift.cpp
+  src/thermal.cpp
 )
 target_include_directories(magcal_fit PUBLIC include)
 target_link_libraries(magcal_fit PRIVATE Eigen3::Eigen)

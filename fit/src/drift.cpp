@@ -1,32 +1,43 @@
 // drift.cpp — drift, repeatability and staleness of a device's calibrations.
-// The algorithm and its thresholds are explained in magcal/drift.hpp. Plain std:: arithmetic on
-// 3×3 matrices (no Eigen needed for a Cholesky of one 3×3).
+// The model, the estimators and the tests are explained in magcal/drift.hpp (and the shared
+// series model in magcal/series.hpp); this file follows its numbered rules. Plain std::
+// arithmetic: the only matrix work is one 3×3 Cholesky per comparison.
 #include "magcal/drift.hpp"
 
 #include <algorithm>
+#include <cassert>
 #include <cmath>
 #include <cstdio>
 #include <string>
+
+#include "distributions.hpp"
 
 namespace magcal {
 namespace {
 
 constexpr double kMicrosPerSecond = 1e6;
+constexpr double kSecondsPerDay = 86400.0;
+// Median of χ²₃ and of χ²₁: the value a squared difference of 3 (1) components, divided by its
+// variance, falls below half the time.
+constexpr double kMedianChi2With3Dof = 2.365973884375338;
+constexpr double kMedianChi2With1Dof = 0.454936423119573;
+// Degrees of freedom one successive difference is worth to the median estimator (rule 2a). The
+// sample median of m values of c·χ²_k estimates c with asymptotic relative variance
+// 1/(4·m·f(M)²·M²) (f the χ²_k density at its median M): 1.264/m for k = 3, 5.44/m for k = 1. A
+// scaled χ²_ν has relative variance 2/ν, so each difference counts 2/1.264 = 1.58 (k = 3) or
+// 2/5.44 = 0.37 (k = 1) degrees of freedom.
+constexpr double kMedianDofPerDifference3 = 1.58;
+constexpr double kMedianDofPerDifference1 = 0.37;
+// Bisection steps for the median equation of rule 2a (halves the bracket below 1e-15 of it).
+constexpr int kMedianBisectionSteps = 50;
+// Probability that a successive difference of an unchanged sensor cuts the history (rule 2b).
+// Far below the step test's: over a 20-calibration history the false cuts stay near 0.2 %, while
+// a re-mount (several µT, ≫ 8τ) is still cut.
+constexpr double kSegmentFalseAlarm = 1e-4;
 
 bool finite(double v) { return std::isfinite(v); }
-
-// Unit label for the human reasons. Kept local (same strings as to_string(Unit) in fit.hpp) so
-// the drift analysis links without the rest of the engine.
-const char* unit_label(Unit unit) {
-  switch (unit) {
-    case Unit::microtesla: return "uT";
-    case Unit::nanotesla: return "nT";
-    case Unit::milligauss: return "mG";
-    case Unit::gauss: return "G";
-    case Unit::counts: return "counts";
-  }
-  return "";
-}
+double finite_or_zero(double v) { return finite(v) ? v : 0.0; }
+double square(double v) { return v * v; }
 
 bool all_zero(const Mat3& m) {
   for (const auto& row : m)
@@ -42,30 +53,199 @@ bool all_finite(const Mat3& m) {
   return true;
 }
 
-// The offset covariance to use for one point: its full covariance when given and finite,
-// else diag(offset_std²) (non-finite std → 0, i.e. left to the floor).
+// The offset covariance of one point: its full covariance when given and finite, else
+// diag(offset_std²) (non-finite std → 0, left to τ and the floor).
 Mat3 offset_covariance(const DriftPoint& p) {
   if (!all_zero(p.offset_cov) && all_finite(p.offset_cov)) return p.offset_cov;
   Mat3 c{};
-  for (int i = 0; i < 3; ++i) {
-    const double s = p.offset_std[i];
-    c[i][i] = finite(s) ? s * s : 0.0;
+  for (int i = 0; i < 3; ++i) c[i][i] = square(finite_or_zero(p.offset_std[i]));
+  return c;
+}
+
+// One quantity family of a series, as plain per-point components (F uses component 0 only).
+enum class Family { offset, radii, field };
+
+struct Components {
+  int dims = 3;
+  std::vector<Vec3> value;     // per point
+  std::vector<Vec3> variance;  // formal variance per component
+};
+
+Components components(std::span<const DriftPoint> pts, Family family) {
+  Components c;
+  c.dims = family == Family::field ? 1 : 3;
+  for (const DriftPoint& p : pts) {
+    Vec3 y{}, v{};
+    if (family == Family::offset) {
+      const Mat3 cov = offset_covariance(p);
+      for (int i = 0; i < 3; ++i) y[i] = p.offset[i], v[i] = cov[i][i];
+    } else if (family == Family::radii) {
+      for (int i = 0; i < 3; ++i) y[i] = p.radii[i], v[i] = square(finite_or_zero(p.radii_std[i]));
+    } else {
+      y[0] = p.field_strength;
+      v[0] = square(finite_or_zero(p.field_std));
+    }
+    c.value.push_back(y);
+    c.variance.push_back(v);
   }
   return c;
 }
 
-// The std floor s for a comparison: a fraction of the field strength (the larger of the two,
-// so a point with an unknown F does not shrink it), never below an absolute minimum.
-double std_floor(const DriftPoint& a, const DriftPoint& b, double fraction) {
-  double field = 0.0;
-  for (double f : {a.field_strength, b.field_strength})
-    if (finite(f) && f > field) field = f;
-  if (field == 0.0) {  // F unknown: fall back to the mean radius as the scale
-    for (const DriftPoint* p : {&a, &b})
-      for (double r : p->radii)
-        if (finite(r) && r > field) field = r;
+// Half-open index range of points.
+struct Range {
+  std::size_t begin = 0, end = 0;
+  std::size_t size() const { return end - begin; }
+};
+
+// Rule 2a: τ² from the successive differences of [r.begin, r.end) by the median equation.
+// Returns {τ², dof}; dof 0 when there is no difference.
+std::pair<double, double> robust_tau2(const Components& c, Range r) {
+  if (r.size() < 2) return {0.0, 0.0};
+  std::vector<double> d2, s;
+  for (std::size_t k = r.begin; k + 1 < r.end; ++k) {
+    double sum = 0.0, formal = 0.0;
+    for (int i = 0; i < c.dims; ++i) {
+      sum += square(c.value[k + 1][i] - c.value[k][i]);
+      formal += c.variance[k][i] + c.variance[k + 1][i];
+    }
+    if (!finite(sum)) continue;
+    d2.push_back(sum);
+    s.push_back(formal / c.dims);
   }
-  const double floor = (finite(fraction) && fraction > 0.0 ? fraction : 0.0) * field;
+  if (d2.empty()) return {0.0, 0.0};
+  const double target = c.dims == 3 ? kMedianChi2With3Dof : kMedianChi2With1Dof;
+  const double dof_each = c.dims == 3 ? kMedianDofPerDifference3 : kMedianDofPerDifference1;
+  const double dof = dof_each * static_cast<double>(d2.size());
+  // The median of Dₖ/(2τ² + sₖ), decreasing in τ².
+  auto median_ratio = [&](double tau2) {
+    std::vector<double> ratio(d2.size());
+    for (std::size_t k = 0; k < d2.size(); ++k) {
+      const double den = 2.0 * tau2 + s[k];
+      ratio[k] = den > 0.0 ? d2[k] / den : (d2[k] > 0.0 ? INFINITY : 0.0);
+    }
+    const std::size_t mid = ratio.size() / 2;
+    std::nth_element(ratio.begin(), ratio.begin() + static_cast<std::ptrdiff_t>(mid), ratio.end());
+    double med = ratio[mid];
+    if (ratio.size() % 2 == 0)
+      med = 0.5 * (med + *std::max_element(ratio.begin(),
+                                           ratio.begin() + static_cast<std::ptrdiff_t>(mid)));
+    return med;
+  };
+  if (median_ratio(0.0) <= target) return {0.0, dof};
+  // At τ² = max(D)/(2·target) every ratio is ≤ target: the root lies in [0, hi].
+  double lo = 0.0, hi = *std::max_element(d2.begin(), d2.end()) / (2.0 * target);
+  for (int i = 0; i < kMedianBisectionSteps; ++i) {
+    const double mid = 0.5 * (lo + hi);
+    (median_ratio(mid) > target ? lo : hi) = mid;
+  }
+  return {0.5 * (lo + hi), dof};
+}
+
+// Time of a point in days since the first of `range`.
+double day_of(std::span<const DriftPoint> pts, std::size_t k, std::size_t first) {
+  return static_cast<double>(pts[k].time_us - pts[first].time_us) /
+         (kMicrosPerSecond * kSecondsPerDay);
+}
+
+// Rule 2c: the pooled within-segment moment estimate about each segment's least-squares line in
+// time (about its mean when the segment has no time spread), less `lost_per_component` degrees
+// of freedom per component (thermal coefficients). Returns {τ², dof}.
+std::pair<double, double> pooled_tau2(const Components& c, std::span<const DriftPoint> pts,
+                                      const std::vector<Range>& segments,
+                                      double lost_per_component) {
+  double excess = 0.0, dof = 0.0;
+  for (const Range& r : segments) {
+    if (r.size() < 2) continue;
+    const double m = static_cast<double>(r.size());
+    double tm = 0.0, sxx = 0.0;
+    for (std::size_t k = r.begin; k < r.end; ++k) tm += day_of(pts, k, r.begin) / m;
+    for (std::size_t k = r.begin; k < r.end; ++k) sxx += square(day_of(pts, k, r.begin) - tm);
+    const bool line = sxx > 0.0 && r.size() >= 3;
+    if (!line && sxx > 0.0) continue;  // two points at two times: a line leaves no residual
+    for (int i = 0; i < c.dims; ++i) {
+      double ym = 0.0, sxy = 0.0;
+      for (std::size_t k = r.begin; k < r.end; ++k) ym += c.value[k][i] / m;
+      if (line)
+        for (std::size_t k = r.begin; k < r.end; ++k)
+          sxy += (day_of(pts, k, r.begin) - tm) * (c.value[k][i] - ym);
+      const double slope = line ? sxy / sxx : 0.0;
+      for (std::size_t k = r.begin; k < r.end; ++k) {
+        const double dt = day_of(pts, k, r.begin) - tm;
+        const double leverage = 1.0 / m + (line ? dt * dt / sxx : 0.0);
+        excess += square(c.value[k][i] - ym - slope * dt) - c.variance[k][i] * (1.0 - leverage);
+      }
+    }
+    dof += c.dims * (m - (line ? 2.0 : 1.0));
+  }
+  dof -= c.dims * lost_per_component;
+  if (!(dof > 0.0) || !finite(excess)) return {0.0, 0.0};
+  return {excess / dof, dof};
+}
+
+// What a calibration (or the mean of several) is compared against: its value and the total
+// covariance of that value (τ included).
+struct Reference {
+  Vec3 offset{};
+  Mat3 offset_cov{};
+  Vec3 radii{};
+  Vec3 radii_var{};
+  double field = 0.0;
+  int64_t time_us = 0;
+  int64_t batch_id = 0;  // the newest point it stands for
+};
+
+Reference reference_of_point(const DriftPoint& p, double tau_b, double tau_r) {
+  Reference r;
+  r.offset = p.offset;
+  r.offset_cov = offset_covariance(p);
+  for (int i = 0; i < 3; ++i) {
+    r.offset_cov[i][i] += tau_b * tau_b;
+    r.radii[i] = p.radii[i];
+    r.radii_var[i] = square(finite_or_zero(p.radii_std[i])) + tau_r * tau_r;
+  }
+  r.field = p.field_strength;
+  r.time_us = p.time_us;
+  r.batch_id = p.batch_id;
+  return r;
+}
+
+// Weights 1/(τ² + v) per component; floor² keeps them finite.
+Reference reference_of_mean(std::span<const DriftPoint> pts, Range range, double tau_b,
+                            double tau_r, double floor2) {
+  Reference r;
+  Vec3 wb{}, wr{};
+  double field_sum = 0.0;
+  for (std::size_t k = range.begin; k < range.end; ++k) {
+    const DriftPoint& p = pts[k];
+    const Mat3 cov = offset_covariance(p);
+    for (int i = 0; i < 3; ++i) {
+      const double w = 1.0 / std::max(cov[i][i] + tau_b * tau_b, floor2);
+      r.offset[i] += w * p.offset[i];
+      wb[i] += w;
+      const double u =
+          1.0 / std::max(square(finite_or_zero(p.radii_std[i])) + tau_r * tau_r, floor2);
+      r.radii[i] += u * p.radii[i];
+      wr[i] += u;
+    }
+    field_sum += p.field_strength;
+  }
+  for (int i = 0; i < 3; ++i) {
+    r.offset[i] /= wb[i];
+    r.offset_cov[i][i] = 1.0 / wb[i];
+    r.radii[i] /= wr[i];
+    r.radii_var[i] = 1.0 / wr[i];
+  }
+  r.field = field_sum / static_cast<double>(range.size());
+  r.time_us = pts[range.end - 1].time_us;
+  r.batch_id = pts[range.end - 1].batch_id;
+  return r;
+}
+
+// The std floor s for a comparison: a fraction of the field strength, never below an absolute
+// minimum.
+double std_floor(double field, double fraction) {
+  const double f = finite(field) && field > 0.0 ? field : 0.0;
+  const double floor = (finite(fraction) && fraction > 0.0 ? fraction : 0.0) * f;
   return std::max(floor, kAbsoluteStdFloor);
 }
 
@@ -97,47 +277,175 @@ std::optional<double> quadratic_form_inverse(const Mat3& s, const Vec3& d) {
   return result;
 }
 
-DriftVerdict verdict_for(double chi2, const DriftOptions& o) {
-  if (!(chi2 < o.recalibrate_chi2)) return DriftVerdict::recalibrate;  // NaN → recalibrate
-  if (!(chi2 < o.drifting_chi2)) return DriftVerdict::drifting;
-  return DriftVerdict::stable;
+// `to` against a reference with the total variance: the reference's total covariance plus the
+// point's own plus τ² (rule 3). `bound` decides the comparison's own verdict.
+DriftChange compare(const Reference& from, const DriftPoint& to, double tau_b, double tau_r,
+                    double floor_fraction, double bound) {
+  DriftChange c;
+  c.from_batch_id = from.batch_id;
+  c.to_batch_id = to.batch_id;
+  c.elapsed_s = static_cast<double>(to.time_us - from.time_us) / kMicrosPerSecond;
+  c.bound = bound;
+  const double s = std_floor(
+      std::max(finite_or_zero(from.field), finite_or_zero(to.field_strength)), floor_fraction);
+  const double s2 = s * s;
+  const Mat3 cb = offset_covariance(to);
+  Mat3 sum{};
+  double norm2 = 0.0;
+  for (int i = 0; i < 3; ++i) {
+    c.offset_delta[i] = to.offset[i] - from.offset[i];
+    norm2 += c.offset_delta[i] * c.offset_delta[i];
+    for (int j = 0; j < 3; ++j) sum[i][j] = from.offset_cov[i][j] + cb[i][j];
+    sum[i][i] += tau_b * tau_b;
+    if (!(sum[i][i] >= s2)) {
+      c.covariance_floored = true;
+      sum[i][i] = s2;
+    }
+  }
+  c.offset_delta_norm = std::sqrt(norm2);
+  auto d2 = quadratic_form_inverse(sum, c.offset_delta);
+  if (!d2) {  // non-PSD covariance given: fall back to its (floored) diagonal
+    Mat3 diag{};
+    for (int i = 0; i < 3; ++i) diag[i][i] = std::max(sum[i][i], s2);
+    d2 = quadratic_form_inverse(diag, c.offset_delta);
+    c.covariance_floored = true;
+  }
+  c.mahalanobis_squared = d2.value_or(INFINITY);
+  c.mahalanobis = std::sqrt(c.mahalanobis_squared);
+
+  double radii_chi2 = 0.0;
+  for (int i = 0; i < 3; ++i) {
+    c.radii_delta[i] = to.radii[i] - from.radii[i];
+    double var = from.radii_var[i] + square(finite_or_zero(to.radii_std[i])) + tau_r * tau_r;
+    if (!(var >= s2)) var = s2;
+    radii_chi2 += c.radii_delta[i] * c.radii_delta[i] / var;
+  }
+  c.radii_mahalanobis_squared = radii_chi2;
+  c.field_delta = to.field_strength - from.field;
+  // NaN D² (non-finite input) counts as a change: never "stable" by accident.
+  const bool step = !(c.mahalanobis_squared < bound) || !(radii_chi2 < bound);
+  c.verdict = step ? DriftVerdict::recalibrate : DriftVerdict::stable;
+  return c;
+}
+
+// Rule 4 for one family over a range: WLS slope per component against time in days.
+struct Slope {
+  Vec3 slope{};
+  Vec3 std{};
+  Vec3 mean_day{};    // weighted mean time per component, days since the range's first point
+  Vec3 mean_value{};  // weighted mean value per component
+  Vec3 weight_sum{};  // Σw per component
+  double chi2 = 0.0;
+  bool ok = false;
+  // The line's value at `day` (days since the range's first point) and its variance.
+  double predict(int i, double day) const { return mean_value[i] + slope[i] * (day - mean_day[i]); }
+  double prediction_variance(int i, double day) const {
+    return 1.0 / weight_sum[i] + square((day - mean_day[i]) * std[i]);
+  }
+};
+
+Slope trend_of(std::span<const DriftPoint> pts, const Components& c, Range r, double tau,
+               double floor2) {
+  Slope out;
+  for (int i = 0; i < c.dims; ++i) {
+    double sw = 0.0, swt = 0.0, swy = 0.0;
+    for (std::size_t k = r.begin; k < r.end; ++k) {
+      const double w = 1.0 / std::max(tau * tau + c.variance[k][i], floor2);
+      sw += w;
+      swt += w * day_of(pts, k, r.begin);
+      swy += w * c.value[k][i];
+    }
+    const double tm = swt / sw, ym = swy / sw;
+    double sxx = 0.0, sxy = 0.0;
+    for (std::size_t k = r.begin; k < r.end; ++k) {
+      const double w = 1.0 / std::max(tau * tau + c.variance[k][i], floor2);
+      const double t = day_of(pts, k, r.begin) - tm;
+      sxx += w * t * t;
+      sxy += w * t * (c.value[k][i] - ym);
+    }
+    if (!(sxx > 0.0)) return out;
+    out.slope[i] = sxy / sxx;
+    out.std[i] = std::sqrt(1.0 / sxx);
+    out.mean_day[i] = tm;
+    out.mean_value[i] = ym;
+    out.weight_sum[i] = sw;
+    out.chi2 += out.slope[i] * out.slope[i] * sxx;
+  }
+  out.ok = finite(out.chi2);
+  return out;
+}
+
+// Rule 3's reference: the weighted mean of the newest's segment, or — for a family whose
+// segment already trends as clearly as a step would have to stand out (slope D² beyond
+// `trend_bound`, the step bound) — that trend's line extrapolated to the newest's time, so that a
+// creep is judged by the trend test and not mistaken for a step. The strict bound keeps a chance
+// trend (whose extrapolation is less precise than the mean) from costing the step test power.
+Reference reference_for_step(std::span<const DriftPoint> pts, Range range, const Components& b,
+                             const Components& rad, double tb, double tr, double floor2,
+                             double trend_bound, bool& against_trend) {
+  Reference ref = reference_of_mean(pts, range, tb, tr, floor2);
+  against_trend = false;
+  if (range.size() < kMinTrendPoints) return ref;
+  const double newest_day = day_of(pts, range.end, range.begin);
+  const Slope sb = trend_of(pts, b, range, tb, floor2);
+  if (sb.ok && !(sb.chi2 < trend_bound)) {
+    for (int i = 0; i < 3; ++i) {
+      ref.offset[i] = sb.predict(i, newest_day);
+      ref.offset_cov[i][i] = sb.prediction_variance(i, newest_day);
+    }
+    against_trend = true;
+  }
+  const Slope sr = trend_of(pts, rad, range, tr, floor2);
+  if (sr.ok && !(sr.chi2 < trend_bound)) {
+    for (int i = 0; i < 3; ++i) {
+      ref.radii[i] = sr.predict(i, newest_day);
+      ref.radii_var[i] = sr.prediction_variance(i, newest_day);
+    }
+    against_trend = true;
+  }
+  return ref;
 }
 
 DriftVerdict worse(DriftVerdict a, DriftVerdict b) { return a > b ? a : b; }
 
 std::string format(const char* fmt, double a, double b = 0.0, double c = 0.0) {
-  char buf[160];
+  char buf[200];
   std::snprintf(buf, sizeof buf, fmt, a, b, c);
   return buf;
 }
 
-// "offset moved 1.23 uT (Mahalanobis 4.5 since the previous calibration)".
-std::string describe_change(const DriftChange& c, Unit unit, const char* against,
-                            const DriftOptions& o) {
-  const std::string u(unit_label(unit));
+std::string join(const std::vector<std::string>& parts) {
+  std::string out;
+  for (const auto& p : parts) {
+    if (!out.empty()) out += "; ";
+    out += p;
+  }
+  return out;
+}
+
+// "offset moved 1.23 uT (D² 4.5 < 19.2, within the repeatability) since the previous calibration".
+std::string describe_change(const DriftChange& c, const std::string& unit, const char* against) {
   const bool offset_rules = c.mahalanobis_squared >= c.radii_mahalanobis_squared;
   std::string text;
   if (offset_rules) {
-    text = format("offset moved %.3g ", c.offset_delta_norm) + u +
+    text = format("offset moved %.3g ", c.offset_delta_norm) + unit +
            format(" (Mahalanobis %.2f, D\xC2\xB2 %.1f", c.mahalanobis, c.mahalanobis_squared);
   } else {
     double largest = 0.0;
     for (double v : c.radii_delta) largest = std::max(largest, std::abs(v));
-    text = format("radii changed by up to %.3g ", largest) + u +
+    text = format("radii changed by up to %.3g ", largest) + unit +
            format(" (D\xC2\xB2 %.1f", c.radii_mahalanobis_squared);
   }
   if (c.verdict == DriftVerdict::recalibrate)
-    text += format(" \xE2\x89\xA5 %.2f, the 99.9 %% chi-square bound)", o.recalibrate_chi2);
-  else if (c.verdict == DriftVerdict::drifting)
-    text += format(" \xE2\x89\xA5 %.2f, the 95 %% chi-square bound)", o.drifting_chi2);
+    text += format(" \xE2\x89\xA5 %.1f, beyond the repeatability)", c.bound);
   else
-    text += format(" < %.2f, within the fits' uncertainty)", o.drifting_chi2);
+    text += format(" < %.1f, within the repeatability)", c.bound);
   return text + " " + against;
 }
 
 // Fills age / temperature fields and stale flags; `info` gets notes on checks that could not run.
-void check_staleness(const DriftPoint& newest, const DriftOptions& o, DriftReport& r,
-                     std::vector<std::string>& info) {
+void check_staleness(const DriftPoint& newest, const ThermalModel* model, const DriftOptions& o,
+                     DriftReport& r, std::vector<std::string>& info) {
   if (o.now_us) {
     r.age_s = static_cast<double>(*o.now_us - newest.time_us) / kMicrosPerSecond;
     if (o.max_age_s && *r.age_s > *o.max_age_s) {
@@ -151,7 +459,18 @@ void check_staleness(const DriftPoint& newest, const DriftOptions& o, DriftRepor
   if (o.client_temperature_c) {
     if (newest.temperature_c && finite(*newest.temperature_c)) {
       r.temperature_delta_c = *o.client_temperature_c - *newest.temperature_c;
-      if (std::abs(*r.temperature_delta_c) > o.max_temperature_delta_c) {
+      const bool compensable =
+          model && model->identified &&
+          thermal_range(*model, *o.client_temperature_c) != ThermalRange::outside &&
+          thermal_range(*model, *newest.temperature_c) != ThermalRange::outside;
+      if (compensable) {
+        info.push_back(format("client at %.1f \xC2\xB0"
+                              "C: the thermal model (%.1f\xE2\x80\x93",
+                              *o.client_temperature_c, model->range_c[0]) +
+                       format("%.1f \xC2\xB0"
+                              "C) compensates the offset to it",
+                              model->range_c[1]));
+      } else if (std::abs(*r.temperature_delta_c) > o.max_temperature_delta_c) {
         r.stale_reasons.push_back(StaleReason::temperature);
         r.stale_notes.push_back(
             format("calibrated at %.1f \xC2\xB0"
@@ -166,33 +485,115 @@ void check_staleness(const DriftPoint& newest, const DriftOptions& o, DriftRepor
   r.stale = !r.stale_reasons.empty();
 }
 
-std::string join(const std::vector<std::string>& parts) {
-  std::string out;
-  for (const auto& p : parts) {
-    if (!out.empty()) out += "; ";
-    out += p;
+// Rule 1: compensates the offsets to the model's reference temperature when the model is
+// identified with order ≥ 1 and the newest has a temperature; points without one are dropped.
+// The newest's covariance grows by the model's uncertainty at its temperature (the model comes
+// from the history and is extrapolated to it). Returns the points to analyse.
+std::vector<DriftPoint> apply_thermal(std::vector<DriftPoint> pts, const ThermalModel& model,
+                                      DriftReport& r, std::vector<std::string>& notes) {
+  if (!model.identified || model.order < 1 || !comparable_units(model.unit, pts.back().unit))
+    return pts;
+  const DriftPoint& newest = pts.back();
+  if (!newest.temperature_c || !finite(*newest.temperature_c)) {
+    notes.push_back("offsets compared as measured: the newest calibration has no temperature");
+    return pts;
+  }
+  const double k = model.unit == newest.unit || newest.unit == Unit::counts
+                       ? 1.0
+                       : *microtesla_per_unit(model.unit) / *microtesla_per_unit(newest.unit);
+  std::vector<DriftPoint> out;
+  for (std::size_t n = 0; n < pts.size(); ++n) {
+    DriftPoint p = pts[n];
+    if (!p.temperature_c || !finite(*p.temperature_c)) {
+      ++r.left_out_temperature;
+      continue;
+    }
+    const Vec3 change = thermal_change_from_reference(model, *p.temperature_c);
+    for (int i = 0; i < 3; ++i) p.offset[i] -= k * change[i];
+    if (n + 1 == pts.size()) {
+      const Vec3 sd = thermal_change_std(model, *p.temperature_c, model.reference_c);
+      p.offset_cov = offset_covariance(p);
+      for (int i = 0; i < 3; ++i) {
+        p.offset_cov[i][i] += square(k * sd[i]);
+        p.offset_std[i] = std::sqrt(p.offset_cov[i][i]);
+      }
+    }
+    out.push_back(p);
+  }
+  r.thermally_compensated = true;
+  notes.push_back(format("offsets compared at %.1f \xC2\xB0"
+                         "C through the thermal model",
+                         model.reference_c) +
+                  " (" +
+                  std::string(model.order == 1   ? "linear"
+                              : model.order == 2 ? "quadratic"
+                                                 : "cubic") +
+                  ")");
+  if (r.left_out_temperature)
+    notes.push_back(
+        format("%.0f calibrations without a temperature left out", double(r.left_out_temperature)));
+  return out;
+}
+
+// Rule 1's model: fitted on the history (so that a step in the newest cannot bend the model
+// towards itself), unless the newest's temperature lies beyond the history model's range and
+// margin — then on every point, noted.
+ThermalModel history_thermal_model(const std::vector<DriftPoint>& pts,
+                                   std::vector<std::string>& notes) {
+  if (pts.size() < 2) return fit_thermal(pts);
+  ThermalModel history = fit_thermal(std::span(pts).first(pts.size() - 1));
+  const std::optional<double>& t = pts.back().temperature_c;
+  if (!history.identified || !t || thermal_range(history, *t) != ThermalRange::outside)
+    return history;
+  notes.push_back(format("the newest calibration's %.1f \xC2\xB0"
+                         "C lies beyond the history's ",
+                         *t) +
+                  format("%.1f\xE2\x80\x93%.1f \xC2\xB0"
+                         "C: thermal model fitted with it",
+                         history.range_c[0], history.range_c[1]));
+  return fit_thermal(pts);
+}
+
+// Rule 2c for one family, blended with the prior.
+ScatterEstimate estimate_scatter(const Components& c, std::span<const DriftPoint> pts,
+                                 const std::vector<Range>& segments, double prior_tau,
+                                 const DriftOptions& o, double lost) {
+  const auto [tau2, dof] = pooled_tau2(c, pts, segments, lost);
+  return blend_scatter(prior_tau, o.prior_scatter_dof, tau2, dof);
+}
+
+// √(τ² + mean formal variance) per component: the 1σ a repeat calibration scatters by.
+Vec3 total_std(const Components& c, double tau) {
+  Vec3 out{};
+  const double n = static_cast<double>(c.variance.size());
+  for (int i = 0; i < c.dims; ++i) {
+    double mean_var = 0.0;
+    for (const Vec3& v : c.variance) mean_var += v[i] / n;
+    out[i] = std::sqrt(tau * tau + mean_var);
   }
   return out;
 }
 
-}  // namespace
-
-DriftPoint drift_point(const Calibration& c, int64_t time_us, std::optional<double> temperature_c,
-                       int64_t batch_id) {
-  DriftPoint p;
-  p.time_us = time_us;
-  p.batch_id = batch_id;
-  p.unit = c.unit;
-  p.offset = c.offset;
-  p.radii = c.radii;
-  p.field_strength = c.field_strength;
-  p.rmse = c.rmse;
-  p.temperature_c = temperature_c;
-  p.offset_std = c.uncertainty.offset_std;
-  p.radii_std = c.uncertainty.radii_std;
-  p.offset_cov = c.uncertainty.offset_cov;
-  return p;
+std::string verdict_sentence(DriftVerdict v, const DriftReport& r, const std::string& unit) {
+  const std::string tau = format("%.3g ", r.offset_scatter.tau) + unit;
+  switch (v) {
+    case DriftVerdict::stable:
+      return "stable: within the device's repeatability (offset 1\xCF\x83 " + tau +
+             " per axis between sessions); takes recorded with any of these calibrations are "
+             "consistent; keep using the newest";
+    case DriftVerdict::drifting:
+      return "drifting: the calibrations trend across sessions beyond the repeatability (" + tau +
+             " per axis); each was right when made, but takes recorded long after one carry an "
+             "error growing with the time since it: calibrate closer to each take";
+    case DriftVerdict::recalibrate: break;
+  }
+  return "recalibrate: the newest calibration stepped beyond the repeatability (" + tau +
+         " per axis) from the ones before it: the sensor changed (a magnet, a re-mount, a battery "
+         "swap) since the previous calibration; takes recorded since then may need the newest "
+         "calibration; calibrate again to confirm it";
 }
+
+}  // namespace
 
 std::string_view to_string(DriftVerdict verdict) {
   switch (verdict) {
@@ -213,47 +614,18 @@ std::string_view to_string(StaleReason reason) {
   return reason == StaleReason::age ? "age" : "temperature";
 }
 
+double drift_bound(double false_alarm, double dof) {
+  assert(false_alarm > 0.0 && false_alarm < 1.0 && dof > 0.0);
+  if (!(false_alarm > 0.0 && false_alarm < 1.0) || !(dof > 0.0)) return INFINITY;
+  return 3.0 * detail::f_quantile(1.0 - false_alarm, 3.0, dof);
+}
+
 DriftChange compare_calibrations(const DriftPoint& from, const DriftPoint& to,
-                                 const DriftOptions& o) {
-  DriftChange c;
-  c.from_batch_id = from.batch_id;
-  c.to_batch_id = to.batch_id;
-  c.elapsed_s = static_cast<double>(to.time_us - from.time_us) / kMicrosPerSecond;
-  const double s = std_floor(from, to, o.std_floor_fraction);
-  const double s2 = s * s;
-
-  const Mat3 ca = offset_covariance(from), cb = offset_covariance(to);
-  Mat3 sum{};
-  double norm2 = 0.0;
-  for (int i = 0; i < 3; ++i) {
-    c.offset_delta[i] = to.offset[i] - from.offset[i];
-    norm2 += c.offset_delta[i] * c.offset_delta[i];
-    for (int j = 0; j < 3; ++j) sum[i][j] = ca[i][j] + cb[i][j];
-    if (sum[i][i] < s2) c.covariance_floored = true;
-    sum[i][i] += s2;
-  }
-  c.offset_delta_norm = std::sqrt(norm2);
-  auto d2 = quadratic_form_inverse(sum, c.offset_delta);
-  if (!d2) {  // non-PSD covariance given: fall back to its (floored) diagonal
-    Mat3 diag{};
-    for (int i = 0; i < 3; ++i) diag[i][i] = std::max(sum[i][i], s2);
-    d2 = quadratic_form_inverse(diag, c.offset_delta);
-    c.covariance_floored = true;
-  }
-  c.mahalanobis_squared = d2.value_or(INFINITY);
-  c.mahalanobis = std::sqrt(c.mahalanobis_squared);
-
-  double radii_chi2 = 0.0;
-  for (int i = 0; i < 3; ++i) {
-    c.radii_delta[i] = to.radii[i] - from.radii[i];
-    const double va = finite(from.radii_std[i]) ? from.radii_std[i] * from.radii_std[i] : 0.0;
-    const double vb = finite(to.radii_std[i]) ? to.radii_std[i] * to.radii_std[i] : 0.0;
-    radii_chi2 += c.radii_delta[i] * c.radii_delta[i] / (va + vb + s2);
-  }
-  c.radii_mahalanobis_squared = radii_chi2;
-  c.field_delta = to.field_strength - from.field_strength;
-  c.verdict = worse(verdict_for(c.mahalanobis_squared, o), verdict_for(radii_chi2, o));
-  return c;
+                                 const DriftOptions& o, double offset_tau, double radii_tau,
+                                 double bound_dof) {
+  const double tb = finite_or_zero(offset_tau), tr = finite_or_zero(radii_tau);
+  return compare(reference_of_point(from, tb, tr), to, tb, tr, o.std_floor_fraction,
+                 drift_bound(o.recalibrate_false_alarm, bound_dof));
 }
 
 Repeatability repeatability(std::span<const DriftPoint> points) {
@@ -270,10 +642,10 @@ Repeatability repeatability(std::span<const DriftPoint> points) {
   }
   for (const auto& p : points) {
     for (int i = 0; i < 3; ++i) {
-      r.offset_rmse[i] += (p.offset[i] - r.offset_mean[i]) * (p.offset[i] - r.offset_mean[i]);
-      r.radii_rmse[i] += (p.radii[i] - r.radii_mean[i]) * (p.radii[i] - r.radii_mean[i]);
+      r.offset_rmse[i] += square(p.offset[i] - r.offset_mean[i]);
+      r.radii_rmse[i] += square(p.radii[i] - r.radii_mean[i]);
     }
-    r.field_rmse += (p.field_strength - r.field_mean) * (p.field_strength - r.field_mean);
+    r.field_rmse += square(p.field_strength - r.field_mean);
   }
   for (int i = 0; i < 3; ++i) {
     r.offset_rmse[i] = std::sqrt(r.offset_rmse[i] / n);
@@ -283,45 +655,159 @@ Repeatability repeatability(std::span<const DriftPoint> points) {
   return r;
 }
 
-DriftReport analyse_drift(std::span<const DriftPoint> pts, const DriftOptions& o) {
+DriftReport analyse_drift(std::span<const DriftPoint> input, const DriftOptions& o) {
   DriftReport r;
-  r.count = pts.size();
-  if (pts.empty()) {
+  if (input.empty()) {
+    r.count = 0;
     r.verdict = DriftVerdict::recalibrate;
     r.reason = "no calibration";
     return r;
   }
+  // 0. One unit.
+  UnitSeries series = one_unit_series(input);
+  r.unit = series.unit;
+  r.left_out_units = series.left_out();
+  const std::string unit(to_string(series.unit));
+  std::vector<std::string> notes;
+  if (r.left_out_units)
+    notes.push_back(
+        format("%.0f calibrations in another unit family left out (", double(r.left_out_units)) +
+        (series.unit == Unit::counts ? "physical units are" : "counts are") +
+        " not comparable with " + unit + ")");
+  // 1. Temperature.
+  if (o.thermal_model)
+    r.thermal = *o.thermal_model;
+  else if (o.thermal)
+    r.thermal = history_thermal_model(series.points, notes);
+  const DriftPoint newest_as_measured = series.points.back();
+  std::vector<DriftPoint> pts = r.thermal
+                                    ? apply_thermal(std::move(series.points), *r.thermal, r, notes)
+                                    : std::move(series.points);
+  r.count = pts.size();
   const DriftPoint& newest = pts.back();
   std::vector<std::string> info;
-  check_staleness(newest, o, r, info);
+  check_staleness(newest_as_measured, r.thermal ? &*r.thermal : nullptr, o, r, info);
+
+  // 2. Repeatability from the history (every point but the newest).
+  const double scale = series_field_scale(pts);
+  const double prior_tau = finite_or_zero(o.prior_scatter_fraction) * scale;
+  const double floor2 = square(std_floor(scale, o.std_floor_fraction));
+  const Components offsets = components(pts, Family::offset);
+  const Components radii = components(pts, Family::radii);
+  const Components fields = components(pts, Family::field);
+  const Range history{0, pts.size() - 1};
+  // 2a. Robust first estimates.
+  const auto [b2, bdof] = robust_tau2(offsets, history);
+  const auto [r2, rdof] = robust_tau2(radii, history);
+  const ScatterEstimate first_b = blend_scatter(prior_tau, o.prior_scatter_dof, b2, bdof);
+  const ScatterEstimate first_r = blend_scatter(prior_tau, o.prior_scatter_dof, r2, rdof);
+  const double first_bound = drift_bound(kSegmentFalseAlarm, std::min(first_b.dof, first_r.dof));
+  // 2b. Segments of the history: a new one starts where a calibration steps from the one before.
+  std::vector<Range> segments;
+  std::size_t start = 0;
+  for (std::size_t k = 1; k < history.end; ++k) {
+    const Reference previous = reference_of_point(pts[k - 1], first_b.tau, first_r.tau);
+    if (compare(previous, pts[k], first_b.tau, first_r.tau, o.std_floor_fraction, first_bound)
+            .verdict == DriftVerdict::recalibrate) {
+      segments.push_back({start, k});
+      start = k;
+    }
+  }
+  segments.push_back({start, history.end});
+  r.segment_start = start;
+  // 2c. Final τ: pooled within the segments.
+  const double thermal_lost = r.thermally_compensated ? static_cast<double>(r.thermal->order) : 0.0;
+  r.offset_scatter = estimate_scatter(offsets, pts, segments, prior_tau, o, thermal_lost);
+  r.radii_scatter = estimate_scatter(radii, pts, segments, prior_tau, o, 0.0);
+  r.field_scatter = estimate_scatter(fields, pts, segments, prior_tau, o, 0.0);
+  const double tb = r.offset_scatter.tau, tr = r.radii_scatter.tau;
+
+  // Repeatability shown: observed spread, and the modelled total 1σ.
+  if (pts.size() >= 2) {
+    Repeatability rep = repeatability(pts);
+    rep.offset_total_std = total_std(offsets, tb);
+    rep.radii_total_std = total_std(radii, tr);
+    rep.field_total_std = total_std(fields, r.field_scatter.tau)[0];
+    r.repeatability = rep;
+  }
 
   std::vector<std::string> reasons;
   DriftVerdict verdict = DriftVerdict::stable;
+  const double scatter_dof = std::min(r.offset_scatter.dof, r.radii_scatter.dof);
+  const double step_bound = drift_bound(o.recalibrate_false_alarm, scatter_dof);
+  const double trend_bound = drift_bound(o.drifting_false_alarm, scatter_dof);
   if (pts.size() >= 2) {
-    r.repeatability = repeatability(pts);
-    r.latest_change = compare_calibrations(pts[pts.size() - 2], newest, o);
-    verdict = r.latest_change->verdict;
-    reasons.push_back(
-        describe_change(*r.latest_change, newest.unit, "since the previous calibration", o));
+    // 3. Step test against the newest's segment (its mean, or its trend when it has one).
+    const Range ref_range{start, history.end};
+    DriftStep step;
+    step.reference_count = ref_range.size();
+    step.reference_from_batch_id = pts[ref_range.begin].batch_id;
+    const Reference ref = reference_for_step(pts, ref_range, offsets, radii, tb, tr, floor2,
+                                             step_bound, step.against_trend);
+    step.change = compare(ref, newest, tb, tr, o.std_floor_fraction, step_bound);
+    r.step = step;
+    verdict = step.change.verdict;
+    // 5. The pairwise comparisons, for the reader.
+    r.latest_change = compare(reference_of_point(pts[pts.size() - 2], tb, tr), newest, tb, tr,
+                              o.std_floor_fraction, step_bound);
+    if (pts.size() >= 3)
+      r.baseline_change = compare(reference_of_point(pts.front(), tb, tr), newest, tb, tr,
+                                  o.std_floor_fraction, step_bound);
+    const std::string against =
+        step.reference_count == 1
+            ? std::string("against the calibration before it")
+            : format(step.against_trend ? "against the trend of the %.0f calibrations before it"
+                                        : "against the mean of the %.0f calibrations before it",
+                     double(step.reference_count)) +
+                  (start > 0 ? format(" since the step at batch %.0f", double(pts[start].batch_id))
+                             : std::string());
+    reasons.push_back(describe_change(step.change, unit, against.c_str()));
   } else {
     reasons.push_back("only one calibration: nothing to compare");
   }
-  if (pts.size() >= 3) {
-    r.baseline_change = compare_calibrations(pts.front(), newest, o);
-    // Mention the baseline only when it says more than the latest step does.
-    if (r.baseline_change->verdict > verdict) {
-      reasons.push_back(describe_change(*r.baseline_change, newest.unit,
-                                        "since the oldest calibration of the window", o));
-      verdict = r.baseline_change->verdict;
+  // 4. Trend over the newest's segment (without the newest when it is a step).
+  const Range trend_range{start, verdict == DriftVerdict::recalibrate ? history.end : pts.size()};
+  if (trend_range.size() >= kMinTrendPoints) {
+    const Slope sb = trend_of(pts, offsets, trend_range, tb, floor2);
+    const Slope sr = trend_of(pts, radii, trend_range, tr, floor2);
+    if (sb.ok && sr.ok) {
+      DriftTrend t;
+      t.count = trend_range.size();
+      t.span_days =
+          static_cast<double>(pts[trend_range.end - 1].time_us - pts[trend_range.begin].time_us) /
+          (kMicrosPerSecond * kSecondsPerDay);
+      t.offset_slope_per_day = sb.slope;
+      t.offset_slope_std = sb.std;
+      t.offset_chi2 = sb.chi2;
+      t.radii_slope_per_day = sr.slope;
+      t.radii_slope_std = sr.std;
+      t.radii_chi2 = sr.chi2;
+      t.bound = trend_bound;
+      t.detected = !(t.offset_chi2 < t.bound) || !(t.radii_chi2 < t.bound);
+      const bool offset_rules = t.offset_chi2 >= t.radii_chi2;
+      const Vec3& s = offset_rules ? t.offset_slope_per_day : t.radii_slope_per_day;
+      const double rate = std::sqrt(s[0] * s[0] + s[1] * s[1] + s[2] * s[2]);
+      reasons.push_back(
+          format(offset_rules ? "offset trend %.3g " : "radii trend %.3g ", rate) + unit +
+          format("/day over %.0f calibrations and %.1f days", double(t.count), t.span_days) +
+          format(" (D\xC2\xB2 %.1f ", offset_rules ? t.offset_chi2 : t.radii_chi2) +
+          (t.detected ? "\xE2\x89\xA5 " : "< ") + format("%.1f)", t.bound));
+      if (t.detected) verdict = worse(verdict, DriftVerdict::drifting);
+      r.trend = t;
     }
   }
   if (r.stale) {
     verdict = DriftVerdict::recalibrate;
     for (const auto& note : r.stale_notes) reasons.push_back("stale: " + note);
   }
+  reasons.insert(reasons.end(), notes.begin(), notes.end());
   reasons.insert(reasons.end(), info.begin(), info.end());
   r.verdict = verdict;
-  r.reason = std::string(to_string(verdict)) + ": " + join(reasons);
+  const std::string sentence =
+      r.stale && (!r.step || r.step->change.verdict != DriftVerdict::recalibrate)
+          ? std::string("recalibrate: the calibration is stale; redo it before the next take")
+          : verdict_sentence(verdict, r, unit);
+  r.reason = sentence + "; " + join(reasons);
   return r;
 }
 

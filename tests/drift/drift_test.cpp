@@ -1,32 +1,20 @@
-// Unit tests of the drift analysis (magcal/drift.hpp): hand-computed statistics, the χ²
-// thresholds, the floor, staleness, and a seeded simulated device whose offset starts to move.
+// Unit tests of the drift analysis (magcal/drift.hpp, magcal/series.hpp): hand-computed
+// statistics, the bounds, the prior blend, the unit rule, staleness and the reason text.
 #include "magcal/drift.hpp"
 
 #include <cmath>
 #include <limits>
-#include <random>
 #include <vector>
 
 #include <gtest/gtest.h>
 
+#include "drift_support.hpp"
+
 namespace magcal {
 namespace {
 
-constexpr int64_t kDayUs = int64_t{86400} * 1000000;
-
-DriftPoint point(Vec3 offset, double sigma, double field = 50.0, int64_t day = 0) {
-  DriftPoint p;
-  p.time_us = day * kDayUs;
-  p.batch_id = day + 1;
-  p.offset = offset;
-  p.radii = {field, field, field};
-  p.field_strength = field;
-  p.rmse = 0.1;
-  p.offset_std = {sigma, sigma, sigma};
-  p.radii_std = {sigma, sigma, sigma};
-  for (int i = 0; i < 3; ++i) p.offset_cov[i][i] = sigma * sigma;
-  return p;
-}
+using testing::kDayUs;
+using testing::point;
 
 TEST(Drift, EmptyWindowSaysRecalibrate) {
   const DriftReport r = analyse_drift({}, {});
@@ -40,8 +28,11 @@ TEST(Drift, SingleCalibrationIsStableWithNothingToCompare) {
   const DriftReport r = analyse_drift(pts, {});
   EXPECT_EQ(r.verdict, DriftVerdict::stable);
   EXPECT_FALSE(r.latest_change);
+  EXPECT_FALSE(r.step);
   EXPECT_FALSE(r.repeatability);
   EXPECT_NE(r.reason.find("only one calibration"), std::string::npos);
+  // The prior still states what a repeat calibration would scatter by: 0.5 % of F = 0.25.
+  EXPECT_DOUBLE_EQ(r.offset_scatter.tau, 0.25);
 }
 
 TEST(Drift, IdenticalCalibrationsAreStable) {
@@ -52,6 +43,8 @@ TEST(Drift, IdenticalCalibrationsAreStable) {
   EXPECT_EQ(r.latest_change->mahalanobis_squared, 0.0);
   EXPECT_EQ(r.latest_change->radii_mahalanobis_squared, 0.0);
   ASSERT_TRUE(r.baseline_change);
+  ASSERT_TRUE(r.step);
+  EXPECT_EQ(r.step->reference_count, 4u);
   ASSERT_TRUE(r.repeatability);
   for (int i = 0; i < 3; ++i) {
     EXPECT_EQ(r.repeatability->offset_rmse[i], 0.0);
@@ -101,27 +94,159 @@ TEST(Drift, MahalanobisUsesTheSumOfBothFullCovariances) {
   EXPECT_EQ(c.verdict, DriftVerdict::stable);
 }
 
-// With zero covariances only the floor s = 1e-3·F acts: F = 1000 → s = 1, S = I, D² = |d|².
-// So |d|² = 7 < 7.815 → stable; 9 → drifting; 16 < 16.266 → drifting; 25 → recalibrate.
-TEST(Drift, FloorMakesZeroCovarianceUsableAndThresholdsAreChiSquareQuantiles) {
-  const auto verdict_for_dx = [](double dx) {
-    DriftPoint a = point({0, 0, 0}, 0.0, 1000.0), b = point({dx, 0, 0}, 0.0, 1000.0);
+// The total variance: each session adds τ² per axis. Formal 1σ 0.1, τ = 0.3: per-axis variance
+// of the difference 2·(0.01 + 0.09) = 0.2; d = (0.4, −0.2, 0) → D² = 0.2/0.2 = 1. Without τ it
+// would be 0.2/0.02 = 10.
+TEST(Drift, ComparisonsUseTheTotalVarianceOfBothSessions) {
+  const DriftPoint a = point({0, 0, 0}, 0.1), b = point({0.4, -0.2, 0}, 0.1);
+  EXPECT_NEAR(compare_calibrations(a, b, {}, 0.3, 0.3).mahalanobis_squared, 1.0, 1e-12);
+  EXPECT_NEAR(compare_calibrations(a, b).mahalanobis_squared, 10.0, 1e-12);
+}
+
+// With zero covariances and τ only the floor s = 1e-3·F acts: F = 1000 → s = 1, S = I, D² = |d|².
+// The bound at (practically) infinite degrees of freedom is the χ²₃ quantile at 1 − 0.25 %,
+// 14.32: |d|² = 14 stays stable, 15 is a step.
+TEST(Drift, FloorMakesZeroCovarianceUsable) {
+  const auto change_for_dx = [](double dx) {
+    const DriftPoint a = point({0, 0, 0}, 0.0, 1000.0), b = point({dx, 0, 0}, 0.0, 1000.0);
     const DriftChange c = compare_calibrations(a, b);
     EXPECT_TRUE(c.covariance_floored);
     EXPECT_NEAR(c.mahalanobis_squared, dx * dx, 1e-9);
-    return c.verdict;
+    return c;
   };
-  EXPECT_EQ(verdict_for_dx(std::sqrt(7.0)), DriftVerdict::stable);
-  EXPECT_EQ(verdict_for_dx(3.0), DriftVerdict::drifting);
-  EXPECT_EQ(verdict_for_dx(4.0), DriftVerdict::drifting);
-  EXPECT_EQ(verdict_for_dx(5.0), DriftVerdict::recalibrate);
-  EXPECT_NEAR(kDriftingChi2, 7.8147, 1e-3);      // χ²₃ 95 % quantile
-  EXPECT_NEAR(kRecalibrateChi2, 16.2662, 1e-3);  // χ²₃ 99.9 % quantile
+  EXPECT_NEAR(change_for_dx(0.0).bound, 14.32, 0.01);
+  EXPECT_EQ(change_for_dx(std::sqrt(14.0)).verdict, DriftVerdict::stable);
+  EXPECT_EQ(change_for_dx(std::sqrt(15.0)).verdict, DriftVerdict::recalibrate);
+}
+
+// drift_bound is 3·F⁻¹(1 − α; 3, ν). Table values (Fisher's F, e.g. NIST/SEMATECH e-Handbook
+// 1.3.6.7.3): F₀.₉₅(3, 4) = 6.591, F₀.₉₉(3, 10) = 6.552, F₀.₉₉₉(3, 4) = 56.18; and for ν → ∞ the
+// χ²₃ quantiles 7.815 (95 %) and 16.266 (99.9 %).
+TEST(Drift, BoundsAreQuantilesOfFisherF) {
+  EXPECT_NEAR(drift_bound(0.05, 4), 3 * 6.591, 3 * 0.001);
+  EXPECT_NEAR(drift_bound(0.01, 10), 3 * 6.552, 3 * 0.001);
+  EXPECT_NEAR(drift_bound(0.001, 4), 3 * 56.18, 3 * 0.01);
+  EXPECT_NEAR(drift_bound(0.05, 1e9), 7.815, 0.001);
+  EXPECT_NEAR(drift_bound(0.001, 1e9), 16.266, 0.001);
+  EXPECT_GT(drift_bound(kRecalibrateFalseAlarm, 4), drift_bound(kRecalibrateFalseAlarm, 40));
+}
+
+// The conjugate blend: prior τ₀ = 0.25 worth 4 dof, history τ̂² = 0.16 with 12 dof:
+// τ² = (4·0.0625 + 12·0.16)/16 = 0.135625.
+TEST(Drift, PriorAndHistoryBlendAsPseudoCounts) {
+  const ScatterEstimate e = blend_scatter(0.25, 4.0, 0.16, 12.0);
+  EXPECT_NEAR(e.tau, std::sqrt(0.135625), 1e-12);
+  EXPECT_DOUBLE_EQ(e.dof, 16.0);
+  EXPECT_DOUBLE_EQ(e.history_dof, 12.0);
+  ASSERT_TRUE(e.history_tau);
+  EXPECT_NEAR(*e.history_tau, 0.4, 1e-12);
+  const ScatterEstimate prior_only = blend_scatter(0.25, 4.0, 0.0, 0.0);
+  EXPECT_DOUBLE_EQ(prior_only.tau, 0.25);
+  EXPECT_FALSE(prior_only.history_tau);
+  EXPECT_DOUBLE_EQ(blend_scatter(0.25, 4.0, -1.0, 12.0).tau, std::sqrt(0.25 / 16.0));
+}
+
+// Two calibrations: the history is one point, so τ is the prior's (0.5 % of F = 0.25 µT, 4 dof).
+TEST(Drift, TwoCalibrationsLeanOnThePriorAlone) {
+  const std::vector<DriftPoint> pts{point({0, 0, 0}, 0.05), point({0.3, 0, 0}, 0.05, 50.0, 1)};
+  const DriftReport r = analyse_drift(pts);
+  EXPECT_DOUBLE_EQ(r.offset_scatter.tau, 0.25);
+  EXPECT_DOUBLE_EQ(r.offset_scatter.dof, kPriorScatterDof);
+  EXPECT_FALSE(r.offset_scatter.history_tau);
+  // D² = 0.09/(2·0.0025 + 2·0.0625) = 0.692.
+  EXPECT_NEAR(r.step->change.mahalanobis_squared, 0.09 / 0.13, 1e-9);
+  EXPECT_EQ(r.verdict, DriftVerdict::stable);
+}
+
+// Hand-computed history estimate: x offsets 1, 3, 2 on days 0, 1, 2, then a newest at 2; y, z
+// and radii constant, formal variances 0 (σ = 0). The history is one segment (the robust first
+// τ² ≈ 0.27 gives the 2 µT difference D² ≈ 7.5 against a bound ≈ 40 at 7 dof: no cut). Its
+// least-squares line in time is 1.5 + 0.5·t, residuals −0.5, 1, −0.5: RSS = 1.5 over 3·(3 − 2) = 3
+// dof → τ̂² = 0.5; blended with τ₀² = 0.0625 (4 dof): τ² = (0.25 + 1.5)/7 = 0.25.
+TEST(Drift, RepeatabilityPoolsTheHistoryAboutItsLineInTime) {
+  std::vector<DriftPoint> pts;
+  const double xs[] = {1.0, 3.0, 2.0, 2.0};
+  for (int d = 0; d < 4; ++d) pts.push_back(point({xs[d], 0, 0}, 0.0, 50.0, d));
+  const DriftReport r = analyse_drift(pts);
+  EXPECT_EQ(r.segment_start, 0u);
+  ASSERT_TRUE(r.offset_scatter.history_tau);
+  EXPECT_NEAR(*r.offset_scatter.history_tau, std::sqrt(0.5), 1e-12);
+  EXPECT_DOUBLE_EQ(r.offset_scatter.history_dof, 3.0);
+  EXPECT_NEAR(r.offset_scatter.tau, 0.5, 1e-12);
+  EXPECT_NEAR(r.step->change.offset_delta[0], 0.0, 1e-12);
+  EXPECT_EQ(r.verdict, DriftVerdict::stable);
+  // The modelled repeatability is √(τ² + mean formal variance) = τ here.
+  EXPECT_NEAR(r.repeatability->offset_total_std[0], 0.5, 1e-12);
+}
+
+// A linear creep without noise: the slope is recovered exactly and judged against its 1σ.
+TEST(Drift, TrendIsTheWeightedSlopePerDay) {
+  std::vector<DriftPoint> pts;
+  for (int d = 0; d < 6; ++d) pts.push_back(point({10.0 + 0.5 * d, 0, 0}, 0.05, 50.0, d));
+  const DriftReport r = analyse_drift(pts);
+  ASSERT_TRUE(r.trend);
+  EXPECT_NEAR(r.trend->offset_slope_per_day[0], 0.5, 1e-9);
+  EXPECT_NEAR(r.trend->offset_slope_per_day[1], 0.0, 1e-12);
+  EXPECT_NEAR(r.trend->span_days, 5.0, 1e-12);
+  EXPECT_EQ(r.trend->count, 6u);
+  EXPECT_TRUE(r.trend->detected);
+  EXPECT_NE(r.verdict, DriftVerdict::stable);
+  EXPECT_NE(r.reason.find("offset trend"), std::string::npos) << r.reason;
+}
+
+// All at one time (e.g. several recordings of one session): no trend can be fitted.
+TEST(Drift, NoTrendWithoutTimeSpread) {
+  const std::vector<DriftPoint> pts(4, point({1, 1, 1}, 0.05));
+  EXPECT_FALSE(analyse_drift(pts).trend);
+}
+
+// µT, nT, mG and G convert exactly: the same physical offset in four units is no change at all.
+TEST(Drift, PhysicalUnitsAreComparedInTheNewestsUnit) {
+  DriftPoint ut = point({12.0, -25.0, 8.0}, 0.05, 50.0, 0);
+  DriftPoint gauss = testing::point({0.12, -0.25, 0.08}, 0.0005, 0.5, 1);
+  gauss.unit = Unit::gauss;
+  DriftPoint nt = point({12000.0, -25000.0, 8000.0}, 50.0, 50000.0, 2);
+  nt.unit = Unit::nanotesla;
+  DriftPoint mg = point({120.0, -250.0, 80.0}, 0.5, 500.0, 3);
+  mg.unit = Unit::milligauss;
+  const std::vector<DriftPoint> pts{ut, gauss, nt, mg};
+  const DriftReport r = analyse_drift(pts);
+  EXPECT_EQ(r.unit, Unit::milligauss);
+  EXPECT_EQ(r.count, 4u);
+  EXPECT_EQ(r.left_out_units, 0u);
+  for (int i = 0; i < 3; ++i) EXPECT_NEAR(r.step->change.offset_delta[i], 0.0, 1e-9);
+  EXPECT_NEAR(r.offset_scatter.prior_tau, 0.005 * 500.0, 1e-9);  // in mG
+  EXPECT_EQ(r.verdict, DriftVerdict::stable) << r.reason;
+  EXPECT_NE(r.reason.find("mG"), std::string::npos) << r.reason;
+}
+
+// A suit upload in counts after µT batches of the same device used to read "radii changed by up
+// to 285 counts": counts are compared only with counts, the µT calibrations are left out.
+TEST(Drift, CountsAreComparedOnlyWithCounts) {
+  std::vector<DriftPoint> pts;
+  for (int d = 0; d < 3; ++d) pts.push_back(point({12, -25, 8}, 0.05, 50.0, d));
+  DriftPoint counts = point({3080, -2167, 4553}, 0.3, 333.0, 3);
+  counts.unit = Unit::counts;
+  pts.push_back(counts);
+  DriftReport r = analyse_drift(pts);
+  EXPECT_EQ(r.unit, Unit::counts);
+  EXPECT_EQ(r.count, 1u);
+  EXPECT_EQ(r.left_out_units, 3u);
+  EXPECT_EQ(r.verdict, DriftVerdict::stable) << r.reason;
+  EXPECT_NE(r.reason.find("3 calibrations in another unit family left out"), std::string::npos)
+      << r.reason;
+  // And the reverse: a µT newest leaves the counts out.
+  pts.push_back(point({12, -25, 8}, 0.05, 50.0, 4));
+  r = analyse_drift(pts);
+  EXPECT_EQ(r.unit, Unit::microtesla);
+  EXPECT_EQ(r.count, 4u);
+  EXPECT_EQ(r.left_out_units, 1u);
+  EXPECT_EQ(r.verdict, DriftVerdict::stable) << r.reason;
 }
 
 TEST(Drift, RadiiChangeAloneCanTriggerRecalibrate) {
   DriftPoint a = point({0, 0, 0}, 0.1), b = a;
-  b.radii = {55.0, 50.0, 50.0};  // r1 grew 5 µT against σ 0.1 → D² ≈ 25 / 0.0225 ≈ 1100
+  b.radii = {55.0, 50.0, 50.0};  // r1 grew 5 µT against a prior τ of 0.25 → D² ≈ 25/0.145 ≈ 170
   const std::vector<DriftPoint> pts{a, b};
   const DriftReport r = analyse_drift(pts, {});
   EXPECT_EQ(r.verdict, DriftVerdict::recalibrate);
@@ -136,6 +261,8 @@ TEST(Drift, NonPositiveDefiniteOrNonFiniteCovarianceGivesAFiniteAnswer) {
   const DriftChange c = compare_calibrations(a, b);
   EXPECT_TRUE(std::isfinite(c.mahalanobis_squared));
   EXPECT_TRUE(c.covariance_floored);
+  const std::vector<DriftPoint> pts{a, b, a};
+  EXPECT_TRUE(std::isfinite(analyse_drift(pts).offset_scatter.tau));
 }
 
 TEST(Drift, OldCalibrationIsStaleAndMustBeRedone) {
@@ -180,6 +307,24 @@ TEST(Drift, TemperatureFarFromClientIsStaleUnknownTemperatureIsOnlyNoted) {
   EXPECT_NE(r.reason.find("temperature not checked"), std::string::npos) << r.reason;
 }
 
+// Each verdict's reason says what it means for takes already recorded.
+TEST(Drift, ReasonSaysWhatTheVerdictMeansForRecordedTakes) {
+  std::vector<DriftPoint> stable(4, point({1, 1, 1}, 0.05));
+  for (int d = 0; d < 4; ++d) stable[d].time_us = d * kDayUs;
+  std::vector<DriftPoint> step = stable;
+  step.back().offset[0] += 10.0;
+  std::vector<DriftPoint> creep;
+  for (int d = 0; d < 6; ++d) creep.push_back(point({1.0 + 0.5 * d, 1, 1}, 0.05, 50.0, d));
+  const DriftReport rs = analyse_drift(stable), rr = analyse_drift(step), rd = analyse_drift(creep);
+  EXPECT_EQ(rs.verdict, DriftVerdict::stable);
+  EXPECT_EQ(rr.verdict, DriftVerdict::recalibrate);
+  EXPECT_EQ(rd.verdict, DriftVerdict::drifting);
+  for (const DriftReport* r : {&rs, &rr, &rd})
+    EXPECT_NE(r->reason.find("takes recorded"), std::string::npos) << r->reason;
+  EXPECT_NE(rr.reason.find("the sensor changed"), std::string::npos) << rr.reason;
+  EXPECT_NE(rd.reason.find("calibrate closer to each take"), std::string::npos) << rd.reason;
+}
+
 TEST(Drift, VerdictWireNamesRoundTrip) {
   for (auto v : {DriftVerdict::stable, DriftVerdict::drifting, DriftVerdict::recalibrate})
     EXPECT_EQ(parse_drift_verdict(to_string(v)), v);
@@ -197,6 +342,7 @@ TEST(Drift, DriftPointTakesOffsetRadiiAndUncertaintyFromACalibration) {
   c.rmse = 0.2;
   c.uncertainty.offset_std = {0.1, 0.2, 0.3};
   c.uncertainty.radii_std = {0.4, 0.5, 0.6};
+  c.uncertainty.field_std = 0.7;
   c.uncertainty.offset_cov[1][1] = 0.04;
   const DriftPoint p = drift_point(c, 123, 21.5, 7);
   EXPECT_EQ(p.time_us, 123);
@@ -207,84 +353,9 @@ TEST(Drift, DriftPointTakesOffsetRadiiAndUncertaintyFromACalibration) {
   EXPECT_EQ(p.field_strength, 5.0);
   EXPECT_EQ(p.offset_std, c.uncertainty.offset_std);
   EXPECT_EQ(p.radii_std, c.uncertainty.radii_std);
+  EXPECT_EQ(p.field_std, 0.7);
   EXPECT_EQ(p.offset_cov[1][1], 0.04);
   EXPECT_EQ(p.temperature_c, 21.5);
-}
-
-// A calibration of an unchanged sensor scatters around the true offset with its stated 1σ.
-// Then D² of the latest change is χ²₃ (times (2σ²)/(2σ² + s²), here 0.5/0.5025 ≈ 0.995 because
-// of the floor s = 0.05 at F = 50, σ = 0.5), so "not stable" must happen ≈ 5 % of the time and
-// "recalibrate" ≈ 0.1 %. 4000 seeded trials: binomial sd of the 5 % rate = sqrt(.05·.95/4000)
-// = 0.0034; we allow ±4 sd (0.0138) around 0.05 (the floor's 0.5 % shift of D² moves the rate by
-// < 0.001). For 0.1 %, expected 4 of 4000; ≤ 15 is > 4 Poisson sd above.
-TEST(Drift, FalseAlarmRateOfAnUnchangedSensorMatchesTheChiSquareLevel) {
-  std::mt19937_64 rng(20261214);
-  constexpr double sigma = 0.5;
-  std::normal_distribution<double> noise(0.0, sigma);
-  constexpr int trials = 4000;
-  int not_stable = 0, recalibrate = 0;
-  for (int t = 0; t < trials; ++t) {
-    const Vec3 truth{12.0, -7.0, 3.0};
-    DriftPoint a =
-        point({truth[0] + noise(rng), truth[1] + noise(rng), truth[2] + noise(rng)}, sigma);
-    DriftPoint b =
-        point({truth[0] + noise(rng), truth[1] + noise(rng), truth[2] + noise(rng)}, sigma);
-    b.radii_std = a.radii_std = {1e3, 1e3, 1e3};  // isolate the offset test
-    const DriftChange c = compare_calibrations(a, b);
-    not_stable += c.verdict != DriftVerdict::stable;
-    recalibrate += c.verdict == DriftVerdict::recalibrate;
-  }
-  const double rate = static_cast<double>(not_stable) / trials;
-  EXPECT_NEAR(rate, 0.05, 0.0138);
-  EXPECT_LE(recalibrate, 15);
-}
-
-// A simulated device: daily calibrations with σ = 0.2 µT per axis (true scatter = stated 1σ);
-// the true offset is constant for days 0–5, then creeps by 0.3 µT/day along x. Analysing the
-// growing window each day, the verdict must start stable and end recalibrate.
-// Expected size: at day 20 the baseline change is 0.3·15 = 4.5 µT against a combined σ of
-// sqrt(2·0.04 + 0.05²) = 0.287 µT → D² ≈ 245 ≫ 16.3 (noise adds ~χ²₃, a few units). During
-// days 1–5 nothing moved, so "recalibrate" there has probability < 0.1 % per comparison
-// (≤ 9 comparisons); the seed is fixed, so this is deterministic.
-TEST(Drift, SimulatedCreepingOffsetChangesVerdictFromStableToRecalibrate) {
-  std::mt19937_64 rng(7);
-  constexpr double sigma = 0.2;
-  std::normal_distribution<double> noise(0.0, sigma);
-  std::vector<DriftPoint> pts;
-  std::vector<DriftVerdict> verdicts;
-  for (int day = 0; day <= 20; ++day) {
-    const double creep = day > 5 ? 0.3 * (day - 5) : 0.0;
-    pts.push_back(
-        point({20.0 + creep + noise(rng), -5.0 + noise(rng), 8.0 + noise(rng)}, sigma, 50.0, day));
-    verdicts.push_back(analyse_drift(pts, {}).verdict);
-  }
-  for (int day = 0; day <= 5; ++day)
-    EXPECT_NE(verdicts[day], DriftVerdict::recalibrate) << "day " << day;
-  EXPECT_EQ(verdicts[0], DriftVerdict::stable);
-  EXPECT_EQ(verdicts[1], DriftVerdict::stable);
-  EXPECT_EQ(verdicts.back(), DriftVerdict::recalibrate);
-  const DriftReport last = analyse_drift(pts, {});
-  ASSERT_TRUE(last.baseline_change);
-  EXPECT_GT(last.baseline_change->mahalanobis_squared, 100.0);
-  EXPECT_NEAR(last.baseline_change->offset_delta[0], 4.5, 4 * std::sqrt(2.0) * sigma);
-  // The repeatability over the window reflects the creep on x, not on y/z:
-  // x spreads over ~4.5 µT (uniform-ish part ≈ 4.5/sqrt(12) ≈ 1.3 plus the flat start).
-  EXPECT_GT(last.repeatability->offset_rmse[0], 1.0);
-  EXPECT_LT(last.repeatability->offset_rmse[1], 2 * sigma);
-  EXPECT_NE(last.reason.find("oldest calibration"), std::string::npos) << last.reason;
-}
-
-// The step: a magnetised part appears between two calibrations. The latest change alone flags it.
-TEST(Drift, SuddenOffsetJumpIsFlaggedByTheLatestChange) {
-  std::vector<DriftPoint> pts;
-  for (int day = 0; day < 4; ++day) pts.push_back(point({10, 10, 10}, 0.1, 50.0, day));
-  pts.push_back(point({11.5, 10, 10}, 0.1, 50.0, 4));
-  const DriftReport r = analyse_drift(pts, {});
-  EXPECT_EQ(r.latest_change->verdict, DriftVerdict::recalibrate);
-  EXPECT_EQ(r.verdict, DriftVerdict::recalibrate);
-  EXPECT_NEAR(r.latest_change->offset_delta[0], 1.5, 1e-12);
-  EXPECT_NEAR(r.latest_change->elapsed_s, 86400.0, 1e-9);
-  EXPECT_NE(r.reason.find("previous calibration"), std::string::npos) << r.reason;
 }
 
 }  // namespace

@@ -3,46 +3,87 @@
 // Eigen-free, HTTP-free, JSON-free: plain std:: types, so api/, cli/ and server/ translation units
 // (which include httplib.h) may include it. The JSON rendering of a DriftReport lives in api/.
 //
+// What the verdicts mean
+// ----------------------
+//   stable       The newest calibration agrees with the device's earlier ones within the
+//                device's repeatability, and they show no trend beyond it. Takes already
+//                recorded are consistent with whichever of these calibrations they used; keep
+//                using the newest.
+//   drifting     The offset (or the radii) moves steadily from session to session, beyond what
+//                the repeatability explains. Each calibration was right when it was made, but a
+//                take recorded long after one carries an error that grows with the time since it
+//                (the trend's rate per day says how fast): calibrate closer to each take and look
+//                for the cause (a part becoming magnetised, ageing, a cause correlated with time).
+//   recalibrate  The newest calibration differs from the ones before it by a step beyond the
+//                repeatability: the sensor changed — a magnet, a re-mount, a battery swap —
+//                somewhere between the previous calibration and this one. Takes recorded before
+//                the previous calibration are fine with the old calibrations; takes recorded
+//                since then may already have the changed sensor and should be re-applied with the
+//                newest calibration (or checked). Calibrate once more to confirm the newest is no
+//                bad session; from the newest on, only calibrations after the change describe
+//                the sensor. A stale calibration (below) is `recalibrate` too: redo it.
+//
 // How the verdict is reached
 // --------------------------
-// Input: a device's accepted calibrations over a window, oldest first, each reduced to a
-// DriftPoint (offset b, major radii r, field strength F, rmse, temperature, and the fit's own
-// 1σ / covariance of b and r).
+// Input: a device's accepted calibrations over a window, oldest first (DriftPoints,
+// magcal/series.hpp, which also states the model Y = truth + u + e and the prior of τ).
 //
-// 1. Repeatability (the reference study's statistic). Across the n calibrations of the window,
-//    for each origin axis and each major radius Y:  RMSE(Y) = sqrt( Σ (Yᵢ − Ȳ)² / n ).
-//    Also for F. This is the spread a user actually sees when calibrating the same sensor again;
-//    compare it with the fit's predicted 1σ (offset_std) to judge whether the uncertainty model
-//    is honest. Needs n ≥ 2 (with one calibration there is no spread to speak of).
+// 0. One unit: the series is put in the newest calibration's unit (series.hpp's unit rule); the
+//    others are left out and counted in the report.
+// 1. Temperature: unless disabled, a thermal model of the offset (magcal/thermal.hpp) is fitted
+//    from the calibrations before the newest (so a step in the newest cannot bend the model
+//    towards itself; from all of them when the newest's temperature lies beyond the history's
+//    range and margin). When it is identified with order ≥ 1 and the newest calibration has a
+//    temperature, every offset is compensated to the model's reference temperature before
+//    anything is compared: a change that temperature explains is not drift. Calibrations without
+//    a temperature cannot be compensated and are then left out (counted). The newest's
+//    covariance grows by the model's uncertainty at its temperature; the history's compensation
+//    costs 3 degrees of freedom of τ per thermal coefficient (rule 2c).
+// 2. Repeatability τ (offset axes, radii, F: one τ each), from the calibrations *before* the
+//    newest, so that a step in the newest cannot inflate τ and hide itself:
+//    a. a robust first estimate from successive differences: for consecutive history points the
+//       squared offset difference Dₖ = |Δb|² has Dₖ/(2τ² + sₖ) ≈ χ²₃ (sₖ the two points' mean
+//       formal variance per axis); τ² solves median(Dₖ/(2τ² + sₖ)) = median(χ²₃) = 2.366. One
+//       step spoils one difference, and the median ignores it; a slow trend adds little to a
+//       difference. It is worth 1.58 degrees of freedom per difference (the median's asymptotic
+//       efficiency for χ²₃ scale, 0.53, times 3); blended with the prior (series.hpp).
+//    b. segmentation: a history calibration whose difference from the one before is a step
+//       under 2a's τ — at the strict false-alarm rate kSegmentFalseAlarm (drift.cpp), so that
+//       long histories are not cut by chance — starts a new segment. A sensor re-mounted and
+//       recalibrated five sessions ago is then compared with its calibrations since.
+//    c. the final estimate pools the within-segment scatter about each segment's least-squares
+//       line in time (about its mean when the segment has no time spread): per component
+//       τ̂² = Σ (RSS − Σ v·(1 − h)) / Σ (m − 2) over segments of m ≥ 3 points, h the leverages
+//       (a method-of-moments, DerSimonian–Laird-type estimator). Residuals about a line keep a
+//       slow creep out of τ, where it would blunt the trend test. Blended with the prior; this is
+//       the τ every test and the repeatability shown use.
+// 3. Step test (`recalibrate`): the newest against its segment's earlier calibrations — their
+//    weighted mean (weights 1/(τ² + v)), or, when they already trend as clearly as a step would
+//    have to stand out, their trend line at the newest's time (a creep is the trend test's to
+//    judge, not a step): d = b_new − b̂,
+//        D² = dᵀ (Σ_new + τ²·I + Var(b̂))⁻¹ d,
+//    and the same for the radii (diagonal). D²/3 follows F(3, ν) when nothing changed (ν the
+//    scatter's degrees of freedom), so the bound is 3·F⁻¹(1 − kRecalibrateFalseAlarm; 3, ν).
+// 4. Trend test (`drifting`): over the newest's segment (≥ kMinTrendPoints calibrations spread in
+//    time; without the newest when it is a step), per axis the weighted least-squares slope of
+//    offset against time, weights 1/(τ² + v); D² = Σₐ slopeₐ² / Var(slopeₐ) against
+//    3·F⁻¹(1 − kDriftingFalseAlarm; 3, ν). Radii alike.
+// 5. The comparisons newest-vs-previous (`latest_change`) and newest-vs-oldest
+//    (`baseline_change`) are reported with the same total variance and the step bound; they
+//    explain, the verdict comes from 3 and 4.
+// 6. Staleness. The newest calibration is stale when it is older than max_age_s (age at now_us),
+//    or when a client reports a temperature more than max_temperature_delta_c away from the
+//    calibration's — unless an identified thermal model covers the client's temperature (within
+//    range_c plus its margin): then the offset can be compensated instead (noted). An unknown
+//    calibration temperature is noted, not flagged.
 //
-// 2. Change of the newest calibration against the previous one ("latest change") and against the
-//    oldest in the window ("baseline change" — a slow creep that is small per step but large in
-//    total only shows there). For the offset delta d = b_new − b_old:
-//        D² = dᵀ (Σ_new + Σ_old + s²·I)⁻¹ d
-//    the squared Mahalanobis distance. If both calibrations measure the same true offset and their
-//    errors are Gaussian with the stated covariances, D² follows a χ² distribution with 3 degrees
-//    of freedom. s is a floor (kOffsetStdFloorFraction × F): it keeps the matrix positive definite
-//    when a covariance is missing, zero or singular, and it encodes that offset changes far below
-//    what matters for heading are never "drift", however tiny the fits' statistical 1σ.
-//    The radii are judged the same way with a diagonal covariance (per-radius 1σ, same floor),
-//    again ≈ χ²₃ under the no-change hypothesis.
-//
-// 3. Verdict, from the larger of the offset and radii D² over both comparisons:
-//        D² < kDriftingChi2 (95 % χ²₃ quantile 7.815)          → stable
-//        D² < kRecalibrateChi2 (99.9 % χ²₃ quantile 16.266)    → drifting  (watch it)
-//        otherwise                                             → recalibrate
-//    A stale calibration (below) is also `recalibrate`: it should be redone whatever its drift.
-//    Fewer than one point: `recalibrate` ("no calibration"). One point: `stable` unless stale.
-//
-// 4. Staleness. The newest calibration is stale when it is older than max_age_s (age measured at
-//    now_us), or when a client reports a temperature more than max_temperature_delta_c away from
-//    the one the calibration was made at (hard-iron offsets of MEMS magnetometers move with
-//    temperature). Each flag comes with a reason; an unknown calibration temperature is noted,
-//    not flagged.
+// False-alarm budget on a stable sensor: two step tests (offset, radii) at 0.25 % each keep
+// `recalibrate` below 1 %; two trend tests at 1 % each keep `drifting` below 5 % (measured in
+// tests/drift with the simulator).
 //
 // Contract of analyse_drift():
 //   takes   calibrations oldest first (the caller filters to accepted ones and to the window) and
-//           options (thresholds default to the named constants below);
+//           options (defaults: the named constants);
 //   returns a DriftReport; never throws for any input (non-finite numbers in a point are treated
 //           as "unknown" covariance and produce a finite report or a reasoned verdict);
 //   fails   never — an empty span gives verdict recalibrate with reason "no calibration".
@@ -57,45 +98,32 @@
 #include <vector>
 
 #include "magcal/fit.hpp"
+#include "magcal/series.hpp"
+#include "magcal/thermal.hpp"
 
 namespace magcal {
 
-// 95 % quantile of χ² with 3 degrees of freedom: below it the offset change is what two fits of
-// the same, unchanged sensor produce 19 times in 20.
-inline constexpr double kDriftingChi2 = 7.815;
-// 99.9 % quantile of χ²₃: a change this large happens by chance once in 1,000 comparisons of an
-// unchanged sensor, so treat it as real and recalibrate.
-inline constexpr double kRecalibrateChi2 = 16.266;
-// Floor of the per-axis 1σ of each offset / radius, as a fraction of F. 0.1 % of F is 0.05 µT at
-// 50 µT; an offset error of that size tilts a heading by ≈ 0.06°, far below what motion capture
-// can notice. With two calibrations the floor alone gives σ√2 per axis, so a pure-floor change
-// reaches kRecalibrateChi2 at ≈ 0.57 % of F (≈ 0.3° of heading).
+// Probability that one step test (offset or radii) says `recalibrate` for an unchanged sensor.
+// Two tests share the 1 % a stable sensor may see; half of it is left for the approximations
+// (τ estimated, prior scale off by up to its 90 % interval). A step of 4× the repeatability on
+// every axis is then found ≥ 99 % of the time with ≥ 10 earlier calibrations (tests/drift).
+inline constexpr double kRecalibrateFalseAlarm = 0.0025;
+// Probability that one trend test (offset or radii) says `drifting` for an unchanged sensor: two
+// tests at 1 % stay well inside the 5 % a stable sensor may see.
+inline constexpr double kDriftingFalseAlarm = 0.01;
+// Fewest calibrations of one segment a trend is fitted through (a line through two points has no
+// residual to judge it by).
+inline constexpr std::size_t kMinTrendPoints = 3;
+// Floor of the per-axis 1σ of each offset / radius, as a fraction of F: keeps the matrices
+// positive definite when every variance is zero. 0.1 % of F (0.05 µT at 50 µT) tilts a heading by
+// ≈ 0.06°, far below what motion capture can notice; the prior τ is five times larger.
 inline constexpr double kOffsetStdFloorFraction = 1e-3;
 // Absolute floor when F is unknown (zero / non-finite): keeps the matrix invertible.
 inline constexpr double kAbsoluteStdFloor = 1e-9;
-// Default temperature mismatch that makes a calibration stale. Hard-iron offsets of MEMS
-// magnetometers (AK8963/AK09916, LIS3MDL class) move by roughly 0.01–0.1 µT/°C; 10 °C is where
-// that reaches the size of a typical fit's 1σ and exceeds the floor above.
+// Default temperature mismatch that makes a calibration stale without a thermal model. Hard-iron
+// offsets of MEMS magnetometers (AK8963/AK09916, LIS3MDL class) move by roughly 0.01–0.2 µT/°C;
+// 10 °C is where that reaches the size of the prior repeatability.
 inline constexpr double kDefaultMaxTemperatureDeltaC = 10.0;
-
-// One accepted calibration as the drift analysis sees it.
-struct DriftPoint {
-  int64_t time_us = 0;           // recorded_at, µs since epoch (UTC)
-  int64_t batch_id = 0;          // for the caller's bookkeeping; not used in the math
-  Unit unit = Unit::microtesla;  // for the human reasons only
-  Vec3 offset{};
-  Vec3 radii{};  // major radii, descending
-  double field_strength = 0.0;
-  double rmse = 0.0;
-  std::optional<double> temperature_c;
-  Vec3 offset_std{};
-  Vec3 radii_std{};
-  Mat3 offset_cov{};  // all zero = unknown: diag(offset_std²) is used
-};
-
-// Builds a DriftPoint from a fitted Calibration (offset, radii, F, rmse and its uncertainty).
-DriftPoint drift_point(const Calibration& calibration, int64_t time_us,
-                       std::optional<double> temperature_c = std::nullopt, int64_t batch_id = 0);
 
 enum class DriftVerdict { stable, drifting, recalibrate };
 // Wire names: "stable", "drifting", "recalibrate".
@@ -111,25 +139,37 @@ struct DriftOptions {
   std::optional<double> max_age_s;             // unset: no age check
   std::optional<double> client_temperature_c;  // unset: no temperature check
   double max_temperature_delta_c = kDefaultMaxTemperatureDeltaC;
-  double drifting_chi2 = kDriftingChi2;
-  double recalibrate_chi2 = kRecalibrateChi2;
+  double recalibrate_false_alarm = kRecalibrateFalseAlarm;
+  double drifting_false_alarm = kDriftingFalseAlarm;
   double std_floor_fraction = kOffsetStdFloorFraction;
+  double prior_scatter_fraction = kPriorScatterFraction;
+  double prior_scatter_dof = kPriorScatterDof;
+  // Fit a thermal model from the points and compensate when it is identified (rule 1).
+  bool thermal = true;
+  // Use this model instead of fitting one (it must be in a unit comparable with the newest's).
+  std::optional<ThermalModel> thermal_model;
 };
 
-// Spread across the window's calibrations: sqrt(Σ(Yᵢ − Ȳ)²/n) (population form, as the study).
+// Spread across the analysed calibrations (after unit conversion and thermal compensation).
 struct Repeatability {
   std::size_t count = 0;
+  // Observed: sqrt(Σ(Yᵢ − Ȳ)²/n), the reference study's statistic (population form).
   Vec3 offset_rmse{};
   Vec3 radii_rmse{};
   double field_rmse = 0.0;
   Vec3 offset_mean{};
   Vec3 radii_mean{};
   double field_mean = 0.0;
+  // Modelled: the 1σ a repeat calibration scatters by, √(τ² + mean formal variance) per component
+  // — what the tests use and what the observed rmse should be near.
+  Vec3 offset_total_std{};
+  Vec3 radii_total_std{};
+  double field_total_std = 0.0;
 };
 
-// One calibration against an earlier one.
+// One calibration (or the mean of a reference set) against another.
 struct DriftChange {
-  int64_t from_batch_id = 0;
+  int64_t from_batch_id = 0;  // for a reference mean: its newest calibration
   int64_t to_batch_id = 0;
   double elapsed_s = 0.0;  // to.time − from.time
   Vec3 offset_delta{};     // to − from
@@ -137,19 +177,53 @@ struct DriftChange {
   Vec3 radii_delta{};
   double field_delta = 0.0;
   double mahalanobis = 0.0;                // √D² of the offset delta
-  double mahalanobis_squared = 0.0;        // D², ≈ χ²₃ when nothing changed
+  double mahalanobis_squared = 0.0;        // D² with the total variance
   double radii_mahalanobis_squared = 0.0;  // same for the radii (diagonal covariance)
-  bool covariance_floored = false;         // the floor s dominated (σ_fit < s on some axis)
-  DriftVerdict verdict = DriftVerdict::stable;
+  double bound = 0.0;                      // the step bound D² is compared with
+  bool covariance_floored = false;         // the floor dominated (total σ < floor on some axis)
+  DriftVerdict verdict = DriftVerdict::stable;  // of this comparison alone: stable or recalibrate
+};
+
+// The newest against the calibrations before it in its segment (rule 3).
+struct DriftStep {
+  std::size_t reference_count = 0;      // earlier calibrations averaged
+  int64_t reference_from_batch_id = 0;  // oldest of them
+  bool against_trend = false;           // the reference is their trend line at the newest's time
+  DriftChange change;                   // from = the reference (from_batch_id: its newest)
+};
+
+// Slope of the newest's segment against time (rule 4).
+struct DriftTrend {
+  std::size_t count = 0;  // calibrations the line goes through
+  double span_days = 0.0;
+  Vec3 offset_slope_per_day{};
+  Vec3 offset_slope_std{};
+  double offset_chi2 = 0.0;  // Σ slope²/Var(slope)
+  Vec3 radii_slope_per_day{};
+  Vec3 radii_slope_std{};
+  double radii_chi2 = 0.0;
+  double bound = 0.0;  // 3·F⁻¹(1 − drifting_false_alarm; 3, ν)
+  bool detected = false;
 };
 
 struct DriftReport {
-  std::size_t count = 0;
+  std::size_t count = 0;           // calibrations analysed (after the unit and temperature rules)
+  Unit unit = Unit::microtesla;    // of every number in the report
+  std::size_t left_out_units = 0;  // other unit family (series.hpp)
+  std::size_t left_out_temperature = 0;        // no temperature while offsets were compensated
   std::optional<Repeatability> repeatability;  // count ≥ 2
+  ScatterEstimate offset_scatter;              // τ per offset axis
+  ScatterEstimate radii_scatter;               // τ per radius
+  ScatterEstimate field_scatter;               // τ of F
+  std::size_t segment_start = 0;    // index (into the analysed points) of the newest's segment
+  std::optional<DriftStep> step;    // count ≥ 2
+  std::optional<DriftTrend> trend;  // segment of ≥ kMinTrendPoints spread in time
   std::optional<DriftChange> latest_change;    // newest vs previous, count ≥ 2
   std::optional<DriftChange> baseline_change;  // newest vs oldest, count ≥ 3
+  std::optional<ThermalModel> thermal;         // the model fitted or given (identified or not)
+  bool thermally_compensated = false;          // offsets were compared at reference_c
   DriftVerdict verdict = DriftVerdict::recalibrate;
-  std::string reason;  // one human sentence (or a few joined by "; ")
+  std::string reason;  // verdict, its meaning for recorded takes, then the figures ("; " joined)
   bool stale = false;
   std::vector<StaleReason> stale_reasons;
   std::vector<std::string> stale_notes;       // human, one per entry of stale_reasons
@@ -157,12 +231,21 @@ struct DriftReport {
   std::optional<double> temperature_delta_c;  // client − calibration, when both known
 };
 
-// Compares `to` against `from` (see 2. and 3. above). Never throws.
+// Compares `to` against `from` with the total variance: Σ_from + Σ_to + 2τ²·I (τ from `offset` /
+// `radii` scatter; default none) and the step bound for `bound_dof` degrees of freedom (default:
+// the χ²₃ limit). Never throws.
 DriftChange compare_calibrations(const DriftPoint& from, const DriftPoint& to,
-                                 const DriftOptions& options = {});
+                                 const DriftOptions& options = {}, double offset_tau = 0.0,
+                                 double radii_tau = 0.0, double bound_dof = 1e6);
 
-// Sample spread across the points (see 1.). Zero spread for fewer than two points.
+// Observed spread across the points (Repeatability's observed fields; the modelled ones zero).
+// Zero spread for fewer than two points.
 Repeatability repeatability(std::span<const DriftPoint> points);
+
+// 3·F⁻¹(1 − false_alarm; 3, dof): the bound on a D² of 3 degrees of freedom whose variance scale
+// is estimated with `dof` degrees of freedom. Takes false_alarm in (0, 1) and dof > 0 (asserted);
+// tends to the χ²₃ quantile as dof grows.
+double drift_bound(double false_alarm, double dof);
 
 // The whole analysis (see the header comment). Points oldest first.
 DriftReport analyse_drift(std::span<const DriftPoint> oldest_first,

@@ -208,10 +208,16 @@ SimData simulate(const Device& device, const Options& options_in) {
   std::uniform_real_distribution<double> mag(o.outlier_min, o.outlier_max);
   std::size_t next_outlier = 0;
   Vector3d disturbance = Vector3d::Zero();
+  // AR(1) noise state; with φ = 0 each draw passes through unchanged (same stream as white noise).
+  const double phi = std::clamp(o.noise_correlation, 0.0, 0.999);
+  const double innovation = std::sqrt(1.0 - phi * phi);
+  Vector3d correlated = Vector3d::Zero();
   for (std::size_t i = 0; i < o.samples; ++i) {
     const Vector3d h_body = rs[i].transpose() * h_world;
     const Vector3d clean = s * h_body + b;
-    Vector3d raw = clean + Vector3d(noise(rng), noise(rng), noise(rng));
+    const Vector3d white(noise(rng), noise(rng), noise(rng));
+    correlated = i == 0 ? white : Vector3d(phi * correlated + innovation * white);
+    Vector3d raw = clean + correlated;
     if (next_outlier < outliers.size() && outliers[next_outlier] == i) {
       // Bursts share one disturbance: start a new one where the previous index is not adjacent.
       if (next_outlier == 0 || outliers[next_outlier - 1] + 1 != i)
@@ -283,6 +289,50 @@ std::vector<SimData> simulate_sessions(const DriftingDevice& device, const Optio
     Options o = options;
     o.seed = options.seed + i;
     out.push_back(simulate(device_at(device, times[i]), o));
+  }
+  return out;
+}
+
+Vec3 mean_offset(const SessionDevice& device, double day, double temperature_c) {
+  const double dt = temperature_c - device.reference_c;
+  Vec3 b = device.base.offset;
+  for (int k = 0; k < 3; ++k) {
+    b[k] += device.thermal_linear[k] * dt + device.thermal_quadratic[k] * dt * dt +
+            device.creep_per_day[k] * day + (day >= device.step_day ? device.step[k] : 0.0);
+  }
+  return b;
+}
+
+std::vector<SessionTruth> session_truths(const SessionDevice& device,
+                                         std::span<const Session> sessions, std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> scatter(0.0, 1.0);
+  std::vector<SessionTruth> out;
+  out.reserve(sessions.size());
+  for (const Session& s : sessions) {
+    SessionTruth t;
+    t.day = s.day;
+    t.temperature_c = s.temperature_c;
+    t.mean_offset = mean_offset(device, s.day, s.temperature_c);
+    t.offset = t.mean_offset;
+    for (int k = 0; k < 3; ++k) t.offset[k] += device.session_scatter * scatter(rng);
+    out.push_back(t);
+  }
+  return out;
+}
+
+std::vector<SessionRecording> simulate_calibration_sessions(const SessionDevice& device,
+                                                            const Options& options,
+                                                            std::span<const Session> sessions) {
+  const std::vector<SessionTruth> truths = session_truths(device, sessions, options.seed);
+  std::vector<SessionRecording> out;
+  out.reserve(truths.size());
+  for (std::size_t i = 0; i < truths.size(); ++i) {
+    Device d = device.base;
+    d.offset = truths[i].offset;
+    Options o = options;
+    o.seed = options.seed + 1 + i;
+    out.push_back({truths[i], simulate(d, o)});
   }
   return out;
 }

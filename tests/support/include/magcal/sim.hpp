@@ -75,6 +75,10 @@ struct Options {
   int figure_eight_loops = 1;
   double wobble_deg = 3.0;   // axis_rotations / planar: hand wobble (1σ, degrees)
   bool record_truth = true;  // keep per-sample orientations/body fields (memory: 120 B/sample)
+  // AR(1) coefficient φ of the noise from one sample to the next: nᵢ = φ·nᵢ₋₁ + √(1 − φ²)·εᵢ, so
+  // each sample's σ stays `noise` while consecutive samples correlate (slow board currents,
+  // filtering, a sensor that settles). 0 = white noise (the same random stream as before).
+  double noise_correlation = 0.0;
 };
 
 struct SimData {
@@ -121,5 +125,55 @@ Device device_at(const DriftingDevice& device, double t);
 // One recording per time point, seeds options.seed + i.
 std::vector<SimData> simulate_sessions(const DriftingDevice& device, const Options& options,
                                        std::span<const double> times);
+
+// ------------------------------------------------------------------ calibration sessions -----
+// A device calibrated again and again: its hard iron depends on temperature, scatters from
+// session to session, may creep and may step. In µT, at the device's reference temperature:
+//
+//     b(session) = base.offset + linear·(T − T₀) + quadratic·(T − T₀)² + creep·day
+//                  + (day ≥ step_day ? step : 0) + u,      u ~ N(0, session_scatter² I)
+//
+// `mean_offset` is b without u (what a model of the sensor should recover); `offset` includes u
+// (what that session's sensor really had).
+struct SessionDevice {
+  Device base;
+  double reference_c = 25.0;     // T₀
+  Vec3 thermal_linear{};         // µT/°C
+  Vec3 thermal_quadratic{};      // µT/°C²
+  double session_scatter = 0.0;  // σ per axis of u, µT
+  Vec3 creep_per_day{};          // µT/day
+  double step_day = 1e300;       // sessions on or after this day carry `step`
+  Vec3 step{};                   // µT
+};
+
+struct Session {
+  double day = 0.0;
+  double temperature_c = 25.0;
+};
+
+struct SessionTruth {
+  double day = 0.0;
+  double temperature_c = 0.0;
+  Vec3 mean_offset{};  // µT, without the session scatter
+  Vec3 offset{};       // µT, with it
+};
+
+// The mean offset (no scatter) of a device at a day and temperature, µT.
+Vec3 mean_offset(const SessionDevice& device, double day, double temperature_c);
+
+// The true offsets of a sequence of sessions; the scatter is drawn from `seed` (deterministic).
+std::vector<SessionTruth> session_truths(const SessionDevice& device,
+                                         std::span<const Session> sessions, std::uint64_t seed);
+
+struct SessionRecording {
+  SessionTruth truth;
+  SimData data;  // data.true_offset is truth.offset in the output unit
+};
+
+// One recording per session: session_truths(device, sessions, options.seed), then simulate()
+// with the device's offset set to each session's, seeds options.seed + 1 + i.
+std::vector<SessionRecording> simulate_calibration_sessions(const SessionDevice& device,
+                                                            const Options& options,
+                                                            std::span<const Session> sessions);
 
 }  // namespace magcal::sim
