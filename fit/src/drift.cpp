@@ -5,7 +5,6 @@
 #include "magcal/drift.hpp"
 
 #include <algorithm>
-#include <cassert>
 #include <cmath>
 #include <cstdio>
 #include <string>
@@ -615,7 +614,6 @@ std::string_view to_string(StaleReason reason) {
 }
 
 double drift_bound(double false_alarm, double dof) {
-  assert(false_alarm > 0.0 && false_alarm < 1.0 && dof > 0.0);
   if (!(false_alarm > 0.0 && false_alarm < 1.0) || !(dof > 0.0)) return INFINITY;
   return 3.0 * detail::f_quantile(1.0 - false_alarm, 3.0, dof);
 }

@@ -5,6 +5,8 @@ add_executable(magcal_drift_tests
   drift_test.cpp
   drift_rates_test.cpp
   thermal_test.cpp
+  drift_sim_fit_test.cpp
+  drift_real_test.cpp
 )
 target_link_libraries(magcal_drift_tests PRIVATE magcal_sim magcal_fit GTest::gtest_main)
 # The real recordings: tests/data/real when vendored into the tree, else the shared folder.

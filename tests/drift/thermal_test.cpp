@@ -78,12 +78,13 @@ std::vector<double> midpoints(const std::vector<sim::Session>& sessions) {
 // m(T) against the sensor's true mean offset, and the newest calibration compensated to T
 // against the same truth. With τ estimated on ν ≈ 4 + 3·12 = 40 dof the z-scores are ≈ t₄₀, so
 // |z| > 2.5 happens 1.7 % of the time (1.24 % if Gaussian); ≤ 2.5 % asserted over the 42,000
-// (correlated) values per rule.
+// (correlated) values per rule. The compensated newest's 1σ includes the session scatter, so it
+// errs on the safe side (≈ 0.8 %).
 TEST(Thermal, QuadraticSensorCalibratedAtShuffledTemperatures) {
   const sim::SessionDevice device = thermal_sensor();
   constexpr int kTrials = 1000;
   std::mt19937_64 rng(6000);
-  int quadratic = 0, model_outside = 0, compensated_outside = 0, values = 0;
+  int quadratic = 0, model_outside = 0, compensated_outside = 0, values = 0, axes_outside = 0;
   double max_model_z = 0.0;
   for (int trial = 0; trial < kTrials; ++trial) {
     const auto sessions = shuffled_sessions(15, 5.0, 45.0, rng);
@@ -95,6 +96,7 @@ TEST(Thermal, QuadraticSensorCalibratedAtShuffledTemperatures) {
     EXPECT_DOUBLE_EQ(m.reference_c, 25.0);
     EXPECT_EQ(m.range_c[0], 5.0);
     EXPECT_EQ(m.range_c[1], 45.0);
+    Vec3 worst{};
     for (double t : midpoints(sessions)) {
       const auto model = thermal_offset(m, t);
       ASSERT_TRUE(model);
@@ -108,19 +110,26 @@ TEST(Thermal, QuadraticSensorCalibratedAtShuffledTemperatures) {
         max_model_z = std::max(max_model_z, std::abs(z));
         model_outside += std::abs(z) > 2.5;
         compensated_outside += std::abs(c.offset[a] - truth[a]) > 2.5 * c.offset_std[a];
+        worst[a] = std::max(worst[a], std::abs(c.offset[a] - truth[a]) / c.offset_std[a]);
         ++values;
       }
     }
+    for (double z : worst) axes_outside += z > 2.5;
   }
   std::printf(
       "[ measured ] thermal, 15 calibrations 5-45 C shuffled, %d trials (seed 6000): "
       "quadratic chosen %.1f %%; beyond 2.5 sigma of the truth at midpoints: model %.2f %%,"
-      " newest compensated %.2f %% (of %d values); largest model |z| %.2f\n",
+      " newest compensated %.2f %% (of %d values), its worst midpoint per axis %.2f %%; largest"
+      " model |z| %.2f\n",
       kTrials, 100 * rate(quadratic, kTrials), 100 * rate(model_outside, values),
-      100 * rate(compensated_outside, values), values, max_model_z);
+      100 * rate(compensated_outside, values), values, 100 * rate(axes_outside, 3 * kTrials),
+      max_model_z);
   EXPECT_GE(rate(quadratic, kTrials), 0.95);
   EXPECT_LE(rate(model_outside, values), 0.025);
   EXPECT_LE(rate(compensated_outside, values), 0.025);
+  // The worst of the 14 midpoints per axis: they share the anchor's own deviation, so this is
+  // the rate of 14 strongly correlated chances, a few times the single one (measured 2.4 %).
+  EXPECT_LE(rate(axes_outside, 3 * kTrials), 0.04);
 }
 
 // The evidence picks the true order at the other orders too: a flat sensor gives the constant

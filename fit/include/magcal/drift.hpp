@@ -243,8 +243,8 @@ DriftChange compare_calibrations(const DriftPoint& from, const DriftPoint& to,
 Repeatability repeatability(std::span<const DriftPoint> points);
 
 // 3·F⁻¹(1 − false_alarm; 3, dof): the bound on a D² of 3 degrees of freedom whose variance scale
-// is estimated with `dof` degrees of freedom. Takes false_alarm in (0, 1) and dof > 0 (asserted);
-// tends to the χ²₃ quantile as dof grows.
+// is estimated with `dof` degrees of freedom; tends to the χ²₃ quantile as dof grows. Takes
+// false_alarm in (0, 1) and dof > 0; returns +∞ otherwise (without a scale nothing can be judged).
 double drift_bound(double false_alarm, double dof);
 
 // The whole analysis (see the header comment). Points oldest first.
