@@ -48,6 +48,49 @@ std::vector<DriftPoint> fit_sessions(const std::vector<sim::SessionRecording>& r
   return pts;
 }
 
+// The simulator's additions behave as stated. AR(1) noise: the reading minus the clean reading has
+// σ = `noise` and lag-1 correlation φ. 20,000 samples × 3 axes (n = 60,000): the sd of a sample
+// correlation is (1 − φ²)/√n ≈ 0.001 and of a sample sd ≈ σ·√((1 + φ²)/(2n(1 − φ²))) ≈ 0.9 %
+// — ±0.01 and ±4 % allow for both. Sessions: the scatter has the stated σ (2,000 sessions: sd of the estimate
+// 1.6 %, ±6 % allowed) and the mean offset carries the thermal terms, the creep and the step.
+TEST(DriftSimFit, SimulatorNoiseAndSessionsAreAsStated) {
+  sim::Options o;
+  o.samples = 20000;
+  o.noise = 0.4;
+  o.noise_correlation = 0.9;
+  o.seed = 77;
+  const sim::SimData data = sim::simulate(sim::Device{}, o);
+  double sum2 = 0.0, lag = 0.0;
+  for (std::size_t i = 0; i < data.raw.size(); ++i) {
+    for (int a = 0; a < 3; ++a) {
+      const double n = data.raw[i][a] - data.clean_raw[i][a];
+      sum2 += n * n;
+      if (i > 0) lag += n * (data.raw[i - 1][a] - data.clean_raw[i - 1][a]);
+    }
+  }
+  const double count = 3.0 * static_cast<double>(data.raw.size());
+  EXPECT_NEAR(std::sqrt(sum2 / count), 0.4, 0.04 * 0.4);
+  EXPECT_NEAR(lag / sum2, 0.9, 0.01);
+
+  sim::SessionDevice d;
+  d.reference_c = 25.0;
+  d.thermal_linear = {0.2, 0.0, 0.0};
+  d.thermal_quadratic = {0.0, 0.01, 0.0};
+  d.creep_per_day = {0.0, 0.0, 0.5};
+  d.step_day = 10.0;
+  d.step = {1.0, 0.0, 0.0};
+  d.session_scatter = 0.35;
+  const Vec3 b = sim::mean_offset(d, 12.0, 35.0);
+  EXPECT_NEAR(b[0], d.base.offset[0] + 0.2 * 10.0 + 1.0, 1e-12);
+  EXPECT_NEAR(b[1], d.base.offset[1] + 0.01 * 100.0, 1e-12);
+  EXPECT_NEAR(b[2], d.base.offset[2] + 0.5 * 12.0, 1e-12);
+  std::vector<sim::Session> sessions(2000, sim::Session{3.0, 25.0});
+  double scatter2 = 0.0;
+  for (const sim::SessionTruth& t : sim::session_truths(d, sessions, 78))
+    for (int a = 0; a < 3; ++a) scatter2 += std::pow(t.offset[a] - t.mean_offset[a], 2);
+  EXPECT_NEAR(std::sqrt(scatter2 / 6000.0), 0.35, 0.06 * 0.35);
+}
+
 // The failing scenario: a sensor calibrated 12 times with the study's repeatability used
 // to read `recalibrate` 11 times out of 11. 10 devices × the 11 growing windows (2–12
 // calibrations) = 110 verdicts; each is `recalibrate` with ≈ 0.5 % probability on a stable
