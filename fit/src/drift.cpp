@@ -653,6 +653,122 @@ Repeatability repeatability(std::span<const DriftPoint> points) {
   return r;
 }
 
+namespace {
+
+// The analysed series (after rules 0 and 1) with its components and floor.
+struct Series {
+  std::vector<DriftPoint> pts;
+  Components offsets, radii, fields;
+  double prior_tau = 0.0;
+  double floor2 = 0.0;
+  Range history() const { return {0, pts.size() - 1}; }
+};
+
+Series make_series(std::vector<DriftPoint> pts, const DriftOptions& o) {
+  Series s;
+  const double scale = series_field_scale(pts);
+  s.prior_tau = finite_or_zero(o.prior_scatter_fraction) * scale;
+  s.floor2 = square(std_floor(scale, o.std_floor_fraction));
+  s.offsets = components(pts, Family::offset);
+  s.radii = components(pts, Family::radii);
+  s.fields = components(pts, Family::field);
+  s.pts = std::move(pts);
+  return s;
+}
+
+// Rule 2a–b: the history's segments, cut where a calibration steps from the one before under the
+// robust first estimate of τ. Returns the segments, oldest first (the last is the newest's).
+std::vector<Range> segment_history(const Series& s, const DriftOptions& o) {
+  const Range history = s.history();
+  const auto [b2, bdof] = robust_tau2(s.offsets, history);
+  const auto [r2, rdof] = robust_tau2(s.radii, history);
+  const ScatterEstimate b = blend_scatter(s.prior_tau, o.prior_scatter_dof, b2, bdof);
+  const ScatterEstimate r = blend_scatter(s.prior_tau, o.prior_scatter_dof, r2, rdof);
+  const double bound = drift_bound(kSegmentFalseAlarm, std::min(b.dof, r.dof));
+  std::vector<Range> segments;
+  std::size_t start = 0;
+  for (std::size_t k = 1; k < history.end; ++k) {
+    const DriftChange c = compare(reference_of_point(s.pts[k - 1], b.tau, r.tau), s.pts[k], b.tau,
+                                  r.tau, o.std_floor_fraction, bound);
+    if (c.verdict == DriftVerdict::recalibrate) {
+      segments.push_back({start, k});
+      start = k;
+    }
+  }
+  segments.push_back({start, history.end});
+  return segments;
+}
+
+// The repeatability shown: the observed spread and the modelled total 1σ.
+Repeatability shown_repeatability(const Series& s, const DriftReport& r) {
+  Repeatability rep = repeatability(s.pts);
+  rep.offset_total_std = total_std(s.offsets, r.offset_scatter.tau);
+  rep.radii_total_std = total_std(s.radii, r.radii_scatter.tau);
+  rep.field_total_std = total_std(s.fields, r.field_scatter.tau)[0];
+  return rep;
+}
+
+// Rule 3 and the pairwise comparisons of rule 5; appends the step's sentence to `reasons`.
+void step_test(const Series& s, std::size_t start, double bound, const DriftOptions& o,
+               DriftReport& r, std::vector<std::string>& reasons) {
+  const double tb = r.offset_scatter.tau, tr = r.radii_scatter.tau;
+  const DriftPoint& newest = s.pts.back();
+  const Range ref_range{start, s.history().end};
+  DriftStep step;
+  step.reference_count = ref_range.size();
+  step.reference_from_batch_id = s.pts[ref_range.begin].batch_id;
+  const Reference ref = reference_for_step(s.pts, ref_range, s.offsets, s.radii, tb, tr, s.floor2,
+                                           bound, step.against_trend);
+  step.change = compare(ref, newest, tb, tr, o.std_floor_fraction, bound);
+  r.step = step;
+  r.latest_change = compare(reference_of_point(s.pts[s.pts.size() - 2], tb, tr), newest, tb, tr,
+                            o.std_floor_fraction, bound);
+  if (s.pts.size() >= 3)
+    r.baseline_change = compare(reference_of_point(s.pts.front(), tb, tr), newest, tb, tr,
+                                o.std_floor_fraction, bound);
+  std::string against = "against the calibration before it";
+  if (step.reference_count > 1) {
+    against = format(step.against_trend ? "against the trend of the %.0f calibrations before it"
+                                        : "against the mean of the %.0f calibrations before it",
+                     double(step.reference_count));
+    if (start > 0)
+      against += format(" since the step at batch %.0f", double(s.pts[start].batch_id));
+  }
+  reasons.push_back(describe_change(step.change, std::string(to_string(r.unit)), against.c_str()));
+}
+
+// Rule 4 over [start, end); appends its sentence to `reasons`. Unset when no line can be fitted.
+std::optional<DriftTrend> trend_test(const Series& s, Range range, double bound,
+                                     const DriftReport& r, std::vector<std::string>& reasons) {
+  if (range.size() < kMinTrendPoints) return std::nullopt;
+  const Slope sb = trend_of(s.pts, s.offsets, range, r.offset_scatter.tau, s.floor2);
+  const Slope sr = trend_of(s.pts, s.radii, range, r.radii_scatter.tau, s.floor2);
+  if (!sb.ok || !sr.ok) return std::nullopt;
+  DriftTrend t;
+  t.count = range.size();
+  t.span_days = day_of(s.pts, range.end - 1, range.begin);
+  t.offset_slope_per_day = sb.slope;
+  t.offset_slope_std = sb.std;
+  t.offset_chi2 = sb.chi2;
+  t.radii_slope_per_day = sr.slope;
+  t.radii_slope_std = sr.std;
+  t.radii_chi2 = sr.chi2;
+  t.bound = bound;
+  t.detected = !(t.offset_chi2 < t.bound) || !(t.radii_chi2 < t.bound);
+  const bool offset_rules = t.offset_chi2 >= t.radii_chi2;
+  const Vec3& v = offset_rules ? t.offset_slope_per_day : t.radii_slope_per_day;
+  reasons.push_back(
+      format(offset_rules ? "offset trend %.3g " : "radii trend %.3g ",
+             std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])) +
+      std::string(to_string(r.unit)) +
+      format("/day over %.0f calibrations and %.1f days", double(t.count), t.span_days) +
+      format(" (D\xC2\xB2 %.1f ", offset_rules ? t.offset_chi2 : t.radii_chi2) +
+      (t.detected ? "\xE2\x89\xA5 " : "< ") + format("%.1f)", t.bound));
+  return t;
+}
+
+}  // namespace
+
 DriftReport analyse_drift(std::span<const DriftPoint> input, const DriftOptions& o) {
   DriftReport r;
   if (input.empty()) {
@@ -666,7 +782,7 @@ DriftReport analyse_drift(std::span<const DriftPoint> input, const DriftOptions&
   r.unit = series.unit;
   r.left_out_units = series.left_out();
   const std::string unit(to_string(series.unit));
-  std::vector<std::string> notes;
+  std::vector<std::string> notes, info, reasons;
   if (r.left_out_units)
     notes.push_back(
         format("%.0f calibrations in another unit family left out (", double(r.left_out_units)) +
@@ -677,123 +793,36 @@ DriftReport analyse_drift(std::span<const DriftPoint> input, const DriftOptions&
     r.thermal = *o.thermal_model;
   else if (o.thermal)
     r.thermal = history_thermal_model(series.points, notes);
-  const DriftPoint newest_as_measured = series.points.back();
-  std::vector<DriftPoint> pts = r.thermal
-                                    ? apply_thermal(std::move(series.points), *r.thermal, r, notes)
-                                    : std::move(series.points);
-  r.count = pts.size();
-  const DriftPoint& newest = pts.back();
-  std::vector<std::string> info;
-  check_staleness(newest_as_measured, r.thermal ? &*r.thermal : nullptr, o, r, info);
-
+  check_staleness(series.points.back(), r.thermal ? &*r.thermal : nullptr, o, r, info);
+  const Series s =
+      make_series(r.thermal ? apply_thermal(std::move(series.points), *r.thermal, r, notes)
+                            : std::move(series.points),
+                  o);
+  r.count = s.pts.size();
   // 2. Repeatability from the history (every point but the newest).
-  const double scale = series_field_scale(pts);
-  const double prior_tau = finite_or_zero(o.prior_scatter_fraction) * scale;
-  const double floor2 = square(std_floor(scale, o.std_floor_fraction));
-  const Components offsets = components(pts, Family::offset);
-  const Components radii = components(pts, Family::radii);
-  const Components fields = components(pts, Family::field);
-  const Range history{0, pts.size() - 1};
-  // 2a. Robust first estimates.
-  const auto [b2, bdof] = robust_tau2(offsets, history);
-  const auto [r2, rdof] = robust_tau2(radii, history);
-  const ScatterEstimate first_b = blend_scatter(prior_tau, o.prior_scatter_dof, b2, bdof);
-  const ScatterEstimate first_r = blend_scatter(prior_tau, o.prior_scatter_dof, r2, rdof);
-  const double first_bound = drift_bound(kSegmentFalseAlarm, std::min(first_b.dof, first_r.dof));
-  // 2b. Segments of the history: a new one starts where a calibration steps from the one before.
-  std::vector<Range> segments;
-  std::size_t start = 0;
-  for (std::size_t k = 1; k < history.end; ++k) {
-    const Reference previous = reference_of_point(pts[k - 1], first_b.tau, first_r.tau);
-    if (compare(previous, pts[k], first_b.tau, first_r.tau, o.std_floor_fraction, first_bound)
-            .verdict == DriftVerdict::recalibrate) {
-      segments.push_back({start, k});
-      start = k;
-    }
-  }
-  segments.push_back({start, history.end});
+  const std::vector<Range> segments = segment_history(s, o);
+  const std::size_t start = segments.back().begin;
   r.segment_start = start;
-  // 2c. Final τ: pooled within the segments.
   const double thermal_lost = r.thermally_compensated ? static_cast<double>(r.thermal->order) : 0.0;
-  r.offset_scatter = estimate_scatter(offsets, pts, segments, prior_tau, o, thermal_lost);
-  r.radii_scatter = estimate_scatter(radii, pts, segments, prior_tau, o, 0.0);
-  r.field_scatter = estimate_scatter(fields, pts, segments, prior_tau, o, 0.0);
-  const double tb = r.offset_scatter.tau, tr = r.radii_scatter.tau;
-
-  // Repeatability shown: observed spread, and the modelled total 1σ.
-  if (pts.size() >= 2) {
-    Repeatability rep = repeatability(pts);
-    rep.offset_total_std = total_std(offsets, tb);
-    rep.radii_total_std = total_std(radii, tr);
-    rep.field_total_std = total_std(fields, r.field_scatter.tau)[0];
-    r.repeatability = rep;
-  }
-
-  std::vector<std::string> reasons;
+  r.offset_scatter = estimate_scatter(s.offsets, s.pts, segments, s.prior_tau, o, thermal_lost);
+  r.radii_scatter = estimate_scatter(s.radii, s.pts, segments, s.prior_tau, o, 0.0);
+  r.field_scatter = estimate_scatter(s.fields, s.pts, segments, s.prior_tau, o, 0.0);
+  if (s.pts.size() >= 2) r.repeatability = shown_repeatability(s, r);
+  const double dof = std::min(r.offset_scatter.dof, r.radii_scatter.dof);
+  // 3. Step test (and the pairwise comparisons).
   DriftVerdict verdict = DriftVerdict::stable;
-  const double scatter_dof = std::min(r.offset_scatter.dof, r.radii_scatter.dof);
-  const double step_bound = drift_bound(o.recalibrate_false_alarm, scatter_dof);
-  const double trend_bound = drift_bound(o.drifting_false_alarm, scatter_dof);
-  if (pts.size() >= 2) {
-    // 3. Step test against the newest's segment (its mean, or its trend when it has one).
-    const Range ref_range{start, history.end};
-    DriftStep step;
-    step.reference_count = ref_range.size();
-    step.reference_from_batch_id = pts[ref_range.begin].batch_id;
-    const Reference ref = reference_for_step(pts, ref_range, offsets, radii, tb, tr, floor2,
-                                             step_bound, step.against_trend);
-    step.change = compare(ref, newest, tb, tr, o.std_floor_fraction, step_bound);
-    r.step = step;
-    verdict = step.change.verdict;
-    // 5. The pairwise comparisons, for the reader.
-    r.latest_change = compare(reference_of_point(pts[pts.size() - 2], tb, tr), newest, tb, tr,
-                              o.std_floor_fraction, step_bound);
-    if (pts.size() >= 3)
-      r.baseline_change = compare(reference_of_point(pts.front(), tb, tr), newest, tb, tr,
-                                  o.std_floor_fraction, step_bound);
-    const std::string against =
-        step.reference_count == 1
-            ? std::string("against the calibration before it")
-            : format(step.against_trend ? "against the trend of the %.0f calibrations before it"
-                                        : "against the mean of the %.0f calibrations before it",
-                     double(step.reference_count)) +
-                  (start > 0 ? format(" since the step at batch %.0f", double(pts[start].batch_id))
-                             : std::string());
-    reasons.push_back(describe_change(step.change, unit, against.c_str()));
+  if (s.pts.size() >= 2) {
+    step_test(s, start, drift_bound(o.recalibrate_false_alarm, dof), o, r, reasons);
+    verdict = r.step->change.verdict;
   } else {
     reasons.push_back("only one calibration: nothing to compare");
   }
   // 4. Trend over the newest's segment (without the newest when it is a step).
-  const Range trend_range{start, verdict == DriftVerdict::recalibrate ? history.end : pts.size()};
-  if (trend_range.size() >= kMinTrendPoints) {
-    const Slope sb = trend_of(pts, offsets, trend_range, tb, floor2);
-    const Slope sr = trend_of(pts, radii, trend_range, tr, floor2);
-    if (sb.ok && sr.ok) {
-      DriftTrend t;
-      t.count = trend_range.size();
-      t.span_days =
-          static_cast<double>(pts[trend_range.end - 1].time_us - pts[trend_range.begin].time_us) /
-          (kMicrosPerSecond * kSecondsPerDay);
-      t.offset_slope_per_day = sb.slope;
-      t.offset_slope_std = sb.std;
-      t.offset_chi2 = sb.chi2;
-      t.radii_slope_per_day = sr.slope;
-      t.radii_slope_std = sr.std;
-      t.radii_chi2 = sr.chi2;
-      t.bound = trend_bound;
-      t.detected = !(t.offset_chi2 < t.bound) || !(t.radii_chi2 < t.bound);
-      const bool offset_rules = t.offset_chi2 >= t.radii_chi2;
-      const Vec3& s = offset_rules ? t.offset_slope_per_day : t.radii_slope_per_day;
-      const double rate = std::sqrt(s[0] * s[0] + s[1] * s[1] + s[2] * s[2]);
-      reasons.push_back(
-          format(offset_rules ? "offset trend %.3g " : "radii trend %.3g ", rate) + unit +
-          format("/day over %.0f calibrations and %.1f days", double(t.count), t.span_days) +
-          format(" (D\xC2\xB2 %.1f ", offset_rules ? t.offset_chi2 : t.radii_chi2) +
-          (t.detected ? "\xE2\x89\xA5 " : "< ") + format("%.1f)", t.bound));
-      if (t.detected) verdict = worse(verdict, DriftVerdict::drifting);
-      r.trend = t;
-    }
-  }
+  const Range trend_range{start,
+                          verdict == DriftVerdict::recalibrate ? s.history().end : s.pts.size()};
+  r.trend = trend_test(s, trend_range, drift_bound(o.drifting_false_alarm, dof), r, reasons);
+  if (r.trend && r.trend->detected) verdict = worse(verdict, DriftVerdict::drifting);
+  // 6. Staleness overrides.
   if (r.stale) {
     verdict = DriftVerdict::recalibrate;
     for (const auto& note : r.stale_notes) reasons.push_back("stale: " + note);
@@ -801,8 +830,9 @@ DriftReport analyse_drift(std::span<const DriftPoint> input, const DriftOptions&
   reasons.insert(reasons.end(), notes.begin(), notes.end());
   reasons.insert(reasons.end(), info.begin(), info.end());
   r.verdict = verdict;
+  const bool step = r.step && r.step->change.verdict == DriftVerdict::recalibrate;
   const std::string sentence =
-      r.stale && (!r.step || r.step->change.verdict != DriftVerdict::recalibrate)
+      r.stale && !step
           ? std::string("recalibrate: the calibration is stale; redo it before the next take")
           : verdict_sentence(verdict, r, unit);
   r.reason = sentence + "; " + join(reasons);

@@ -108,17 +108,19 @@ OrderFit fit_order(const std::vector<Observation>& obs, const std::vector<double
                    double prior_tau) {
   const auto n = static_cast<Eigen::Index>(obs.size());
   const MatrixXd X = design(x, p);
-  // 1. OLS residuals and leverages; the moment estimate of τ² pooled over the axes.
+  // 1. OLS residuals and leverages Hᵢᵢ = xᵢᵀ(XᵀX)⁻¹xᵢ (never the n×n hat matrix: a window may
+  //    hold a thousand calibrations); the moment estimate of τ² pooled over the axes.
   const Eigen::LDLT<MatrixXd> normal(X.transpose() * X);
-  const MatrixXd hat = X * normal.solve(X.transpose());
+  const MatrixXd inverse = normal.solve(MatrixXd::Identity(p + 1, p + 1));
+  const VectorXd leverage = (X * inverse).cwiseProduct(X).rowwise().sum();
   double excess = 0.0;
   for (int a = 0; a < 3; ++a) {
     VectorXd y(n);
     for (Eigen::Index i = 0; i < n; ++i) y(i) = obs[static_cast<std::size_t>(i)].offset[a];
-    const VectorXd r = y - hat * y;
+    const VectorXd r = y - X * normal.solve(X.transpose() * y);
     excess += r.squaredNorm();
     for (Eigen::Index i = 0; i < n; ++i)
-      excess -= obs[static_cast<std::size_t>(i)].variance[a] * (1.0 - hat(i, i));
+      excess -= obs[static_cast<std::size_t>(i)].variance[a] * (1.0 - leverage(i));
   }
   const double dof = 3.0 * static_cast<double>(n - p - 1);
   OrderFit f;
@@ -200,27 +202,64 @@ double margin_c(const ThermalModel& m) {
 
 }  // namespace
 
+namespace {
+
+// The calibrations of `series` that have a temperature; counts the others in `m`.
+std::vector<Observation> observations(const UnitSeries& series, ThermalModel& m) {
+  std::vector<Observation> obs;
+  for (const DriftPoint& p : series.points) {
+    if (usable(p))
+      obs.push_back({*p.temperature_c, p.offset, formal_variance(p)});
+    else
+      ++m.without_temperature;
+  }
+  return obs;
+}
+
+std::string not_identified_text(std::size_t n, double span, int levels) {
+  return format("%.0f calibrations with a temperature over %.1f", double(n), span) +
+         format(
+             " \xC2\xB0"
+             "C at %.0f distinct temperatures: a model needs at least %.0f",
+             double(levels), 2.0 * kCalibrationsPerCoefficient) +
+         format(
+             " over %.0f \xC2\xB0"
+             "C at 3 temperatures",
+             kSpanPerOrderC);
+}
+
+// "quadratic by the lowest BIC over 15 calibrations at 5.0–45.0 °C (BIC by order: 0: …)".
+std::string chosen_text(const ThermalModel& m, const std::string& untried) {
+  std::string bics;
+  for (int p = 0; p <= kMaxThermalOrder; ++p) {
+    const double bic = m.bic[static_cast<std::size_t>(p)];
+    if (std::isfinite(bic)) bics += format(bics.empty() ? "%.0f: %.1f" : ", %.0f: %.1f", p, bic);
+  }
+  return std::string(kOrderNames[m.order]) + " by the lowest BIC over " +
+         format("%.0f calibrations at %.1f\xE2\x80\x93", double(m.calibrations), m.range_c[0]) +
+         format(
+             "%.1f \xC2\xB0"
+             "C (BIC by order: ",
+             m.range_c[1]) +
+         bics + ")" + untried;
+}
+
+}  // namespace
+
 ThermalModel fit_thermal(std::span<const DriftPoint> oldest_first) {
   ThermalModel m;
   const UnitSeries series = one_unit_series(oldest_first);
   m.unit = series.unit;
   m.left_out_units = series.left_out();
-  std::vector<Observation> obs;
-  std::vector<double> temps;
-  for (const DriftPoint& p : series.points) {
-    if (!usable(p)) {
-      ++m.without_temperature;
-      continue;
-    }
-    obs.push_back({*p.temperature_c, p.offset, formal_variance(p)});
-    temps.push_back(*p.temperature_c);
-  }
-  m.calibrations = obs.size();
   m.bic.assign(kMaxThermalOrder + 1, std::numeric_limits<double>::quiet_NaN());
+  const std::vector<Observation> obs = observations(series, m);
+  m.calibrations = obs.size();
   if (obs.empty()) {
     m.reason = "no calibration with a temperature";
     return m;
   }
+  std::vector<double> temps;
+  for (const Observation& o : obs) temps.push_back(o.temperature_c);
   m.range_c = {*std::min_element(temps.begin(), temps.end()),
                *std::max_element(temps.begin(), temps.end())};
   m.reference_c = 0.5 * (m.range_c[0] + m.range_c[1]);
@@ -228,20 +267,14 @@ ThermalModel fit_thermal(std::span<const DriftPoint> oldest_first) {
   const int levels = distinct_levels(temps);
   const std::size_t n = obs.size();
   if (!order_allowed(1, n, levels, span)) {
-    m.reason = format("%.0f calibrations with a temperature over %.1f \xC2\xB0", double(n), span) +
-               format("C at %.0f distinct temperatures: a model needs at least %.0f over ",
-                      double(levels), 2.0 * kCalibrationsPerCoefficient) +
-               format(
-                   "%.0f \xC2\xB0"
-                   "C at 3 temperatures",
-                   kSpanPerOrderC);
+    m.reason = not_identified_text(n, span, levels);
     return m;
   }
+  // Every allowed order on T scaled to [−1, 1]; the lowest BIC wins.
   const double h = span / 2.0;
   std::vector<double> x;
-  for (const Observation& o : obs) x.push_back((o.temperature_c - m.reference_c) / h);
+  for (double t : temps) x.push_back((t - m.reference_c) / h);
   const double prior_tau = kPriorScatterFraction * series_field_scale(series.points);
-
   int best = -1;
   OrderFit best_fit;
   std::string untried;
@@ -259,17 +292,7 @@ ThermalModel fit_thermal(std::span<const DriftPoint> oldest_first) {
   }
   m.identified = true;
   store(best_fit, best, h, m);
-  std::string bics;
-  for (int p = 0; p <= kMaxThermalOrder; ++p)
-    if (std::isfinite(m.bic[static_cast<std::size_t>(p)]))
-      bics += format(p == 0 ? "%.0f: %.1f" : ", %.0f: %.1f", p, m.bic[static_cast<std::size_t>(p)]);
-  m.reason = std::string(kOrderNames[best]) + " by the lowest BIC over " +
-             format("%.0f calibrations at %.1f\xE2\x80\x93", double(n), m.range_c[0]) +
-             format(
-                 "%.1f \xC2\xB0"
-                 "C (BIC by order: ",
-                 m.range_c[1]) +
-             bics + ")" + untried;
+  m.reason = chosen_text(m, untried);
   return m;
 }
 
