@@ -106,7 +106,8 @@ namespace magcal {
 // Probability that one step test (offset or radii) says `recalibrate` for an unchanged sensor.
 // Two tests share the 1 % a stable sensor may see; half of it is left for the approximations
 // (τ estimated, prior scale off by up to its 90 % interval). A step of 4× the repeatability on
-// every axis is then found ≥ 99 % of the time with ≥ 10 earlier calibrations (tests/drift).
+// every axis is then found 99.0 % of the time after 10 earlier calibrations and 99.6 % after
+// 15–20 (tests/drift; a known τ would give 99.3 % after 10).
 inline constexpr double kRecalibrateFalseAlarm = 0.0025;
 // Probability that one trend test (offset or radii) says `drifting` for an unchanged sensor: two
 // tests at 1 % stay well inside the 5 % a stable sensor may see.
@@ -146,7 +147,8 @@ struct DriftOptions {
   double prior_scatter_dof = kPriorScatterDof;
   // Fit a thermal model from the points and compensate when it is identified (rule 1).
   bool thermal = true;
-  // Use this model instead of fitting one (it must be in a unit comparable with the newest's).
+  // Use this model instead of fitting one (ignored unless its unit is comparable with the
+  // newest calibration's).
   std::optional<ThermalModel> thermal_model;
 };
 
