@@ -15,9 +15,9 @@ constexpr double kEpsilon = 1e-15;
 constexpr double kTiny = 1e-300;
 // Beyond this many denominator degrees of freedom F(d1, d2)·d1 is χ²_{d1} to better than 1e-5.
 constexpr double kChi2LimitDof = 1e7;
-// Bisection: at most this many halvings, stopping once the bracket is below kQuantileTolerance of
-// the answer — far finer than any threshold needs, and half the work of running to the last ulp.
-constexpr int kBisectionSteps = 200;
+// Quantile search: at most this many steps, stopping once a step (or the bracket) is below
+// kQuantileTolerance of the answer — far finer than any threshold needs.
+constexpr int kMaxSteps = 200;
 constexpr double kQuantileTolerance = 1e-12;
 
 double clamp_tiny(double v) { return std::abs(v) < kTiny ? kTiny : v; }
@@ -73,19 +73,28 @@ double gamma_fraction(double a, double x) {
   return std::exp(-x + a * std::log(x) - log_gamma(a)) * h;
 }
 
-// The x in [0, ∞) with cdf(x) = p, cdf continuous and increasing.
-template <class Cdf>
-double invert(double p, Cdf cdf) {
+// The x in [0, ∞) with cdf(x) = p, cdf continuous and increasing with density pdf: Newton steps
+// from inside a bracket that grows until it holds the answer, a bisection whenever a step would
+// leave the bracket. Converges in ≈ 6 CDF evaluations where bisection alone needs ≈ 45.
+template <class Cdf, class Pdf>
+double invert(double p, Cdf cdf, Pdf pdf) {
   double lo = 0.0, hi = 1.0;
   while (cdf(hi) < p && hi < 1e300) {
     lo = hi;
     hi *= 2.0;
   }
-  for (int i = 0; i < kBisectionSteps && hi - lo > kQuantileTolerance * hi; ++i) {
-    const double mid = 0.5 * (lo + hi);
-    (cdf(mid) < p ? lo : hi) = mid;
+  double x = 0.5 * (lo + hi);
+  for (int i = 0; i < kMaxSteps; ++i) {
+    const double c = cdf(x);
+    (c < p ? lo : hi) = x;
+    const double density = pdf(x);
+    const double newton = density > 0.0 ? x - (c - p) / density : -1.0;
+    const double next = newton > lo && newton < hi ? newton : 0.5 * (lo + hi);
+    const bool done = std::abs(next - x) <= kQuantileTolerance * next;
+    x = next;
+    if (done || hi - lo <= kQuantileTolerance * hi) break;
   }
-  return 0.5 * (lo + hi);
+  return x;
 }
 
 }  // namespace
@@ -138,15 +147,25 @@ double f_cdf(double x, double d1, double d2) {
 }
 
 double chi2_quantile(double p, double k) {
-  assert(p > 0.0 && p < 1.0);
-  return invert(p, [k](double x) { return chi2_cdf(x, k); });
+  assert(p > 0.0 && p < 1.0 && k > 0.0);
+  const double a = 0.5 * k, norm = -a * std::log(2.0) - log_gamma(a);
+  return invert(
+      p, [k](double x) { return chi2_cdf(x, k); },
+      [=](double x) { return x > 0.0 ? std::exp(norm + (a - 1.0) * std::log(x) - 0.5 * x) : 0.0; });
 }
 
 double f_quantile(double p, double d1, double d2) {
   assert(p > 0.0 && p < 1.0 && d1 > 0.0 && d2 > 0.0);
   if (d2 > kChi2LimitDof) return chi2_quantile(p, d1) / d1;
+  // With y = d1·x/(d1·x + d2): CDF = I_y(a, b), density = y^(a−1)(1 − y)^(b−1)/B(a, b)·dy/dx.
   const double a = 0.5 * d1, b = 0.5 * d2, lbi = log_beta_inverse(a, b);
-  return invert(p, [=](double x) { return incomplete_beta(a, b, d1 * x / (d1 * x + d2), lbi); });
+  return invert(
+      p, [=](double x) { return incomplete_beta(a, b, d1 * x / (d1 * x + d2), lbi); },
+      [=](double x) {
+        if (!(x > 0.0)) return 0.0;
+        const double y = d1 * x / (d1 * x + d2), dy = d1 * d2 / ((d1 * x + d2) * (d1 * x + d2));
+        return std::exp(lbi + (a - 1.0) * std::log(y) + (b - 1.0) * std::log1p(-y)) * dy;
+      });
 }
 
 }  // namespace magcal::detail

@@ -6,9 +6,9 @@
 // I_x(a, b) = 1 − I_{1−x}(b, a) covers the rest), the regularized lower gamma function P(a, x) by
 // its series (x < a + 1) or continued fraction, and ln Γ by the Lanczos approximation (g = 7,
 // 9 terms, ≈ 1e-15 relative) — written here because std::lgamma writes the global `signgam`, a
-// data race in a multi-threaded server. Quantiles invert the CDF by bisection on a bracket that
-// grows until it holds the answer: slow (≈ 100 CDF evaluations) but unconditionally convergent,
-// and called a handful of times per analysis.
+// data race in a multi-threaded server. Quantiles invert the CDF by Newton steps with the
+// density, safeguarded by bisection inside a bracket that grows until it holds the answer:
+// unconditionally convergent, ≈ 6 CDF evaluations.
 #pragma once
 
 namespace magcal::detail {

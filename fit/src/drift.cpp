@@ -116,8 +116,8 @@ std::pair<double, double> robust_tau2(const Components& c, Range r) {
   const double dof_each = c.dims == 3 ? kMedianDofPerDifference3 : kMedianDofPerDifference1;
   const double dof = dof_each * static_cast<double>(d2.size());
   // The median of Dₖ/(2τ² + sₖ), decreasing in τ².
+  std::vector<double> ratio(d2.size());  // reused by every evaluation
   auto median_ratio = [&](double tau2) {
-    std::vector<double> ratio(d2.size());
     for (std::size_t k = 0; k < d2.size(); ++k) {
       const double den = 2.0 * tau2 + s[k];
       ratio[k] = den > 0.0 ? d2[k] / den : (d2[k] > 0.0 ? INFINITY : 0.0);
