@@ -47,7 +47,7 @@ Rates stable_rates(const SensorModel& s, int window, int trials, std::uint64_t s
   return {rate(recalibrate, trials), rate(drifting, trials)};
 }
 
-// The stable sensor (0.35 µT between sessions, the figure) in windows of 2–20
+// The stable sensor (0.35 µT between sessions, inside the study's 0.33–0.55 µT) in windows of 2–20
 // calibrations. Requirement: `recalibrate` ≤ 1 %, `drifting` ≤ 5 %. Design value: two step tests
 // at 0.25 % (≈ 0.5 %) and two trend tests at 1 % (≈ 2 %). 8,000 trials per window: the binomial
 // sd at 1 % is 0.11 %, at 5 % 0.24 %, so a rate that really met the design would sit many sd

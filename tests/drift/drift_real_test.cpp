@@ -85,8 +85,9 @@ DriftReport pair_report(const DriftPoint& a, const DriftPoint& b) {
   return r;
 }
 
-// The same RM3100, same day, same trajectory: the issue saw "recalibrate: D² 205.1". With the
-// prior repeatability (0.5 % of F = 0.25 µT per axis) the 0.73 µT move gives D² ≈ 4.3.
+// The same RM3100, same day, same trajectory: judged by the fits' formal 1σ alone (≤ 0.012 µT
+// per axis) the 0.73 µT move would be a step of D² in the thousands. With the prior
+// repeatability (0.5 % of F = 0.25 µT per axis) it gives D² ≈ 4.3.
 TEST(DriftReal, SameDayRm3100RepeatIsNotRecalibrate) {
   FIT_OR_SKIP(a, "rm3100_mxl_test0_axisrot", Unit::microtesla, 0.0);
   FIT_OR_SKIP(b, "rm3100_mxl_test1_axisrot", Unit::microtesla, 1.0);

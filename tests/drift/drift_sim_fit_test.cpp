@@ -51,8 +51,9 @@ std::vector<DriftPoint> fit_sessions(const std::vector<sim::SessionRecording>& r
 // The simulator's additions behave as stated. AR(1) noise: the reading minus the clean reading has
 // σ = `noise` and lag-1 correlation φ. 20,000 samples × 3 axes (n = 60,000): the sd of a sample
 // correlation is (1 − φ²)/√n ≈ 0.001 and of a sample sd ≈ σ·√((1 + φ²)/(2n(1 − φ²))) ≈ 0.9 %
-// — ±0.01 and ±4 % allow for both. Sessions: the scatter has the stated σ (2,000 sessions: sd of the estimate
-// 1.6 %, ±6 % allowed) and the mean offset carries the thermal terms, the creep and the step.
+// — ±0.01 and ±4 % allow for both. Sessions: the scatter has the stated σ (2,000 sessions: sd of
+// the estimate 1.6 %, ±6 % allowed) and the mean offset carries the thermal terms, the creep and
+// the step.
 TEST(DriftSimFit, SimulatorNoiseAndSessionsAreAsStated) {
   sim::Options o;
   o.samples = 20000;
@@ -91,8 +92,8 @@ TEST(DriftSimFit, SimulatorNoiseAndSessionsAreAsStated) {
   EXPECT_NEAR(std::sqrt(scatter2 / 6000.0), 0.35, 0.06 * 0.35);
 }
 
-// The failing scenario: a sensor calibrated 12 times with the study's repeatability used
-// to read `recalibrate` 11 times out of 11. 10 devices × the 11 growing windows (2–12
+// A sensor calibrated 12 times with the study's repeatability (judged by the fits' formal 1σ
+// alone, it read `recalibrate` 11 times out of 11). 10 devices × the 11 growing windows (2–12
 // calibrations) = 110 verdicts; each is `recalibrate` with ≈ 0.5 % probability on a stable
 // sensor (tests/drift rates), so ≈ 0.5 expected and ≤ 3 asserted (Poisson P(≥ 4) ≈ 0.2 %).
 // Then the same devices' 13th calibration steps by 4× the session scatter on every axis:

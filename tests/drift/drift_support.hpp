@@ -31,7 +31,7 @@ inline DriftPoint point(Vec3 offset, double sigma, double field = 50.0, double d
   return p;
 }
 
-// The simulated stable sensor of the rate tests, in µT: F = 50 µT, the between-session
+// The simulated stable sensor of the rate tests, in µT: F = 50 µT, a between-session
 // offset scatter 0.35 µT per axis (0.7 % of F, inside the prior's 90 % interval 0.32–1.19 %),
 // radii scattering 0.1 µT between sessions, and fits whose formal 1σ is 0.05 µT (what a
 // 300-sample tumble at 0.4 µT noise reaches: 0.4·√(3/300) = 0.04).

@@ -23,7 +23,7 @@ using testing::point;
 using testing::rate;
 
 // The simulated thermal sensor: PX4-like magnitudes (≈ 10 µT over 0–45 °C on the worst axis:
-// 0.22 µT/°C and 0.004 µT/°C² on x), the 0.35 µT session scatter, fits with a formal
+// 0.22 µT/°C and 0.004 µT/°C² on x), 0.35 µT of session scatter, fits with a formal
 // 1σ of 0.05 µT, F = 50 µT.
 sim::SessionDevice thermal_sensor() {
   sim::SessionDevice d;
