@@ -7,7 +7,10 @@ add_library(magcal_fit
   src/model_choice.cpp
   src/coverage.cpp
   src/verdict.cpp
+  src/series.cpp
+  src/distributions.cpp
   src/drift.cpp
+  src/thermal.cpp
 )
 target_include_directories(magcal_fit PUBLIC include)
 target_link_libraries(magcal_fit PRIVATE Eigen3::Eigen)
