@@ -8,10 +8,17 @@ namespace magcal::api {
 
 using nlohmann::json;
 
+// Retry-After on every 503: storage reconnects with a backoff of at most a second (PostgreSQL), a
+// read-only SQLite file recovers as soon as it is writable, and a replica that is starting or
+// shutting down is replaced behind the load balancer within a second, so clients may try again
+// after one second.
+constexpr const char* kRetryAfterSeconds = "1";
+
 Reply problem_reply(Problem problem) {
   Reply r;
   r.status = problem.status;
   r.content_type = "application/problem+json";
+  if (r.status == 503) r.headers.emplace_back("Retry-After", kRetryAfterSeconds);
   r.problem = std::move(problem);
   return r;
 }

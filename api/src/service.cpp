@@ -7,7 +7,14 @@
 namespace magcal::api {
 
 Service::Service(storage::Database& db, Metrics& metrics, ServiceOptions options)
-    : context_(db, metrics, std::move(options)) {}
+    : context_(db, metrics, std::move(options)) {
+  context_.db.set_change_listener([this](const storage::Change& change) {
+    if (change.kind == storage::Change::Kind::device) context_.cache.invalidate(change.id);
+    if (change.kind == storage::Change::Kind::everything) context_.cache.set_enabled(change.live);
+  });
+}
+
+Service::~Service() { context_.db.set_change_listener(nullptr); }
 
 Reply Service::handle(const Route& route, const ApiRequest& request) {
   ServiceContext& c = context_;

@@ -5,3 +5,5 @@ add_executable(bench_load bench_load.cpp)
 target_link_libraries(bench_load PRIVATE magcal_testserver nlohmann_json::nlohmann_json)
 target_include_directories(bench_load PRIVATE ${PROJECT_SOURCE_DIR}/bench/include)
 add_dependencies(bench_load magcald)
+# --postgres starts a private PostgreSQL server through the test harness of tests/support.
+target_link_libraries(bench_load PRIVATE magcal_pg_cluster)
