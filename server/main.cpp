@@ -1,7 +1,7 @@
 // magcald — the calibration service binary.
 //
 //   magcald [--listen HOST:PORT] [--db PATH|URI] [--db-pool N] [--max-body BYTES] [--threads N]
-//           [--web-root DIR] [--tokens FILE] [--insecure-open]
+//           [--web-root DIR] [--tokens FILE] [--insecure-open]      (access control: auth/)
 //   magcald backup --db PATH --out FILE
 //   magcald migrate --from PATH --to URI [--force]
 //
@@ -46,7 +46,8 @@ namespace {
 
 constexpr const char* kDefaultListen = "127.0.0.1:8080";
 constexpr const char* kDefaultDb = "./data/magcald.db";
-constexpr std::size_t kDefaultMaxBody = 8u << 20;  // 8 MiB (issue 3 §4)
+// 8 MiB: a 200,000-sample CSV batch (the most one batch may carry) fits.
+constexpr std::size_t kDefaultMaxBody = 8u << 20;
 // Pool threads: httplib serves one keep-alive connection per thread for its whole life, so the
 // pool must exceed the connections expected at once (the load target is 32) or they queue.
 constexpr int kDefaultThreads = 64;
@@ -78,7 +79,7 @@ constexpr const char* kUsage =
     "                       default " MAGCAL_DEFAULT_WEB_ROOT
     "\n"
     "  --tokens FILE        bearer tokens with roles (read/write/admin), one role:token a line;\n"
-    "                       MAGCAL_TOKENS adds comma-separated role:token entries (issue 5)\n"
+    "                       MAGCAL_TOKENS adds comma-separated role:token entries\n"
     "  --insecure-open      without tokens, allow listening on a non-loopback address\n"
     "  --no-access-log      do not write the JSON-lines access log to stderr\n"
     "  -h, --help           this text\n"
@@ -203,7 +204,7 @@ bool split_listen(const std::string& listen, std::string* host, int* port) {
   return true;
 }
 
-// Access control (issue 5): tokens from --tokens FILE and/or MAGCAL_TOKENS. Messages name the
+// Access control: tokens from --tokens FILE and/or MAGCAL_TOKENS. Messages name the
 // file and line, never a token (magcal_auth guarantees it).
 magcal::auth::TokenTable load_tokens(const Config& config) {
   magcal::auth::TokenTable tokens;
@@ -224,15 +225,6 @@ magcal::auth::TokenTable load_tokens(const Config& config) {
 
 bool is_loopback(const std::string& host) {
   return host == "localhost" || host == "::1" || host.rfind("127.", 0) == 0;
-}
-
-// Route access (api/routes.cpp) → token role; open routes never reach the check.
-magcal::auth::Role role_for(magcal::api::Access access) {
-  switch (access) {
-    case magcal::api::Access::read: return magcal::auth::Role::read;
-    case magcal::api::Access::write: return magcal::auth::Role::write;
-    default: return magcal::auth::Role::admin;
-  }
 }
 
 int run_backup(int argc, char** argv) {
@@ -361,22 +353,7 @@ int main(int argc, char** argv) {
     http_options.threads = config.threads;
     http_options.web_root = config.web_root;
     http_options.access_log = config.access_log;
-    if (!tokens.empty()) {
-      http_options.authorize =
-          [&tokens](magcal::api::Access required,
-                    std::string_view header) -> std::optional<magcal::api::AccessRefusal> {
-        if (required == magcal::api::Access::open) return std::nullopt;
-        const magcal::auth::AuthResult r =
-            magcal::auth::authorize(tokens, header, role_for(required));
-        if (r.decision == magcal::auth::Decision::allow) return std::nullopt;
-        const bool forbidden = r.decision == magcal::auth::Decision::forbidden;
-        magcal::api::AccessRefusal refusal;
-        refusal.problem = forbidden ? magcal::api::Problem{403, "forbidden", r.detail}
-                                    : magcal::api::Problem{401, "unauthorized", r.detail};
-        refusal.headers.emplace_back("WWW-Authenticate", r.www_authenticate);
-        return refusal;
-      };
-    }
+    http_options.tokens = tokens;
     magcal::api::HttpServer server(service, metrics, http_options);
 
     std::string error;

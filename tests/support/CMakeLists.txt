@@ -1,7 +1,26 @@
-# magcal_sim: seeded magnetometer simulator with known ground truth (tests and benches).
+# tests/support — what the tests and the benchmarks share (built whenever either is on).
+#
+#   magcal_sim         seeded magnetometer simulator with known ground truth
+#   magcal_testserver  the magcald process harness (magcal/test_server.hpp: start/stop/kill the
+#                      real binary, raw HTTP, Prometheus parser) and the latency summary
+#                      (magcal/latency.hpp: the one percentile definition of tests/load and
+#                      bench/load). Includes httplib.h and never Eigen.
+#   magcal_itest       gtest helpers of the tests against the real magcald (integration_support.hpp)
 add_library(magcal_sim STATIC src/sim.cpp)
 target_include_directories(magcal_sim PUBLIC include)
 target_link_libraries(magcal_sim PUBLIC magcal_fit PRIVATE Eigen3::Eigen)
+
+add_library(magcal_testserver STATIC src/test_server.cpp)
+target_include_directories(magcal_testserver PUBLIC include)
+target_link_libraries(magcal_testserver PUBLIC PkgConfig::HTTPLIB Threads::Threads)
+target_compile_definitions(magcal_testserver PRIVATE MAGCALD_BINARY_PATH="$<TARGET_FILE:magcald>")
+
+if(MAGCAL_BUILD_TESTS)
+  add_library(magcal_itest INTERFACE)
+  target_include_directories(magcal_itest INTERFACE itest)
+  target_link_libraries(magcal_itest INTERFACE magcal_testserver magcal_sim
+                        nlohmann_json::nlohmann_json GTest::gtest)
+endif()
 
 # magcal_pg_cluster: a private PostgreSQL server for tests (include/magcal/pg_cluster.hpp).
 add_library(magcal_pg_cluster STATIC src/pg_cluster.cpp)
@@ -15,12 +34,14 @@ target_link_libraries(magcal_pg_cluster PUBLIC PkgConfig::LIBPQ)
 add_executable(pg_cluster src/pg_cluster_main.cpp)
 target_link_libraries(pg_cluster PRIVATE magcal_pg_cluster)
 set(MAGCAL_PG_CLUSTER_FILE ${CMAKE_BINARY_DIR}/pg-cluster.txt)
-add_test(NAME pg_cluster_start COMMAND pg_cluster start ${MAGCAL_PG_CLUSTER_FILE})
-set_tests_properties(pg_cluster_start PROPERTIES FIXTURES_SETUP postgres LABELS postgres
-                     TIMEOUT 120)
-add_test(NAME pg_cluster_stop COMMAND pg_cluster stop ${MAGCAL_PG_CLUSTER_FILE})
-set_tests_properties(pg_cluster_stop PROPERTIES FIXTURES_CLEANUP postgres LABELS postgres
-                     TIMEOUT 120)
-set(MAGCAL_POSTGRES_TEST_PROPERTIES FIXTURES_REQUIRED postgres
-    ENVIRONMENT MAGCAL_TEST_PG_CLUSTER=${MAGCAL_PG_CLUSTER_FILE} CACHE INTERNAL
-    "test properties of tests that use the shared PostgreSQL server")
+if(MAGCAL_BUILD_TESTS)
+  add_test(NAME pg_cluster_start COMMAND pg_cluster start ${MAGCAL_PG_CLUSTER_FILE})
+  set_tests_properties(pg_cluster_start PROPERTIES FIXTURES_SETUP postgres LABELS postgres
+                       TIMEOUT 120)
+  add_test(NAME pg_cluster_stop COMMAND pg_cluster stop ${MAGCAL_PG_CLUSTER_FILE})
+  set_tests_properties(pg_cluster_stop PROPERTIES FIXTURES_CLEANUP postgres LABELS postgres
+                       TIMEOUT 120)
+  set(MAGCAL_POSTGRES_TEST_PROPERTIES FIXTURES_REQUIRED postgres
+      ENVIRONMENT MAGCAL_TEST_PG_CLUSTER=${MAGCAL_PG_CLUSTER_FILE} CACHE INTERNAL
+      "test properties of tests that use the shared PostgreSQL server")
+endif()
