@@ -22,6 +22,7 @@ add_library(magcal_api
   src/calibration_cache.cpp
   src/replies.cpp
   src/upload.cpp
+  src/idempotency.cpp
   src/operations.cpp
   src/devices.cpp
   src/suits.cpp

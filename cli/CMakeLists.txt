@@ -14,6 +14,7 @@ add_executable(magcal
   src/output.cpp
   src/http.cpp
 )
-target_link_libraries(magcal PRIVATE magcal_apply_stream magcal_fit magcal_wire
+# magcal_auth for SHA-256 only: the default Idempotency-Key is a digest of the request.
+target_link_libraries(magcal PRIVATE magcal_apply_stream magcal_fit magcal_wire magcal_auth
                       nlohmann_json::nlohmann_json PkgConfig::HTTPLIB)
 install(TARGETS magcal RUNTIME DESTINATION bin)

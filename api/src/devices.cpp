@@ -50,6 +50,12 @@ wire::CalibrationSummary summary_of(const storage::CalibrationRow& row) {
   return s;
 }
 
+// The batch's meta object as stored (the JSON value the client sent); {} for a damaged column.
+nlohmann::json stored_meta(const storage::CalibrationRow& row) {
+  nlohmann::json meta = nlohmann::json::parse(row.meta_json, nullptr, false);
+  return meta.is_object() ? meta : nlohmann::json::object();
+}
+
 // "device 'x' has no accepted calibration[ recorded at or before T]".
 std::string no_calibration_detail(const std::string& device_id, std::optional<int64_t> at_us,
                                   storage::TimePolicy policy) {
@@ -77,17 +83,20 @@ Reply fit(ServiceContext& context, const ApiRequest& request) {
 Reply upload(ServiceContext& context, const ApiRequest& request) {
   const std::string& device_id = request.params.device_id;
   if (!wire::valid_id(device_id)) return invalid_id("device_id");
-  auto parsed = parse_samples(request, /*batch_fields=*/true);
-  if (auto* p = std::get_if<Problem>(&parsed)) return problem_reply(*p);
-  Upload batch;
-  batch.items.push_back({device_id, std::move(std::get<SampleInput>(parsed))});
-  auto stored = run_upload(context, std::move(batch));
-  if (auto* p = std::get_if<Problem>(&stored)) return problem_reply(*p);
-  const wire::UploadResult& result = std::get<std::vector<wire::UploadResult>>(stored).front();
-  Reply reply = json_reply(201, dump(wire::to_json(result)));
-  reply.headers.emplace_back("Location", "/v1/devices/" + device_id + "/batches/" +
-                                             std::to_string(result.batch_id) + "/samples");
-  return reply;
+  return with_idempotency(context, request, "device:" + device_id, [&](const KeyedUpload& keyed) {
+    auto parsed = parse_samples(request, /*batch_fields=*/true);
+    if (auto* p = std::get_if<Problem>(&parsed)) return problem_reply(*p);
+    Upload batch;
+    batch.items.push_back({device_id, std::move(std::get<SampleInput>(parsed))});
+    batch.keyed = keyed;
+    auto stored = run_upload(context, std::move(batch));
+    if (auto* p = std::get_if<Problem>(&stored)) return problem_reply(*p);
+    const wire::UploadResult& result = std::get<std::vector<wire::UploadResult>>(stored).front();
+    Reply reply = json_reply(201, dump(wire::to_json(result)));
+    reply.headers.emplace_back("Location", "/v1/devices/" + device_id + "/batches/" +
+                                               std::to_string(result.batch_id) + "/samples");
+    return reply;
+  });
 }
 
 Reply calibration(ServiceContext& context, const ApiRequest& request) {
@@ -113,9 +122,12 @@ Reply calibration(ServiceContext& context, const ApiRequest& request) {
   }
   const uint64_t generation = context.cache.generation(device_id);
   auto row = context.db.current_calibration(device_id, at_us, policy);
-  if (!row.ok())
+  if (!row.ok()) {
+    if (row.status.code == storage::StatusCode::not_found)
+      if (auto missing = unknown_device(context, device_id)) return *missing;
     return problem_reply(storage_failure(context, row.status, "no-calibration",
                                          no_calibration_detail(device_id, at_us, policy)));
+  }
   const storage::CalibrationRow& current = *row.value;
   wire::CalibrationFetch fetch;
   fetch.device_id = current.device_id;
@@ -129,6 +141,7 @@ Reply calibration(ServiceContext& context, const ApiRequest& request) {
         wire::CalibrationFetch::At{*at_us, policy_text.value_or("before"),
                                    static_cast<double>(*at_us - current.recorded_at_us) / 1e6};
   fetch.suit_id = current.suit_id;
+  fetch.meta = stored_meta(current);
   std::string body = wire::render_calibration_fetch(fetch, current.calibration_json);
   std::string etag = strong_etag(body);
   if (!at_us) context.cache.put(device_id, generation, CalibrationCache::Entry{etag, body});
@@ -147,13 +160,15 @@ Reply history(ServiceContext& context, const ApiRequest& request) {
   auto page = context.db.history(device_id, static_cast<int>(n), cursor);
   if (!page.ok())
     return problem_reply(
-        storage_failure(context, page.status, "not-found", "no device '" + device_id + "'"));
+        storage_failure(context, page.status, "unknown-device", "no device '" + device_id + "'"));
   if (page.value->items.empty() && !cursor)
     if (auto missing = unknown_device(context, device_id)) return *missing;
   wire::HistoryPage body;
   body.device_id = device_id;
-  for (const storage::CalibrationRow& row : page.value->items)
+  for (const storage::CalibrationRow& row : page.value->items) {
     body.items.push_back(summary_of(row));
+    body.items.back().meta = stored_meta(row);
+  }
   body.next_cursor = page.value->next_cursor;
   return json_reply(200, dump(wire::to_json(body)));
 }

@@ -95,7 +95,7 @@ Reply report(ServiceContext& context, const ApiRequest& request) {
   auto rows = context.db.accepted_between(device_id, since_us, until_us, last_n);
   if (!rows.ok())
     return problem_reply(
-        storage_failure(context, rows.status, "not-found", "no device '" + device_id + "'"));
+        storage_failure(context, rows.status, "unknown-device", "no device '" + device_id + "'"));
   if (rows.value->empty())
     if (auto missing = unknown_device(context, device_id)) return *missing;
   wire::DriftAnswer answer;

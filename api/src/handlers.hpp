@@ -49,7 +49,7 @@ Problem storage_failure(ServiceContext& context, const storage::Status& status,
                         std::string_view not_found_slug = "not-found",
                         std::string not_found_detail = "");
 
-// 404 not-found for a device that never uploaded (asked when a first page or window came back
+// 404 unknown-device for a device that never uploaded (asked when a first page or window came back
 // empty, so an unknown device is told apart from one with nothing in the window); else nullopt.
 std::optional<Reply> unknown_device(ServiceContext& context, const std::string& device_id);
 

@@ -159,8 +159,16 @@ void begin_request(const httplib::Request& req) {
   g_context.request_id = sane_request_id(given) ? given : generate_request_id();
 }
 
+// Retry-After on every 503 — a handler's, a refusal before routing and httplib's own alike: storage
+// reconnects with a backoff of at most a second (PostgreSQL), a read-only SQLite file or a full
+// disk recovers as soon as it is writable again, and a replica that is starting or shutting down
+// is replaced behind the load balancer within a second, so clients may try again after one second.
+constexpr const char* kRetryAfterSeconds = "1";
+
+// Every problem answer is written here, whoever produced it.
 void set_problem(httplib::Response& res, const Problem& problem, const httplib::Request& req) {
   res.status = problem.status;
+  if (problem.status == 503) res.set_header("Retry-After", kRetryAfterSeconds);
   res.set_content(render_problem(problem, req.path, g_context.request_id),
                   "application/problem+json");
 }
@@ -318,8 +326,12 @@ httplib::Server::HandlerResponse HttpServer::Impl::pre_routing(const httplib::Re
   }
   // Access control before anything else about the request is judged or read.
   if (match.route != nullptr) {
+    // Straight from the header map: get_header_value() would cut a value at a NUL byte.
+    std::vector<std::string_view> authorization;
+    const auto [first, last] = req.headers.equal_range("Authorization");
+    for (auto it = first; it != last; ++it) authorization.emplace_back(it->second);
     if (std::optional<AccessRefusal> refused =
-            check_access(options.tokens, *match.route, req.get_header_value("Authorization"))) {
+            check_access(options.tokens, *match.route, authorization)) {
       for (const auto& [name, value] : refused->headers) res.set_header(name, value);
       return refuse(refused->problem);
     }
@@ -397,6 +409,8 @@ void HttpServer::Impl::dispatch(const httplib::Request& req, httplib::Response& 
   request.content_type = content_type;
   request.accept = accept;
   request.if_none_match = if_none_match;
+  const auto [first_key, last_key] = req.headers.equal_range("Idempotency-Key");
+  for (auto it = first_key; it != last_key; ++it) request.idempotency_keys.emplace_back(it->second);
   request.params = std::move(match.params);
   write_reply(req, res, service.handle(*match.route, request));
 }

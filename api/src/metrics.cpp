@@ -1,15 +1,18 @@
 // metrics.cpp — Prometheus text exposition (version 0.0.4) of magcald's counters.
 #include "magcal/api/metrics.hpp"
 
-#include <cstdio>
+#include <charconv>
 
 namespace magcal::api {
 namespace {
 
+// The shortest text that reads back as the same double ("0.0005", not %.17g's
+// "0.00050000000000000001"): bucket labels are matched as text by dashboards and alerts.
 std::string format_double(double v) {
   char buf[32];
-  std::snprintf(buf, sizeof buf, "%.17g", v);
-  return buf;
+  auto [end, error] = std::to_chars(buf, buf + sizeof buf, v);
+  if (error != std::errc{}) return "NaN";  // cannot happen: 32 bytes hold any double
+  return std::string(buf, end);
 }
 
 }  // namespace

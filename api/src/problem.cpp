@@ -14,6 +14,7 @@ struct SlugTitle {
 };
 constexpr SlugTitle kTitles[] = {
     {"malformed-body", "Malformed body"},
+    {"uri-too-long", "URI too long"},
     {"invalid-device-id", "Invalid device id"},
     {"invalid-parameter", "Invalid parameter"},
     {"unknown-parameter", "Unknown parameter"},
@@ -27,10 +28,13 @@ constexpr SlugTitle kTitles[] = {
     {"unsupported-encoding", "Unsupported encoding"},
     {"not-found", "Not found"},
     {"no-calibration", "No calibration"},
+    {"unknown-device", "Unknown device"},
+    {"recorded-at-in-future", "Recorded in the future"},
     {"method-not-allowed", "Method not allowed"},
     {"not-acceptable", "Not acceptable"},
     {"conflict", "Conflict"},
     {"unauthorized", "Unauthorized"},
+    {"invalid-authorization", "Invalid authorization"},
     {"forbidden", "Forbidden"},
     {"unavailable", "Service unavailable"},
     {"internal", "Internal error"},
@@ -66,7 +70,7 @@ Problem problem_for_status(int status) {
     case 406: return {406, "not-acceptable", "no acceptable representation"};
     case 411: return {411, "length-required", "a request body needs a Content-Length"};
     case 413: return {413, "payload-too-large", "the request body is too large"};
-    case 414: return {414, "malformed-body", "the request URI is too long"};
+    case 414: return {414, "uri-too-long", "the request URI (path and query) is too long"};
     case 415: return {415, "unsupported-media-type", "unsupported Content-Type"};
     case 416: return {416, "invalid-parameter", "range not satisfiable"};
     case 503: return {503, "unavailable", "the service is unavailable"};

@@ -8,17 +8,10 @@ namespace magcal::api {
 
 using nlohmann::json;
 
-// Retry-After on every 503: storage reconnects with a backoff of at most a second (PostgreSQL), a
-// read-only SQLite file recovers as soon as it is writable, and a replica that is starting or
-// shutting down is replaced behind the load balancer within a second, so clients may try again
-// after one second.
-constexpr const char* kRetryAfterSeconds = "1";
-
 Reply problem_reply(Problem problem) {
   Reply r;
   r.status = problem.status;
   r.content_type = "application/problem+json";
-  if (r.status == 503) r.headers.emplace_back("Retry-After", kRetryAfterSeconds);
   r.problem = std::move(problem);
   return r;
 }
@@ -35,8 +28,9 @@ Reply json_reply(int status, std::string body) {
 }
 
 Reply invalid_id(std::string_view what) {
-  return problem_reply({400, "invalid-device-id",
-                        std::string(what) + " must be 1-64 characters of A-Z a-z 0-9 . _ : -"});
+  return problem_reply(
+      {400, "invalid-device-id",
+       std::string(what) + " must be 1-64 characters of A-Z a-z 0-9 . _ : -, not only dots"});
 }
 
 Reply with_etag(Reply reply, const std::string& etag, std::string_view if_none_match) {
@@ -71,7 +65,8 @@ Problem storage_failure(ServiceContext& context, const storage::Status& status,
 std::optional<Reply> unknown_device(ServiceContext& context, const std::string& device_id) {
   auto exists = context.db.device_exists(device_id);
   if (exists.ok() && !*exists.value)
-    return problem_reply({404, "not-found", "no device '" + device_id + "'"});
+    return problem_reply(
+        {404, "unknown-device", "no device '" + device_id + "': it has never uploaded a batch"});
   return std::nullopt;
 }
 

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cassert>
 #include <charconv>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -36,8 +37,9 @@ std::string media_type(std::string_view value) {
 Problem bad_parameter(std::string detail) { return {400, "invalid-parameter", std::move(detail)}; }
 
 std::optional<Problem> check_temperature(double t) {
-  if (!std::isfinite(t) || std::fabs(t) > kMaxAbsTemperatureC)
-    return bad_parameter("temperature_c must be a finite number of degrees Celsius");
+  if (!std::isfinite(t) || t < kMinTemperatureC || t > kMaxTemperatureC)
+    return bad_parameter(
+        "temperature_c must be a number of degrees Celsius from -273.15 (absolute zero) to 1000");
   return std::nullopt;
 }
 
@@ -63,10 +65,34 @@ std::optional<Problem> read_model(std::string_view text, Model* out) {
   return std::nullopt;
 }
 
+// A query string decodes an unescaped '+' to a space, so "…T03:00:00+01:00" arrives as
+// "…T03:00:00 01:00". Returns the sentence telling the client to write %2B when the text has a
+// space, "" otherwise.
+std::string plus_sign_hint(std::string_view text) {
+  if (text.find(' ') == std::string_view::npos) return "";
+  return " (a '+' in a query string means a space: write the offset's '+' as %2B)";
+}
+
+int64_t now_us() {
+  return std::chrono::duration_cast<std::chrono::microseconds>(
+             std::chrono::system_clock::now().time_since_epoch())
+      .count();
+}
+
+// A recording time later than kMaxRecordedAtAheadSeconds past the server's clock is a mistake
+// (a wrong year or unit), not clock skew: stored, it would stay "current" until that time came.
 std::optional<Problem> read_recorded_at(std::string_view text, std::optional<int64_t>* out) {
   std::optional<int64_t> t = wire::parse_rfc3339(text);
   if (!t)
-    return bad_parameter("recorded_at must be an RFC 3339 date-time such as 2026-12-14T03:00:00Z");
+    return bad_parameter("recorded_at must be an RFC 3339 date-time such as 2026-12-14T03:00:00Z" +
+                         plus_sign_hint(text));
+  const int64_t latest_us = now_us() + kMaxRecordedAtAheadSeconds * 1'000'000;
+  if (*t > latest_us)
+    return Problem{422, "recorded-at-in-future",
+                   "recorded_at " + std::string(text) + " is more than " +
+                       std::to_string(kMaxRecordedAtAheadSeconds / 3600) +
+                       " h after the server's clock (" + wire::format_rfc3339(latest_us) +
+                       " is the latest accepted); check the date and the time zone"};
   *out = t;
   return std::nullopt;
 }
@@ -111,6 +137,88 @@ std::variant<SampleInput, Problem> from_csv(std::string_view body, const Query& 
   return finish(std::move(input));
 }
 
+// ---- the words for a malformed JSON body's numbers ------------------------------------------
+// A body nlohmann refused is scanned once more, outside strings, for the first word that looks
+// meant as a number but breaks RFC 8259's number grammar; the problem then names that mistake
+// instead of a generic sentence. Only the error path pays for it.
+
+bool is_ascii_digit(char c) { return c >= '0' && c <= '9'; }
+
+bool is_word_char(char c) {
+  return (c >= 'A' && c <= 'Z') || (c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') || c == '+' ||
+         c == '-' || c == '.';
+}
+
+// -?(0|[1-9][0-9]*)(\.[0-9]+)?([eE][+-]?[0-9]+)?
+bool is_json_number(std::string_view w) {
+  std::size_t i = 0;
+  auto digits = [&] {
+    const std::size_t from = i;
+    while (i < w.size() && w[i] >= '0' && w[i] <= '9') ++i;
+    return i > from;
+  };
+  if (i < w.size() && w[i] == '-') ++i;
+  if (i < w.size() && w[i] == '0')
+    ++i;
+  else if (!digits())
+    return false;
+  if (i < w.size() && w[i] == '.' && (++i, !digits())) return false;
+  if (i < w.size() && (w[i] == 'e' || w[i] == 'E')) {
+    ++i;
+    if (i < w.size() && (w[i] == '+' || w[i] == '-')) ++i;
+    if (!digits()) return false;
+  }
+  return i == w.size();
+}
+
+// What is wrong with `w` as a JSON number, or "" when it is not meant as one.
+std::string number_mistake(std::string_view w) {
+  std::string_view unsigned_w = w;
+  if (!unsigned_w.empty() && (unsigned_w[0] == '-' || unsigned_w[0] == '+'))
+    unsigned_w.remove_prefix(1);
+  const std::string lowered = lower(unsigned_w);
+  std::string quoted(1, '\'');  // appended, not "'" + …: GCC 12 warns falsely (-Wrestrict)
+  quoted.append(w.substr(0, 24));
+  quoted += '\'';
+  if (lowered == "nan" || lowered == "infinity" || lowered == "inf")
+    return quoted + ": NaN and Infinity are not JSON numbers";
+  if (unsigned_w.empty() || !(is_ascii_digit(unsigned_w[0]) || unsigned_w[0] == '.'))
+    return "";  // a word such as "True" or "samples": not meant as a number
+  if (w[0] == '+') return quoted + ": a JSON number has no '+' sign";
+  if (unsigned_w[0] == '.') return quoted + ": a JSON number needs a digit before the '.' (0.5)";
+  if (unsigned_w.size() > 1 && unsigned_w[0] == '0' && is_ascii_digit(unsigned_w[1]))
+    return quoted + ": a JSON number has no leading zeros";
+  if (unsigned_w.find('.') != std::string_view::npos &&
+      (unsigned_w.back() == '.' || unsigned_w.find(".e") != std::string_view::npos ||
+       unsigned_w.find(".E") != std::string_view::npos))
+    return quoted + ": a JSON number needs a digit after the '.' (5.0)";
+  return quoted + " is not a JSON number";
+}
+
+// The first malformed number outside strings, explained; "" when there is none.
+std::string explain_bad_numbers(std::string_view body) {
+  std::size_t i = 0;
+  while (i < body.size()) {
+    const char c = body[i];
+    if (c == '"') {
+      for (++i; i < body.size() && body[i] != '"'; ++i)
+        if (body[i] == '\\') ++i;
+      ++i;
+      continue;
+    }
+    if (!is_word_char(c)) {
+      ++i;
+      continue;
+    }
+    const std::size_t from = i;
+    while (i < body.size() && is_word_char(body[i])) ++i;
+    const std::string_view word = body.substr(from, i - from);
+    if (word == "true" || word == "false" || word == "null" || is_json_number(word)) continue;
+    if (std::string mistake = number_mistake(word); !mistake.empty()) return mistake;
+  }
+  return "";
+}
+
 }  // namespace
 
 std::optional<BodyKind> body_kind(std::string_view content_type) {
@@ -130,9 +238,11 @@ std::variant<nlohmann::json, Problem> parse_json_body(std::string_view body) {
   if (too_deep)
     return Problem{400, "malformed-body",
                    "JSON nested deeper than " + std::to_string(kMaxJsonDepth) + " levels"};
-  if (doc.is_discarded())
+  if (doc.is_discarded()) {
+    const std::string mistake = explain_bad_numbers(body);
     return Problem{400, "malformed-body",
-                   "the body is not valid JSON (NaN and Infinity are not JSON numbers)"};
+                   "the body is not valid JSON" + (mistake.empty() ? "" : ": " + mistake)};
+  }
   return doc;
 }
 
@@ -491,7 +601,8 @@ std::variant<std::monostate, int64_t, Problem> query_time(const Query& query,
   auto t = wire::parse_rfc3339(*v);
   if (!t)
     return bad_parameter(std::string(name) +
-                         " must be an RFC 3339 date-time such as 2026-12-14T03:00:00Z");
+                         " must be an RFC 3339 date-time such as 2026-12-14T03:00:00Z" +
+                         plus_sign_hint(*v));
   return *t;
 }
 

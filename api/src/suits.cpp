@@ -178,9 +178,11 @@ Reply calibration(ServiceContext& context, const ApiRequest& request) {
   return with_etag(json_reply(200, std::move(text)), etag, request.if_none_match);
 }
 
-Reply upload(ServiceContext& context, const ApiRequest& request) {
+namespace {
+
+// The suit upload itself (parse, pipeline, readiness), under `keyed` (idempotency.hpp).
+Reply keyed_upload(ServiceContext& context, const ApiRequest& request, const KeyedUpload& keyed) {
   const std::string& suit_id = request.params.suit_id;
-  if (!wire::valid_id(suit_id)) return invalid_id("suit_id");
   if (auto refused = require_json(request)) return *refused;
   auto doc = parse_json_body(request.body);
   if (auto* p = std::get_if<Problem>(&doc)) return problem_reply(*p);
@@ -224,6 +226,7 @@ Reply upload(ServiceContext& context, const ApiRequest& request) {
     batch.items.push_back({device_id, std::move(std::get<SampleInput>(parsed))});
   }
 
+  batch.keyed = keyed;
   auto stored = run_upload(context, std::move(batch));
   if (auto* p = std::get_if<Problem>(&stored)) return problem_reply(*p);
   wire::SuitUploadAnswer answer;
@@ -250,6 +253,16 @@ Reply upload(ServiceContext& context, const ApiRequest& request) {
     }
   }
   return json_reply(201, dump(wire::to_json(answer)));
+}
+
+}  // namespace
+
+Reply upload(ServiceContext& context, const ApiRequest& request) {
+  const std::string& suit_id = request.params.suit_id;
+  if (!wire::valid_id(suit_id)) return invalid_id("suit_id");
+  return with_idempotency(context, request, "suit:" + suit_id, [&](const KeyedUpload& keyed) {
+    return keyed_upload(context, request, keyed);
+  });
 }
 
 }  // namespace magcal::api::suits

@@ -39,7 +39,8 @@ struct BatchRows {
 };
 
 // The stored form of one item and its calibration. Moves the samples out of the item.
-BatchRows batch_rows(UploadItem& item, const Calibration& calibration, int64_t received_us,
+// Without a recorded_at the batch is recorded at its receive time: storage's created_at.
+BatchRows batch_rows(UploadItem& item, const Calibration& calibration,
                      const std::optional<std::string>& suit_id) {
   BatchRows rows;
   storage::NewBatch& b = rows.batch;
@@ -47,7 +48,7 @@ BatchRows batch_rows(UploadItem& item, const Calibration& calibration, int64_t r
   b.samples = std::move(item.input.samples);
   b.unit = std::string(to_string(item.input.unit));
   b.source_format = item.input.kind == BodyKind::json ? "json" : "csv";
-  b.recorded_at_us = item.input.recorded_at_us.value_or(received_us);
+  b.recorded_at_us = item.input.recorded_at_us;
   b.temperature_c = item.input.temperature_c;
   b.meta_json = item.input.meta_json;
   b.suit_id = suit_id;
@@ -92,7 +93,6 @@ std::variant<std::vector<wire::UploadResult>, Problem> run_upload(ServiceContext
     if (row.ok()) previous[i] = std::move(row.value);
   }
   // rows
-  const int64_t received_us = now_us();
   std::vector<wire::UploadResult> answers(upload.items.size());
   std::vector<storage::NewBatch> batches;
   std::vector<storage::NewCalibration> calibrations;
@@ -102,26 +102,40 @@ std::variant<std::vector<wire::UploadResult>, Problem> run_upload(ServiceContext
     answer.device_id = item.device_id;
     answer.calibration = std::get<Calibration>(std::move(results[i]));
     answer.temperature_c = item.input.temperature_c;
-    BatchRows rows = batch_rows(item, answer.calibration, received_us, upload.suit_id);
-    answer.recorded_at_us = rows.batch.recorded_at_us;
+    BatchRows rows = batch_rows(item, answer.calibration, upload.suit_id);
     batches.push_back(std::move(rows.batch));
     calibrations.push_back(std::move(rows.calibration));
   }
-  // insert, invalidate
-  auto refs = context.db.insert_batches(batches, calibrations);
+  // insert, invalidate (a keyed upload whose batches are stored already only answers)
+  const bool rebuilt = upload.keyed.already_stored != nullptr;
+  assert((!rebuilt || upload.keyed.already_stored->size() == batches.size()) &&
+         "a stored keyed upload has one batch per item");
+  storage::Result<std::vector<storage::BatchRef>> refs;
+  if (rebuilt)
+    refs.value = *upload.keyed.already_stored;
+  else
+    refs = context.db.insert_batches(batches, calibrations, upload.keyed.store);
   for (const UploadItem& item : upload.items) context.cache.invalidate(item.device_id);
+  if (!refs.ok() && upload.keyed.store && refs.status.code == storage::StatusCode::conflict)
+    return Problem{
+        409, "idempotency-key-in-flight",
+        "another request stored this Idempotency-Key meanwhile; retry to get its answer"};
   if (!refs.ok()) return storage_failure(context, refs.status);
   // answer
   for (std::size_t i = 0; i < answers.size(); ++i) {
     wire::UploadResult& answer = answers[i];
     answer.batch_id = (*refs.value)[i].batch_id;
     answer.created_at_us = (*refs.value)[i].created_at_us;
+    answer.recorded_at_us = batches[i].recorded_at_us.value_or(answer.created_at_us);
     if (answer.calibration.accepted) {
       auto now_current = context.db.current_calibration(answer.device_id);
       answer.current = now_current.ok() && now_current.value->batch_id == answer.batch_id;
     }
-    answer.drift = drift::upload_drift(previous[i], answer.calibration, answer.recorded_at_us,
-                                       answer.temperature_c);
+    // A rebuilt answer has no drift verdict: the calibration before the stored batch is no
+    // longer the device's current one to compare with.
+    if (!rebuilt)
+      answer.drift = drift::upload_drift(previous[i], answer.calibration, answer.recorded_at_us,
+                                         answer.temperature_c);
   }
   return answers;
 }

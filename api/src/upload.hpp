@@ -23,8 +23,8 @@
 // library), fitted in fit_batch(), stored by batch_rows() and answered through UploadResult's
 // calibration document; a thermal-compensated offset is computed in fit_batch() from the input's
 // temperature_c; an Idempotency-Key is a member of Upload, looked up before the fit and stored by
-// the same insert; a second storage backend is another storage::Database — the pipeline only uses
-// its interface.
+// the same insert (idempotency.hpp); a second storage backend is another storage::Database — the
+// pipeline only uses its interface.
 #pragma once
 
 #include <optional>
@@ -33,6 +33,7 @@
 #include <vector>
 
 #include "handlers.hpp"
+#include "idempotency.hpp"
 #include "magcal/api/problem.hpp"
 #include "magcal/api/requests.hpp"
 #include "magcal/wire/responses.hpp"
@@ -49,6 +50,9 @@ struct UploadItem {
 struct Upload {
   std::vector<UploadItem> items;       // at least one
   std::optional<std::string> suit_id;  // set for a suit upload (stored with each batch)
+  // The Idempotency-Key to store with the batches, or the batches a keyed upload already stored
+  // (answered for without storing anything; one per item, in order). See idempotency.hpp.
+  KeyedUpload keyed;
 };
 
 // The fit of one batch, exactly as POST /v1/fit runs it.
@@ -58,7 +62,8 @@ FitResult fit_batch(const SampleInput& input);
 //   takes    the service context and a parsed upload (ids already valid);
 //   returns  one UploadResult per item, in order — or the Problem that refused the whole upload
 //            (422 for an item that cannot be fitted, naming the device in a suit upload; 503 and
-//            friends for storage failures); nothing is stored then.
+//            friends for storage failures; 409 idempotency-key-in-flight when the key was stored
+//            meanwhile by another request); nothing is stored then.
 std::variant<std::vector<wire::UploadResult>, Problem> run_upload(ServiceContext& context,
                                                                   Upload upload);
 

@@ -114,8 +114,11 @@ bool digest_equal(const Digest& a, const Digest& b) {
   return CRYPTO_memcmp(a.data(), b.data(), a.size()) == 0;
 }
 
-bool valid_token(std::string_view token) {
-  if (token.size() < kMinTokenLength || token.size() > kMaxTokenLength) return false;
+namespace {
+
+// RFC 6750's b64token: 1*( ALPHA / DIGIT / "-" / "." / "_" / "~" / "+" / "/" ) *"=". Control
+// characters (a NUL byte included) and spaces are outside it.
+bool is_b64token(std::string_view token) {
   std::size_t end = token.size();
   while (end > 0 && token[end - 1] == '=') --end;  // b64token allows trailing '=' padding
   if (end == 0) return false;
@@ -123,6 +126,13 @@ bool valid_token(std::string_view token) {
     if (!is_b64token_char(token[i])) return false;
   }
   return true;
+}
+
+}  // namespace
+
+bool valid_token(std::string_view token) {
+  if (token.size() < kMinTokenLength || token.size() > kMaxTokenLength) return false;
+  return is_b64token(token);
 }
 
 std::optional<std::string> TokenTable::add(std::string_view entry, std::string label,
@@ -264,7 +274,9 @@ AuthResult authorize(const TokenTable& tokens, std::string_view authorization_he
                 "invalid_request");
   }
   const std::string_view token = trim(header.substr(scheme_end));
-  if (token.empty() || token.size() > kMaxTokenLength) {
+  // The whole header value is judged: a NUL byte or another control character in it is refused,
+  // never taken for the end of the token.
+  if (token.size() > kMaxTokenLength || !is_b64token(token)) {
     return deny(Decision::unauthorized, "malformed bearer token", "invalid_request");
   }
   const TokenEntry* entry = tokens.find(token);

@@ -16,8 +16,10 @@
 #include <functional>
 #include <iostream>
 #include <sstream>
+#include <variant>
 
 #include "apply_stream.hpp"
+#include "magcal/auth.hpp"
 #include "magcal/fit.hpp"
 #include "magcal/wire.hpp"
 #include "magcal/wire/responses.hpp"
@@ -290,6 +292,29 @@ int cmd_fit(Context& ctx) {
   return calibration.accepted ? kExitOk : kExitRefused;
 }
 
+namespace {
+
+// The Idempotency-Key of an upload: --idempotency-key, none with --no-idempotency-key, else
+// "magcal-" + the first 128 bits of SHA-256 over the request (path with query, then body): the
+// same device, options and file give the same key, so running the command again is a retry.
+std::variant<std::optional<std::string>, Failure> idempotency_key(const ParsedArgs& a,
+                                                                  const std::string& target,
+                                                                  std::string_view body) {
+  const auto given = a.value("idempotency-key");
+  if (given && a.flag("no-idempotency-key"))
+    return Failure{kExitUsage, "--idempotency-key and --no-idempotency-key exclude each other"};
+  if (given) return std::optional<std::string>(*given);
+  if (a.flag("no-idempotency-key")) return std::optional<std::string>();
+  constexpr std::size_t kKeyHexDigits = 32;  // 128 bits: no clash among a device's uploads
+  std::string request = target;
+  request += '\n';
+  request += body;
+  return std::optional<std::string>("magcal-" +
+                                    auth::to_hex(auth::sha256(request)).substr(0, kKeyHexDigits));
+}
+
+}  // namespace
+
 // ---- upload ----------------------------------------------------------------------------------
 int cmd_upload(Context& ctx) {
   const auto& a = ctx.args;
@@ -311,8 +336,11 @@ int cmd_upload(Context& ctx) {
     std::fprintf(stderr, "%s: %zu samples, %.1f MiB\n", path.c_str(), samples->size(),
                  data->size() / 1048576.0);
   ProgressPrinter progress(show);
-  const HttpResult r = http->post("/v1/devices/" + *device + "/batches" + query.str(), *data,
-                                  "text/csv", std::ref(progress));
+  const std::string target = "/v1/devices/" + *device + "/batches" + query.str();
+  auto key = idempotency_key(a, target, *data);
+  if (auto* f = std::get_if<Failure>(&key)) return fail(f->status, f->reason);
+  const HttpResult r = http->post(target, *data, "text/csv", std::ref(progress),
+                                  std::get<std::optional<std::string>>(key));
   int status = kExitOk;
   const auto answer = expect<wire::UploadResult>(r, ctx, &status);
   if (!answer) return status;
@@ -665,10 +693,13 @@ int cmd_suit_upload(Context& ctx) {
   const bool show = !ctx.quiet && payload.size() > kProgressThresholdBytes;
   ProgressPrinter progress(show);
   int status = kExitOk;
-  const auto answer =
-      expect<wire::SuitUploadAnswer>(http->post("/v1/suits/" + *suit + "/batches", payload,
-                                                "application/json", std::ref(progress)),
-                                     ctx, &status);
+  const std::string target = "/v1/suits/" + *suit + "/batches";
+  auto key = idempotency_key(a, target, payload);
+  if (auto* f = std::get_if<Failure>(&key)) return fail(f->status, f->reason);
+  const auto answer = expect<wire::SuitUploadAnswer>(
+      http->post(target, payload, "application/json", std::ref(progress),
+                 std::get<std::optional<std::string>>(key)),
+      ctx, &status);
   if (!answer) return status;
   Table t({"DEVICE", "BATCH", "VERDICT", "COVERAGE", "RMSE", "OFFSET 1\xCF\x83"});
   for (const wire::UploadResult& d : answer->body.devices) {

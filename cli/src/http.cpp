@@ -102,7 +102,8 @@ HttpResult HttpClient::put(const std::string& target, const std::string& body,
 }
 
 HttpResult HttpClient::post(const std::string& target, std::string_view body,
-                            const std::string& content_type, const Progress& progress) {
+                            const std::string& content_type, const Progress& progress,
+                            const std::optional<std::string>& idempotency_key) {
   // A content provider with a known length: the request carries Content-Length (magcald refuses
   // chunked bodies) and we learn how far the upload has got.
   auto provider = [body, &progress](std::size_t offset, std::size_t length,
@@ -112,8 +113,10 @@ HttpResult HttpClient::post(const std::string& target, std::string_view body,
     if (progress) progress(offset + n, body.size());
     return true;
   };
-  return to_result(impl_->client.Post(impl_->prefix + target, impl_->headers, body.size(), provider,
-                                      content_type));
+  httplib::Headers headers = impl_->headers;
+  if (idempotency_key) headers.emplace("Idempotency-Key", *idempotency_key);
+  return to_result(
+      impl_->client.Post(impl_->prefix + target, headers, body.size(), provider, content_type));
 }
 
 std::string url_encode(std::string_view value) {

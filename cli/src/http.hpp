@@ -49,9 +49,11 @@ class HttpClient {
   HttpResult del(const std::string& target);
   HttpResult put(const std::string& target, const std::string& body,
                  const std::string& content_type);
-  // Sends `body` in 64 KiB pieces, calling `progress` after each (when set).
+  // Sends `body` in 64 KiB pieces, calling `progress` after each (when set), with an
+  // Idempotency-Key header when `idempotency_key` is set.
   HttpResult post(const std::string& target, std::string_view body, const std::string& content_type,
-                  const Progress& progress = {});
+                  const Progress& progress = {},
+                  const std::optional<std::string>& idempotency_key = std::nullopt);
 
   const std::string& url() const { return url_; }
 

@@ -32,6 +32,12 @@ const OptionSpec kTemperature{"temperature", "C",
                               "sensor temperature during the batch, \xC2\xB0"
                               "C"};
 
+const OptionSpec kIdempotencyKey{
+    "idempotency-key", "K",
+    "the upload's Idempotency-Key (default: derived from the device, options and file)"};
+const OptionSpec kNoIdempotencyKey{"no-idempotency-key", "",
+                                   "send no Idempotency-Key (a repeated upload is stored again)"};
+
 struct Command {
   CommandSpec spec;
   int (*run)(Context&);
@@ -58,10 +64,13 @@ const std::vector<Command>& commands() {
         "Prints the verdict in plain words: accepted (and whether it is now the device's\n"
         "current calibration) or refused and why, the coverage, the offset with its 1\xCF\x83 and\n"
         "the drift verdict against the previous calibration. Progress on stderr for files over\n"
-        "1 MiB. Exit status 4 when the calibration is refused.",
+        "1 MiB. Exit status 4 when the calibration is refused.\n"
+        "The upload carries an Idempotency-Key derived from the device, the options and the\n"
+        "file, so running it again (a retry after a timeout) stores the batch once and shows the\n"
+        "first answer; --no-idempotency-key uploads it again.",
         2,
         2,
-        {kUnit, kModel, kReference, kRecordedAt, kTemperature}},
+        {kUnit, kModel, kReference, kRecordedAt, kTemperature, kIdempotencyKey, kNoIdempotencyKey}},
        cmd_upload},
       {{"get",
         "get DEVICE [--at T] [--policy before|after|nearest] [--output CAL.json]",
@@ -147,10 +156,11 @@ const std::vector<Command>& commands() {
         "[--temperature C]",
         "Upload one batch per device of SUIT in one request (the suit rotated together).",
         "All batches are stored in one transaction; prints each device's verdict and whether\n"
-        "the suit is ready. Exit status 4 when any device's calibration is refused.",
+        "the suit is ready. Exit status 4 when any device's calibration is refused.\n"
+        "Carries an Idempotency-Key derived from the suit and the request, as upload does.",
         2,
         SIZE_MAX,
-        {kUnit, kModel, kRecordedAt, kTemperature}},
+        {kUnit, kModel, kRecordedAt, kTemperature, kIdempotencyKey, kNoIdempotencyKey}},
        cmd_suit_upload},
   };
   return table;

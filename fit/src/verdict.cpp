@@ -15,6 +15,53 @@ void add(Calibration& cal, Reason r, std::string note) {
   cal.notes.push_back(std::move(note));
 }
 
+bool plausible_microtesla(double f_ut) {
+  return f_ut >= kMinFieldMicrotesla && f_ut <= kMaxFieldMicrotesla;
+}
+
+// Raw-count resolutions of common low-cost magnetometers (µT per LSB, from their datasheets at
+// the default or most used range): the usual reason for an implausible F is raw counts sent as
+// µT. Several chips share a resolution; each entry names them.
+struct CountScale {
+  double microtesla_per_count;
+  const char* chips;
+};
+constexpr CountScale kCountScales[] = {
+    {0.6, "AK8963 14-bit"},                      // AK8963 datasheet: 0.6 µT/LSB (14-bit output)
+    {0.3, "AK8975, BMM150"},                     // AK8975: 0.3 µT/LSB; BMM150: 0.3 µT resolution
+    {0.15, "AK8963 16-bit, AK09916, AK09911"},   // 0.15 µT/LSB (MPU-9250, ICM-20948)
+    {0.0917, "HMC5883L at gain 1090 LSB/G"},     // 1 G = 100 µT; 100/1090
+    {0.0333, "QMC5883L at 8 G (3000 LSB/G)"},    // 100/3000
+    {0.0146, "LIS3MDL at ±4 G (6842 LSB/G)"},    // 100/6842
+    {0.00833, "QMC5883L at 2 G (12000 LSB/G)"},  // 100/12000
+};
+
+// Which other reading of the numbers would make a fitted field F (in the declared physical
+// unit `declared`) plausible for Earth: the physical units, then raw counts of the chips in
+// kCountScales. Returns "" when none would (the field really is implausible, e.g. a magnet).
+std::string unit_hint(double field, Unit declared) {
+  std::string physical;
+  for (Unit u : {Unit::microtesla, Unit::nanotesla, Unit::milligauss, Unit::gauss}) {
+    const std::optional<double> ut = microtesla_per_unit(u);
+    if (u == declared || !ut || !plausible_microtesla(field * *ut)) continue;
+    if (!physical.empty()) physical += " or ";
+    physical += std::string(to_string(u)) + " (F = " + format("%.1f", field * *ut) + " µT)";
+  }
+  std::string counts;
+  for (const CountScale& s : kCountScales) {
+    if (!plausible_microtesla(field * s.microtesla_per_count)) continue;
+    if (!counts.empty()) counts += "; ";
+    counts += format("~%.3g µT", s.microtesla_per_count) + " (" + s.chips +
+              ": F = " + format("%.0f", field * s.microtesla_per_count) + " µT)";
+  }
+  std::string hint;
+  if (!physical.empty()) hint += "; plausible if the unit were " + physical;
+  if (!counts.empty())
+    hint += std::string(physical.empty() ? "; plausible" : ", or") +
+            " if these were raw counts of " + counts + " — then send the unit counts";
+  return hint;
+}
+
 }  // namespace
 
 void judge(Calibration& cal, const Prepared& prep, const ModelFit& f, const Choice& choice,
@@ -52,7 +99,8 @@ void judge(Calibration& cal, const Prepared& prep, const ModelFit& f, const Choi
     if (f_ut < kMinFieldMicrotesla || f_ut > kMaxFieldMicrotesla)
       add(cal, Reason::implausible_field,
           format("F = %.1f µT is outside Earth's %.0f–%.0f µT", f_ut, kMinFieldMicrotesla,
-                 kMaxFieldMicrotesla));
+                 kMaxFieldMicrotesla) +
+              unit_hint(f.field, req.unit));
   }
   if (f.axis_ratio > kMaxAxisRatio)
     add(cal, Reason::implausible_soft_iron,

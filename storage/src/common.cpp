@@ -1,6 +1,7 @@
 // common.cpp — see common.hpp.
 #include "common.hpp"
 
+#include <charconv>
 #include <chrono>
 #include <cmath>
 #include <set>
@@ -132,6 +133,44 @@ void ChangeAnnouncer::device(const std::string& device_id) {
 
 void ChangeAnnouncer::suit(const std::string& suit_id) {
   announce(Change{Change::Kind::suit, suit_id, true});
+}
+
+Status check_idempotency_key(const IdempotencyKey& key) {
+  Status status = check_id("idempotency scope", key.scope);
+  if (status.ok()) status = check_id("idempotency key", key.key);
+  if (status.ok()) status = check_id("idempotency fingerprint", key.fingerprint);
+  return status;
+}
+
+std::string encode_batch_ids(const std::vector<BatchRef>& refs) {
+  std::string text = "[";
+  for (size_t i = 0; i < refs.size(); ++i) {
+    if (i > 0) text += ',';
+    text += std::to_string(refs[i].batch_id);
+  }
+  return text + "]";
+}
+
+std::optional<std::vector<int64_t>> decode_batch_ids(std::string_view text) {
+  if (text.size() < 2 || text.front() != '[' || text.back() != ']') return std::nullopt;
+  text = text.substr(1, text.size() - 2);
+  std::vector<int64_t> ids;
+  while (!text.empty()) {
+    int64_t id = 0;
+    const auto [end, error] = std::from_chars(text.data(), text.data() + text.size(), id);
+    if (error != std::errc{}) return std::nullopt;
+    ids.push_back(id);
+    text.remove_prefix(static_cast<size_t>(end - text.data()));
+    if (!text.empty()) {
+      if (text.front() != ',') return std::nullopt;
+      text.remove_prefix(1);
+    }
+  }
+  return ids;
+}
+
+Status idempotency_key_taken(const IdempotencyKey& key) {
+  return {StatusCode::conflict, "idempotency key already stored in " + key.scope};
 }
 
 }  // namespace magcal::storage::detail

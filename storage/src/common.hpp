@@ -60,6 +60,14 @@ Status check_history_request(int limit, const std::optional<std::string>& cursor
 // accepted_between()'s window rules (since ≤ until, last_n ≥ 1).
 Status check_window(int64_t since_us, int64_t until_us, std::optional<int> last_n);
 
+// invalid for an empty or overlong scope, key or fingerprint.
+Status check_idempotency_key(const IdempotencyKey& key);
+// Batch ids as stored with an idempotency key: "[12,13]"; and back (nullopt for anything else).
+std::string encode_batch_ids(const std::vector<BatchRef>& refs);
+std::optional<std::vector<int64_t>> decode_batch_ids(std::string_view text);
+// The conflict an insert gets for a key its scope already holds.
+Status idempotency_key_taken(const IdempotencyKey& key);
+
 // Backends fetch limit + 1 rows: the extra row only says that a next page exists. Trims the
 // page to `limit` and sets next_cursor from its last item.
 void finish_history_page(Page& page, int limit);

@@ -16,6 +16,14 @@
 //                 a suit's member list (position keeps the client's order). Members name device
 //                 ids that need not have uploaded yet, so they are not foreign keys to devices.
 //
+// Version 2 adds
+//   idempotency_keys  one row per (scope, key) an upload was sent with: the request's fingerprint,
+//                 the batch ids it stored (a JSON array, upload order; they share the key's
+//                 created_at), and — once the answer was sent — that answer for replays. Written
+//                 in the transaction of its batches. Expired rows (older than
+//                 kIdempotencyKeyLifetimeUs) are ignored, replaced by a new upload with the key,
+//                 and swept oldest first through the created_at index.
+//
 // "No batch without its calibration" is structural: batches.batch_id is also a DEFERRED foreign
 // key to calibrations.batch_id, so a transaction that inserts a batch but not its calibration
 // cannot commit (and PRAGMA foreign_key_check finds any that slipped in by other means).
@@ -91,8 +99,23 @@ CREATE TABLE suit_members (
 ) STRICT, WITHOUT ROWID;
 )sql";
 
+constexpr const char* kSchemaV2 = R"sql(
+CREATE TABLE idempotency_keys (
+  scope             TEXT NOT NULL,
+  key               TEXT NOT NULL,
+  fingerprint       TEXT NOT NULL,
+  batch_ids         TEXT NOT NULL CHECK (json_valid(batch_ids)),
+  created_at_us     INTEGER NOT NULL,
+  response_status   INTEGER,
+  response_location TEXT,
+  response_body     TEXT,
+  PRIMARY KEY (scope, key)
+) STRICT, WITHOUT ROWID;
+CREATE INDEX idempotency_keys_expiry ON idempotency_keys (created_at_us);
+)sql";
+
 // migrations[v] takes a database from user_version v to v + 1.
-constexpr std::array<const char*, kSchemaVersion> kMigrations = {kSchemaV1};
+constexpr std::array<const char*, kSchemaVersion> kMigrations = {kSchemaV1, kSchemaV2};
 
 Status corrupt(std::string message) { return {StatusCode::corrupt, std::move(message)}; }
 

@@ -86,6 +86,22 @@ constexpr std::array<const char*, kSqlCount> kSqlTexts = {
     "d.accepted_count != (SELECT count(*) FROM calibrations "
     "                     WHERE device_id = d.device_id AND accepted = 1)",
     /* ping */ "SELECT count(*) FROM sqlite_schema",
+    /* upsert_idempotency_key: ?1 scope, ?2 key, ?3 fingerprint, ?4 batch ids, ?5 created_at,
+       ?6 expired before (an expired row is replaced; an unexpired one changes nothing) */
+    "INSERT INTO idempotency_keys(scope, key, fingerprint, batch_ids, created_at_us) "
+    "VALUES(?1, ?2, ?3, ?4, ?5) ON CONFLICT(scope, key) DO UPDATE SET "
+    "fingerprint = excluded.fingerprint, batch_ids = excluded.batch_ids, "
+    "created_at_us = excluded.created_at_us, response_status = NULL, response_location = NULL, "
+    "response_body = NULL WHERE idempotency_keys.created_at_us < ?6",
+    /* get_idempotency_key: ?3 expired before */
+    "SELECT fingerprint, batch_ids, created_at_us, response_status, response_location, "
+    "response_body FROM idempotency_keys WHERE scope = ?1 AND key = ?2 AND created_at_us >= ?3",
+    /* store_idempotent_response */
+    "UPDATE idempotency_keys SET response_status = ?3, response_location = ?4, "
+    "response_body = ?5 WHERE scope = ?1 AND key = ?2 AND created_at_us >= ?6",
+    /* sweep_idempotency_keys: ?1 expired before, ?2 most rows */
+    "DELETE FROM idempotency_keys WHERE (scope, key) IN (SELECT scope, key FROM "
+    "idempotency_keys WHERE created_at_us < ?1 ORDER BY created_at_us LIMIT ?2)",
 };
 #undef MAGCAL_ACCEPTED_COLUMNS
 #undef MAGCAL_CALIBRATION_COLUMNS

@@ -51,6 +51,10 @@ enum class Sql : int {
   count_orphan_batches,
   count_device_mismatches,
   ping,
+  upsert_idempotency_key,
+  get_idempotency_key,
+  store_idempotent_response,
+  sweep_idempotency_keys,
   count_,  // number of statements; keep last
 };
 inline constexpr int kSqlCount = static_cast<int>(Sql::count_);

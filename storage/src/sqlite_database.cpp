@@ -102,7 +102,7 @@ Status begin_read(Connection& connection) {
 
 Status write_one_batch(Connection& connection, const NewBatch& batch,
                        const NewCalibration& calibration, int64_t created_at_us, BatchRef& ref) {
-  const int64_t recorded_at_us = batch.recorded_at_us != 0 ? batch.recorded_at_us : created_at_us;
+  const int64_t recorded_at_us = batch.recorded_at_us.value_or(created_at_us);
   const std::string samples = encode_samples(batch.samples);
   const int64_t accepted = calibration.accepted ? 1 : 0;
 
@@ -145,6 +145,25 @@ Status write_one_batch(Connection& connection, const NewBatch& batch,
   if (!status.ok()) return status;
   ref = BatchRef{batch_id, created_at_us};
   return {};
+}
+
+// Stores `key` for the batches just written (same SAVEPOINT). conflict when the scope holds the key
+// unexpired: the caller's request then rolls back as a whole.
+Status write_idempotency_key(Connection& connection, const IdempotencyKey& key,
+                             const std::vector<BatchRef>& refs, int64_t created_at_us) {
+  Result<sqlite3_stmt*> statement = connection.statement(Sql::upsert_idempotency_key);
+  if (!statement.ok()) return statement.status;
+  const std::string ids = encode_batch_ids(refs);
+  Status status = Query(connection, *statement.value)
+                      .bind(1, std::string_view(key.scope))
+                      .bind(2, std::string_view(key.key))
+                      .bind(3, std::string_view(key.fingerprint))
+                      .bind(4, std::string_view(ids))
+                      .bind(5, created_at_us)
+                      .bind(6, created_at_us - kIdempotencyKeyLifetimeUs)
+                      .run("store idempotency key");
+  if (status.ok() && sqlite3_changes(connection.handle()) == 0) status = idempotency_key_taken(key);
+  return status;
 }
 
 Status read_members(Connection& connection, Suit& suit) {
@@ -272,9 +291,11 @@ Result<BatchRef> SqliteDatabase::insert_batch(const NewBatch& batch,
 }
 
 Result<std::vector<BatchRef>> SqliteDatabase::insert_batches(
-    const std::vector<NewBatch>& batches, const std::vector<NewCalibration>& calibrations) {
+    const std::vector<NewBatch>& batches, const std::vector<NewCalibration>& calibrations,
+    const IdempotencyKey* key) {
   using Refs = std::vector<BatchRef>;
   Status checked = check_new_batches(batches, calibrations);
+  if (checked.ok() && key) checked = check_idempotency_key(*key);
   if (!checked.ok()) return failure<Refs>(checked);
   const int64_t created_at_us = now_us();
   Refs refs(batches.size());
@@ -285,11 +306,80 @@ Result<std::vector<BatchRef>> SqliteDatabase::insert_batches(
       written = write_one_batch(connection, batches[i], calibrations[i], created_at_us, refs[i]);
       if (!written.ok()) written.message = "batch " + std::to_string(i) + ": " + written.message;
     }
+    if (written.ok() && key) written = write_idempotency_key(connection, *key, refs, created_at_us);
     return written;
   });
   if (!status.ok()) return failure<Refs>(status);
   changes_.devices(batches);
   return success(std::move(refs));
+}
+
+Result<IdempotencyRecord> SqliteDatabase::idempotency_record(const std::string& scope,
+                                                             const std::string& key) {
+  std::optional<IdempotencyRecord> record;
+  Status status = readers_.with_connection([&](Connection& connection) {
+    Result<sqlite3_stmt*> statement = connection.statement(Sql::get_idempotency_key);
+    if (!statement.ok()) return statement.status;
+    Query query(connection, *statement.value);
+    query.bind(1, std::string_view(scope))
+        .bind(2, std::string_view(key))
+        .bind(3, now_us() - kIdempotencyKeyLifetimeUs);
+    const int rc = query.step();
+    if (rc == SQLITE_DONE) return Status{};
+    if (rc != SQLITE_ROW) return query.error(rc, "read idempotency key");
+    std::optional<std::vector<int64_t>> ids = decode_batch_ids(query.text(1));
+    if (!ids) return Status{StatusCode::corrupt, "idempotency key with unreadable batch ids"};
+    IdempotencyRecord& found = record.emplace();
+    found.fingerprint = query.text(0);
+    found.created_at_us = query.int64(2);
+    for (int64_t id : *ids) found.batches.push_back(BatchRef{id, found.created_at_us});
+    if (!query.is_null(3))
+      found.response =
+          StoredResponse{static_cast<int>(query.int64(3)), query.optional_text(4).value_or(""),
+                         query.optional_text(5).value_or("")};
+    return Status{};
+  });
+  if (status.ok() && !record) status = not_found("no idempotency key " + key + " in " + scope);
+  if (!status.ok()) return failure<IdempotencyRecord>(status);
+  return success(std::move(*record));
+}
+
+Status SqliteDatabase::store_idempotent_response(const std::string& scope, const std::string& key,
+                                                 const StoredResponse& response) {
+  const int64_t expired_before = now_us() - kIdempotencyKeyLifetimeUs;
+  return writer_->submit([&](Connection& connection) {
+    Result<sqlite3_stmt*> statement = connection.statement(Sql::store_idempotent_response);
+    if (!statement.ok()) return statement.status;
+    Status stored = Query(connection, *statement.value)
+                        .bind(1, std::string_view(scope))
+                        .bind(2, std::string_view(key))
+                        .bind(3, static_cast<int64_t>(response.status))
+                        .bind(4, std::string_view(response.location))
+                        .bind(5, std::string_view(response.body))
+                        .bind(6, expired_before)
+                        .run("store idempotent response");
+    if (stored.ok() && sqlite3_changes(connection.handle()) == 0)
+      stored = not_found("no idempotency key " + key + " in " + scope);
+    return stored;
+  });
+}
+
+Result<int64_t> SqliteDatabase::sweep_idempotency_keys(int max_rows) {
+  if (max_rows < 1) return failure<int64_t>(invalid("max_rows must be at least 1"));
+  const int64_t expired_before = now_us() - kIdempotencyKeyLifetimeUs;
+  int64_t deleted = 0;
+  Status status = writer_->submit([&](Connection& connection) {
+    Result<sqlite3_stmt*> statement = connection.statement(Sql::sweep_idempotency_keys);
+    if (!statement.ok()) return statement.status;
+    Status swept = Query(connection, *statement.value)
+                       .bind(1, expired_before)
+                       .bind(2, static_cast<int64_t>(max_rows))
+                       .run("sweep idempotency keys");
+    if (swept.ok()) deleted = sqlite3_changes(connection.handle());
+    return swept;
+  });
+  if (!status.ok()) return failure<int64_t>(status);
+  return success(deleted);
 }
 
 Result<CalibrationRow> SqliteDatabase::current_calibration(const std::string& device_id,

@@ -24,9 +24,14 @@ class SqliteDatabase final : public Database {
   ~SqliteDatabase() override;
 
   Result<BatchRef> insert_batch(const NewBatch& batch, const NewCalibration& calibration) override;
-  Result<std::vector<BatchRef>> insert_batches(
-      const std::vector<NewBatch>& batches,
-      const std::vector<NewCalibration>& calibrations) override;
+  Result<std::vector<BatchRef>> insert_batches(const std::vector<NewBatch>& batches,
+                                               const std::vector<NewCalibration>& calibrations,
+                                               const IdempotencyKey* key) override;
+  Result<IdempotencyRecord> idempotency_record(const std::string& scope,
+                                               const std::string& key) override;
+  Status store_idempotent_response(const std::string& scope, const std::string& key,
+                                   const StoredResponse& response) override;
+  Result<int64_t> sweep_idempotency_keys(int max_rows) override;
   Result<CalibrationRow> current_calibration(const std::string& device_id,
                                              std::optional<int64_t> at_us,
                                              TimePolicy policy) override;

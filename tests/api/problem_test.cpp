@@ -67,6 +67,7 @@ TEST(Problem, EveryContractSlugHasATitle) {
                            "payload-too-large",  "unsupported-media-type",
                            "length-required",    "unsupported-encoding",
                            "not-found",          "no-calibration",
+                           "unknown-device",     "recorded-at-in-future",
                            "method-not-allowed", "not-acceptable",
                            "unauthorized",       "forbidden",
                            "unavailable",        "internal"}) {

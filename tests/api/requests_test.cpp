@@ -2,7 +2,9 @@
 #include <gtest/gtest.h>
 
 #include <bit>
+#include <chrono>
 #include <cmath>
+#include <ctime>
 #include <random>
 
 #include "magcal/api/requests.hpp"
@@ -110,6 +112,27 @@ TEST(SampleBody, ClientMistakesMapToTheRightProblem) {
        400,
        "invalid-parameter"},
       {BodyKind::json, R"({"samples":[[1,2,3]],"meta":[1]})", {}, 400, "invalid-parameter"},
+      {BodyKind::json,
+       R"({"samples":[[1,2,3]],"temperature_c":-1000})",
+       {},
+       400,
+       "invalid-parameter"},  // below absolute zero
+      {BodyKind::json,
+       R"({"samples":[[1,2,3]],"temperature_c":-273.16})",
+       {},
+       400,
+       "invalid-parameter"},
+      {BodyKind::json,
+       R"({"samples":[[1,2,3]],"recorded_at":"9999-12-31T23:59:59Z"})",
+       {},
+       422,
+       "recorded-at-in-future"},
+      {BodyKind::csv, "1,2,3\n", {{"temperature_c", "-274"}}, 400, "invalid-parameter"},
+      {BodyKind::csv,
+       "1,2,3\n",
+       {{"recorded_at", "3000-01-01T00:00:00Z"}},
+       422,
+       "recorded-at-in-future"},
       {BodyKind::csv, "1,2\n", {}, 400, "malformed-body"},
       {BodyKind::csv, "1,2,nan\n", {}, 422, "invalid-samples"},
       {BodyKind::csv, "1,2,3\n", {{"unit", "tesla"}}, 400, "unknown-unit"},
@@ -124,6 +147,65 @@ TEST(SampleBody, ClientMistakesMapToTheRightProblem) {
     EXPECT_EQ(p.slug, c.slug) << c.body;
     EXPECT_FALSE(p.detail.empty()) << c.body;
   }
+}
+
+// The temperature range is [absolute zero, 1000 °C]; both ends are accepted.
+TEST(SampleBody, TemperatureBoundsAreInclusive) {
+  for (const char* t : {"-273.15", "1000", "21.5"}) {
+    auto r = parse_sample_body(BodyKind::csv, "1,2,3\n", {{"temperature_c", t}}, true);
+    EXPECT_TRUE(std::holds_alternative<SampleInput>(r)) << t;
+  }
+}
+
+// Up to 24 h after the server's clock is clock skew, accepted; the epoch is a time like any other.
+TEST(SampleBody, RecordedAtBoundOnTheFuture) {
+  const auto now = std::chrono::system_clock::now();
+  auto at = [](std::chrono::system_clock::time_point t) {
+    const std::time_t s = std::chrono::system_clock::to_time_t(t);
+    std::tm utc{};
+    gmtime_r(&s, &utc);
+    char buf[32];
+    std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &utc);
+    return std::string(buf);
+  };
+  auto parse = [](const std::string& when) {
+    return parse_sample_body(BodyKind::csv, "1,2,3\n", {{"recorded_at", when}}, true);
+  };
+  EXPECT_TRUE(std::holds_alternative<SampleInput>(parse(at(now + std::chrono::hours(23)))));
+  Problem late = problem_of(parse(at(now + std::chrono::hours(25))));
+  EXPECT_EQ(late.status, 422);
+  EXPECT_NE(late.detail.find("24 h"), std::string::npos) << late.detail;
+  auto epoch = parse("1970-01-01T00:00:00Z");
+  ASSERT_TRUE(std::holds_alternative<SampleInput>(epoch));
+  EXPECT_EQ(std::get<SampleInput>(epoch).recorded_at_us, int64_t{0});
+}
+
+// A malformed number is named for what it is; the NaN/Infinity words only when they apply.
+TEST(SampleBody, JsonNumberMistakesAreWordedForWhatTheyAre) {
+  struct Case {
+    const char* body;
+    const char* words;
+  };
+  const Case cases[] = {
+      {R"({"samples":[[1,2,NaN]]})", "NaN and Infinity are not JSON numbers"},
+      {R"({"samples":[[1,-Infinity,2]]})", "NaN and Infinity are not JSON numbers"},
+      {R"({"samples":[[+1,2,3]]})", "'+1': a JSON number has no '+' sign"},
+      {R"({"samples":[[01,2,3]]})", "'01': a JSON number has no leading zeros"},
+      {R"({"samples":[[.5,2,3]]})", "'.5': a JSON number needs a digit before the '.'"},
+      {R"({"samples":[[1,2,3.]]})", "'3.': a JSON number needs a digit after the '.'"},
+      {R"({"samples":[[1,2,0x1F]]})", "'0x1F' is not a JSON number"},
+  };
+  for (const Case& c : cases) {
+    Problem p = problem_of(parse_sample_body(BodyKind::json, c.body, kNoQuery, true));
+    EXPECT_EQ(p.slug, "malformed-body") << c.body;
+    EXPECT_NE(p.detail.find(c.words), std::string::npos) << c.body << " → " << p.detail;
+    if (std::string_view(c.words).find("NaN") == std::string_view::npos)
+      EXPECT_EQ(p.detail.find("NaN"), std::string::npos) << p.detail;
+  }
+  // Not a number problem at all: no number words; a number-like text inside a string is fine.
+  Problem truncated = problem_of(
+      parse_sample_body(BodyKind::json, R"({"note":"+1 .5 NaN","samples":[[1,2)", kNoQuery, true));
+  EXPECT_EQ(truncated.detail, "the body is not valid JSON") << truncated.detail;
 }
 
 TEST(SampleBody, DeepNestingIsRefusedNotRecursed) {
@@ -178,6 +260,12 @@ TEST(Query, NumbersIntegersTimes) {
   EXPECT_TRUE(std::holds_alternative<Problem>(query_integer(q, "a", 1, 1000)));
   EXPECT_EQ(std::get<int64_t>(query_time(q, "t")), int64_t{1797217200} * 1'000'000);
   EXPECT_TRUE(std::holds_alternative<Problem>(query_time(q, "u")));
+  // An unescaped '+' arrives as a space: the problem says to write %2B (and only then).
+  Query plus = {{"at", "2026-12-14T03:00:00 01:00"}};
+  auto hinted = query_time(plus, "at");
+  ASSERT_TRUE(std::holds_alternative<Problem>(hinted));
+  EXPECT_NE(std::get<Problem>(hinted).detail.find("%2B"), std::string::npos);
+  EXPECT_EQ(std::get<Problem>(query_time(q, "u")).detail.find("%2B"), std::string::npos);
 }
 
 TEST(Negotiate, PicksByQualityAndSpecificity) {

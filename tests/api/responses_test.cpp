@@ -165,7 +165,8 @@ TEST(Responses, ProblemAndStatusBodiesRoundTrip) {
   EXPECT_EQ(problem_slug(p), "invalid-samples");
   p.request_id.clear();
   EXPECT_FALSE(to_json(p).contains("request_id"));
-  expect_round_trip(StatusBody{"ready"});
+  expect_round_trip(StatusBody{"ready", true});
+  expect_round_trip(StatusBody{"ok", std::nullopt});
 }
 
 TEST(Responses, DecodersNameWhatIsWrongAndIgnoreUnknownMembers) {

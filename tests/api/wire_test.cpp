@@ -338,6 +338,13 @@ TEST(ValidId, Alphabet) {
   EXPECT_TRUE(valid_id(std::string(64, 'x')));
   EXPECT_FALSE(valid_id(""));
   EXPECT_FALSE(valid_id(std::string(65, 'x')));
+  // All-dots ids would be removed or rewritten by path normalisation; a dot among others is fine.
+  EXPECT_FALSE(valid_id("."));
+  EXPECT_FALSE(valid_id(".."));
+  EXPECT_FALSE(valid_id("..."));
+  EXPECT_FALSE(valid_id(std::string(64, '.')));
+  EXPECT_TRUE(valid_id(".a"));
+  EXPECT_TRUE(valid_id("..a.."));
   for (const char* bad : {"imu 07", "imu/07", "imu%07", "ü", "a\nb", "a\"b", "a,b"})
     EXPECT_FALSE(valid_id(bad)) << bad;
 }

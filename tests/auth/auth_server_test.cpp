@@ -55,6 +55,41 @@ TEST_F(AuthServerTest, MissingOrUnknownTokenIs401Problem) {
                          "unauthorized"));
 }
 
+// Raw bytes, so that the request carries exactly the header lines written here.
+std::optional<test::RawResponse> get_with_headers(const test::TestServer& server,
+                                                  const std::string& header_lines) {
+  const std::string request = "GET /v1/devices HTTP/1.1\r\nHost: 127.0.0.1\r\n" + header_lines +
+                              "Connection: close\r\n\r\n";
+  std::string error;
+  auto r =
+      test::raw_exchange(server.host(), server.port(), request, std::chrono::seconds(10), &error);
+  EXPECT_TRUE(r.has_value()) << error;
+  return r;
+}
+
+// Two Authorization headers: which one counts would be a guess (and a proxy may pick the other),
+// so the request is refused, even when both are good. A token is judged whole: bytes after a NUL
+// or another control character are not dropped.
+TEST_F(AuthServerTest, DuplicateAuthorizationOrControlCharactersAreRefused) {
+  const std::string good = "Authorization: Bearer " + kRead + "\r\n";
+  auto single = get_with_headers(*server_, good);
+  ASSERT_TRUE(single);
+  EXPECT_EQ(single->status, 200) << single->body;
+  auto twice = get_with_headers(*server_, good + good);
+  ASSERT_TRUE(twice);
+  EXPECT_TRUE(is_problem(*twice, 400, "invalid-authorization")) << twice->body;
+  auto mixed =
+      get_with_headers(*server_, good + "Authorization: Bearer unknown-token-000000000\r\n");
+  ASSERT_TRUE(mixed);
+  EXPECT_TRUE(is_problem(*mixed, 400, "invalid-authorization")) << mixed->body;
+  for (const std::string tail :
+       {std::string("\0junk", 5), std::string("\x01"), std::string("\x7f")}) {
+    auto r = get_with_headers(*server_, "Authorization: Bearer " + kRead + tail + "\r\n");
+    ASSERT_TRUE(r);
+    EXPECT_TRUE(is_problem(*r, 401, "unauthorized")) << r->status << " " << r->body;
+  }
+}
+
 TEST_F(AuthServerTest, RolesAreEnforced) {
   const std::string body = body_json(good_samples(2));
   auto denied = http().Post(batches_path("auth-1"), bearer(kRead), body, kJson);

@@ -181,6 +181,14 @@ TEST(Authorize, MissingMalformedAndUnknownAre401) {
   EXPECT_NE(r.www_authenticate.find("invalid_token"), std::string::npos);
   EXPECT_EQ(r.detail.find(kReadToken), std::string::npos);
   EXPECT_FALSE(r.role.has_value());
+
+  // A control character is malformed, never the end of the token.
+  for (const std::string tail :
+       {std::string("\0junk", 5), std::string("\x01"), std::string("\t0")}) {
+    r = authorize(table, "Bearer " + kReadToken + tail, Role::read);
+    EXPECT_EQ(r.decision, Decision::unauthorized);
+    EXPECT_NE(r.www_authenticate.find("invalid_request"), std::string::npos);
+  }
 }
 
 TEST(Authorize, RolesAreOrdered) {

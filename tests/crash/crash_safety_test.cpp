@@ -257,6 +257,72 @@ TEST_F(CrashTest, SigkillDuringUploads) {
   EXPECT_GT(total_acked, static_cast<std::size_t>(n_rounds)) << "too few uploads to mean anything";
 }
 
+// SIGKILL while uploads with an Idempotency-Key run, then every request sent — answered, cut off
+// in flight, or never started on the server — is retried with its key after the restart: each
+// retry gets a 201 (the acknowledged ones their first batch id), and each device holds exactly
+// one batch per key sent: never a duplicate, never a lost one.
+TEST_F(CrashTest, SigkilledKeyedUploadsAreStoredOnceWhenRetried) {
+  struct Sent {
+    std::string device, key, body;
+    int64_t acked_batch_id = 0;  // 0: no 201 arrived before the kill
+  };
+  constexpr int kRounds = 5;  // each round kills during a few dozen keyed uploads
+  std::mt19937_64 rng(20261215);
+  std::uniform_int_distribution<int> delay_ms(static_cast<int>(kMinKillDelay.count()),
+                                              static_cast<int>(kMaxKillDelay.count()));
+  std::vector<Sent> sent;
+  std::mutex mutex;
+  std::atomic<uint64_t> seed{50'000};
+  for (int round = 1; round <= kRounds; ++round) {
+    std::vector<std::thread> threads;
+    for (int t = 0; t < kUploaders; ++t) {
+      threads.emplace_back([&, t] {
+        auto client = server_->make_client();
+        for (int n = 0;; ++n) {
+          Sent s{"crash-key-" + std::to_string(t),
+                 "r" + std::to_string(round) + "-t" + std::to_string(t) + "-" + std::to_string(n),
+                 body_json(good_samples(seed.fetch_add(1), kMinSamples)), 0};
+          std::size_t index = 0;
+          {
+            std::lock_guard lock(mutex);
+            index = sent.size();
+            sent.push_back(s);
+          }
+          auto r = client->Post("/v1/devices/" + s.device + "/batches",
+                                {{"Idempotency-Key", s.key}}, s.body, kJson);
+          if (!r || r->status != 201) return;
+          std::lock_guard lock(mutex);
+          sent[index].acked_batch_id = body_of(r).value("batch_id", int64_t{0});
+        }
+      });
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(delay_ms(rng)));
+    ASSERT_TRUE(server_->kill().has_value());
+    for (auto& th : threads) th.join();
+    std::string error;
+    ASSERT_TRUE(server_->start(&error))
+        << "restart after SIGKILL, round " << round << ": " << error;
+    client_ = server_->make_client();
+    check_database_consistent(server_->db_path(), round);
+    for (const Sent& s : sent) {
+      auto retry = http().Post("/v1/devices/" + s.device + "/batches", {{"Idempotency-Key", s.key}},
+                               s.body, kJson);
+      ASSERT_TRUE(retry && retry->status == 201) << s.key << ": " << describe(retry);
+      if (s.acked_batch_id != 0)
+        EXPECT_EQ(body_of(retry).value("batch_id", int64_t{0}), s.acked_batch_id) << s.key;
+    }
+  }
+  std::map<std::string, long> keys_per_device;
+  for (const Sent& s : sent) ++keys_per_device[s.device];
+  std::size_t unacked = 0;
+  for (const Sent& s : sent) unacked += s.acked_batch_id == 0 ? 1 : 0;
+  for (const auto& [device, keys] : keys_per_device)
+    EXPECT_EQ(static_cast<long>(history(device, 1000).size()), keys) << device;
+  std::printf(
+      "[ crash    ] %d rounds, %zu keyed uploads (%zu without their 201) each stored once\n",
+      kRounds, sent.size(), unacked);
+}
+
 bool chattr(const std::string& flag, const std::vector<std::filesystem::path>& paths) {
   std::string cmd = "chattr " + flag;
   for (const auto& p : paths) {

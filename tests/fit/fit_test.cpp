@@ -529,6 +529,41 @@ TEST(Verdict, ReferenceFieldAndPhysicalRange) {
   EXPECT_TRUE(std::get<Calibration>(fit(rq)).accepted);
 }
 
+// The note of an implausible field names the readings that would make it plausible: other
+// physical units, and raw counts of common chips (no behaviour change: still refused).
+TEST(Verdict, ImplausibleFieldNoteSuggestsTheUnit) {
+  const auto d = make(sim::Trajectory::random_orientations, 500, 0.4);
+  auto note_of = [](const Calibration& c) {
+    std::string all;
+    for (const std::string& n : c.notes) all += n + "\n";
+    return all;
+  };
+  FitRequest rq;
+  rq.samples = d.raw;
+  rq.unit = Unit::nanotesla;  // µT numbers labelled nT: F ≈ 0.05 µT
+  Calibration as_nt = std::get<Calibration>(fit(rq));
+  ASSERT_TRUE(has(as_nt, Reason::implausible_field));
+  EXPECT_NE(note_of(as_nt).find("plausible if the unit were uT"), std::string::npos)
+      << note_of(as_nt);
+  // AK8963 counts (0.15 µT each) sent as µT: F ≈ 333.
+  constexpr double kAk8963MicroteslaPerCount = 0.15;
+  for (auto& s : rq.samples)
+    for (double& v : s) v /= kAk8963MicroteslaPerCount;
+  rq.unit = Unit::microtesla;
+  Calibration counts = std::get<Calibration>(fit(rq));
+  ASSERT_TRUE(has(counts, Reason::implausible_field));
+  EXPECT_FALSE(counts.accepted);
+  EXPECT_NE(note_of(counts).find("raw counts of ~0.15 µT (AK8963 16-bit"), std::string::npos)
+      << note_of(counts);
+  EXPECT_NE(note_of(counts).find("send the unit counts"), std::string::npos) << note_of(counts);
+  // A field no reading makes plausible (a strong magnet, 10⁶ times Earth's) gets no hint.
+  for (auto& s : rq.samples)
+    for (double& v : s) v *= 1e6;
+  Calibration magnet = std::get<Calibration>(fit(rq));
+  ASSERT_TRUE(has(magnet, Reason::implausible_field));
+  EXPECT_EQ(note_of(magnet).find("plausible if"), std::string::npos) << note_of(magnet);
+}
+
 TEST(Verdict, ImplausibleSoftIron) {
   sim::Device dev = no_soft_iron();
   dev.soft_iron[0][0] = 1.8;

@@ -17,6 +17,7 @@ add_executable(integration_test
   api_roundtrip_test.cpp
   bad_input_test.cpp
   lifecycle_test.cpp
+  idempotency_test.cpp
   operational_test.cpp
   openapi_test.cpp
 )

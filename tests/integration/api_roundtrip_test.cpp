@@ -306,6 +306,45 @@ TEST_F(RoundTrip, AtReturnsTheCalibrationInForceAtThatTime) {
   EXPECT_TRUE(is_problem(bad_policy, 400, "invalid-parameter"));
 }
 
+// `meta` comes back as the same JSON value on GET calibration and in the history items: numbers
+// (a 17-digit double, a 64-bit integer), Unicode text, nesting.
+TEST_F(RoundTrip, MetaIsReturnedAsUploaded) {
+  const json meta = json::parse(
+      R"({"operator":"Zoë ✓","take":7,"big":9007199254740993,"gain":0.10000000000000001,
+          "rig":{"axes":["x","y"],"ok":true,"none":null}})");
+  json up = upload("meta-01", good_samples(421), {{"meta", meta}});
+  ASSERT_TRUE(up.is_object());
+  auto got = http().Get("/v1/devices/meta-01/calibration");
+  ASSERT_TRUE(got && got->status == 200) << describe(got);
+  EXPECT_EQ(body_of(got)["meta"], meta) << body_of(got)["meta"].dump();
+  EXPECT_EQ(body_of(got)["meta"]["big"].get<uint64_t>(), 9007199254740993u);
+  auto history = http().Get("/v1/devices/meta-01/calibrations");
+  ASSERT_TRUE(history && history->status == 200) << describe(history);
+  EXPECT_EQ(body_of(history)["items"][0]["meta"], meta);
+  // Without meta: an empty object.
+  upload("meta-02", good_samples(422));
+  auto bare = http().Get("/v1/devices/meta-02/calibration");
+  ASSERT_TRUE(bare && bare->status == 200) << describe(bare);
+  EXPECT_EQ(body_of(bare)["meta"], json::object());
+}
+
+// The Unix epoch is a recording time like any other: stored as given (not as the receive time),
+// and ?at= finds it, whichever offset names the instant.
+TEST_F(RoundTrip, RecordedAtTheEpochIsStoredAsGiven) {
+  json a = upload("epoch-01", good_samples(411), {{"recorded_at", "1970-01-01T00:00:00Z"}});
+  json b = upload("epoch-02", good_samples(412), {{"recorded_at", "1970-01-01T01:00:00+01:00"}});
+  ASSERT_TRUE(a.is_object() && b.is_object());
+  for (const char* device : {"epoch-01", "epoch-02"}) {
+    auto got = http().Get(std::string("/v1/devices/") + device + "/calibration");
+    ASSERT_TRUE(got && got->status == 200) << describe(got);
+    EXPECT_EQ(body_of(got)["recorded_at"], "1970-01-01T00:00:00Z") << device;
+    auto at = http().Get(std::string("/v1/devices/") + device +
+                         "/calibration?at=" + url_encode("1970-01-01T00:00:00Z"));
+    ASSERT_TRUE(at && at->status == 200) << device << ": " << describe(at);
+    EXPECT_EQ(body_of(at)["age_seconds"], 0.0);
+  }
+}
+
 TEST_F(RoundTrip, RefusedFitIsInHistoryButNeverCurrent) {
   // Only a refused batch: stored (201), but there is no calibration.
   json r0 = upload("ref-01", refused_samples(501), {{"recorded_at", "2026-12-01T00:00:00Z"}});

@@ -313,6 +313,30 @@ std::vector<BadCase> cases() {
   get("at_not_a_time", "/v1/devices/bad-01/calibration?at=noon", {invalid_parameter});
   get("history_misspelt_parameter", "/v1/devices/bad-01/calibrations?limt=5", {unknown_parameter});
   get("devices_unknown_parameter", "/v1/devices?page=2", {unknown_parameter});
+  // A request line longer than httplib's 8 KiB URI limit.
+  get("uri_too_long", "/v1/devices/bad-01/calibrations?cursor=" + std::string(9000, 'a'),
+      {{414, "uri-too-long"}});
+  // A recording time beyond the bound on the future (24 h after the server's clock).
+  const Expect in_future{422, "recorded-at-in-future"};
+  post("json_recorded_at_year_9999", kBatches, kJson,
+       [] { return json_with("recorded_at", "9999-12-31T23:59:59Z"); }, {in_future});
+  post("csv_recorded_at_year_9999", kBatches + "?recorded_at=9999-01-01T00:00:00Z", kCsv, good_csv,
+       {in_future});
+  // An unknown device is told apart from a known one without a calibration, on every route.
+  const Expect unknown_device{404, "unknown-device"};
+  get("unknown_device_calibration", "/v1/devices/nosuch/calibration", {unknown_device});
+  get("unknown_device_calibration_at",
+      "/v1/devices/nosuch/calibration?at=2026-12-01T00:00:00Z&policy=nearest", {unknown_device});
+  get("unknown_device_history", "/v1/devices/nosuch/calibrations", {unknown_device});
+  get("unknown_device_drift", "/v1/devices/nosuch/drift", {unknown_device});
+  get("unknown_device_drift_thermal", "/v1/devices/nosuch/drift?temperature_c=20",
+      {unknown_device});
+  // Ids made only of dots would be rewritten by path normalisation (RFC 3986 §5.2.4).
+  post("device_id_dot", "/v1/devices/./batches", kJson, good_json, {bad_id, not_found});
+  post("device_id_dot_dot", "/v1/devices/../batches", kJson, good_json, {bad_id, not_found});
+  post("device_id_three_dots", "/v1/devices/.../batches", kJson, good_json, {bad_id});
+  post("device_id_encoded_dot_dot", "/v1/devices/%2E%2E/batches", kJson, good_json, {bad_id});
+  post("device_id_encoded_dot", "/v1/devices/%2e/batches", kJson, good_json, {bad_id});
   return c;
 }
 

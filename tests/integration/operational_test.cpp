@@ -1,9 +1,12 @@
 // operational_test.cpp — /healthz, /readyz, /metrics, X-Request-ID, the JSON access log, the
 // stdout/flag contract. Against the real magcald (see integration_support.hpp).
 #include <arpa/inet.h>
+#include <fcntl.h>
+#include <linux/fs.h>
 #include <netinet/in.h>
 #include <poll.h>
 #include <signal.h>
+#include <sys/ioctl.h>
 #include <sys/socket.h>
 #include <unistd.h>
 
@@ -29,6 +32,61 @@ TEST_F(Operational, HealthzAndReadyz) {
   auto r = http().Get("/readyz");
   ASSERT_TRUE(r && r->status == 200) << describe(r);
   EXPECT_EQ(body_of(r)["status"], "ready");
+}
+
+// Sets or clears the immutable attribute (FS_IOC_SETFLAGS), which stops root's writes too (these
+// tests run as root, where chmod stops nothing). False when the file system does not support it.
+bool set_immutable(const std::filesystem::path& path, bool on) {
+  const int fd = ::open(path.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC);
+  if (fd < 0) return false;
+  int flags = 0;
+  bool done = ioctl(fd, FS_IOC_GETFLAGS, &flags) == 0;
+  if (done) {
+    flags = on ? (flags | FS_IMMUTABLE_FL) : (flags & ~FS_IMMUTABLE_FL);
+    done = ioctl(fd, FS_IOC_SETFLAGS, &flags) == 0;
+  }
+  ::close(fd);
+  return done;
+}
+
+// A database that refuses writes (here: its file and folder made immutable, as a full disk or a
+// read-only remount would) keeps /readyz at 200 — reads still work — with "writable": false;
+// uploads get 503 with Retry-After; once writable again, readiness says so.
+TEST_F(Operational, ReadyzSaysWhenWritesAreRefused) {
+  json first = upload("ro-01", good_samples(61));
+  ASSERT_TRUE(first.is_object());
+  auto r = http().Get("/readyz");
+  ASSERT_TRUE(r && r->status == 200) << describe(r);
+  EXPECT_EQ(body_of(r)["writable"], true);
+
+  const std::filesystem::path file = server_->db_path(), folder = file.parent_path();
+  if (geteuid() != 0 || !set_immutable(file, true) || !set_immutable(folder, true)) {
+    set_immutable(file, false);
+    GTEST_SKIP() << "needs root and FS_IOC_SETFLAGS to make the database unwritable";
+  }
+  struct Restore {
+    std::filesystem::path file, folder;
+    ~Restore() {
+      set_immutable(folder, false);
+      set_immutable(file, false);
+    }
+  } restore{file, folder};
+
+  auto refused_ready = http().Get("/readyz");
+  ASSERT_TRUE(refused_ready && refused_ready->status == 200) << describe(refused_ready);
+  EXPECT_EQ(body_of(refused_ready)["status"], "ready");
+  EXPECT_EQ(body_of(refused_ready)["writable"], false);
+  auto up = http().Post("/v1/devices/ro-01/batches", body_json(good_samples(62)), kJson);
+  ASSERT_TRUE(is_problem(up, 503, "unavailable")) << describe(up);
+  EXPECT_EQ(up->get_header_value("Retry-After"), "1");
+  auto read = http().Get("/v1/devices/ro-01/calibration");
+  ASSERT_TRUE(read && read->status == 200) << describe(read);
+
+  set_immutable(folder, false);
+  set_immutable(file, false);
+  auto again = http().Get("/readyz");
+  ASSERT_TRUE(again && again->status == 200) << describe(again);
+  EXPECT_EQ(body_of(again)["writable"], true);
 }
 
 // Sum of a counter family (all label sets) in a scrape.
@@ -61,6 +119,15 @@ TEST_F(Operational, MetricsParseMoveAndNeverNameDevices) {
   ASSERT_TRUE(r && r->status == 200) << describe(r);
   EXPECT_EQ(r->body.find(secret_device), std::string::npos) << "a device id appears in /metrics";
   EXPECT_EQ(r->body.find("7q"), std::string::npos);
+  // Bucket bounds are written as their shortest text, as Prometheus clients do.
+  EXPECT_NE(r->body.find("le=\"0.0005\""), std::string::npos) << r->body.substr(0, 2000);
+  EXPECT_NE(r->body.find("le=\"10\""), std::string::npos);
+  for (std::size_t at = r->body.find("le=\""); at != std::string::npos;
+       at = r->body.find("le=\"", at + 1)) {
+    const std::size_t end = r->body.find('"', at + 4);
+    ASSERT_NE(end, std::string::npos);
+    EXPECT_LE(end - (at + 4), 6u) << "a long bucket label: " << r->body.substr(at, end - at + 1);
+  }
   std::string error;
   auto first = test::parse_prometheus_text(r->body, &error);
   ASSERT_TRUE(first.has_value()) << error;

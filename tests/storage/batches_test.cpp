@@ -89,10 +89,21 @@ TEST_P(BatchesTest, StoredFieldsReadBack) {
 TEST_P(BatchesTest, RecordedAtDefaultsToUploadTime) {
   auto db = open_db();
   ASSERT_TRUE(db);
-  Result<BatchRef> ref = db->insert_batch(make_batch("dev", 0), make_calibration(true));
+  NewBatch batch = make_batch("dev", 0);
+  batch.recorded_at_us.reset();
+  Result<BatchRef> ref = db->insert_batch(batch, make_calibration(true));
   ASSERT_TRUE(ref.ok());
   EXPECT_GT(ref.value->created_at_us, 1'600'000'000'000'000);  // a real clock reading
   EXPECT_EQ(db->current_calibration("dev").value->recorded_at_us, ref.value->created_at_us);
+}
+
+TEST_P(BatchesTest, RecordedAtTheEpochIsStoredAsGiven) {
+  // 1970-01-01T00:00:00Z is a time like any other, not "now".
+  auto db = open_db();
+  ASSERT_TRUE(db);
+  ASSERT_TRUE(db->insert_batch(make_batch("dev", 0), make_calibration(true)).ok());
+  EXPECT_EQ(db->current_calibration("dev").value->recorded_at_us, 0);
+  EXPECT_TRUE(db->current_calibration("dev", 0, TimePolicy::before).ok());
 }
 
 TEST_P(BatchesTest, NanRmseOfARefusedFitIsStoredAsNan) {
@@ -221,6 +232,56 @@ TEST_P(BatchesTest, InsertBatchesIsAllOrNothing) {
   EXPECT_EQ(db->current_calibration("s-3").status.code, StatusCode::not_found);
   EXPECT_EQ(db->insert_batches({}, {}).status.code, StatusCode::invalid);
   EXPECT_EQ(db->insert_batches(batches, {}).status.code, StatusCode::invalid);
+  EXPECT_TRUE(db->verify().ok());
+}
+
+// An idempotency key is stored with its batches or not at all; an unexpired key refuses a second
+// upload whole; the answer kept with it reads back; expired keys are forgotten and swept.
+TEST_P(BatchesTest, IdempotencyKeyIsStoredWithItsBatchesOnce) {
+  auto db = open_db();
+  ASSERT_TRUE(db);
+  const IdempotencyKey key{"device:k-1", "key-1", "fingerprint-1"};
+  EXPECT_EQ(db->idempotency_record(key.scope, key.key).status.code, StatusCode::not_found);
+  std::vector<NewBatch> batches = {make_batch("k-1", 10), make_batch("k-1", 20)};
+  std::vector<NewCalibration> calibrations(2, make_calibration(true));
+  auto refs = db->insert_batches(batches, calibrations, &key);
+  ASSERT_TRUE(refs.ok()) << refs.status.message;
+  auto record = db->idempotency_record(key.scope, key.key);
+  ASSERT_TRUE(record.ok()) << record.status.message;
+  EXPECT_EQ(record.value->fingerprint, "fingerprint-1");
+  ASSERT_EQ(record.value->batches.size(), 2u);
+  EXPECT_EQ(record.value->batches[0].batch_id, refs.value->at(0).batch_id);
+  EXPECT_EQ(record.value->batches[1].batch_id, refs.value->at(1).batch_id);
+  EXPECT_EQ(record.value->batches[1].created_at_us, refs.value->at(1).created_at_us);
+  EXPECT_FALSE(record.value->response);
+
+  // The same key again: conflict, and nothing of the second upload is stored.
+  auto again = db->insert_batches(batches, calibrations, &key);
+  EXPECT_EQ(again.status.code, StatusCode::conflict) << again.status.message;
+  EXPECT_EQ(db->history("k-1", 10, std::nullopt).value->items.size(), 2u);
+  // The same key in another scope is another key.
+  const IdempotencyKey other{"device:k-2", "key-1", "fingerprint-2"};
+  EXPECT_TRUE(db->insert_batches({make_batch("k-2", 1)}, {make_calibration(true)}, &other).ok());
+
+  const StoredResponse answer{201, "/v1/devices/k-1/batches/1/samples", R"({"batch_id":1})"};
+  ASSERT_TRUE(db->store_idempotent_response(key.scope, key.key, answer).ok());
+  record = db->idempotency_record(key.scope, key.key);
+  ASSERT_TRUE(record.ok() && record.value->response);
+  EXPECT_EQ(record.value->response->status, 201);
+  EXPECT_EQ(record.value->response->location, answer.location);
+  EXPECT_EQ(record.value->response->body, answer.body);
+  EXPECT_EQ(db->store_idempotent_response("device:k-1", "never", answer).code,
+            StatusCode::not_found);
+
+  // A key older than its lifetime: invisible, replaced by a new upload, swept.
+  auto raw = raw();
+  ASSERT_TRUE(raw->exec("UPDATE idempotency_keys SET created_at_us = 5 WHERE key = 'key-1'"));
+  EXPECT_EQ(db->idempotency_record(key.scope, key.key).status.code, StatusCode::not_found);
+  EXPECT_TRUE(db->insert_batches({make_batch("k-1", 30)}, {make_calibration(true)}, &key).ok());
+  ASSERT_TRUE(db->idempotency_record(key.scope, key.key).ok());
+  EXPECT_EQ(*db->sweep_idempotency_keys(100).value, 1);  // device:k-2's, still old
+  EXPECT_EQ(*db->sweep_idempotency_keys(100).value, 0);
+  EXPECT_TRUE(db->idempotency_record(key.scope, key.key).ok());
   EXPECT_TRUE(db->verify().ok());
 }
 

@@ -156,11 +156,17 @@ bool from_json(const json& doc, ProblemBody* out, std::string* error) {
   return r.ok();
 }
 
-json to_json(const StatusBody& b) { return {{"status", b.status}}; }
+json to_json(const StatusBody& b) {
+  json out = {{"status", b.status}};
+  if (b.writable) out["writable"] = *b.writable;
+  return out;
+}
 
 bool from_json(const json& doc, StatusBody* out, std::string* error) {
   ObjectReader r(doc, error);
   r.string("status", &out->status);
+  if (doc.is_object() && doc.contains("writable") && doc["writable"].is_boolean())
+    out->writable = doc["writable"].get<bool>();
   return r.ok();
 }
 
@@ -286,6 +292,7 @@ json fetch_head(const CalibrationFetch& f) {
     head["age_seconds"] = f.at->age_s;
   }
   if (f.suit_id) head["suit_id"] = *f.suit_id;
+  head["meta"] = f.meta;
   return head;
 }
 }  // namespace
@@ -325,6 +332,7 @@ bool from_json(const json& doc, CalibrationFetch* out, std::string* error) {
     out->at.reset();
   }
   r.string("suit_id", &out->suit_id);
+  if (doc.is_object() && doc.contains("meta") && doc["meta"].is_object()) out->meta = doc["meta"];
   r.object("calibration", &out->calibration);
   return r.ok();
 }
@@ -365,6 +373,7 @@ json to_json(const CalibrationSummary& s) {
     item["unit"] = std::string(to_string(n.unit));
   }
   if (s.suit_id) item["suit_id"] = *s.suit_id;
+  if (s.meta) item["meta"] = *s.meta;
   return item;
 }
 
@@ -391,6 +400,8 @@ bool from_json(const json& doc, CalibrationSummary* out, std::string* error) {
     r.unit("unit", &n.unit);
   }
   r.string("suit_id", &out->suit_id);
+  out->meta.reset();
+  if (doc.is_object() && doc.contains("meta") && doc["meta"].is_object()) out->meta = doc["meta"];
   return r.ok();
 }
 

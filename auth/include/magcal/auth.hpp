@@ -137,7 +137,8 @@ struct AuthResult {
 //   returns  allow / unauthorized (401) / forbidden (403) with detail and WWW-Authenticate;
 //   never    throws, logs, or echoes the header.
 // The scheme "Bearer" is matched case-insensitively (RFC 7235 §2.1), separated from the token by
-// one or more spaces.
+// one or more spaces. A token outside RFC 6750's b64token alphabet (a control character such as
+// NUL, a space inside it) is malformed (401 invalid_request), whatever follows.
 AuthResult authorize(const TokenTable& tokens, std::string_view authorization_header,
                      Role required_role);
 

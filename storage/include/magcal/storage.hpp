@@ -36,7 +36,7 @@ namespace magcal::storage {
 // table); a database with a larger one is refused with too_new. SQLite files are marked with
 // PRAGMA application_id = kApplicationId ("MAGL"); a file with another non-zero id is refused with
 // corrupt and never modified.
-inline constexpr int kSchemaVersion = 1;
+inline constexpr int kSchemaVersion = 2;
 inline constexpr uint32_t kApplicationId = 0x4D41474Cu;
 
 enum class StatusCode {
@@ -101,7 +101,9 @@ struct NewBatch {
   std::vector<Sample> samples;  // stored losslessly (float64 BLOB, little-endian)
   std::string unit;             // wire name, e.g. "uT"
   std::string source_format;    // "json" | "csv"
-  int64_t recorded_at_us = 0;   // when the batch was recorded (defaults to upload time)
+  // When the batch was recorded; absent means "now" (its created_at). Every int64 is a real time,
+  // 0 included (1970-01-01T00:00:00Z): there is no sentinel value.
+  std::optional<int64_t> recorded_at_us;
   std::optional<double> temperature_c;
   std::string meta_json = "{}";        // free-form client object, stored verbatim
   std::optional<std::string> suit_id;  // set when uploaded as part of a suit batch
@@ -118,6 +120,33 @@ struct NewCalibration {
 struct BatchRef {
   int64_t batch_id = 0;
   int64_t created_at_us = 0;  // server receive time
+};
+
+// How long an idempotency key is kept after the upload that stored it: a client retries within
+// seconds to minutes; a day also covers a capture device that was offline overnight. After it the
+// key is forgotten (a later upload with it is a new upload) and swept (sweep_idempotency_keys).
+inline constexpr int64_t kIdempotencyKeyLifetimeUs = int64_t{24} * 3600 * 1'000'000;
+
+// A client's idempotency key for one upload, stored in the same transaction as its batches.
+struct IdempotencyKey {
+  std::string scope;        // whose key it is, e.g. "device:imu-07" (keys of scopes never clash)
+  std::string key;          // the client's text
+  std::string fingerprint;  // digest of the request it was sent with (same key, other request)
+};
+
+// The answer an upload got, kept to replay it (see store_idempotent_response).
+struct StoredResponse {
+  int status = 0;
+  std::string location;
+  std::string body;
+};
+
+// A stored, unexpired key.
+struct IdempotencyRecord {
+  std::string fingerprint;
+  std::vector<BatchRef> batches;  // in upload order
+  int64_t created_at_us = 0;
+  std::optional<StoredResponse> response;  // absent until stored (or if the server stopped first)
 };
 
 // One calibration row as read back.
@@ -229,7 +258,7 @@ class Database {
 
   // Stores the raw batch and its calibration in one transaction. Blocks until committed
   // (SQLite: group commit with other callers). Thread-safe.
-  //   takes:    batch.recorded_at_us == 0 means "now" (the created_at time); the device row is
+  //   takes:    batch.recorded_at_us absent means "now" (the created_at time); the device row is
   //             created on first upload; calibration.rmse NaN is stored as NULL, read as NaN
   //   returns:  batch id and server receive time — only after the COMMIT was durable (SQLite:
   //             fsynced; PostgreSQL: COMMIT returned with synchronous_commit=on)
@@ -244,8 +273,23 @@ class Database {
   // Several batches all-or-nothing (suit upload). Same durability; returns refs in order.
   //   can fail: as insert_batch; invalid also for an empty list or mismatched sizes; the
   //             message names the failing index ("batch 3: ..."). Nothing is stored on failure.
+  // With `key`: the key is stored in the same transaction as the batches — both or neither.
+  //   can fail: conflict (nothing stored) when the key's scope already holds it unexpired.
   virtual Result<std::vector<BatchRef>> insert_batches(
-      const std::vector<NewBatch>& batches, const std::vector<NewCalibration>& calibrations) = 0;
+      const std::vector<NewBatch>& batches, const std::vector<NewCalibration>& calibrations,
+      const IdempotencyKey* key = nullptr) = 0;
+
+  // The unexpired record of (scope, key), or not_found (never stored, or older than
+  // kIdempotencyKeyLifetimeUs). can fail: io_error / corrupt.
+  virtual Result<IdempotencyRecord> idempotency_record(const std::string& scope,
+                                                       const std::string& key) = 0;
+  // Keeps the answer of the upload that stored (scope, key), for replays. Same durability and
+  // failures as insert_batch; not_found when the key is not stored (or expired).
+  virtual Status store_idempotent_response(const std::string& scope, const std::string& key,
+                                           const StoredResponse& response) = 0;
+  // Deletes up to `max_rows` expired keys (oldest first) in one short transaction, so uploads
+  // queued meanwhile wait for at most that. Returns how many were deleted.
+  virtual Result<int64_t> sweep_idempotency_keys(int max_rows) = 0;
 
   // Latest accepted calibration (by recorded_at). With `at`: the accepted calibration that
   // applies at that time under `policy` (before: recorded ≤ at; after: ≥ at; nearest: either).

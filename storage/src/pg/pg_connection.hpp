@@ -67,6 +67,10 @@ enum class PgSql : int {
   count_device_mismatches,
   ping,
   writable,
+  upsert_idempotency_key,
+  get_idempotency_key,
+  store_idempotent_response,
+  sweep_idempotency_keys,
   // `magcald migrate` (migrate.cpp): rows copied with their own ids and times.
   import_device,
   import_batch,

@@ -73,7 +73,7 @@ Status current_nearest(PgConnection& connection, const std::string& device_id, i
 // encoded samples), which must outlive them.
 void batch_params(PgParams& params, const NewBatch& batch, const NewCalibration& calibration,
                   int64_t created_at_us, const std::string& samples) {
-  const int64_t recorded_at_us = batch.recorded_at_us != 0 ? batch.recorded_at_us : created_at_us;
+  const int64_t recorded_at_us = batch.recorded_at_us.value_or(created_at_us);
   params.text(batch.device_id)
       .int64(created_at_us)
       .int64(calibration.accepted ? 1 : 0)
@@ -105,6 +105,24 @@ Status write_one_batch(PgConnection& connection, const NewBatch& batch,
   Result<PgResult> result = connection.run(PgSql::insert_batch, params, "insert batch");
   if (!result.ok()) return result.status;
   return read_batch_id(result.value->get(), created_at_us, ref);
+}
+
+// Stores `key` for the batches just written (same transaction). conflict when the scope holds the
+// key unexpired: the request then rolls back as a whole.
+Status write_idempotency_key(PgConnection& connection, const IdempotencyKey& key,
+                             const std::vector<BatchRef>& refs, int64_t created_at_us) {
+  Result<PgResult> result = connection.run(PgSql::upsert_idempotency_key,
+                                           PgParams()
+                                               .text(key.scope)
+                                               .text(key.key)
+                                               .text(key.fingerprint)
+                                               .text(encode_batch_ids(refs))
+                                               .int64(created_at_us)
+                                               .int64(created_at_us - kIdempotencyKeyLifetimeUs),
+                                           "store idempotency key");
+  if (!result.ok()) return result.status;
+  if (PQntuples(result.value->get()) == 0) return idempotency_key_taken(key);
+  return {};
 }
 
 Status write_suit(PgConnection& connection, const Suit& suit) {
@@ -210,9 +228,11 @@ Result<BatchRef> PgDatabase::insert_batch(const NewBatch& batch,
 }
 
 Result<std::vector<BatchRef>> PgDatabase::insert_batches(
-    const std::vector<NewBatch>& batches, const std::vector<NewCalibration>& calibrations) {
+    const std::vector<NewBatch>& batches, const std::vector<NewCalibration>& calibrations,
+    const IdempotencyKey* key) {
   using Refs = std::vector<BatchRef>;
   Status status = check_new_batches(batches, calibrations);
+  if (status.ok() && key) status = check_idempotency_key(*key);
   if (!status.ok()) return failure<Refs>(status);
   const int64_t created_at_us = now_us();
   Refs refs(batches.size());
@@ -223,10 +243,74 @@ Result<std::vector<BatchRef>> PgDatabase::insert_batches(
       written = write_one_batch(connection, batches[i], calibrations[i], created_at_us, refs[i]);
       if (!written.ok()) written.message = "batch " + std::to_string(i) + ": " + written.message;
     }
+    if (written.ok() && key) written = write_idempotency_key(connection, *key, refs, created_at_us);
     return written;
   });
   if (!status.ok()) return failure<Refs>(status);
   return success(std::move(refs));
+}
+
+Result<IdempotencyRecord> PgDatabase::idempotency_record(const std::string& scope,
+                                                         const std::string& key) {
+  std::optional<IdempotencyRecord> record;
+  Status status = read([&](PgConnection& connection) {
+    record.reset();
+    Result<PgResult> result =
+        connection.run(PgSql::get_idempotency_key,
+                       PgParams().text(scope).text(key).int64(now_us() - kIdempotencyKeyLifetimeUs),
+                       "read idempotency key");
+    if (!result.ok() || PQntuples(result.value->get()) == 0) return result.status;
+    const PgRow row(result.value->get(), 0);
+    std::optional<std::vector<int64_t>> ids = decode_batch_ids(row.text(1));
+    if (!ids) return Status{StatusCode::corrupt, "idempotency key with unreadable batch ids"};
+    IdempotencyRecord& found = record.emplace();
+    found.fingerprint = row.text(0);
+    found.created_at_us = row.int64(2);
+    for (int64_t id : *ids) found.batches.push_back(BatchRef{id, found.created_at_us});
+    if (!row.is_null(3))
+      found.response =
+          StoredResponse{static_cast<int>(row.int64(3)), row.optional_text(4).value_or(""),
+                         row.optional_text(5).value_or("")};
+    return Status{};
+  });
+  if (status.ok() && !record) status = not_found("no idempotency key " + key + " in " + scope);
+  if (!status.ok()) return failure<IdempotencyRecord>(status);
+  return success(std::move(*record));
+}
+
+Status PgDatabase::store_idempotent_response(const std::string& scope, const std::string& key,
+                                             const StoredResponse& response) {
+  const int64_t expired_before = now_us() - kIdempotencyKeyLifetimeUs;
+  return writer_->submit([&](PgConnection& connection) {
+    Result<PgResult> result = connection.run(PgSql::store_idempotent_response,
+                                             PgParams()
+                                                 .text(scope)
+                                                 .text(key)
+                                                 .int64(response.status)
+                                                 .text(response.location)
+                                                 .text(response.body)
+                                                 .int64(expired_before),
+                                             "store idempotent response");
+    if (!result.ok()) return result.status;
+    if (PQntuples(result.value->get()) == 0)
+      return not_found("no idempotency key " + key + " in " + scope);
+    return Status{};
+  });
+}
+
+Result<int64_t> PgDatabase::sweep_idempotency_keys(int max_rows) {
+  if (max_rows < 1) return failure<int64_t>(invalid("max_rows must be at least 1"));
+  const int64_t expired_before = now_us() - kIdempotencyKeyLifetimeUs;
+  int64_t deleted = 0;
+  Status status = writer_->submit([&](PgConnection& connection) {
+    Result<PgResult> result =
+        connection.run(PgSql::sweep_idempotency_keys,
+                       PgParams().int64(expired_before).int64(max_rows), "sweep idempotency keys");
+    if (result.ok()) deleted = PQntuples(result.value->get());
+    return result.status;
+  });
+  if (!status.ok()) return failure<int64_t>(status);
+  return success(deleted);
 }
 
 Result<CalibrationRow> PgDatabase::current_calibration(const std::string& device_id,

@@ -99,8 +99,24 @@ CREATE TABLE suit_members (
 );
 )sql";
 
+// Version 2: the idempotency keys of uploads (as in the SQLite schema, schema.cpp).
+constexpr const char* kSchemaV2 = R"sql(
+CREATE TABLE idempotency_keys (
+  scope             text NOT NULL,
+  key               text NOT NULL,
+  fingerprint       text NOT NULL,
+  batch_ids         text NOT NULL,
+  created_at_us     bigint NOT NULL,
+  response_status   integer,
+  response_location text,
+  response_body     text,
+  PRIMARY KEY (scope, key)
+);
+CREATE INDEX idempotency_keys_expiry ON idempotency_keys (created_at_us);
+)sql";
+
 // kMigrations[v] takes the schema from version v to v + 1.
-constexpr std::array<const char*, kSchemaVersion> kMigrations = {kSchemaV1};
+constexpr std::array<const char*, kSchemaVersion> kMigrations = {kSchemaV1, kSchemaV2};
 
 Status corrupt(std::string message) { return {StatusCode::corrupt, std::move(message)}; }
 

@@ -123,6 +123,26 @@ constexpr std::array<const char*, kPgSqlCount> kTexts = {
     /* ping */ "SELECT version FROM schema_version",
     /* writable: false on a standby or a read-only session */
     "SELECT NOT pg_is_in_recovery() AND current_setting('transaction_read_only') = 'off'",
+    /* upsert_idempotency_key: $1 scope, $2 key, $3 fingerprint, $4 batch ids, $5 created_at,
+       $6 expired before. One row back when stored; none when the scope holds the key unexpired
+       (a concurrent insert of the same key waits for the other's COMMIT, then sees its row). */
+    "INSERT INTO idempotency_keys AS k (scope, key, fingerprint, batch_ids, created_at_us) "
+    "VALUES ($1::text, $2::text, $3::text, $4::text, $5::bigint) ON CONFLICT (scope, key) DO "
+    "UPDATE SET fingerprint = excluded.fingerprint, batch_ids = excluded.batch_ids, "
+    "created_at_us = excluded.created_at_us, response_status = NULL, response_location = NULL, "
+    "response_body = NULL WHERE k.created_at_us < $6::bigint RETURNING 1",
+    /* get_idempotency_key: $3 expired before */
+    "SELECT fingerprint, batch_ids, created_at_us, response_status::bigint, response_location, "
+    "response_body FROM idempotency_keys WHERE scope = $1::text AND key = $2::text AND "
+    "created_at_us >= $3::bigint",
+    /* store_idempotent_response */
+    "UPDATE idempotency_keys SET response_status = $3::integer, response_location = $4::text, "
+    "response_body = $5::text WHERE scope = $1::text AND key = $2::text AND "
+    "created_at_us >= $6::bigint RETURNING 1",
+    /* sweep_idempotency_keys: $1 expired before, $2 most rows */
+    "WITH old AS (SELECT scope, key FROM idempotency_keys WHERE created_at_us < $1::bigint "
+    "ORDER BY created_at_us LIMIT $2::bigint) DELETE FROM idempotency_keys AS k USING old "
+    "WHERE k.scope = old.scope AND k.key = old.key RETURNING 1",
     /* import_device */
     "INSERT INTO devices (device_id, first_seen_us, batch_count, accepted_count, last_upload_us) "
     "VALUES ($1::text, $2::bigint, $3::bigint, $4::bigint, $5::bigint)",

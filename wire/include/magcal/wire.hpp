@@ -48,7 +48,8 @@ std::optional<int64_t> parse_rfc3339(std::string_view text);
 std::string format_rfc3339(int64_t micros);
 
 // ---- identifiers -------------------------------------------------------------------------
-// Device and suit ids: 1–64 characters of [A-Za-z0-9._:-].
+// Device and suit ids: 1–64 characters of [A-Za-z0-9._:-], not all of them dots (".", "..", "..."
+// would be changed by path normalisation on the way to the server).
 bool valid_id(std::string_view id);
 
 }  // namespace magcal::wire

@@ -21,17 +21,20 @@
 namespace magcal::api {
 
 struct AccessRefusal {
-  Problem problem;                                           // 401 unauthorized / 403 forbidden
+  Problem problem;  // 400 invalid-authorization / 401 unauthorized / 403 forbidden
   std::vector<std::pair<std::string, std::string>> headers;  // WWW-Authenticate
 };
 
 // The access decision for one request to `route`.
 //   takes    the configured tokens (empty: open mode, everything allowed), the matched route
-//            and the raw Authorization header value (empty when absent);
-//   returns  nullopt to go on, or the refusal to send (401 without a usable token, 403 when the
-//            token's role is below the route's requirement);
+//            and every Authorization header value of the request, each whole (bytes after a NUL
+//            included; none when absent);
+//   returns  nullopt to go on, or the refusal to send (400 when the request carries more than
+//            one Authorization header — which one counts would be a guess, and proxies may pick
+//            another; 401 without a usable token, 403 when the token's role is below the
+//            route's requirement);
 //   never    throws, logs or echoes the header.
 std::optional<AccessRefusal> check_access(const auth::TokenTable& tokens, const Route& route,
-                                          std::string_view authorization);
+                                          const std::vector<std::string_view>& authorization);
 
 }  // namespace magcal::api

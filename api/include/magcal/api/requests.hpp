@@ -35,8 +35,15 @@ inline constexpr std::size_t kMaxSamplesPerBatch = 200'000;
 // Deepest JSON nesting accepted (samples need 2; meta objects a few). Bounds the recursion of
 // rendering `meta` back to text.
 inline constexpr int kMaxJsonDepth = 32;
-// Largest temperature magnitude taken as plausible (°C); beyond it the value is a unit mistake.
-inline constexpr double kMaxAbsTemperatureC = 1000.0;
+// The temperatures taken as plausible (°C): nothing is colder than absolute zero, and above
+// 1000 °C the value is a unit mistake (no magnetometer works there).
+inline constexpr double kMinTemperatureC = -273.15;
+inline constexpr double kMaxTemperatureC = 1000.0;
+
+// How far after the server's clock a recorded_at may lie (seconds): 24 h covers any device clock
+// skew and time-zone mistake of a correctly set date; beyond it the upload is refused (422
+// recorded-at-in-future) — a calibration recorded "in the future" would stay current until then.
+inline constexpr int64_t kMaxRecordedAtAheadSeconds = 24 * 3600;
 
 enum class BodyKind { json, csv };
 // application/json (any parameters) → json; text/csv → csv; anything else → nullopt (415).

@@ -15,7 +15,9 @@
 
 #include <atomic>
 #include <cstdint>
+#include <mutex>
 #include <optional>
+#include <set>
 #include <string>
 #include <string_view>
 #include <utility>
@@ -38,6 +40,7 @@ struct ApiRequest {
   std::string_view content_type;
   std::string_view accept;
   std::string_view if_none_match;
+  std::vector<std::string_view> idempotency_keys;  // every Idempotency-Key header value
   PathParams params;
 };
 
@@ -67,6 +70,11 @@ struct ServiceContext {
   ServiceOptions options;
   CalibrationCache cache;
   std::atomic<bool> ready{false};
+  // Idempotency keys whose first upload is running in this process (scope + '\n' + key), and
+  // when expired keys were last swept (api/src/idempotency.cpp).
+  std::mutex keys_mutex;
+  std::set<std::string> keys_in_flight;
+  std::atomic<int64_t> last_key_sweep_us{0};
 };
 
 class Service {

@@ -44,6 +44,9 @@ std::string_view problem_slug(const ProblemBody& problem);
 // ---- GET /healthz, GET /readyz ------------------------------------------------------------------
 struct StatusBody {
   std::string status;  // "ok" | "ready"
+  // /readyz only: whether the database takes writes right now. false: uploads get 503 (disk
+  // full, read-only file or folder, PostgreSQL standby) while reads are still served.
+  std::optional<bool> writable;
 };
 
 // ---- uploads: POST /v1/devices/{id}/batches, each entry of POST /v1/suits/{id}/batches ---------
@@ -101,6 +104,9 @@ struct CalibrationFetch {
   using At = FetchAt;
   std::optional<At> at;
   std::optional<std::string> suit_id;
+  // The batch's `meta` object as uploaded (the same JSON value; members in name order, no
+  // insignificant whitespace); {} when none was sent.
+  nlohmann::json meta = nlohmann::json::object();
   Calibration calibration;
 };
 // The server's rendering: the fetch's members and, as its calibration, `calibration_document` (a
@@ -138,6 +144,9 @@ struct CalibrationSummary {
   using Numbers = SummaryNumbers;
   std::optional<Numbers> numbers;  // flattened into the object (offset, radii, … at the top)
   std::optional<std::string> suit_id;
+  // History items: the batch's `meta` object as uploaded (see CalibrationFetch::meta). Absent in
+  // the device listing's `current`.
+  std::optional<nlohmann::json> meta;
 };
 // The numbers a summary shows of a calibration document.
 CalibrationSummary::Numbers summary_numbers(const Calibration& calibration);
