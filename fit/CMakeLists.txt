@@ -4,6 +4,14 @@ add_library(magcal_fit
   src/coverage.cpp
   src/fit.cpp
   src/drift.cpp
+  src/alignment.cpp
+  src/alignment_static.cpp
+  src/alignment_accel.cpp
+  src/alignment_axis_map.cpp
+  src/alignment_refine.cpp
+  src/alignment_uncertainty.cpp
+  src/alignment_moments.cpp
+  src/alignment_joint.cpp
 )
 target_include_directories(magcal_fit PUBLIC include)
 target_link_libraries(magcal_fit PRIVATE Eigen3::Eigen)

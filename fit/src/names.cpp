@@ -1,8 +1,9 @@
-// Wire names of the engine's enums and unit conversions (magcal/fit.hpp). Stable strings: they
-// are part of the public contract (docs/api-contract.md).
+// Wire names of the engine's enums and unit conversions (magcal/fit.hpp, magcal/alignment.hpp).
+// Stable strings: they are part of the public contract (docs/api-contract.md).
 #include <array>
 #include <utility>
 
+#include "magcal/alignment.hpp"
 #include "magcal/fit.hpp"
 
 namespace magcal {
@@ -35,7 +36,7 @@ constexpr std::array<std::pair<Model, std::string_view>, 4> kModels{{
     {Model::full, "full"},
     {Model::automatic, "auto"},
 }};
-constexpr std::array<std::pair<Reason, std::string_view>, 7> kReasons{{
+constexpr std::array<std::pair<Reason, std::string_view>, 9> kReasons{{
     {Reason::too_few_samples, "too_few_samples"},
     {Reason::insufficient_coverage, "insufficient_coverage"},
     {Reason::degenerate_geometry, "degenerate_geometry"},
@@ -43,6 +44,20 @@ constexpr std::array<std::pair<Reason, std::string_view>, 7> kReasons{{
     {Reason::implausible_field, "implausible_field"},
     {Reason::implausible_soft_iron, "implausible_soft_iron"},
     {Reason::uncertainty_too_high, "uncertainty_too_high"},
+    {Reason::alignment_unobservable, "alignment_unobservable"},
+    {Reason::inconsistent_dip, "inconsistent_dip"},
+}};
+constexpr std::array<std::pair<AccelConvention, std::string_view>, 2> kAccelConventions{{
+    {AccelConvention::specific_force, "specific_force"},
+    {AccelConvention::gravity, "gravity"},
+}};
+constexpr std::array<std::pair<Handedness, std::string_view>, 2> kHandedness{{
+    {Handedness::right, "right"},
+    {Handedness::left, "left"},
+}};
+constexpr std::array<std::pair<Hemisphere, std::string_view>, 2> kHemispheres{{
+    {Hemisphere::north, "north"},
+    {Hemisphere::south, "south"},
 }};
 constexpr std::array<std::pair<FitErrorCode, std::string_view>, 4> kErrors{{
     {FitErrorCode::non_finite, "non_finite"},
@@ -60,6 +75,20 @@ std::optional<Model> parse_model(std::string_view text) { return parse_from(kMod
 std::string_view to_string(Reason reason) { return name_of(kReasons, reason); }
 std::optional<Reason> parse_reason(std::string_view text) { return parse_from(kReasons, text); }
 std::string_view to_string(FitErrorCode code) { return name_of(kErrors, code); }
+std::string_view to_string(AccelConvention convention) {
+  return name_of(kAccelConventions, convention);
+}
+std::optional<AccelConvention> parse_accel_convention(std::string_view text) {
+  return parse_from(kAccelConventions, text);
+}
+std::string_view to_string(Handedness handedness) { return name_of(kHandedness, handedness); }
+std::optional<Handedness> parse_handedness(std::string_view text) {
+  return parse_from(kHandedness, text);
+}
+std::string_view to_string(Hemisphere hemisphere) { return name_of(kHemispheres, hemisphere); }
+std::optional<Hemisphere> parse_hemisphere(std::string_view text) {
+  return parse_from(kHemispheres, text);
+}
 
 std::optional<double> microtesla_per_unit(Unit unit) {
   switch (unit) {

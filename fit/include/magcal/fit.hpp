@@ -59,6 +59,12 @@ enum class Reason {
   implausible_field,      // F vs reference field, or outside 15–100 µT for physical units
   implausible_soft_iron,  // soft-iron matrix far from a plausible sensor (axis ratios, skew)
   uncertainty_too_high,   // predicted 1σ of offset or radii too large relative to F
+  // Alignment with the accelerometer (magcal/alignment.hpp); only in Alignment::reasons, never in
+  // a Calibration's: a magnetometer calibration is judged on its own.
+  alignment_unobservable,  // attitudes do not determine the mag→accel rotation (e.g. turned only
+                           // about the vertical), or two axis maps fit equally
+  inconsistent_dip,        // too many quasi-static samples disagree on the dip (disturbance, or
+                           // magnetometer and accelerometer not sampled together)
 };
 std::string_view to_string(Reason reason);
 std::optional<Reason> parse_reason(std::string_view text);

@@ -1,0 +1,374 @@
+// fit/src/alignment.cpp — the alignment's entry point: validation, the steps in order, verdict.
+//
+// align() (magcal/alignment.hpp) runs
+//   validate → (a) quasi-static gate → (e) accelerometer offset/scale when asked (the gate is then
+//   applied again to the calibrated readings, whose |a| at rest is exactly 1 g, so it sees only
+//   motion) → unit vectors ĝᵢ (down) and m̂ᵢ (calibrated field) of the static samples that are not
+//   magnetometer outliers → (b) axis map on a stratified subsample → (c) robust refinement →
+//   (d) sequential covariance and prediction → verdict.
+// fit_aligned() runs fit(), the same steps, and when the alignment is identified the joint step
+// (alignment_joint.cpp), whose covariance replaces the sequential one.
+//
+// Verdict: every check below with its named threshold; reasons are collected, not short-
+// circuited. The magnetometer calibration's verdict is not touched (alignment.hpp states the
+// rule): an alignment that is not identified never makes a good magnetometer calibration bad.
+#include "magcal/alignment.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <limits>
+#include <numbers>
+
+#include "alignment_detail.hpp"
+
+namespace magcal {
+namespace {
+
+using namespace detail;
+
+constexpr double kDeg = std::numbers::pi / 180.0;
+
+// Static samples needed (before and after rejection): the problem has 4 parameters; 50 samples
+// put the MAD scale within ≈ 16 % (1.1/√n) and leave ≈ 12 samples per parameter.
+constexpr std::size_t kMinStaticSamples = 50;
+// The runner-up axis map's robust dip scatter must be at least twice the chosen one's. A map
+// wrong by 90° about an exercised axis scatters the dip by tens of degrees against the ≲ 1–3° of
+// noise and mounting error; maps that tie (the sensor never turned about the axis they differ
+// about) give ≈ 1.
+constexpr double kMinMapContrast = 2.0;
+// RMS spread of the attitudes about the worst-determined axis (square root of the smallest
+// eigenvalue of the centred scatter of the unit east direction in the sensor frame, degrees). A
+// hand holding a sensor that is turned about one axis wobbles by ≈ 3° about the others; an axis
+// counts as exercised only at twice that.
+constexpr double kMinRotationSpreadDeg = 6.0;
+// Largest 1σ of any misalignment angle: 0.5° alone gives ≈ 0.5°/cos(dip) ≈ 1° of heading at a
+// 60° dip, the "acceptable" limit of compass calibration tools (< 1°; < 0.5° is "good").
+constexpr double kMaxMisalignmentStdDeg = 0.5;
+// Share of the static samples whose dip may disagree before the batch is judged inconsistent
+// (magnetic disturbance, or magnetometer and accelerometer not sampled together): a quarter is far
+// above the Tukey threshold's false-rejection rate (< 0.1 % for Gaussian noise) and well inside
+// the 50 % breakdown point of the median scale that sets the threshold.
+constexpr double kMaxRejectedFraction = 0.25;
+
+std::string format(const char* fmt, double a, double b = 0.0, double c = 0.0) {
+  char buf[256];
+  std::snprintf(buf, sizeof buf, fmt, a, b, c);
+  return buf;
+}
+
+Vec3 to_vec3(const Vector3d& v) { return {v[0], v[1], v[2]}; }
+Mat3 to_mat3(const Matrix3d& m) {
+  Mat3 out{};
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) out[r][c] = m(r, c);
+  return out;
+}
+
+bool finite(const Vec3& v) {
+  return std::isfinite(v[0]) && std::isfinite(v[1]) && std::isfinite(v[2]);
+}
+
+std::optional<FitError> non_finite(std::span<const Vec3> samples, const char* which) {
+  static constexpr const char* kAxis[3] = {"x", "y", "z"};
+  for (std::size_t i = 0; i < samples.size(); ++i) {
+    if (finite(samples[i])) continue;
+    const Vec3& v = samples[i];
+    const int k = !std::isfinite(v[0]) ? 0 : !std::isfinite(v[1]) ? 1 : 2;
+    return FitError{
+        FitErrorCode::non_finite,
+        std::string(which) + " sample " + std::to_string(i) + " has a non-finite " + kAxis[k], i};
+  }
+  return std::nullopt;
+}
+
+std::optional<FitError> validate(const Calibration& cal, std::span<const Vec3> mag,
+                                 std::span<const Vec3> accel) {
+  const auto invalid = [](std::string detail) {
+    return FitError{FitErrorCode::invalid_option, std::move(detail), std::nullopt};
+  };
+  if (mag.size() != accel.size())
+    return invalid("accelerometer has " + std::to_string(accel.size()) + " samples, magnetometer " +
+                   std::to_string(mag.size()) + ": they must be parallel");
+  if (cal.samples != mag.size())
+    return invalid("the calibration was fitted on " + std::to_string(cal.samples) +
+                   " samples, not on these " + std::to_string(mag.size()));
+  bool valid = std::isfinite(cal.field_strength) && cal.field_strength > 0.0 && finite(cal.offset);
+  for (const Vec3& row : cal.soft_iron) valid = valid && finite(row);
+  if (!valid) return invalid("the calibration has no valid soft iron, offset and field strength");
+  for (std::size_t i : cal.outliers)
+    if (i >= mag.size()) return invalid("the calibration's outlier indices exceed the samples");
+  if (auto e = non_finite(mag, "magnetometer")) return e;
+  if (auto e = non_finite(accel, "accelerometer")) return e;
+  return std::nullopt;
+}
+
+void add(Alignment& out, Reason reason, std::string note) {
+  if (std::find(out.reasons.begin(), out.reasons.end(), reason) == out.reasons.end())
+    out.reasons.push_back(reason);
+  out.notes.push_back(std::move(note));
+}
+
+// Unit down and calibrated field of every quasi-static sample that is not a magnetometer outlier.
+StaticSet static_set(const Calibration& cal, std::span<const Vec3> mag, std::span<const Vec3> accel,
+                     const StaticGate& gate, const std::vector<char>& mag_inlier,
+                     AccelConvention convention) {
+  const double down_sign = convention == AccelConvention::specific_force ? -1.0 : 1.0;
+  StaticSet set;
+  set.index.reserve(gate.count);
+  set.down.reserve(gate.count);
+  set.field.reserve(gate.count);
+  set.field_norm.reserve(gate.count);
+  set.radial_z.reserve(gate.count);
+  const double inv_rmse = cal.rmse > 0.0 ? 1.0 / cal.rmse : 0.0;
+  for (std::size_t i = 0; i < mag.size(); ++i) {
+    if (!gate.is_static[i] || !mag_inlier[i]) continue;
+    const Vec3 c = apply(cal, mag[i]);
+    const Vector3d m(c[0], c[1], c[2]);
+    const Vector3d a(accel[i][0], accel[i][1], accel[i][2]);
+    const double mn = m.norm(), an = a.norm();
+    if (!(mn > 0.0) || !(an > 0.0)) continue;
+    set.index.push_back(i);
+    set.down.push_back(a * (down_sign / an));
+    set.field.push_back(m / mn);
+    set.field_norm.push_back(mn);
+    set.radial_z.push_back((mn - cal.field_strength) * inv_rmse);
+  }
+  return set;
+}
+
+void judge(Alignment& out, const AxisMapChoice& choice, const AlignmentOptions& options) {
+  if (out.samples_used < kMinStaticSamples) {
+    add(out, Reason::too_few_samples,
+        format("%.0f quasi-static samples with a consistent dip; the alignment needs %.0f",
+               double(out.samples_used), double(kMinStaticSamples)));
+    return;
+  }
+  if (out.map_contrast < kMinMapContrast)
+    add(out, Reason::alignment_unobservable,
+        format("two axis maps fit nearly equally (dip scatter ratio %.2f, at least %.1f needed): "
+               "turn the sensor about more than one axis",
+               out.map_contrast, kMinMapContrast));
+  if (out.rotation_spread_deg < kMinRotationSpreadDeg)
+    add(out, Reason::alignment_unobservable,
+        format("the attitudes turn only %.1f° rms about one axis (at least %.0f° needed): turning "
+               "about the vertical alone leaves the rotation about it undetermined",
+               out.rotation_spread_deg, kMinRotationSpreadDeg));
+  const double worst = *std::max_element(out.misalignment_angles_std_deg.begin(),
+                                         out.misalignment_angles_std_deg.end());
+  if (worst > kMaxMisalignmentStdDeg)
+    add(out, Reason::alignment_unobservable,
+        format("misalignment 1σ %.2f° exceeds %.2f°: more samples and attitudes needed", worst,
+               kMaxMisalignmentStdDeg));
+  if (choice.sign_ambiguous && !options.handedness)
+    add(out, Reason::alignment_unobservable,
+        format("dip %.1f° is too close to 0 for its sign to tell the axis map from its mirror "
+               "image: state the handedness",
+               out.dip_deg));
+  const double rejected = double(out.rejected.size()) / double(out.static_samples);
+  if (rejected > kMaxRejectedFraction)
+    add(out, Reason::inconsistent_dip,
+        format("%.0f %% of the quasi-static samples disagree on the dip (at most %.0f %%): a "
+               "magnetic disturbance, or magnetometer and accelerometer not sampled together",
+               100 * rejected, 100 * kMaxRejectedFraction));
+}
+
+// Everything the steps computed, for assembling the result and for the joint step.
+struct Run {
+  Alignment out;
+  StaticSet set;
+  AxisMapChoice choice;
+  Refinement fit;
+  std::vector<char> mag_inlier;
+  bool refined = false;  // the steps (b)–(d) ran (enough static samples)
+};
+
+void report_prediction(Alignment& out, const Prediction& pr, const Matrix3d& matrix,
+                       const Matrix3d& map, double s) {
+  out.matrix = to_mat3(matrix);
+  const Vector3d phi = rotation_log(matrix * map.transpose());
+  out.misalignment_angles_deg = to_vec3(phi / kDeg);
+  out.misalignment_angles_std_deg = to_vec3(pr.angle_std / kDeg);
+  out.misalignment_deg = phi.norm() / kDeg;
+  const double angle_var =
+      phi.norm() > 0.0
+          ? phi.normalized().dot(pr.angle_cov * phi.normalized())
+          : Eigen::SelfAdjointEigenSolver<Matrix3d>(pr.angle_cov).eigenvalues().maxCoeff();
+  out.misalignment_std_deg = std::sqrt(std::max(0.0, angle_var)) / kDeg;
+  const double cos_dip = std::sqrt(std::max(1.0 - s * s, 1e-12));
+  out.dip_deg = std::asin(std::clamp(s, -1.0, 1.0)) / kDeg;
+  out.dip_std_deg = pr.sine_std / cos_dip / kDeg;
+  out.heading_std_deg = pr.heading / kDeg;
+  out.heading_std_alignment_deg = pr.heading_alignment / kDeg;
+  out.heading_std_magnetometer_deg = pr.heading_magnetometer / kDeg;
+  out.rotation_spread_deg = std::sqrt(std::max(0.0, pr.spread[0])) / kDeg;
+}
+
+void assemble(Run& run, const Prediction& pr) {
+  Alignment& out = run.out;
+  const Refinement& fit = run.fit;
+  out.axis_map_matrix = to_mat3(run.choice.map);
+  out.axis_map = axis_map_words(run.choice.map);
+  out.handedness = run.choice.map.determinant() > 0 ? Handedness::right : Handedness::left;
+  out.map_contrast = run.choice.contrast;
+  report_prediction(out, pr, fit.q, run.choice.map, fit.s);
+
+  const double cos_dip = std::sqrt(std::max(1.0 - fit.s * fit.s, 1e-12));
+  const double used = fit.inliers.n;
+  out.samples_used = std::size_t(std::llround(used));
+  if (used > 0) {
+    out.dip_residual_deg = std::sqrt(fit.rss / used) / cos_dip / kDeg;
+    out.axis_map_dip_residual_deg =
+        std::sqrt(fit.inliers.centred_cost(vec(run.choice.map)) / used) / cos_dip / kDeg;
+  }
+  for (std::size_t k = 0; k < run.set.size(); ++k) {
+    out.dip_residuals_deg[run.set.index[k]] = fit.residual[k] / cos_dip / kDeg;
+    if (!fit.used[k]) out.rejected.push_back(run.set.index[k]);
+  }
+  out.notes.push_back(run.choice.note);
+  if (!out.rejected.empty())
+    out.notes.push_back(std::to_string(out.rejected.size()) +
+                        " quasi-static samples rejected: their dip disagrees with the rest by "
+                        "more than 4.685 robust σ");
+}
+
+std::variant<Run, FitError> run_steps(const Calibration& calibration,
+                                      std::span<const Vec3> magnetometer,
+                                      std::span<const Vec3> accelerometer,
+                                      const AlignmentOptions& options) {
+  if (auto e = validate(calibration, magnetometer, accelerometer)) return *e;
+  StaticGate gate = quasi_static(accelerometer);
+  if (!(gate.median_norm > 0.0))
+    return FitError{FitErrorCode::degenerate_samples,
+                    "the accelerometer reads zero in every sample", std::nullopt};
+
+  Run run;
+  Alignment& out = run.out;
+  out.samples = magnetometer.size();
+  out.dip_residuals_deg.assign(out.samples, std::numeric_limits<double>::quiet_NaN());
+
+  // (e) first: the alignment then uses the calibrated accelerometer.
+  std::vector<Vec3> calibrated_accel;
+  std::span<const Vec3> accel = accelerometer;
+  if (options.calibrate_accelerometer) {
+    const AccelModel model = fit_accelerometer(accelerometer, gate);
+    out.accel = model.report;
+    if (model.report.fitted) {
+      calibrated_accel.resize(accelerometer.size());
+      for (std::size_t i = 0; i < accelerometer.size(); ++i)
+        for (int a = 0; a < 3; ++a)
+          calibrated_accel[i][a] = model.gain[a] * (accelerometer[i][a] - model.offset[a]);
+      accel = calibrated_accel;
+      gate = quasi_static(accel);
+    } else {
+      out.notes.push_back("accelerometer offset and scale not fitted: " + model.report.why_not +
+                          "; the raw readings' directions are used (turn the sensor so that "
+                          "each axis points up and down)");
+    }
+  }
+
+  run.mag_inlier.assign(magnetometer.size(), 1);
+  for (std::size_t i : calibration.outliers) run.mag_inlier[i] = 0;
+  run.set =
+      static_set(calibration, magnetometer, accel, gate, run.mag_inlier, options.accel_convention);
+  out.static_samples = run.set.size();
+  if (run.set.size() < kMinStaticSamples) {
+    out.samples_used = run.set.size();
+    return run;
+  }
+  const std::vector<std::size_t> sub = stratified(run.set.size(), kAlignSubsampleSize);
+  run.choice = choose_axis_map(run.set, sub, options);
+  run.fit = refine(run.set, sub, run.choice.map, options.robust);
+  run.refined = true;
+  const Information info = information(run.fit, run.set, calibration, magnetometer, run.mag_inlier);
+  assemble(run, predict(sequential_covariance(info), info, run.fit.q, run.fit.s,
+                        calibration.field_strength));
+  return run;
+}
+
+void finish(Run& run, const AlignmentOptions& options) {
+  judge(run.out, run.choice, options);
+  run.out.identified = run.out.reasons.empty();
+}
+
+// The joint step (alignment_joint.cpp) and its write-back into both results.
+void joint(Run& run, Calibration& cal, std::span<const Vec3> magnetometer) {
+  std::vector<char> radial = run.mag_inlier;
+  const std::vector<std::size_t>& excluded = run.out.rejected;  // all were magnetometer inliers
+  for (std::size_t i : excluded) radial[i] = 0;
+  const Information info = information(run.fit, run.set, cal, magnetometer, radial);
+  const JointStep step = joint_step(info, run.fit, run.set, cal, magnetometer, radial, excluded);
+  if (!step.valid) return;
+  const Updated up = apply_step(step, cal, run.fit.q, run.fit.s);
+  const Prediction pr = predict(step.cov, info, up.matrix, up.s, up.field);
+  report_prediction(run.out, pr, up.matrix, run.choice.map, up.s);
+
+  // The calibration in the engine's convention, with the joint 1σ.
+  const int p = info.p;
+  const Matrix3d a = up.soft_iron;
+  cal.soft_iron = to_mat3(a);
+  cal.offset = to_vec3(up.offset);
+  cal.field_strength = up.field;
+  const Eigen::SelfAdjointEigenSolver<Matrix3d> eig(a);  // ascending → radii descending
+  const Eigen::MatrixXd cov_m = step.cov.topLeftCorner(p, p);
+  const Eigen::MatrixXd cov_e = cov_m.bottomRightCorner(p - 3, p - 3);
+  for (int k = 0; k < 3; ++k) {
+    const Vector3d v = eig.eigenvectors().col(k);
+    cal.radii[k] = up.field / eig.eigenvalues()[k];
+    for (int r = 0; r < 3; ++r) cal.axes[r][k] = v[r];
+    // δr_k = −r_k·v_kᵀ E v_k (first order in E).
+    const Eigen::VectorXd g = directional(cal.model, v, v).segment(3, p - 3);
+    cal.uncertainty.radii_std[k] = cal.radii[k] * std::sqrt(std::max(0.0, g.dot(cov_e * g)));
+  }
+  // δb = −M⁻¹β; δF = −(F/3)·tr(E).
+  const Matrix3d a_inv = a.inverse();
+  const Matrix3d offset_cov = a_inv * cov_m.topLeftCorner(3, 3) * a_inv.transpose();
+  cal.uncertainty.offset_cov = to_mat3(offset_cov);
+  cal.uncertainty.offset_std = to_vec3(offset_cov.diagonal().cwiseMax(0.0).cwiseSqrt());
+  Eigen::VectorXd trace = Eigen::VectorXd::Zero(p - 3);
+  if (cal.model == Model::offset)
+    trace[0] = 3.0;
+  else
+    trace.head(3).setOnes();
+  cal.uncertainty.field_std = up.field / 3.0 * std::sqrt(std::max(0.0, trace.dot(cov_e * trace)));
+  cal.rmse_pct = 100.0 * cal.rmse / cal.field_strength;
+
+  if (!excluded.empty()) {
+    std::vector<std::size_t> merged;
+    std::merge(cal.outliers.begin(), cal.outliers.end(), excluded.begin(), excluded.end(),
+               std::back_inserter(merged));
+    cal.outliers = std::move(merged);
+    cal.samples_used -= std::min(cal.samples_used, excluded.size());
+    cal.notes.push_back(std::to_string(excluded.size()) +
+                        " samples left out as disturbed: their dip disagrees with the "
+                        "accelerometer's");
+  }
+  cal.notes.push_back("offset and soft iron refined jointly with the accelerometer alignment (" +
+                      std::to_string(run.out.samples_used) + " quasi-static samples)");
+}
+
+}  // namespace
+
+AlignmentResult align(const Calibration& calibration, std::span<const Vec3> magnetometer,
+                      std::span<const Vec3> accelerometer, const AlignmentOptions& options) {
+  auto result = run_steps(calibration, magnetometer, accelerometer, options);
+  if (auto* e = std::get_if<FitError>(&result)) return *e;
+  Run& run = std::get<Run>(result);
+  finish(run, options);
+  return std::move(run.out);
+}
+
+AlignedFitResult fit_aligned(const FitRequest& request, std::span<const Vec3> accelerometer,
+                             const AlignmentOptions& options) {
+  FitResult fitted = fit(request);
+  if (auto* e = std::get_if<FitError>(&fitted)) return *e;
+  Calibration& cal = std::get<Calibration>(fitted);
+  auto result = run_steps(cal, request.samples, accelerometer, options);
+  if (auto* e = std::get_if<FitError>(&result)) return *e;
+  Run& run = std::get<Run>(result);
+  finish(run, options);
+  if (run.out.identified) joint(run, cal, request.samples);
+  return AlignedCalibration{std::move(cal), std::move(run.out)};
+}
+
+}  // namespace magcal
