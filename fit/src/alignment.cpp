@@ -83,7 +83,7 @@ std::optional<FitError> non_finite(std::span<const Vec3> samples, const char* wh
 }
 
 std::optional<FitError> validate(const Calibration& cal, std::span<const Vec3> mag,
-                                 std::span<const Vec3> accel) {
+                                 std::span<const Vec3> accel, bool check_magnetometer) {
   const auto invalid = [](std::string detail) {
     return FitError{FitErrorCode::invalid_option, std::move(detail), std::nullopt};
   };
@@ -98,7 +98,8 @@ std::optional<FitError> validate(const Calibration& cal, std::span<const Vec3> m
   if (!valid) return invalid("the calibration has no valid soft iron, offset and field strength");
   for (std::size_t i : cal.outliers)
     if (i >= mag.size()) return invalid("the calibration's outlier indices exceed the samples");
-  if (auto e = non_finite(mag, "magnetometer")) return e;
+  if (check_magnetometer)
+    if (auto e = non_finite(mag, "magnetometer")) return e;
   if (auto e = non_finite(accel, "accelerometer")) return e;
   return std::nullopt;
 }
@@ -109,38 +110,34 @@ void add(Alignment& out, Reason reason, std::string note) {
   out.notes.push_back(std::move(note));
 }
 
-// Unit down and calibrated field of every quasi-static sample that is not a magnetometer outlier.
+// The quasi-static samples that are not magnetometer outliers, with the unit vectors of a
+// stratified subsample of them.
 StaticSet static_set(const Calibration& cal, std::span<const Vec3> mag, std::span<const Vec3> accel,
-                     const StaticGate& gate, const std::vector<char>& mag_inlier,
+                     const StaticBand& band, const std::vector<char>& mag_inlier,
                      AccelConvention convention) {
-  const double down_sign = convention == AccelConvention::specific_force ? -1.0 : 1.0;
   StaticSet set;
-  set.index.reserve(gate.count);
-  set.down.reserve(gate.count);
-  set.field.reserve(gate.count);
-  set.field_norm.reserve(gate.count);
-  set.radial_z.reserve(gate.count);
-  const double inv_rmse = cal.rmse > 0.0 ? 1.0 / cal.rmse : 0.0;
-  for (std::size_t i = 0; i < mag.size(); ++i) {
-    if (!gate.is_static[i] || !mag_inlier[i]) continue;
-    const Vec3 c = apply(cal, mag[i]);
-    const Vector3d m(c[0], c[1], c[2]);
-    const Vector3d a(accel[i][0], accel[i][1], accel[i][2]);
-    const double mn = m.norm(), an = a.norm();
-    if (!(mn > 0.0) || !(an > 0.0)) continue;
-    set.index.push_back(i);
-    set.down.push_back(a * (down_sign / an));
-    set.field.push_back(m / mn);
-    set.field_norm.push_back(mn);
-    set.radial_z.push_back((mn - cal.field_strength) * inv_rmse);
-  }
+  set.magnetometer = mag;
+  set.accelerometer = accel;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) set.soft_iron(r, c) = cal.soft_iron[r][c];
+  set.offset = Vector3d(cal.offset[0], cal.offset[1], cal.offset[2]);
+  set.field_strength = cal.field_strength;
+  set.inv_rmse = cal.rmse > 0.0 ? 1.0 / cal.rmse : 0.0;
+  set.down_sign = convention == AccelConvention::specific_force ? -1.0 : 1.0;
+  set.index.reserve(mag.size());
+  for (std::size_t i = 0; i < mag.size(); ++i)
+    if (mag_inlier[i] && band.contains(accel[i])) set.index.push_back(i);
+  set.sub = stratified(set.size(), kAlignSubsampleSize);
+  set.sub_pairs.reserve(set.sub.size());
+  for (std::size_t k : set.sub) set.sub_pairs.push_back(set.pair(k));
   return set;
 }
 
 void judge(Alignment& out, const AxisMapChoice& choice, const AlignmentOptions& options) {
   if (out.samples_used < kMinStaticSamples) {
     add(out, Reason::too_few_samples,
-        format("%.0f quasi-static samples with a consistent dip; the alignment needs %.0f",
+        format("%.0f quasi-static samples with a consistent dip (|a| close to its median, not "
+               "magnetometer outliers); the alignment needs %.0f",
                double(out.samples_used), double(kMinStaticSamples)));
     return;
   }
@@ -180,11 +177,17 @@ struct Run {
   AxisMapChoice choice;
   Refinement fit;
   std::vector<char> mag_inlier;
+  // Magnetometer inliers that are consistent quasi-static samples or not static at all: the
+  // radial residual set of the joint step (and of the covariance, the few samples the dip test
+  // rejected changing it negligibly), with the information of both residuals on it.
+  std::vector<char> radial;
+  Information info;
   bool refined = false;  // the steps (b)–(d) ran (enough static samples)
 };
 
-void report_prediction(Alignment& out, const Prediction& pr, const Matrix3d& matrix,
-                       const Matrix3d& map, double s) {
+// The result's fields that depend on the solution (matrix, s) and its covariance.
+void report(Alignment& out, const Prediction& pr, const Matrix3d& matrix, const Matrix3d& map,
+            double s, double rss, double used) {
   out.matrix = to_mat3(matrix);
   const Vector3d phi = rotation_log(matrix * map.transpose());
   out.misalignment_angles_deg = to_vec3(phi / kDeg);
@@ -195,32 +198,31 @@ void report_prediction(Alignment& out, const Prediction& pr, const Matrix3d& mat
           ? phi.normalized().dot(pr.angle_cov * phi.normalized())
           : Eigen::SelfAdjointEigenSolver<Matrix3d>(pr.angle_cov).eigenvalues().maxCoeff();
   out.misalignment_std_deg = std::sqrt(std::max(0.0, angle_var)) / kDeg;
-  const double cos_dip = std::sqrt(std::max(1.0 - s * s, 1e-12));
+  const double cos2 = std::max(1.0 - s * s, kMinCos2);
   out.dip_deg = std::asin(std::clamp(s, -1.0, 1.0)) / kDeg;
-  out.dip_std_deg = pr.sine_std / cos_dip / kDeg;
+  out.dip_std_deg = pr.sine_std / std::sqrt(cos2) / kDeg;
+  if (used > 0) out.dip_residual_deg = std::sqrt(rss / cos2 / used) / kDeg;
   out.heading_std_deg = pr.heading / kDeg;
   out.heading_std_alignment_deg = pr.heading_alignment / kDeg;
   out.heading_std_magnetometer_deg = pr.heading_magnetometer / kDeg;
   out.rotation_spread_deg = std::sqrt(std::max(0.0, pr.spread[0])) / kDeg;
 }
 
-void assemble(Run& run, const Prediction& pr) {
+// The fields that depend only on the steps (axis map, selection, per-sample residuals).
+void describe(Run& run) {
   Alignment& out = run.out;
   const Refinement& fit = run.fit;
   out.axis_map_matrix = to_mat3(run.choice.map);
   out.axis_map = axis_map_words(run.choice.map);
   out.handedness = run.choice.map.determinant() > 0 ? Handedness::right : Handedness::left;
   out.map_contrast = run.choice.contrast;
-  report_prediction(out, pr, fit.q, run.choice.map, fit.s);
-
-  const double cos_dip = std::sqrt(std::max(1.0 - fit.s * fit.s, 1e-12));
-  const double used = fit.inliers.n;
-  out.samples_used = std::size_t(std::llround(used));
-  if (used > 0) {
-    out.dip_residual_deg = std::sqrt(fit.rss / used) / cos_dip / kDeg;
+  out.samples_used = std::size_t(std::llround(fit.n_used));
+  // The axis map's own dip scatter, on the subsample's consistent samples (a diagnostic).
+  if (fit.sub_inliers.n > 0)
     out.axis_map_dip_residual_deg =
-        std::sqrt(fit.inliers.centred_cost(vec(run.choice.map)) / used) / cos_dip / kDeg;
-  }
+        std::sqrt(fit.sub_inliers.angle_cost(vec(run.choice.map)) / fit.sub_inliers.n) / kDeg;
+  const double cos_dip = std::sqrt(std::max(1.0 - fit.s * fit.s, kMinCos2));
+  out.rejected.clear();
   for (std::size_t k = 0; k < run.set.size(); ++k) {
     out.dip_residuals_deg[run.set.index[k]] = fit.residual[k] / cos_dip / kDeg;
     if (!fit.used[k]) out.rejected.push_back(run.set.index[k]);
@@ -235,10 +237,10 @@ void assemble(Run& run, const Prediction& pr) {
 std::variant<Run, FitError> run_steps(const Calibration& calibration,
                                       std::span<const Vec3> magnetometer,
                                       std::span<const Vec3> accelerometer,
-                                      const AlignmentOptions& options) {
-  if (auto e = validate(calibration, magnetometer, accelerometer)) return *e;
-  StaticGate gate = quasi_static(accelerometer);
-  if (!(gate.median_norm > 0.0))
+                                      const AlignmentOptions& options, bool check_magnetometer) {
+  if (auto e = validate(calibration, magnetometer, accelerometer, check_magnetometer)) return *e;
+  StaticBand band = quasi_static_band(accelerometer);
+  if (!(band.median_norm > 0.0))
     return FitError{FitErrorCode::degenerate_samples,
                     "the accelerometer reads zero in every sample", std::nullopt};
 
@@ -251,7 +253,7 @@ std::variant<Run, FitError> run_steps(const Calibration& calibration,
   std::vector<Vec3> calibrated_accel;
   std::span<const Vec3> accel = accelerometer;
   if (options.calibrate_accelerometer) {
-    const AccelModel model = fit_accelerometer(accelerometer, gate);
+    const AccelModel model = fit_accelerometer(accelerometer, band);
     out.accel = model.report;
     if (model.report.fitted) {
       calibrated_accel.resize(accelerometer.size());
@@ -259,7 +261,7 @@ std::variant<Run, FitError> run_steps(const Calibration& calibration,
         for (int a = 0; a < 3; ++a)
           calibrated_accel[i][a] = model.gain[a] * (accelerometer[i][a] - model.offset[a]);
       accel = calibrated_accel;
-      gate = quasi_static(accel);
+      band = quasi_static_band(accel);
     } else {
       out.notes.push_back("accelerometer offset and scale not fitted: " + model.report.why_not +
                           "; the raw readings' directions are used (turn the sensor so that "
@@ -270,19 +272,25 @@ std::variant<Run, FitError> run_steps(const Calibration& calibration,
   run.mag_inlier.assign(magnetometer.size(), 1);
   for (std::size_t i : calibration.outliers) run.mag_inlier[i] = 0;
   run.set =
-      static_set(calibration, magnetometer, accel, gate, run.mag_inlier, options.accel_convention);
+      static_set(calibration, magnetometer, accel, band, run.mag_inlier, options.accel_convention);
   out.static_samples = run.set.size();
   if (run.set.size() < kMinStaticSamples) {
     out.samples_used = run.set.size();
     return run;
   }
-  const std::vector<std::size_t> sub = stratified(run.set.size(), kAlignSubsampleSize);
-  run.choice = choose_axis_map(run.set, sub, options);
-  run.fit = refine(run.set, sub, run.choice.map, options.robust);
+  const Moments sub_moments = moments_of(run.set.sub_pairs);
+  run.choice = choose_axis_map(run.set, sub_moments, options);
+  run.fit = refine(run.set, sub_moments, run.choice.map, options.robust);
   run.refined = true;
-  const Information info = information(run.fit, run.set, calibration, magnetometer, run.mag_inlier);
-  assemble(run, predict(sequential_covariance(info), info, run.fit.q, run.fit.s,
-                        calibration.field_strength));
+  run.radial = run.mag_inlier;
+  for (std::size_t k = 0; k < run.set.size(); ++k)
+    if (!run.fit.used[k]) run.radial[run.set.index[k]] = 0;
+  run.info = information(run.fit, run.set, calibration, magnetometer, run.radial);
+  describe(run);
+  // The calibrated accelerometer lives only in this function: nothing after it reads samples
+  // through the set.
+  run.set.accelerometer = {};
+  run.set.magnetometer = {};
   return run;
 }
 
@@ -291,17 +299,25 @@ void finish(Run& run, const AlignmentOptions& options) {
   run.out.identified = run.out.reasons.empty();
 }
 
-// The joint step (alignment_joint.cpp) and its write-back into both results.
-void joint(Run& run, Calibration& cal, std::span<const Vec3> magnetometer) {
-  std::vector<char> radial = run.mag_inlier;
+// The sequential result: the alignment step on the given calibration, its covariance with the
+// magnetometer's propagated.
+void sequential(Run& run, const Calibration& cal) {
+  const AlignmentStep step = alignment_step(run.fit);
+  const Prediction pr =
+      predict(sequential_covariance(run.info), run.info, step.q, step.s, cal.field_strength);
+  report(run.out, pr, step.q, run.choice.map, step.s, step.rss, run.fit.n_used);
+}
+
+// The joint step (alignment_joint.cpp) and its write-back into both results. Returns false (and
+// changes nothing) when the step is not valid.
+bool joint(Run& run, Calibration& cal, std::span<const Vec3> magnetometer) {
   const std::vector<std::size_t>& excluded = run.out.rejected;  // all were magnetometer inliers
-  for (std::size_t i : excluded) radial[i] = 0;
-  const Information info = information(run.fit, run.set, cal, magnetometer, radial);
-  const JointStep step = joint_step(info, run.fit, run.set, cal, magnetometer, radial, excluded);
-  if (!step.valid) return;
+  const Information& info = run.info;
+  const JointStep step = joint_step(info, run.fit, cal, magnetometer, run.radial, excluded);
+  if (!step.valid) return false;
   const Updated up = apply_step(step, cal, run.fit.q, run.fit.s);
   const Prediction pr = predict(step.cov, info, up.matrix, up.s, up.field);
-  report_prediction(run.out, pr, up.matrix, run.choice.map, up.s);
+  report(run.out, pr, up.matrix, run.choice.map, up.s, run.fit.rss, run.fit.n_used);
 
   // The calibration in the engine's convention, with the joint 1σ.
   const int p = info.p;
@@ -310,14 +326,14 @@ void joint(Run& run, Calibration& cal, std::span<const Vec3> magnetometer) {
   cal.offset = to_vec3(up.offset);
   cal.field_strength = up.field;
   const Eigen::SelfAdjointEigenSolver<Matrix3d> eig(a);  // ascending → radii descending
-  const Eigen::MatrixXd cov_m = step.cov.topLeftCorner(p, p);
-  const Eigen::MatrixXd cov_e = cov_m.bottomRightCorner(p - 3, p - 3);
+  const MatrixE cov_m = step.cov.topLeftCorner(p, p);
+  const MatrixE cov_e = cov_m.bottomRightCorner(p - 3, p - 3);
   for (int k = 0; k < 3; ++k) {
     const Vector3d v = eig.eigenvectors().col(k);
     cal.radii[k] = up.field / eig.eigenvalues()[k];
     for (int r = 0; r < 3; ++r) cal.axes[r][k] = v[r];
     // δr_k = −r_k·v_kᵀ E v_k (first order in E).
-    const Eigen::VectorXd g = directional(cal.model, v, v).segment(3, p - 3);
+    const VectorE g = directional(cal.model, v, v).segment(3, p - 3);
     cal.uncertainty.radii_std[k] = cal.radii[k] * std::sqrt(std::max(0.0, g.dot(cov_e * g)));
   }
   // δb = −M⁻¹β; δF = −(F/3)·tr(E).
@@ -325,7 +341,7 @@ void joint(Run& run, Calibration& cal, std::span<const Vec3> magnetometer) {
   const Matrix3d offset_cov = a_inv * cov_m.topLeftCorner(3, 3) * a_inv.transpose();
   cal.uncertainty.offset_cov = to_mat3(offset_cov);
   cal.uncertainty.offset_std = to_vec3(offset_cov.diagonal().cwiseMax(0.0).cwiseSqrt());
-  Eigen::VectorXd trace = Eigen::VectorXd::Zero(p - 3);
+  VectorE trace = VectorE::Zero(p - 3);
   if (cal.model == Model::offset)
     trace[0] = 3.0;
   else
@@ -345,15 +361,17 @@ void joint(Run& run, Calibration& cal, std::span<const Vec3> magnetometer) {
   }
   cal.notes.push_back("offset and soft iron refined jointly with the accelerometer alignment (" +
                       std::to_string(run.out.samples_used) + " quasi-static samples)");
+  return true;
 }
 
 }  // namespace
 
 AlignmentResult align(const Calibration& calibration, std::span<const Vec3> magnetometer,
                       std::span<const Vec3> accelerometer, const AlignmentOptions& options) {
-  auto result = run_steps(calibration, magnetometer, accelerometer, options);
+  auto result = run_steps(calibration, magnetometer, accelerometer, options, true);
   if (auto* e = std::get_if<FitError>(&result)) return *e;
   Run& run = std::get<Run>(result);
+  if (run.refined) sequential(run, calibration);
   finish(run, options);
   return std::move(run.out);
 }
@@ -363,11 +381,26 @@ AlignedFitResult fit_aligned(const FitRequest& request, std::span<const Vec3> ac
   FitResult fitted = fit(request);
   if (auto* e = std::get_if<FitError>(&fitted)) return *e;
   Calibration& cal = std::get<Calibration>(fitted);
-  auto result = run_steps(cal, request.samples, accelerometer, options);
+  // fit() has checked the magnetometer samples.
+  auto result = run_steps(cal, request.samples, accelerometer, options, false);
   if (auto* e = std::get_if<FitError>(&result)) return *e;
   Run& run = std::get<Run>(result);
+  if (!run.refined) {
+    finish(run, options);
+    return AlignedCalibration{std::move(cal), std::move(run.out)};
+  }
+  // Judged on the joint solution; when that is not identified (or not valid) the result is
+  // align()'s and the calibration stays fit()'s.
+  Calibration joint_cal = cal;
+  const std::size_t notes = run.out.notes.size();
+  if (joint(run, joint_cal, request.samples)) {
+    finish(run, options);
+    if (run.out.identified) return AlignedCalibration{std::move(joint_cal), std::move(run.out)};
+    run.out.reasons.clear();
+    run.out.notes.resize(notes);
+  }
+  sequential(run, cal);
   finish(run, options);
-  if (run.out.identified) joint(run, cal, request.samples);
   return AlignedCalibration{std::move(cal), std::move(run.out)};
 }
 

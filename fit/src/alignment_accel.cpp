@@ -102,18 +102,25 @@ std::string percent(const char* what, double value, double limit) {
 
 }  // namespace
 
-AccelModel fit_accelerometer(std::span<const Vec3> accel, const StaticGate& gate) {
+AccelModel fit_accelerometer(std::span<const Vec3> raw_accel, const StaticBand& band) {
   AccelModel model;
   model.report.requested = true;
   std::vector<std::size_t> items;
-  for (std::size_t i = 0; i < accel.size(); ++i)
-    if (gate.is_static[i]) items.push_back(i);
-  if (items.size() < kMinSamples || !(gate.median_norm > 0.0)) {
+  for (std::size_t i = 0; i < raw_accel.size(); ++i)
+    if (band.contains(raw_accel[i])) items.push_back(i);
+  if (items.size() < kMinSamples || !(band.median_norm > 0.0)) {
     model.report.why_not = "too few quasi-static samples (" + std::to_string(items.size()) + ")";
     return model;
   }
+  // Work in units of the median |a| (≈ 1 g): offsets O(0.01), gains O(1), whatever the unit, so
+  // JᵀJ is well scaled. `accel` is then the normalised copy.
+  const double unit = band.median_norm;
+  std::vector<Vec3> normalised(raw_accel.size());
+  for (std::size_t i = 0; i < raw_accel.size(); ++i)
+    for (int a = 0; a < 3; ++a) normalised[i][a] = raw_accel[i][a] / unit;
+  const std::span<const Vec3> accel = normalised;
   Vector6d t;
-  t << 0, 0, 0, Vector3d::Constant(1.0 / gate.median_norm);
+  t << 0, 0, 0, 1, 1, 1;
 
   // Subsample: Gauss–Newton with re-estimated scale and selection.
   std::vector<std::size_t> sub;
@@ -160,12 +167,12 @@ AccelModel fit_accelerometer(std::span<const Vec3> accel, const StaticGate& gate
     rep.why_not = "the fit is not an ellipsoid (a gain is not positive)";
     return model;
   }
-  rep.gravity = 1.0 / geomean;
+  rep.gravity = unit / geomean;
   double worst_offset = 0.0, worst_gain = 0.0;
   for (int a = 0; a < 3; ++a) {
-    rep.offset[a] = t[a];
+    rep.offset[a] = unit * t[a];
     rep.scale[a] = k[a] / geomean;
-    rep.offset_std[a] = std::sqrt(std::max(0.0, cov(a, a)));
+    rep.offset_std[a] = unit * std::sqrt(std::max(0.0, cov(a, a)));
     // scale_a = k_a / geomean(k): ∂/∂k_j = scale_a·(δ_aj/k_a − 1/(3k_j)).
     Vector6d grad = Vector6d::Zero();
     for (int j = 0; j < 3; ++j)
@@ -183,8 +190,8 @@ AccelModel fit_accelerometer(std::span<const Vec3> accel, const StaticGate& gate
     rep.why_not = percent("scale", worst_gain, kMaxGainStd);
   rep.fitted = rep.why_not.empty();
   if (rep.fitted) {
-    model.offset = t.head<3>();
-    model.gain = k;
+    model.offset = unit * t.head<3>();
+    model.gain = k / unit;
   }
   return model;
 }

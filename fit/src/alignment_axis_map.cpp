@@ -34,6 +34,9 @@ namespace {
 // a scatter of ≈ sin²(angle between the axes and gravity) ≈ 0.1–0.5, disturbances of 15 % of the
 // samples at ≈ 10° add ≈ 0.005 to every map alike).
 constexpr int kCandidates = 4;
+// The robust scatters use every second subsample sample (≥ 250 when the subsample is full: a
+// median absolute deviation right to ≈ 7 %, against contrasts of 2 or more that it decides).
+constexpr std::size_t kScatterStride = 2;
 // Dip sign needed to choose between S and −S without a stated handedness: 3°, three times the
 // ≈ 1° bias an uncalibrated accelerometer's scale errors leave on the dip (its 1σ from noise is
 // far smaller). Only within ≈ ±3° of the magnetic equator does the rule not apply.
@@ -72,12 +75,13 @@ struct Scatter {
   double median = 0.0;  // median dᵢ
 };
 
-Scatter robust_scatter(const StaticSet& set, const std::vector<std::size_t>& sub,
-                       const SignedPermutation& p, std::vector<double>& scratch) {
-  scratch.resize(sub.size());
-  for (std::size_t k = 0; k < sub.size(); ++k) {
-    const Vector3d& g = set.down[sub[k]];
-    const Vector3d& m = set.field[sub[k]];
+Scatter robust_scatter(const std::vector<UnitPair>& pairs, const SignedPermutation& p,
+                       std::vector<double>& scratch) {
+  // Every kScatterStride-th sample: the decision is between scatters that differ severalfold.
+  scratch.resize((pairs.size() + kScatterStride - 1) / kScatterStride);
+  for (std::size_t k = 0; k < scratch.size(); ++k) {
+    const Vector3d& g = pairs[k * kScatterStride].down;
+    const Vector3d& m = pairs[k * kScatterStride].field;
     scratch[k] = p.sign[0] * g[0] * m[p.column[0]] + p.sign[1] * g[1] * m[p.column[1]] +
                  p.sign[2] * g[2] * m[p.column[2]];
   }
@@ -90,11 +94,9 @@ Scatter robust_scatter(const StaticSet& set, const std::vector<std::size_t>& sub
 
 }  // namespace
 
-AxisMapChoice choose_axis_map(const StaticSet& set, const std::vector<std::size_t>& sub,
+AxisMapChoice choose_axis_map(const StaticSet& set, const Moments& moments,
                               const AlignmentOptions& options) {
-  assert(!sub.empty());
-  Moments moments;
-  for (std::size_t k : sub) moments.add(set.down[k], set.field[k]);
+  assert(!set.sub_pairs.empty());
 
   const std::vector<SignedPermutation> pairs = pair_representatives();
   std::vector<std::pair<double, int>> ranked;
@@ -106,7 +108,7 @@ AxisMapChoice choose_axis_map(const StaticSet& set, const std::vector<std::size_
   std::array<Scatter, kCandidates> scatter;
   int best = 0;
   for (int c = 0; c < kCandidates; ++c) {
-    scatter[c] = robust_scatter(set, sub, pairs[ranked[c].second], scratch);
+    scatter[c] = robust_scatter(set.sub_pairs, pairs[ranked[c].second], scratch);
     if (scatter[c].robust < scatter[best].robust) best = c;
   }
   double runner_up = std::numeric_limits<double>::infinity();

@@ -20,10 +20,12 @@
 
 #include <Eigen/Dense>
 #include <cstddef>
+#include <limits>
 #include <span>
 #include <string>
 #include <vector>
 
+#include "ellipsoid_model.hpp"  // Pair: two doubles in one SIMD register
 #include "magcal/alignment.hpp"
 
 namespace magcal::detail {
@@ -33,20 +35,55 @@ using Eigen::Vector3d;
 using Vector9d = Eigen::Matrix<double, 9, 1>;
 using Matrix9d = Eigen::Matrix<double, 9, 9>;
 
-// The iterative work of (b), (c) and (d) runs on a time-stratified subsample of at most this many
-// static samples (as the magnetometer fit does, fit.cpp): 500 samples put the robust scale within
-// ≈ 5 % and a start within √(N/500) full-data 1σ of the answer, from which the full-data pass
-// needs one Gauss–Newton solve (in moment space, O(1)).
-inline constexpr std::size_t kAlignSubsampleSize = 500;
+// The iterative work of (b) and (c) runs on a time-stratified subsample of at most this many
+// static samples (as the magnetometer fit does, fit.cpp, with 500 for its 9 parameters): 250 are
+// ≈ 60 per parameter of the 4-parameter alignment, put the robust scale within ≈ 7 % (1.1/√n)
+// and the solution within √(N/250) full-data 1σ of the answer, from which one Newton step with
+// the full data's gradient and JᵀJ (one pass over them) lands on it: the residual is linear in Q
+// to ≈ |ω| over that step, 10⁻³ even at N = 10⁶.
+inline constexpr std::size_t kAlignSubsampleSize = 250;
 
-// The quasi-static samples prepared for the alignment, parallel arrays.
+// One quasi-static sample as the alignment sees it.
+struct UnitPair {
+  Vector3d down = Vector3d::Zero();   // unit gravity direction, accelerometer frame
+  Vector3d field = Vector3d::Zero();  // unit calibrated field, magnetometer frame
+  double norm = 0.0;                  // |A(raw − b)|, data unit
+  double radial_z = 0.0;  // (norm − F) / rmse: the radial residual, standardised (∞ if norm 0)
+};
+
+// The quasi-static samples that are not magnetometer outliers: their input indices, the unit
+// vectors of a stratified subsample of them, and what it takes to compute any one's (the
+// full-data pass computes them on the fly instead of storing N of them).
 struct StaticSet {
-  std::vector<std::size_t> index;  // input index of each sample, ascending
-  std::vector<Vector3d> down;      // unit gravity direction, accelerometer frame
-  std::vector<Vector3d> field;     // unit calibrated field, magnetometer frame
-  std::vector<double> field_norm;  // |A(raw − b)|, data unit (for the magnetometer covariance)
-  std::vector<double> radial_z;  // (|A(raw − b)| − F) / rmse: the radial residual, standardised
+  std::vector<std::size_t> index;   // input index of each static sample, ascending
+  std::vector<std::size_t> sub;     // positions (into index) of the subsample
+  std::vector<UnitPair> sub_pairs;  // their unit vectors, parallel to sub
+  std::span<const Vec3> magnetometer, accelerometer;
+  Matrix3d soft_iron = Matrix3d::Identity();
+  Vector3d offset = Vector3d::Zero();
+  double field_strength = 1.0;
+  double inv_rmse = 0.0;
+  double down_sign = -1.0;  // specific force: down = −a/|a|
   std::size_t size() const { return index.size(); }
+  UnitPair pair(std::size_t position) const {
+    const std::size_t i = index[position];
+    const Vec3& raw = magnetometer[i];
+    const Vec3& a = accelerometer[i];
+    const Vector3d m =
+        soft_iron * Vector3d(raw[0] - offset[0], raw[1] - offset[1], raw[2] - offset[2]);
+    const Vector3d g(a[0], a[1], a[2]);
+    UnitPair p;
+    p.norm = m.norm();
+    const double g_norm = g.norm();
+    if (!(p.norm > 0.0) || !(g_norm > 0.0)) {
+      p.radial_z = std::numeric_limits<double>::infinity();
+      return p;
+    }
+    p.field = m / p.norm;
+    p.down = g * (down_sign / g_norm);
+    p.radial_z = (p.norm - field_strength) * inv_rmse;
+    return p;
+  }
 };
 
 // Positions 0..n−1 of a time-stratified subsample of at most `cap` of n items: ⌊k·n/m⌋.
@@ -67,17 +104,86 @@ inline Vector9d vec(const Matrix3d& q) {
   return v;
 }
 
+// cos² dip floor of the angle cost (dip within 0.06° of ±90°: not a magnetic field on Earth
+// outside the poles' immediate vicinity).
+inline constexpr double kMinCos2 = 1e-6;
+
 // Moments of x over a set of samples.
 struct Moments {
   Matrix9d lower = Matrix9d::Zero();  // lower triangle of Σ x xᵀ
   Vector9d x = Vector9d::Zero();      // Σ x
   double n = 0.0;                     // count
-  void add(const Vector3d& down, const Vector3d& field, double sign = 1.0);
+  // One sample in (sign +1) or out (−1).
+  void add(const Vector3d& down, const Vector3d& field, double sign = 1.0) {
+    const Vector9d v = kron(down, field);
+    const Vector9d sv = sign * v;
+    for (int c = 0; c < 9; ++c)
+      for (int r = c; r < 9; ++r) lower(r, c) += sv[r] * v[c];
+    x += sv;
+    n += sign;
+  }
   Matrix9d full() const;  // Σ x xᵀ
   // Σ (x·v − s)² for s = mean x·v (the least-squares dip for this Q): the cost of Q.
   double centred_cost(const Vector9d& v) const;
   double mean(const Vector9d& v) const { return n > 0 ? x.dot(v) / n : 0.0; }
+  // centred_cost / (1 − mean²): the squared dip residuals in radians (a direction error ε moves a
+  // dot product by ε·cos dip). cos² dip is floored at kMinCos2.
+  double angle_cost(const Vector9d& v) const;
 };
+
+// Σ v vᵀ (lower triangle) and Σ v of vectors v of size P, two vectors at a time, one per SIMD
+// lane (ellipsoid_model.hpp's Pair): half the instructions of summing them one by one, and far
+// fewer than a general rank update of small fixed-size matrices.
+template <int P>
+class LowerSums {
+ public:
+  void add(const double* v) {
+    double* lane = lane_ == 0 ? first_ : second_;
+    for (int r = 0; r < P; ++r) lane[r] = v[r];
+    if (++lane_ == 2) flush();
+  }
+  void flush() {
+    if (lane_ == 0) return;
+    if (lane_ == 1)
+      for (int r = 0; r < P; ++r) second_[r] = 0.0;
+    Pair v[P];
+    for (int r = 0; r < P; ++r) v[r] = Pair{first_[r], second_[r]};
+    // Fully unrolled (P is a constant): the index arithmetic would otherwise cost more than the
+    // products.
+    int idx = 0;
+#pragma GCC unroll 16
+    for (int c = 0; c < P; ++c)
+#pragma GCC unroll 16
+      for (int r = c; r < P; ++r) products_[idx++] += v[r] * v[c];
+    for (int r = 0; r < P; ++r) sum_[r] += v[r];
+    count_ += lane_;
+    lane_ = 0;
+  }
+  // The full symmetric Σ v vᵀ, Σ v and the count (after flush()).
+  Eigen::Matrix<double, P, P> outer() const {
+    Eigen::Matrix<double, P, P> m;
+    int idx = 0;
+    for (int c = 0; c < P; ++c)
+      for (int r = c; r < P; ++r, ++idx) m(r, c) = m(c, r) = products_[idx][0] + products_[idx][1];
+    return m;
+  }
+  Eigen::Matrix<double, P, 1> sum() const {
+    Eigen::Matrix<double, P, 1> v;
+    for (int r = 0; r < P; ++r) v[r] = sum_[r][0] + sum_[r][1];
+    return v;
+  }
+  double count() const { return double(count_); }
+
+ private:
+  Pair products_[P * (P + 1) / 2] = {};
+  Pair sum_[P] = {};
+  double first_[P] = {}, second_[P] = {};
+  int lane_ = 0;
+  long count_ = 0;
+};
+
+// The moments of many samples (the subsample's), summed with LowerSums.
+Moments moments_of(const std::vector<struct UnitPair>& pairs);
 
 // The columns ∂vec(exp([ω]×)Q)/∂ω_a at ω = 0: vec([e_a]× Q). Residual gradient: uᵢ = Bᵀxᵢ =
 // Q m̂ᵢ × ĝᵢ.
@@ -89,14 +195,19 @@ Vector3d rotation_log(const Matrix3d& r);
 
 // ---------------------------------------------------------------- (a) quasi-static ----------
 
-struct StaticGate {
-  std::vector<char> is_static;  // per input sample
-  double median_norm = 0.0;     // robust median of |a| (input unit)
-  std::size_t count = 0;
+inline double squared_norm(const Vec3& a) { return a[0] * a[0] + a[1] * a[1] + a[2] * a[2]; }
+
+// The quasi-static band: |a| within kQuasiStaticTolerance of the median |a| of the nonzero,
+// finite readings (alignment_static.cpp). median_norm is 0 when every reading is zero.
+struct StaticBand {
+  double median_norm = 0.0;
+  double low2 = 0.0, high2 = 0.0;  // limits of |a|²
+  bool contains(const Vec3& a) const {
+    const double q = squared_norm(a);
+    return q >= low2 && q <= high2;
+  }
 };
-// Samples whose |a| lies within kQuasiStaticTolerance of the median |a| of the nonzero ones.
-// Returns count 0 (median 0) when every sample reads zero.
-StaticGate quasi_static(std::span<const Vec3> accel);
+StaticBand quasi_static_band(std::span<const Vec3> accel);
 
 // ---------------------------------------------------------------- (e) accelerometer ---------
 
@@ -108,7 +219,7 @@ struct AccelModel {
 // Fits offset and per-axis gain to the samples `gate` marks static (robust: Tukey hard rejection
 // of moving samples). report.fitted is false, with why_not, when the attitudes do not identify
 // them (singular or 1σ above the limits).
-AccelModel fit_accelerometer(std::span<const Vec3> accel, const StaticGate& gate);
+AccelModel fit_accelerometer(std::span<const Vec3> accel, const StaticBand& band);
 
 // ---------------------------------------------------------------- (b) axis map --------------
 
@@ -119,10 +230,9 @@ struct AxisMapChoice {
   bool sign_ambiguous = false;  // |dip| too small for its sign to pick S or −S
   std::string note;             // how the sign was chosen
 };
-// Ranks the 48 signed permutations on the subsample `sub` of `set` (positions) by the scatter of
-// ĝ·(P m̂) and picks the one with the least robust scatter; S vs −S by options (see
-// alignment.hpp).
-AxisMapChoice choose_axis_map(const StaticSet& set, const std::vector<std::size_t>& sub,
+// Ranks the 48 signed permutations on the subsample of `set` by the scatter of ĝ·(P m̂) and picks
+// the one with the least robust scatter; S vs −S by options (see alignment.hpp).
+AxisMapChoice choose_axis_map(const StaticSet& set, const Moments& sub_moments,
                               const AlignmentOptions& options);
 // "+y,+x,-z" for a signed permutation.
 std::string axis_map_words(const Matrix3d& map);
@@ -130,18 +240,39 @@ std::string axis_map_words(const Matrix3d& map);
 // ---------------------------------------------------------------- (c) refinement ------------
 
 struct Refinement {
-  Matrix3d q = Matrix3d::Identity();  // mag → accel
-  double s = 0.0;                     // sin dip
-  Moments inliers;                    // moments of the samples used
-  std::vector<char> used;             // per static sample
-  std::vector<double> residual;       // per static sample, rᵢ = ĝᵢᵀ Q m̂ᵢ − s
+  Matrix3d q = Matrix3d::Identity();  // mag → accel, the subsample's solution
+  double s = 0.0;                     // sin dip, likewise
   double threshold = 0.0;             // rejection |r| > threshold (∞ when not robust)
-  double rss = 0.0;                   // Σ rᵢ² over the samples used
+  std::vector<char> used_sub;         // per subsample sample: consistent
+  Moments sub_inliers;                // moments of the subsample's consistent samples
+  // The full-data pass at (q, s), per static sample: its residual rᵢ = ĝᵢᵀ Q m̂ᵢ − s, consistent
+  // or not; and sums over the consistent ones.
+  std::vector<double> residual;
+  std::vector<char> used;
+  double n_used = 0.0;
+  double rss = 0.0;  // Σ rᵢ²
+  // Gradients: Σuᵢrᵢ and Σrᵢ for (ω, s) (uᵢ = Q m̂ᵢ × ĝᵢ); Σwᵢ and Σwᵢmᵢᵀ with wᵢ = rᵢtᵢ for
+  // θ_m (alignment_joint.cpp).
+  Vector3d sum_ur = Vector3d::Zero();
+  double sum_r = 0.0;
+  Vector3d sum_w = Vector3d::Zero();
+  Matrix3d sum_wm = Matrix3d::Zero();
   bool converged = false;
+  // JᵀJ of the dip residual in (ω, s) over the samples used, [[Σuuᵀ, −Σu], [−Σuᵀ, n]], at (q, s).
+  Eigen::Matrix4d align_information = Eigen::Matrix4d::Zero();
 };
-// From `start` (the axis map), robust on the subsample `sub` first, then on every static sample.
-Refinement refine(const StaticSet& set, const std::vector<std::size_t>& sub, const Matrix3d& start,
+// From `start` (the axis map): robust rounds on the subsample (its moments `sub_moments`), then
+// the full-data pass at the subsample's solution.
+Refinement refine(const StaticSet& set, const Moments& sub_moments, const Matrix3d& start,
                   bool robust);
+
+// The Newton step of the alignment alone from the refinement's sums: the full-data solution.
+struct AlignmentStep {
+  Matrix3d q = Matrix3d::Identity();
+  double s = 0.0;
+  double rss = 0.0;  // at the new point (quadratic model: rss + gᵀδ)
+};
+AlignmentStep alignment_step(const Refinement& fit);
 
 // ---------------------------------------------------------------- (d) uncertainty -----------
 
@@ -149,6 +280,11 @@ Refinement refine(const StaticSet& set, const std::vector<std::size_t>& sub, con
 // magnetometer calibration's error in the calibrated frame (p = 4, 6 or 9 entries for the offset,
 // diagonal and full models), ω the rotation error (accelerometer frame), s = sin dip.
 using Row9 = Eigen::Matrix<double, 9, 1>;  // a row over θ_m (first p entries used)
+// Matrices and vectors over e (size p + 4 ≤ 13): dynamic size, fixed capacity (no allocation).
+inline constexpr int kMaxParameters = 13;
+using MatrixE =
+    Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxParameters, kMaxParameters>;
+using VectorE = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kMaxParameters, 1>;
 int magnetometer_parameters(Model model);
 // uᵀ ∂m'/∂θ_m at the calibrated field m, m' = (I + E)m + β.
 Row9 directional(Model model, const Vector3d& u, const Vector3d& m);
@@ -157,9 +293,9 @@ Row9 directional(Model model, const Vector3d& u, const Vector3d& m);
 struct Information {
   Model model = Model::full;
   int p = 9;
-  Eigen::MatrixXd radial;  // p×p: Σ J_rᵀJ_r over the radial (magnetometer) inliers
-  Eigen::MatrixXd dd;      // p×p: Σ DᵀD over the dip inliers, D = ∂r_dip/∂θ_m
-  Eigen::MatrixXd jd;      // 4×p: Σ J_dᵀD, J_d = ∂r_dip/∂(ω, s) = [uᵀ, −1]
+  MatrixE radial;  // p×p: Σ J_rᵀJ_r over the radial (magnetometer) inliers
+  MatrixE dd;      // p×p: Σ DᵀD over the dip inliers, D = ∂r_dip/∂θ_m
+  MatrixE jd;      // 4×p: Σ J_dᵀD, J_d = ∂r_dip/∂(ω, s) = [uᵀ, −1]
   Eigen::Matrix4d align = Eigen::Matrix4d::Zero();  // Σ J_dᵀJ_d
   double radial_sigma2 = 0.0;                       // variance of a radial residual
   double dip_sigma2 = 0.0;                          // variance of a dip residual
@@ -171,8 +307,8 @@ Information information(const Refinement& fit, const StaticSet& set, const Calib
                         std::span<const Vec3> magnetometer, const std::vector<char>& radial_inlier);
 // Covariance of e, (p + 4)², when the magnetometer was fitted first and the alignment on top of
 // it (align()), and when both are estimated together (the joint step).
-Eigen::MatrixXd sequential_covariance(const Information& info);
-Eigen::MatrixXd joint_covariance(const Information& info);
+MatrixE sequential_covariance(const Information& info);
+MatrixE joint_covariance(const Information& info);
 
 struct Prediction {
   Matrix3d angle_cov = Matrix3d::Zero();  // of the rotation vector, rad²
@@ -185,22 +321,21 @@ struct Prediction {
                                        // (Q m̂ × ĝ)/cos dip over the dip inliers
 };
 // 1σ and the predicted heading error of a tilt-compensated compass from the covariance `cov` of e.
-Prediction predict(const Eigen::MatrixXd& cov, const Information& info, const Matrix3d& q, double s,
+Prediction predict(const MatrixE& cov, const Information& info, const Matrix3d& q, double s,
                    double field);
 
 // ---------------------------------------------------------------- joint step ----------------
 
 struct JointStep {
-  Eigen::VectorXd delta;  // e: θ_m, ω, s
-  Eigen::MatrixXd cov;    // joint covariance
+  VectorE delta;  // e: θ_m, ω, s
+  MatrixE cov;    // joint covariance
   bool valid = false;
 };
 // One Newton step on both residuals at once from the sequential solution (alignment_joint.cpp).
 // `excluded`: samples the magnetometer fit used that the dip test rejected; they leave the radial
 // residual set (info must have been computed without them).
-JointStep joint_step(const Information& info, const Refinement& fit, const StaticSet& set,
-                     const Calibration& calibration, std::span<const Vec3> magnetometer,
-                     const std::vector<char>& radial_inlier,
+JointStep joint_step(const Information& info, const Refinement& fit, const Calibration& calibration,
+                     std::span<const Vec3> magnetometer, const std::vector<char>& radial_inlier,
                      const std::vector<std::size_t>& excluded);
 // The calibration and mag→accel matrix after the step: field_imu = matrix · soft_iron ·
 // (raw − offset) with det(soft_iron) = 1 (polar decomposition; its rotation part joins matrix).

@@ -30,9 +30,6 @@
 namespace magcal::detail {
 namespace {
 
-using Eigen::MatrixXd;
-using Eigen::VectorXd;
-
 constexpr double kSingularRatio = 1e-12;
 
 Vector3d calibrated(const Calibration& c, const Vec3& raw) {
@@ -41,10 +38,10 @@ Vector3d calibrated(const Calibration& c, const Vec3& raw) {
 }
 
 // Σ J_rᵀ r over `samples` (input indices), unweighted.
-VectorXd radial_gradient(const Information& info, const Calibration& calibration,
-                         std::span<const Vec3> magnetometer,
-                         const std::vector<std::size_t>& samples) {
-  VectorXd g = VectorXd::Zero(info.p);
+VectorE radial_gradient(const Information& info, const Calibration& calibration,
+                        std::span<const Vec3> magnetometer,
+                        const std::vector<std::size_t>& samples) {
+  VectorE g = VectorE::Zero(info.p);
   for (std::size_t i : samples) {
     const Vector3d m = calibrated(calibration, magnetometer[i]);
     const double len = m.norm();
@@ -54,18 +51,33 @@ VectorXd radial_gradient(const Information& info, const Calibration& calibration
   return g;
 }
 
+// Σ directional(wᵢ, mᵢ) from Σwᵢ and Σwᵢmᵢᵀ (the rows are linear in both).
+Row9 dip_gradient(Model model, const Vector3d& sum_w, const Matrix3d& sum_wm) {
+  Row9 row = Row9::Zero();
+  row.head<3>() = sum_w;
+  if (model == Model::offset) {
+    row[3] = sum_wm.trace();
+    return row;
+  }
+  for (int j = 0; j < 3; ++j) row[3 + j] = sum_wm(j, j);
+  if (model == Model::diagonal) return row;
+  row[6] = sum_wm(0, 1) + sum_wm(1, 0);
+  row[7] = sum_wm(0, 2) + sum_wm(2, 0);
+  row[8] = sum_wm(1, 2) + sum_wm(2, 1);
+  return row;
+}
+
 }  // namespace
 
-JointStep joint_step(const Information& info, const Refinement& fit, const StaticSet& set,
-                     const Calibration& calibration, std::span<const Vec3> magnetometer,
-                     const std::vector<char>& radial_inlier,
+JointStep joint_step(const Information& info, const Refinement& fit, const Calibration& calibration,
+                     std::span<const Vec3> magnetometer, const std::vector<char>& radial_inlier,
                      const std::vector<std::size_t>& excluded) {
   JointStep step;
   const int p = info.p;
   if (!(info.radial_sigma2 > 0.0) || !(info.dip_sigma2 > 0.0)) return step;
 
   // Radial part of the gradient (see the header).
-  VectorXd g = VectorXd::Zero(p + 4);
+  VectorE g = VectorE::Zero(p + 4);
   if (calibration.converged) {
     g.head(p) = -radial_gradient(info, calibration, magnetometer, excluded) / info.radial_sigma2;
   } else {
@@ -74,21 +86,12 @@ JointStep joint_step(const Information& info, const Refinement& fit, const Stati
       if (radial_inlier[i]) all.push_back(i);
     g.head(p) = radial_gradient(info, calibration, magnetometer, all) / info.radial_sigma2;
   }
-  // Dip part: θ_m over the dip inliers; (ω, s) from the moments (≈ 0 at the sequential optimum).
-  Row9 dip_m = Row9::Zero();
-  for (std::size_t i = 0; i < set.size(); ++i) {
-    if (!fit.used[i]) continue;
-    const Vector3d& mh = set.field[i];
-    const Vector3d qtg = fit.q.transpose() * set.down[i];
-    const Vector3d t = (qtg - mh * mh.dot(qtg)) / set.field_norm[i];
-    dip_m += fit.residual[i] * directional(info.model, t, mh * set.field_norm[i]);
-  }
-  g.head(p) += dip_m.head(p) / info.dip_sigma2;
-  const Moments& mo = fit.inliers;
-  const Vector9d v = vec(fit.q);
-  const Vector9d residual_sum = mo.full() * v - fit.s * mo.x;  // Σ xᵢ rᵢ
-  g.segment<3>(p) = rotation_jacobian(fit.q).transpose() * residual_sum / info.dip_sigma2;
-  g[p + 3] = -(mo.x.dot(v) - fit.s * mo.n) / info.dip_sigma2;
+  // Dip part, from the refinement's final pass: θ_m (rᵢDᵢ = directional(wᵢ, mᵢ) is linear in
+  // wᵢ = rᵢtᵢ and in wᵢmᵢᵀ, so Σwᵢ and Σwᵢmᵢᵀ give it) and (ω, s) (≈ 0 at the sequential
+  // optimum).
+  g.head(p) += dip_gradient(info.model, fit.sum_w, fit.sum_wm).head(p) / info.dip_sigma2;
+  g.segment<3>(p) = fit.sum_ur / info.dip_sigma2;
+  g[p + 3] = -fit.sum_r / info.dip_sigma2;
 
   step.cov = joint_covariance(info);
   step.delta = -step.cov * g;
@@ -100,7 +103,7 @@ Updated apply_step(const JointStep& step, const Calibration& calibration, const 
                    double s) {
   const Model model = calibration.model;
   const int p = magnetometer_parameters(model);
-  const VectorXd& d = step.delta;
+  const VectorE& d = step.delta;
   Matrix3d e = Matrix3d::Zero();
   if (model == Model::offset) {
     e = d[3] * Matrix3d::Identity();

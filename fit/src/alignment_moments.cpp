@@ -14,19 +14,26 @@ std::vector<std::size_t> stratified(std::size_t n, std::size_t cap) {
   return out;
 }
 
-void Moments::add(const Vector3d& down, const Vector3d& field, double sign) {
-  const Vector9d v = kron(down, field);
-  // Lower triangle only (full() mirrors it): 45 products instead of 81.
-  for (int c = 0; c < 9; ++c)
-    for (int r = c; r < 9; ++r) lower(r, c) += sign * v[r] * v[c];
-  x += sign * v;
-  n += sign;
+Moments moments_of(const std::vector<UnitPair>& pairs) {
+  LowerSums<9> sums;
+  for (const UnitPair& p : pairs) sums.add(kron(p.down, p.field).data());
+  sums.flush();
+  Moments m;
+  m.lower = sums.outer();  // full, so also its lower triangle
+  m.x = sums.sum();
+  m.n = sums.count();
+  return m;
 }
 
 double Moments::centred_cost(const Vector9d& v) const {
   if (!(n > 0)) return 0.0;
   const double sum = x.dot(v);
   return std::max(0.0, v.dot(full() * v) - sum * sum / n);
+}
+
+double Moments::angle_cost(const Vector9d& v) const {
+  const double m = mean(v);
+  return centred_cost(v) / std::max(1.0 - m * m, kMinCos2);
 }
 
 Matrix9d Moments::full() const {

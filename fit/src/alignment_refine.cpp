@@ -1,14 +1,19 @@
 // fit/src/alignment_refine.cpp — step (c): the fine rotation and the dip by robust least squares.
 //
-// Problem. Minimise Σ (ĝᵢᵀ Q m̂ᵢ − s)² over the samples used, Q = exp([ω]×)·Q₀ (ω in the
-// accelerometer frame, Q₀ the current estimate, starting at the axis map) and s = sin dip. For a
-// given Q the optimal s is the mean dot product, so the cost is the centred quadratic form
-// vec(Q)ᵀ K vec(Q) with K = Σxxᵀ − (Σx)(Σx)ᵀ/n (alignment_detail.hpp). Gauss–Newton in ω:
+// Problem. Minimise Σ (dᵢ − s)² over the samples used, dᵢ = ĝᵢᵀ Q m̂ᵢ, Q = exp([ω]×)·Q₀ (ω in
+// the accelerometer frame, Q₀ the current estimate, starting at the axis map) and s = sin dip.
+// For a given Q the optimal s is the mean dot product, so the cost is the centred quadratic form
+// vec(Q)ᵀ K vec(Q) with K = Σxxᵀ − (Σx)(Σx)ᵀ/n (alignment_detail.hpp). A direction error ε of
+// either vector changes dᵢ by ε·cos(dip) only, so the rotation is chosen on that cost divided by
+// cos² dip = 1 − s² (the squared dip residuals in radians): the plain dot-product cost also
+// shrinks as Q turns the field towards gravity (dᵢ → 1 flattens every difference), and with
+// attitudes bunched around one pose (an upright sensor) that false minimum at dip 90° is deeper
+// than the true one. Gauss–Newton in ω:
 // vec(exp([ω]×)Q) ≈ vec(Q) + Bω with B = rotation_jacobian(Q), so the step solves
-// (BᵀKB) ω = −BᵀK vec(Q) — 3×3, from the moments alone. The residual is linear in Q and Q starts
-// within a few degrees, so it converges in 2–3 steps. Directions of BᵀKB with no information
-// (rotation about gravity when the sensor only turned about the vertical) get no step
-// (minimum-norm solve), leaving the axis map's value there.
+// (BᵀKB) ω = −BᵀK vec(Q) — 3×3, from the moments alone, damped (Levenberg–Marquardt) and taken
+// only when it lowers the cost. The residual is linear in Q and Q starts within a few degrees, so
+// it converges in 2–4 steps. A direction with no information (rotation about gravity when the
+// sensor only turned about the vertical) gets no step, leaving the axis map's value there.
 //
 // Robustness. Samples whose dip disagrees (a steel object near the sensor, a moving sample the
 // |a| gate let through) are rejected by hard thresholding at τ = 4.685·σ̂, σ̂ = 1.4826·median|rᵢ|
@@ -17,9 +22,12 @@
 // the two residuals together: a sample is also rejected when (rᵢ/σ̂)² + zᵢ² > kJointChi2, zᵢ
 // its radial residual |mᵢ| − F in units of the magnetometer fit's rms (StaticSet::radial_z). On the
 // subsample: solve, recompute residuals and τ, re-select, until the selection no longer changes.
-// Then on every static sample with that τ: one pass selects and sums the moments, Gauss–Newton
-// solves in moment space, and further passes only move the samples whose status changed between the
-// sums (adding or subtracting their xxᵀ) until none does.
+// Then one pass over every static sample at the subsample's solution computes each residual,
+// the selection with that τ, the gradient and JᵀJ; the full-data solution is one Newton step from
+// there (alignment_step: the plain dot-product cost, whose minimum differs from the normalised
+// one's by a term of order σ², ≈ 0.01° here; or the joint step). The residual is linear in Q to
+// ≈ |ω| ≤ 10⁻³ over that step (kAlignSubsampleSize), so it lands within ≈ 1 % of 1σ of the
+// optimum; the reported per-sample residuals and selection are those of the pass.
 #include <cmath>
 #include <limits>
 
@@ -29,12 +37,20 @@
 namespace magcal::detail {
 namespace {
 
-// Gauss–Newton steps below this (radians) change nothing: 1e-10 rad is 6e-9°.
+// Steps below this (radians) change nothing: 1e-10 rad is 6e-9°.
 constexpr double kRotationTolerance = 1e-10;
+// A step turns Q by at most 0.1 rad (6°): the fine rotation is a few degrees, so this only
+// stops a step along a weakly determined direction from leaving the start's basin.
+constexpr double kMaxStepRad = 0.1;
+// Levenberg–Marquardt damping (relative to the diagonal): start almost at Gauss–Newton, ×10 on a
+// rejected step, ÷10 on an accepted one; past kMaxDamping no step lowers the cost.
+constexpr double kInitialDamping = 1e-6;
+constexpr double kMinDamping = 1e-9;
+constexpr double kMaxDamping = 1e12;
 // Safety nets; a well-posed problem converges in 2–4 steps and 2–5 selection rounds.
-constexpr int kMaxGaussNewtonSteps = 20;
+constexpr int kMaxSteps = 30;
+
 constexpr int kMaxSelectionRounds = 20;
-constexpr int kMaxFullDataPasses = 6;
 // Eigenvalues of BᵀKB below this fraction of the largest carry no information (minimum-norm step).
 constexpr double kNoInformationRatio = 1e-12;
 // The χ² (2 degrees of freedom) quantile with the tail probability of |r| > 4.685σ for one
@@ -49,26 +65,50 @@ bool consistent(double r, double radial_z, double threshold) {
   return a * a + radial_z * radial_z <= kJointChi2;
 }
 
-// Minimises the centred cost of the samples in `moments` over Q from `q`.
+// Minimises the centred cost of the samples in `moments` over Q from `q`: Levenberg–Marquardt
+// (Marquardt's scaling; a step is taken only when it lowers the cost, at most kMaxStepRad long),
+// so a weakly determined direction cannot throw the rotation into another basin.
 Matrix3d solve_rotation(const Moments& moments, Matrix3d q, bool& converged) {
   converged = false;
   if (!(moments.n > 1)) return q;
   const Matrix9d xx = moments.full();
   const Matrix9d k = xx - moments.x * moments.x.transpose() / moments.n;
-  for (int step = 0; step < kMaxGaussNewtonSteps; ++step) {
+  // The cost in angle units: Σ(dᵢ − s)²/(1 − s²), s = mean dᵢ (see the header).
+  const auto cost = [&](const Matrix3d& r) { return moments.angle_cost(vec(r)); };
+  double current = cost(q);
+  double damping = kInitialDamping;
+  for (int step = 0; step < kMaxSteps; ++step) {
     const Eigen::Matrix<double, 9, 3> b = rotation_jacobian(q);
-    const Vector9d kv = k * vec(q);
-    const Matrix3d h = b.transpose() * k * b;
-    const Vector3d g = b.transpose() * kv;
-    const Eigen::SelfAdjointEigenSolver<Matrix3d> eig(h);
-    const Vector3d lam = eig.eigenvalues();
-    Vector3d proj = eig.eigenvectors().transpose() * (-g);
-    for (int a = 0; a < 3; ++a)
-      proj[a] = lam[a] > kNoInformationRatio * lam[2] && lam[a] > 0.0 ? proj[a] / lam[a] : 0.0;
-    const Vector3d omega = eig.eigenvectors() * proj;
-    if (!omega.allFinite()) return q;
-    q = rotation_exp(omega) * q;
-    if (omega.norm() <= kRotationTolerance) {
+    const Vector9d v = vec(q);
+    const double mean = moments.mean(v);
+    const double cos2 = std::max(1.0 - mean * mean, kMinCos2);
+    // Gauss–Newton model of the normalised cost: Hessian BᵀKB/cos², gradient of N/D.
+    const Matrix3d h = b.transpose() * k * b / cos2;
+    const Vector3d g = (b.transpose() * (k * v) +
+                        v.dot(k * v) * mean / cos2 * b.transpose() * moments.x / moments.n) /
+                       cos2;
+    const double floor = kNoInformationRatio * std::max(h.diagonal().maxCoeff(), 1e-300);
+    bool accepted = false;
+    Vector3d omega = Vector3d::Zero();
+    while (damping <= kMaxDamping) {
+      Matrix3d a = h;
+      for (int d = 0; d < 3; ++d) a(d, d) += damping * std::max(h(d, d), floor) + floor;
+      omega = a.ldlt().solve(-g);
+      if (!omega.allFinite()) return q;
+      if (omega.norm() > kMaxStepRad) omega *= kMaxStepRad / omega.norm();
+      const Matrix3d trial = rotation_exp(omega) * q;
+      const double c = cost(trial);
+      if (c <= current) {
+        q = trial;
+        current = c;
+        damping = std::max(damping / 10.0, kMinDamping);
+        accepted = true;
+        break;
+      }
+      damping *= 10.0;
+    }
+    // No step lowers the cost (the minimum within rounding), or the step is negligible.
+    if (!accepted || omega.norm() <= kRotationTolerance) {
       converged = true;
       break;
     }
@@ -76,78 +116,177 @@ Matrix3d solve_rotation(const Moments& moments, Matrix3d q, bool& converged) {
   return q;
 }
 
-double dot_residual(const Matrix3d& q, double s, const Vector3d& down, const Vector3d& field) {
-  return down.dot(q * field) - s;
+double dot_residual(const Matrix3d& q, double s, const UnitPair& p) {
+  return p.down.dot(q * p.field) - s;
+}
+
+// The 4×4 solve of a Newton step, minimum-norm in directions without information.
+Eigen::Vector4d newton_step(const Eigen::Matrix4d& h, const Eigen::Vector4d& g) {
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix4d> eig(h);
+  const Eigen::Vector4d lam = eig.eigenvalues();
+  Eigen::Vector4d proj = eig.eigenvectors().transpose() * (-g);
+  for (int a = 0; a < 4; ++a)
+    proj[a] = lam[a] > kNoInformationRatio * lam[3] && lam[a] > 0.0 ? proj[a] / lam[a] : 0.0;
+  return eig.eigenvectors() * proj;
+}
+
+// The full-data pass at the subsample's solution (q, s): residual and selection of every static
+// sample, and the sums of the consistent ones (Refinement). Most of the alignment's cost, so it
+// runs two samples at a time, one per SIMD lane (ellipsoid_model.hpp's Pair), on scalar
+// expressions. The θ_m gradient sums Σwᵢ, Σwᵢmᵢᵀ with wᵢ = (rᵢ/|mᵢ|)(Qᵀĝᵢ − dᵢm̂ᵢ) are assembled
+// from sums that do not involve Q per sample: Σwᵢ = QᵀΣ(rᵢ/|mᵢ|)ĝᵢ − Σ(rᵢdᵢ/|mᵢ|)m̂ᵢ and
+// Σwᵢmᵢᵀ = QᵀΣrᵢĝᵢm̂ᵢᵀ − Σrᵢdᵢm̂ᵢm̂ᵢᵀ.
+void full_data_pass(const StaticSet& set, const Matrix3d& q, double s, double threshold,
+                    Refinement& out) {
+  double qe[9], ae[9];
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) {
+      qe[3 * r + c] = q(r, c);
+      ae[3 * r + c] = set.soft_iron(r, c);
+    }
+  const double o0 = set.offset[0], o1 = set.offset[1], o2 = set.offset[2];
+  const double f_ref = set.field_strength, inv_rmse = set.inv_rmse, sign = set.down_sign;
+  Pair n_used{}, rss{}, sum_r{}, ur[3]{}, u_sum[3]{}, uu[6]{}, down_sum[3]{}, field_sum[3]{},
+      down_field[9]{}, field_field[6]{};
+  const std::size_t n = set.size();
+  for (std::size_t k = 0; k < n; k += 2) {
+    const bool two = k + 1 < n;
+    const std::size_t ia = set.index[k], ib = set.index[two ? k + 1 : k];
+    const Vec3 &ra = set.magnetometer[ia], &rb = set.magnetometer[ib];
+    const Vec3 &aa = set.accelerometer[ia], &ab = set.accelerometer[ib];
+    const Pair x0 = Pair{ra[0], rb[0]} - o0, x1 = Pair{ra[1], rb[1]} - o1,
+               x2 = Pair{ra[2], rb[2]} - o2;
+    const Pair a0{aa[0], ab[0]}, a1{aa[1], ab[1]}, a2{aa[2], ab[2]};
+    const Pair m0 = ae[0] * x0 + ae[1] * x1 + ae[2] * x2;
+    const Pair m1 = ae[3] * x0 + ae[4] * x1 + ae[5] * x2;
+    const Pair m2 = ae[6] * x0 + ae[7] * x1 + ae[8] * x2;
+    const Pair m_norm = pair_sqrt(m0 * m0 + m1 * m1 + m2 * m2);
+    const Pair a_norm = pair_sqrt(a0 * a0 + a1 * a1 + a2 * a2);
+    // A lane whose field or acceleration is zero has no direction: it is not used.
+    const bool ok_a = m_norm[0] > 0.0 && a_norm[0] > 0.0, ok_b = m_norm[1] > 0.0 && a_norm[1] > 0.0;
+    const Pair im = 1.0 / Pair{ok_a ? m_norm[0] : 1.0, ok_b ? m_norm[1] : 1.0};
+    const Pair ig = sign / Pair{ok_a ? a_norm[0] : 1.0, ok_b ? a_norm[1] : 1.0};
+    const Pair f0 = m0 * im, f1 = m1 * im, f2 = m2 * im;  // m̂
+    const Pair g0 = a0 * ig, g1 = a1 * ig, g2 = a2 * ig;  // ĝ
+    const Pair qm0 = qe[0] * f0 + qe[1] * f1 + qe[2] * f2;
+    const Pair qm1 = qe[3] * f0 + qe[4] * f1 + qe[5] * f2;
+    const Pair qm2 = qe[6] * f0 + qe[7] * f1 + qe[8] * f2;
+    const Pair d = g0 * qm0 + g1 * qm1 + g2 * qm2;
+    const Pair r = d - s;
+    const Pair z = (m_norm - f_ref) * inv_rmse;
+    const bool use_a = ok_a && consistent(r[0], z[0], threshold);
+    const bool use_b = two && ok_b && consistent(r[1], z[1], threshold);
+    out.residual[k] = r[0];
+    out.used[k] = use_a;
+    if (two) {
+      out.residual[k + 1] = r[1];
+      out.used[k + 1] = use_b;
+    }
+    const Pair w{use_a ? 1.0 : 0.0, use_b ? 1.0 : 0.0};
+    const Pair rw = r * w;  // the residual of a used lane, 0 otherwise
+    n_used += w;
+    rss += rw * r;
+    sum_r += rw;
+    const Pair u0 = qm1 * g2 - qm2 * g1, u1 = qm2 * g0 - qm0 * g2, u2 = qm0 * g1 - qm1 * g0;
+    const Pair wu0 = w * u0, wu1 = w * u1, wu2 = w * u2;  // u = Q m̂ × ĝ of a used lane
+    ur[0] += wu0 * r;
+    ur[1] += wu1 * r;
+    ur[2] += wu2 * r;
+    u_sum[0] += wu0;
+    u_sum[1] += wu1;
+    u_sum[2] += wu2;
+    uu[0] += wu0 * u0, uu[1] += wu1 * u0, uu[2] += wu2 * u0;
+    uu[3] += wu1 * u1, uu[4] += wu2 * u1, uu[5] += wu2 * u2;
+    const Pair pn = rw * im, pd = pn * d, rg0 = rw * g0, rg1 = rw * g1, rg2 = rw * g2;
+    const Pair rd = rw * d, rf0 = rd * f0, rf1 = rd * f1, rf2 = rd * f2;
+    down_sum[0] += pn * g0;
+    down_sum[1] += pn * g1;
+    down_sum[2] += pn * g2;
+    field_sum[0] += pd * f0;
+    field_sum[1] += pd * f1;
+    field_sum[2] += pd * f2;
+    down_field[0] += rg0 * f0, down_field[1] += rg0 * f1, down_field[2] += rg0 * f2;
+    down_field[3] += rg1 * f0, down_field[4] += rg1 * f1, down_field[5] += rg1 * f2;
+    down_field[6] += rg2 * f0, down_field[7] += rg2 * f1, down_field[8] += rg2 * f2;
+    field_field[0] += rf0 * f0, field_field[1] += rf0 * f1, field_field[2] += rf0 * f2;
+    field_field[3] += rf1 * f1, field_field[4] += rf1 * f2, field_field[5] += rf2 * f2;
+  }
+  const auto sum = [](const Pair& p) { return p[0] + p[1]; };
+  out.n_used = sum(n_used);
+  out.rss = sum(rss);
+  out.sum_r = sum(sum_r);
+  out.sum_ur = Vector3d(sum(ur[0]), sum(ur[1]), sum(ur[2]));
+  Eigen::Matrix4d& h = out.align_information;
+  h << sum(uu[0]), sum(uu[1]), sum(uu[2]), -sum(u_sum[0]), sum(uu[1]), sum(uu[3]), sum(uu[4]),
+      -sum(u_sum[1]), sum(uu[2]), sum(uu[4]), sum(uu[5]), -sum(u_sum[2]), -sum(u_sum[0]),
+      -sum(u_sum[1]), -sum(u_sum[2]), out.n_used;
+  Matrix3d df, ff;
+  df << sum(down_field[0]), sum(down_field[1]), sum(down_field[2]), sum(down_field[3]),
+      sum(down_field[4]), sum(down_field[5]), sum(down_field[6]), sum(down_field[7]),
+      sum(down_field[8]);
+  ff << sum(field_field[0]), sum(field_field[1]), sum(field_field[2]), sum(field_field[1]),
+      sum(field_field[3]), sum(field_field[4]), sum(field_field[2]), sum(field_field[4]),
+      sum(field_field[5]);
+  out.sum_w = q.transpose() * Vector3d(sum(down_sum[0]), sum(down_sum[1]), sum(down_sum[2])) -
+              Vector3d(sum(field_sum[0]), sum(field_sum[1]), sum(field_sum[2]));
+  out.sum_wm = q.transpose() * df - ff;
 }
 
 }  // namespace
 
-Refinement refine(const StaticSet& set, const std::vector<std::size_t>& sub, const Matrix3d& start,
+Refinement refine(const StaticSet& set, const Moments& sub_moments, const Matrix3d& start,
                   bool robust) {
   Refinement out;
-  const double inf = std::numeric_limits<double>::infinity();
+  const std::vector<UnitPair>& sub = set.sub_pairs;
   Matrix3d q = start;
-  double threshold = inf;
+  double threshold = std::numeric_limits<double>::infinity();
   bool converged = false;
 
   // Subsample rounds: solve, re-estimate the scale, re-select.
   std::vector<char> used_sub(sub.size(), 1);
-  Moments moments;
-  for (std::size_t k : sub) moments.add(set.down[k], set.field[k]);
+  Moments moments = sub_moments;
   std::vector<double> r(sub.size()), scratch;
   for (int round = 0; round < kMaxSelectionRounds; ++round) {
     q = solve_rotation(moments, q, converged);
     const double s = moments.mean(vec(q));
-    for (std::size_t k = 0; k < sub.size(); ++k)
-      r[k] = dot_residual(q, s, set.down[sub[k]], set.field[sub[k]]);
+    for (std::size_t k = 0; k < sub.size(); ++k) r[k] = dot_residual(q, s, sub[k]);
     if (!robust) break;
     threshold = kTukeyC * robust_scale(r, scratch);
     bool changed = false;
     for (std::size_t k = 0; k < sub.size(); ++k) {
-      const char now = consistent(r[k], set.radial_z[sub[k]], threshold);
+      const char now = consistent(r[k], sub[k].radial_z, threshold);
       if (now == used_sub[k]) continue;
       changed = true;
-      moments.add(set.down[sub[k]], set.field[sub[k]], now ? 1.0 : -1.0);
+      moments.add(sub[k].down, sub[k].field, now ? 1.0 : -1.0);
       used_sub[k] = now;
     }
     if (!changed) break;
   }
+  const double s = moments.mean(vec(q));
 
-  // Every static sample, with the subsample's threshold.
-  const std::size_t n = set.size();
-  out.used.assign(n, 0);
-  out.residual.assign(n, 0.0);
-  Moments all;
-  double s = moments.mean(vec(q));
-  for (std::size_t i = 0; i < n; ++i) {
-    const double ri = dot_residual(q, s, set.down[i], set.field[i]);
-    if (consistent(ri, set.radial_z[i], threshold)) {
-      out.used[i] = 1;
-      all.add(set.down[i], set.field[i]);
-    }
-  }
-  for (int pass = 0; pass < kMaxFullDataPasses; ++pass) {
-    q = solve_rotation(all, q, converged);
-    s = all.mean(vec(q));
-    bool changed = false;
-    for (std::size_t i = 0; i < n; ++i) {
-      const double ri = dot_residual(q, s, set.down[i], set.field[i]);
-      out.residual[i] = ri;
-      const char now = consistent(ri, set.radial_z[i], threshold);
-      if (now == out.used[i]) continue;
-      changed = true;
-      all.add(set.down[i], set.field[i], now ? 1.0 : -1.0);
-      out.used[i] = now;
-    }
-    if (!changed) break;
-    converged = false;
-  }
+  out.used.assign(set.size(), 0);
+  out.residual.assign(set.size(), 0.0);
+  full_data_pass(set, q, s, threshold, out);
   out.q = q;
   out.s = s;
   out.threshold = threshold;
-  out.rss = all.centred_cost(vec(q));
-  out.inliers = std::move(all);
+  out.used_sub = std::move(used_sub);
+  out.sub_inliers = std::move(moments);
   out.converged = converged;
+  return out;
+}
+
+AlignmentStep alignment_step(const Refinement& fit) {
+  AlignmentStep out{fit.q, fit.s, fit.rss};
+  if (!(fit.sub_inliers.n > 4) || !(fit.n_used > 4)) return out;
+  const Eigen::Matrix4d& h = fit.align_information;
+  Eigen::Vector4d g;
+  g << fit.sum_ur, -fit.sum_r;
+  const Eigen::Vector4d step = newton_step(h, g);
+  if (!step.allFinite() || step.head<3>().norm() > kMaxStepRad) return out;
+  out.q = rotation_exp(step.head<3>()) * fit.q;
+  out.s = fit.s + step[3];
+  out.rss = std::max(0.0, fit.rss + g.dot(step));
   return out;
 }
 

@@ -8,13 +8,17 @@
 //     | |aᵢ| − median |a| |  ≤  kQuasiStaticTolerance · median |a|
 //
 // The median (over the samples that do not read exactly zero) is the robust estimate of 1 g in
-// the data's unit: at least half the samples of a calibration recording are close to rest. The
+// the data's unit: at least half the samples of a calibration recording are close to rest. It is
+// taken over a time-stratified subsample of kMedianSamples: its relative error, ≈ 1.25·s/√n for
+// a spread s of |a|, is then below 0.2 % for spreads up to 3 %, far inside the 5 % tolerance. The
 // test sees only acceleration along the reading; acceleration across it (a sideways jerk) changes
 // |a| only to second order and is left to the robust dip residual of step (c), which rejects a
 // sample whose dip disagrees with the rest by more than 4.685 robust σ.
 //
-// Squared magnitudes are compared (no square root per sample).
+// Squared magnitudes are compared (no square root per sample); the pass that applies the band
+// (StaticBand::contains) is the one that builds the set of static samples.
 #include <algorithm>
+#include <limits>
 
 #include "alignment_detail.hpp"
 
@@ -30,32 +34,28 @@ namespace {
 // disagrees.
 constexpr double kQuasiStaticTolerance = 0.05;
 
-double squared_norm(const Vec3& a) { return a[0] * a[0] + a[1] * a[1] + a[2] * a[2]; }
+constexpr std::size_t kMedianSamples = 500;
 
 }  // namespace
 
-StaticGate quasi_static(std::span<const Vec3> accel) {
-  StaticGate gate;
-  gate.is_static.assign(accel.size(), 0);
+StaticBand quasi_static_band(std::span<const Vec3> accel) {
+  StaticBand band;
+  // Finite, nonzero squared norms of the subsample (all samples if the subsample has none).
   std::vector<double> norms2;
-  norms2.reserve(accel.size());
-  for (const Vec3& a : accel)
-    if (const double q = squared_norm(a); q > 0.0) norms2.push_back(q);
-  if (norms2.empty()) return gate;
+  const auto usable = [](double q) { return q > 0.0 && q <= std::numeric_limits<double>::max(); };
+  for (std::size_t i : stratified(accel.size(), kMedianSamples))
+    if (const double q = squared_norm(accel[i]); usable(q)) norms2.push_back(q);
+  if (norms2.empty())
+    for (const Vec3& a : accel)
+      if (const double q = squared_norm(a); usable(q)) norms2.push_back(q);
+  if (norms2.empty()) return band;
   auto mid = norms2.begin() + norms2.size() / 2;
   std::nth_element(norms2.begin(), mid, norms2.end());
   const double median2 = *mid;
-  gate.median_norm = std::sqrt(median2);
-  const double low = (1.0 - kQuasiStaticTolerance) * (1.0 - kQuasiStaticTolerance) * median2;
-  const double high = (1.0 + kQuasiStaticTolerance) * (1.0 + kQuasiStaticTolerance) * median2;
-  for (std::size_t i = 0; i < accel.size(); ++i) {
-    const double q = squared_norm(accel[i]);
-    if (q >= low && q <= high) {
-      gate.is_static[i] = 1;
-      ++gate.count;
-    }
-  }
-  return gate;
+  band.median_norm = std::sqrt(median2);
+  band.low2 = (1.0 - kQuasiStaticTolerance) * (1.0 - kQuasiStaticTolerance) * median2;
+  band.high2 = (1.0 + kQuasiStaticTolerance) * (1.0 + kQuasiStaticTolerance) * median2;
+  return band;
 }
 
 }  // namespace magcal::detail

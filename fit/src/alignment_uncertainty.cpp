@@ -11,7 +11,7 @@
 // Residuals and their information (struct Information). Radial, per magnetometer inlier:
 // |m'| − F (the magnetometer fit's own residual), J_r = m̂ᵀ∂m'/∂θ_m, variance from the fit's rmse.
 // Dip, per quasi-static inlier: ĝᵀ f/|f| − s, J_d = [uᵀ, −1] for (ω, s) with u = Q m̂ × ĝ (whose
-// sums come exactly from the moments, alignment_detail.hpp) and D = tᵀ∂m'/∂θ_m for θ_m with
+// sums come from the moments, alignment_detail.hpp) and D = tᵀ∂m'/∂θ_m for θ_m with
 // t = (I − m̂m̂ᵀ)Qᵀĝ/|m|; variance RSS/(n − 4). The two residuals of a sample see orthogonal
 // components of the noise (radial vs tangential), so they are independent.
 //
@@ -33,9 +33,9 @@
 // quaternion).
 //
 // The p×p and 4×p sums run over time-stratified subsamples of at most kCovarianceSubsample
-// samples scaled to the full counts (a covariance from 500 samples is right to ≈ 5 %); the 4×4
-// block is exact. Directions the data do not determine get a floored eigenvalue: a huge, finite
-// variance that the verdict refuses.
+// samples scaled to the full counts; the 4×4 block is the full-data pass's.
+// Directions the data do not determine get a floored eigenvalue: a huge, finite variance that the
+// verdict refuses.
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -47,25 +47,26 @@ namespace magcal::detail {
 namespace {
 
 using Matrix4d = Eigen::Matrix4d;
-using Eigen::MatrixXd;
 
-constexpr std::size_t kCovarianceSubsample = kAlignSubsampleSize;
+// The p×p and 4×p sums are averages over the trajectory; a time-stratified subsample of 150 gives
+// them to ≈ 8 % (like random sampling, √(2/150), at worst; a smooth trajectory does better), so
+// the 1σ they feed to ≈ 4 % (the accuracy tests check the 1σ against the errors).
+constexpr std::size_t kCovarianceSubsample = 150;
 // Eigenvalues below this fraction of the largest are floored there before inverting.
 constexpr double kSingularRatio = 1e-12;
 
 // H⁻¹ for a symmetric positive semi-definite H, eigenvalues floored (kSingularRatio).
 template <class M>
 M floored_inverse(const M& h) {
+  // Well-conditioned (the usual case): Cholesky, a fraction of the eigen-decomposition's cost.
+  const Eigen::LLT<M> llt(h);
+  if (llt.info() == Eigen::Success && llt.rcond() > kSingularRatio)
+    return llt.solve(M::Identity(h.rows(), h.cols()));
   const Eigen::SelfAdjointEigenSolver<M> eig(h);
   const auto lam = eig.eigenvalues();
   const double top = std::max(lam.maxCoeff(), 1e-300);
   const auto inv = lam.cwiseMax(kSingularRatio * top).cwiseInverse();
   return eig.eigenvectors() * inv.asDiagonal() * eig.eigenvectors().transpose();
-}
-
-Vector3d calibrated(const Calibration& c, const Vec3& raw) {
-  const Vec3 v = apply(c, raw);
-  return {v[0], v[1], v[2]};
 }
 
 // The 60 rotations of the icosahedral group (unit quaternions of the binary icosahedral group,
@@ -141,63 +142,62 @@ Information information(const Refinement& fit, const StaticSet& set, const Calib
   for (std::size_t i = 0; i < magnetometer.size(); ++i)
     if (radial_inlier[i]) radial.push_back(i);
   info.radial_samples = radial.size();
-  info.radial = MatrixXd::Zero(p, p);
+  LowerSums<9> radial_sums;
   const std::vector<std::size_t> radial_sub = stratified(radial.size(), kCovarianceSubsample);
   for (std::size_t k : radial_sub) {
-    const Vector3d m = calibrated(calibration, magnetometer[radial[k]]);
+    const Vec3& raw = magnetometer[radial[k]];
+    const Vector3d m = set.soft_iron * Vector3d(raw[0] - set.offset[0], raw[1] - set.offset[1],
+                                                raw[2] - set.offset[2]);
     const double len = m.norm();
     if (!(len > 0.0)) continue;
     const Row9 row = directional(info.model, m / len, m);
-    info.radial.noalias() += row.head(p) * row.head(p).transpose();
+    radial_sums.add(row.data());
   }
+  radial_sums.flush();
+  info.radial = radial_sums.outer().topLeftCorner(p, p);
   if (!radial_sub.empty()) info.radial *= double(radial.size()) / double(radial_sub.size());
   const double nr = double(radial.size());
   if (nr > p) info.radial_sigma2 = calibration.rmse * calibration.rmse * nr / (nr - p);
 
-  // Dip rows: (ω, s) exactly from the moments, θ_m on a subsample of the dip inliers.
-  const Moments& mo = fit.inliers;
-  const Eigen::Matrix<double, 9, 3> b = rotation_jacobian(fit.q);
-  const Vector3d hu = b.transpose() * mo.x;
-  info.align.topLeftCorner<3, 3>() = b.transpose() * mo.full() * b;
-  info.align.topRightCorner<3, 1>() = -hu;
-  info.align.bottomLeftCorner<1, 3>() = -hu.transpose();
-  info.align(3, 3) = mo.n;
-  if (mo.n > 4) info.dip_sigma2 = fit.rss / (mo.n - 4.0);
-
-  std::vector<std::size_t> used;
-  for (std::size_t i = 0; i < set.size(); ++i)
-    if (fit.used[i]) used.push_back(i);
-  info.dd = MatrixXd::Zero(p, p);
-  info.jd = MatrixXd::Zero(4, p);
-  const std::vector<std::size_t> dip_sub = stratified(used.size(), kCovarianceSubsample);
-  for (std::size_t k : dip_sub) {
-    const std::size_t i = used[k];
-    const Vector3d& g = set.down[i];
-    const Vector3d& mh = set.field[i];
-    const Vector3d qtg = fit.q.transpose() * g;
-    const Vector3d t = (qtg - mh * mh.dot(qtg)) / set.field_norm[i];
-    const Row9 d = directional(info.model, t, mh * set.field_norm[i]);
-    Eigen::Vector4d j;
-    j.head<3>() = (fit.q * mh).cross(g);
-    j[3] = -1.0;
-    info.dd.noalias() += d.head(p) * d.head(p).transpose();
-    info.jd.noalias() += j * d.head(p).transpose();
+  // Dip rows on the subsample's consistent samples, scaled to all consistent samples: (ω, s)
+  // from the moments, θ_m summed.
+  info.align = fit.align_information;
+  if (fit.n_used > 4) info.dip_sigma2 = fit.rss / (fit.n_used - 4.0);
+  // Rows [D (9), J_d (4)]: their outer sum holds ΣDᵀD and ΣJ_dᵀD.
+  LowerSums<13> dip_sums;
+  const Matrix3d qt = fit.q.transpose();
+  // A time-stratified subsample of the subsample's consistent samples, scaled to all of them.
+  std::vector<std::size_t> consistent_sub;
+  for (std::size_t k = 0; k < set.sub_pairs.size(); ++k)
+    if (fit.used_sub[k]) consistent_sub.push_back(k);
+  double counted = 0.0;
+  for (std::size_t j : stratified(consistent_sub.size(), kCovarianceSubsample)) {
+    const std::size_t k = consistent_sub[j];
+    counted += 1.0;
+    const UnitPair& pair = set.sub_pairs[k];
+    const Vector3d qtg = qt * pair.down;
+    const Vector3d t = (qtg - pair.field * pair.field.dot(qtg)) / pair.norm;
+    Eigen::Matrix<double, 13, 1> row;
+    row.head<9>() = directional(info.model, t, pair.field * pair.norm);
+    row.segment<3>(9) = (fit.q * pair.field).cross(pair.down);
+    row[12] = -1.0;
+    dip_sums.add(row.data());
   }
-  if (!dip_sub.empty()) {
-    const double scale = double(used.size()) / double(dip_sub.size());
-    info.dd *= scale;
-    info.jd *= scale;
-  }
+  dip_sums.flush();
+  const Eigen::Matrix<double, 13, 13> dip_outer = dip_sums.outer();
+  const double dip_scale = counted > 0 ? fit.n_used / counted : 0.0;
+  info.dd = dip_scale * dip_outer.topLeftCorner(p, p);
+  info.jd = dip_scale * dip_outer.block(9, 0, 4, p);
   return info;
 }
 
-MatrixXd sequential_covariance(const Information& info) {
+MatrixE sequential_covariance(const Information& info) {
   const int p = info.p;
-  const MatrixXd cov_m = info.radial_sigma2 * floored_inverse<MatrixXd>(info.radial);
+  const MatrixE cov_m = info.radial_sigma2 * floored_inverse<MatrixE>(info.radial);
   const Matrix4d align_inv = floored_inverse<Matrix4d>(info.align);
   const Matrix4d cov_a = info.dip_sigma2 * align_inv;
-  const MatrixXd g = -align_inv * info.jd;  // 4 × p
-  MatrixXd cov(p + 4, p + 4);
+  const MatrixE g = -align_inv * info.jd;  // 4 × p
+  MatrixE cov(p + 4, p + 4);
   cov.topLeftCorner(p, p) = cov_m;
   cov.topRightCorner(p, 4) = cov_m * g.transpose();
   cov.bottomLeftCorner(4, p) = g * cov_m;
@@ -205,17 +205,17 @@ MatrixXd sequential_covariance(const Information& info) {
   return cov;
 }
 
-MatrixXd joint_covariance(const Information& info) {
+MatrixE joint_covariance(const Information& info) {
   const int p = info.p;
-  MatrixXd h(p + 4, p + 4);
+  MatrixE h(p + 4, p + 4);
   h.topLeftCorner(p, p) = info.radial / info.radial_sigma2 + info.dd / info.dip_sigma2;
   h.topRightCorner(p, 4) = info.jd.transpose() / info.dip_sigma2;
   h.bottomLeftCorner(4, p) = info.jd / info.dip_sigma2;
   h.bottomRightCorner(4, 4) = info.align / info.dip_sigma2;
-  return floored_inverse<MatrixXd>(h);
+  return floored_inverse<MatrixE>(h);
 }
 
-Prediction predict(const MatrixXd& cov, const Information& info, const Matrix3d& q, double s,
+Prediction predict(const MatrixE& cov, const Information& info, const Matrix3d& q, double s,
                    double field) {
   Prediction out;
   const int p = info.p;
@@ -231,24 +231,33 @@ Prediction predict(const MatrixXd& cov, const Information& info, const Matrix3d&
     out.spread = Eigen::SelfAdjointEigenSolver<Matrix3d>(schur / (n * cos2)).eigenvalues();
   }
 
+  // ℓ over 13 entries (θ_m at 0..p−1, (ω, s) at 9..12, zeros elsewhere); its mean outer product
+  // over the attitudes M = mean ℓℓᵀ, then each variance is a sum of cov ⊙ M over a block.
+  using Vector13d = Eigen::Matrix<double, 13, 1>;
   const double tan_dip = s / cos_dip;
   static const std::vector<Matrix3d> attitudes = icosahedral_rotations();
-  double all = 0.0, rotation = 0.0, magnetometer = 0.0;
-  Eigen::VectorXd ell = Eigen::VectorXd::Zero(p + 4);
+  LowerSums<13> sums;
+  Vector13d ell = Vector13d::Zero();
   for (const Matrix3d& r : attitudes) {
     const Vector3d north = r.col(0), east = r.col(1), down = r.col(2);
-    const Vector3d c = down - tan_dip * north;
     const Vector3d m = q.transpose() * (field * (cos_dip * north + s * down));
-    ell.head(p) = directional(info.model, q.transpose() * east, m).head(p) / (field * cos_dip);
-    ell.segment<3>(p) = c;
-    all += ell.dot(cov * ell);
-    rotation += c.dot(out.angle_cov * c);
-    magnetometer += ell.head(p).dot(cov.topLeftCorner(p, p) * ell.head(p));
+    ell.head<9>() = directional(info.model, q.transpose() * east, m) / (field * cos_dip);
+    ell.segment<3>(9) = down - tan_dip * north;
+    sums.add(ell.data());
   }
-  const double k = double(attitudes.size());
-  out.heading = std::sqrt(std::max(0.0, all / k));
-  out.heading_alignment = std::sqrt(std::max(0.0, rotation / k));
-  out.heading_magnetometer = std::sqrt(std::max(0.0, magnetometer / k));
+  sums.flush();
+  const Eigen::Matrix<double, 13, 13> mean_outer = sums.outer() / sums.count();
+  const auto block_sum = [&](int row, int col, int rows, int cols) {
+    return (cov.block(row < 9 ? row : row - 9 + p, col < 9 ? col : col - 9 + p, rows, cols)
+                .cwiseProduct(mean_outer.block(row, col, rows, cols)))
+        .sum();
+  };
+  const double magnetometer = block_sum(0, 0, p, p);
+  const double rotation = block_sum(9, 9, 3, 3);
+  const double all = magnetometer + rotation + 2.0 * block_sum(0, 9, p, 3);  // ℓ_s = 0
+  out.heading = std::sqrt(std::max(0.0, all));
+  out.heading_alignment = std::sqrt(std::max(0.0, rotation));
+  out.heading_magnetometer = std::sqrt(std::max(0.0, magnetometer));
   return out;
 }
 

@@ -7,3 +7,9 @@ add_executable(fit_real_data_test real_data_test.cpp)
 target_link_libraries(fit_real_data_test PRIVATE magcal_fit GTest::gtest_main)
 target_compile_definitions(fit_real_data_test PRIVATE MAGCAL_SHARED_DATA="${MAGCAL_SHARED_DATA}")
 gtest_discover_tests(fit_real_data_test DISCOVERY_TIMEOUT 60)
+
+# Joint magnetometer + accelerometer alignment: simulator accuracy/verdict tests and data/real9.
+add_executable(fit_alignment_test alignment_test.cpp)
+target_link_libraries(fit_alignment_test PRIVATE magcal_sim magcal_fit GTest::gtest_main)
+target_compile_definitions(fit_alignment_test PRIVATE MAGCAL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+gtest_discover_tests(fit_alignment_test DISCOVERY_TIMEOUT 60)
