@@ -1,9 +1,16 @@
 # fit/ — the calibration engine. Eigen inside, plain std:: types at the boundary (magcal/fit.hpp).
 add_library(magcal_fit
   src/names.cpp
-  src/coverage.cpp
   src/fit.cpp
+  src/prepare.cpp
+  src/polish.cpp
+  src/model_choice.cpp
+  src/coverage.cpp
+  src/verdict.cpp
+  src/series.cpp
+  src/distributions.cpp
   src/drift.cpp
+  src/thermal.cpp
   src/alignment.cpp
   src/alignment_static.cpp
   src/alignment_accel.cpp
