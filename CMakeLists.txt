@@ -2,11 +2,13 @@ cmake_minimum_required(VERSION 3.25)
 project(magcald VERSION 0.1.0 LANGUAGES CXX)
 
 # magcald — networked calibration service for MEMS magnetometers.
-# Module boundaries (enforced by link dependencies, not just convention):
-#   fit/      numeric engine (Eigen)            — no HTTP, no SQLite
-#   export/   calibrations in firmware formats  — fit's public types only, no Eigen, no HTTP
-#   storage/  SQLite / PostgreSQL persistence   — no HTTP, no Eigen
-#   api/      HTTP routes → fit + storage       — httplib, never Eigen in the same TU
+# Module boundaries (enforced by link dependencies, not just convention; docs/architecture.md):
+#   fit/      numeric engine (Eigen)                 — no HTTP, no SQLite
+#   export/   calibrations in firmware formats       — fit's public types only, no Eigen, no HTTP
+#   storage/  SQLite / PostgreSQL persistence        — no HTTP, no Eigen
+#   wire/     wire formats shared by api and cli     — no HTTP, no SQLite, no Eigen
+#   auth/     bearer tokens and roles                — no HTTP, no SQLite, no Eigen
+#   api/      HTTP routes → fit + storage            — httplib, never Eigen in the same TU
 #   server/   the magcald binary (flags, signals, logging)
 #   cli/      the magcal client command
 
@@ -43,6 +45,8 @@ pkg_check_modules(LIBPQ REQUIRED IMPORTED_TARGET GLOBAL libpq)
 add_subdirectory(fit)
 add_subdirectory(export)
 add_subdirectory(storage)
+add_subdirectory(wire)
+add_subdirectory(auth)
 add_subdirectory(api)
 add_subdirectory(server)
 add_subdirectory(cli)
@@ -51,6 +55,13 @@ if(MAGCAL_BUILD_TESTS)
   enable_testing()
   find_package(GTest REQUIRED)
   include(GoogleTest)
+endif()
+# tests/support (the simulator, the magcald process harness, latency statistics) serves both the
+# tests and the benchmarks.
+if(MAGCAL_BUILD_TESTS OR MAGCAL_BUILD_BENCH)
+  add_subdirectory(tests/support)
+endif()
+if(MAGCAL_BUILD_TESTS)
   add_subdirectory(tests)
 endif()
 if(MAGCAL_BUILD_BENCH)

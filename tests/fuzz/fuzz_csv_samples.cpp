@@ -1,6 +1,6 @@
 // Fuzz target: text/csv request bodies → wire::samples_from_csv. Properties: never crashes; rows
 // are bounded by max_rows; every parsed value is finite; samples_to_csv → samples_from_csv gives
-// the identical doubles (the "raw samples exactly as uploaded" promise of issue 3).
+// the identical doubles (raw samples are kept exactly as uploaded).
 #include <cmath>
 #include <cstring>
 #include <string_view>
@@ -18,7 +18,7 @@ extern "C" int MAGCAL_FUZZ_ENTRY(const uint8_t* data, std::size_t size) {
   const std::string_view text(reinterpret_cast<const char*>(data), size);
   auto parsed = magcal::wire::samples_from_csv(text, kMaxRows);
   if (!std::holds_alternative<std::vector<magcal::Vec3>>(parsed)) {
-    FUZZ_CHECK(!std::get<magcal::wire::ParseError>(parsed).type.empty());
+    FUZZ_CHECK(!std::get<magcal::wire::ParseError>(parsed).detail.empty());
     return 0;
   }
   const auto& samples = std::get<std::vector<magcal::Vec3>>(parsed);

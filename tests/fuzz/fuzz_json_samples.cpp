@@ -1,5 +1,5 @@
 // Fuzz target: JSON request bodies → nlohmann parser → the wire codec's sample and calibration
-// readers (api/json). Properties: never throws, never crashes; samples that parse are finite and
+// readers (wire/). Properties: never throws, never crashes; samples that parse are finite and
 // survive a JSON render/parse round trip bit-exactly; a calibration document that parses renders
 // again without throwing; the routes' body reader (parse_sample_body) answers as the exact path.
 #include <cmath>
@@ -18,7 +18,7 @@ constexpr std::size_t kMaxInput = 8u << 20;
 void check_samples(const nlohmann::json& array) {
   auto parsed = magcal::wire::samples_from_json(array);
   if (!std::holds_alternative<std::vector<magcal::Vec3>>(parsed)) {
-    FUZZ_CHECK(!std::get<magcal::wire::ParseError>(parsed).type.empty());
+    FUZZ_CHECK(!std::get<magcal::wire::ParseError>(parsed).detail.empty());
     return;
   }
   const auto& samples = std::get<std::vector<magcal::Vec3>>(parsed);
