@@ -11,6 +11,14 @@ add_library(magcal_fit
   src/distributions.cpp
   src/drift.cpp
   src/thermal.cpp
+  src/alignment.cpp
+  src/alignment_static.cpp
+  src/alignment_accel.cpp
+  src/alignment_axis_map.cpp
+  src/alignment_refine.cpp
+  src/alignment_uncertainty.cpp
+  src/alignment_moments.cpp
+  src/alignment_joint.cpp
 )
 target_include_directories(magcal_fit PUBLIC include)
 target_link_libraries(magcal_fit PRIVATE Eigen3::Eigen)
