@@ -26,11 +26,11 @@ Writer::Writer(std::string path, std::string folder, int busy_timeout_ms, int ma
     : path_(std::move(path)),
       folder_(std::move(folder)),
       busy_timeout_ms_(busy_timeout_ms),
-      max_group_commit_(static_cast<size_t>(std::max(1, max_group_commit))),
       connection_(std::move(connection)),
-      checkpointer_(path_, busy_timeout_ms, checkpoints) {
+      checkpointer_(path_, busy_timeout_ms, checkpoints),
+      group_commit_(max_group_commit) {
   checkpointer_.attach(*connection_);
-  thread_ = std::thread([this] { run(); });
+  group_commit_.start([this](const std::vector<Request*>& group) { run_group(group); });
 }
 
 Writer::~Writer() {
@@ -40,24 +40,10 @@ Writer::~Writer() {
 
 Status Writer::submit(Work work) {
   Request request{std::move(work), {}};
-  std::future<Status> done = request.done.get_future();
-  {
-    std::lock_guard lock(mutex_);
-    if (stopping_) return {StatusCode::shutting_down, "database is shutting down"};
-    queue_.push_back(&request);
-  }
-  wake_.notify_one();
-  return done.get();
+  return group_commit_.submit(request);
 }
 
-void Writer::stop() {
-  {
-    std::lock_guard lock(mutex_);
-    stopping_ = true;
-  }
-  wake_.notify_one();
-  if (thread_.joinable()) thread_.join();
-}
+void Writer::stop() { group_commit_.stop(); }
 
 void Writer::checkpoint_and_close() {
   checkpointer_.stop();
@@ -78,39 +64,15 @@ Status Writer::probe_writable() const {
 }
 
 void Writer::add_stats(StorageStats& stats) const {
-  stats.write_requests += requests_.load();
-  stats.write_requests_failed += requests_failed_.load();
-  stats.transactions += transactions_.load();
-  stats.transactions_failed += transactions_failed_.load();
-  stats.max_group_size = std::max<uint64_t>(stats.max_group_size, max_group_.load());
+  group_commit_.add_stats(stats);
   stats.writer_reopens += reopens_.load();
   stats.checkpoints += checkpointer_.checkpoints();
 }
 
-void Writer::run() {
-  for (;;) {
-    std::vector<Request*> group = take_group();
-    if (group.empty()) return;  // stopping and drained
-    run_group(group);
-  }
-}
-
-std::vector<Writer::Request*> Writer::take_group() {
-  std::unique_lock lock(mutex_);
-  wake_.wait(lock, [this] { return stopping_ || !queue_.empty(); });
-  std::vector<Request*> group;
-  while (!queue_.empty() && group.size() < max_group_commit_) {
-    group.push_back(queue_.front());
-    queue_.pop_front();
-  }
-  return group;
-}
-
 void Writer::run_group(const std::vector<Request*>& group) {
-  requests_ += group.size();
   Status begun = begin_transaction();
   if (!begun.ok()) {
-    fail_all(group, begun);
+    group_commit_.fail(group, begun);
     return;
   }
   std::vector<Status> results(group.size());
@@ -122,7 +84,7 @@ void Writer::run_group(const std::vector<Request*>& group) {
       Status lost =
           results[i].ok() ? Status{StatusCode::io_error, "transaction rolled back"} : results[i];
       drop_connection_after(lost);
-      fail_all(group, lost);
+      group_commit_.fail(group, lost);
       return;
     }
   }
@@ -182,26 +144,9 @@ void Writer::finish_transaction(const std::vector<Request*>& group, std::vector<
     if (sqlite3_get_autocommit(connection_->handle()) == 0) {
       connection_->run(Sql::rollback, "rollback after failed commit");
     }
-    for (Status& result : results) {
-      if (result.ok()) result = end;
-    }
-    ++transactions_failed_;
     drop_connection_after(end);
-  } else if (any_ok) {
-    ++transactions_;
-    uint64_t seen = max_group_.load();
-    while (group.size() > seen && !max_group_.compare_exchange_weak(seen, group.size())) {}
   }
-  for (size_t i = 0; i < group.size(); ++i) {
-    if (!results[i].ok()) ++requests_failed_;
-    group[i]->done.set_value(std::move(results[i]));
-  }
-}
-
-void Writer::fail_all(const std::vector<Request*>& group, const Status& status) {
-  ++transactions_failed_;
-  requests_failed_ += group.size();
-  for (Request* request : group) request->done.set_value(status);
+  group_commit_.complete(group, std::move(results), end);
 }
 
 void Writer::drop_connection_after(const Status& status) {

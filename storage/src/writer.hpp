@@ -1,7 +1,9 @@
 // writer.hpp — the single writer connection and its group-commit thread (internal).
 //
 // Every write goes through Writer::submit(), which queues the work and blocks the caller until
-// the transaction carrying it has committed (or failed). The writer thread repeatedly:
+// the transaction carrying it has committed (or failed); the queue, the thread and the rule for
+// answering a group are group_commit.hpp's, shared with the PostgreSQL writer. The writer thread
+// repeatedly:
 //
 //   1. takes up to max_group_commit queued requests (all there are, never waiting for more: a
 //      lone request is committed at once, and requests arriving during a commit's fsync form the
@@ -20,17 +22,14 @@
 #pragma once
 
 #include <atomic>
-#include <condition_variable>
-#include <deque>
 #include <functional>
 #include <future>
 #include <memory>
-#include <mutex>
 #include <string>
-#include <thread>
 #include <vector>
 
 #include "checkpointer.hpp"
+#include "group_commit.hpp"
 #include "magcal/storage.hpp"
 #include "sqlite_connection.hpp"
 
@@ -66,35 +65,21 @@ class Writer {
     std::promise<Status> done;
   };
 
-  void run();
-  std::vector<Request*> take_group();
   void run_group(const std::vector<Request*>& group);
   Status begin_transaction();
   Status ensure_connection();
   Status apply_in_savepoint(Request& request);
   void finish_transaction(const std::vector<Request*>& group, std::vector<Status>& results);
-  void fail_all(const std::vector<Request*>& group, const Status& status);
   void drop_connection_after(const Status& status);
 
   const std::string path_;
   const std::string folder_;
   const int busy_timeout_ms_;
-  const size_t max_group_commit_;
   std::unique_ptr<Connection> connection_;  // touched only by the writer thread while it runs
   Checkpointer checkpointer_;
 
-  std::mutex mutex_;
-  std::condition_variable wake_;
-  std::deque<Request*> queue_;
-  bool stopping_ = false;
-  std::thread thread_;
-
-  std::atomic<uint64_t> requests_{0};
-  std::atomic<uint64_t> requests_failed_{0};
-  std::atomic<uint64_t> transactions_{0};
-  std::atomic<uint64_t> transactions_failed_{0};
-  std::atomic<uint64_t> max_group_{0};
   std::atomic<uint64_t> reopens_{0};
+  GroupCommit<Request> group_commit_;  // last: its thread stops before the members above go
 };
 
 }  // namespace magcal::storage::detail

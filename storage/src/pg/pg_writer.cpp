@@ -7,81 +7,28 @@
 namespace magcal::storage::detail {
 
 PgWriter::PgWriter(PgPool& pool, int max_group_commit)
-    : pool_(pool), max_group_commit_(static_cast<size_t>(std::max(1, max_group_commit))) {
-  thread_ = std::thread([this] { run(); });
+    : pool_(pool), group_commit_(max_group_commit) {
+  group_commit_.start([this](const std::vector<Request*>& group) { run_group(group); });
 }
 
 PgWriter::~PgWriter() { stop(); }
 
 Status PgWriter::submit(Work work, const Single* single) {
   Request request{std::move(work), single, {}};
-  std::future<Status> done = request.done.get_future();
-  {
-    std::lock_guard lock(mutex_);
-    if (stopping_) return {StatusCode::shutting_down, "database is shutting down"};
-    queue_.push_back(&request);
-  }
-  wake_.notify_one();
-  return done.get();
+  return group_commit_.submit(request);
 }
 
-void PgWriter::stop() {
-  {
-    std::lock_guard lock(mutex_);
-    stopping_ = true;
-  }
-  wake_.notify_one();
-  if (thread_.joinable()) thread_.join();
-}
+void PgWriter::stop() { group_commit_.stop(); }
 
-void PgWriter::add_stats(StorageStats& stats) const {
-  stats.write_requests += requests_.load();
-  stats.write_requests_failed += requests_failed_.load();
-  stats.transactions += transactions_.load();
-  stats.transactions_failed += transactions_failed_.load();
-  stats.max_group_size = std::max<uint64_t>(stats.max_group_size, max_group_.load());
-}
-
-void PgWriter::run() {
-  for (;;) {
-    std::vector<Request*> group = take_group();
-    if (group.empty()) return;  // stopping and drained
-    run_group(group);
-  }
-}
-
-std::vector<PgWriter::Request*> PgWriter::take_group() {
-  std::unique_lock lock(mutex_);
-  wake_.wait(lock, [this] { return stopping_ || !queue_.empty(); });
-  std::vector<Request*> group;
-  while (!queue_.empty() && group.size() < max_group_commit_) {
-    group.push_back(queue_.front());
-    queue_.pop_front();
-  }
-  return group;
-}
+void PgWriter::add_stats(StorageStats& stats) const { group_commit_.add_stats(stats); }
 
 void PgWriter::run_group(const std::vector<Request*>& group) {
-  requests_ += group.size();
   std::vector<Status> results(group.size());
   // Never retried: a transaction whose connection broke during COMMIT may have committed.
   const Status transaction = pool_.with_connection(
       [&](PgConnection& connection) { return run_transaction(connection, group, results); },
       /*retry_once=*/false);
-  if (!transaction.ok()) {
-    ++transactions_failed_;
-    for (Status& result : results) {
-      if (result.ok()) result = transaction;  // lost with the transaction
-    }
-  } else if (std::any_of(results.begin(), results.end(), [](const Status& s) { return s.ok(); })) {
-    ++transactions_;
-    uint64_t seen = max_group_.load();
-    while (group.size() > seen && !max_group_.compare_exchange_weak(seen, group.size())) {}
-  }
-  for (size_t i = 0; i < group.size(); ++i) {
-    if (!results[i].ok()) ++requests_failed_;
-    group[i]->done.set_value(std::move(results[i]));
-  }
+  group_commit_.complete(group, std::move(results), transaction);
 }
 
 Status PgWriter::run_transaction(PgConnection& connection, const std::vector<Request*>& group,

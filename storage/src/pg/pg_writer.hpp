@@ -8,28 +8,22 @@
 // the uploads that arrive together into one transaction pays one flush, and one hold of that
 // lock, per group.
 //
-// How (the same shape as the SQLite writer, writer.hpp): submit() queues the work and blocks; the
-// writer thread takes every queued request (≤ max_group_commit, never waiting for more: a lone
-// request commits at once, and requests arriving during a commit form the next group), checks a
-// connection out of the pool, BEGIN, runs the requests — optimistically without savepoints, and
-// when every request is one statement (uploads are) all of them in libpq's pipeline mode: BEGIN,
-// the statements and COMMIT in one round trip. If one fails, the group is rolled back and run
-// again statement by statement with one SAVEPOINT per request, so that a request that fails is
-// rolled back alone — its NOTIFY with it — and gets its own error. Then COMMIT
-// (synchronous_commit=on: durable when it returns), and only then completes every request. If the
-// transaction as a whole is lost (the connection broke, COMMIT failed) every request in it gets
-// that error: nothing is acknowledged without its COMMIT.
+// How (the queue and the acknowledgement rule are the SQLite writer's, group_commit.hpp): the
+// writer thread takes the queued requests as one group, checks a connection out of the pool, BEGIN,
+// runs the requests — optimistically without savepoints, and when every request is one statement
+// (uploads are) all of them in libpq's pipeline mode: BEGIN, the statements and COMMIT in one round
+// trip. If one fails, the group is rolled back and run again statement by statement with one
+// SAVEPOINT per request, so that a request that fails is rolled back alone — its NOTIFY with it —
+// and gets its own error. Then COMMIT (synchronous_commit=on: durable when it returns), and only
+// then completes every request. If the transaction as a whole is lost (the connection broke, COMMIT
+// failed) every request in it gets that error: nothing is acknowledged without its COMMIT.
 #pragma once
 
-#include <atomic>
-#include <condition_variable>
-#include <deque>
 #include <functional>
 #include <future>
-#include <mutex>
-#include <thread>
 #include <vector>
 
+#include "group_commit.hpp"
 #include "magcal/storage.hpp"
 #include "pg/pg_connection.hpp"
 #include "pg/pg_pool.hpp"
@@ -64,8 +58,6 @@ class PgWriter {
     const Single* single = nullptr;
     std::promise<Status> done;
   };
-  void run();
-  std::vector<Request*> take_group();
   void run_group(const std::vector<Request*>& group);
   Status run_transaction(PgConnection& connection, const std::vector<Request*>& group,
                          std::vector<Status>& results);
@@ -79,18 +71,7 @@ class PgWriter {
                  std::vector<Status>& results, bool savepoints);
 
   PgPool& pool_;
-  const size_t max_group_commit_;
-  std::mutex mutex_;
-  std::condition_variable wake_;
-  std::deque<Request*> queue_;
-  bool stopping_ = false;
-  std::thread thread_;
-
-  std::atomic<uint64_t> requests_{0};
-  std::atomic<uint64_t> requests_failed_{0};
-  std::atomic<uint64_t> transactions_{0};
-  std::atomic<uint64_t> transactions_failed_{0};
-  std::atomic<uint64_t> max_group_{0};
+  GroupCommit<Request> group_commit_;  // last: its thread stops before the members above go
 };
 
 }  // namespace magcal::storage::detail
