@@ -2,6 +2,7 @@
 #include "idempotency.hpp"
 
 #include <cassert>
+#include <variant>
 
 #include "magcal/auth.hpp"
 
@@ -23,7 +24,9 @@ Problem invalid_key(std::string detail) {
 // The key's text: a bare value, or the draft's Structured Field string "…" (with \" and \\).
 std::variant<std::string, Problem> read_key(std::string_view value) {
   std::string key;
-  if (value.size() >= 2 && value.front() == '"' && value.back() == '"') {
+  if (!value.empty() && value.front() == '"') {
+    if (value.size() < 2 || value.back() != '"')
+      return invalid_key("a quoted Idempotency-Key must end with '\"'");
     for (std::size_t i = 1; i + 1 < value.size(); ++i) {
       char c = value[i];
       if (c == '\\') {

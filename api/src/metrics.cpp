@@ -6,13 +6,15 @@
 namespace magcal::api {
 namespace {
 
-// The shortest text that reads back as the same double ("0.0005", not %.17g's
-// "0.00050000000000000001"): bucket labels are matched as text by dashboards and alerts.
+// The shortest fixed-point text that reads back as the same double ("0.0005", not %.17g's
+// "0.00050000000000000001" nor "5e-04"): bucket labels are matched as text by dashboards and
+// alerts. A value too long for fixed notation (never a bucket or a duration sum) falls back to the
+// shortest general form.
 std::string format_double(double v) {
-  char buf[32];
-  auto [end, error] = std::to_chars(buf, buf + sizeof buf, v);
-  if (error != std::errc{}) return "NaN";  // cannot happen: 32 bytes hold any double
-  return std::string(buf, end);
+  char buf[64];
+  std::to_chars_result written = std::to_chars(buf, buf + sizeof buf, v, std::chars_format::fixed);
+  if (written.ec != std::errc{}) written = std::to_chars(buf, buf + sizeof buf, v);
+  return std::string(buf, written.ptr);
 }
 
 }  // namespace

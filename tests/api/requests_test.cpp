@@ -199,8 +199,9 @@ TEST(SampleBody, JsonNumberMistakesAreWordedForWhatTheyAre) {
     Problem p = problem_of(parse_sample_body(BodyKind::json, c.body, kNoQuery, true));
     EXPECT_EQ(p.slug, "malformed-body") << c.body;
     EXPECT_NE(p.detail.find(c.words), std::string::npos) << c.body << " → " << p.detail;
-    if (std::string_view(c.words).find("NaN") == std::string_view::npos)
+    if (std::string_view(c.words).find("NaN") == std::string_view::npos) {
       EXPECT_EQ(p.detail.find("NaN"), std::string::npos) << p.detail;
+    }
   }
   // Not a number problem at all: no number words; a number-like text inside a string is fine.
   Problem truncated = problem_of(

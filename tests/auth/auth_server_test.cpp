@@ -82,7 +82,7 @@ TEST_F(AuthServerTest, DuplicateAuthorizationOrControlCharactersAreRefused) {
       get_with_headers(*server_, good + "Authorization: Bearer unknown-token-000000000\r\n");
   ASSERT_TRUE(mixed);
   EXPECT_TRUE(is_problem(*mixed, 400, "invalid-authorization")) << mixed->body;
-  for (const std::string tail :
+  for (const std::string& tail :
        {std::string("\0junk", 5), std::string("\x01"), std::string("\x7f")}) {
     auto r = get_with_headers(*server_, "Authorization: Bearer " + kRead + tail + "\r\n");
     ASSERT_TRUE(r);

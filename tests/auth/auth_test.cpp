@@ -183,7 +183,7 @@ TEST(Authorize, MissingMalformedAndUnknownAre401) {
   EXPECT_FALSE(r.role.has_value());
 
   // A control character is malformed, never the end of the token.
-  for (const std::string tail :
+  for (const std::string& tail :
        {std::string("\0junk", 5), std::string("\x01"), std::string("\t0")}) {
     r = authorize(table, "Bearer " + kReadToken + tail, Role::read);
     EXPECT_EQ(r.decision, Decision::unauthorized);

@@ -23,7 +23,7 @@ TEST_F(Idempotency, RetryReplaysTheFirstAnswerAndStoresNothing) {
   auto first = post_keyed(batches_path("idem-01"), body, "take-0001");
   ASSERT_TRUE(first && first->status == 201) << describe(first);
   EXPECT_FALSE(first->has_header("Idempotent-Replayed"));
-  for (const std::string key : {"take-0001", "\"take-0001\""}) {  // bare or sf-string: one key
+  for (const char* key : {"take-0001", "\"take-0001\""}) {  // bare or sf-string: one key
     auto retry = post_keyed(batches_path("idem-01"), body, key);
     ASSERT_TRUE(retry && retry->status == 201) << describe(retry);
     EXPECT_EQ(retry->get_header_value("Idempotent-Replayed"), "true");
@@ -66,7 +66,8 @@ TEST_F(Idempotency, SameKeyWithAnotherRequestIs422AndStoresNothing) {
 
 TEST_F(Idempotency, MalformedOrRepeatedKeysAre400) {
   const std::string body = body_json(good_samples(1204));
-  for (const std::string key : {std::string(256, 'k'), std::string("a\x01b"), std::string("\"a")}) {
+  for (const std::string& key :
+       {std::string(256, 'k'), std::string("a\x01b"), std::string("\"a")}) {
     SCOPED_TRACE(key.substr(0, 8));
     auto r = post_keyed(batches_path("idem-04"), body, key);
     EXPECT_TRUE(is_problem(r, 400, "invalid-idempotency-key")) << describe(r);

@@ -274,7 +274,7 @@ TEST_P(BatchesTest, IdempotencyKeyIsStoredWithItsBatchesOnce) {
             StatusCode::not_found);
 
   // A key older than its lifetime: invisible, replaced by a new upload, swept.
-  auto raw = raw();
+  std::unique_ptr<RawBackend> raw = this->raw();
   ASSERT_TRUE(raw->exec("UPDATE idempotency_keys SET created_at_us = 5 WHERE key = 'key-1'"));
   EXPECT_EQ(db->idempotency_record(key.scope, key.key).status.code, StatusCode::not_found);
   EXPECT_TRUE(db->insert_batches({make_batch("k-1", 30)}, {make_calibration(true)}, &key).ok());
