@@ -88,11 +88,11 @@ std::optional<Problem> read_recorded_at(std::string_view text, std::optional<int
                          plus_sign_hint(text));
   const int64_t latest_us = now_us() + kMaxRecordedAtAheadSeconds * 1'000'000;
   if (*t > latest_us)
-    return Problem{422, "recorded-at-in-future",
+    return Problem{422,
+                   "recorded-at-in-future",  // no clock reading: the same input, the same words
                    "recorded_at " + std::string(text) + " is more than " +
                        std::to_string(kMaxRecordedAtAheadSeconds / 3600) +
-                       " h after the server's clock (" + wire::format_rfc3339(latest_us) +
-                       " is the latest accepted); check the date and the time zone"};
+                       " h after the server's clock; check the date and the time zone"};
   *out = t;
   return std::nullopt;
 }
