@@ -348,6 +348,69 @@ TEST_F(DockerFiles, RuntimePackagesCoverTheBinarysLibraries) {
   }
   EXPECT_GT(libraries, 0);
 }
+// compose.replicas.yaml (PostgreSQL + replicas + nginx) can only be started with a Docker engine;
+// what can rot without one is checked here: it builds this Dockerfile from the root, every flag
+// of the replicas' command is one the built magcald documents in --help, the replicas' health
+// check runs a program the runtime stage installs, every variable the nginx template uses is
+// set for the nginx service, and every secret a service uses is declared.
+TEST_F(DockerFiles, ComposeReplicasIsWiredToThisTree) {
+  const std::string compose = read(kRoot / "docker/compose.replicas.yaml");
+  ASSERT_FALSE(compose.empty());
+  EXPECT_NE(compose.find("context: .."), std::string::npos);
+  EXPECT_NE(compose.find("dockerfile: docker/Dockerfile"), std::string::npos);
+
+  std::string help_command = MAGCALD_BINARY_PATH;
+  help_command.append(" --help 2>&1");
+  const std::string help = shell(help_command);
+  ASSERT_FALSE(help.empty()) << "magcald --help printed nothing";
+  std::smatch command;
+  ASSERT_TRUE(std::regex_search(compose, command, std::regex(R"(command:\s*\[([^\]]*)\])")));
+  const std::string args = command[1].str();
+  int flags = 0;
+  const std::regex flag(R"re("(--[a-z-]+)")re");
+  for (std::sregex_iterator it(args.begin(), args.end(), flag), end; it != end; ++it, ++flags) {
+    EXPECT_NE(help.find((*it)[1].str() + " "), std::string::npos)
+        << (*it)[1].str() << " is not a flag magcald documents";
+  }
+  EXPECT_GE(flags, 2);
+  EXPECT_NE(args.find("postgresql://"), std::string::npos) << "the replicas share PostgreSQL";
+
+  std::string installs;
+  for (const auto& i : stage(last_stage_))
+    if (i.op == "RUN" && i.args.find("apt-get install") != std::string::npos) installs += i.args;
+  std::smatch health;
+  ASSERT_TRUE(std::regex_search(compose, health, std::regex(R"re(test: \["CMD", "curl")re")));
+  EXPECT_NE(installs.find(" curl"), std::string::npos)
+      << "the replicas' health check runs curl, which the runtime stage does not install";
+
+  const std::string nginx_template = read(kRoot / "docker/nginx/templates/magcald.conf.template");
+  ASSERT_FALSE(nginx_template.empty());
+  std::set<std::string> used;
+  const std::regex variable_use(R"(\$\{([A-Z_]+)\})");
+  for (std::sregex_iterator it(nginx_template.begin(), nginx_template.end(), variable_use), end;
+       it != end; ++it)
+    used.insert((*it)[1].str());
+  EXPECT_FALSE(used.empty());
+  const std::string nginx_service = compose.substr(compose.find("\n  nginx:"));
+  for (const std::string& variable : used)
+    EXPECT_NE(nginx_service.find(variable + ":"), std::string::npos)
+        << "the nginx template uses ${" << variable << "}, which compose does not set";
+
+  // Every secret a service names (as a list entry or a `source:`) is declared at the top level.
+  const size_t top_level = compose.find("\nsecrets:");
+  ASSERT_NE(top_level, std::string::npos);
+  const std::string services = compose.substr(0, top_level), declared = compose.substr(top_level);
+  std::set<std::string> named;
+  const std::regex uses[] = {std::regex(R"(source: ([a-z-]+))"),
+                             std::regex(R"(secrets: \[([a-z-]+)\])")};
+  for (const std::regex& use : uses)
+    for (std::sregex_iterator it(services.begin(), services.end(), use), end; it != end; ++it)
+      named.insert((*it)[1].str());
+  EXPECT_GE(named.size(), 3u);
+  for (const std::string& secret : named)
+    EXPECT_NE(declared.find("\n  " + secret + ":"), std::string::npos)
+        << "secret " << secret << " is used but not declared";
+}
 #endif
 
 }  // namespace
