@@ -279,9 +279,11 @@ TEST_F(CrashTest, SigkilledKeyedUploadsAreStoredOnceWhenRetried) {
       threads.emplace_back([&, t] {
         auto client = server_->make_client();
         for (int n = 0;; ++n) {
-          Sent s{"crash-key-" + std::to_string(t),
-                 "r" + std::to_string(round) + "-t" + std::to_string(t) + "-" + std::to_string(n),
-                 body_json(good_samples(seed.fetch_add(1), kMinSamples)), 0};
+          Sent s;
+          s.device = "crash-key-" + std::to_string(t);
+          s.key = std::to_string(round) + "-" + std::to_string(t) + "-" + std::to_string(n);
+          s.key.insert(0, "r");  // not "r" + …: GCC 12 warns falsely (-Wrestrict)
+          s.body = body_json(good_samples(seed.fetch_add(1), kMinSamples));
           std::size_t index = 0;
           {
             std::lock_guard lock(mutex);
@@ -308,8 +310,9 @@ TEST_F(CrashTest, SigkilledKeyedUploadsAreStoredOnceWhenRetried) {
       auto retry = http().Post("/v1/devices/" + s.device + "/batches", {{"Idempotency-Key", s.key}},
                                s.body, kJson);
       ASSERT_TRUE(retry && retry->status == 201) << s.key << ": " << describe(retry);
-      if (s.acked_batch_id != 0)
+      if (s.acked_batch_id != 0) {
         EXPECT_EQ(body_of(retry).value("batch_id", int64_t{0}), s.acked_batch_id) << s.key;
+      }
     }
   }
   std::map<std::string, long> keys_per_device;

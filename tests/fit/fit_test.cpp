@@ -547,8 +547,10 @@ TEST(Verdict, ImplausibleFieldNoteSuggestsTheUnit) {
       << note_of(as_nt);
   // AK8963 counts (0.15 µT each) sent as µT: F ≈ 333.
   constexpr double kAk8963MicroteslaPerCount = 0.15;
-  for (auto& s : rq.samples)
+  std::vector<Vec3> scaled(d.raw.begin(), d.raw.end());
+  for (auto& s : scaled)
     for (double& v : s) v /= kAk8963MicroteslaPerCount;
+  rq.samples = scaled;
   rq.unit = Unit::microtesla;
   Calibration counts = std::get<Calibration>(fit(rq));
   ASSERT_TRUE(has(counts, Reason::implausible_field));
@@ -557,7 +559,7 @@ TEST(Verdict, ImplausibleFieldNoteSuggestsTheUnit) {
       << note_of(counts);
   EXPECT_NE(note_of(counts).find("send the unit counts"), std::string::npos) << note_of(counts);
   // A field no reading makes plausible (a strong magnet, 10⁶ times Earth's) gets no hint.
-  for (auto& s : rq.samples)
+  for (auto& s : scaled)
     for (double& v : s) v *= 1e6;
   Calibration magnet = std::get<Calibration>(fit(rq));
   ASSERT_TRUE(has(magnet, Reason::implausible_field));
