@@ -281,8 +281,9 @@ TEST_F(CrashTest, SigkilledKeyedUploadsAreStoredOnceWhenRetried) {
         for (int n = 0;; ++n) {
           Sent s;
           s.device = "crash-key-" + std::to_string(t);
-          s.key = std::to_string(round) + "-" + std::to_string(t) + "-" + std::to_string(n);
-          s.key.insert(0, "r");  // not "r" + …: GCC 12 warns falsely (-Wrestrict)
+          char key[64];  // formatted, not concatenated: GCC 12 warns falsely (-Wrestrict)
+          std::snprintf(key, sizeof key, "r%d-t%d-%d", round, t, n);
+          s.key = key;
           s.body = body_json(good_samples(seed.fetch_add(1), kMinSamples));
           std::size_t index = 0;
           {
