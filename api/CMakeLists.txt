@@ -26,6 +26,7 @@ add_library(magcal_api
   src/devices.cpp
   src/suits.cpp
   src/drift.cpp
+  src/selection.cpp
   src/service.cpp
   src/http_server.cpp
   ${MAGCAL_OPENAPI_CPP})

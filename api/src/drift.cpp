@@ -1,10 +1,16 @@
-// drift.cpp — GET /v1/devices/{id}/drift and the drift judgements other routes need (drift.hpp).
+// drift.cpp — GET /v1/devices/{id}/drift, GET /v1/devices/{id}/thermal and the drift judgements
+// other routes need (drift.hpp).
 //
-// The device's accepted calibrations in the window (since/until, or the last N) are reduced to
-// DriftPoints and handed to fit/'s analyse_drift(); this file only chooses the points and renders
-// the report. The staleness inputs are the client's: max_age (seconds; default from the server's
-// options) and the temperature it is recording at.
+// The device's accepted calibrations in the window (since/until, or the last N; by default all)
+// are reduced to DriftPoints (window_points, the one reader) and handed to fit/'s analyse_drift()
+// or fit_thermal(); this file only chooses the points and renders the answers. The staleness
+// inputs are the client's: max_age (seconds; default from the server's options) and the
+// temperature it is recording at. The report's series is the unit-rule series (magcal/series.hpp):
+// the calibrations comparable with the newest, converted to its unit — the numbers the report's
+// figures are about; the others are listed by batch id.
 #include "drift.hpp"
+
+#include <algorithm>
 
 #include "handlers.hpp"
 #include "magcal/wire.hpp"
@@ -48,26 +54,52 @@ std::optional<std::string> not_ready_reason(const std::optional<storage::Calibra
   return reason;
 }
 
-std::optional<wire::UploadDrift> upload_drift(
-    const std::optional<storage::CalibrationRow>& previous, const Calibration& fitted,
-    int64_t recorded_at_us, std::optional<double> temperature_c) {
+std::variant<std::vector<DriftPoint>, Problem> window_points(ServiceContext& context,
+                                                             const std::string& device_id,
+                                                             const Window& window) {
+  auto rows =
+      context.db.accepted_between(device_id, window.since_us, window.until_us, window.last_n);
+  if (!rows.ok())
+    return storage_failure(context, rows.status, "not-found", "no device '" + device_id + "'");
+  std::vector<DriftPoint> points;
+  points.reserve(rows.value->size());
+  for (const storage::CalibrationRow& row : *rows.value)
+    if (std::optional<Calibration> c = stored_calibration(row))
+      points.push_back(drift_point(*c, row.recorded_at_us, row.temperature_c, row.batch_id));
+  return points;
+}
+
+std::variant<ThermalModel, Problem> device_thermal_model(ServiceContext& context,
+                                                         const std::string& device_id) {
+  auto points = window_points(context, device_id);
+  if (auto* p = std::get_if<Problem>(&points)) return *p;
+  return fit_thermal(std::get<std::vector<DriftPoint>>(points));
+}
+
+std::optional<wire::UploadDrift> upload_drift(std::span<const DriftPoint> history,
+                                              std::optional<int64_t> previous_batch_id,
+                                              const Calibration& fitted, int64_t recorded_at_us,
+                                              std::optional<double> temperature_c) {
   if (!fitted.accepted) return std::nullopt;
-  std::optional<Calibration> before = previous ? stored_calibration(*previous) : std::nullopt;
   wire::UploadDrift drift;
-  if (!before) {
+  if (history.empty()) {
     drift.verdict = DriftVerdict::stable;
     drift.reason = "no previous calibration to compare with";
+    drift.compared = 1;
     return drift;
   }
-  DriftPoint old_point =
-      drift_point(*before, previous->recorded_at_us, previous->temperature_c, previous->batch_id);
-  DriftPoint new_point = drift_point(fitted, recorded_at_us, temperature_c, 0);
-  std::vector<DriftPoint> points = {old_point, new_point};
-  if (new_point.time_us < old_point.time_us) std::swap(points[0], points[1]);
-  DriftReport report = analyse_drift(points);
+  // In time order as storage lists the window (recorded_at, then batch id: the new batch's id is
+  // the largest, so it goes after every calibration recorded at the same time).
+  std::vector<DriftPoint> points(history.begin(), history.end());
+  const DriftPoint fresh = drift_point(fitted, recorded_at_us, temperature_c, 0);
+  auto after = std::upper_bound(points.begin(), points.end(), fresh.time_us,
+                                [](int64_t t, const DriftPoint& p) { return t < p.time_us; });
+  points.insert(after, fresh);
+  const DriftReport report = analyse_drift(points);
   drift.verdict = report.verdict;
   drift.reason = report.reason;
-  drift.against_batch_id = previous->batch_id;
+  drift.against_batch_id = previous_batch_id;
+  drift.compared = report.count;
   if (report.latest_change) drift.mahalanobis = report.latest_change->mahalanobis;
   return drift;
 }
@@ -92,28 +124,36 @@ Reply report(ServiceContext& context, const ApiRequest& request) {
   if (since_us && until_us && *since_us > *until_us)
     return problem_reply({400, "invalid-parameter", "since must not be after until"});
 
-  auto rows = context.db.accepted_between(device_id, since_us, until_us, last_n);
-  if (!rows.ok())
-    return problem_reply(
-        storage_failure(context, rows.status, "not-found", "no device '" + device_id + "'"));
-  if (rows.value->empty())
+  auto read = window_points(context, device_id, Window{since_us, until_us, last_n});
+  if (auto* p = std::get_if<Problem>(&read)) return problem_reply(*p);
+  const std::vector<DriftPoint>& points = std::get<std::vector<DriftPoint>>(read);
+  if (points.empty())
     if (auto missing = unknown_device(context, device_id)) return *missing;
   wire::DriftAnswer answer;
   answer.device_id = device_id;
-  std::vector<DriftPoint> points;
-  for (const storage::CalibrationRow& row : *rows.value) {
-    std::optional<Calibration> c = stored_calibration(row);
-    if (!c) continue;
-    points.push_back(drift_point(*c, row.recorded_at_us, row.temperature_c, row.batch_id));
-    answer.series.push_back({row.batch_id, row.recorded_at_us, c->offset, c->radii,
-                             c->field_strength, c->rmse, row.temperature_c,
-                             c->uncertainty.offset_std, c->uncertainty.radii_std, c->unit});
-  }
   DriftOptions options;
   options.now_us = now_us();
   options.max_age_s = std::get<Staleness>(staleness).max_age_s;
   options.client_temperature_c = std::get<Staleness>(staleness).temperature_c;
   answer.report = analyse_drift(points, options);
+  const UnitSeries series = one_unit_series(points);
+  for (const DriftPoint& p : series.points)
+    answer.series.push_back({p.batch_id, p.time_us, p.offset, p.radii, p.field_strength, p.rmse,
+                             p.temperature_c, p.offset_std, p.radii_std, p.unit});
+  answer.left_out_batch_ids = series.left_out_batch_ids;
+  return json_reply(200, dump(wire::to_json(answer)));
+}
+
+Reply thermal(ServiceContext& context, const ApiRequest& request) {
+  const std::string& device_id = request.params.device_id;
+  if (!wire::valid_id(device_id)) return invalid_id("device_id");
+  auto points = window_points(context, device_id);
+  if (auto* p = std::get_if<Problem>(&points)) return problem_reply(*p);
+  if (std::get<std::vector<DriftPoint>>(points).empty())
+    if (auto missing = unknown_device(context, device_id)) return *missing;
+  wire::ThermalAnswer answer;
+  answer.device_id = device_id;
+  answer.model = fit_thermal(std::get<std::vector<DriftPoint>>(points));
   return json_reply(200, dump(wire::to_json(answer)));
 }
 

@@ -1,19 +1,46 @@
-// drift.hpp — what the drift analysis (fit/'s analyse_drift) says about stored calibrations, for
-// the routes (private to api/src): the staleness settings of a request, a member's readiness, and
-// the drift verdict of a new upload.
+// drift.hpp — what the drift and thermal analyses (fit/'s analyse_drift, fit_thermal) say about
+// stored calibrations, for the routes (private to api/src): the window of calibrations they read,
+// the staleness settings of a request, a member's readiness, the drift verdict of a new upload and
+// the device's thermal model.
 #pragma once
 
+#include <cstdint>
 #include <optional>
+#include <span>
 #include <string>
 #include <variant>
+#include <vector>
 
 #include "magcal/api/problem.hpp"
 #include "magcal/api/requests.hpp"
+#include "magcal/api/service.hpp"
 #include "magcal/drift.hpp"
 #include "magcal/storage.hpp"
+#include "magcal/thermal.hpp"
 #include "magcal/wire/responses.hpp"
 
 namespace magcal::api::drift {
+
+// Which accepted calibrations of a device an analysis reads: [since, until] and/or the last N.
+// The default (all unset) is the window of GET …/drift without parameters, of an upload's drift
+// verdict and of the thermal model: the device's whole accepted history.
+struct Window {
+  std::optional<int64_t> since_us;
+  std::optional<int64_t> until_us;
+  std::optional<int> last_n;
+};
+
+// The window's calibrations as DriftPoints, oldest first, in their stored units (the analyses
+// apply the unit rule themselves). A row whose stored document does not read back is skipped.
+// Returns the points (empty for an unknown device) or the storage problem.
+std::variant<std::vector<DriftPoint>, Problem> window_points(ServiceContext& context,
+                                                             const std::string& device_id,
+                                                             const Window& window = {});
+
+// The device's thermal model, fitted from the default window. Returns the model (identified or
+// not, with its reason) or the storage problem.
+std::variant<ThermalModel, Problem> device_thermal_model(ServiceContext& context,
+                                                         const std::string& device_id);
 
 // When a calibration counts as stale: older than max_age_s, or recorded at a temperature too far
 // from the one the client records at. Both unset: nothing is stale.
@@ -33,10 +60,14 @@ std::variant<Staleness, Problem> read_staleness(const Query& query,
 std::optional<std::string> not_ready_reason(const std::optional<storage::CalibrationRow>& current,
                                             const Staleness& staleness);
 
-// The drift verdict of a new calibration against the device's current one (`previous`, may be
-// absent). nullopt for a refused fit: its numbers say nothing about drift.
-std::optional<wire::UploadDrift> upload_drift(
-    const std::optional<storage::CalibrationRow>& previous, const Calibration& fitted,
-    int64_t recorded_at_us, std::optional<double> temperature_c);
+// The drift verdict of a new calibration: analyse_drift over `history` (the device's default
+// window, read before the insert) with the new calibration added in time order — the verdict
+// GET …/drift gives once the upload is stored, staleness aside. `previous_batch_id` is the device's
+// current calibration before the upload (reported as against_batch_id). nullopt for a refused fit:
+// its numbers say nothing about drift.
+std::optional<wire::UploadDrift> upload_drift(std::span<const DriftPoint> history,
+                                              std::optional<int64_t> previous_batch_id,
+                                              const Calibration& fitted, int64_t recorded_at_us,
+                                              std::optional<double> temperature_c);
 
 }  // namespace magcal::api::drift

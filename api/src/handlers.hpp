@@ -92,6 +92,7 @@ Reply upload(ServiceContext& context, const ApiRequest& request);
 
 namespace drift {
 Reply report(ServiceContext& context, const ApiRequest& request);
+Reply thermal(ServiceContext& context, const ApiRequest& request);
 }  // namespace drift
 
 }  // namespace magcal::api

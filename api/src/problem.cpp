@@ -27,6 +27,10 @@ constexpr SlugTitle kTitles[] = {
     {"unsupported-encoding", "Unsupported encoding"},
     {"not-found", "Not found"},
     {"no-calibration", "No calibration"},
+    {"no-thermal-model", "No thermal model"},
+    {"temperature-out-of-range", "Temperature out of range"},
+    {"no-calibration-temperature", "No calibration temperature"},
+    {"thermal-unit-mismatch", "Thermal unit mismatch"},
     {"method-not-allowed", "Method not allowed"},
     {"not-acceptable", "Not acceptable"},
     {"conflict", "Conflict"},
@@ -54,6 +58,18 @@ std::string render_problem(const Problem& problem, std::string_view instance,
                                std::string(request_id)};
   // Replace invalid UTF-8 (a detail may quote a client's bytes) instead of throwing.
   return wire::to_json(body).dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
+}
+
+Problem problem_from_thermal_refusal(const ThermalRefusal& refusal, std::string_view device_id) {
+  const std::string detail = "device '" + std::string(device_id) + "': " + refusal.reason;
+  switch (refusal.code) {
+    case ThermalRefusalCode::not_identified: return {422, "no-thermal-model", detail};
+    case ThermalRefusalCode::outside_range: return {422, "temperature-out-of-range", detail};
+    case ThermalRefusalCode::no_temperature: return {422, "no-calibration-temperature", detail};
+    case ThermalRefusalCode::unit_mismatch: return {422, "thermal-unit-mismatch", detail};
+    case ThermalRefusalCode::invalid_temperature: return {400, "invalid-parameter", detail};
+  }
+  return {422, "no-thermal-model", detail};
 }
 
 Problem problem_for_status(int status) {

@@ -495,6 +495,32 @@ std::variant<std::monostate, int64_t, Problem> query_time(const Query& query,
   return *t;
 }
 
+std::variant<CalibrationSelector, Problem> parse_calibration_selector(const Query& query) {
+  CalibrationSelector selector;
+  auto at = query_time(query, "at");
+  if (auto* p = std::get_if<Problem>(&at)) return *p;
+  if (auto* t = std::get_if<int64_t>(&at)) selector.at_us = *t;
+  if (std::optional<std::string> policy = query_value(query, "policy")) {
+    if (!selector.at_us) return bad_parameter("policy needs at=RFC3339");
+    if (*policy == "before")
+      selector.policy = storage::TimePolicy::before;
+    else if (*policy == "after")
+      selector.policy = storage::TimePolicy::after;
+    else if (*policy == "nearest")
+      selector.policy = storage::TimePolicy::nearest;
+    else
+      return bad_parameter("policy must be before, after or nearest");
+    selector.policy_name = *policy;
+  }
+  auto temperature = query_number(query, "temperature_c");
+  if (auto* p = std::get_if<Problem>(&temperature)) return *p;
+  if (auto* t = std::get_if<double>(&temperature)) {
+    if (auto p = check_temperature(*t)) return *p;
+    selector.temperature_c = *t;
+  }
+  return selector;
+}
+
 std::variant<std::monostate, double, Problem> query_number(const Query& query,
                                                            std::string_view name) {
   auto v = query_value(query, name);

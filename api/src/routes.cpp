@@ -15,7 +15,7 @@ constexpr QueryParam kUploadQuery[] = {{"unit", true},
                                        {"reference_field", true},
                                        {"recorded_at", true},
                                        {"temperature_c", true}};
-constexpr QueryParam kCalibrationQuery[] = {{"at"}, {"policy"}};
+constexpr QueryParam kCalibrationQuery[] = {{"at"}, {"policy"}, {"temperature_c"}};
 constexpr QueryParam kHistoryQuery[] = {{"limit"}, {"cursor"}};
 constexpr QueryParam kDriftQuery[] = {
     {"since"}, {"until"}, {"last"}, {"max_age"}, {"temperature_c"}};
@@ -41,6 +41,7 @@ constexpr Route kRoutes[] = {
      false,
      {}},
     {RouteId::device_drift, "GET", "/v1/devices/{device_id}/drift", Role::read, false, kDriftQuery},
+    {RouteId::device_thermal, "GET", "/v1/devices/{device_id}/thermal", Role::read, false, {}},
     {RouteId::suits, "GET", "/v1/suits", Role::read, false, {}},
     {RouteId::suit_put, "PUT", "/v1/suits/{suit_id}", Role::admin, true, {}},
     {RouteId::suit_get, "GET", "/v1/suits/{suit_id}", Role::read, false, {}},

@@ -30,6 +30,7 @@ Reply Service::handle(const Route& route, const ApiRequest& request) {
     case RouteId::device_calibrations: return devices::history(c, request);
     case RouteId::batch_samples: return devices::samples(c, request);
     case RouteId::device_drift: return drift::report(c, request);
+    case RouteId::device_thermal: return drift::thermal(c, request);
     case RouteId::suits: return suits::list(c);
     case RouteId::suit_put: return suits::put(c, request);
     case RouteId::suit_get: return suits::get(c, request);

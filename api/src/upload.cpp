@@ -83,13 +83,17 @@ std::variant<std::vector<wire::UploadResult>, Problem> run_upload(ServiceContext
     if (auto* e = std::get_if<FitError>(&results[i]))
       return about_item(problem_from_fit_error(*e), upload, upload.items[i]);
   }
-  // previous
-  std::vector<std::optional<storage::CalibrationRow>> previous(upload.items.size());
+  // previous: each device's current calibration and its drift window, before the insert
+  std::vector<std::optional<int64_t>> previous(upload.items.size());
+  std::vector<std::vector<DriftPoint>> histories(upload.items.size());
   for (std::size_t i = 0; i < upload.items.size(); ++i) {
     auto row = context.db.current_calibration(upload.items[i].device_id);
     if (!row.ok() && row.status.code != storage::StatusCode::not_found)
       return storage_failure(context, row.status);
-    if (row.ok()) previous[i] = std::move(row.value);
+    if (row.ok()) previous[i] = row.value->batch_id;
+    auto history = drift::window_points(context, upload.items[i].device_id);
+    if (auto* p = std::get_if<Problem>(&history)) return *p;
+    histories[i] = std::move(std::get<std::vector<DriftPoint>>(history));
   }
   // rows
   const int64_t received_us = now_us();
@@ -120,8 +124,8 @@ std::variant<std::vector<wire::UploadResult>, Problem> run_upload(ServiceContext
       auto now_current = context.db.current_calibration(answer.device_id);
       answer.current = now_current.ok() && now_current.value->batch_id == answer.batch_id;
     }
-    answer.drift = drift::upload_drift(previous[i], answer.calibration, answer.recorded_at_us,
-                                       answer.temperature_c);
+    answer.drift = drift::upload_drift(histories[i], previous[i], answer.calibration,
+                                       answer.recorded_at_us, answer.temperature_c);
   }
   return answers;
 }

@@ -7,8 +7,8 @@
 //              that cannot be fitted at all) refuses the whole upload with 422 and stores nothing;
 //              a refused calibration (accepted == false) is stored with its reasons, so history
 //              shows failed attempts, but storage never makes it current;
-//   previous   each device's current calibration, read before the insert (the drift verdict
-//              compares against it);
+//   previous   each device's current calibration and its drift window (drift.hpp), read before
+//              the insert: the drift verdict judges the new calibration against that history;
 //   rows       batch_rows() turns each item and its calibration into storage's NewBatch +
 //              NewCalibration (the stored calibration document is wire::to_json's);
 //   insert     all items in one transaction (Database::insert_batches): all or nothing, and
@@ -16,7 +16,7 @@
 //   invalidate each device's cached current-calibration answer — also after a failed insert:
 //              cheap, and never leaves a stale answer;
 //   answer     one wire::UploadResult per item: batch id, whether it became current, the drift
-//              verdict against the previous calibration, the calibration itself.
+//              verdict over the device's history (the verdict GET …/drift gives), the calibration.
 //
 // Where coming features go, each in one place: accelerometer columns and an alignment block are
 // new SampleInput members (filled by the parsers of requests.cpp and the CSV grammar of the wire

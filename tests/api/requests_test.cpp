@@ -281,5 +281,34 @@ TEST(SampleBody, JsonShapesOfSamples) {
   EXPECT_EQ(std::get<SampleInput>(ok).samples.size(), 2u);
 }
 
+// The one selection rule of every route that hands out a calibration: at/policy/temperature_c.
+TEST(CalibrationSelector, ParsesAndRefuses) {
+  auto plain = parse_calibration_selector({});
+  ASSERT_TRUE(std::holds_alternative<CalibrationSelector>(plain));
+  EXPECT_TRUE(std::get<CalibrationSelector>(plain).plain());
+  auto warm = parse_calibration_selector(
+      {{"at", "2026-12-01T10:00:00Z"}, {"policy", "nearest"}, {"temperature_c", "31.5"}});
+  ASSERT_TRUE(std::holds_alternative<CalibrationSelector>(warm));
+  const CalibrationSelector& s = std::get<CalibrationSelector>(warm);
+  EXPECT_FALSE(s.plain());
+  EXPECT_EQ(s.policy, storage::TimePolicy::nearest);
+  EXPECT_EQ(s.policy_name, "nearest");
+  EXPECT_EQ(s.temperature_c, 31.5);
+  EXPECT_FALSE(
+      std::get<CalibrationSelector>(parse_calibration_selector({{"temperature_c", "20"}})).plain())
+      << "a compensated answer is not the cached plain one";
+  for (const Query& bad : std::vector<Query>{{{"policy", "before"}},
+                                             {{"at", "yesterday"}},
+                                             {{"at", "2026-12-01T10:00:00Z"}, {"policy", "later"}},
+                                             {{"temperature_c", "warm"}},
+                                             {{"temperature_c", "nan"}},
+                                             {{"temperature_c", "5000"}}}) {
+    auto p = parse_calibration_selector(bad);
+    ASSERT_TRUE(std::holds_alternative<Problem>(p)) << bad.begin()->first;
+    EXPECT_EQ(std::get<Problem>(p).status, 400);
+    EXPECT_EQ(std::get<Problem>(p).slug, "invalid-parameter");
+  }
+}
+
 }  // namespace
 }  // namespace magcal::api

@@ -88,6 +88,10 @@ TEST(Responses, FetchBodiesRoundTrip) {
   f.at = CalibrationFetch::At{5'000'000, "nearest", 4.0};
   f.suit_id = "suit-a";
   expect_round_trip(f);
+  f.thermal = FetchThermal{40.0, {1, 2, 3}, {.3, .3, .4},    true, {1.5, 2, 3}, 21.5,
+                           25.0, 2,         Unit::microtesla};
+  expect_round_trip(f);
+  EXPECT_EQ(to_json(f)["thermal"]["extrapolated"], true);
   // The server's rendering with the stored document spliced in is the same JSON.
   const std::string document = to_json(f.calibration).dump();
   EXPECT_EQ(json::parse(render_calibration_fetch(f, document)), to_json(f));
@@ -117,6 +121,44 @@ TEST(Responses, SummaryBodiesRoundTrip) {
   expect_round_trip(list);
 }
 
+ThermalModel thermal_model() {
+  ThermalModel m;
+  m.identified = true;
+  m.reason = "quadratic: BIC 12 below linear 30";
+  m.order = 2;
+  m.reference_c = 25;
+  m.coefficients = {{1, 2, 3}, {0.2, -0.1, 0.1}, {0.004, 0.003, -0.002}};
+  m.coefficients_std = {{.1, .1, .1}, {.01, .01, .01}, {.001, .001, .001}};
+  for (auto& cov : m.coefficient_cov) cov = {1, 0, 0, 0, 1, 0, 0, 0, 1};
+  m.range_c = {5, 45};
+  m.calibrations = 15;
+  m.residual_rms = {.3, .3, .3};
+  m.scatter = ScatterEstimate{0.3, 0.25, 0.31, 20, 24, 4};
+  m.bic = {50, 30, 12};
+  return m;
+}
+
+TEST(Responses, ThermalBodiesRoundTrip) {
+  ThermalAnswer a{"imu-1", thermal_model()};
+  expect_round_trip(a);
+  const json doc = to_json(a);
+  for (const char* key :
+       {"device_id", "identified", "reason", "order", "reference_c", "coefficients",
+        "coefficients_std", "range_c", "calibrations", "residual_rms"})
+    EXPECT_TRUE(doc.contains(key)) << key;
+  EXPECT_EQ(doc["range_c"], json::array({5.0, 45.0}));
+  // An order the span-and-count rule forbade has a NaN BIC: null on the wire, NaN back.
+  a.model.bic.push_back(std::numeric_limits<double>::quiet_NaN());
+  const json text = json::parse(to_json(a).dump());
+  EXPECT_TRUE(text["bic"][3].is_null());
+  ThermalAnswer back;
+  std::string error;
+  ASSERT_TRUE(from_json(text, &back, &error)) << error;
+  EXPECT_TRUE(std::isnan(back.model.bic[3]));
+  // Not identified: empty coefficients, the reason.
+  expect_round_trip(ThermalAnswer{"imu-2", ThermalModel{}});
+}
+
 TEST(Responses, DriftSamplesAndSuitBodiesRoundTrip) {
   DriftAnswer d;
   d.device_id = "imu-1";
@@ -137,6 +179,27 @@ TEST(Responses, DriftSamplesAndSuitBodiesRoundTrip) {
   d.series.push_back(
       {1, 100, {1, 2, 3}, {4, 5, 6}, 48, 0.4, 20.0, {.1, .1, .1}, {.2, .2, .2}, Unit::nanotesla});
   expect_round_trip(d);
+
+  // The repeatability model's members: unit, scatter, step, trend, thermal, left-out counts.
+  d.report.unit = Unit::gauss;
+  d.report.left_out_units = 2;
+  d.report.left_out_temperature = 1;
+  d.report.offset_scatter = ScatterEstimate{0.003, 0.0025, 0.0031, 9.5, 13.5, 4};
+  d.report.radii_scatter = ScatterEstimate{0.002, 0.0025, std::nullopt, 0, 4, 4};
+  d.report.repeatability->offset_total_std = {0.3, 0.3, 0.4};
+  change.bound = 16.3;
+  d.report.step = DriftStep{2, 1, true, change};
+  DriftTrend trend;
+  trend.count = 3;
+  trend.offset_slope_per_day = {0.1, 0, 0};
+  trend.bound = 12.1;
+  trend.detected = true;
+  d.report.trend = trend;
+  d.report.thermal = thermal_model();
+  d.report.thermally_compensated = true;
+  d.left_out_batch_ids = {4, 9};
+  expect_round_trip(d);
+  EXPECT_EQ(to_json(d)["scatter"]["radii"]["history_tau"], nullptr);
 
   expect_round_trip(BatchSamplesBody{"imu-1", 5, "uT", {{1, 2, 3}, {-0.5, 0, 1e-300}}});
 

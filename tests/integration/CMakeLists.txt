@@ -19,6 +19,7 @@ add_executable(integration_test
   lifecycle_test.cpp
   operational_test.cpp
   openapi_test.cpp
+  thermal_test.cpp
 )
 target_link_libraries(integration_test PRIVATE magcal_itest GTest::gtest_main)
 # The tests start the binary: building the tests builds it. Each test starts its own magcald (a

@@ -4,7 +4,9 @@
 // tests/api/wire_test.cpp round-trips every body through both.
 #include "magcal/wire/responses.hpp"
 
+#include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "json_reader.hpp"
 #include "magcal/wire.hpp"
@@ -47,6 +49,7 @@ json change_json(const DriftChange& c) {
           {"mahalanobis", c.mahalanobis},
           {"mahalanobis_squared", c.mahalanobis_squared},
           {"radii_mahalanobis_squared", c.radii_mahalanobis_squared},
+          {"bound", c.bound},
           {"covariance_floored", c.covariance_floored},
           {"verdict", std::string(to_string(c.verdict))}};
 }
@@ -75,6 +78,9 @@ bool change_from_json(const json& doc, DriftChange* c, std::string* error) {
   r.number("mahalanobis", &c->mahalanobis);
   r.number("mahalanobis_squared", &c->mahalanobis_squared);
   r.number("radii_mahalanobis_squared", &c->radii_mahalanobis_squared);
+  std::optional<double> bound;  // optional: servers before the repeatability model omit it
+  r.number("bound", &bound);
+  c->bound = bound.value_or(0.0);
   r.boolean("covariance_floored", &c->covariance_floored);
   read_verdict(r, "verdict", &c->verdict);
   return r.ok();
@@ -87,7 +93,10 @@ json repeatability_json(const Repeatability& p) {
           {"field_rmse", p.field_rmse},
           {"offset_mean", vec(p.offset_mean)},
           {"radii_mean", vec(p.radii_mean)},
-          {"field_mean", p.field_mean}};
+          {"field_mean", p.field_mean},
+          {"offset_total_std", vec(p.offset_total_std)},
+          {"radii_total_std", vec(p.radii_total_std)},
+          {"field_total_std", p.field_total_std}};
 }
 
 bool repeatability_from_json(const json& doc, Repeatability* p, std::string* error) {
@@ -100,6 +109,9 @@ bool repeatability_from_json(const json& doc, Repeatability* p, std::string* err
   r.vec3("offset_mean", &p->offset_mean);
   r.vec3("radii_mean", &p->radii_mean);
   r.number("field_mean", &p->field_mean);
+  r.vec3("offset_total_std", &p->offset_total_std);
+  r.vec3("radii_total_std", &p->radii_total_std);
+  r.number("field_total_std", &p->field_total_std);
   if (r.ok() && count < 0) r.fail("'count' must not be negative");
   p->count = static_cast<std::size_t>(count);
   return r.ok();
@@ -116,6 +128,116 @@ bool optional_member(const json& doc, const char* key, std::optional<T>* out, Re
   if (read(*it, &out->emplace(), &inner)) return true;
   *error = std::string("'") + key + "': " + inner;
   return false;
+}
+
+json scatter_json(const ScatterEstimate& e) {
+  return {{"tau", e.tau},
+          {"prior_tau", e.prior_tau},
+          {"history_tau", optional_number(e.history_tau)},
+          {"history_dof", e.history_dof},
+          {"dof", e.dof},
+          {"prior_dof", e.prior_dof}};
+}
+
+bool scatter_from_json(const json& doc, ScatterEstimate* e, std::string* error) {
+  ObjectReader r(doc, error);
+  r.number("tau", &e->tau);
+  r.number("prior_tau", &e->prior_tau);
+  r.number("history_tau", &e->history_tau);
+  r.number("history_dof", &e->history_dof);
+  r.number("dof", &e->dof);
+  r.number("prior_dof", &e->prior_dof);
+  return r.ok();
+}
+
+json step_json(const DriftStep& s) {
+  return {{"reference_count", s.reference_count},
+          {"reference_from_batch_id", s.reference_from_batch_id},
+          {"against_trend", s.against_trend},
+          {"change", change_json(s.change)}};
+}
+
+bool step_from_json(const json& doc, DriftStep* s, std::string* error) {
+  ObjectReader r(doc, error);
+  int64_t count = 0;
+  r.integer("reference_count", &count);
+  s->reference_count = static_cast<std::size_t>(std::max<int64_t>(count, 0));
+  r.integer("reference_from_batch_id", &s->reference_from_batch_id);
+  r.boolean("against_trend", &s->against_trend);
+  if (!r.ok()) return false;
+  auto it = doc.find("change");
+  if (it == doc.end() || !change_from_json(*it, &s->change, error)) {
+    if (it == doc.end()) *error = "missing 'change'";
+    return false;
+  }
+  return true;
+}
+
+json trend_json(const DriftTrend& t) {
+  return {{"count", t.count},
+          {"span_days", t.span_days},
+          {"offset_slope_per_day", vec(t.offset_slope_per_day)},
+          {"offset_slope_std", vec(t.offset_slope_std)},
+          {"offset_chi2", t.offset_chi2},
+          {"radii_slope_per_day", vec(t.radii_slope_per_day)},
+          {"radii_slope_std", vec(t.radii_slope_std)},
+          {"radii_chi2", t.radii_chi2},
+          {"bound", t.bound},
+          {"detected", t.detected}};
+}
+
+bool trend_from_json(const json& doc, DriftTrend* t, std::string* error) {
+  ObjectReader r(doc, error);
+  int64_t count = 0;
+  r.integer("count", &count);
+  t->count = static_cast<std::size_t>(std::max<int64_t>(count, 0));
+  r.number("span_days", &t->span_days);
+  r.vec3("offset_slope_per_day", &t->offset_slope_per_day);
+  r.vec3("offset_slope_std", &t->offset_slope_std);
+  r.number("offset_chi2", &t->offset_chi2);
+  r.vec3("radii_slope_per_day", &t->radii_slope_per_day);
+  r.vec3("radii_slope_std", &t->radii_slope_std);
+  r.number("radii_chi2", &t->radii_chi2);
+  r.number("bound", &t->bound);
+  r.boolean("detected", &t->detected);
+  return r.ok();
+}
+
+// [[x, y, z], …] ↔ std::vector<Vec3>; [n, …] with null for non-finite ↔ std::vector<double>.
+json vec_list(const std::vector<Vec3>& items) {
+  json out = json::array();
+  for (const Vec3& v : items) out.push_back(vec(v));
+  return out;
+}
+
+bool vec_list_from_json(const json& doc, const char* key, std::vector<Vec3>* out,
+                        std::string* error) {
+  out->clear();
+  auto it = doc.find(key);
+  bool good = it != doc.end() && it->is_array();
+  for (std::size_t i = 0; good && i < it->size(); ++i) {
+    const json& v = (*it)[i];
+    good =
+        v.is_array() && v.size() == 3 && v[0].is_number() && v[1].is_number() && v[2].is_number();
+    if (good) out->push_back({v[0].get<double>(), v[1].get<double>(), v[2].get<double>()});
+  }
+  if (!good) *error = std::string("'") + key + "' must be an array of [x, y, z] numbers";
+  return good;
+}
+
+bool numbers_or_nan_from_json(const json& doc, const char* key, std::vector<double>* out,
+                              std::string* error) {
+  out->clear();
+  auto it = doc.find(key);
+  bool good = it != doc.end() && it->is_array();
+  for (std::size_t i = 0; good && i < it->size(); ++i) {
+    const json& v = (*it)[i];
+    good = v.is_number() || v.is_null();
+    if (good)
+      out->push_back(v.is_null() ? std::numeric_limits<double>::quiet_NaN() : v.get<double>());
+  }
+  if (!good) *error = std::string("'") + key + "' must be an array of numbers or nulls";
+  return good;
 }
 
 }  // namespace
@@ -203,7 +325,8 @@ json to_json(const UploadDrift& d) {
   return {{"verdict", std::string(to_string(d.verdict))},
           {"reason", d.reason},
           {"mahalanobis", optional_number(d.mahalanobis)},
-          {"against_batch_id", optional_integer(d.against_batch_id)}};
+          {"against_batch_id", optional_integer(d.against_batch_id)},
+          {"compared", d.compared}};
 }
 
 bool from_json(const json& doc, UploadDrift* out, std::string* error) {
@@ -212,6 +335,9 @@ bool from_json(const json& doc, UploadDrift* out, std::string* error) {
   r.string("reason", &out->reason);
   r.number("mahalanobis", &out->mahalanobis);
   r.integer("against_batch_id", &out->against_batch_id);
+  std::optional<int64_t> compared;  // optional: servers before the shared window omit it
+  r.integer("compared", &compared);
+  out->compared = static_cast<std::size_t>(std::max<int64_t>(compared.value_or(0), 0));
   return r.ok();
 }
 
@@ -273,6 +399,34 @@ bool from_json(const json& doc, SuitUploadAnswer* out, std::string* error) {
 
 namespace {
 // Every member of the fetch but "calibration", in the documented order.
+json fetch_thermal_json(const FetchThermal& t) {
+  return {{"temperature_c", t.temperature_c},
+          {"offset_at_reference", vec(t.offset_at_reference)},
+          {"offset_std", vec(t.offset_std)},
+          {"extrapolated", t.extrapolated},
+          {"uncompensated_offset", vec(t.uncompensated_offset)},
+          {"calibration_temperature_c", optional_number(t.calibration_temperature_c)},
+          {"reference_c", t.reference_c},
+          {"order", t.order},
+          {"unit", std::string(to_string(t.unit))}};
+}
+
+bool fetch_thermal_from_json(const json& doc, FetchThermal* t, std::string* error) {
+  ObjectReader r(doc, error);
+  r.number("temperature_c", &t->temperature_c);
+  r.vec3("offset_at_reference", &t->offset_at_reference);
+  r.vec3("offset_std", &t->offset_std);
+  r.boolean("extrapolated", &t->extrapolated);
+  r.vec3("uncompensated_offset", &t->uncompensated_offset);
+  r.number("calibration_temperature_c", &t->calibration_temperature_c);
+  r.number("reference_c", &t->reference_c);
+  int64_t order = 0;
+  r.integer("order", &order);
+  t->order = static_cast<int>(order);
+  r.unit("unit", &t->unit);
+  return r.ok();
+}
+
 json fetch_head(const CalibrationFetch& f) {
   json head = {{"device_id", f.device_id},
                {"batch_id", f.batch_id},
@@ -286,6 +440,7 @@ json fetch_head(const CalibrationFetch& f) {
     head["age_seconds"] = f.at->age_s;
   }
   if (f.suit_id) head["suit_id"] = *f.suit_id;
+  if (f.thermal) head["thermal"] = fetch_thermal_json(*f.thermal);
   return head;
 }
 }  // namespace
@@ -326,7 +481,7 @@ bool from_json(const json& doc, CalibrationFetch* out, std::string* error) {
   }
   r.string("suit_id", &out->suit_id);
   r.object("calibration", &out->calibration);
-  return r.ok();
+  return r.ok() && optional_member(doc, "thermal", &out->thermal, fetch_thermal_from_json, error);
 }
 
 // ---- summaries, history, devices ---------------------------------------------------------------
@@ -479,7 +634,19 @@ json to_json(const DriftReport& report) {
        report.repeatability ? repeatability_json(*report.repeatability) : json(nullptr)},
       {"latest_change", report.latest_change ? change_json(*report.latest_change) : json(nullptr)},
       {"baseline_change",
-       report.baseline_change ? change_json(*report.baseline_change) : json(nullptr)}};
+       report.baseline_change ? change_json(*report.baseline_change) : json(nullptr)},
+      {"unit", std::string(to_string(report.unit))},
+      {"left_out_units", report.left_out_units},
+      {"left_out_temperature", report.left_out_temperature},
+      {"scatter",
+       {{"offset", scatter_json(report.offset_scatter)},
+        {"radii", scatter_json(report.radii_scatter)},
+        {"field", scatter_json(report.field_scatter)}}},
+      {"segment_start", report.segment_start},
+      {"step", report.step ? step_json(*report.step) : json(nullptr)},
+      {"trend", report.trend ? trend_json(*report.trend) : json(nullptr)},
+      {"thermal", report.thermal ? to_json(*report.thermal) : json(nullptr)},
+      {"thermally_compensated", report.thermally_compensated}};
 }
 
 bool from_json(const json& doc, DriftReport* out, std::string* error) {
@@ -503,10 +670,42 @@ bool from_json(const json& doc, DriftReport* out, std::string* error) {
   r.number("age_seconds", &out->age_s);
   r.number("temperature_delta_c", &out->temperature_delta_c);
   if (!r.ok()) return false;
+  r.unit("unit", &out->unit);
+  int64_t left_out_units = 0, left_out_temperature = 0, segment_start = 0;
+  r.integer("left_out_units", &left_out_units);
+  r.integer("left_out_temperature", &left_out_temperature);
+  r.integer("segment_start", &segment_start);
+  r.boolean("thermally_compensated", &out->thermally_compensated);
+  if (!r.ok()) return false;
+  out->left_out_units = static_cast<std::size_t>(std::max<int64_t>(left_out_units, 0));
+  out->left_out_temperature = static_cast<std::size_t>(std::max<int64_t>(left_out_temperature, 0));
+  out->segment_start = static_cast<std::size_t>(std::max<int64_t>(segment_start, 0));
+  auto scatter = doc.find("scatter");
+  if (scatter == doc.end() || !scatter->is_object()) {
+    *error = "missing 'scatter'";
+    return false;
+  }
+  const std::pair<const char*, ScatterEstimate*> families[] = {{"offset", &out->offset_scatter},
+                                                               {"radii", &out->radii_scatter},
+                                                               {"field", &out->field_scatter}};
+  for (const auto& [key, estimate] : families) {
+    std::string inner;
+    auto it = scatter->find(key);
+    if (it == scatter->end() || !scatter_from_json(*it, estimate, &inner)) {
+      *error = std::string("'scatter.") + key + "': " + (inner.empty() ? "missing" : inner);
+      return false;
+    }
+  }
   return optional_member(doc, "repeatability", &out->repeatability, repeatability_from_json,
                          error) &&
          optional_member(doc, "latest_change", &out->latest_change, change_from_json, error) &&
-         optional_member(doc, "baseline_change", &out->baseline_change, change_from_json, error);
+         optional_member(doc, "baseline_change", &out->baseline_change, change_from_json, error) &&
+         optional_member(doc, "step", &out->step, step_from_json, error) &&
+         optional_member(doc, "trend", &out->trend, trend_from_json, error) &&
+         optional_member(
+             doc, "thermal", &out->thermal,
+             [](const json& d, ThermalModel* m, std::string* e) { return from_json(d, m, e); },
+             error);
 }
 
 json to_json(const DriftSeriesPoint& p) {
@@ -541,6 +740,7 @@ json to_json(const DriftAnswer& a) {
   json body = to_json(a.report);
   body["device_id"] = a.device_id;
   body["series"] = array_of(a.series);
+  body["left_out_batch_ids"] = a.left_out_batch_ids;
   return body;
 }
 
@@ -549,6 +749,100 @@ bool from_json(const json& doc, DriftAnswer* out, std::string* error) {
   ObjectReader r(doc, error);
   r.string("device_id", &out->device_id);
   r.array("series", &out->series);
+  out->left_out_batch_ids.clear();
+  auto ids = doc.find("left_out_batch_ids");
+  if (r.ok() && ids != doc.end()) {
+    bool good = ids->is_array();
+    for (std::size_t i = 0; good && i < ids->size(); ++i) good = (*ids)[i].is_number_integer();
+    if (!good) r.fail("'left_out_batch_ids' must be an array of batch ids");
+    for (std::size_t i = 0; good && i < ids->size(); ++i)
+      out->left_out_batch_ids.push_back((*ids)[i].get<int64_t>());
+  }
+  return r.ok();
+}
+
+// ---- thermal ------------------------------------------------------------------------------------
+
+json to_json(const ThermalModel& m) {
+  return {{"identified", m.identified},
+          {"reason", m.reason},
+          {"unit", std::string(to_string(m.unit))},
+          {"order", m.order},
+          {"reference_c", m.reference_c},
+          {"coefficients", vec_list(m.coefficients)},
+          {"coefficients_std", vec_list(m.coefficients_std)},
+          {"range_c", json::array({m.range_c[0], m.range_c[1]})},
+          {"calibrations", m.calibrations},
+          {"without_temperature", m.without_temperature},
+          {"left_out_units", m.left_out_units},
+          {"residual_rms", vec(m.residual_rms)},
+          {"scatter", scatter_json(m.scatter)},
+          {"coefficient_cov", m.coefficient_cov},
+          {"bic", m.bic}};  // NaN (an order the span-and-count rule forbade) is written as null
+}
+
+bool from_json(const json& doc, ThermalModel* out, std::string* error) {
+  ObjectReader r(doc, error);
+  r.boolean("identified", &out->identified);
+  r.string("reason", &out->reason);
+  r.unit("unit", &out->unit);
+  int64_t order = 0, calibrations = 0, without = 0, left_out = 0;
+  r.integer("order", &order);
+  r.number("reference_c", &out->reference_c);
+  r.integer("calibrations", &calibrations);
+  r.integer("without_temperature", &without);
+  r.integer("left_out_units", &left_out);
+  r.vec3("residual_rms", &out->residual_rms);
+  if (!r.ok()) return false;
+  if (order < 0 || order > kMaxThermalOrder) {
+    *error = "'order' must be 0 to " + std::to_string(kMaxThermalOrder);
+    return false;
+  }
+  out->order = static_cast<int>(order);
+  out->calibrations = static_cast<std::size_t>(std::max<int64_t>(calibrations, 0));
+  out->without_temperature = static_cast<std::size_t>(std::max<int64_t>(without, 0));
+  out->left_out_units = static_cast<std::size_t>(std::max<int64_t>(left_out, 0));
+  auto range = doc.find("range_c");
+  if (range == doc.end() || !range->is_array() || range->size() != 2 || !(*range)[0].is_number() ||
+      !(*range)[1].is_number()) {
+    *error = "'range_c' must be [lowest, highest]";
+    return false;
+  }
+  out->range_c = {(*range)[0].get<double>(), (*range)[1].get<double>()};
+  if (!vec_list_from_json(doc, "coefficients", &out->coefficients, error) ||
+      !vec_list_from_json(doc, "coefficients_std", &out->coefficients_std, error) ||
+      !numbers_or_nan_from_json(doc, "bic", &out->bic, error))
+    return false;
+  const auto cov = doc.find("coefficient_cov");
+  bool cov_good = cov != doc.end() && cov->is_array() && cov->size() == 3;
+  for (std::size_t a = 0; cov_good && a < 3; ++a) {
+    std::string ignored;
+    cov_good = numbers_or_nan_from_json(json{{"c", (*cov)[a]}}, "c", &out->coefficient_cov[a],
+                                        &ignored);
+  }
+  if (!cov_good) {
+    *error = "'coefficient_cov' must be three arrays of numbers";
+    return false;
+  }
+  auto scatter = doc.find("scatter");
+  std::string inner;
+  if (scatter == doc.end() || !scatter_from_json(*scatter, &out->scatter, &inner)) {
+    *error = "'scatter': " + (inner.empty() ? std::string("missing") : inner);
+    return false;
+  }
+  return true;
+}
+
+json to_json(const ThermalAnswer& a) {
+  json body = to_json(a.model);
+  body["device_id"] = a.device_id;
+  return body;
+}
+
+bool from_json(const json& doc, ThermalAnswer* out, std::string* error) {
+  if (!from_json(doc, &out->model, error)) return false;
+  ObjectReader r(doc, error);
+  r.string("device_id", &out->device_id);
   return r.ok();
 }
 

@@ -12,6 +12,7 @@
 
 #include "magcal/fit.hpp"
 #include "magcal/storage.hpp"
+#include "magcal/thermal.hpp"
 #include "magcal/wire/csv.hpp"
 
 namespace magcal::api {
@@ -50,6 +51,13 @@ Problem problem_from_parse_error(const wire::ParseError& error);
 Problem problem_from_storage(const storage::Status& status,
                              std::string_view not_found_slug = "not-found",
                              std::string_view not_found_detail = "not found");
+
+// A compensation to ?temperature_c= that the thermal model refused → 422 with the model's reason:
+// `no-thermal-model` (none identified: never silently the plain offset), `temperature-out-of-range`
+// (beyond range_c plus its margin), `no-calibration-temperature` (the selected calibration has
+// none to compensate from), `thermal-unit-mismatch` (counts against a physical model or the
+// reverse); a non-finite temperature → 400 invalid-parameter. The detail starts with the device.
+Problem problem_from_thermal_refusal(const ThermalRefusal& refusal, std::string_view device_id);
 
 // True for the storage codes that count as database errors in /metrics (not client mistakes).
 bool is_database_error(storage::StatusCode code);

@@ -24,6 +24,7 @@
 
 #include "magcal/api/problem.hpp"
 #include "magcal/fit.hpp"
+#include "magcal/storage.hpp"
 
 namespace magcal::api {
 
@@ -83,6 +84,24 @@ std::variant<std::monostate, double, Problem> query_number(const Query& query,
 std::variant<std::monostate, int64_t, Problem> query_integer(const Query& query,
                                                              std::string_view name, int64_t min,
                                                              int64_t max);
+
+// Which calibration of a device a read asks for, and at which temperature it will be used:
+// ?at=RFC3339 with ?policy=before|after|nearest (default before; policy needs at) selects by time,
+// none selects the current one; ?temperature_c= asks for the offset compensated to that
+// temperature (the device's thermal model, magcal/thermal.hpp). Shared by every route that hands
+// out a calibration (GET …/calibration, the export formats) so they select alike.
+struct CalibrationSelector {
+  std::optional<int64_t> at_us;
+  std::string policy_name = "before";  // as given (for the answer's `policy`)
+  storage::TimePolicy policy = storage::TimePolicy::before;
+  std::optional<double> temperature_c;
+  // The current calibration as stored: the answer that may be cached per device.
+  bool plain() const { return !at_us && !temperature_c; }
+};
+// Takes the query (check_query already refused undeclared parameters); returns the selector or
+// the 400 invalid-parameter problem (bad time, policy without at, unknown policy, temperature not
+// a finite number within ±kMaxAbsTemperatureC).
+std::variant<CalibrationSelector, Problem> parse_calibration_selector(const Query& query);
 
 // Strict decimal parse of a whole string (from_chars; no spaces, no trailing text).
 std::optional<double> parse_number(std::string_view text);

@@ -37,6 +37,7 @@ enum class RouteId {
   device_calibrations,
   batch_samples,
   device_drift,
+  device_thermal,
   suits,
   suit_put,
   suit_get,

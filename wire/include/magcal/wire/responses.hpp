@@ -21,6 +21,7 @@
 
 #include "magcal/drift.hpp"
 #include "magcal/fit.hpp"
+#include "magcal/thermal.hpp"
 
 namespace magcal::wire {
 
@@ -53,6 +54,9 @@ struct UploadDrift {
   std::string reason;
   std::optional<double> mahalanobis;        // of the offset change; null without a previous
   std::optional<int64_t> against_batch_id;  // the previous current calibration's batch
+  // Calibrations the verdict is about: the device's drift window (that of GET …/drift) with the
+  // new one, after the unit and temperature rules.
+  std::size_t compared = 0;
 };
 
 struct UploadResult {
@@ -91,6 +95,21 @@ struct FetchAt {
   double age_s = 0.0;
 };
 
+// Only with ?temperature_c=: the calibration's offset compensated to that temperature by the
+// device's thermal model (magcal/thermal.hpp). The document's `offset` is then `offset` below; the
+// stored one is `uncompensated_offset`.
+struct FetchThermal {
+  double temperature_c = 0.0;
+  Vec3 offset_at_reference{};   // the calibration's offset brought to reference_c
+  Vec3 offset_std{};            // 1σ of the compensated offset
+  bool extrapolated = false;    // within the margin beyond the model's range_c
+  Vec3 uncompensated_offset{};  // the offset as fitted, at the calibration's own temperature
+  std::optional<double> calibration_temperature_c;
+  double reference_c = 0.0;  // the model's T₀
+  int order = 0;             // the model's polynomial order
+  Unit unit = Unit::microtesla;
+};
+
 struct CalibrationFetch {
   std::string device_id;
   int64_t batch_id = 0;
@@ -101,6 +120,7 @@ struct CalibrationFetch {
   using At = FetchAt;
   std::optional<At> at;
   std::optional<std::string> suit_id;
+  std::optional<FetchThermal> thermal;
   Calibration calibration;
 };
 // The server's rendering: the fetch's members and, as its calibration, `calibration_document` (a
@@ -183,7 +203,18 @@ struct DriftSeriesPoint {
 struct DriftAnswer {
   std::string device_id;
   DriftReport report;  // its members at the top level of the body
+  // The window's calibrations comparable with the newest, converted to its unit (report.unit),
+  // oldest first, as fitted (not thermally compensated).
   std::vector<DriftSeriesPoint> series;
+  std::vector<int64_t> left_out_batch_ids;  // the other unit family (series.hpp), oldest first
+};
+
+// ---- GET /v1/devices/{id}/thermal --------------------------------------------------------------
+// The device's thermal model; its members at the top level of the body ("identified", "order",
+// "coefficients", …; "reason" always present: why not identified, or the evidence for the order).
+struct ThermalAnswer {
+  std::string device_id;
+  ThermalModel model;
 };
 
 // ---- suits: GET/PUT /v1/suits/{id}, GET /v1/suits -----------------------------------------------
@@ -235,6 +266,8 @@ nlohmann::json to_json(const BatchSamplesBody& body);
 nlohmann::json to_json(const DriftReport& report);
 nlohmann::json to_json(const DriftSeriesPoint& point);
 nlohmann::json to_json(const DriftAnswer& answer);
+nlohmann::json to_json(const ThermalModel& model);
+nlohmann::json to_json(const ThermalAnswer& answer);
 nlohmann::json to_json(const SuitBody& suit);
 nlohmann::json to_json(const SuitList& list);
 nlohmann::json to_json(const SuitMemberCalibration& member);
@@ -257,6 +290,8 @@ bool from_json(const nlohmann::json& doc, BatchSamplesBody* out, std::string* er
 bool from_json(const nlohmann::json& doc, DriftReport* out, std::string* error);
 bool from_json(const nlohmann::json& doc, DriftSeriesPoint* out, std::string* error);
 bool from_json(const nlohmann::json& doc, DriftAnswer* out, std::string* error);
+bool from_json(const nlohmann::json& doc, ThermalModel* out, std::string* error);
+bool from_json(const nlohmann::json& doc, ThermalAnswer* out, std::string* error);
 bool from_json(const nlohmann::json& doc, SuitBody* out, std::string* error);
 bool from_json(const nlohmann::json& doc, SuitList* out, std::string* error);
 bool from_json(const nlohmann::json& doc, SuitMemberCalibration* out, std::string* error);
