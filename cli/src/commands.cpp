@@ -472,10 +472,41 @@ int cmd_drift(Context& ctx) {
            vec(s.offset_std, 2), vec(s.radii), num(s.field_strength), num(s.rmse, 3),
            num(s.temperature_c, 3)});
   std::cout << t.render();
+  const std::string unit(to_string(report.unit));
+  std::cout << "in " << unit << "; " << report.count << " calibrations analysed";
+  if (report.left_out_units > 0)
+    std::cout << ", " << report.left_out_units << " of the other unit family left out";
+  if (report.left_out_temperature > 0)
+    std::cout << ", " << report.left_out_temperature
+              << " without temperature left out (offsets compared thermally compensated)";
+  std::cout << "\n";
+  if (report.thermally_compensated && report.thermal)
+    std::cout << "offsets compared at " << num(report.thermal->reference_c, 3)
+              << " \xC2\xB0"
+                 "C (thermal model of order "
+              << report.thermal->order << ")\n";
   if (const auto& rep = report.repeatability)
     std::cout << "repeatability over " << report.count << " calibrations (RMSE): offset "
               << vec(rep->offset_rmse, 3) << ", radii " << vec(rep->radii_rmse, 3) << ", field "
-              << num(rep->field_rmse, 3) << "\n";
+              << num(rep->field_rmse, 3) << "; modelled 1\xCF\x83 offset "
+              << vec(rep->offset_total_std, 3) << " " << unit << "\n";
+  std::cout << "session scatter \xCF\x84: offset " << num(report.offset_scatter.tau, 3)
+            << ", radii " << num(report.radii_scatter.tau, 3) << " " << unit << " (prior "
+            << num(report.offset_scatter.prior_tau, 3) << ", history "
+            << num(report.offset_scatter.history_tau, 3) << ", "
+            << num(report.offset_scatter.dof, 3) << " dof)\n";
+  if (const auto& step = report.step)
+    std::cout << "step test: newest vs " << step->reference_count << " earlier"
+              << (step->against_trend ? " (their trend line)" : "") << ", D\xC2\xB2 "
+              << num(step->change.mahalanobis_squared, 3) << " (radii "
+              << num(step->change.radii_mahalanobis_squared, 3) << ") against "
+              << num(step->change.bound, 3) << "\n";
+  if (const auto& trend = report.trend)
+    std::cout << "trend test over " << trend->count << " calibrations, " << num(trend->span_days, 3)
+              << " days: offset " << vec(trend->offset_slope_per_day, 3) << " " << unit
+              << "/day, \xCF\x87\xC2\xB2 " << num(trend->offset_chi2, 3) << " (radii "
+              << num(trend->radii_chi2, 3) << ") against " << num(trend->bound, 3)
+              << (trend->detected ? ": detected" : "") << "\n";
   if (const auto& change = report.latest_change)
     std::cout << "latest change: offset " << vec(change->offset_delta, 3) << ", Mahalanobis "
               << num(change->mahalanobis, 3) << ", radii " << vec(change->radii_delta, 3) << "\n";
@@ -488,6 +519,64 @@ int cmd_drift(Context& ctx) {
   if (why.rfind(verdict + ": ", 0) == 0) why.erase(0, verdict.size() + 2);
   std::cout << "verdict: " << verdict << " - " << why << "\n";
   if (report.stale) std::cout << "stale: " << join(report.stale_notes, "; ") << "\n";
+  return kExitOk;
+}
+
+// ---- thermal ---------------------------------------------------------------------------------
+// The unit of coefficient k: unit/°Cᵏ.
+std::string coefficient_unit(const std::string& unit, std::size_t k) {
+  static const char* const kPowers[] = {"",
+                                        "/\xC2\xB0"
+                                        "C",
+                                        "/\xC2\xB0"
+                                        "C\xC2\xB2",
+                                        "/\xC2\xB0"
+                                        "C\xC2\xB3"};
+  return unit + (k < std::size(kPowers) ? kPowers[k] : "");
+}
+
+int cmd_thermal(Context& ctx) {
+  const auto device = id_argument(ctx.args, "device id");
+  if (!device) return kExitUsage;
+  HttpClient* http = ctx.http();
+  if (!http) return kExitUsage;
+  int status = kExitOk;
+  const auto answer =
+      expect<wire::ThermalAnswer>(http->get("/v1/devices/" + *device + "/thermal"), ctx, &status);
+  if (!answer) return status;
+  if (ctx.json) {
+    print_json(answer->doc);
+    return kExitOk;
+  }
+  const ThermalModel& m = answer->body.model;
+  if (!m.identified) {
+    std::cout << *device << ": no thermal model: " << m.reason << "\n";
+    return kExitOk;
+  }
+  const std::string unit(to_string(m.unit));
+  std::cout << *device << ": offset(T) = sum of b_k (T - " << num(m.reference_c, 4)
+            << " \xC2\xB0"
+               "C)^k, order "
+            << m.order << ", from " << m.calibrations << " calibrations over "
+            << num(m.range_c[0], 4) << " to " << num(m.range_c[1], 4)
+            << " \xC2\xB0"
+               "C\n";
+  Table t({"TERM", "UNIT", "X \xC2\xB1 1\xCF\x83", "Y \xC2\xB1 1\xCF\x83", "Z \xC2\xB1 1\xCF\x83"});
+  for (std::size_t k = 0; k < m.coefficients.size(); ++k) {
+    std::vector<std::string> row = {"b" + std::to_string(k), coefficient_unit(unit, k)};
+    for (int a = 0; a < 3; ++a) {
+      const double sigma = k < m.coefficients_std.size() ? m.coefficients_std[k][a] : 0.0;
+      row.push_back(num(m.coefficients[k][a], 4) + " \xC2\xB1 " + num(sigma, 2));
+    }
+    t.add(row);
+  }
+  std::cout << t.render();
+  std::cout << "residual rms " << vec(m.residual_rms, 3) << " " << unit << "; session scatter "
+            << num(m.scatter.tau, 3) << " " << unit << "\n";
+  if (m.without_temperature > 0 || m.left_out_units > 0)
+    std::cout << "left out: " << m.without_temperature << " without temperature, "
+              << m.left_out_units << " of the other unit family\n";
+  std::cout << m.reason << "\n";
   return kExitOk;
 }
 
@@ -505,8 +594,11 @@ int cmd_apply(Context& ctx) {
     if (!v || *v < 1 || *v > 17) return fail(kExitUsage, "--digits must be 1 to 17");
     options.digits = static_cast<int>(*v);
   }
+  const auto temperature = a.value("temperature");
+  if (temperature && !parse_double(*temperature))
+    return fail(kExitUsage, "--temperature must be a number of degrees Celsius");
   std::optional<Calibration> cal;
-  std::string source;
+  std::string source, note;
   if (file) {
     const auto text_doc = read_file(*file, &reason);
     if (!text_doc) return fail(kExitFailure, reason);
@@ -515,6 +607,10 @@ int cmd_apply(Context& ctx) {
     cal = calibration_from_doc(doc, &reason);
     if (!cal) return fail(kExitFailure, *file + ": " + reason);
     source = *file;
+    if (temperature)
+      note =
+          "; --temperature ignored: a calibration file is applied as given (only the server "
+          "holds the device's thermal model)";
   } else {
     const auto device = id_argument(a, "device id");
     if (!device) return kExitUsage;
@@ -522,6 +618,7 @@ int cmd_apply(Context& ctx) {
       return fail(kExitUsage, "--at must be an RFC 3339 time such as 2026-12-14T03:00:00Z");
     Query query;
     query.add("at", a.value("at"));
+    query.add("temperature_c", temperature);
     HttpClient* http = ctx.http();
     if (!http) return kExitUsage;
     int status = kExitOk;
@@ -530,14 +627,20 @@ int cmd_apply(Context& ctx) {
     if (!answer) return status;
     cal = answer->body.calibration;
     source = *device + " batch " + std::to_string(answer->body.batch_id);
+    if (const auto& th = answer->body.thermal)
+      note = ", offset compensated to " + num(th->temperature_c, 4) +
+             " \xC2\xB0"
+             "C (\xC2\xB1" +
+             vec(th->offset_std, 2) + " " + std::string(to_string(th->unit)) + " 1\xCF\x83" +
+             (th->extrapolated ? ", extrapolated beyond the calibrated range" : "") + ")";
   }
   const auto result = apply_stream(0, 1, cal->soft_iron, cal->offset, options);
   if (const auto* e = std::get_if<ApplyError>(&result))
     return fail(kExitFailure, "stdin " + e->message);
   if (!ctx.quiet)
-    std::fprintf(stderr, "calibrated %llu rows with %s\n",
-                 static_cast<unsigned long long>(std::get<ApplyStats>(result).rows),
-                 source.c_str());
+    std::fprintf(stderr, "calibrated %llu rows with %s%s\n",
+                 static_cast<unsigned long long>(std::get<ApplyStats>(result).rows), source.c_str(),
+                 note.c_str());
   return kExitOk;
 }
 

@@ -29,6 +29,7 @@ int cmd_get(Context& ctx);
 int cmd_history(Context& ctx);
 int cmd_devices(Context& ctx);
 int cmd_drift(Context& ctx);
+int cmd_thermal(Context& ctx);
 int cmd_apply(Context& ctx);
 int cmd_suit_get(Context& ctx);
 int cmd_suit_put(Context& ctx);

@@ -6,6 +6,7 @@
 //   magcal history DEVICE                   past calibrations, newest first
 //   magcal devices                          all devices and their current calibration
 //   magcal drift DEVICE                     drift / repeatability / staleness verdict
+//   magcal thermal DEVICE                   the temperature model of the offset
 //   magcal apply DEVICE|--calibration F     calibrate a CSV stream (stdin → stdout)
 //   magcal suit get|put|delete|upload SUIT  suits of devices
 //
@@ -104,8 +105,19 @@ const std::vector<Command>& commands() {
           "flag it stale when made far from this temperature (\xC2\xB0"
           "C)"}}},
        cmd_drift},
+      {{"thermal",
+        "thermal DEVICE",
+        "The temperature model of DEVICE's offset: coefficients with their 1\xCF\x83.",
+        "offset(T) = b0 + b1 (T - T0) [+ b2 (T - T0)^2 + b3 (T - T0)^3] per axis, fitted by\n"
+        "the server from the device's calibrations made at known temperatures; or why there is\n"
+        "none yet (too few calibrations, too narrow a temperature span).",
+        1,
+        1,
+        {}},
+       cmd_thermal},
       {{"apply",
-        "apply DEVICE|--calibration CAL.json [--at T] [--digits N] < raw.csv > out.csv",
+        "apply DEVICE|--calibration CAL.json [--at T] [--temperature C] [--digits N] < raw.csv > "
+        "out.csv",
         "Apply a calibration to a CSV stream: calibrated = soft_iron \xC2\xB7 (raw - offset).",
         "Reads x,y,z rows on stdin, writes calibrated x,y,z rows on stdout (a header line is\n"
         "copied). The calibration comes from the server (DEVICE, optionally --at T) or from a\n"
@@ -115,6 +127,9 @@ const std::vector<Command>& commands() {
         1,
         {{"calibration", "CAL.json", "use this calibration document instead of the server"},
          {"at", "T", "with DEVICE: the calibration in force at T (RFC 3339)"},
+         {"temperature", "C",
+          "with DEVICE: the offset compensated to C \xC2\xB0"
+          "C by the device's thermal model"},
          {"digits", "N", "significant digits in the output (default: shortest exact)"}}},
        cmd_apply},
       {{"suit get",

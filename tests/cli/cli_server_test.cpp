@@ -221,6 +221,73 @@ TEST_F(WithServer, DriftVerdictGoesFromStableToRecalibrate) {
   EXPECT_EQ(last2.out_json()["count"], 2);
 }
 
+// A sensor with a linear thermal term (0.2 µT/°C on x, 0.1 on z), calibrated at 10 temperatures
+// 5…41 °C: `thermal` prints the model with units and ±1σ, `apply --temperature` applies the
+// offset the server compensated to that temperature, and offline `--calibration` files are
+// applied as given with a note. Noise-free readings of the last session, calibrated with the
+// offset compensated to that session's own temperature, land on |v| = F within the same 0.3 µT as
+// ApplyWithDeviceUsesTheServersCalibration (the compensation of a calibration to its own
+// temperature is the identity); compensated to 41 − 36 = 5 °C they are off by ≈ 0.2·36 = 7 µT on
+// x, so the two outputs must differ.
+TEST_F(WithServer, ThermalModelAndApplyAtATemperature) {
+  sim::SessionDevice d;
+  d.base.field = 50.0;
+  d.thermal_linear = {0.2, 0.0, 0.1};
+  d.session_scatter = 0.35;
+  std::vector<sim::Session> sessions;
+  for (int i = 0; i < 10; ++i) sessions.push_back({double(i), 5.0 + 4.0 * i});
+  sim::Options o;
+  o.seed = 400;
+  const auto recs = sim::simulate_calibration_sessions(d, o, sessions);
+  for (std::size_t i = 0; i < recs.size(); ++i) {
+    const auto path = dir / numbered("t", static_cast<long>(i), ".csv");
+    write_all(path, wire::samples_to_csv(recs[i].data.raw));
+    const std::string when =
+        wire::format_rfc3339(now_us() - static_cast<int64_t>(recs.size() - i) * 3600'000'000);
+    ASSERT_EQ(cli({"upload", "warm", path.string(), "--recorded-at", when, "--temperature",
+                   std::to_string(recs[i].truth.temperature_c), "--quiet"})
+                  .exit_code,
+              0);
+  }
+  const RunResult table = cli({"thermal", "warm"});
+  ASSERT_EQ(table.exit_code, 0) << table.err;
+  EXPECT_NE(table.out.find("uT/\xC2\xB0"
+                           "C"),
+            std::string::npos)
+      << table.out;
+  EXPECT_NE(table.out.find("\xC2\xB1"), std::string::npos) << table.out;
+  const RunResult as_json = cli({"thermal", "warm", "--json"});
+  ASSERT_EQ(as_json.exit_code, 0) << as_json.err;
+  EXPECT_EQ(as_json.out_json()["identified"], true) << as_json.out;
+  EXPECT_GE(as_json.out_json()["order"].get<int>(), 1) << as_json.out;
+
+  write_all(dir / "clean.csv", wire::samples_to_csv(recs.back().data.clean_raw));
+  const RunResult own = cli({"apply", "warm", "--temperature", "41"}, dir / "clean.csv");
+  ASSERT_EQ(own.exit_code, 0) << own.err;
+  EXPECT_NE(own.err.find("compensated to 41"), std::string::npos) << own.err;
+  for (const auto& v : parse_rows(own.out)) ASSERT_NEAR(norm(v), recs.back().data.true_field, 0.3);
+  const RunResult cold = cli({"apply", "warm", "--temperature", "5"}, dir / "clean.csv");
+  ASSERT_EQ(cold.exit_code, 0) << cold.err;
+  EXPECT_NE(cold.out, own.out);
+  const RunResult far = cli({"apply", "warm", "--temperature", "90"}, dir / "clean.csv");
+  EXPECT_EQ(far.exit_code, 1);
+  EXPECT_NE(far.err.find("temperature-out-of-range"), std::string::npos) << far.err;
+
+  ASSERT_EQ(cli({"get", "warm", "--output", (dir / "cal.json").string(), "--quiet"}).exit_code, 0);
+  const RunResult off =
+      run_cli({"apply", "--calibration", (dir / "cal.json").string(), "--temperature", "5"}, dir,
+              {}, dir / "clean.csv");
+  ASSERT_EQ(off.exit_code, 0) << off.err;
+  EXPECT_NE(off.err.find("applied as given"), std::string::npos) << off.err;
+  EXPECT_EQ(off.out, own.out) << "the file's calibration (made at 41 \xC2\xB0"
+                                 "C) as it is";
+
+  const RunResult drift = cli({"drift", "warm"});
+  ASSERT_EQ(drift.exit_code, 0) << drift.err;
+  EXPECT_NE(drift.out.find("session scatter"), std::string::npos) << drift.out;
+  EXPECT_NE(drift.out.find("offsets compared at"), std::string::npos) << drift.out;
+}
+
 // Issue 4 §4: a suit upload of 12 devices, then the suit view says ready.
 TEST_F(WithServer, SuitOfTwelveDevicesPutUploadGet) {
   if (!has_route("/v1/suits/{suit_id}") || !has_route("/v1/suits/{suit_id}/batches") ||
