@@ -1,12 +1,13 @@
 # tests/support — what the tests and the benchmarks share (built whenever either is on).
 #
-#   magcal_sim         seeded magnetometer simulator with known ground truth
+#   magcal_sim         seeded magnetometer (+ accelerometer: sim_imu.hpp) simulator with known
+#                      ground truth
 #   magcal_testserver  the magcald process harness (magcal/test_server.hpp: start/stop/kill the
 #                      real binary, raw HTTP, Prometheus parser) and the latency summary
 #                      (magcal/latency.hpp: the one percentile definition of tests/load and
 #                      bench/load). Includes httplib.h and never Eigen.
 #   magcal_itest       gtest helpers of the tests against the real magcald (integration_support.hpp)
-add_library(magcal_sim STATIC src/sim.cpp)
+add_library(magcal_sim STATIC src/sim.cpp src/sim_imu.cpp)
 target_include_directories(magcal_sim PUBLIC include)
 target_link_libraries(magcal_sim PUBLIC magcal_fit PRIVATE Eigen3::Eigen)
 
