@@ -127,6 +127,10 @@ function isoDaysAgo(days) { return new Date(Date.now() - days * DAY_MS).toISOStr
 //   imu-02  one planar yaw-only batch → refused (degenerate geometry / coverage)
 //   imu-03  a good tumble, then one whose offset moved 6 µT (40× its 1σ) → drift verdict, where the
 //           server has the drift route
+//   imu-04  8 tumbles at 5…40 °C (5 °C apart, shuffled) whose x offset moves 0.2 µT/°C → a thermal
+//           model (linear needs 4 calibrations over 8 °C) to plot with its curve and band
+const THERMAL_SLOPE_X = 0.2;  // µT/°C
+const THERMAL_TEMPERATURES = [25, 5, 40, 15, 30, 10, 35, 20];
 async function seed(base) {
   const upload = (id, samples, days) => api(base, 'POST',
     `/v1/devices/${id}/batches?unit=uT&recorded_at=${encodeURIComponent(isoDaysAgo(days))}`, toCsv(samples), 'text/csv');
@@ -136,6 +140,12 @@ async function seed(base) {
   results.push(['imu-03', await upload('imu-03', batch({ seed: 300 }), 2)]);
   const moved = { ...DEFAULT_TRUTH, offset: [DEFAULT_TRUTH.offset[0] + 6, DEFAULT_TRUTH.offset[1], DEFAULT_TRUTH.offset[2]] };
   results.push(['imu-03', await upload('imu-03', batch({ seed: 301, truth: moved }), 1)]);
+  for (const [k, t] of THERMAL_TEMPERATURES.entries()) {
+    const warm = { ...DEFAULT_TRUTH, offset: [DEFAULT_TRUTH.offset[0] + THERMAL_SLOPE_X * (t - 25), DEFAULT_TRUTH.offset[1], DEFAULT_TRUTH.offset[2]] };
+    const res = await api(base, 'POST', `/v1/devices/imu-04/batches?unit=uT&temperature_c=${t}&recorded_at=${encodeURIComponent(isoDaysAgo(8 - k))}`,
+      toCsv(batch({ seed: 400 + k, truth: warm })), 'text/csv');
+    results.push(['imu-04', res]);
+  }
   for (const [id, res] of results) {
     if (res.status !== 201) throw new Error(`seed upload for ${id} answered ${res.status}: ${res.text.slice(0, 300)}`);
   }
@@ -323,6 +333,9 @@ async function main() {
     check(historyRows === 4, 'history table lists the 4 batches of imu-01', `rows ${historyRows}`);
     const driftText = await page.locator('section[aria-labelledby=drift-title]').innerText();
     check(/Stable|Drifting|Recalibrate|not available/.test(driftText), 'drift section gives a verdict or says drift is unavailable', driftText.slice(0, 100));
+    check(/Repeatability[^\n]*\n?offset [-\d.]+ \/ /.test(driftText), 'drift section shows the repeatability (modelled 1σ of a repeat calibration)', driftText.slice(0, 300));
+    const noThermal = await page.locator('section[aria-labelledby=thermal-title]').innerText();
+    check(noThermal.includes('No thermal model: '), 'a device without temperatures says "no thermal model" and why', noThermal.slice(0, 200));
     const unlabelled = await page.$$eval('input, select, textarea', (els) => els
       .filter((e) => e.type !== 'hidden' && !(e.labels && e.labels.length) && !e.getAttribute('aria-label')).map((e) => e.name || e.id));
     check(unlabelled.length === 0, 'every form control has a label', unlabelled.join(', '));
@@ -366,6 +379,21 @@ async function main() {
     }
     await page.waitForTimeout(300);
     await page.screenshot({ path: join(artifacts, 'device-drifting.png'), fullPage: true });
+
+    // The device calibrated at eight temperatures: offset vs temperature per axis, the model's
+    // curve and its ±1σ band, drawn (pixels), and the slope the server found.
+    const thermal4 = await api(base, 'GET', '/v1/devices/imu-04/thermal');
+    check(thermal4.status === 200 && thermal4.json.identified && thermal4.json.order >= 1,
+      'imu-04 has a thermal model of order ≥ 1', JSON.stringify(thermal4.json).slice(0, 200));
+    await page.goto(`${base}/#/device/imu-04`);
+    await page.waitForSelector('[data-testid=thermal-x] canvas', { timeout: 15_000 });
+    await page.waitForTimeout(300);
+    const thermalPixels = await countPixels(page, '[data-testid=thermal] .chart canvas', 'coloured');
+    check(thermalPixels.length === 3 && thermalPixels.every((n) => n > MIN_SERIES_PIXELS),
+      'offset vs temperature is drawn for each axis', `coloured pixels ${thermalPixels}`);
+    const thermalText = await page.locator('[data-testid=thermal]').innerText();
+    check(thermalText.includes('b1 (µT/°C)') && thermalText.includes('±'), 'the model coefficients are given with units and ±1σ', thermalText.slice(0, 300));
+    await page.screenshot({ path: join(artifacts, 'device-thermal.png'), fullPage: true });
 
     // Upload through the overview for a new device, upper hemisphere only: refused or accepted,
     // the page must say what the server said, and its map must mark the server's empty cells.

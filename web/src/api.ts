@@ -9,7 +9,8 @@
 //   can fail with ApiError carrying the RFC 9457 problem (status, type, detail) for any other
 //           non-2xx answer, or a TypeError from fetch when the server cannot be reached.
 import type {
-  BatchResponse, CalibrationFetch, DeviceSummary, Drift, HistoryItem, Problem, SuitCalibration, Vec3,
+  BatchResponse, CalibrationFetch, DeviceSummary, Drift, HistoryItem, Problem, SuitCalibration, Thermal,
+  Vec3,
 } from './types';
 
 export const UNAVAILABLE = Symbol('route unavailable');
@@ -118,6 +119,10 @@ export async function getHistory(id: string): Promise<HistoryItem[]> {
 
 export function getDrift(id: string): Promise<Maybe<Drift>> {
   return orNone(request<Drift>(`/v1/devices/${idPath(id)}/drift`));
+}
+
+export function getThermal(id: string): Promise<Maybe<Thermal>> {
+  return orNone(request<Thermal>(`/v1/devices/${idPath(id)}/thermal`));
 }
 
 // Raw samples of one batch. The JSON form is read as either a bare [[x,y,z],…] array or an object

@@ -114,12 +114,43 @@ export interface DriftPoint {
   radii_std?: Vec3;
 }
 
+export interface Scatter {
+  tau: number;
+  prior_tau?: number;
+  history_tau?: number | null;
+  dof?: number;
+}
+
+// GET /v1/devices/{id}/thermal: offset(T) = Σₖ coefficients[k]·(T − reference_c)ᵏ per axis.
+export interface Thermal {
+  device_id?: string;
+  identified: boolean;
+  reason: string;
+  unit?: string;
+  order: number;
+  reference_c: number;
+  coefficients: Vec3[];
+  coefficients_std: Vec3[];
+  coefficient_cov?: number[][];  // per axis, (order+1)² row-major
+  range_c: [number, number];
+  calibrations: number;
+  residual_rms?: Vec3;
+  scatter?: Scatter;
+}
+
 export interface Drift {
   device_id: string;
   count: number;
+  unit?: string;
   series: DriftPoint[];
-  repeatability?: { offset_rmse?: Vec3; radii_rmse?: Vec3; field_rmse?: number } | null;
+  repeatability?: { offset_rmse?: Vec3; radii_rmse?: Vec3; field_rmse?: number;
+    offset_total_std?: Vec3; radii_total_std?: Vec3 } | null;
   latest_change?: { offset_delta?: Vec3; mahalanobis?: number; radii_delta?: Vec3 } | null;
+  scatter?: { offset?: Scatter; radii?: Scatter; field?: Scatter };
+  left_out_units?: number;
+  left_out_temperature?: number;
+  thermally_compensated?: boolean;
+  thermal?: Thermal | null;
   verdict: string;
   reason?: string;
   stale?: boolean;

@@ -1,12 +1,14 @@
 // Device page: current calibration, upload, the current batch's raw vs calibrated samples with the
-// fitted outlines, its coverage map, the drift verdict, and the history charts and table.
-import { getCalibration, getDrift, getHistory, getSamples, UNAVAILABLE, type Maybe } from '../api';
+// fitted outlines, its coverage map, the drift verdict and repeatability, the offset vs
+// temperature with the thermal model, and the history charts and table.
+import { getCalibration, getDrift, getHistory, getSamples, getThermal, UNAVAILABLE, type Maybe } from '../api';
 import { clear, h } from '../dom';
 import { age, ageOf, dateTime, num, reasonText, unitLabel, vec } from '../format';
 import { coverageMap } from '../plots/coverage';
 import { historyCharts, type HistoryPoint } from '../plots/history';
 import { projections } from '../plots/projections';
-import type { CalibrationFetch, Drift, HistoryItem } from '../types';
+import { thermalBlock } from '../plots/thermal';
+import type { CalibrationFetch, Drift, HistoryItem, Thermal } from '../types';
 import { badge, judge } from '../verdict';
 import { errorBox, factList, loading, reasonList, section } from './common';
 import { uploadForm } from './upload';
@@ -43,16 +45,31 @@ function driftBlock(drift: Maybe<Drift>, unit: string): HTMLElement {
     : drift.verdict === 'recalibrate' ? 'Recalibrate' : 'Drifting';
   const change = drift.latest_change;
   const rep = drift.repeatability;
+  const tau = drift.scatter?.offset;
+  const leftOut = (drift.left_out_units ?? 0) + (drift.left_out_temperature ?? 0);
   return h('div', { class: 'drift', 'data-testid': 'drift' },
     h('div', { class: 'result-head' }, badge(verdict, label),
       h('p', { class: 'result-title' }, drift.reason ?? '')),
     h('dl', { class: 'facts' },
-      h('dt', null, 'Calibrations compared'), h('dd', null, String(drift.count)),
+      h('dt', null, 'Calibrations compared'), h('dd', null, String(drift.count) +
+        (leftOut > 0 ? ` (${leftOut} left out: ${drift.left_out_units ?? 0} of another unit, ${drift.left_out_temperature ?? 0} without temperature)` : '')),
+      h('dt', null, 'Repeatability (1σ of a repeat calibration)'), h('dd', { 'data-testid': 'repeatability' },
+        rep?.offset_total_std ? `offset ${vec(rep.offset_total_std, 2)} ${unit}` : '—'),
+      h('dt', null, 'Session scatter τ'), h('dd', null, tau ? `${num(tau.tau)} ${unit} per axis (prior ${num(tau.prior_tau)}, ` +
+        `from history ${tau.history_tau === null || tau.history_tau === undefined ? 'none yet' : num(tau.history_tau)})` : '—'),
+      h('dt', null, 'Temperature'), h('dd', null, drift.thermally_compensated && drift.thermal
+        ? `offsets compared at ${num(drift.thermal.reference_c)} °C (thermal model)` : 'offsets compared as measured'),
       h('dt', null, 'Latest change of offset'), h('dd', null, change?.offset_delta ? `${vec(change.offset_delta)} ${unit}` : '—'),
       h('dt', null, 'Mahalanobis distance'), h('dd', null, num(change?.mahalanobis)),
       h('dt', null, 'Repeatability of offset (rms)'), h('dd', null, rep?.offset_rmse ? `${vec(rep.offset_rmse, 2)} ${unit}` : '—'),
       h('dt', null, 'Repeatability of radii (rms)'), h('dd', null, rep?.radii_rmse ? `${vec(rep.radii_rmse, 2)} ${unit}` : '—'),
       h('dt', null, 'Stale'), h('dd', null, drift.stale ? `yes (${(drift.stale_reasons ?? []).join(', ')})` : 'no')));
+}
+
+function thermalSection(thermal: Maybe<Thermal>, drift: Maybe<Drift>): HTMLElement {
+  if (thermal === UNAVAILABLE) return h('p', { class: 'muted' }, 'Thermal models are not available on this server.');
+  if (thermal === null) return h('p', { class: 'muted' }, 'No calibrations yet.');
+  return thermalBlock(thermal, drift && drift !== UNAVAILABLE ? drift.series : []);
 }
 
 // A refused batch whose fit could not run is stored with zero rmse and field: show those as none.
@@ -97,8 +114,9 @@ async function samplesBlock(target: HTMLElement, coverageTarget: HTMLElement, id
 
 async function dataSections(target: HTMLElement, currentSlot: HTMLElement, id: string,
   head: HTMLElement): Promise<void> {
-  const [current, history, drift] = await Promise.all([
-    getCalibration(id), getHistory(id), getDrift(id).catch(() => UNAVAILABLE as Maybe<Drift>)]);
+  const [current, history, drift, thermal] = await Promise.all([
+    getCalibration(id), getHistory(id), getDrift(id).catch(() => UNAVAILABLE as Maybe<Drift>),
+    getThermal(id).catch(() => UNAVAILABLE as Maybe<Thermal>)]);
   const cal = current?.calibration;
   const unit = unitLabel(cal?.unit);
   const judgement = judge({ device_id: id, batches: history.length,
@@ -130,6 +148,7 @@ async function dataSections(target: HTMLElement, currentSlot: HTMLElement, id: s
     h('div', { class: 'two-col wide-left' },
       section('Coverage', 'coverage-title', coverage, cal ? reasonList(cal) : null),
       section('Drift', 'drift-title', driftBlock(drift, unit))),
+    section('Offset vs temperature', 'thermal-title', thermalSection(thermal, drift)),
     section('History', 'history-title',
       points.length > 0 ? historyCharts(points, cal?.unit)
         : h('p', { class: 'muted' }, history.length > 0 ? 'No accepted calibrations to chart yet.' : 'No history yet.'),
