@@ -817,8 +817,8 @@ bool from_json(const json& doc, ThermalModel* out, std::string* error) {
   bool cov_good = cov != doc.end() && cov->is_array() && cov->size() == 3;
   for (std::size_t a = 0; cov_good && a < 3; ++a) {
     std::string ignored;
-    cov_good = numbers_or_nan_from_json(json{{"c", (*cov)[a]}}, "c", &out->coefficient_cov[a],
-                                        &ignored);
+    cov_good =
+        numbers_or_nan_from_json(json{{"c", (*cov)[a]}}, "c", &out->coefficient_cov[a], &ignored);
   }
   if (!cov_good) {
     *error = "'coefficient_cov' must be three arrays of numbers";
