@@ -45,7 +45,6 @@ constexpr int kMaxFullPasses = 4;
 // is below 1 % of the parameters' 1σ (Mahalanobis length), as the magnetometer's polish does.
 constexpr double kRelativeStep = 1e-10;
 constexpr double kPolishSigmaFraction = 0.01;
-constexpr double kSingularRatio = 1e-12;
 
 struct Sums {
   Matrix6d jtj = Matrix6d::Zero();

@@ -30,8 +30,6 @@
 namespace magcal::detail {
 namespace {
 
-constexpr double kSingularRatio = 1e-12;
-
 Vector3d calibrated(const Calibration& c, const Vec3& raw) {
   const Vec3 v = apply(c, raw);
   return {v[0], v[1], v[2]};

@@ -52,8 +52,6 @@ using Matrix4d = Eigen::Matrix4d;
 // them to ≈ 8 % (like random sampling, √(2/150), at worst; a smooth trajectory does better), so
 // the 1σ they feed to ≈ 4 % (the accuracy tests check the 1σ against the errors).
 constexpr std::size_t kCovarianceSubsample = 150;
-// Eigenvalues below this fraction of the largest are floored there before inverting.
-constexpr double kSingularRatio = 1e-12;
 
 // H⁻¹ for a symmetric positive semi-definite H, eigenvalues floored (kSingularRatio).
 template <class M>

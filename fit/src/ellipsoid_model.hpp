@@ -28,6 +28,12 @@
 
 namespace magcal::detail {
 
+// Eigenvalue ratio (smallest/largest of a normal-equations matrix JᵀWJ or a Hessian) below which
+// a parameter combination counts as not determined at all: the solvers floor eigenvalues there
+// before inverting, and the callers report the combination as singular. 1e-12 is ~10⁴ ε of
+// double precision: far below any ratio a determined, O(1)-normalised problem produces.
+constexpr double kSingularRatio = 1e-12;
+
 using Eigen::Matrix3d;
 using Eigen::Vector3d;
 template <int P>

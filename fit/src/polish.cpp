@@ -34,8 +34,6 @@ constexpr std::size_t kMinHuberSamples = 150;
 // Simpler models fitted with the richest model's robust weights stop their weighted LM once a
 // step is below this fraction of their 1σ: the hard-rejection polish that follows finishes them.
 constexpr double kSharedWeightsSigmaTolerance = 0.05;
-// JᵀJ eigenvalue ratio below which a parameter combination is not determined at all.
-constexpr double kSingularRatio = 1e-12;
 
 template <int P>
 VecP<P> initial_theta(const std::vector<Vector3d>& sub) {
