@@ -1,13 +1,13 @@
 // drift.cpp — GET /v1/devices/{id}/drift, GET /v1/devices/{id}/thermal and the drift judgements
 // other routes need (drift.hpp).
 //
-// The device's accepted calibrations in the window (since/until, or the last N; by default all)
-// are reduced to DriftPoints (window_points, the one reader) and handed to fit/'s analyse_drift()
-// or fit_thermal(); this file only chooses the points and renders the answers. The staleness
-// inputs are the client's: max_age (seconds; default from the server's options) and the
-// temperature it is recording at. The report's series is the unit-rule series (magcal/series.hpp):
-// the calibrations comparable with the newest, converted to its unit — the numbers the report's
-// figures are about; the others are listed by batch id.
+// The device's accepted calibrations in the window (since/until, or the last N; by default the
+// newest kDefaultWindowCalibrations) are reduced to DriftPoints (window_points, the one reader) and
+// handed to fit/'s analyse_drift() or fit_thermal(); this file only chooses the points and renders
+// the answers. The staleness inputs are the client's: max_age (seconds; default from the server's
+// options) and the temperature it is recording at. The report's series is the unit-rule series
+// (magcal/series.hpp): the calibrations comparable with the newest, converted to its unit — the
+// numbers the report's figures are about; the others are listed by batch id.
 #include "drift.hpp"
 
 #include <algorithm>
@@ -57,8 +57,10 @@ std::optional<std::string> not_ready_reason(const std::optional<storage::Calibra
 std::variant<std::vector<DriftPoint>, Problem> window_points(ServiceContext& context,
                                                              const std::string& device_id,
                                                              const Window& window) {
-  auto rows =
-      context.db.accepted_between(device_id, window.since_us, window.until_us, window.last_n);
+  const bool unbounded = !window.since_us && !window.until_us && !window.last_n;
+  auto rows = context.db.accepted_between(
+      device_id, window.since_us, window.until_us,
+      unbounded ? std::optional<int>(kDefaultWindowCalibrations) : window.last_n);
   if (!rows.ok())
     return storage_failure(context, rows.status, "not-found", "no device '" + device_id + "'");
   std::vector<DriftPoint> points;

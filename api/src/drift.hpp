@@ -21,9 +21,17 @@
 
 namespace magcal::api::drift {
 
+// How many of a device's newest accepted calibrations the default window holds. Bounds what every
+// upload reads and parses (its drift verdict is computed over this window) for a device
+// calibrated before every take for years. 200 keeps the analyses' statistical power: the
+// between-session scatter τ is then known to ≈ 1/√(2·199) = 5 %, and a thermal model over 200
+// sessions is limited by the temperatures visited, not by their number.
+constexpr int kDefaultWindowCalibrations = 200;
+
 // Which accepted calibrations of a device an analysis reads: [since, until] and/or the last N.
 // The default (all unset) is the window of GET …/drift without parameters, of an upload's drift
-// verdict and of the thermal model: the device's whole accepted history.
+// verdict and of the thermal model: the device's newest kDefaultWindowCalibrations accepted
+// calibrations.
 struct Window {
   std::optional<int64_t> since_us;
   std::optional<int64_t> until_us;
@@ -60,11 +68,12 @@ std::variant<Staleness, Problem> read_staleness(const Query& query,
 std::optional<std::string> not_ready_reason(const std::optional<storage::CalibrationRow>& current,
                                             const Staleness& staleness);
 
-// The drift verdict of a new calibration: analyse_drift over `history` (the device's default
-// window, read before the insert) with the new calibration added in time order — the verdict
-// GET …/drift gives once the upload is stored, staleness aside. `previous_batch_id` is the device's
-// current calibration before the upload (reported as against_batch_id). nullopt for a refused fit:
-// its numbers say nothing about drift.
+// The drift verdict of a new calibration: analyse_drift over `history` (the device's newest
+// kDefaultWindowCalibrations − 1 accepted calibrations, read before the insert) with the new
+// calibration added in time order — the verdict GET …/drift gives once the upload is stored,
+// staleness aside (exactly, unless the new calibration is back-dated before the whole window).
+// `previous_batch_id` is the device's current calibration before the upload (reported as
+// against_batch_id). nullopt for a refused fit: its numbers say nothing about drift.
 std::optional<wire::UploadDrift> upload_drift(std::span<const DriftPoint> history,
                                               std::optional<int64_t> previous_batch_id,
                                               const Calibration& fitted, int64_t recorded_at_us,

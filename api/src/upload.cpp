@@ -91,7 +91,11 @@ std::variant<std::vector<wire::UploadResult>, Problem> run_upload(ServiceContext
     if (!row.ok() && row.status.code != storage::StatusCode::not_found)
       return storage_failure(context, row.status);
     if (row.ok()) previous[i] = row.value->batch_id;
-    auto history = drift::window_points(context, upload.items[i].device_id);
+    // One less than the default window: with the new calibration the verdict is over the window
+    // GET …/drift reads once it is stored.
+    auto history = drift::window_points(
+        context, upload.items[i].device_id,
+        drift::Window{std::nullopt, std::nullopt, drift::kDefaultWindowCalibrations - 1});
     if (auto* p = std::get_if<Problem>(&history)) return *p;
     histories[i] = std::move(std::get<std::vector<DriftPoint>>(history));
   }

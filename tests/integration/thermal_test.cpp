@@ -240,5 +240,37 @@ TEST_F(Thermal, UploadVerdictUsesTheDriftWindow) {
   }
 }
 
+// The default window (GET …/drift without since/until/last, the upload's verdict, /thermal) is
+// the newest 200 accepted calibrations, as docs/api-contract.md states: it bounds what each
+// upload reads. 203 stable sessions: /drift counts 200, the upload's verdict was over the same
+// 200, and an explicit ?last= still reaches the whole history.
+TEST_F(Thermal, DefaultWindowIsTheNewest200) {
+  constexpr int kWindow = 200, kUploads = kWindow + 3;
+  sim::SessionDevice d = thermal_sensor();
+  d.thermal_linear = {0, 0, 0};
+  d.thermal_quadratic = {0, 0, 0};
+  std::vector<sim::Session> sessions;
+  for (int i = 0; i < kUploads; ++i) sessions.push_back({i / 1440.0, 25.0});
+  sim::Options o;
+  o.samples = 300;
+  o.seed = 8131;
+  o.record_truth = false;
+  json last;
+  int i = 0;
+  for (const sim::SessionRecording& rec : sim::simulate_calibration_sessions(d, o, sessions)) {
+    char at[32];
+    std::snprintf(at, sizeof at, "2026-11-01T%02d:%02d:00Z", i / 60, i % 60);
+    ++i;
+    last = upload("drift-window", rec.data.raw, {{"recorded_at", at}, {"temperature_c", 25.0}});
+    ASSERT_TRUE(last["accepted"].get<bool>()) << last.dump();
+  }
+  json drift = get_json("/v1/devices/drift-window/drift");
+  EXPECT_EQ(drift["count"], kWindow);
+  EXPECT_EQ(last["drift"]["compared"], kWindow);
+  EXPECT_EQ(last["drift"]["verdict"], drift["verdict"]);
+  EXPECT_EQ(get_json("/v1/devices/drift-window/drift?last=1000")["count"], kUploads);
+  EXPECT_EQ(get_json("/v1/devices/drift-window/thermal")["calibrations"], kWindow);
+}
+
 }  // namespace
 }  // namespace magcal::itest
