@@ -26,12 +26,15 @@ add_library(magcal_api
   src/devices.cpp
   src/suits.cpp
   src/drift.cpp
+  src/selection.cpp
+  src/exports.cpp
   src/service.cpp
   src/http_server.cpp
   ${MAGCAL_OPENAPI_CPP})
 target_include_directories(magcal_api PUBLIC include)
 target_link_libraries(magcal_api
   PUBLIC magcal_wire magcal_fit magcal_storage magcal_auth
-  PRIVATE PkgConfig::HTTPLIB Threads::Threads)
+  PRIVATE magcal_export PkgConfig::HTTPLIB Threads::Threads)
 target_compile_definitions(magcal_api PRIVATE
-  MAGCAL_OPENAPI_PATH="${MAGCAL_OPENAPI_SOURCE}")
+  MAGCAL_OPENAPI_PATH="${MAGCAL_OPENAPI_SOURCE}"
+  MAGCALD_VERSION="${PROJECT_VERSION}")

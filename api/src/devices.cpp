@@ -1,13 +1,14 @@
 // devices.cpp — the device routes: the stateless fit, the device upload, the current calibration,
 // history, raw samples and the device list.
 //
-// Current calibration (GET …/calibration): the rendered answer is cached per device (see
-// calibration_cache.hpp). Its ETag is a hash of the exact body bytes, so it is strong. age_seconds
-// is present only with ?at= (age relative to that time): a "now"-relative age would change the
-// body every second and make the strong ETag useless.
+// Current calibration (GET …/calibration): selected by selection.hpp (at, policy); the plain
+// answer (neither) is cached per device (see calibration_cache.hpp). Its ETag is a hash of the
+// exact body bytes, so it is strong. age_seconds is present only with ?at= (age relative to that
+// time): a "now"-relative age would change the body every second and make the strong ETag useless.
 #include "handlers.hpp"
 #include "magcal/wire.hpp"
 #include "magcal/wire/responses.hpp"
+#include "selection.hpp"
 #include "upload.hpp"
 
 namespace magcal::api::devices {
@@ -22,13 +23,6 @@ std::variant<SampleInput, Problem> parse_samples(const ApiRequest& request, bool
                        std::string(request.content_type.substr(0, 100)) + "')"};
   }
   return parse_sample_body(*kind, request.body, *request.query, batch_fields);
-}
-
-std::optional<storage::TimePolicy> parse_policy(std::string_view text) {
-  if (text == "before") return storage::TimePolicy::before;
-  if (text == "after") return storage::TimePolicy::after;
-  if (text == "nearest") return storage::TimePolicy::nearest;
-  return std::nullopt;
 }
 
 // One stored calibration as history and the device list show it.
@@ -48,19 +42,6 @@ wire::CalibrationSummary summary_of(const storage::CalibrationRow& row) {
   if (std::optional<Calibration> c = stored_calibration(row)) s.numbers = wire::summary_numbers(*c);
   s.suit_id = row.suit_id;
   return s;
-}
-
-// "device 'x' has no accepted calibration[ recorded at or before T]".
-std::string no_calibration_detail(const std::string& device_id, std::optional<int64_t> at_us,
-                                  storage::TimePolicy policy) {
-  std::string detail = "device '" + device_id + "' has no accepted calibration";
-  if (at_us) {
-    const char* side = policy == storage::TimePolicy::before  ? " recorded at or before "
-                       : policy == storage::TimePolicy::after ? " recorded at or after "
-                                                              : " near ";
-    detail += side + wire::format_rfc3339(*at_us);
-  }
-  return detail;
 }
 
 }  // namespace
@@ -93,45 +74,21 @@ Reply upload(ServiceContext& context, const ApiRequest& request) {
 Reply calibration(ServiceContext& context, const ApiRequest& request) {
   const std::string& device_id = request.params.device_id;
   if (!wire::valid_id(device_id)) return invalid_id("device_id");
-  auto at = query_time(*request.query, "at");
-  if (auto* p = std::get_if<Problem>(&at)) return problem_reply(*p);
-  std::optional<int64_t> at_us;
-  if (auto* t = std::get_if<int64_t>(&at)) at_us = *t;
-  std::optional<std::string> policy_text = query_value(*request.query, "policy");
-  storage::TimePolicy policy = storage::TimePolicy::before;
-  if (policy_text) {
-    if (!at_us) return problem_reply({400, "invalid-parameter", "policy needs at=RFC3339"});
-    std::optional<storage::TimePolicy> parsed = parse_policy(*policy_text);
-    if (!parsed)
-      return problem_reply({400, "invalid-parameter", "policy must be before, after or nearest"});
-    policy = *parsed;
-  }
-
-  if (!at_us) {
+  auto parsed = parse_calibration_selector(*request.query);
+  if (auto* p = std::get_if<Problem>(&parsed)) return problem_reply(*p);
+  const CalibrationSelector& selector = std::get<CalibrationSelector>(parsed);
+  // Only the plain answer is cached: an ?at= answer is another representation (with the strong
+  // ETag of its own bytes).
+  if (selector.plain())
     if (auto cached = context.cache.get(device_id))
       return with_etag(json_reply(200, cached->body), cached->etag, request.if_none_match);
-  }
   const uint64_t generation = context.cache.generation(device_id);
-  auto row = context.db.current_calibration(device_id, at_us, policy);
-  if (!row.ok())
-    return problem_reply(storage_failure(context, row.status, "no-calibration",
-                                         no_calibration_detail(device_id, at_us, policy)));
-  const storage::CalibrationRow& current = *row.value;
-  wire::CalibrationFetch fetch;
-  fetch.device_id = current.device_id;
-  fetch.batch_id = current.batch_id;
-  fetch.recorded_at_us = current.recorded_at_us;
-  fetch.created_at_us = current.created_at_us;
-  fetch.temperature_c = current.temperature_c;
-  fetch.accepted = current.accepted;
-  if (at_us)
-    fetch.at =
-        wire::CalibrationFetch::At{*at_us, policy_text.value_or("before"),
-                                   static_cast<double>(*at_us - current.recorded_at_us) / 1e6};
-  fetch.suit_id = current.suit_id;
-  std::string body = wire::render_calibration_fetch(fetch, current.calibration_json);
+  auto selected = select_calibration(context, device_id, selector);
+  if (auto* p = std::get_if<Problem>(&selected)) return problem_reply(*p);
+  std::string body = render_selected(std::get<SelectedCalibration>(selected));
   std::string etag = strong_etag(body);
-  if (!at_us) context.cache.put(device_id, generation, CalibrationCache::Entry{etag, body});
+  if (selector.plain())
+    context.cache.put(device_id, generation, CalibrationCache::Entry{etag, body});
   return with_etag(json_reply(200, std::move(body)), etag, request.if_none_match);
 }
 

@@ -1,6 +1,7 @@
 // handlers.hpp — the route handlers and the reply helpers they share (private to api/src).
 //
-// One handler per route, grouped by job: operations.cpp, devices.cpp, suits.cpp, drift.cpp. Each
+// One handler per route, grouped by job: operations.cpp, devices.cpp, suits.cpp, drift.cpp,
+// exports.cpp. Each
 // takes the ServiceContext and the request and returns the Reply; Service::handle (service.cpp)
 // picks the handler by RouteId. The helpers below are the one place for what every handler
 // shares: JSON replies, the invalid-id problem, ETag + 304, storage failures → problems.
@@ -93,5 +94,10 @@ Reply upload(ServiceContext& context, const ApiRequest& request);
 namespace drift {
 Reply report(ServiceContext& context, const ApiRequest& request);
 }  // namespace drift
+
+namespace exports {
+Reply device(ServiceContext& context, const ApiRequest& request);
+Reply suit(ServiceContext& context, const ApiRequest& request);
+}  // namespace exports
 
 }  // namespace magcal::api

@@ -34,6 +34,17 @@ constexpr SlugTitle kTitles[] = {
     {"forbidden", "Forbidden"},
     {"unavailable", "Service unavailable"},
     {"internal", "Internal error"},
+    // The exporter's codes (magcal/export.hpp) and the suit export's own.
+    {"unknown-target", "Unknown export target"},
+    {"invalid-option", "Invalid export option"},
+    {"instance-out-of-range", "Compass instance out of range"},
+    {"counts-per-ut-required", "counts_per_ut required"},
+    {"invalid-calibration", "Calibration cannot be exported"},
+    {"refused-calibration", "Calibration was refused"},
+    {"invalid-alignment", "Invalid alignment"},
+    {"alignment-not-representable", "Alignment not representable"},
+    {"value-out-of-range", "Value out of the target's range"},
+    {"members-without-calibration", "Suit members without calibration"},
 };
 
 }  // namespace

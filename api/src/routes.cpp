@@ -19,6 +19,22 @@ constexpr QueryParam kCalibrationQuery[] = {{"at"}, {"policy"}};
 constexpr QueryParam kHistoryQuery[] = {{"limit"}, {"cursor"}};
 constexpr QueryParam kDriftQuery[] = {
     {"since"}, {"until"}, {"last"}, {"max_age"}, {"temperature_c"}};
+// The exporter's options (magcal/export.hpp ExportOptions) and, for one device, the selection of
+// GET …/calibration.
+constexpr QueryParam kDeviceExportQuery[] = {{"target"},
+                                             {"at"},
+                                             {"policy"},
+                                             {"instance"},
+                                             {"device_id_param"},
+                                             {"counts_per_ut"},
+                                             {"mavlink_system_id"},
+                                             {"mavlink_component_id"}};
+constexpr QueryParam kSuitExportQuery[] = {{"target"},
+                                           {"instance"},
+                                           {"counts_per_ut"},
+                                           {"mavlink_system_id"},
+                                           {"mavlink_component_id"},
+                                           {"skip_uncalibrated"}};
 constexpr QueryParam kSuitCalibrationQuery[] = {{"max_age"}, {"temperature_c"}};
 
 constexpr Route kRoutes[] = {
@@ -32,6 +48,8 @@ constexpr Route kRoutes[] = {
      kUploadQuery},
     {RouteId::device_calibration, "GET", "/v1/devices/{device_id}/calibration", Role::read, false,
      kCalibrationQuery},
+    {RouteId::device_calibration_export, "GET", "/v1/devices/{device_id}/calibration/export",
+     Role::read, false, kDeviceExportQuery},
     {RouteId::device_calibrations, "GET", "/v1/devices/{device_id}/calibrations", Role::read, false,
      kHistoryQuery},
     {RouteId::batch_samples,
@@ -47,6 +65,8 @@ constexpr Route kRoutes[] = {
     {RouteId::suit_delete, "DELETE", "/v1/suits/{suit_id}", Role::admin, false, {}},
     {RouteId::suit_calibration, "GET", "/v1/suits/{suit_id}/calibration", Role::read, false,
      kSuitCalibrationQuery},
+    {RouteId::suit_calibration_export, "GET", "/v1/suits/{suit_id}/calibration/export", Role::read,
+     false, kSuitExportQuery},
     {RouteId::suit_batches_post, "POST", "/v1/suits/{suit_id}/batches", Role::write, true, {}},
 };
 

@@ -36,6 +36,8 @@ Reply Service::handle(const Route& route, const ApiRequest& request) {
     case RouteId::suit_delete: return suits::remove(c, request);
     case RouteId::suit_calibration: return suits::calibration(c, request);
     case RouteId::suit_batches_post: return suits::upload(c, request);
+    case RouteId::device_calibration_export: return exports::device(c, request);
+    case RouteId::suit_calibration_export: return exports::suit(c, request);
   }
   return problem_reply({404, "not-found", "no such resource"});
 }

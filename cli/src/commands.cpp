@@ -685,4 +685,79 @@ int cmd_suit_upload(Context& ctx) {
   return answer->body.all_accepted ? kExitOk : kExitRefused;
 }
 
+// ---- export, suit export -----------------------------------------------------------------------
+namespace {
+
+// The exporter's options shared by both export commands (the server checks their values against
+// the target; here only that numbers are numbers). Fills `query`.
+std::optional<Failure> export_query(const ParsedArgs& a, Query* query) {
+  const auto target = a.value("target");
+  if (!target) return Failure{kExitUsage, "--target is required (e.g. --target ardupilot)"};
+  query->add("target", target);
+  for (const char* name : {"instance", "mavlink-system-id", "mavlink-component-id"}) {
+    const auto v = a.value(name);
+    if (v && !parse_integer(*v))
+      return Failure{kExitUsage, std::string("--") + name + " must be an integer"};
+  }
+  if (auto v = a.value("counts-per-ut"); v && !parse_double(*v))
+    return Failure{kExitUsage, "--counts-per-ut must be a number"};
+  query->add("instance", a.value("instance"));
+  query->add("counts_per_ut", a.value("counts-per-ut"));
+  query->add("mavlink_system_id", a.value("mavlink-system-id"));
+  query->add("mavlink_component_id", a.value("mavlink-component-id"));
+  return std::nullopt;
+}
+
+// Writes an exported file to --output (or stdout, byte for byte) and what the target loses to
+// stderr, one "magcal: lost: …" line each (suppressed by --quiet).
+int deliver_export(Context& ctx, const HttpResult& r) {
+  if (r.status != 200) return fail(failure_status(r), describe_failure(r, ctx.server.url));
+  if (!ctx.quiet)
+    for (const std::string& lost : r.export_lost) print_error("lost: " + lost);
+  std::string reason;
+  if (auto out = ctx.args.value("output")) {
+    if (!write_text_file(*out, r.body, &reason)) return fail(kExitFailure, reason);
+    if (!ctx.quiet) std::cerr << "magcal: wrote " << *out << " (" << r.body.size() << " bytes)\n";
+    return kExitOk;
+  }
+  std::cout.write(r.body.data(), static_cast<std::streamsize>(r.body.size()));
+  std::cout.flush();
+  return std::cout ? kExitOk : fail(kExitFailure, "cannot write the export to stdout");
+}
+
+}  // namespace
+
+int cmd_export(Context& ctx) {
+  const auto& a = ctx.args;
+  const auto device = id_argument(a, "device id");
+  if (!device) return kExitUsage;
+  Query query;
+  if (auto failure = export_query(a, &query)) return fail(failure->status, failure->reason);
+  if (auto t = a.value("at"); t && !wire::parse_rfc3339(*t))
+    return fail(kExitUsage, "--at must be an RFC 3339 time such as 2026-12-14T03:00:00Z");
+  if (auto p = a.value("policy"); p && *p != "before" && *p != "after" && *p != "nearest")
+    return fail(kExitUsage, "--policy must be before, after or nearest");
+  if (auto v = a.value("device-id-param"); v && !parse_integer(*v))
+    return fail(kExitUsage, "--device-id-param must be an integer");
+  query.add("at", a.value("at"));
+  query.add("policy", a.value("policy"));
+  query.add("device_id_param", a.value("device-id-param"));
+  HttpClient* http = ctx.http();
+  if (!http) return kExitUsage;
+  return deliver_export(ctx,
+                        http->get("/v1/devices/" + *device + "/calibration/export" + query.str()));
+}
+
+int cmd_suit_export(Context& ctx) {
+  const auto& a = ctx.args;
+  const auto suit = id_argument(a, "suit id");
+  if (!suit) return kExitUsage;
+  Query query;
+  if (auto failure = export_query(a, &query)) return fail(failure->status, failure->reason);
+  if (a.flag("skip-uncalibrated")) query.add("skip_uncalibrated", std::string("true"));
+  HttpClient* http = ctx.http();
+  if (!http) return kExitUsage;
+  return deliver_export(ctx, http->get("/v1/suits/" + *suit + "/calibration/export" + query.str()));
+}
+
 }  // namespace magcal::cli

@@ -34,5 +34,7 @@ int cmd_suit_get(Context& ctx);
 int cmd_suit_put(Context& ctx);
 int cmd_suit_delete(Context& ctx);
 int cmd_suit_upload(Context& ctx);
+int cmd_export(Context& ctx);
+int cmd_suit_export(Context& ctx);
 
 }  // namespace magcal::cli

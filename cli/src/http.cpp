@@ -45,6 +45,9 @@ HttpResult to_result(const httplib::Result& r) {
   out.body = r->body;
   out.content_type = r->get_header_value("Content-Type");
   out.etag = r->get_header_value("ETag");
+  const std::size_t lost = r->get_header_value_count("Magcal-Export-Lost");
+  for (std::size_t i = 0; i < lost; ++i)
+    out.export_lost.push_back(r->get_header_value("Magcal-Export-Lost", i));
   return out;
 }
 

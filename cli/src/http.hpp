@@ -16,6 +16,7 @@
 #include <optional>
 #include <string>
 #include <string_view>
+#include <vector>
 
 namespace magcal::cli {
 
@@ -30,6 +31,9 @@ struct HttpResult {
   std::string body;
   std::string content_type;
   std::string etag;
+  // Magcal-Export-Lost headers, decoded: httplib 0.11.4's client percent-decodes every header
+  // value it reads, which is exactly wire::encode_header_text's inverse.
+  std::vector<std::string> export_lost;
   std::string transport_error;  // set iff status == 0
 };
 

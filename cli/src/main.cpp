@@ -7,7 +7,8 @@
 //   magcal devices                          all devices and their current calibration
 //   magcal drift DEVICE                     drift / repeatability / staleness verdict
 //   magcal apply DEVICE|--calibration F     calibrate a CSV stream (stdin → stdout)
-//   magcal suit get|put|delete|upload SUIT  suits of devices
+//   magcal export DEVICE --target T         the calibration as a firmware/library file
+//   magcal suit get|put|delete|upload|export SUIT  suits of devices
 //
 // Server: --server URL, else $MAGCAL_SERVER, else http://127.0.0.1:8080. Token: --token, else
 // $MAGCAL_TOKEN (Authorization: Bearer). Exit statuses: see output.hpp / docs/cli.md.
@@ -31,6 +32,18 @@ const OptionSpec kRecordedAt{"recorded-at", "T", "when the batch was recorded (R
 const OptionSpec kTemperature{"temperature", "C",
                               "sensor temperature during the batch, \xC2\xB0"
                               "C"};
+
+const OptionSpec kTarget{"target", "T",
+                         "ardupilot, px4, fusion, matlab, slimevr, betaflight, inav or json"};
+const OptionSpec kInstance{"instance", "N", "compass slot: ArduPilot 1-3, PX4 0-3"};
+const OptionSpec kCountsPerUt{
+    "counts-per-ut", "X",
+    "counts per \xC2\xB5T of the sensor's driver (counts <-> physical units)"};
+const OptionSpec kMavlinkSystem{"mavlink-system-id", "N",
+                                "PX4: the vehicle id of each row (1-255)"};
+const OptionSpec kMavlinkComponent{"mavlink-component-id", "N",
+                                   "PX4: the component id of each row (1-255)"};
+const OptionSpec kExportOutput{"output", "FILE", "write the file here instead of stdout"};
 
 struct Command {
   CommandSpec spec;
@@ -117,6 +130,25 @@ const std::vector<Command>& commands() {
          {"at", "T", "with DEVICE: the calibration in force at T (RFC 3339)"},
          {"digits", "N", "significant digits in the output (default: shortest exact)"}}},
        cmd_apply},
+      {{"export",
+        "export DEVICE --target T [--instance N] [--output FILE] [--at T] [--policy P] "
+        "[--device-id-param N] [--counts-per-ut X]",
+        "Export DEVICE's calibration in the file format a firmware or library loads.",
+        "Writes the file to stdout (or --output FILE). What the target cannot represent is\n"
+        "printed on stderr as 'magcal: lost: ...' lines. --at/--policy select the calibration\n"
+        "as 'get' does. docs/export.md describes each target.",
+        1,
+        1,
+        {kTarget,
+         kInstance,
+         kExportOutput,
+         {"at", "T", "the calibration in force at T (RFC 3339)"},
+         {"policy", "P", "with --at: before (default), after or nearest"},
+         {"device-id-param", "N", "COMPASS_DEV_ID / CAL_MAGn_ID to write (ArduPilot, PX4)"},
+         kCountsPerUt,
+         kMavlinkSystem,
+         kMavlinkComponent}},
+       cmd_export},
       {{"suit get",
         "suit get SUIT [--members] [--output FILE.json]",
         "Show whether every device of SUIT has a valid calibration (ready for a take).",
@@ -152,6 +184,21 @@ const std::vector<Command>& commands() {
         SIZE_MAX,
         {kUnit, kModel, kRecordedAt, kTemperature}},
        cmd_suit_upload},
+      {{"suit export",
+        "suit export SUIT --target T [--instance N] [--output FILE] [--skip-uncalibrated]",
+        "Export every device of SUIT as one tar archive (one file per device + MANIFEST.txt).",
+        "Writes the archive to stdout (or --output FILE). A device without an accepted\n"
+        "calibration fails the export (the error names it) unless --skip-uncalibrated.",
+        1,
+        1,
+        {kTarget,
+         kInstance,
+         kExportOutput,
+         kCountsPerUt,
+         kMavlinkSystem,
+         kMavlinkComponent,
+         {"skip-uncalibrated", "", "leave devices without an accepted calibration out"}}},
+       cmd_suit_export},
   };
   return table;
 }
@@ -208,13 +255,13 @@ int run(int argc, char** argv) {
   if (name == "suit") {
     if (next >= words.size() || words[next].rfind("-", 0) == 0) {
       if (next < words.size() && (words[next] == "--help" || words[next] == "-h")) {
-        std::cout << "usage: magcal suit get|put|delete|upload ...\n\n";
+        std::cout << "usage: magcal suit get|put|delete|upload|export ...\n\n";
         for (const auto& c : commands())
           if (c.spec.name.rfind("suit ", 0) == 0)
             std::cout << "  magcal " << c.spec.synopsis << "\n";
         return kExitOk;
       }
-      print_error("suit needs an action: get, put, delete or upload");
+      print_error("suit needs an action: get, put, delete, upload or export");
       return kExitUsage;
     }
     name += " " + words[next++];

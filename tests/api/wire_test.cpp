@@ -342,5 +342,19 @@ TEST(ValidId, Alphabet) {
     EXPECT_FALSE(valid_id(bad)) << bad;
 }
 
+// Header text: printable ASCII stays readable, everything else (UTF-8, controls, '%', ',') is
+// escaped so a header cannot be split or ended early.
+TEST(HeaderText, EscapesWhatAHeaderCannotCarry) {
+  const std::string sentence =
+      "soft iron (3\xC3\x97"
+      "3 matrix), 2.2\xC2\xB0 lost: 100%\r\nX: y";
+  const std::string encoded = encode_header_text(sentence);
+  for (char c : encoded) EXPECT_TRUE(c >= 0x20 && c < 0x7f && c != ',') << encoded;
+  EXPECT_EQ(encoded.find("\r"), std::string::npos);
+  EXPECT_NE(encoded.find("soft iron (3%C3%973 matrix)%2C 2.2%C2%B0 lost: 100%25%0D%0AX: y"),
+            std::string::npos)
+      << encoded;
+}
+
 }  // namespace
 }  // namespace magcal::wire

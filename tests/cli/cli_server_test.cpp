@@ -108,6 +108,56 @@ TEST_F(WithServer, UploadThenGetAndHistory) {
   EXPECT_EQ(d["devices"][0]["device_id"], "imu-07");
 }
 
+// export: the body on stdout byte for byte as the server sends it (or in --output), what the
+// target loses on stderr, usage errors exit 2, server refusals exit 1 with the problem.
+TEST_F(WithServer, ExportWritesTheServersFileAndSaysWhatIsLost) {
+  write_recording(dir / "a.csv", 31);
+  ASSERT_EQ(cli({"upload", "imu-x1", (dir / "a.csv").string()}).exit_code, 0);
+  const RunResult json_out = cli({"export", "imu-x1", "--target", "json"});
+  ASSERT_EQ(json_out.exit_code, 0) << json_out.err;
+  const json doc = json_out.out_json();
+  ASSERT_TRUE(doc.is_object()) << json_out.out;
+  EXPECT_EQ(doc["device_id"], "imu-x1");
+
+  const RunResult parm = cli({"export", "imu-x1", "--target", "ardupilot", "--instance", "2",
+                              "--output", (dir / "x.parm").string()});
+  ASSERT_EQ(parm.exit_code, 0) << parm.err;
+  EXPECT_TRUE(parm.out.empty()) << "with --output nothing goes to stdout";
+  EXPECT_NE(read_all(dir / "x.parm").find("COMPASS_OFS2_X,"), std::string::npos);
+
+  const RunResult bf =
+      cli({"export", "imu-x1", "--target", "betaflight", "--counts-per-ut", "6.67"});
+  ASSERT_EQ(bf.exit_code, 0) << bf.err;
+  EXPECT_NE(bf.out.find("set mag_calibration"), std::string::npos) << bf.out;
+  EXPECT_NE(bf.err.find("magcal: lost: "), std::string::npos) << bf.err;
+  EXPECT_NE(bf.err.find("soft iron"), std::string::npos) << bf.err;
+
+  EXPECT_EQ(cli({"export", "imu-x1"}).exit_code, 2) << "--target is required";
+  EXPECT_EQ(cli({"export", "imu-x1", "--target", "px4", "--instance", "x"}).exit_code, 2);
+  const RunResult unknown = cli({"export", "imu-x1", "--target", "mavlink"});
+  EXPECT_EQ(unknown.exit_code, 1);
+  EXPECT_NE(unknown.err.find("unknown-target"), std::string::npos) << unknown.err;
+  const RunResult counts = cli({"export", "imu-x1", "--target", "inav"});
+  EXPECT_EQ(counts.exit_code, 1);
+  EXPECT_NE(counts.err.find("counts-per-ut-required"), std::string::npos) << counts.err;
+}
+
+TEST_F(WithServer, SuitExportWritesATarNamingEveryMember) {
+  write_recording(dir / "a.csv", 32);
+  ASSERT_EQ(cli({"upload", "imu-s1", (dir / "a.csv").string()}).exit_code, 0);
+  ASSERT_EQ(cli({"suit", "put", "suit-x", "imu-s1=left", "imu-s2=right"}).exit_code, 0);
+  const RunResult missing = cli({"suit", "export", "suit-x", "--target", "fusion"});
+  EXPECT_EQ(missing.exit_code, 1);
+  EXPECT_NE(missing.err.find("imu-s2"), std::string::npos) << missing.err;
+  const RunResult tar = cli({"suit", "export", "suit-x", "--target", "fusion",
+                             "--skip-uncalibrated", "--output", (dir / "s.tar").string()});
+  ASSERT_EQ(tar.exit_code, 0) << tar.err;
+  const std::string archive = read_all(dir / "s.tar");
+  EXPECT_EQ(archive.substr(257, 5), "ustar");
+  EXPECT_NE(archive.find("imu-s1-fusion.h"), std::string::npos);
+  EXPECT_NE(tar.err.find("imu-s2"), std::string::npos) << "the skipped member is named";
+}
+
 TEST_F(WithServer, RefusedUploadExitsWith4AndKeepsThePreviousCalibration) {
   write_recording(dir / "good.csv", 23);
   write_recording(dir / "planar.csv", 24, 600, sim::Trajectory::planar);

@@ -19,8 +19,12 @@ add_executable(integration_test
   lifecycle_test.cpp
   operational_test.cpp
   openapi_test.cpp
+  export_test.cpp
+  # The targets' own formulas and readers, shared with tests/export (never copied).
+  ${PROJECT_SOURCE_DIR}/tests/export/target_models.cpp
 )
-target_link_libraries(integration_test PRIVATE magcal_itest GTest::gtest_main)
+target_include_directories(integration_test PRIVATE ${PROJECT_SOURCE_DIR}/tests/export)
+target_link_libraries(integration_test PRIVATE magcal_itest magcal_wire GTest::gtest_main)
 # The tests start the binary: building the tests builds it. Each test starts its own magcald (a
 # few ms), so tests can run in parallel under ctest -j.
 add_dependencies(integration_test magcald)

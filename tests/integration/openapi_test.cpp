@@ -37,6 +37,7 @@ const std::vector<Route>& known_routes() {
       {"GET", "/v1/devices", true},
       {"POST", "/v1/devices/{device_id}/batches", true},
       {"GET", "/v1/devices/{device_id}/calibration", true},
+      {"GET", "/v1/devices/{device_id}/calibration/export", true},
       {"GET", "/v1/devices/{device_id}/calibrations", true},
       {"GET", "/v1/devices/{device_id}/batches/{batch_id}/samples", true},
       {"GET", "/v1/devices/{device_id}/drift", false},
@@ -44,6 +45,7 @@ const std::vector<Route>& known_routes() {
       {"PUT", "/v1/suits/{suit_id}", false},
       {"GET", "/v1/suits/{suit_id}", false},
       {"GET", "/v1/suits/{suit_id}/calibration", false},
+      {"GET", "/v1/suits/{suit_id}/calibration/export", true},
       {"POST", "/v1/suits/{suit_id}/batches", false},
       {"DELETE", "/v1/suits/{suit_id}", false},
   };

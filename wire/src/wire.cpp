@@ -522,4 +522,19 @@ bool valid_id(std::string_view id) {
   return true;
 }
 
+std::string encode_header_text(std::string_view sentence) {
+  static constexpr char kHex[] = "0123456789ABCDEF";
+  std::string out;
+  for (unsigned char c : sentence) {
+    if (c >= 0x20 && c < 0x7f && c != '%' && c != ',') {
+      out += static_cast<char>(c);
+    } else {
+      out += '%';
+      out += kHex[c >> 4];
+      out += kHex[c & 15];
+    }
+  }
+  return out;
+}
+
 }  // namespace magcal::wire

@@ -51,4 +51,11 @@ std::string format_rfc3339(int64_t micros);
 // Device and suit ids: 1–64 characters of [A-Za-z0-9._:-].
 bool valid_id(std::string_view id);
 
+// ---- header text -------------------------------------------------------------------------
+// A sentence carried in an HTTP header (the export routes' Magcal-Export-Lost): every byte outside
+// printable ASCII, and '%' and ',', percent-encoded (UTF-8). ASCII sentences read as they are; a
+// list of such headers joined with ", " (as fetch() joins them) still splits at ", "; JavaScript's
+// decodeURIComponent (and httplib's client, which percent-decodes every header value) restores it.
+std::string encode_header_text(std::string_view sentence);
+
 }  // namespace magcal::wire

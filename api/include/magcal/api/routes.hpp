@@ -43,6 +43,8 @@ enum class RouteId {
   suit_delete,
   suit_calibration,
   suit_batches_post,
+  device_calibration_export,
+  suit_calibration_export,
 };
 
 // A query parameter a route accepts. `csv_body_only`: a setting that a text/csv body cannot carry
