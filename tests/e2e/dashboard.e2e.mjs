@@ -261,7 +261,7 @@ async function main() {
       console.log(`WARN first render ${timing.firstRender?.toFixed(0)} ms is over the ${FIRST_RENDER_TARGET_MS} ms target (reported, not asserted; load average ${(await import('node:os')).loadavg()[0].toFixed(1)})`);
     }
 
-    const context = await browser.newContext({ viewport: { width: 1280, height: 900 } });
+    const context = await browser.newContext({ viewport: { width: 1280, height: 900 }, acceptDownloads: true });
     const page = await context.newPage();
     page.on('pageerror', (e) => errors.push(e.message));
     await page.goto(`${base}/`);
@@ -330,6 +330,17 @@ async function main() {
       .filter((c) => !(c.getAttribute('aria-label') || c.closest('[role=img][aria-label]'))).length);
     check(undescribed === 0, 'every canvas carries a text label (role=img + aria-label)', `${undescribed} without`);
     await page.screenshot({ path: join(artifacts, 'device.png'), fullPage: true });
+
+    // Export menu: Betaflight (offsets only) → a download named by the server and the loss shown.
+    await page.selectOption('[data-testid=export-target]', 'betaflight');
+    await page.fill('#export-counts', '6.67');
+    const [download] = await Promise.all([
+      page.waitForEvent('download', { timeout: 10_000 }).catch(() => null),
+      page.click('[data-testid=export-menu] button[type=submit]'),
+    ]);
+    check(download?.suggestedFilename() === 'imu-01-betaflight.txt', 'export menu downloads the server\'s file', download?.suggestedFilename() ?? 'no download');
+    const lostText = await page.locator('[data-testid=export-lost]').innerText({ timeout: 10_000 }).catch(() => '');
+    check(/soft iron/.test(lostText), 'export menu shows what Betaflight cannot hold', lostText.slice(0, 120));
 
     // Upload through the device page: a fifth good tumble → the page shows the stored verdict.
     const good = join(dir, 'imu-01-new.csv');

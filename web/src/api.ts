@@ -168,3 +168,31 @@ export async function listSuits(): Promise<Maybe<string[]>> {
 export function getSuitCalibration(suitId: string): Promise<Maybe<SuitCalibration>> {
   return orNone(request<SuitCalibration>(`/v1/suits/${idPath(suitId)}/calibration`));
 }
+
+// The export targets of GET …/calibration/export (docs/export.md), in the server's order.
+export const EXPORT_TARGETS = ['ardupilot', 'px4', 'fusion', 'matlab', 'slimevr', 'betaflight', 'inav', 'json'] as const;
+
+export interface ExportedFile {
+  blob: Blob;
+  filename: string;
+  lost: string[];  // what the target cannot represent, one sentence each
+}
+
+// The file name of a Content-Disposition the server wrote (attachment; filename="…").
+function dispositionName(header: string | null, fallback: string): string {
+  const match = /filename="([A-Za-z0-9._-]+)"/.exec(header ?? '');
+  return match ? match[1] : fallback;
+}
+
+// One device's calibration as a target's file. Magcal-Export-Lost headers arrive joined with
+// ", " by fetch; each value has ',' percent-encoded (docs/api-contract.md), so the split is exact.
+export async function exportCalibration(id: string, target: string,
+  options: { counts_per_ut?: string; instance?: string } = {}): Promise<ExportedFile> {
+  const query = new URLSearchParams({ target });
+  for (const [key, value] of Object.entries(options)) if (value) query.set(key, value);
+  const res = await fetch(`/v1/devices/${idPath(id)}/calibration/export?${query}`, { headers: headers({}) });
+  if (!res.ok) throw new ApiError(res.status, await problemOf(res));
+  const lostHeader = res.headers.get('Magcal-Export-Lost');
+  const lost = lostHeader ? lostHeader.split(', ').map((s) => decodeURIComponent(s)) : [];
+  return { blob: await res.blob(), filename: dispositionName(res.headers.get('Content-Disposition'), `${id}-${target}`), lost };
+}

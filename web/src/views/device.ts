@@ -1,6 +1,6 @@
 // Device page: current calibration, upload, the current batch's raw vs calibrated samples with the
 // fitted outlines, its coverage map, the drift verdict, and the history charts and table.
-import { getCalibration, getDrift, getHistory, getSamples, UNAVAILABLE, type Maybe } from '../api';
+import { EXPORT_TARGETS, exportCalibration, getCalibration, getDrift, getHistory, getSamples, UNAVAILABLE, type Maybe } from '../api';
 import { clear, h } from '../dom';
 import { age, ageOf, dateTime, num, reasonText, unitLabel, vec } from '../format';
 import { coverageMap } from '../plots/coverage';
@@ -53,6 +53,39 @@ function driftBlock(drift: Maybe<Drift>, unit: string): HTMLElement {
       h('dt', null, 'Repeatability of offset (rms)'), h('dd', null, rep?.offset_rmse ? `${vec(rep.offset_rmse, 2)} ${unit}` : '—'),
       h('dt', null, 'Repeatability of radii (rms)'), h('dd', null, rep?.radii_rmse ? `${vec(rep.radii_rmse, 2)} ${unit}` : '—'),
       h('dt', null, 'Stale'), h('dd', null, drift.stale ? `yes (${(drift.stale_reasons ?? []).join(', ')})` : 'no')));
+}
+
+// The export menu: a target, the counts per µT the count targets (and a counts calibration) need,
+// and a download; then what the target cannot represent, as the server says it.
+function exportMenu(id: string): HTMLElement {
+  const target = h('select', { id: 'export-target', 'data-testid': 'export-target' },
+    ...EXPORT_TARGETS.map((t) => h('option', { value: t }, t)));
+  const counts = h('input', { id: 'export-counts', type: 'text', inputmode: 'decimal', placeholder: 'e.g. 6.67', size: 8 });
+  const result = h('div', { 'data-testid': 'export-result', 'aria-live': 'polite' });
+  const download = async (event: Event) => {
+    event.preventDefault();
+    clear(result);
+    try {
+      const file = await exportCalibration(id, target.value, { counts_per_ut: counts.value.trim() });
+      const url = URL.createObjectURL(file.blob);
+      const link = h('a', { href: url, download: file.filename }, file.filename);
+      document.body.append(link);
+      link.click();
+      link.remove();
+      setTimeout(() => URL.revokeObjectURL(url), 60_000);
+      result.append(h('p', { class: 'muted' }, `Downloaded ${file.filename}.`),
+        file.lost.length > 0
+          ? h('div', { class: 'alert alert-warn', role: 'note', 'data-testid': 'export-lost' },
+            h('strong', null, `What ${target.value} cannot hold:`), h('ul', null, ...file.lost.map((s) => h('li', null, s))))
+          : h('p', { class: 'muted', 'data-testid': 'export-lost' }, 'Nothing is lost in this format.'));
+    } catch (err) {
+      result.append(errorBox(err, `export to ${target.value}`));
+    }
+  };
+  return h('form', { class: 'export-menu', 'data-testid': 'export-menu', onsubmit: download },
+    h('label', { for: 'export-target' }, 'Export for '), target, ' ',
+    h('label', { for: 'export-counts' }, 'counts per µT '), counts, ' ',
+    h('button', { type: 'submit' }, 'Download'), result);
 }
 
 // A refused batch whose fit could not run is stored with zero rmse and field: show those as none.
@@ -119,7 +152,8 @@ async function dataSections(target: HTMLElement, currentSlot: HTMLElement, id: s
       current && cal ? h('div', null,
         h('p', { class: 'muted' }, `Batch #${current.batch_id}, recorded ${dateTime(current.recorded_at)} (${age(current.age_seconds ?? ageOf(current.recorded_at))} ago)` +
           (current.temperature_c !== undefined && current.temperature_c !== null ? `, ${num(current.temperature_c)} °C` : '')),
-        factList(cal), cal.model_reason && h('p', { class: 'muted small' }, `Model: ${cal.model_reason}`))
+        factList(cal), cal.model_reason && h('p', { class: 'muted small' }, `Model: ${cal.model_reason}`),
+        exportMenu(id))
         : h('p', null, history.length > 0 ? 'Every batch so far was refused — see the history below.' : 'No batches yet.'),
       current && refusedNewer && h('div', { class: 'alert alert-warn', role: 'note' },
         h('strong', null, `Newest batch #${refusedNewer.batch_id} was refused`),
