@@ -1,10 +1,11 @@
 // devices.cpp — the device routes: the stateless fit, the device upload, the current calibration,
 // history, raw samples and the device list.
 //
-// Current calibration (GET …/calibration): selected by selection.hpp (at, policy); the plain
-// answer (neither) is cached per device (see calibration_cache.hpp). Its ETag is a hash of the
-// exact body bytes, so it is strong. age_seconds is present only with ?at= (age relative to that
-// time): a "now"-relative age would change the body every second and make the strong ETag useless.
+// Current calibration (GET …/calibration): selected by selection.hpp (at, policy, temperature_c);
+// the plain answer (none of them) is cached per device (see calibration_cache.hpp). Its ETag is a
+// hash of the exact body bytes, so it is strong. age_seconds is present only with ?at= (age
+// relative to that time): a "now"-relative age would change the body every second and make the
+// strong ETag useless.
 #include "handlers.hpp"
 #include "magcal/wire.hpp"
 #include "magcal/wire/responses.hpp"
@@ -77,8 +78,8 @@ Reply calibration(ServiceContext& context, const ApiRequest& request) {
   auto parsed = parse_calibration_selector(*request.query);
   if (auto* p = std::get_if<Problem>(&parsed)) return problem_reply(*p);
   const CalibrationSelector& selector = std::get<CalibrationSelector>(parsed);
-  // Only the plain answer is cached: an ?at= answer is another representation (with the strong
-  // ETag of its own bytes).
+  // Only the plain answer is cached: ?at= and ?temperature_c= answers are other representations
+  // (each with the strong ETag of its own bytes).
   if (selector.plain())
     if (auto cached = context.cache.get(device_id))
       return with_etag(json_reply(200, cached->body), cached->etag, request.if_none_match);

@@ -1,8 +1,8 @@
 // exports.cpp — the export routes: one device's calibration, or every device of a suit, in the
 // file format a firmware or library loads (magcal/export.hpp renders; this file maps HTTP to it).
 //
-// A device export selects its calibration exactly as GET …/calibration does (selection.hpp), then
-// hands it to export_calibration() with the options of the query:
+// A device export selects its calibration exactly as GET …/calibration does (selection.hpp: at,
+// policy, temperature_c), then hands it to export_calibration() with the options of the query:
 //   target (required), instance, device_id_param, counts_per_ut, mavlink_system_id,
 //   mavlink_component_id.
 // The reply is the file: the target's Content-Type, `Content-Disposition: attachment;

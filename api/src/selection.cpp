@@ -1,6 +1,7 @@
 // selection.cpp — the calibration selection (see selection.hpp for the rules).
 #include "selection.hpp"
 
+#include "drift.hpp"
 #include "handlers.hpp"
 #include "magcal/wire.hpp"
 
@@ -19,29 +20,37 @@ std::string no_calibration_detail(const std::string& device_id, const Calibratio
   return detail;
 }
 
-Problem bad_selector(std::string detail) { return {400, "invalid-parameter", std::move(detail)}; }
+// Compensates `selected`'s offset to `temperature_c` with the device's model, or the refusal.
+std::optional<Problem> compensate_to(ServiceContext& context, const std::string& device_id,
+                                     double temperature_c, SelectedCalibration* selected) {
+  auto model = drift::device_thermal_model(context, device_id);
+  if (auto* p = std::get_if<Problem>(&model)) return *p;
+  const ThermalModel& m = std::get<ThermalModel>(model);
+  const storage::CalibrationRow& row = selected->row;
+  if (!selected->calibration)
+    return Problem{503, "unavailable",
+                   "the stored calibration of device '" + device_id + "' cannot be read"};
+  Calibration& c = *selected->calibration;
+  const DriftPoint point = drift_point(c, row.recorded_at_us, row.temperature_c, row.batch_id);
+  ThermalResult result = compensate(m, point, temperature_c);
+  if (auto* refusal = std::get_if<ThermalRefusal>(&result))
+    return problem_from_thermal_refusal(*refusal, device_id);
+  const ThermalCompensation& done = std::get<ThermalCompensation>(result);
+  wire::FetchThermal& t = selected->thermal.emplace();
+  t.temperature_c = done.temperature_c;
+  t.offset_at_reference = done.offset_at_reference;
+  t.offset_std = done.offset_std;
+  t.extrapolated = done.extrapolated;
+  t.uncompensated_offset = c.offset;
+  t.calibration_temperature_c = row.temperature_c;
+  t.reference_c = m.reference_c;
+  t.order = m.order;
+  t.unit = c.unit;
+  c.offset = done.offset;
+  return std::nullopt;
+}
 
 }  // namespace
-
-std::variant<CalibrationSelector, Problem> parse_calibration_selector(const Query& query) {
-  CalibrationSelector selector;
-  auto at = query_time(query, "at");
-  if (auto* p = std::get_if<Problem>(&at)) return *p;
-  if (auto* t = std::get_if<int64_t>(&at)) selector.at_us = *t;
-  if (std::optional<std::string> policy = query_value(query, "policy")) {
-    if (!selector.at_us) return bad_selector("policy needs at=RFC3339");
-    if (*policy == "before")
-      selector.policy = storage::TimePolicy::before;
-    else if (*policy == "after")
-      selector.policy = storage::TimePolicy::after;
-    else if (*policy == "nearest")
-      selector.policy = storage::TimePolicy::nearest;
-    else
-      return bad_selector("policy must be before, after or nearest");
-    selector.policy_name = *policy;
-  }
-  return selector;
-}
 
 std::variant<SelectedCalibration, Problem> select_calibration(ServiceContext& context,
                                                               const std::string& device_id,
@@ -57,6 +66,8 @@ std::variant<SelectedCalibration, Problem> select_calibration(ServiceContext& co
     selected.at =
         wire::FetchAt{*selector.at_us, selector.policy_name,
                       static_cast<double>(*selector.at_us - selected.row.recorded_at_us) / 1e6};
+  if (selector.temperature_c)
+    if (auto p = compensate_to(context, device_id, *selector.temperature_c, &selected)) return *p;
   return selected;
 }
 
@@ -71,7 +82,9 @@ std::string render_selected(const SelectedCalibration& selected) {
   fetch.accepted = row.accepted;
   fetch.at = selected.at;
   fetch.suit_id = row.suit_id;
-  return wire::render_calibration_fetch(fetch, row.calibration_json);
+  fetch.thermal = selected.thermal;
+  if (!selected.thermal) return wire::render_calibration_fetch(fetch, row.calibration_json);
+  return wire::render_calibration_fetch(fetch, dump(wire::to_json(*selected.calibration)));
 }
 
 }  // namespace magcal::api

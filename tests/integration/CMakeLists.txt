@@ -19,6 +19,7 @@ add_executable(integration_test
   lifecycle_test.cpp
   operational_test.cpp
   openapi_test.cpp
+  thermal_test.cpp
   export_test.cpp
   # The targets' own formulas and readers, shared with tests/export (never copied).
   ${PROJECT_SOURCE_DIR}/tests/export/target_models.cpp

@@ -231,6 +231,17 @@ TEST_F(ExportTest, SelectsLikeGetCalibration) {
                          "no-calibration"));
 }
 
+// ?temperature_c= goes through the same selection: a calibration recorded without a temperature
+// cannot be compensated, and the export refuses exactly as GET …/calibration does.
+TEST_F(ExportTest, TemperatureGoesThroughTheSameSelection) {
+  auto get = http().Get(std::string("/v1/devices/") + kDevice + "/calibration?temperature_c=30");
+  auto exported = http().Get(kExport + "?target=json&temperature_c=30");
+  ASSERT_TRUE(get && exported);
+  EXPECT_EQ(get->status, 422) << describe(get);
+  EXPECT_EQ(exported->status, get->status) << describe(exported);
+  EXPECT_EQ(body_of(exported)["type"], body_of(get)["type"]);
+}
+
 TEST_F(ExportTest, MalformedRequestsAre400) {
   EXPECT_TRUE(is_problem(http().Get(kExport), 400, "invalid-parameter"));
   EXPECT_TRUE(is_problem(http().Get(kExport + "?target=mavlink"), 400, "unknown-target"));
