@@ -37,12 +37,15 @@ enum class RouteId {
   device_calibrations,
   batch_samples,
   device_drift,
+  device_thermal,
   suits,
   suit_put,
   suit_get,
   suit_delete,
   suit_calibration,
   suit_batches_post,
+  device_calibration_export,
+  suit_calibration_export,
 };
 
 // A query parameter a route accepts. `csv_body_only`: a setting that a text/csv body cannot carry
