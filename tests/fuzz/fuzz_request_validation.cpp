@@ -107,10 +107,12 @@ void check_route_access(std::string_view text) {
   if (match.route == nullptr) return;
   FUZZ_CHECK(magcal::api::is_api_path(path));
   const magcal::api::Route& route = *match.route;
-  const auto anonymous = magcal::api::check_access(fixed_table(), route, "");
+  const auto anonymous = magcal::api::check_access(fixed_table(), route, {});
   FUZZ_CHECK(anonymous.has_value() == (route.access != Role::open));
   if (anonymous) FUZZ_CHECK(anonymous->problem.status == 401);
-  const auto with_write = magcal::api::check_access(fixed_table(), route, "Bearer " + kKnownToken);
+  const std::string write_header = "Bearer " + kKnownToken;
+  const auto with_write =
+      magcal::api::check_access(fixed_table(), route, {std::string_view(write_header)});
   FUZZ_CHECK(with_write.has_value() == (route.access == Role::admin));
   if (with_write) FUZZ_CHECK(with_write->problem.status == 403);
 }
