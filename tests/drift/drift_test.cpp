@@ -180,6 +180,50 @@ TEST(Drift, TemperatureFarFromClientIsStaleUnknownTemperatureIsOnlyNoted) {
   EXPECT_NE(r.reason.find("temperature not checked"), std::string::npos) << r.reason;
 }
 
+// The rule is a distance in either direction: "more than max_temperature_delta_c away". A client
+// recording in the cold (5 °C against a calibration made at 20 °C) is as stale as a warm one; a
+// mismatch of exactly the limit is not "more than" it, on either side.
+TEST(Drift, ColderClientIsStaleTooAndTheLimitItselfIsNot) {
+  std::vector<DriftPoint> pts(2, point({1, 1, 1}, 0.1));
+  pts.back().temperature_c = 20.0;
+  DriftOptions o;
+  o.client_temperature_c = 5.0;  // 15 °C colder > default 10 °C
+  DriftReport r = analyse_drift(pts, o);
+  EXPECT_TRUE(r.stale) << r.reason;
+  ASSERT_EQ(r.stale_reasons.size(), 1u);
+  EXPECT_EQ(r.stale_reasons[0], StaleReason::temperature);
+  EXPECT_DOUBLE_EQ(*r.temperature_delta_c, -15.0);  // client − calibration
+  EXPECT_EQ(r.verdict, DriftVerdict::recalibrate);
+  ASSERT_EQ(r.stale_notes.size(), 1u);
+  EXPECT_NE(r.stale_notes[0].find("client reports 5.0"), std::string::npos) << r.stale_notes[0];
+
+  o.client_temperature_c = 12.0;  // 8 °C colder: within the limit
+  EXPECT_FALSE(analyse_drift(pts, o).stale);
+  for (const double exactly_the_limit : {10.0, 30.0}) {
+    o.client_temperature_c = exactly_the_limit;
+    EXPECT_FALSE(analyse_drift(pts, o).stale) << "client at " << exactly_the_limit << " °C";
+  }
+  o.max_temperature_delta_c = 4.0;  // the limit is the option's, not a constant
+  o.client_temperature_c = 15.0;
+  EXPECT_TRUE(analyse_drift(pts, o).stale);
+}
+
+// Age: "older than max_age_s" — stale strictly beyond the limit, measured from the NEWEST
+// calibration of the window (an old first calibration does not make a fresh one stale).
+TEST(Drift, AgeIsMeasuredFromTheNewestCalibration) {
+  std::vector<DriftPoint> pts{point({1, 1, 1}, 0.1, 50.0, 0), point({1, 1, 1}, 0.1, 50.0, 39)};
+  DriftOptions o;
+  o.now_us = 40 * kDayUs;
+  o.max_age_s = 2.0 * 86400;
+  DriftReport r = analyse_drift(pts, o);
+  EXPECT_FALSE(r.stale) << r.reason;
+  EXPECT_DOUBLE_EQ(*r.age_s, 86400.0);
+  o.max_age_s = 86400.0;  // exactly the age: not older than the limit
+  EXPECT_FALSE(analyse_drift(pts, o).stale);
+  o.max_age_s = 86399.0;
+  EXPECT_TRUE(analyse_drift(pts, o).stale);
+}
+
 TEST(Drift, VerdictWireNamesRoundTrip) {
   for (auto v : {DriftVerdict::stable, DriftVerdict::drifting, DriftVerdict::recalibrate})
     EXPECT_EQ(parse_drift_verdict(to_string(v)), v);
@@ -267,8 +311,12 @@ TEST(Drift, SimulatedCreepingOffsetChangesVerdictFromStableToRecalibrate) {
   ASSERT_TRUE(last.baseline_change);
   EXPECT_GT(last.baseline_change->mahalanobis_squared, 100.0);
   EXPECT_NEAR(last.baseline_change->offset_delta[0], 4.5, 4 * std::sqrt(2.0) * sigma);
-  // The repeatability over the window reflects the creep on x, not on y/z:
-  // x spreads over ~4.5 µT (uniform-ish part ≈ 4.5/sqrt(12) ≈ 1.3 plus the flat start).
+  // The repeatability over the window reflects the creep on x, not on y/z. Expected x spread: the
+  // creep c_d is 0 on days 0–5 and 0.3·k µT (k = 1..15) after, so over the 21 points
+  // mean c = 0.3·120/21 = 1.714, mean c² = 0.09·1240/21 = 5.314, population variance 2.376; with
+  // the noise σ² = 0.04 the rmse is √2.416 = 1.554 µT. The noise moves it by about σ/√21 ≈ 0.04 µT
+  // (its covariance with the creep), so > 1.0 holds by more than 10 of those. y holds noise only:
+  // its population rmse is σ·√(χ²₂₀/21) ≈ σ, and P(> 2σ) = P(χ²₂₀ > 84) < 1e-8.
   EXPECT_GT(last.repeatability->offset_rmse[0], 1.0);
   EXPECT_LT(last.repeatability->offset_rmse[1], 2 * sigma);
   EXPECT_NE(last.reason.find("oldest calibration"), std::string::npos) << last.reason;

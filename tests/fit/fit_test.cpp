@@ -6,8 +6,14 @@
 // ∂r/∂b = −u_i and JᵀJ = Σ u_i u_iᵀ ≈ (N/3)·I: the ML offset has per-axis 1σ = σ·√(3/N).
 // The soft-iron parameters are almost uncorrelated with b under uniform coverage, so the same
 // figure holds for the full model to within a few per cent. A test bound of kSigmas = 5 such σ
-// per axis fails by chance with probability ≈ 6e-7 per axis. Trajectories with poorer geometry
-// get an explicit dilution factor (stated where used).
+// per axis fails by chance with probability ≈ 6e-7 per axis. Trajectories with poorer geometry use
+// the fit's own predicted 1σ, which Uncertainty.* checks against a Monte-Carlo spread for them.
+//
+// Radii (full model, uniform coverage): changing semi-axis k by δa moves the surface point seen in
+// direction u radially by δa·u_k², uncorrelated with the offset and rotation terms (odd moments of
+// u vanish), so JᵀJ/N = E[u_j²u_k²] = (1 + 2δ_jk)/15 and var(a_k) = σ²/N·15·[(J + 2I)⁻¹]_kk
+// = 6σ²/N: the radii's 1σ is σ·√(6/N). The fitted radius is also biased by ≈ σ²/F (the mean of
+// |F·u + n| − F, as for F itself).
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -23,6 +29,7 @@ namespace magcal {
 namespace {
 
 constexpr double kSigmas = 5.0;
+constexpr double kDegree = std::numbers::pi / 180.0;
 
 Calibration fit_ok(const sim::SimData& d, Model model = Model::automatic, bool robust = true,
                    Unit unit = Unit::microtesla) {
@@ -211,10 +218,15 @@ TEST(Accuracy, RandomOrientationsFullModel) {
   // F: residuals are radial, ∂r/∂F = −1, so var F ≈ σ²/N (plus σ²/F bias of the |·|, ≪ 1σ here).
   EXPECT_NEAR(c.field_strength, d.true_field,
               kSigmas * sigma / std::sqrt(double(n)) + sigma * sigma / d.true_field);
-  for (int k = 0; k < 3; ++k) EXPECT_NEAR(c.radii[k], d.true_radii[k], 0.01 * d.true_field);
+  for (int k = 0; k < 3; ++k)
+    EXPECT_NEAR(c.radii[k], d.true_radii[k],
+                kSigmas * sigma * std::sqrt(6.0 / n) + sigma * sigma / d.true_field)
+        << "radius " << k;
   // Heading: an offset error δ tilts headings by ≈ δ/(F cos I) rad; with δ ≤ 5σ√(3/N) = 0.063 µT
   // and F cos I = 25 µT that is ≤ 0.15°.
   EXPECT_LE(sim::rms_heading_error_deg(d, c.soft_iron, c.offset), 0.15);
+  // 3,000 uniform directions leave a given cell (1 % of the sphere) empty with probability
+  // 0.99^3000 ≈ 8e-14: every cell holds samples; 0.95 allows for none of that to matter.
   EXPECT_GE(c.coverage.fraction, 0.95);
   EXPECT_NEAR(c.coverage.direction_eigenvalues[0] + c.coverage.direction_eigenvalues[1] +
                   c.coverage.direction_eigenvalues[2],
@@ -222,17 +234,40 @@ TEST(Accuracy, RandomOrientationsFullModel) {
 }
 
 TEST(Accuracy, ThreeAxisRotationsAreAcceptedWithTheFullModel) {
-  // One 360° turn about each body axis, ~300 samples, realistic noise. Geometry dilution: each
-  // sample constrains b only along its direction, and three circles cover directions less evenly
-  // than a tumble; a factor 3 on the uniform-coverage σ√(3/N) is a generous bound for it.
+  // One 360° turn about each body axis, ~300 samples, realistic noise. Three circles of directions
+  // determine b less evenly than a tumble; the bound is kSigmas of the fit's own predicted 1σ per
+  // axis, whose honesty on this very trajectory
+  // Uncertainty.PredictedSigmaMatchesMonteCarloSpreadForThreeAxisRotations checks.
+  // Heading: sample i (body → world R_i) turns an offset error δb into a heading error
+  // (R_iᵀe)·δb/(F cos I), e = east, so over the recording E[rms²] = tr(M·C_b)/(F cos I)² with
+  // M = mean (R_iᵀe)(R_iᵀe)ᵀ and C_b the predicted offset covariance; a soft-iron error tilts
+  // directions by about the radii's relative 1σ, |σ_r|/F, i.e. headings by that over cos I.
+  // Bound: kSigmas times their root sum of squares.
   for (double sigma : {0.3, 0.5}) {
     for (std::uint64_t seed : {1u, 2u, 3u}) {
       const auto d = make(sim::Trajectory::axis_rotations, 300, sigma, seed);
       const Calibration c = fit_ok(d);
       EXPECT_TRUE(c.accepted) << "σ=" << sigma << " seed " << seed << ": " << c.model_reason;
       EXPECT_EQ(c.model, Model::full) << c.model_reason;
-      EXPECT_LE(max_offset_error(c, d), 3.0 * kSigmas * sigma * std::sqrt(3.0 / 300));
-      EXPECT_LE(sim::rms_heading_error_deg(d, c.soft_iron, c.offset), 0.5);
+      for (int k = 0; k < 3; ++k)
+        EXPECT_NEAR(c.offset[k], d.true_offset[k], kSigmas * c.uncertainty.offset_std[k])
+            << "axis " << k << " σ=" << sigma << " seed " << seed;
+      double m[3][3] = {};
+      for (const Mat3& r : d.orientation)
+        for (int j = 0; j < 3; ++j)
+          for (int k = 0; k < 3; ++k) m[j][k] += r[1][j] * r[1][k] / double(d.orientation.size());
+      double offset_part = 0.0;  // tr(M·C_b)
+      for (int j = 0; j < 3; ++j)
+        for (int k = 0; k < 3; ++k) offset_part += m[j][k] * c.uncertainty.offset_cov[k][j];
+      const double horizontal = d.true_field * std::cos(sim::Device{}.inclination_deg * kDegree);
+      const double radii_part = std::hypot(c.uncertainty.radii_std[0], c.uncertainty.radii_std[1],
+                                           c.uncertainty.radii_std[2]) /
+                                d.true_field / std::cos(sim::Device{}.inclination_deg * kDegree);
+      const double expected_rad = std::hypot(std::sqrt(offset_part) / horizontal, radii_part);
+      const double heading = sim::rms_heading_error_deg(d, c.soft_iron, c.offset);
+      std::printf("three-axis σ=%.1f seed %d: heading RMS %.3f°, predicted 1σ %.3f°\n", sigma,
+                  int(seed), heading, expected_rad / kDegree);
+      EXPECT_LE(heading, kSigmas * expected_rad / kDegree) << "σ=" << sigma << " seed " << seed;
     }
   }
 }
@@ -243,10 +278,18 @@ TEST(Accuracy, HighNoiseStaysUnbiasedButIsRefused) {
   const auto d = make(sim::Trajectory::random_orientations, n, sigma, 5);
   const Calibration c = fit_ok(d);
   EXPECT_LE(max_offset_error(c, d), kSigmas * sigma * std::sqrt(3.0 / n));
-  // rms residual ≈ σ = 6 % of F: above the 3 % acceptance limit.
+  // rms residual ≈ σ = 6 % of F: above the 3 % acceptance limit. Precisely: the radial part of the
+  // calibrated noise A·n, averaged over uniform directions, has variance σ²·tr(AAᵀ)/3, and the
+  // curvature term adds a factor √(1 + σ²/F²) (verdict_test.cpp's header); the estimate's relative
+  // 1σ is 1/√(2N).
   EXPECT_FALSE(c.accepted);
   EXPECT_TRUE(has(c, Reason::residual_too_high));
-  EXPECT_NEAR(c.rmse, sigma, 0.1 * sigma);
+  double trace = 0.0;
+  for (int r = 0; r < 3; ++r)
+    for (int k = 0; k < 3; ++k) trace += d.true_soft_iron[r][k] * d.true_soft_iron[r][k];
+  const double expected = sigma * std::sqrt(trace / 3.0) *
+                          std::sqrt(1.0 + sigma * sigma / (d.true_field * d.true_field));
+  EXPECT_NEAR(c.rmse, expected, kSigmas * expected / std::sqrt(2.0 * n));
 }
 
 TEST(Accuracy, QuantisedCounts) {
@@ -317,9 +360,14 @@ TEST(Robust, FivePercentDisturbancesDoNotBendTheFit) {
     EXPECT_LE(hr, 0.2) << "seed " << o.seed;
     robust_sum += hr;
     plain_sum += hp;
-    // Every reported outlier index is valid, and most true disturbances are caught (a disturbance
-    // nearly tangent to the sphere changes |x| too little to be seen: that is fine, it also
-    // hardly biases the fit).
+    // Every reported outlier index is valid, and most true disturbances are caught. A disturbance d
+    // (|d| = m uniform in 30–90 µT, random direction θ to the field) changes |x| by
+    // √(F² + 2Fm·cos θ + m²) − F, which stays inside the rejection band ±4.685σ = ±1.9 µT only for
+    // cos θ in an interval of width 4·1.9·F/(2F·m) = 3.7/m: probability 1.9/m, 3.4 % averaged over
+    // m. Disturbances come in 10 bursts of 5 sharing one d, so ≥ 3 bursts (15 samples) must be
+    // missed to catch fewer than 80 %: C(10,3)·0.034³ ≈ 5e-3 per seed (seeds fixed). False
+    // rejections of Gaussian samples beyond 4.685σ: 2.8e-6 · 950 ≈ 0.003 expected; 5 spare ones
+    // allow for σ̂'s own 5 % error moving the band.
     std::size_t caught = 0;
     for (std::size_t i : d.outliers)
       caught += std::binary_search(robust.outliers.begin(), robust.outliers.end(), i);
@@ -334,16 +382,28 @@ TEST(Robust, FivePercentDisturbancesDoNotBendTheFit) {
 
 // ------------------------------------------------------------------ uncertainty -------------
 
-TEST(Uncertainty, PredictedSigmaMatchesMonteCarloSpread) {
-  // 50 seeds: the empirical std of each offset component must be within ±35 % of the mean
-  // predicted 1σ (std of a 50-sample std estimate ≈ 10 %, so ±35 % is a 3.5σ band).
+// 50 seeds per trajectory: the empirical std of each offset component and radius must be within
+// ±35 % of the mean predicted 1σ (the relative std of a 50-sample std estimate is 1/√(2·49) ≈ 10 %,
+// so ±35 % is a 3.5σ band). For uniform coverage of a sensor without soft iron the prediction
+// itself must be the analytic one of the header (offset σ·√(3/N), radii σ·√(6/N)) to ±5 %: its
+// run-to-run spread (σ̂ to 1/√(2N) = 4 %, the directions' fourth moments to ≈ 8 %) averages down
+// by √50 to ≈ 1.3 %, so that is a ≈ 4σ band. (With soft iron the residual is measured after
+// calibration, and the figures move by about the axis gains' spread — ±8 % for the default device.)
+// Without soft iron the three radii are equal, and reported sorted: each index is then an order
+// statistic of three (the largest of three N(0, s²) has an s.d. of ≈ 0.75 s), so the Monte-Carlo
+// comparison of the radii needs distinct radii (the default device's differ by ≥ 3.5 µT ≫ 0.06 µT).
+void expect_honest_uncertainty(sim::Trajectory trajectory, Model model, bool analytic,
+                               const sim::Device& device = sim::Device{},
+                               bool radii_distinct = true) {
   constexpr int kRuns = 50;
+  constexpr std::size_t kN = 300;
+  constexpr double kNoise = 0.4;
   std::vector<std::array<double, 3>> off;
   std::array<double, 3> pred{}, pred_r{};
   std::vector<std::array<double, 3>> rad;
   for (int s = 0; s < kRuns; ++s) {
-    const auto d = make(sim::Trajectory::random_orientations, 300, 0.4, 1000 + s);
-    const Calibration c = fit_ok(d, Model::full);
+    const auto d = make(trajectory, kN, kNoise, 1000 + s, device);
+    const Calibration c = fit_ok(d, model);
     off.push_back({c.offset[0], c.offset[1], c.offset[2]});
     rad.push_back({c.radii[0], c.radii[1], c.radii[2]});
     for (int k = 0; k < 3; ++k) {
@@ -359,9 +419,29 @@ TEST(Uncertainty, PredictedSigmaMatchesMonteCarloSpread) {
       const double predicted = set == &off ? pred[k] : pred_r[k];
       std::printf("%s[%d]: empirical σ %.4f, predicted %.4f\n", set == &off ? "offset" : "radius",
                   k, std::sqrt(var), predicted);
-      EXPECT_NEAR(std::sqrt(var) / predicted, 1.0, 0.35);
+      if (set == &off || radii_distinct) {
+        EXPECT_NEAR(std::sqrt(var) / predicted, 1.0, 0.35);
+      }
+      if (analytic) {
+        const double formula = kNoise * std::sqrt((set == &off ? 3.0 : 6.0) / kN);
+        std::printf("  analytic %.4f (ratio %.3f)\n", formula, predicted / formula);
+        EXPECT_NEAR(predicted / formula, 1.0, 0.05) << (set == &off ? "offset " : "radius ") << k;
+      }
     }
   }
+}
+
+TEST(Uncertainty, PredictedSigmaMatchesMonteCarloSpread) {
+  expect_honest_uncertainty(sim::Trajectory::random_orientations, Model::full, false);
+}
+
+TEST(Uncertainty, PredictedSigmaIsTheAnalyticOneForUniformCoverage) {
+  expect_honest_uncertainty(sim::Trajectory::random_orientations, Model::full, true, no_soft_iron(),
+                            /*radii_distinct=*/false);
+}
+
+TEST(Uncertainty, PredictedSigmaMatchesMonteCarloSpreadForThreeAxisRotations) {
+  expect_honest_uncertainty(sim::Trajectory::axis_rotations, Model::automatic, false);
 }
 
 // ------------------------------------------------------------------ model choice ------------
@@ -536,7 +616,12 @@ TEST(Verdict, ImplausibleSoftIron) {
   const auto d = make(sim::Trajectory::random_orientations, 1000, 0.3, 4, dev);
   const Calibration c = fit_ok(d, Model::full);
   EXPECT_TRUE(has(c, Reason::implausible_soft_iron));
-  EXPECT_NEAR(c.radii[0] / c.radii[2], 1.8 / 0.55, 0.03);
+  // Radii 90 and 27.5 µT, each with 1σ ≈ σ·√(6/N) = 0.023 µT (header): the ratio's relative 1σ is
+  // √((0.023/90)² + (0.023/27.5)²) = 8.8e-4.
+  const double ratio = 1.8 / 0.55;
+  const double ratio_sd = ratio * std::hypot(0.3 * std::sqrt(6.0 / 1000) / (50 * 1.8),
+                                             0.3 * std::sqrt(6.0 / 1000) / (50 * 0.55));
+  EXPECT_NEAR(c.radii[0] / c.radii[2], ratio, kSigmas * ratio_sd);
 }
 
 // ------------------------------------------------------------------ apply -------------------
