@@ -38,15 +38,6 @@ class WithServer : public ::testing::Test {
                 const std::optional<std::filesystem::path>& in = std::nullopt) const {
     return run_cli(with_server(std::move(args)), dir, {}, in);
   }
-  // Whether the running magcald documents `path` in its OpenAPI document (routes of issue 4
-  // arrive after the CLI; tests of a missing route skip and say which).
-  bool has_route(const std::string& path) const {
-    auto client = server.make_client();
-    auto r = client->Get("/v1/openapi.json");
-    if (!r || r->status != 200) return false;
-    const json doc = json::parse(r->body, nullptr, false);
-    return doc.is_object() && doc.contains("paths") && doc["paths"].contains(path);
-  }
   TempDir dir;
   test::TestServer server;
 };
@@ -179,15 +170,13 @@ TEST_F(WithServer, LargeUploadShowsProgressOnStderr) {
   EXPECT_TRUE(q.err.empty()) << q.err;
 }
 
-// Issue 4 §4: a simulated device whose offset moves over time; the drift verdict must go from
+// A simulated device whose offset moves over time; the drift verdict must go from
 // stable to recalibrate. Sessions at t = 0, 0 (unchanged sensor), then the hard iron creeps
 // 1 µT per step along x. Each fit's offset 1σ ≈ σₙ·sqrt(3/N) = 0.4·sqrt(3/1000) ≈ 0.02 µT; the
 // drift floor is 0.1 % of F = 0.05 µT, so two calibrations differ by D² ≈ |Δb|²/(2·0.02² + 0.05²)
 // ≈ |Δb|²/0.0033: the unchanged pair stays below the 95 % bound with ≥ 95 % probability (fixed
 // seeds: deterministic), while a 1 µT step gives D² ≈ 300 ≫ 16.3.
 TEST_F(WithServer, DriftVerdictGoesFromStableToRecalibrate) {
-  if (!has_route("/v1/devices/{device_id}/drift"))
-    GTEST_SKIP() << "magcald has no GET /v1/devices/{device_id}/drift route yet (issue 4 §1)";
   sim::DriftingDevice device;
   device.velocity = {1.0, 0.0, 0.0};
   sim::Options o;
@@ -222,13 +211,8 @@ TEST_F(WithServer, DriftVerdictGoesFromStableToRecalibrate) {
   EXPECT_EQ(last2.out_json()["count"], 2);
 }
 
-// Issue 4 §4: a suit upload of 12 devices, then the suit view says ready.
+// A suit upload of 12 devices, then the suit view says ready.
 TEST_F(WithServer, SuitOfTwelveDevicesPutUploadGet) {
-  if (!has_route("/v1/suits/{suit_id}") || !has_route("/v1/suits/{suit_id}/batches") ||
-      !has_route("/v1/suits/{suit_id}/calibration"))
-    GTEST_SKIP()
-        << "magcald lacks a suit route (PUT /v1/suits/{suit_id}, POST "
-           "/v1/suits/{suit_id}/batches or GET /v1/suits/{suit_id}/calibration; issue 4 §2)";
   std::vector<std::string> put{"suit", "put", "suit-a"};
   std::vector<std::string> upload{"suit", "upload", "suit-a"};
   for (int i = 1; i <= 12; ++i) {

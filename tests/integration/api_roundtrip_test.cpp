@@ -306,6 +306,57 @@ TEST_F(RoundTrip, AtReturnsTheCalibrationInForceAtThatTime) {
   EXPECT_TRUE(is_problem(bad_policy, 400, "invalid-parameter"));
 }
 
+// `current` says whether THIS batch is now the device's current calibration, i.e. the accepted one
+// recorded last. An accepted batch uploaded late but recorded before the current one is stored and
+// accepted, yet it is not current — and the current calibration stays the later-recorded one.
+TEST_F(RoundTrip, BackDatedAcceptedUploadIsNotCurrent) {
+  json newer = upload("late-01", good_samples(601), {{"recorded_at", "2026-12-10T00:00:00Z"}});
+  ASSERT_TRUE(newer.is_object());
+  EXPECT_EQ(newer["current"], true);
+  json older = upload("late-01", good_samples(602), {{"recorded_at", "2026-12-05T00:00:00Z"}});
+  ASSERT_TRUE(older.is_object());
+  EXPECT_EQ(older["calibration"]["accepted"], true) << "the simulator's good recording";
+  EXPECT_EQ(older["current"], false) << "recorded before the current calibration";
+  auto cur = http().Get("/v1/devices/late-01/calibration");
+  ASSERT_TRUE(cur && cur->status == 200) << describe(cur);
+  EXPECT_EQ(body_of(cur)["batch_id"], newer["batch_id"]);
+  // …while it is the one in force at its own time.
+  auto then = http().Get("/v1/devices/late-01/calibration?at=2026-12-06T00:00:00Z");
+  ASSERT_TRUE(then && then->status == 200) << describe(then);
+  EXPECT_EQ(body_of(then)["batch_id"], older["batch_id"]);
+  // A later-recorded one becomes current again.
+  json newest = upload("late-01", good_samples(603), {{"recorded_at", "2026-12-11T00:00:00Z"}});
+  EXPECT_EQ(newest["current"], true);
+}
+
+// GET …/calibration caches the rendered current answer; ?at= must never be answered from that
+// cache (nor fill it): with the cache warm, an ?at= before the current calibration gets the older
+// one, with its own body and ETag, and the plain GET still serves the current one after it.
+TEST_F(RoundTrip, AtIsNeverAnsweredFromTheCurrentCalibrationCache) {
+  json a = upload("cache-01", good_samples(611), {{"recorded_at", "2026-06-01T00:00:00Z"}});
+  json b = upload("cache-01", good_samples(612), {{"recorded_at", "2026-09-01T00:00:00Z"}});
+  ASSERT_TRUE(a.is_object() && b.is_object());
+  auto warm = http().Get("/v1/devices/cache-01/calibration");
+  ASSERT_TRUE(warm && warm->status == 200) << describe(warm);
+  auto warm_again = http().Get("/v1/devices/cache-01/calibration");
+  ASSERT_TRUE(warm_again && warm_again->status == 200);
+  EXPECT_EQ(body_of(warm_again)["batch_id"], b["batch_id"]);
+  const std::string current_etag = warm->get_header_value("ETag");
+
+  auto at = http().Get("/v1/devices/cache-01/calibration?at=2026-07-01T00:00:00Z");
+  ASSERT_TRUE(at && at->status == 200) << describe(at);
+  EXPECT_EQ(body_of(at)["batch_id"], a["batch_id"])
+      << "answered from the current-calibration cache";
+  EXPECT_TRUE(body_of(at).contains("age_seconds"));
+  EXPECT_NE(at->get_header_value("ETag"), current_etag);
+
+  auto after = http().Get("/v1/devices/cache-01/calibration");
+  ASSERT_TRUE(after && after->status == 200) << describe(after);
+  EXPECT_EQ(body_of(after)["batch_id"], b["batch_id"]) << "?at= filled the current cache";
+  EXPECT_FALSE(body_of(after).contains("age_seconds"));
+  EXPECT_EQ(after->get_header_value("ETag"), current_etag);
+}
+
 TEST_F(RoundTrip, RefusedFitIsInHistoryButNeverCurrent) {
   // Only a refused batch: stored (201), but there is no calibration.
   json r0 = upload("ref-01", refused_samples(501), {{"recorded_at", "2026-12-01T00:00:00Z"}});

@@ -1,8 +1,8 @@
 // openapi_test.cpp — /v1/openapi.json matches the routes the server answers, both ways:
 //   * every path + method in the document answers something other than a route-level 404
 //     (problem type not-found) or a 405, and never a 5xx;
-//   * every route we know of (issues 3 and 4) that the server answers is in the document, and the
-//     routes of issue 3 must be answered;
+//   * every route magcald ships (the list below, written independently of the route table) is
+//     answered and is in the document — a route that disappears fails here, it is not skipped;
 //   * on documented paths, the methods the document does not list answer 405.
 // Path parameters are filled with real resources (a device with a batch, a defined suit) so that
 // a documented route cannot hide behind a resource-level 404.
@@ -24,28 +24,27 @@ std::string normalise(const std::string& templ) {
 struct Route {
   std::string method;
   std::string path;  // template
-  bool required;     // issue 3 (must exist now) vs issue 4 (checked once answered)
 };
 
 const std::vector<Route>& known_routes() {
   static const std::vector<Route> routes = {
-      {"GET", "/healthz", true},
-      {"GET", "/readyz", true},
-      {"GET", "/metrics", true},
-      {"GET", "/v1/openapi.json", true},
-      {"POST", "/v1/fit", true},
-      {"GET", "/v1/devices", true},
-      {"POST", "/v1/devices/{device_id}/batches", true},
-      {"GET", "/v1/devices/{device_id}/calibration", true},
-      {"GET", "/v1/devices/{device_id}/calibrations", true},
-      {"GET", "/v1/devices/{device_id}/batches/{batch_id}/samples", true},
-      {"GET", "/v1/devices/{device_id}/drift", false},
-      {"GET", "/v1/suits", false},
-      {"PUT", "/v1/suits/{suit_id}", false},
-      {"GET", "/v1/suits/{suit_id}", false},
-      {"GET", "/v1/suits/{suit_id}/calibration", false},
-      {"POST", "/v1/suits/{suit_id}/batches", false},
-      {"DELETE", "/v1/suits/{suit_id}", false},
+      {"GET", "/healthz"},
+      {"GET", "/readyz"},
+      {"GET", "/metrics"},
+      {"GET", "/v1/openapi.json"},
+      {"POST", "/v1/fit"},
+      {"GET", "/v1/devices"},
+      {"POST", "/v1/devices/{device_id}/batches"},
+      {"GET", "/v1/devices/{device_id}/calibration"},
+      {"GET", "/v1/devices/{device_id}/calibrations"},
+      {"GET", "/v1/devices/{device_id}/batches/{batch_id}/samples"},
+      {"GET", "/v1/devices/{device_id}/drift"},
+      {"GET", "/v1/suits"},
+      {"PUT", "/v1/suits/{suit_id}"},
+      {"GET", "/v1/suits/{suit_id}"},
+      {"GET", "/v1/suits/{suit_id}/calibration"},
+      {"POST", "/v1/suits/{suit_id}/batches"},
+      {"DELETE", "/v1/suits/{suit_id}"},
   };
   return routes;
 }
@@ -156,7 +155,7 @@ TEST_F(OpenApi, DocumentAndRoutesMatchBothWays) {
         << "documented but not served: " << method << " " << templ;
   }
 
-  // 2. Every known route the server answers is documented; issue 3's must be answered.
+  // 2. Every shipped route is answered and documented.
   //    (Re-create the suit in case the document's DELETE ran above.)
   http().Put(concrete("/v1/suits/{suit_id}"), body_for("PUT", "/v1/suits/{suit_id}"), kJson);
   auto routes = known_routes();
@@ -165,14 +164,10 @@ TEST_F(OpenApi, DocumentAndRoutesMatchBothWays) {
   });
   for (const auto& route : routes) {
     auto res = send(route.method, route.path);
-    const bool is_answered = static_cast<bool>(answered(res));
-    if (route.required) {
-      EXPECT_TRUE(is_answered) << route.method << " " << route.path << ": " << describe(res);
-    }
-    if (is_answered) {
-      EXPECT_TRUE(documented.count({route.method, normalise(route.path)}))
-          << "served but not in /v1/openapi.json: " << route.method << " " << route.path;
-    }
+    EXPECT_TRUE(answered(res)) << "shipped route not served: " << route.method << " " << route.path
+                               << ": " << describe(res);
+    EXPECT_TRUE(documented.count({route.method, normalise(route.path)}))
+        << "shipped route not in /v1/openapi.json: " << route.method << " " << route.path;
   }
 
   // 3. On documented paths, undocumented methods are 405 (not 404, not handled).
