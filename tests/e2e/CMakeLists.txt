@@ -1,4 +1,4 @@
-# tests/e2e — the dashboard in headless Chromium against a real magcald (issue 6).
+# tests/e2e — the dashboard in headless Chromium against a real magcald.
 # run.sh builds web/ itself (web/build.sh), so the test never runs against a stale bundle; it
 # exits 77 (reported by ctest as skipped, with the reason in the output) where Chromium cannot be
 # installed or launched. Screenshots: <repo>/test-artifacts/e2e/.

@@ -1,10 +1,11 @@
-// End-to-end test of the dashboard (issue 6): a real magcald (port 0, temp SQLite file, --web-root
+// End-to-end test of the dashboard: a real magcald (port 0, temp SQLite file, --web-root
 // web/dist), seed data uploaded over the API from a seeded ellipsoid generator with known ground
 // truth, and headless Debian Chromium driven by playwright-core.
 //
-// Checks: the overview lists every seeded device with the verdict the API implies (ready for the
-// good tumbles, refused for the planar yaw-only batch); a device page draws its three projections,
-// coverage map and history charts (pixel sampling of each canvas, not just its presence); an upload
+// Checks: the overview lists every seeded device with the verdict its generation implies (ready
+// for the good tumbles, refused for the planar yaw-only batch, drifting for the moved offset — from
+// gen.mjs's expectedFit/expectedDrift, never from the server's answers); a device page draws its
+// three projections, coverage map and history charts (pixel sampling of each canvas, not just its presence); an upload
 // through the device page and one through the overview show the verdict the server stored; the
 // coverage map's cells agree with the server's (empty cells computed in the browser from the
 // documented layout = coverage.empty_cells); keyboard-only navigation reaches a device page.
@@ -20,12 +21,12 @@ import { createRequire } from 'node:module';
 import { tmpdir } from 'node:os';
 import { dirname, join, resolve } from 'node:path';
 import { fileURLToPath } from 'node:url';
-import { batch, toCsv, DEFAULT_TRUTH } from './gen.mjs';
+import { batch, batchWithDirections, toCsv, DEFAULT_TRUTH, expectedFit, expectedDrift } from './gen.mjs';
 
 const SKIP = 77;
-// Page weight budget from issue 6, everything the overview transfers (HTML, JS, CSS, API JSON).
+// Page weight budget of the dashboard, everything the overview transfers (HTML, JS, CSS, API JSON).
 const MAX_TRANSFER_BYTES = 1_000_000;
-// First-render target from issue 6 (navigation start → overview table with verdicts drawn).
+// First-render target of the dashboard (navigation start → overview table with verdicts drawn).
 const FIRST_RENDER_TARGET_MS = 1000;
 // A drawn projection holds hundreds of samples, each a ring or dot of ~10–20 pixels; an empty or
 // failed canvas has 0 coloured pixels. 200 is far below the first and far above the second.
@@ -58,14 +59,9 @@ async function stopServer(server) {
   await new Promise((r) => { const t = setTimeout(() => { server.child.kill('SIGKILL'); r(); }, 5000); server.child.on('exit', () => { clearTimeout(t); r(); }); });
 }
 
-// With tokens configured (issue 5) the page loads (static files are open) but /v1 answers 401:
+// With tokens configured the page loads (static files are open) but /v1 answers 401:
 // the page must say so and offer the token dialog; with the token entered, the data appears.
 async function tokenFlow(browser, dir) {
-  const help = await new Promise((r) => { const c = spawn(magcald, ['--help']); let out = ''; c.stdout.on('data', (d) => { out += d; }); c.stderr.on('data', (d) => { out += d; }); c.on('exit', () => r(out)); });
-  if (!help.includes('--tokens')) {
-    console.log('note: this magcald has no --tokens option; token flow not checked');
-    return;
-  }
   const token = 'e2eDashboardToken0123456789abcdef';
   const file = join(dir, 'tokens');
   writeFileSync(file, `write:${token} dashboard-e2e\n`);
@@ -122,34 +118,44 @@ async function api(base, method, path, body, type = 'application/json') {
 const DAY_MS = 86_400_000;
 function isoDaysAgo(days) { return new Date(Date.now() - days * DAY_MS).toISOString().replace(/\.\d+Z$/, 'Z'); }
 
-// Seed devices. Ground truth decides the expected verdict, not the server's answer:
-//   imu-01  4 full tumbles, same sensor, days apart → accepted, a history to chart (ready)
-//   imu-02  one planar yaw-only batch → refused (degenerate geometry / coverage)
-//   imu-03  a good tumble, then one whose offset moved 6 µT (40× its 1σ) → drift verdict, where the
-//           server has the drift route
+// Seed devices, each with the verdict its generation implies (gen.mjs: expectedFit, expectedDrift):
+//   imu-01  4 full tumbles, same sensor, days apart → accepted each time, drift stable → "ready"
+//   imu-02  one planar yaw-only batch → refused (insufficient_coverage / degenerate_geometry)
+//   imu-03  a good tumble, then one whose offset moved 6 µT → drift recalibrate → "drifting"
+const MOVED_UT = 6;
+const SEEDS = [
+  ...[0, 1, 2, 3].map((k) => ({ id: 'imu-01', seed: 100 + k, coverage: 'full', daysAgo: 4 - k })),
+  { id: 'imu-02', seed: 200, coverage: 'planar', daysAgo: 1 },
+  { id: 'imu-03', seed: 300, coverage: 'full', daysAgo: 2 },
+  { id: 'imu-03', seed: 301, coverage: 'full', daysAgo: 1, moved: MOVED_UT },
+];
+// The overview verdict (web/src/verdict.ts rules) each device must show, from the truth above.
+const EXPECTED_OVERVIEW = {
+  'imu-01': 'ready',
+  'imu-02': 'refused',
+  'imu-03': expectedDrift(MOVED_UT) === 'stable' ? 'ready' : 'drifting',
+};
+
+function reasonsMatch(want, reasons) {
+  if (want.reasonsAnyOf) return reasons.some((r) => want.reasonsAnyOf.includes(r));
+  return JSON.stringify(reasons) === JSON.stringify(want.reasons);
+}
+
 async function seed(base) {
   const upload = (id, samples, days) => api(base, 'POST',
     `/v1/devices/${id}/batches?unit=uT&recorded_at=${encodeURIComponent(isoDaysAgo(days))}`, toCsv(samples), 'text/csv');
-  const results = [];
-  for (let k = 0; k < 4; k++) results.push(['imu-01', await upload('imu-01', batch({ seed: 100 + k }), 4 - k)]);
-  results.push(['imu-02', await upload('imu-02', batch({ seed: 200, coverage: 'planar' }), 1)]);
-  results.push(['imu-03', await upload('imu-03', batch({ seed: 300 }), 2)]);
-  const moved = { ...DEFAULT_TRUTH, offset: [DEFAULT_TRUTH.offset[0] + 6, DEFAULT_TRUTH.offset[1], DEFAULT_TRUTH.offset[2]] };
-  results.push(['imu-03', await upload('imu-03', batch({ seed: 301, truth: moved }), 1)]);
-  for (const [id, res] of results) {
-    if (res.status !== 201) throw new Error(`seed upload for ${id} answered ${res.status}: ${res.text.slice(0, 300)}`);
+  for (const s of SEEDS) {
+    const truth = s.moved ? { ...DEFAULT_TRUTH, offset: [DEFAULT_TRUTH.offset[0] + s.moved, DEFAULT_TRUTH.offset[1], DEFAULT_TRUTH.offset[2]] } : DEFAULT_TRUTH;
+    const res = await upload(s.id, batch({ seed: s.seed, coverage: s.coverage, truth }), s.daysAgo);
+    if (res.status !== 201) throw new Error(`seed upload for ${s.id} answered ${res.status}: ${res.text.slice(0, 300)}`);
+    const want = expectedFit(s.coverage);
+    const cal = res.json.calibration;
+    check(cal.accepted === want.accepted && reasonsMatch(want, cal.reasons),
+      `server judges the ${s.coverage} batch of ${s.id} (seed ${s.seed}) as its generation implies (${want.accepted ? 'accepted' : 'refused'})`,
+      `accepted ${cal.accepted}, reasons ${JSON.stringify(cal.reasons)}`);
   }
   const suit = await api(base, 'PUT', '/v1/suits/suit-a', { devices: [{ device_id: 'imu-01', name: 'left_forearm' }, { device_id: 'imu-02', name: 'right_forearm' }] });
-  return { suitDefined: suit.status >= 200 && suit.status < 300, accepted: results.map(([id, r]) => [id, r.json.calibration.accepted]) };
-}
-
-// The verdict the overview must show, from the API (the rules of web/src/verdict.ts).
-async function expectedVerdict(base, device) {
-  if (!device.current) return (device.batches ?? 0) > 0 ? 'refused' : 'none';
-  const drift = await api(base, 'GET', `/v1/devices/${device.device_id}/drift`);
-  if (drift.status !== 200) return 'ready-or-stale';
-  if (drift.json.verdict === 'drifting' || drift.json.verdict === 'recalibrate') return 'drifting';
-  return drift.json.stale ? 'stale' : 'ready';
+  check(suit.status === 200, 'PUT /v1/suits/suit-a defines the suit', `${suit.status} ${suit.text.slice(0, 200)}`);
 }
 
 // ---- browser helpers -------------------------------------------------------------------------
@@ -198,10 +204,7 @@ async function main() {
     server = await startServer(dir);
     const { base } = server;
     console.log(`magcald at ${base}, web root ${dist}`);
-    const seeded = await seed(base);
-    console.log(`seeded: ${seeded.accepted.map(([id, a]) => `${id}:${a ? 'accepted' : 'refused'}`).join(' ')}; suit route ${seeded.suitDefined ? 'present' : 'absent'}`);
-    check(seeded.accepted.filter(([id]) => id === 'imu-01').every(([, a]) => a), 'server accepts the four full tumbles of imu-01');
-    check(seeded.accepted.find(([id]) => id === 'imu-02')[1] === false, 'server refuses the planar batch of imu-02');
+    await seed(base);
 
     const errors = [];
     // Timing: one page, a warm-up load (Chromium's renderer process start-up is browser cost, not
@@ -267,30 +270,26 @@ async function main() {
     await page.goto(`${base}/`);
     await page.waitForSelector('body[data-rendered]');
 
-    // Overview lists every device with the right verdict.
+    // Overview lists every seeded device with the verdict its generation implies, and no other.
     const listed = await api(base, 'GET', '/v1/devices');
-    for (const device of listed.json.devices) {
-      const row = page.locator(`tr[data-device="${device.device_id}"]`);
+    check(JSON.stringify(listed.json.devices.map((d) => d.device_id).sort()) === JSON.stringify(Object.keys(EXPECTED_OVERVIEW).sort()),
+      'the server lists exactly the seeded devices', JSON.stringify(listed.json.devices.map((d) => d.device_id)));
+    for (const [id, want] of Object.entries(EXPECTED_OVERVIEW)) {
+      const row = page.locator(`tr[data-device="${id}"]`);
       const shown = (await row.count()) ? await row.locator('.badge').first().getAttribute('data-verdict') : null;
-      const want = await expectedVerdict(base, device);
-      const ok = want === 'ready-or-stale' ? shown === 'ready' || shown === 'stale' : shown === want;
-      check(ok, `overview shows ${device.device_id} as ${want}`, `shown ${shown}`);
+      check(shown === want, `overview shows ${id} as ${want}`, `shown ${shown}`);
     }
     check(await page.locator('tr[data-device="imu-01"] .badge').innerText() === 'Ready', 'imu-01 reads "Ready" (text, not colour alone)');
     check((await page.locator('tr[data-device="imu-02"] .badge').innerText()).includes('Refused'), 'imu-02 reads "Refused"');
 
-    // Suits: from the server's list, or opened by id where the server has none.
-    if (seeded.suitDefined) {
-      if (await page.locator('#suit-open').count()) {
-        await page.fill('#suit-open', 'suit-a');
-        await page.press('#suit-open', 'Enter');
-      }
-      await page.waitForSelector('[data-suit="suit-a"]', { timeout: 15_000 }).catch(() => {});
-      const suitText = await page.locator('[data-suit="suit-a"]').innerText().catch(() => '');
-      check(suitText.includes('Not ready') && suitText.includes('left_forearm'), 'suit-a shows "Not ready" with its members', suitText.slice(0, 120));
-    } else {
-      console.log('note: PUT /v1/suits not available on this server; suit view not checked');
+    // Suits: suit-a lists imu-02, whose only batch was refused, so it is not ready.
+    if (await page.locator('#suit-open').count()) {
+      await page.fill('#suit-open', 'suit-a');
+      await page.press('#suit-open', 'Enter');
     }
+    await page.waitForSelector('[data-suit="suit-a"]', { timeout: 15_000 }).catch(() => {});
+    const suitText = await page.locator('[data-suit="suit-a"]').innerText().catch(() => '');
+    check(suitText.includes('Not ready') && suitText.includes('left_forearm'), 'suit-a shows "Not ready" with its members', suitText.slice(0, 120));
     await page.screenshot({ path: join(artifacts, 'overview.png'), fullPage: true });
 
     // Keyboard only: Tab to the imu-01 link and press Enter.
@@ -322,7 +321,7 @@ async function main() {
     const historyRows = await page.locator('table.history tbody tr').count();
     check(historyRows === 4, 'history table lists the 4 batches of imu-01', `rows ${historyRows}`);
     const driftText = await page.locator('section[aria-labelledby=drift-title]').innerText();
-    check(/Stable|Drifting|Recalibrate|not available/.test(driftText), 'drift section gives a verdict or says drift is unavailable', driftText.slice(0, 100));
+    check(driftText.includes('Stable'), 'drift section of imu-01 (four tumbles of one unchanged sensor) reads "Stable"', driftText.slice(0, 100));
     const unlabelled = await page.$$eval('input, select, textarea', (els) => els
       .filter((e) => e.type !== 'hidden' && !(e.labels && e.labels.length) && !e.getAttribute('aria-label')).map((e) => e.name || e.id));
     check(unlabelled.length === 0, 'every form control has a label', unlabelled.join(', '));
@@ -356,31 +355,36 @@ async function main() {
 
     // The device whose offset moved: the drift section carries the server's verdict.
     const drift3 = await api(base, 'GET', '/v1/devices/imu-03/drift');
+    const wantDrift = expectedDrift(MOVED_UT);
+    check(drift3.status === 200 && drift3.json.verdict === wantDrift,
+      `the server's drift verdict for a ${MOVED_UT} µT offset move is ${wantDrift}`, `${drift3.status} ${drift3.json?.verdict}: ${drift3.json?.reason}`);
     await page.goto(`${base}/#/device/imu-03`);
-    await page.waitForSelector('[data-testid=drift], section[aria-labelledby=drift-title] p', { timeout: 15_000 });
-    if (drift3.status === 200) {
-      const label = await page.locator('[data-testid=drift] .badge').innerText();
-      const want = drift3.json.verdict === 'stable' ? 'Stable' : drift3.json.verdict === 'recalibrate' ? 'Recalibrate' : 'Drifting';
-      check(label.startsWith(want), `drift verdict of imu-03 reads "${want}"`, `shown ${label}`);
-      check(drift3.json.verdict !== 'stable', 'a 6 µT offset move (≈ 40σ) is not judged stable by the server', drift3.json.reason);
-    }
+    await page.waitForSelector('[data-testid=drift]', { timeout: 15_000 }).catch(() => {});
+    const label = await page.locator('[data-testid=drift] .badge').innerText().catch(() => '(no drift badge)');
+    const wantLabel = wantDrift === 'stable' ? 'Stable' : wantDrift === 'recalibrate' ? 'Recalibrate' : 'Drifting';
+    check(label.startsWith(wantLabel), `drift verdict of imu-03 reads "${wantLabel}"`, `shown ${label}`);
     await page.waitForTimeout(300);
     await page.screenshot({ path: join(artifacts, 'device-drifting.png'), fullPage: true });
 
-    // Upload through the overview for a new device, upper hemisphere only: refused or accepted,
-    // the page must say what the server said, and its map must mark the server's empty cells.
+    // Upload through the overview for a new device, upper hemisphere only: gen.mjs's expectation
+    // (accepted; empty = the cells its true directions miss), the page must say what the server
+    // stored, and its map must mark exactly those empty cells.
     await page.goto(`${base}/#/`);
     await page.waitForSelector('tr[data-device="imu-01"]');
     const cap = join(dir, 'imu-05-cap.csv');
-    writeFileSync(cap, toCsv(batch({ seed: 500, coverage: 'cap' })));
+    const capBatch = batchWithDirections({ seed: 500, coverage: 'cap' });
+    const capWant = expectedFit('cap', capBatch.directions);
+    writeFileSync(cap, toCsv(capBatch.samples));
     const up2 = await uploadThroughPage(page, cap, 'imu-05');
     const stored = (await api(base, 'GET', '/v1/devices/imu-05/calibrations?limit=1')).json.items[0];
+    check(stored.accepted === capWant.accepted, 'the server accepts the upper-hemisphere batch, as its generation implies', JSON.stringify(stored.reasons));
     check(up2.verdict === (stored.accepted ? 'Accepted' : 'Refused'), 'overview upload for a new device shows the stored verdict',
       `page ${up2.verdict ?? up2.error}, server ${stored.accepted}`);
     const sky = page.locator('.upload-card-result figure.sky');
     const serverEmpty = await sky.getAttribute('data-server-empty');
     const browserEmpty = await sky.getAttribute('data-browser-empty');
-    check(serverEmpty !== null && serverEmpty.split(',').length >= 20, 'half-sphere batch has many empty cells', `server empty: ${serverEmpty}`);
+    check(serverEmpty === capWant.emptyCells.join(','), 'the server\'s empty cells are the ones the true directions miss',
+      `server ${serverEmpty} vs truth ${capWant.emptyCells.join(',')}`);
     check(serverEmpty === browserEmpty, 'coverage map cells match the server (browser layout = fit.hpp layout)',
       `server ${serverEmpty} vs browser ${browserEmpty}`);
     check((up2.text ?? '').includes('cells empty'), 'upload result states the empty cells in words');

@@ -41,20 +41,78 @@ export const DEFAULT_TRUTH = {
   noise: 0.15,                     // µT per axis, an MPU-9250 class sensor at rest
 };
 
-// Returns [[x,y,z], …] of `count` samples.
-export function batch({ seed, count = 400, coverage = 'full', truth = DEFAULT_TRUTH }) {
+// Returns { samples: [[x,y,z], …], directions: [[ux,uy,uz], …] }: `count` samples and the true
+// unit field direction of each (the ground truth the expectations below are computed from).
+export function batchWithDirections({ seed, count = 400, coverage = 'full', truth = DEFAULT_TRUTH }) {
   const rand = rng(seed);
   const { field, offset, softIron: s, noise } = truth;
-  const out = [];
+  const samples = [], directions = [];
   for (let k = 0; k < count; k++) {
     const u = direction(rand, coverage);
     const h = u.map((c) => c * field);
-    out.push([0, 1, 2].map((r) =>
+    directions.push(u);
+    samples.push([0, 1, 2].map((r) =>
       s[r][0] * h[0] + s[r][1] * h[1] + s[r][2] * h[2] + offset[r] + noise * gaussian(rand)));
   }
-  return out;
+  return { samples, directions };
+}
+
+// Returns [[x,y,z], …] of `count` samples.
+export function batch(options) {
+  return batchWithDirections(options).samples;
+}
+
+// The coverage cell of a direction in the layout fit.hpp documents (9 rings of constant z from the
+// +z pole holding 3, 9, 14, 16, 16, 16, 14, 9, 3 equal-area cells; ring boundaries at z = 1 − 2C/100
+// with C the cells above; sectors of φ = atan2(y, x) ∈ [0, 2π) from φ = 0). Written here from that
+// description, independently of the engine and of the dashboard's copy.
+const RINGS = [3, 9, 14, 16, 16, 16, 14, 9, 3];
+export function coverageCell([x, y, z]) {
+  const n = Math.hypot(x, y, z);
+  let ring = 0, first = 0;
+  while (ring < RINGS.length - 1 && z / n < 1 - 2 * (first + RINGS[ring]) / 100) first += RINGS[ring++];
+  let phi = Math.atan2(y, x);
+  if (phi < 0) phi += 2 * Math.PI;
+  return first + Math.min(RINGS[ring] - 1, Math.floor(phi / (2 * Math.PI) * RINGS[ring]));
+}
+
+// The cells holding none of `directions`, ascending.
+export function emptyCells(directions) {
+  const filled = new Set(directions.map(coverageCell));
+  return Array.from({ length: 100 }, (_, k) => k).filter((k) => !filled.has(k));
 }
 
 export function toCsv(samples) {
   return 'x,y,z\n' + samples.map((p) => p.map((v) => v.toFixed(6)).join(',')).join('\n') + '\n';
+}
+
+// What a calibration service must answer for a batch generated here, derived from how it was
+// generated (ground truth), never from the server's answer. For the default truth (F ≈ 48 µT,
+// σ = 0.15 µT, 400 samples):
+//   full    directions uniform on the sphere: coverage ≈ 100 %, residual ≈ σ = 0.3 % of F, offset
+//           1σ ≈ σ·√(3/N) = 0.013 µT (0.03 % of F), soft-iron axis ratio 1.15 → accepted;
+//   cap     the upper hemisphere (z ≥ 0): no sample in rings 5–8 (z < −0.16, cells 58–99), about 8
+//           per cell above, so ≈ 58 % of the cells hold samples (≥ 25 %); the offset along z is the
+//           worst determined, σ·√(12/N) = 0.026 µT (0.05 % of F, limit 1 %) → accepted;
+//   planar  yaw only (z = 0 plus noise): no ellipsoid is determined → refused, for
+//           insufficient_coverage and/or degenerate_geometry.
+// `emptyCells` are the cells the true directions miss (the calibrated directions of an accepted fit
+// are the true ones to within its error, ≪ the 20° cells).
+export function expectedFit(coverage, directions) {
+  const empty = directions ? emptyCells(directions) : undefined;
+  switch (coverage) {
+    case 'full':
+    case 'cap': return { accepted: true, reasons: [], emptyCells: empty };
+    case 'planar': return { accepted: false, reasonsAnyOf: ['insufficient_coverage', 'degenerate_geometry'] };
+    default: throw new Error(`no expectation for coverage '${coverage}'`);
+  }
+}
+
+// The drift verdict of a second calibration whose offset moved by `moved` µT from the first, both
+// `full` batches of the default truth: the change's D² = |Δb|²/(2σ_b² + s²) with the fits' offset
+// 1σ σ_b ≈ 0.013 µT and the drift floor s = 0.1 % of F ≈ 0.048 µT, i.e. D² ≈ |Δb|²/0.0027:
+// below 7.8 (stable) for |Δb| < 0.15 µT, above 16.3 (recalibrate) for |Δb| > 0.21 µT.
+export function expectedDrift(moved) {
+  const d2 = (moved * moved) / (2 * 0.013 * 0.013 + 0.048 * 0.048);
+  return d2 >= 16.266 ? 'recalibrate' : d2 >= 7.815 ? 'drifting' : 'stable';
 }
