@@ -309,7 +309,12 @@ TEST(Accuracy, QuantisedCounts) {
 
 TEST(Accuracy, UnitsGiveTheSameCalibration) {
   // Same recording in five units (counts with an ADC offset of thousands): once converted back to
-  // µT every result must agree to rounding (1e-7 relative), proving the internal normalisation.
+  // µT every result must agree to rounding, proving the internal normalisation. No noise enters:
+  // the inputs differ by an exact scale and shift, so the normalised problems are the same up to
+  // the conversion's rounding and the solver takes the same steps; results then differ by that
+  // rounding times the problem's conditioning (well under 1e-9 of F). 1e-7 of F (1e-6 for the 1σ
+  // and rmse_pct) is above that and below the solver's own resolution (it stops at a step of 1 %
+  // of 1σ ≈ 6e-6 of F here), so a unit-dependent path through the solver would be caught.
   Calibration ref;
   for (Unit u : {Unit::microtesla, Unit::milligauss, Unit::gauss, Unit::nanotesla, Unit::counts}) {
     sim::Options o;
@@ -483,7 +488,10 @@ TEST(ModelChoice, LargeNIsotropicAndAxisAlignedSensorsKeepTheirSimplerModels) {
 // n·ln(1 + W/(n − p)) − Δp·ln n matches the measured gap. The two differ only by the first-order
 // step (RSS of the constrained fit ≈ RSS + W·σ̂²) and by the diagonal fit's own outlier rejection;
 // measured: 119 vs 119, 496 vs 496, 1,233 vs 1,233, 3,334 vs 3,336 (the plain W − Δp·ln n
-// overshot by 24 % at 1,233 and 84 % at 3,336: ln is not linear). 10 % leaves room for seeds.
+// overshot by 24 % at 1,233 and 84 % at 3,336: ln is not linear). The bound cannot be derived
+// from the noise (the difference is the approximation's, not a sampling error); 10 % is 150× the
+// largest measured difference (0.06 %) and still far inside what would change a decision: a
+// skipped model trails by > 100 (kWaldSkipMargin) against a decision margin of 10.
 double bic_of(const Calibration& c, int parameters) {
   const double n = double(c.samples_used);
   return n * std::log(c.rmse * c.rmse) + parameters * std::log(n);

@@ -68,6 +68,10 @@ const Recording kRecordings[] = {
      "12000-sample gentle tumble; unit unstated (≈ Gauss?), so fitted as counts: no field check"},
 };
 
+// gtest prints a parameter into the test's description (and gtest_discover_tests into the ctest
+// name): the recording's name, not the struct's bytes.
+void PrintTo(const Recording& recording, std::ostream* out) { *out << recording.name; }
+
 // Reads x,y,z rows (header skipped). Empty when the file cannot be read.
 std::vector<Vec3> load(const std::filesystem::path& file) {
   std::ifstream in(file);
