@@ -1,5 +1,8 @@
 // Unit tests of the drift analysis (magcal/drift.hpp): hand-computed statistics, the χ²
 // thresholds, the floor, staleness, and a seeded simulated device whose offset starts to move.
+// Hand-computed cases are exact arithmetic on small numbers: their tolerances (1e-12, 1e-9 where a
+// square root or a Cholesky solve is involved) bound rounding only. The statistical cases derive
+// theirs from the stated σ where they are.
 #include "magcal/drift.hpp"
 
 #include <cmath>

@@ -71,6 +71,8 @@ sim::Device no_soft_iron() {
 
 // ------------------------------------------------------------------ simulator sanity ---------
 
+// Exact algebra (A·S·h = F·ĥ): only floating-point rounding (≈ 1e-16 relative per operation)
+// separates the two sides, so 1e-9 is a rounding bound with room for a few hundred operations.
 TEST(Simulator, TruthMapsCleanReadingsOntoTheSphere) {
   const auto d = make(sim::Trajectory::random_orientations, 200, 0.4);
   for (const Vec3& x : d.clean_raw) {
@@ -382,6 +384,10 @@ TEST(Robust, FivePercentDisturbancesDoNotBendTheFit) {
   }
   std::printf("heading RMS (mean of %d seeds): robust %.3f°, plain LS %.3f°\n", seeds,
               robust_sum / seeds, plain_sum / seeds);
+  // Not a tolerance but the claim itself: robust fitting must matter. Least squares weighs every
+  // disturbed sample (each 30–90 µT off, i.e. 75–225 σ) like a clean one and is pulled by them; the
+  // robust fit gives them weight 0. The brief puts them at ≈ 3° against ≤ 0.2°; "clearly worse"
+  // is taken as 3×.
   EXPECT_GT(plain_sum, 3.0 * robust_sum);
 }
 
@@ -646,6 +652,7 @@ TEST(Apply, MatchesTheModel) {
     const double r = std::hypot(out[i][0], out[i][1], out[i][2]) - c.field_strength;
     sum += r * r;
   }
+  // The same residuals computed twice (here and in the engine): rounding only.
   EXPECT_NEAR(std::sqrt(sum / double(out.size())), c.rmse, 1e-9 * c.field_strength);
 }
 
