@@ -205,17 +205,19 @@ TEST(Thresholds, CoverageLimitBothSides) {
 
 // -------------------------------------------------------------------------- uncertainty ------
 
-// kMaxOffsetStdFraction = 1 %: an offset-only fit of N = 100 samples on the cap z ≥ 0.4 (42 of
-// the 100 cells: coverage passes; thickness 0.35: geometry passes). Cov(u) of the cap has
-// var(u_z) = (1 − 0.4)²/12 = 0.03, so the z offset's 1σ is σ/√(0.03·N) = 0.577·σ (header). Noise
-// σ = 1.21 % and 2.43 % of F puts it at 0.7 % and 1.4 % of F (√2 either side of the limit) while
-// the residual stays below 3 %. The test also recomputes the prediction from the realised
-// directions (Cov of those 100 u); the engine's 1σ uses its own σ̂, whose relative error is
-// 1/√(2N) = 7 %.
+// kMaxOffsetStdFraction = 1 %: an offset-only fit of N = 100 samples in the band |z| ≤ 0.3 around
+// the equator (rings 3–5 of the cells hold samples: coverage ≈ 40 % passes; thickness 0.25 passes).
+// The band's Cov(u) has var(u_z) = 0.3²/3 = 0.03 and E u = 0, so the z offset's 1σ is
+// σ/√(0.03·N) = 0.577·σ while F, decoupled from b by the zero mean, has σ/√N = 0.1·σ — only the
+// offset can cross its limit (the radii's limit, kMaxRadiusStdFraction, stays 6× away: with a cap
+// instead of a band, F's 1σ is 0.72 of b_z's and would cross too). Noise σ = 1.21 % and 2.43 % of F
+// puts the z offset's 1σ at 0.7 % and 1.4 % of F (√2 either side of the limit) while the residual
+// stays below 3 %. The test recomputes the prediction from the realised directions (Cov of those
+// 100 u); the engine's 1σ uses its own σ̂, whose relative error is 1/√(2N) = 7 %.
 TEST(Thresholds, OffsetUncertaintyLimitBothSides) {
   constexpr std::size_t kN = 100;
   const sim::Device device = isotropic();
-  const std::vector<Vec3> dirs = zone_directions(kN, 0.4, 1.0, 31);
+  const std::vector<Vec3> dirs = zone_directions(kN, -0.3, 0.3, 31);
   // Cov(u) of the realised directions, then σ_b,z = σ·√([Cov⁻¹]_zz / N).
   double mean[3] = {0, 0, 0}, cov[3][3] = {};
   for (const Vec3& u : dirs)
@@ -235,6 +237,7 @@ TEST(Thresholds, OffsetUncertaintyLimitBothSides) {
     EXPECT_NEAR(c.uncertainty.offset_std[2], predicted, kSigmas * predicted / std::sqrt(2.0 * kN))
         << "offset z 1σ for target " << target_pct << " %";
     EXPECT_GE(c.coverage.fraction, 0.25) << reasons_of(c);
+    EXPECT_LT(c.uncertainty.field_std, 0.5 * 0.01 * c.field_strength) << "F must stay determined";
     if (target_pct < 1.0)
       EXPECT_TRUE(accepted(c)) << "offset 1σ ≈ " << target_pct << " % of F";
     else
