@@ -350,5 +350,48 @@ TEST(Thresholds, PlanarThicknessLimitBothSides) {
   }
 }
 
+// -------------------------------------------------------------------------- model choice -----
+
+// kBicMargin = 10: with `auto`, a richer model replaces a simpler one only when it lowers the BIC
+// by more than 10 ("very strong" evidence), so a small, real axis-gain difference is kept as
+// `offset` until the data prove it. The BIC gap each recording gives is measured here by fitting
+// both models explicitly (BIC = n·ln(RSS/n) + p·ln n from each fit's rmse and samples_used, all N
+// samples); auto must then choose `diagonal` exactly when that gap exceeds 10. Gaps within 2 of the
+// margin are not judged (auto's own fits may differ from the explicit ones by a fraction of a BIC
+// unit); the sweep must contain gaps on both sides, including some in (0, 10), where "any BIC
+// gain" and "strong evidence" disagree. A sensor with x gain 1 + ε, N = 3,000, σ = 0.4 µT: the
+// gap grows as ε², from noise level (≈ −15 = −2·ln N + χ²₂) at ε = 0 to ≈ 55 at ε = 0.004.
+double bic(const Calibration& c, int parameters) {
+  const double n = double(c.samples_used);
+  return n * std::log(c.rmse * c.rmse) + parameters * std::log(n);
+}
+
+TEST(Thresholds, RicherModelNeedsStrongEvidence) {
+  constexpr double kMargin = 10.0, kUnjudged = 2.0;
+  int below = 0, above = 0;
+  for (const double epsilon :
+       {0.0, 0.0008, 0.0012, 0.0016, 0.0018, 0.002, 0.0022, 0.0024, 0.003, 0.004}) {
+    sim::Device device = isotropic();
+    device.soft_iron[0][0] = 1.0 + epsilon;
+    const std::vector<Vec3> samples = readings(device, uniform_directions(3000, 91), 0.4, 92);
+    const double gap =
+        bic(fit_samples(samples, Model::offset), 4) - bic(fit_samples(samples, Model::diagonal), 6);
+    const Calibration automatic = fit_samples(samples);
+    std::printf("x gain 1 + %.4f: BIC gap offset − diagonal %.1f, auto chose %s\n", epsilon, gap,
+                std::string(to_string(automatic.model)).c_str());
+    if (std::fabs(gap - kMargin) < kUnjudged) continue;
+    if (gap > kMargin) {
+      ++above;
+      EXPECT_EQ(automatic.model, Model::diagonal)
+          << "gap " << gap << ": " << automatic.model_reason;
+    } else {
+      below += gap > 0.0;
+      EXPECT_EQ(automatic.model, Model::offset) << "gap " << gap << ": " << automatic.model_reason;
+    }
+  }
+  EXPECT_GE(below, 1) << "no recording had a BIC gain the margin must ignore";
+  EXPECT_GE(above, 1) << "no recording had strong evidence for the richer model";
+}
+
 }  // namespace
 }  // namespace magcal
