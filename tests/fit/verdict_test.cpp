@@ -393,5 +393,49 @@ TEST(Thresholds, RicherModelNeedsStrongEvidence) {
   EXPECT_GE(above, 1) << "no recording had strong evidence for the richer model";
 }
 
+// -------------------------------------------------------------------------- outliers ---------
+
+// Robust rejection (Tukey's biweight, c = 4.685): a sample whose residual exceeds 4.685 robust σ
+// gets weight 0 and is reported as an outlier; below it, it is kept. N = 3,000 clean samples
+// (σ = 0.4 µT, uniform directions, no soft iron) with two groups of 50 pushed radially: by 8σ
+// (their residual 8σ + n exceeds 4.685σ unless n < −3.3σ: P = 5e-4 each) and by 2σ (exceeds only
+// if n > 2.685σ: P = 0.4 %, 0.2 of 50 expected). So ≥ 48 of the first and ≤ 3 of the second group
+// must be reported (binomial tails < 1e-4), and the clean samples' false rejections
+// (2.8e-6 · 2,900 ≈ 0.01 expected) stay ≤ 3. σ̂ (1.4826·MAD) moves by the 3 % of displaced
+// samples only a little (≈ 2 %), which the margins absorb.
+TEST(Thresholds, OutlierRejectionAtTheTukeyLimitBothSides) {
+  constexpr std::size_t kN = 3000, kGroup = 50;
+  constexpr double kSigma = 0.4;
+  const sim::Device device = isotropic();
+  const std::vector<Vec3> dirs = uniform_directions(kN, 101);
+  std::vector<Vec3> samples = readings(device, dirs, kSigma, 102);
+  std::set<std::size_t> far, near;
+  for (std::size_t k = 0; k < kGroup; ++k) {
+    const std::size_t i = 7 + 60 * k, j = 37 + 60 * k;  // spread over the recording
+    far.insert(i);
+    near.insert(j);
+    for (int a = 0; a < 3; ++a) {
+      samples[i][a] += 8.0 * kSigma * dirs[i][a];
+      samples[j][a] += 2.0 * kSigma * dirs[j][a];
+    }
+  }
+  const Calibration c = fit_samples(samples, Model::offset);
+  std::size_t far_rejected = 0, near_rejected = 0, clean_rejected = 0;
+  for (std::size_t i : c.outliers) {
+    if (far.count(i))
+      ++far_rejected;
+    else if (near.count(i))
+      ++near_rejected;
+    else
+      ++clean_rejected;
+  }
+  std::printf("rejected: %zu of %zu at 8σ, %zu of %zu at 2σ, %zu clean\n", far_rejected, kGroup,
+              near_rejected, kGroup, clean_rejected);
+  EXPECT_GE(far_rejected, kGroup - 2);
+  EXPECT_LE(near_rejected, 3u);
+  EXPECT_LE(clean_rejected, 3u);
+  EXPECT_EQ(c.samples_used, kN - c.outliers.size());
+}
+
 }  // namespace
 }  // namespace magcal
