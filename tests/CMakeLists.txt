@@ -8,7 +8,7 @@ set(MAGCAL_SHARED_DATA_ROOT "${magcal_default_shared}" CACHE PATH
     "Folder holding real/ and real9/ recordings beside the clone (../shared/data)")
 # Kept for tests that still name the real/ folder directly.
 set(MAGCAL_SHARED_DATA "${MAGCAL_SHARED_DATA_ROOT}/real")
-foreach(sub support fit drift storage api integration cli e2e fuzz crash nginx auth load)
+foreach(sub support fit drift export storage api integration cli e2e fuzz crash nginx auth load replicas)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${sub}/CMakeLists.txt)
     add_subdirectory(${sub})
   endif()

@@ -18,17 +18,17 @@
 namespace magcal::storage::testing {
 namespace {
 
-class DurabilityTest : public StorageTest {
+class DurabilityTest : public SqliteTest {
  protected:
   void SetUp() override {
-    StorageTest::SetUp();
+    SqliteTest::SetUp();
     FailingVfs::install();
     ConnectionSpy::install();
   }
   void TearDown() override {
     ConnectionSpy::uninstall();
     FailingVfs::uninstall();
-    StorageTest::TearDown();
+    SqliteTest::TearDown();
   }
 };
 
