@@ -114,7 +114,8 @@ TEST(DriftReal, SameSessionHmc5883lTrajectoriesAreNotRecalibrate) {
 
 // The HMC5883L setup a week later (set 1 → set 2): the hard iron moved ≈ 0.16 G in y and
 // 0.23 G in z (SOURCES.md) — 52 % of F, D² in the thousands: recalibrate, against either set-2
-// recording.
+// recording. ±0.01 G: SOURCES.md states the shift to two decimals (rounding ±0.005 G) and each
+// fit's offset 1σ is ≈ 0.001 G, so a half-unit of the last digit plus several σ stays < 0.01 G.
 TEST(DriftReal, Hmc5883lSet1ToSet2ShiftIsRecalibrate) {
   FIT_OR_SKIP(set1, "hmc5883l_sunsided_set1_tiltsphere", Unit::gauss, 0.0);
   FIT_OR_SKIP(full, "hmc5883l_sunsided_set2_fullsphere", Unit::gauss, 7 * 24.0);

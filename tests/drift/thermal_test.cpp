@@ -304,7 +304,11 @@ TEST(Thermal, RefusesWhatItCannotCompensate) {
 // per trial, 1,000 trials (seed 6800). Stable: requirement recalibrate ≤ 1 %, drifting ≤ 5 % (the
 // thermal coefficients cost 3 dof each of ≈ 55). A step of 4× the repeatability on every axis in
 // the newest: found ≥ 97 % with the model (≈ 99 % as without temperature, less what the
-// estimated compensation adds), and far less often without it.
+// estimated compensation adds), and far less often without it. Mean τ within ±0.05 µT of the
+// session scatter 0.35: its sampling spread is small (each τ rests on ≈ 55 dof, sd ≈ τ/√110 ≈
+// 0.033 µT; over 1,000 trials ≈ 0.001 µT), so the allowance is for bias only — the prior blend
+// pulls τ toward 0.25 µT with 4 of ≈ 59 dof (→ 0.344) and the fitted thermal terms take a little
+// of the scatter; a compensation that left the ≈ 10 µT thermal change in would move τ several-fold.
 TEST(Thermal, ChangeExplainedByTemperatureIsNotDrift) {
   const sim::SessionDevice device = thermal_sensor();
   const double step = 4.0 * std::hypot(0.35, kFormalSigma);
