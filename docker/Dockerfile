@@ -18,6 +18,8 @@ COPY CMakeLists.txt ./
 COPY fit/ fit/
 COPY export/ export/
 COPY storage/ storage/
+COPY wire/ wire/
+COPY auth/ auth/
 COPY api/ api/
 COPY server/ server/
 COPY cli/ cli/

@@ -1,11 +1,11 @@
-// bench_load — load benchmark of a running magcald over HTTP (issue 3 §6).
+// bench_load — load benchmark of a running magcald over HTTP.
 //
 // Phases, each for --seconds at --connections concurrent keep-alive connections (one client
 // thread per connection, closed loop: a thread sends its next request when the previous answer
 // has arrived, so the figures are the server's throughput and latency under that concurrency):
 //   upload  POST /v1/devices/load-NN/batches, JSON batches of --samples samples (default 1,000).
 //           A 201 means the batch is committed (synchronous=FULL), so the latency measured here
-//           is the durable-upload latency the issue asks about.
+//           is the durable-upload latency a capture client waits for.
 //   fit     (only when asked, --phases upload,fit,fetch) POST /v1/fit with the same bodies: the
 //           fitting part of an upload without storage — a diagnostic, no target.
 //   fetch   GET /v1/devices/load-NN/calibration (the devices the upload phase wrote).
@@ -25,7 +25,7 @@
 // so the sum is the server's real footprint). Targets then: ≥ 600 durable uploads/s and
 // ≥ 15,000 fetches/s through the replicas, no error (the machine also runs PostgreSQL).
 //
-// Targets (issue 3): ≥ 1,000 uploads/s, ≥ 20,000 fetches/s, p99 < 20 ms, RSS ≤ 150 MB at 32
+// Targets: ≥ 1,000 uploads/s, ≥ 20,000 fetches/s, p99 < 20 ms, RSS ≤ 150 MB at 32
 // connections. --check makes the exit status non-zero when one is missed. The upload p99 is only
 // judged in open loop (--rate): in closed loop 32 connections at 1,000 uploads/s wait 32 ms on
 // average by Little's law (32 / 1,000 s⁻¹), so p99 < 20 ms there would need > 1,600 uploads/s
@@ -38,6 +38,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
 #include <fstream>
 #include <mutex>
 #include <optional>
@@ -49,23 +50,21 @@
 #include <nlohmann/json.hpp>
 
 #include "magcal/bench/upload_body.hpp"
-#include "magcal/test_server.hpp"
-#ifdef MAGCAL_BENCH_POSTGRES
-#include <filesystem>
-
+#include "magcal/latency.hpp"
 #include "magcal/pg_cluster.hpp"
-#endif
+#include "magcal/test_server.hpp"
 
 namespace {
 
 using Clock = std::chrono::steady_clock;
 
-// Targets from issue 3 §6.
+// The service targets: a studio uploads a suit of batches per take and every capture client
+// fetches calibrations, on one modest server.
 constexpr double kTargetUploadsPerSecond = 1000.0;
 constexpr double kTargetFetchesPerSecond = 20000.0;
 constexpr double kTargetP99Ms = 20.0;
 constexpr double kTargetRssMb = 150.0;
-// Targets of the replicas on PostgreSQL (issue 11), on the same 2 cores that also run the server.
+// Targets of the replicas on PostgreSQL, on the same 2 cores that also run the server.
 constexpr double kPostgresTargetUploadsPerSecond = 600.0;
 constexpr double kPostgresTargetFetchesPerSecond = 15000.0;
 // RSS sampling period: short enough to catch a transient peak of a few hundred ms.
@@ -186,12 +185,6 @@ struct PhaseResult {
   std::vector<long> peak_rss_kib;  // per server process
 };
 
-double percentile(std::vector<double>& sorted, double p) {
-  if (sorted.empty()) return 0;
-  std::size_t idx = static_cast<std::size_t>(std::ceil(p * static_cast<double>(sorted.size()))) - 1;
-  return sorted[std::min(idx, sorted.size() - 1)];
-}
-
 struct Target {
   std::string host;
   int port = 0;
@@ -270,11 +263,11 @@ PhaseResult run_phase(const std::string& name, const Config& cfg, double rate,
   std::vector<double> all;
   for (auto& l : latencies) all.insert(all.end(), l.begin(), l.end());
   for (auto e : errors) r.errors += e;
-  std::sort(all.begin(), all.end());
-  r.requests = static_cast<long>(all.size());
-  r.p50_ms = percentile(all, 0.50);
-  r.p99_ms = percentile(all, 0.99);
-  r.max_ms = all.empty() ? 0 : all.back();
+  const magcal::test::LatencySummary latency = magcal::test::summarize(std::move(all));
+  r.requests = static_cast<long>(latency.count);
+  r.p50_ms = latency.p50_ms;
+  r.p99_ms = latency.p99_ms;
+  r.max_ms = latency.max_ms;
   r.max_rss_kib = max_rss;
   for (long pid : pids) r.peak_rss_kib.push_back(proc_kib(pid, "VmHWM").value_or(0));
   return r;
@@ -310,16 +303,13 @@ int main(int argc, char** argv) {
   std::vector<Target> targets;
   std::vector<long> pids;
   if (cfg.pid > 0) pids.push_back(cfg.pid);
-#ifdef MAGCAL_BENCH_POSTGRES
   std::unique_ptr<magcal::test::PgCluster> cluster;
-#endif
   if (cfg.url.empty()) {
     magcal::test::ServerOptions o;
     o.capture_stderr = false;
     o.args = cfg.server_args;
     int servers = 1;
     if (cfg.postgres) {
-#ifdef MAGCAL_BENCH_POSTGRES
       std::string error;
       cluster = magcal::test::PgCluster::start(&error);
       std::optional<std::string> uri = cluster ? cluster->new_database_uri(&error) : std::nullopt;
@@ -332,10 +322,6 @@ int main(int argc, char** argv) {
       servers = cfg.replicas;
       std::printf("PostgreSQL 15 on 127.0.0.1:%d (fsync=on), %d replicas\n", cluster->port(),
                   servers);
-#else
-      std::fprintf(stderr, "bench_load: built without the PostgreSQL harness (tests off)\n");
-      return 2;
-#endif
     }
     for (int k = 0; k < servers; ++k) {
       own.push_back(std::make_unique<magcal::test::TestServer>(o));
@@ -454,7 +440,6 @@ int main(int argc, char** argv) {
                 static_cast<double>(peak) / 1024.0, kTargetRssMb);
     ok = ok && static_cast<double>(peak) / 1024.0 <= kTargetRssMb;
   }
-#ifdef MAGCAL_BENCH_POSTGRES
   if (cluster) {
     // The server's processes are the postmaster (first line of postmaster.pid) and its children.
     std::ifstream pid_file(cluster->folder() + "/data/postmaster.pid");
@@ -468,7 +453,6 @@ int main(int argc, char** argv) {
     std::printf("PostgreSQL: %ld processes, Pss total %.1f MB\n", processes,
                 static_cast<double>(pss) / 1024.0);
   }
-#endif
   std::printf("targets: >= %.0f uploads/s, >= %.0f fetches/s, p99 < %.0f ms, RSS <= %.0f MB: %s\n",
               upload_target, fetch_target, kTargetP99Ms, kTargetRssMb, ok ? "met" : "NOT met");
   for (auto& server : own) {
