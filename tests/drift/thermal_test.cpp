@@ -226,6 +226,22 @@ TEST(Thermal, CompensationIsAnchoredToTheCalibration) {
   const Vec3 change = thermal_change_from_reference(m, 40.0);
   for (int a = 0; a < 3; ++a)
     EXPECT_NEAR(at40.offset[a], at40.offset_at_reference[a] + change[a], 1e-9);
+  // From the model's own values m(T) (thermal_offset), not from the function under test: the
+  // change from the reference is m(T) − m(T₀), zero at T₀, so the intercept cancels and
+  // offset_at_reference = b_cal − (m(T_cal) − m(T₀)). (Offsets are tens of µT: 1e-9 bounds
+  // rounding only.)
+  const auto m_cal = thermal_offset(m, *cal.temperature_c);
+  const auto m_40 = thermal_offset(m, 40.0);
+  const auto m_ref = thermal_offset(m, m.reference_c);
+  ASSERT_TRUE(m_cal && m_40 && m_ref);
+  const Vec3 none = thermal_change_from_reference(m, m.reference_c);
+  for (int a = 0; a < 3; ++a) {
+    EXPECT_NEAR(none[a], 0.0, 1e-9) << "axis " << a;
+    EXPECT_NEAR(change[a], m_40->offset[a] - m_ref->offset[a], 1e-9) << "axis " << a;
+    EXPECT_NEAR(at40.offset_at_reference[a], cal.offset[a] - (m_cal->offset[a] - m_ref->offset[a]),
+                1e-9)
+        << "axis " << a;
+  }
   // The same calibration expressed in mG is compensated in mG by the µT model, exactly ×10.
   DriftPoint in_mg = converted(cal, Unit::milligauss);
   const auto mg = std::get<ThermalCompensation>(compensate(m, in_mg, 40.0));
