@@ -30,12 +30,15 @@ Reply Service::handle(const Route& route, const ApiRequest& request) {
     case RouteId::device_calibrations: return devices::history(c, request);
     case RouteId::batch_samples: return devices::samples(c, request);
     case RouteId::device_drift: return drift::report(c, request);
+    case RouteId::device_thermal: return drift::thermal(c, request);
     case RouteId::suits: return suits::list(c);
     case RouteId::suit_put: return suits::put(c, request);
     case RouteId::suit_get: return suits::get(c, request);
     case RouteId::suit_delete: return suits::remove(c, request);
     case RouteId::suit_calibration: return suits::calibration(c, request);
     case RouteId::suit_batches_post: return suits::upload(c, request);
+    case RouteId::device_calibration_export: return exports::device(c, request);
+    case RouteId::suit_calibration_export: return exports::suit(c, request);
   }
   return problem_reply({404, "not-found", "no such resource"});
 }

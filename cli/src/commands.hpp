@@ -29,10 +29,13 @@ int cmd_get(Context& ctx);
 int cmd_history(Context& ctx);
 int cmd_devices(Context& ctx);
 int cmd_drift(Context& ctx);
+int cmd_thermal(Context& ctx);
 int cmd_apply(Context& ctx);
 int cmd_suit_get(Context& ctx);
 int cmd_suit_put(Context& ctx);
 int cmd_suit_delete(Context& ctx);
 int cmd_suit_upload(Context& ctx);
+int cmd_export(Context& ctx);
+int cmd_suit_export(Context& ctx);
 
 }  // namespace magcal::cli

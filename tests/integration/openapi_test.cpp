@@ -36,6 +36,7 @@ const std::vector<Route>& known_routes() {
       {"GET", "/v1/devices"},
       {"POST", "/v1/devices/{device_id}/batches"},
       {"GET", "/v1/devices/{device_id}/calibration"},
+      {"GET", "/v1/devices/{device_id}/calibration/export"},
       {"GET", "/v1/devices/{device_id}/calibrations"},
       {"GET", "/v1/devices/{device_id}/batches/{batch_id}/samples"},
       {"GET", "/v1/devices/{device_id}/drift"},
@@ -43,6 +44,7 @@ const std::vector<Route>& known_routes() {
       {"PUT", "/v1/suits/{suit_id}"},
       {"GET", "/v1/suits/{suit_id}"},
       {"GET", "/v1/suits/{suit_id}/calibration"},
+      {"GET", "/v1/suits/{suit_id}/calibration/export"},
       {"POST", "/v1/suits/{suit_id}/batches"},
       {"DELETE", "/v1/suits/{suit_id}"},
   };
