@@ -1,7 +1,11 @@
 # Each folder registers its own tests (gtest_discover_tests or add_test); tests/support is added
 # by the top CMakeLists (the benchmarks use it too).
-# MAGCAL_SHARED_DATA: the real recordings; tests skip with a message where it is absent.
-get_filename_component(MAGCAL_SHARED_DATA "${PROJECT_SOURCE_DIR}/../shared/data/real" ABSOLUTE)
+# Real recordings: tests/data (vendored, licensed for redistribution) first, then
+# MAGCAL_SHARED_DATA_ROOT (defined in tests/support: the project machines' ../shared/data, which also
+# holds the recordings that cannot be shipped); see tests/data/README.md and
+# tests/support/include/magcal/test_data.hpp. Tests of a recording found in neither skip with a
+# message. MAGCAL_SHARED_DATA is kept for tests that name the real/ folder directly.
+set(MAGCAL_SHARED_DATA "${MAGCAL_SHARED_DATA_ROOT}/real")
 add_subdirectory(fit)
 add_subdirectory(drift)
 add_subdirectory(export)

@@ -38,15 +38,6 @@ class WithServer : public ::testing::Test {
                 const std::optional<std::filesystem::path>& in = std::nullopt) const {
     return run_cli(with_server(std::move(args)), dir, {}, in);
   }
-  // Whether the running magcald documents `path` in its OpenAPI document (routes of issue 4
-  // arrive after the CLI; tests of a missing route skip and say which).
-  bool has_route(const std::string& path) const {
-    auto client = server.make_client();
-    auto r = client->Get("/v1/openapi.json");
-    if (!r || r->status != 200) return false;
-    const json doc = json::parse(r->body, nullptr, false);
-    return doc.is_object() && doc.contains("paths") && doc["paths"].contains(path);
-  }
   TempDir dir;
   test::TestServer server;
 };
@@ -235,8 +226,6 @@ TEST_F(WithServer, LargeUploadShowsProgressOnStderr) {
 // 0.25 µT per axis): the unchanged pair differs by ≈ 0.03 µT, D² ≈ 0.01. The steady creep of
 // 1 µT per session is a trend far beyond the repeatability: `drifting` (or `recalibrate`).
 TEST_F(WithServer, DriftVerdictGoesFromStableToRecalibrate) {
-  if (!has_route("/v1/devices/{device_id}/drift"))
-    GTEST_SKIP() << "magcald has no GET /v1/devices/{device_id}/drift route yet (issue 4 §1)";
   sim::DriftingDevice device;
   device.velocity = {1.0, 0.0, 0.0};
   sim::Options o;
@@ -338,13 +327,8 @@ TEST_F(WithServer, ThermalModelAndApplyAtATemperature) {
   EXPECT_NE(drift.out.find("offsets compared at"), std::string::npos) << drift.out;
 }
 
-// Issue 4 §4: a suit upload of 12 devices, then the suit view says ready.
+// A suit upload of 12 devices, then the suit view says ready.
 TEST_F(WithServer, SuitOfTwelveDevicesPutUploadGet) {
-  if (!has_route("/v1/suits/{suit_id}") || !has_route("/v1/suits/{suit_id}/batches") ||
-      !has_route("/v1/suits/{suit_id}/calibration"))
-    GTEST_SKIP()
-        << "magcald lacks a suit route (PUT /v1/suits/{suit_id}, POST "
-           "/v1/suits/{suit_id}/batches or GET /v1/suits/{suit_id}/calibration; issue 4 §2)";
   std::vector<std::string> put{"suit", "put", "suit-a"};
   std::vector<std::string> upload{"suit", "upload", "suit-a"};
   for (int i = 1; i <= 12; ++i) {

@@ -7,6 +7,8 @@
 #                      (magcal/latency.hpp: the one percentile definition of tests/load and
 #                      bench/load). Includes httplib.h and never Eigen.
 #   magcal_itest       gtest helpers of the tests against the real magcald (integration_support.hpp)
+#   magcal_test_data   where the real recordings are (magcal/test_data.hpp)
+#   magcal_pg_cluster  a private PostgreSQL server for tests (magcal/pg_cluster.hpp)
 add_library(magcal_sim STATIC src/sim.cpp src/sim_imu.cpp)
 target_include_directories(magcal_sim PUBLIC include)
 target_link_libraries(magcal_sim PUBLIC magcal_fit PRIVATE Eigen3::Eigen)
@@ -22,6 +24,17 @@ if(MAGCAL_BUILD_TESTS)
   target_link_libraries(magcal_itest INTERFACE magcal_testserver magcal_sim
                         nlohmann_json::nlohmann_json GTest::gtest)
 endif()
+
+# magcal_test_data: where the real recordings are (magcal/test_data.hpp): tests/data first (the
+# vendored, redistributable ones), then MAGCAL_SHARED_DATA_ROOT (../shared/data beside the clone).
+get_filename_component(magcal_default_shared "${PROJECT_SOURCE_DIR}/../shared/data" ABSOLUTE)
+set(MAGCAL_SHARED_DATA_ROOT "${magcal_default_shared}" CACHE PATH
+    "Folder holding real/ and real9/ recordings beside the clone (../shared/data)")
+add_library(magcal_test_data INTERFACE)
+target_include_directories(magcal_test_data INTERFACE include)
+target_compile_definitions(magcal_test_data INTERFACE
+  MAGCAL_VENDORED_DATA_DIR="${PROJECT_SOURCE_DIR}/tests/data"
+  MAGCAL_SHARED_DATA_DIR="${MAGCAL_SHARED_DATA_ROOT}")
 
 # magcal_pg_cluster: a private PostgreSQL server for tests (include/magcal/pg_cluster.hpp).
 add_library(magcal_pg_cluster STATIC src/pg_cluster.cpp)
