@@ -5,7 +5,8 @@
 //   takes   plain values (device id, suit id, CSV text and its query parameters);
 //   returns the parsed JSON body, or null where the contract defines a 404 as "none" (no
 //           calibration yet, no drift history), or UNAVAILABLE where the route itself is missing
-//           (an older server without the issue 4 routes) so the page can say so instead of failing;
+//           (an older server without the drift and suit routes), so the page can say so
+//           instead of failing;
 //   can fail with ApiError carrying the RFC 9457 problem (status, type, detail) for any other
 //           non-2xx answer, or a TypeError from fetch when the server cannot be reached.
 import type {
@@ -21,7 +22,7 @@ export type Maybe<T> = T | null | typeof UNAVAILABLE;
 const MAX_HISTORY_PAGES = 20;
 const HISTORY_PAGE_SIZE = 100;
 
-// Bearer token for servers started with --tokens (issue 5): read role to look, write role to
+// Bearer token for servers started with --tokens: read role to look, write role to
 // upload. Kept in sessionStorage: gone when the tab closes, never written into a URL or a log.
 const TOKEN_KEY = 'magcal.token';
 
