@@ -1,5 +1,6 @@
 // The JSON shapes the dashboard reads, as docs/api-contract.md defines them. Every field that a
-// route may omit (an older server without the drift and suit routes) is optional so the views check.
+// route may omit (an older server without the drift and suit routes) is optional, so the views
+// check.
 
 export type Vec3 = [number, number, number];
 export type Mat3 = [Vec3, Vec3, Vec3];
