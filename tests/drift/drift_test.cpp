@@ -1,5 +1,9 @@
 // Unit tests of the drift analysis (magcal/drift.hpp, magcal/series.hpp): hand-computed
 // statistics, the bounds, the prior blend, the unit rule, staleness and the reason text.
+// Hand-computed cases are exact arithmetic on small numbers: their tolerances (1e-12, 1e-9 where a
+// square root, a Cholesky solve or a time conversion is involved) bound rounding only; the table
+// quantiles carry the table's last printed digit. The seeded statistical cases are in
+// drift_rates_test.cpp and derive their bounds from the stated σ there.
 #include "magcal/drift.hpp"
 
 #include <cmath>
@@ -305,6 +309,50 @@ TEST(Drift, TemperatureFarFromClientIsStaleUnknownTemperatureIsOnlyNoted) {
   EXPECT_FALSE(r.stale);
   EXPECT_EQ(r.verdict, DriftVerdict::stable);
   EXPECT_NE(r.reason.find("temperature not checked"), std::string::npos) << r.reason;
+}
+
+// The rule is a distance in either direction: "more than max_temperature_delta_c away". A client
+// recording in the cold (5 °C against a calibration made at 20 °C) is as stale as a warm one; a
+// mismatch of exactly the limit is not "more than" it, on either side.
+TEST(Drift, ColderClientIsStaleTooAndTheLimitItselfIsNot) {
+  std::vector<DriftPoint> pts(2, point({1, 1, 1}, 0.1));
+  pts.back().temperature_c = 20.0;
+  DriftOptions o;
+  o.client_temperature_c = 5.0;  // 15 °C colder > default 10 °C
+  DriftReport r = analyse_drift(pts, o);
+  EXPECT_TRUE(r.stale) << r.reason;
+  ASSERT_EQ(r.stale_reasons.size(), 1u);
+  EXPECT_EQ(r.stale_reasons[0], StaleReason::temperature);
+  EXPECT_DOUBLE_EQ(*r.temperature_delta_c, -15.0);  // client − calibration
+  EXPECT_EQ(r.verdict, DriftVerdict::recalibrate);
+  ASSERT_EQ(r.stale_notes.size(), 1u);
+  EXPECT_NE(r.stale_notes[0].find("client reports 5.0"), std::string::npos) << r.stale_notes[0];
+
+  o.client_temperature_c = 12.0;  // 8 °C colder: within the limit
+  EXPECT_FALSE(analyse_drift(pts, o).stale);
+  for (const double exactly_the_limit : {10.0, 30.0}) {
+    o.client_temperature_c = exactly_the_limit;
+    EXPECT_FALSE(analyse_drift(pts, o).stale) << "client at " << exactly_the_limit << " °C";
+  }
+  o.max_temperature_delta_c = 4.0;  // the limit is the option's, not a constant
+  o.client_temperature_c = 15.0;
+  EXPECT_TRUE(analyse_drift(pts, o).stale);
+}
+
+// Age: "older than max_age_s" — stale strictly beyond the limit, measured from the NEWEST
+// calibration of the window (an old first calibration does not make a fresh one stale).
+TEST(Drift, AgeIsMeasuredFromTheNewestCalibration) {
+  std::vector<DriftPoint> pts{point({1, 1, 1}, 0.1, 50.0, 0), point({1, 1, 1}, 0.1, 50.0, 39)};
+  DriftOptions o;
+  o.now_us = 40 * kDayUs;
+  o.max_age_s = 2.0 * 86400;
+  DriftReport r = analyse_drift(pts, o);
+  EXPECT_FALSE(r.stale) << r.reason;
+  EXPECT_DOUBLE_EQ(*r.age_s, 86400.0);
+  o.max_age_s = 86400.0;  // exactly the age: not older than the limit
+  EXPECT_FALSE(analyse_drift(pts, o).stale);
+  o.max_age_s = 86399.0;
+  EXPECT_TRUE(analyse_drift(pts, o).stale);
 }
 
 // Each verdict's reason says what it means for takes already recorded.

@@ -226,6 +226,22 @@ TEST(Thermal, CompensationIsAnchoredToTheCalibration) {
   const Vec3 change = thermal_change_from_reference(m, 40.0);
   for (int a = 0; a < 3; ++a)
     EXPECT_NEAR(at40.offset[a], at40.offset_at_reference[a] + change[a], 1e-9);
+  // From the model's own values m(T) (thermal_offset), not from the function under test: the
+  // change from the reference is m(T) − m(T₀), zero at T₀, so the intercept cancels and
+  // offset_at_reference = b_cal − (m(T_cal) − m(T₀)). (Offsets are tens of µT: 1e-9 bounds
+  // rounding only.)
+  const auto m_cal = thermal_offset(m, *cal.temperature_c);
+  const auto m_40 = thermal_offset(m, 40.0);
+  const auto m_ref = thermal_offset(m, m.reference_c);
+  ASSERT_TRUE(m_cal && m_40 && m_ref);
+  const Vec3 none = thermal_change_from_reference(m, m.reference_c);
+  for (int a = 0; a < 3; ++a) {
+    EXPECT_NEAR(none[a], 0.0, 1e-9) << "axis " << a;
+    EXPECT_NEAR(change[a], m_40->offset[a] - m_ref->offset[a], 1e-9) << "axis " << a;
+    EXPECT_NEAR(at40.offset_at_reference[a], cal.offset[a] - (m_cal->offset[a] - m_ref->offset[a]),
+                1e-9)
+        << "axis " << a;
+  }
   // The same calibration expressed in mG is compensated in mG by the µT model, exactly ×10.
   DriftPoint in_mg = converted(cal, Unit::milligauss);
   const auto mg = std::get<ThermalCompensation>(compensate(m, in_mg, 40.0));
@@ -304,7 +320,11 @@ TEST(Thermal, RefusesWhatItCannotCompensate) {
 // per trial, 1,000 trials (seed 6800). Stable: requirement recalibrate ≤ 1 %, drifting ≤ 5 % (the
 // thermal coefficients cost 3 dof each of ≈ 55). A step of 4× the repeatability on every axis in
 // the newest: found ≥ 97 % with the model (≈ 99 % as without temperature, less what the
-// estimated compensation adds), and far less often without it.
+// estimated compensation adds), and far less often without it. Mean τ within ±0.05 µT of the
+// session scatter 0.35: its sampling spread is small (each τ rests on ≈ 55 dof, sd ≈ τ/√110 ≈
+// 0.033 µT; over 1,000 trials ≈ 0.001 µT), so the allowance is for bias only — the prior blend
+// pulls τ toward 0.25 µT with 4 of ≈ 59 dof (→ 0.344) and the fitted thermal terms take a little
+// of the scatter; a compensation that left the ≈ 10 µT thermal change in would move τ several-fold.
 TEST(Thermal, ChangeExplainedByTemperatureIsNotDrift) {
   const sim::SessionDevice device = thermal_sensor();
   const double step = 4.0 * std::hypot(0.35, kFormalSigma);

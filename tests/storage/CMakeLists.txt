@@ -9,6 +9,8 @@ add_executable(storage_tests
   concurrency_test.cpp
   suits_test.cpp
   faults_test.cpp
+  failing_vfs.cpp
+  durability_test.cpp
   crash_test.cpp
   process_lock_test.cpp
   pg_test.cpp)
