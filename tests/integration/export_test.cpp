@@ -215,16 +215,17 @@ TEST_F(ExportTest, StrongETagPerRepresentationAnd304) {
 }
 
 TEST_F(ExportTest, SelectsLikeGetCalibration) {
-  // A second batch recorded later: ?at= before it picks the first, as GET …/calibration does.
+  // A second batch recorded years before the first (which was recorded at its upload): ?at= between
+  // the two picks the older one, as GET …/calibration does.
   ASSERT_FALSE(
-      upload(kDevice, strong_samples(43), {{"recorded_at", "2030-01-01T00:00:00Z"}}).is_null());
-  auto first_at = "&at=2029-01-01T00:00:00Z";
+      upload(kDevice, strong_samples(43), {{"recorded_at", "2020-06-01T00:00:00Z"}}).is_null());
+  auto first_at = "&at=2021-01-01T00:00:00Z";
   auto old_json = fetch("json", first_at);
   auto new_json = fetch("json");
   ASSERT_TRUE(old_json && new_json);
   EXPECT_NE(body_of(old_json)["batch_id"], body_of(new_json)["batch_id"]);
   auto get =
-      http().Get(std::string("/v1/devices/") + kDevice + "/calibration?at=2029-01-01T00:00:00Z");
+      http().Get(std::string("/v1/devices/") + kDevice + "/calibration?at=2021-01-01T00:00:00Z");
   ASSERT_TRUE(get && get->status == 200);
   EXPECT_EQ(body_of(old_json)["batch_id"], body_of(get)["batch_id"]);
   EXPECT_TRUE(is_problem(http().Get(kExport + "?target=json&at=2020-01-01T00:00:00Z"), 404,
@@ -264,7 +265,7 @@ TEST_F(ExportTest, MalformedRequestsAre400) {
   EXPECT_TRUE(is_problem(http().Get("/v1/devices/bad%20id/calibration/export?target=json"), 400,
                          "invalid-device-id"));
   EXPECT_TRUE(is_problem(http().Get("/v1/devices/nobody/calibration/export?target=json"), 404,
-                         "no-calibration"));
+                         "unknown-device"));
 }
 
 TEST_F(ExportTest, CountsWithoutCountsPerUtAre422) {

@@ -209,9 +209,9 @@ TEST_F(Thermal, NoModelIsSaid) {
     EXPECT_NE(r->body.find(model["reason"].get<std::string>().substr(0, 20)), std::string::npos)
         << r->body;
   }
-  EXPECT_TRUE(is_problem(http().Get("/v1/devices/nobody/thermal"), 404, "not-found"));
+  EXPECT_TRUE(is_problem(http().Get("/v1/devices/nobody/thermal"), 404, "unknown-device"));
   EXPECT_TRUE(is_problem(http().Get("/v1/devices/nobody/calibration?temperature_c=20"), 404,
-                         "no-calibration"));
+                         "unknown-device"));
 }
 
 // The upload's drift verdict is GET …/drift's over the same window: after each upload, /drift says
