@@ -99,13 +99,11 @@ Reply calibration(ServiceContext& context, const ApiRequest& request) {
 Reply history(ServiceContext& context, const ApiRequest& request) {
   const std::string& device_id = request.params.device_id;
   if (!wire::valid_id(device_id)) return invalid_id("device_id");
-  constexpr int64_t kDefaultLimit = 50;  // one screen of history
-  auto limit = query_integer(*request.query, "limit", 1, wire::kMaxPageSize);
+  constexpr int kDefaultLimit = 50;  // one screen of history
+  auto limit = page_limit(*request.query, kDefaultLimit);
   if (auto* p = std::get_if<Problem>(&limit)) return problem_reply(*p);
-  const int64_t n =
-      std::holds_alternative<int64_t>(limit) ? std::get<int64_t>(limit) : kDefaultLimit;
   std::optional<std::string> cursor = query_value(*request.query, "cursor");
-  auto page = context.db.history(device_id, static_cast<int>(n), cursor);
+  auto page = context.db.history(device_id, std::get<int>(limit), cursor);
   if (!page.ok())
     return problem_reply(
         storage_failure(context, page.status, "unknown-device", "no device '" + device_id + "'"));
@@ -152,11 +150,16 @@ Reply samples(ServiceContext& context, const ApiRequest& request) {
   return reply;
 }
 
-Reply list(ServiceContext& context) {
-  auto listed = context.db.devices();
+Reply list(ServiceContext& context, const ApiRequest& request) {
+  // A studio's suits fit in one page; a fleet pages with the cursor.
+  constexpr int kDefaultLimit = 100;
+  auto limit = page_limit(*request.query, kDefaultLimit);
+  if (auto* p = std::get_if<Problem>(&limit)) return problem_reply(*p);
+  auto listed = context.db.devices(std::get<int>(limit), query_value(*request.query, "cursor"));
   if (!listed.ok()) return problem_reply(storage_failure(context, listed.status));
   wire::DeviceList body;
-  for (const storage::DeviceSummary& d : *listed.value) {
+  body.next_cursor = listed.value->next_cursor;
+  for (const storage::DeviceSummary& d : listed.value->items) {
     wire::DeviceEntry& entry = body.devices.emplace_back();
     entry.device_id = d.device_id;
     entry.batches = d.batch_count;

@@ -79,7 +79,7 @@ Reply upload(ServiceContext& context, const ApiRequest& request);
 Reply calibration(ServiceContext& context, const ApiRequest& request);
 Reply history(ServiceContext& context, const ApiRequest& request);
 Reply samples(ServiceContext& context, const ApiRequest& request);
-Reply list(ServiceContext& context);
+Reply list(ServiceContext& context, const ApiRequest& request);
 }  // namespace devices
 
 namespace suits {

@@ -10,6 +10,7 @@
 #include <cstring>
 
 #include "magcal/wire.hpp"
+#include "magcal/wire/responses.hpp"
 
 namespace magcal::api {
 namespace {
@@ -652,6 +653,14 @@ std::variant<std::monostate, int64_t, Problem> query_integer(const Query& query,
     return bad_parameter(std::string(name) + " must be an integer from " + std::to_string(min) +
                          " to " + std::to_string(max));
   return *n;
+}
+
+std::variant<int, Problem> page_limit(const Query& query, int default_limit) {
+  assert(default_limit >= 1 && default_limit <= wire::kMaxPageSize);
+  auto limit = query_integer(query, "limit", 1, wire::kMaxPageSize);
+  if (auto* p = std::get_if<Problem>(&limit)) return std::move(*p);
+  if (auto* n = std::get_if<int64_t>(&limit)) return static_cast<int>(*n);
+  return default_limit;
 }
 
 std::optional<std::size_t> negotiate(std::string_view accept,

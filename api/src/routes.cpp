@@ -16,7 +16,7 @@ constexpr QueryParam kUploadQuery[] = {{"unit", true},
                                        {"recorded_at", true},
                                        {"temperature_c", true}};
 constexpr QueryParam kCalibrationQuery[] = {{"at"}, {"policy"}, {"temperature_c"}};
-constexpr QueryParam kHistoryQuery[] = {{"limit"}, {"cursor"}};
+constexpr QueryParam kPageQuery[] = {{"limit"}, {"cursor"}};
 constexpr QueryParam kDriftQuery[] = {
     {"since"}, {"until"}, {"last"}, {"max_age"}, {"temperature_c"}};
 // The exporter's options (magcal/export.hpp ExportOptions) and, for one device, the selection of
@@ -44,7 +44,7 @@ constexpr Route kRoutes[] = {
     {RouteId::metrics, "GET", "/metrics", Role::read, false, {}},
     {RouteId::openapi, "GET", "/v1/openapi.json", Role::read, false, {}},
     {RouteId::fit, "POST", "/v1/fit", Role::write, true, kFitQuery},
-    {RouteId::devices, "GET", "/v1/devices", Role::read, false, {}},
+    {RouteId::devices, "GET", "/v1/devices", Role::read, false, kPageQuery},
     {RouteId::device_batches_post, "POST", "/v1/devices/{device_id}/batches", Role::write, true,
      kUploadQuery},
     {RouteId::device_calibration, "GET", "/v1/devices/{device_id}/calibration", Role::read, false,
@@ -52,7 +52,7 @@ constexpr Route kRoutes[] = {
     {RouteId::device_calibration_export, "GET", "/v1/devices/{device_id}/calibration/export",
      Role::read, false, kDeviceExportQuery},
     {RouteId::device_calibrations, "GET", "/v1/devices/{device_id}/calibrations", Role::read, false,
-     kHistoryQuery},
+     kPageQuery},
     {RouteId::batch_samples,
      "GET",
      "/v1/devices/{device_id}/batches/{batch_id}/samples",

@@ -24,7 +24,7 @@ Reply Service::handle(const Route& route, const ApiRequest& request) {
     case RouteId::metrics: return operations::metrics(c);
     case RouteId::openapi: return operations::openapi();
     case RouteId::fit: return devices::fit(c, request);
-    case RouteId::devices: return devices::list(c);
+    case RouteId::devices: return devices::list(c, request);
     case RouteId::device_batches_post: return devices::upload(c, request);
     case RouteId::device_calibration: return devices::calibration(c, request);
     case RouteId::device_calibrations: return devices::history(c, request);

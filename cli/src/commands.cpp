@@ -389,6 +389,30 @@ int cmd_get(Context& ctx) {
   return kExitOk;
 }
 
+// ---- paged lists -----------------------------------------------------------------------------
+// Follows a cursor-paged list (`path` answers ?limit=&cursor= with a Page body that has
+// next_cursor) until `limit` items were taken (a negative limit: every page) or the last page.
+// `take(page, doc)` keeps a page's items and returns how many it held. Returns kExitOk, or the
+// exit status of the first failed request; `cursor` is left at the next page (nullopt: none).
+template <class Page, class Take>
+int fetch_pages(Context& ctx, HttpClient& http, const std::string& path, long long limit,
+                std::optional<std::string>& cursor, Take take) {
+  long long taken = 0;
+  cursor.reset();
+  do {
+    Query query;
+    const long long left = limit < 0 ? wire::kMaxPageSize : limit - taken;
+    query.add("limit", std::to_string(std::min<long long>(wire::kMaxPageSize, left)));
+    query.add("cursor", cursor);
+    int status = kExitOk;
+    const auto page = expect<Page>(http.get(path + query.str()), ctx, &status);
+    if (!page) return status;
+    taken += take(page->body, page->doc);
+    cursor = page->body.next_cursor;
+  } while (cursor && (limit < 0 || taken < limit));
+  return kExitOk;
+}
+
 // ---- history ---------------------------------------------------------------------------------
 int cmd_history(Context& ctx) {
   const auto& a = ctx.args;
@@ -407,20 +431,14 @@ int cmd_history(Context& ctx) {
   std::vector<wire::CalibrationSummary> items;
   json raw_items = json::array();  // as received, for --json
   std::optional<std::string> cursor;
-  do {
-    Query query;
-    const long long left =
-        limit < 0 ? wire::kMaxPageSize : limit - static_cast<long long>(items.size());
-    query.add("limit", std::to_string(std::min<long long>(wire::kMaxPageSize, left)));
-    query.add("cursor", cursor);
-    int status = kExitOk;
-    const auto page = expect<wire::HistoryPage>(
-        http->get("/v1/devices/" + *device + "/calibrations" + query.str()), ctx, &status);
-    if (!page) return status;
-    items.insert(items.end(), page->body.items.begin(), page->body.items.end());
-    for (const auto& item : page->doc["items"]) raw_items.push_back(item);
-    cursor = page->body.next_cursor;
-  } while (cursor && (limit < 0 || static_cast<long long>(items.size()) < limit));
+  const int status = fetch_pages<wire::HistoryPage>(
+      ctx, *http, "/v1/devices/" + *device + "/calibrations", limit, cursor,
+      [&](const wire::HistoryPage& page, const json& doc) {
+        items.insert(items.end(), page.items.begin(), page.items.end());
+        for (const auto& item : doc["items"]) raw_items.push_back(item);
+        return static_cast<long long>(page.items.size());
+      });
+  if (status != kExitOk) return status;
   if (ctx.json) {
     print_json(json{{"device_id", *device},
                     {"items", raw_items},
@@ -443,15 +461,22 @@ int cmd_history(Context& ctx) {
 int cmd_devices(Context& ctx) {
   HttpClient* http = ctx.http();
   if (!http) return kExitUsage;
-  int status = kExitOk;
-  const auto answer = expect<wire::DeviceList>(http->get("/v1/devices"), ctx, &status);
-  if (!answer) return status;
+  std::vector<wire::DeviceEntry> devices;
+  json raw_devices = json::array();  // as received, for --json
+  std::optional<std::string> cursor;
+  const int status = fetch_pages<wire::DeviceList>(
+      ctx, *http, "/v1/devices", -1, cursor, [&](const wire::DeviceList& page, const json& doc) {
+        devices.insert(devices.end(), page.devices.begin(), page.devices.end());
+        for (const auto& device : doc["devices"]) raw_devices.push_back(device);
+        return static_cast<long long>(page.devices.size());
+      });
+  if (status != kExitOk) return status;
   if (ctx.json) {
-    print_json(answer->doc);
+    print_json(json{{"devices", raw_devices}, {"next_cursor", nullptr}});
     return kExitOk;
   }
   Table t({"DEVICE", "BATCHES", "ACCEPTED", "LAST UPLOAD", "CURRENT", "RMSE", "FIELD"});
-  for (const wire::DeviceEntry& d : answer->body.devices) {
+  for (const wire::DeviceEntry& d : devices) {
     const auto& cur = d.current;
     t.add({d.device_id, std::to_string(d.batches), std::to_string(d.accepted_batches),
            time_text(d.last_upload_us), cur ? "batch " + std::to_string(cur->batch_id) : "none",

@@ -105,7 +105,7 @@ const std::vector<Command>& commands() {
        cmd_history},
       {{"devices",
         "devices",
-        "List all devices with a summary of their current calibration.",
+        "List all devices (every page) with a summary of their current calibration.",
         "",
         0,
         0,

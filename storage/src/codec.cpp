@@ -13,6 +13,10 @@ constexpr size_t kBytesPerSample = 3 * kBytesPerValue;
 // A cursor is two int64 in decimal and a colon: at most 20 + 1 + 20 characters, base64 of that
 // at most 56. Anything longer is not one of ours (and must not cost us work to reject).
 constexpr size_t kMaxCursorLength = 64;
+// A device cursor is "d:" and an id of at most 256 bytes (storage's id bound): base64 of 258
+// bytes is 344 characters.
+constexpr size_t kMaxDeviceCursorLength = 344;
+constexpr std::string_view kDeviceCursorTag = "d:";
 
 constexpr char kBase64Url[] = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789-_";
 
@@ -127,6 +131,20 @@ std::optional<CursorPosition> decode_cursor(std::string_view cursor) {
   // Only the canonical spelling is ours (no "+1", leading zeros, "-0"): re-encode and compare.
   if (encode_cursor(position) != cursor) return std::nullopt;
   return position;
+}
+
+std::string encode_device_cursor(std::string_view device_id) {
+  return base64url_encode(std::string(kDeviceCursorTag) + std::string(device_id));
+}
+
+std::optional<std::string> decode_device_cursor(std::string_view cursor) {
+  if (cursor.empty() || cursor.size() > kMaxDeviceCursorLength) return std::nullopt;
+  std::optional<std::string> text = base64url_decode(cursor);
+  if (!text || !text->starts_with(kDeviceCursorTag) || text->size() == kDeviceCursorTag.size())
+    return std::nullopt;
+  std::string device_id = text->substr(kDeviceCursorTag.size());
+  if (encode_device_cursor(device_id) != cursor) return std::nullopt;
+  return device_id;
 }
 
 }  // namespace magcal::storage::detail

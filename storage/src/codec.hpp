@@ -5,7 +5,9 @@
 // doubles round-trip exactly.
 //
 // Cursor: base64url (no padding) of "<recorded_at_us>:<batch_id>", the position of the last
-// item of a history page. Opaque to clients; decode_cursor rejects anything it did not make.
+// item of a history page. Device cursor: base64url of "d:<device_id>", the last device of a
+// devices() page. Opaque to clients; each decoder rejects anything its encoder did not make
+// (a history cursor is no device cursor, and the reverse).
 #pragma once
 
 #include <cstdint>
@@ -28,5 +30,9 @@ struct CursorPosition {
 };
 std::string encode_cursor(const CursorPosition& position);
 std::optional<CursorPosition> decode_cursor(std::string_view cursor);
+
+std::string encode_device_cursor(std::string_view device_id);
+// The device id, or nullopt for a cursor encode_device_cursor did not make.
+std::optional<std::string> decode_device_cursor(std::string_view cursor);
 
 }  // namespace magcal::storage::detail

@@ -80,6 +80,24 @@ Status check_history_request(int limit, const std::optional<std::string>& cursor
   return {};
 }
 
+Status check_device_page_request(int limit, const std::optional<std::string>& cursor,
+                                 std::string& after) {
+  if (limit < kMinPageLimit || limit > kMaxPageLimit) return invalid("limit must be 1..1000");
+  after.clear();
+  if (cursor) {
+    std::optional<std::string> decoded = decode_device_cursor(*cursor);
+    if (!decoded) return invalid("invalid cursor");
+    after = std::move(*decoded);
+  }
+  return {};
+}
+
+void finish_device_page(DevicePage& page, int limit) {
+  if (page.items.size() <= static_cast<size_t>(limit)) return;
+  page.items.resize(static_cast<size_t>(limit));
+  page.next_cursor = encode_device_cursor(page.items.back().device_id);
+}
+
 Status check_window(int64_t since_us, int64_t until_us, std::optional<int> last_n) {
   if (since_us > until_us) return invalid("since is after until");
   if (last_n && *last_n < 1) return invalid("last must be at least 1");

@@ -57,6 +57,13 @@ Status check_suit(const Suit& suit);
 // history()'s limit and cursor; on success `position` is where the page starts (exclusive).
 Status check_history_request(int limit, const std::optional<std::string>& cursor,
                              int64_t& position_recorded_at_us, int64_t& position_batch_id);
+// devices()'s limit and cursor; on success `after` is the last device id of the previous page
+// ("" for the first page: every id sorts after it).
+Status check_device_page_request(int limit, const std::optional<std::string>& cursor,
+                                 std::string& after);
+// As finish_history_page, for a page of devices.
+void finish_device_page(DevicePage& page, int limit);
+
 // accepted_between()'s window rules (since ≤ until, last_n ≥ 1).
 Status check_window(int64_t since_us, int64_t until_us, std::optional<int> last_n);
 

@@ -65,7 +65,7 @@ constexpr std::array<const char*, kSqlCount> kSqlTexts = {
     /* device_exists */ "SELECT 1 FROM devices WHERE device_id = ?1",
     /* list_devices */
     "SELECT device_id, batch_count, accepted_count, last_upload_us FROM devices "
-    "ORDER BY device_id",
+    "WHERE device_id > ?1 ORDER BY device_id LIMIT ?2",
     /* upsert_suit */
     "INSERT INTO suits(suit_id, updated_at_us) VALUES(?1, ?2) "
     "ON CONFLICT(suit_id) DO UPDATE SET updated_at_us = excluded.updated_at_us",

@@ -471,30 +471,35 @@ Result<BatchSamples> SqliteDatabase::batch_samples(const std::string& device_id,
   return success(std::move(*found));
 }
 
-Result<std::vector<DeviceSummary>> SqliteDatabase::devices() {
-  using Summaries = std::vector<DeviceSummary>;
-  Summaries summaries;
-  Status status = readers_.with_connection([&](Connection& connection) {
+Result<DevicePage> SqliteDatabase::devices(int limit, const std::optional<std::string>& cursor) {
+  std::string after;
+  Status status = check_device_page_request(limit, cursor, after);
+  if (!status.ok()) return failure<DevicePage>(status);
+  DevicePage page;
+  status = readers_.with_connection([&](Connection& connection) {
     Status begun = begin_read(connection);
     if (!begun.ok()) return begun;
     Result<sqlite3_stmt*> statement = connection.statement(Sql::list_devices);
     if (!statement.ok()) return statement.status;
     {
       Query query(connection, *statement.value);
+      query.bind(1, std::string_view(after));
+      query.bind(2, static_cast<int64_t>(limit) + 1);
       for (int rc = query.step(); rc != SQLITE_DONE; rc = query.step()) {
         if (rc != SQLITE_ROW) return query.error(rc, "list devices");
-        summaries.push_back(
+        page.items.push_back(
             DeviceSummary{query.text(0), query.int64(1), query.int64(2), query.int64(3), {}});
       }
     }
-    for (DeviceSummary& summary : summaries) {
+    finish_device_page(page, limit);
+    for (DeviceSummary& summary : page.items) {
       Status found = current_before(connection, summary.device_id, kLatest, summary.current);
       if (!found.ok()) return found;
     }
     return Status{};
   });
-  if (!status.ok()) return failure<Summaries>(status);
-  return success(std::move(summaries));
+  if (!status.ok()) return failure<DevicePage>(status);
+  return success(std::move(page));
 }
 
 Result<bool> SqliteDatabase::device_exists(const std::string& device_id) {

@@ -42,7 +42,7 @@ class SqliteDatabase final : public Database {
                                                        std::optional<int64_t> until_us,
                                                        std::optional<int> last_n) override;
   Result<BatchSamples> batch_samples(const std::string& device_id, int64_t batch_id) override;
-  Result<std::vector<DeviceSummary>> devices() override;
+  Result<DevicePage> devices(int limit, const std::optional<std::string>& cursor) override;
   Result<bool> device_exists(const std::string& device_id) override;
   Result<Suit> put_suit(const Suit& suit) override;
   Result<Suit> get_suit(const std::string& suit_id) override;

@@ -306,6 +306,39 @@ TEST_F(RoundTrip, AtReturnsTheCalibrationInForceAtThatTime) {
   EXPECT_TRUE(is_problem(bad_policy, 400, "invalid-parameter"));
 }
 
+// GET /v1/devices pages like history: limit, next_cursor until the last page, device_id order; a
+// cursor it did not make and a bad limit are 400s.
+TEST_F(RoundTrip, DevicesArePaged) {
+  for (const char* device : {"page-c", "page-a", "page-b"})
+    ASSERT_TRUE(upload(device, good_samples(431)).is_object()) << device;
+  std::vector<std::string> seen;
+  std::optional<std::string> cursor;
+  int pages = 0;
+  do {
+    std::string path = "/v1/devices?limit=2";
+    if (cursor) path += "&cursor=" + url_encode(*cursor);
+    auto page = http().Get(path);
+    ASSERT_TRUE(page && page->status == 200) << describe(page);
+    const json body = body_of(page);
+    EXPECT_LE(body["devices"].size(), 2u);
+    for (const json& d : body["devices"]) seen.push_back(d["device_id"]);
+    ASSERT_TRUE(body.contains("next_cursor"));
+    cursor = body["next_cursor"].is_null() ? std::nullopt
+                                           : std::optional(body["next_cursor"].get<std::string>());
+    ++pages;
+  } while (cursor && pages < 10);
+  EXPECT_EQ(pages, 2);
+  EXPECT_EQ(seen, (std::vector<std::string>{"page-a", "page-b", "page-c"}));
+  auto all = http().Get("/v1/devices");
+  ASSERT_TRUE(all && all->status == 200) << describe(all);
+  EXPECT_EQ(body_of(all)["devices"].size(), 3u);
+  EXPECT_TRUE(body_of(all)["next_cursor"].is_null());
+  EXPECT_TRUE(is_problem(http().Get("/v1/devices?cursor=bm9wZQ"), 400, "invalid-parameter"));
+  EXPECT_TRUE(is_problem(http().Get("/v1/devices?limit=0"), 400, "invalid-parameter"));
+  EXPECT_TRUE(is_problem(http().Get("/v1/devices?limit=1001"), 400, "invalid-parameter"));
+  EXPECT_TRUE(is_problem(http().Get("/v1/devices?page=2"), 400, "unknown-parameter"));
+}
+
 // `meta` comes back as the same JSON value on GET calibration and in the history items: numbers
 // (a 17-digit double, a 64-bit integer), Unicode text, nesting.
 TEST_F(RoundTrip, MetaIsReturnedAsUploaded) {

@@ -179,11 +179,11 @@ TEST_P(BatchesTest, RefusedFitIsStoredButNeverCurrent) {
   EXPECT_EQ(page.value->items[0].reasons_json, R"(["insufficient_coverage"])");
   EXPECT_TRUE(db->batch_samples("dev", bad.value->batch_id).ok());  // raw data kept for a refit
 
-  Result<std::vector<DeviceSummary>> devices = db->devices();
-  ASSERT_EQ(devices.value->size(), 1u);
-  EXPECT_EQ(devices.value->at(0).batch_count, 2);
-  EXPECT_EQ(devices.value->at(0).accepted_count, 1);
-  EXPECT_EQ(devices.value->at(0).current->batch_id, good.value->batch_id);
+  Result<DevicePage> devices = db->devices(10, std::nullopt);
+  ASSERT_EQ(devices.value->items.size(), 1u);
+  EXPECT_EQ(devices.value->items.at(0).batch_count, 2);
+  EXPECT_EQ(devices.value->items.at(0).accepted_count, 1);
+  EXPECT_EQ(devices.value->items.at(0).current->batch_id, good.value->batch_id);
 }
 
 TEST_P(BatchesTest, OnlyRefusedFitsMeansNoCurrentCalibration) {
@@ -192,7 +192,7 @@ TEST_P(BatchesTest, OnlyRefusedFitsMeansNoCurrentCalibration) {
   ASSERT_TRUE(db->insert_batch(make_batch("dev", 1), make_calibration(false)).ok());
   EXPECT_EQ(db->current_calibration("dev").status.code, StatusCode::not_found);
   EXPECT_TRUE(*db->device_exists("dev").value);
-  EXPECT_FALSE(db->devices().value->at(0).current.has_value());
+  EXPECT_FALSE(db->devices(10, std::nullopt).value->items.at(0).current.has_value());
 }
 
 TEST_P(BatchesTest, RejectsEmptyDeviceAndNonFiniteTemperature) {

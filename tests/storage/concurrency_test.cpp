@@ -178,7 +178,8 @@ TEST_P(ConcurrencyTest, ManyReadersAndWritersAtOnce) {
   for (int r = 0; r < 6; ++r) {  // more readers than pooled connections: they must take turns
     readers.emplace_back([&] {
       while (!stop) {
-        if (!db->devices().ok() || !db->history("dev-0", 10, std::nullopt).ok()) ++read_failures;
+        if (!db->devices(10, std::nullopt).ok() || !db->history("dev-0", 10, std::nullopt).ok())
+          ++read_failures;
         Result<CalibrationRow> current = db->current_calibration("dev-0", 5, TimePolicy::nearest);
         if (!current.ok() && current.status.code != StatusCode::not_found) ++read_failures;
       }
@@ -198,7 +199,7 @@ TEST_P(ConcurrencyTest, ManyReadersAndWritersAtOnce) {
   stop = true;
   for (std::thread& thread : readers) thread.join();
   EXPECT_EQ(read_failures.load(), 0);
-  EXPECT_EQ(db->devices().value->size(), 4u);
+  EXPECT_EQ(db->devices(10, std::nullopt).value->items.size(), 4u);
 }
 
 TEST_F(SqliteConcurrencyTest, BackupWhileWritingOpensCleanWithEveryAcknowledgedUpload) {

@@ -1,5 +1,6 @@
 // Read queries: current/at/policy semantics (incl. ties), history pages and cursors,
 // accepted_between, devices().
+#include <algorithm>
 #include <set>
 
 #include "storage_test_support.hpp"
@@ -176,11 +177,12 @@ TEST_P(QueriesTest, DevicesSummarisesEveryDevice) {
   insert("b-dev", 10);
   insert("a-dev", 10, false);
   const int64_t newest = insert("b-dev", 20);
-  Result<std::vector<DeviceSummary>> devices = db_->devices();
+  Result<DevicePage> devices = db_->devices(10, std::nullopt);
   ASSERT_TRUE(devices.ok());
-  ASSERT_EQ(devices.value->size(), 2u);
-  const DeviceSummary& a = devices.value->at(0);
-  const DeviceSummary& b = devices.value->at(1);
+  ASSERT_EQ(devices.value->items.size(), 2u);
+  EXPECT_FALSE(devices.value->next_cursor);
+  const DeviceSummary& a = devices.value->items.at(0);
+  const DeviceSummary& b = devices.value->items.at(1);
   EXPECT_EQ(a.device_id, "a-dev");
   EXPECT_EQ(a.batch_count, 1);
   EXPECT_EQ(a.accepted_count, 0);
@@ -191,6 +193,52 @@ TEST_P(QueriesTest, DevicesSummarisesEveryDevice) {
   EXPECT_GE(b.last_upload_us, a.last_upload_us);
   EXPECT_TRUE(db_->ping().ok());
   EXPECT_TRUE(db_->verify().ok());
+}
+
+// Pages of devices in byte order (upper case before lower, '-' before '.') on both backends; a
+// device inserted behind the cursor meanwhile is not repeated
+// and one ahead of it is not skipped; cursors that are not ours, and history cursors, are invalid.
+TEST_P(QueriesTest, DevicesArePagedInByteOrder) {
+  const std::vector<std::string> ids = {"B-2", "a-1", "a-10", "a-2", "a.1", "b-1", "Z"};
+  for (const std::string& id : ids) insert(id, 10);
+  std::vector<std::string> sorted = ids;
+  std::sort(sorted.begin(), sorted.end());  // std::string compares bytes, as storage must
+  std::vector<std::string> seen;
+  std::optional<std::string> cursor;
+  int pages = 0;
+  do {
+    Result<DevicePage> page = db_->devices(2, cursor);
+    ASSERT_TRUE(page.ok()) << page.status.message;
+    ASSERT_LE(page.value->items.size(), 2u);
+    for (const DeviceSummary& d : page.value->items) seen.push_back(d.device_id);
+    cursor = page.value->next_cursor;
+    if (++pages == 1) {
+      insert("A-0", 10);  // sorts before the cursor: not on a later page
+      insert("b-0", 10);  // sorts after it: on a later page
+      sorted.push_back("b-0");
+      std::sort(sorted.begin(), sorted.end());
+    }
+  } while (cursor && pages < 20);
+  EXPECT_EQ(seen, sorted);
+  EXPECT_EQ(pages, 4) << "8 devices in pages of 2, the last page without a cursor";
+  Result<DevicePage> all = db_->devices(1000, std::nullopt);
+  ASSERT_TRUE(all.ok());
+  EXPECT_EQ(all.value->items.size(), 9u);
+  EXPECT_FALSE(all.value->next_cursor);
+
+  Result<Page> history = db_->history("a-1", 1, std::nullopt);
+  ASSERT_TRUE(history.ok());
+  insert("a-1", 20);
+  history = db_->history("a-1", 1, std::nullopt);
+  ASSERT_TRUE(history.ok() && history.value->next_cursor);
+  EXPECT_EQ(db_->devices(2, history.value->next_cursor).status.code, StatusCode::invalid);
+  EXPECT_EQ(db_->devices(2, std::string("bm9wZQ")).status.code, StatusCode::invalid);
+  EXPECT_EQ(db_->devices(2, std::string("")).status.code, StatusCode::invalid);
+  EXPECT_EQ(db_->devices(0, std::nullopt).status.code, StatusCode::invalid);
+  EXPECT_EQ(db_->devices(1001, std::nullopt).status.code, StatusCode::invalid);
+  Result<DevicePage> first = db_->devices(1, std::nullopt);
+  ASSERT_TRUE(first.ok() && first.value->next_cursor);
+  EXPECT_EQ(db_->history("a-1", 2, first.value->next_cursor).status.code, StatusCode::invalid);
 }
 
 MAGCAL_BOTH_BACKENDS(QueriesTest);

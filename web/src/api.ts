@@ -88,9 +88,19 @@ async function orNone<T>(call: Promise<T>): Promise<Maybe<T>> {
   }
 }
 
+// Every device, following the pages.
 export async function listDevices(): Promise<DeviceSummary[]> {
-  const body = await request<{ devices: DeviceSummary[] }>('/v1/devices');
-  return body.devices ?? [];
+  const devices: DeviceSummary[] = [];
+  let cursor: string | null | undefined;
+  do {
+    const query = cursor ? `?limit=1000&cursor=${encodeURIComponent(cursor)}` : '?limit=1000';
+    const body = await request<{ devices: DeviceSummary[]; next_cursor?: string | null }>(
+      `/v1/devices${query}`,
+    );
+    devices.push(...(body.devices ?? []));
+    cursor = body.next_cursor;
+  } while (cursor);
+  return devices;
 }
 
 export async function getCalibration(id: string): Promise<CalibrationFetch | null> {

@@ -592,11 +592,14 @@ bool from_json(const json& doc, DeviceEntry* out, std::string* error) {
   return r.ok();
 }
 
-json to_json(const DeviceList& l) { return {{"devices", array_of(l.devices)}}; }
+json to_json(const DeviceList& l) {
+  return {{"devices", array_of(l.devices)}, {"next_cursor", optional_string(l.next_cursor)}};
+}
 
 bool from_json(const json& doc, DeviceList* out, std::string* error) {
   ObjectReader r(doc, error);
   r.array("devices", &out->devices);
+  r.string("next_cursor", &out->next_cursor);
   return r.ok();
 }
 

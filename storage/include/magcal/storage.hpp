@@ -186,6 +186,12 @@ struct Page {
   std::optional<std::string> next_cursor;
 };
 
+// One page of devices(), ordered by device_id byte by byte.
+struct DevicePage {
+  std::vector<DeviceSummary> items;
+  std::optional<std::string> next_cursor;
+};
+
 // Which accepted calibration applies at a time `at`. Among calibrations with the same
 // recorded_at the higher batch_id (the later upload) wins. nearest: the closer of before/after;
 // on an exact tie of distances, before (the one that was in force).
@@ -313,8 +319,13 @@ class Database {
                                                                std::optional<int> last_n) = 0;
   // not_found unless batch_id belongs to device_id.
   virtual Result<BatchSamples> batch_samples(const std::string& device_id, int64_t batch_id) = 0;
-  // Every device that has uploaded, ordered by device_id, with its latest accepted calibration.
-  virtual Result<std::vector<DeviceSummary>> devices() = 0;
+  // The devices that have uploaded, ordered by device_id byte by byte (the same order on every
+  // backend), each with its latest accepted calibration: at most `limit` (1..1000) after the
+  // cursor's position. The cursor names the last device of the previous page, so pages never
+  // repeat or skip a device that existed when paging began, whatever is inserted meanwhile.
+  // next_cursor is absent on the last page.
+  //   can fail: invalid (limit out of range, a cursor storage did not make); io_error / corrupt
+  virtual Result<DevicePage> devices(int limit, const std::optional<std::string>& cursor) = 0;
   // True once the device has uploaded at least one batch (accepted or not).
   virtual Result<bool> device_exists(const std::string& device_id) = 0;
 

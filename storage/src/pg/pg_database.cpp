@@ -398,23 +398,27 @@ Result<BatchSamples> PgDatabase::batch_samples(const std::string& device_id, int
   return success(std::move(*found));
 }
 
-Result<std::vector<DeviceSummary>> PgDatabase::devices() {
-  using Summaries = std::vector<DeviceSummary>;
-  Summaries summaries;
-  Status status = read([&](PgConnection& connection) {
-    summaries.clear();
-    Result<PgResult> result = connection.run(PgSql::list_devices, {}, "list devices");
+Result<DevicePage> PgDatabase::devices(int limit, const std::optional<std::string>& cursor) {
+  std::string after;
+  Status status = check_device_page_request(limit, cursor, after);
+  if (!status.ok()) return failure<DevicePage>(status);
+  DevicePage page;
+  status = read([&](PgConnection& connection) {
+    page = DevicePage{};
+    Result<PgResult> result = connection.run(
+        PgSql::list_devices, PgParams().text(after).int64(int64_t{limit} + 1), "list devices");
     if (!result.ok()) return result.status;
     for (int i = 0; i < PQntuples(result.value->get()); ++i) {
       const PgRow row(result.value->get(), i);
       DeviceSummary summary{row.text(0), row.int64(1), row.int64(2), row.int64(3), {}};
       if (!row.is_null(4)) summary.current = read_calibration_row(row, 4);
-      summaries.push_back(std::move(summary));
+      page.items.push_back(std::move(summary));
     }
+    finish_device_page(page, limit);
     return Status{};
   });
-  if (!status.ok()) return failure<Summaries>(status);
-  return success(std::move(summaries));
+  if (!status.ok()) return failure<DevicePage>(status);
+  return success(std::move(page));
 }
 
 Result<bool> PgDatabase::device_exists(const std::string& device_id) {

@@ -99,8 +99,12 @@ CREATE TABLE suit_members (
 );
 )sql";
 
-// Version 2: the idempotency keys of uploads (as in the SQLite schema, schema.cpp).
+// Version 2: the idempotency keys of uploads (as in the SQLite schema, schema.cpp), and an index
+// that pages devices in byte order whatever the database's collation (SQLite's primary key is
+// already in byte order).
 constexpr const char* kSchemaV2 = R"sql(
+CREATE INDEX devices_by_id_bytes ON devices (device_id COLLATE "C");
+
 CREATE TABLE idempotency_keys (
   scope             text NOT NULL,
   key               text NOT NULL,

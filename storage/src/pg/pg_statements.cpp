@@ -84,9 +84,12 @@ constexpr std::array<const char*, kPgSqlCount> kTexts = {
     "SELECT batch_id, device_id, unit, sample_count, samples FROM batches "
     "WHERE batch_id = $1::bigint AND device_id = $2::text",
     /* device_exists */ "SELECT device_id FROM devices WHERE device_id = $1::text",
-    /* list_devices: every device with its current calibration (columns 4..15, NULL if none) */
+    /* list_devices: a page of devices after $1 in byte order, each with its current calibration
+       (columns 4..15, NULL if none); devices_by_id_bytes serves the order */
     "SELECT d.device_id, d.batch_count, d.accepted_count, d.last_upload_us, cur.* "
-    "FROM devices AS d LEFT JOIN LATERAL (SELECT " MAGCAL_PG_ROWS(
+    "FROM (SELECT * FROM devices WHERE device_id COLLATE \"C\" > $1::text "
+    "ORDER BY device_id COLLATE \"C\" LIMIT $2::bigint) AS d "
+    "LEFT JOIN LATERAL (SELECT " MAGCAL_PG_ROWS(
         "SELECT batch_id FROM calibrations WHERE device_id = d.device_id AND accepted "
         "ORDER BY recorded_at_us DESC, batch_id DESC LIMIT 1") ") AS cur ON true "
     "ORDER BY d.device_id COLLATE \"C\"",

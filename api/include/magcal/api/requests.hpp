@@ -91,6 +91,8 @@ std::variant<std::monostate, double, Problem> query_number(const Query& query,
 std::variant<std::monostate, int64_t, Problem> query_integer(const Query& query,
                                                              std::string_view name, int64_t min,
                                                              int64_t max);
+// ?limit= of a paged list: 1..wire::kMaxPageSize, `default_limit` when absent.
+std::variant<int, Problem> page_limit(const Query& query, int default_limit);
 
 // Which calibration of a device a read asks for, and at which temperature it will be used:
 // ?at=RFC3339 with ?policy=before|after|nearest (default before; policy needs at) selects by time,

@@ -185,7 +185,8 @@ struct DeviceEntry {
   std::optional<CalibrationSummary> current;
 };
 struct DeviceList {
-  std::vector<DeviceEntry> devices;
+  std::vector<DeviceEntry> devices;  // ordered by device_id, byte by byte
+  std::optional<std::string> next_cursor;
 };
 
 // ---- GET /v1/devices/{id}/batches/{batch}/samples (application/json) --------------------------
