@@ -62,7 +62,7 @@ std::variant<std::vector<DriftPoint>, Problem> window_points(ServiceContext& con
       device_id, window.since_us, window.until_us,
       unbounded ? std::optional<int>(kDefaultWindowCalibrations) : window.last_n);
   if (!rows.ok())
-    return storage_failure(context, rows.status, "not-found", "no device '" + device_id + "'");
+    return storage_failure(context, rows.status, "unknown-device", "no device '" + device_id + "'");
   std::vector<DriftPoint> points;
   points.reserve(rows.value->size());
   for (const storage::CalibrationRow& row : *rows.value)

@@ -278,11 +278,17 @@ bool from_json(const json& doc, ProblemBody* out, std::string* error) {
   return r.ok();
 }
 
-json to_json(const StatusBody& b) { return {{"status", b.status}}; }
+json to_json(const StatusBody& b) {
+  json out = {{"status", b.status}};
+  if (b.writable) out["writable"] = *b.writable;
+  return out;
+}
 
 bool from_json(const json& doc, StatusBody* out, std::string* error) {
   ObjectReader r(doc, error);
   r.string("status", &out->status);
+  if (doc.is_object() && doc.contains("writable") && doc["writable"].is_boolean())
+    out->writable = doc["writable"].get<bool>();
   return r.ok();
 }
 
@@ -440,6 +446,7 @@ json fetch_head(const CalibrationFetch& f) {
     head["age_seconds"] = f.at->age_s;
   }
   if (f.suit_id) head["suit_id"] = *f.suit_id;
+  head["meta"] = f.meta;
   if (f.thermal) head["thermal"] = fetch_thermal_json(*f.thermal);
   return head;
 }
@@ -480,6 +487,7 @@ bool from_json(const json& doc, CalibrationFetch* out, std::string* error) {
     out->at.reset();
   }
   r.string("suit_id", &out->suit_id);
+  if (doc.is_object() && doc.contains("meta") && doc["meta"].is_object()) out->meta = doc["meta"];
   r.object("calibration", &out->calibration);
   return r.ok() && optional_member(doc, "thermal", &out->thermal, fetch_thermal_from_json, error);
 }
@@ -520,6 +528,7 @@ json to_json(const CalibrationSummary& s) {
     item["unit"] = std::string(to_string(n.unit));
   }
   if (s.suit_id) item["suit_id"] = *s.suit_id;
+  if (s.meta) item["meta"] = *s.meta;
   return item;
 }
 
@@ -546,6 +555,8 @@ bool from_json(const json& doc, CalibrationSummary* out, std::string* error) {
     r.unit("unit", &n.unit);
   }
   r.string("suit_id", &out->suit_id);
+  out->meta.reset();
+  if (doc.is_object() && doc.contains("meta") && doc["meta"].is_object()) out->meta = doc["meta"];
   return r.ok();
 }
 
@@ -581,11 +592,14 @@ bool from_json(const json& doc, DeviceEntry* out, std::string* error) {
   return r.ok();
 }
 
-json to_json(const DeviceList& l) { return {{"devices", array_of(l.devices)}}; }
+json to_json(const DeviceList& l) {
+  return {{"devices", array_of(l.devices)}, {"next_cursor", optional_string(l.next_cursor)}};
+}
 
 bool from_json(const json& doc, DeviceList* out, std::string* error) {
   ObjectReader r(doc, error);
   r.array("devices", &out->devices);
+  r.string("next_cursor", &out->next_cursor);
   return r.ok();
 }
 

@@ -99,8 +99,28 @@ CREATE TABLE suit_members (
 );
 )sql";
 
+// Version 2: the idempotency keys of uploads (as in the SQLite schema, schema.cpp), and an index
+// that pages devices in byte order whatever the database's collation (SQLite's primary key is
+// already in byte order).
+constexpr const char* kSchemaV2 = R"sql(
+CREATE INDEX devices_by_id_bytes ON devices (device_id COLLATE "C");
+
+CREATE TABLE idempotency_keys (
+  scope             text NOT NULL,
+  key               text NOT NULL,
+  fingerprint       text NOT NULL,
+  batch_ids         text NOT NULL,
+  created_at_us     bigint NOT NULL,
+  response_status   integer,
+  response_location text,
+  response_body     text,
+  PRIMARY KEY (scope, key)
+);
+CREATE INDEX idempotency_keys_expiry ON idempotency_keys (created_at_us);
+)sql";
+
 // kMigrations[v] takes the schema from version v to v + 1.
-constexpr std::array<const char*, kSchemaVersion> kMigrations = {kSchemaV1};
+constexpr std::array<const char*, kSchemaVersion> kMigrations = {kSchemaV1, kSchemaV2};
 
 Status corrupt(std::string message) { return {StatusCode::corrupt, std::move(message)}; }
 
