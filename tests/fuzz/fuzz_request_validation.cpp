@@ -31,9 +31,12 @@ bool id_char(char c) {
 
 bool reference_valid_id(std::string_view s) {
   if (s.empty() || s.size() > 64) return false;
-  for (char c : s)
+  bool only_dots = true;
+  for (char c : s) {
     if (!id_char(c)) return false;
-  return true;
+    only_dots = only_dots && c == '.';
+  }
+  return !only_dots;  // ".", "..", "..." would be removed from a path as dot-segments
 }
 
 const std::string kKnownToken = "fuzz-known-token-0123456789";

@@ -2,6 +2,7 @@
 // the server is stopped):
 //   - changes committed through one Database reach another's change listener (two replicas in
 //     one process), and killing the listener's connection announces live=false, then live=true;
+//   - two replicas writing the same devices in opposite orders never deadlock;
 //   - schema refusals: a newer schema_version (too_new), someone else's tables (corrupt), nothing
 //     written; replicas opening a fresh schema at once migrate it once;
 //   - an unreachable server: open succeeds, calls fail with io_error, and recover by themselves;
@@ -88,6 +89,57 @@ TEST_F(PgTest, ChangesThroughOneReplicaReachTheOthersListener) {
     for (const Change& change : heard.changes) EXPECT_NE(change.id, "imu-broken");
   }
   b->set_change_listener(nullptr);
+}
+
+// Two replicas whose suit uploads write the same two devices in opposite orders, many at once:
+// without an order on the writers' locks their group transactions deadlock (PostgreSQL detects
+// it after deadlock_timeout and fails one). The writer takes its advisory locks in one order, so
+// the database (this test's own) counts no deadlock, and every write succeeds. The count is read
+// once every backend of the replicas has exited: a backend flushes its statistics before it
+// leaves pg_stat_activity.
+TEST_F(PgTest, ReplicasWritingDevicesInOppositeOrdersNeverDeadlock) {
+  auto raw_db = raw();
+  const int64_t deadlocks_before =
+      raw_db->scalar("SELECT deadlocks FROM pg_stat_database WHERE datname = current_database()");
+  {
+    auto a = open_db(), b = open_db();
+    ASSERT_TRUE(a && b);
+    constexpr int kThreadsPerReplica = 4;
+    constexpr int kRounds = 60;
+    std::atomic<int> failures{0};
+    std::string first_failure;
+    std::mutex failure_mutex;
+    std::vector<std::thread> threads;
+    for (int t = 0; t < 2 * kThreadsPerReplica; ++t) {
+      const bool forward = t % 2 == 0;
+      Database* db = forward ? a.get() : b.get();
+      threads.emplace_back([&, db, forward, t] {
+        for (int round = 0; round < kRounds; ++round) {
+          const int64_t at = int64_t{1000} * (t * kRounds + round + 1);
+          std::vector<NewBatch> batches = {make_batch(forward ? "dl-x" : "dl-y", at),
+                                           make_batch(forward ? "dl-y" : "dl-x", at)};
+          auto written = db->insert_batches(
+              batches, {make_calibration(true), make_calibration(true)}, nullptr);
+          if (!written.ok()) {
+            std::lock_guard lock(failure_mutex);
+            if (failures++ == 0) first_failure = written.status.message;
+          }
+        }
+      });
+    }
+    for (std::thread& thread : threads) thread.join();
+    EXPECT_EQ(failures.load(), 0) << first_failure;
+  }
+  const auto deadline = Clock::now() + kWait;
+  while (raw_db->scalar("SELECT count(*) FROM pg_stat_activity WHERE datname = current_database() "
+                        "AND pid <> pg_backend_pid()") > 0 &&
+         Clock::now() < deadline) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  EXPECT_EQ(raw_db->scalar("SELECT deadlocks FROM pg_stat_database WHERE datname = "
+                           "current_database()") -
+                deadlocks_before,
+            0);
 }
 
 TEST_F(PgTest, LosingTheListenConnectionAnnouncesNotLiveThenLiveAgain) {

@@ -71,6 +71,7 @@ enum class PgSql : int {
   get_idempotency_key,
   store_idempotent_response,
   sweep_idempotency_keys,
+  lock_writes,  // first statement of every write transaction (pg_writer.hpp, "Lock order")
   // `magcald migrate` (migrate.cpp): rows copied with their own ids and times.
   import_device,
   import_batch,

@@ -18,6 +18,11 @@
 namespace magcal::storage::detail {
 namespace {
 
+// The writer's lock names (pg_writer.hpp, "Lock order"): one per row group a write touches.
+std::string device_lock(const std::string& device_id) { return "device:" + device_id; }
+std::string suit_lock(const std::string& suit_id) { return "suit:" + suit_id; }
+std::string key_lock(const std::string& scope) { return "key:" + scope; }
+
 // Columns of one CalibrationRow from `first` on (see MAGCAL_PG_CALIBRATION_COLUMNS).
 CalibrationRow read_calibration_row(const PgRow& row, int first) {
   CalibrationRow out;
@@ -222,7 +227,7 @@ Result<BatchRef> PgDatabase::insert_batch(const NewBatch& batch,
         Result<PgResult> result = connection.run(PgSql::insert_batch, params, "insert batch");
         return result.ok() ? on_result(result.value->get()) : result.status;
       },
-      &single);
+      {device_lock(batch.device_id)}, &single);
   if (!status.ok()) return failure<BatchRef>(status);
   return success(ref);
 }
@@ -236,16 +241,24 @@ Result<std::vector<BatchRef>> PgDatabase::insert_batches(
   if (!status.ok()) return failure<Refs>(status);
   const int64_t created_at_us = now_us();
   Refs refs(batches.size());
+  std::vector<std::string> locks;
+  for (const NewBatch& batch : batches) locks.push_back(device_lock(batch.device_id));
+  if (key) locks.push_back(key_lock(key->scope));
   // One request = one SAVEPOINT: if any batch fails, all of them roll back together.
-  status = writer_->submit([&](PgConnection& connection) {
-    Status written;
-    for (size_t i = 0; i < batches.size() && written.ok(); ++i) {
-      written = write_one_batch(connection, batches[i], calibrations[i], created_at_us, refs[i]);
-      if (!written.ok()) written.message = "batch " + std::to_string(i) + ": " + written.message;
-    }
-    if (written.ok() && key) written = write_idempotency_key(connection, *key, refs, created_at_us);
-    return written;
-  });
+  status = writer_->submit(
+      [&](PgConnection& connection) {
+        Status written;
+        for (size_t i = 0; i < batches.size() && written.ok(); ++i) {
+          written =
+              write_one_batch(connection, batches[i], calibrations[i], created_at_us, refs[i]);
+          if (!written.ok())
+            written.message = "batch " + std::to_string(i) + ": " + written.message;
+        }
+        if (written.ok() && key)
+          written = write_idempotency_key(connection, *key, refs, created_at_us);
+        return written;
+      },
+      std::move(locks));
   if (!status.ok()) return failure<Refs>(status);
   return success(std::move(refs));
 }
@@ -281,34 +294,39 @@ Result<IdempotencyRecord> PgDatabase::idempotency_record(const std::string& scop
 Status PgDatabase::store_idempotent_response(const std::string& scope, const std::string& key,
                                              const StoredResponse& response) {
   const int64_t expired_before = now_us() - kIdempotencyKeyLifetimeUs;
-  return writer_->submit([&](PgConnection& connection) {
-    Result<PgResult> result = connection.run(PgSql::store_idempotent_response,
-                                             PgParams()
-                                                 .text(scope)
-                                                 .text(key)
-                                                 .int64(response.status)
-                                                 .text(response.location)
-                                                 .text(response.body)
-                                                 .int64(expired_before),
-                                             "store idempotent response");
-    if (!result.ok()) return result.status;
-    if (PQntuples(result.value->get()) == 0)
-      return not_found("no idempotency key " + key + " in " + scope);
-    return Status{};
-  });
+  return writer_->submit(
+      [&](PgConnection& connection) {
+        Result<PgResult> result = connection.run(PgSql::store_idempotent_response,
+                                                 PgParams()
+                                                     .text(scope)
+                                                     .text(key)
+                                                     .int64(response.status)
+                                                     .text(response.location)
+                                                     .text(response.body)
+                                                     .int64(expired_before),
+                                                 "store idempotent response");
+        if (!result.ok()) return result.status;
+        if (PQntuples(result.value->get()) == 0)
+          return not_found("no idempotency key " + key + " in " + scope);
+        return Status{};
+      },
+      {key_lock(scope)});
 }
 
 Result<int64_t> PgDatabase::sweep_idempotency_keys(int max_rows) {
   if (max_rows < 1) return failure<int64_t>(invalid("max_rows must be at least 1"));
   const int64_t expired_before = now_us() - kIdempotencyKeyLifetimeUs;
   int64_t deleted = 0;
-  Status status = writer_->submit([&](PgConnection& connection) {
-    Result<PgResult> result =
-        connection.run(PgSql::sweep_idempotency_keys,
-                       PgParams().int64(expired_before).int64(max_rows), "sweep idempotency keys");
-    if (result.ok()) deleted = PQntuples(result.value->get());
-    return result.status;
-  });
+  // No lock names: it deletes only keys past their lifetime, which no other write touches.
+  Status status = writer_->submit(
+      [&](PgConnection& connection) {
+        Result<PgResult> result = connection.run(PgSql::sweep_idempotency_keys,
+                                                 PgParams().int64(expired_before).int64(max_rows),
+                                                 "sweep idempotency keys");
+        if (result.ok()) deleted = PQntuples(result.value->get());
+        return result.status;
+      },
+      {});
   if (!status.ok()) return failure<int64_t>(status);
   return success(deleted);
 }
@@ -438,8 +456,8 @@ Result<Suit> PgDatabase::put_suit(const Suit& suit) {
   if (!status.ok()) return failure<Suit>(status);
   Suit stored = suit;
   stored.updated_at_us = now_us();
-  status =
-      writer_->submit([&](PgConnection& connection) { return write_suit(connection, stored); });
+  status = writer_->submit([&](PgConnection& connection) { return write_suit(connection, stored); },
+                           {suit_lock(stored.suit_id)});
   if (!status.ok()) return failure<Suit>(status);
   return success(std::move(stored));
 }
@@ -458,12 +476,14 @@ Result<Suit> PgDatabase::get_suit(const std::string& suit_id) {
 
 Result<bool> PgDatabase::delete_suit(const std::string& suit_id) {
   int64_t deleted = 0;
-  Status status = writer_->submit([&](PgConnection& connection) {
-    Result<PgResult> result =
-        connection.run(PgSql::delete_suit, PgParams().text(suit_id), "delete suit");
-    if (result.ok()) deleted = PgRow(result.value->get(), 0).int64(0);
-    return result.status;
-  });
+  Status status = writer_->submit(
+      [&](PgConnection& connection) {
+        Result<PgResult> result =
+            connection.run(PgSql::delete_suit, PgParams().text(suit_id), "delete suit");
+        if (result.ok()) deleted = PgRow(result.value->get(), 0).int64(0);
+        return result.status;
+      },
+      {suit_lock(suit_id)});
   if (status.ok() && deleted == 0) status = not_found("no suit " + suit_id);
   if (!status.ok()) return failure<bool>(status);
   return success(true);

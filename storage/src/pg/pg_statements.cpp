@@ -146,6 +146,10 @@ constexpr std::array<const char*, kPgSqlCount> kTexts = {
     "WITH old AS (SELECT scope, key FROM idempotency_keys WHERE created_at_us < $1::bigint "
     "ORDER BY created_at_us LIMIT $2::bigint) DELETE FROM idempotency_keys AS k USING old "
     "WHERE k.scope = old.scope AND k.key = old.key RETURNING 1",
+    /* lock_writes: $1 the group's lock hashes, sorted (pg_writer.hpp, "Lock order"); the class id
+       1835100003 is "magc" in ASCII. unnest yields the array in order, so the locks are taken in
+       ascending order. */
+    "SELECT pg_advisory_xact_lock(1835100003, k) FROM unnest($1::int4[]) AS k",
     /* import_device */
     "INSERT INTO devices (device_id, first_seen_us, batch_count, accepted_count, last_upload_us) "
     "VALUES ($1::text, $2::bigint, $3::bigint, $4::bigint, $5::bigint)",

@@ -17,10 +17,23 @@
 // and gets its own error. Then COMMIT (synchronous_commit=on: durable when it returns), and only
 // then completes every request. If the transaction as a whole is lost (the connection broke, COMMIT
 // failed) every request in it gets that error: nothing is acknowledged without its COMMIT.
+//
+// Lock order: replicas run their groups at the same time, and a group writes the rows of several
+// devices (the devices row, idempotency keys, suit rows) in the order its requests arrived. Two
+// groups that write devices x and y in opposite orders would deadlock; PostgreSQL breaks that only
+// after deadlock_timeout (1 s by default) by failing one of them. So every request names what it
+// writes (its lock names: "device:<id>", "suit:<id>", "key:<scope>"), and the first statement of
+// every group transaction takes one transaction-scoped advisory lock per name of the group, in
+// ascending order of the names' 32-bit hashes (pg_advisory_xact_lock(kWriteLockClass, hash)).
+// Two groups that write a common row therefore queue on their smallest common hash before either
+// touches a row, and no cycle can form. Two names with the same hash share a lock: that only
+// serialises two groups that need not be. The two-key advisory lock space is distinct from the
+// one-key space that schema migrations lock.
 #pragma once
 
 #include <functional>
 #include <future>
+#include <string>
 #include <vector>
 
 #include "group_commit.hpp"
@@ -45,9 +58,10 @@ class PgWriter {
   // Runs `work` inside the next group transaction. Blocks until committed.
   //   returns: work's own status if it failed; else the transaction's (ok once committed);
   //            shutting_down after stop().
-  // `single`, if given, is the same write as `work` as one statement (both must outlive the
-  // call, which they do: submit blocks).
-  Status submit(Work work, const Single* single = nullptr);
+  // `locks` names every row group the write touches (see "Lock order" above; may be empty for a
+  // write no other write conflicts with). `single`, if given, is the same write as `work` as one
+  // statement (both must outlive the call, which they do: submit blocks).
+  Status submit(Work work, std::vector<std::string> locks, const Single* single = nullptr);
   // Refuses new work, completes everything already queued, joins the thread.
   void stop();
   void add_stats(StorageStats& stats) const;
@@ -56,8 +70,12 @@ class PgWriter {
   struct Request {
     Work work;
     const Single* single = nullptr;
+    std::vector<std::string> locks;
     std::promise<Status> done;
   };
+  // The group's lock statement parameter: its lock names' hashes, sorted, distinct, as an int4[]
+  // literal ("{-5,3,17}").
+  static std::string lock_keys(const std::vector<Request*>& group);
   void run_group(const std::vector<Request*>& group);
   Status run_transaction(PgConnection& connection, const std::vector<Request*>& group,
                          std::vector<Status>& results);
@@ -66,9 +84,9 @@ class PgWriter {
   // request (whose status is in results).
   // The careful way: every request in its own SAVEPOINT; COMMIT if any succeeded.
   Status run_with_savepoints(PgConnection& connection, const std::vector<Request*>& group,
-                             std::vector<Status>& results);
+                             const PgParams& locks, std::vector<Status>& results);
   Status run_all(PgConnection& connection, const std::vector<Request*>& group,
-                 std::vector<Status>& results, bool savepoints);
+                 const PgParams& locks, std::vector<Status>& results, bool savepoints);
 
   PgPool& pool_;
   GroupCommit<Request> group_commit_;  // last: its thread stops before the members above go
