@@ -1,6 +1,7 @@
 # api/ — HTTP routes mapping requests to fit/ and storage/ (library magcal_api): request parsing,
 # problem mapping, the route table and its access check, the route handlers and the upload
-# pipeline (httplib-free TUs), plus http_server.cpp, the only TU that includes httplib.h.
+# pipeline (httplib-free TUs), plus http_server.cpp and bounded_server.cpp, the only TUs that
+# include httplib.h.
 # Uses the wire formats (wire/) and the token check (auth/).
 
 # The OpenAPI document is embedded at build time so the binary is self-contained.
@@ -30,6 +31,7 @@ add_library(magcal_api
   src/exports.cpp
   src/service.cpp
   src/http_server.cpp
+  src/bounded_server.cpp
   ${MAGCAL_OPENAPI_CPP})
 target_include_directories(magcal_api PUBLIC include)
 target_link_libraries(magcal_api

@@ -2,6 +2,7 @@
 //
 //   magcald [--listen HOST:PORT] [--db PATH|URI] [--db-pool N] [--max-body BYTES] [--threads N]
 //           [--web-root DIR] [--tokens FILE] [--insecure-open]      (access control: auth/)
+//           [--drain-seconds N]
 //   magcald backup --db PATH --out FILE
 //   magcald migrate --from PATH --to URI [--force]
 //
@@ -12,12 +13,17 @@
 // exactly one line "listening on http://HOST:PORT" on stdout (the real port when 0 was asked
 // for; flushed, since tests and scripts wait for it) → serve.
 //
-// Shutdown on SIGINT/SIGTERM: the signals are blocked in every thread (the mask is set before any
-// thread exists, and threads inherit it); one thread sigwait()s, flips readiness so /readyz
-// answers 503, and calls stop(). httplib then stops accepting and joins its pool, which lets
-// in-flight requests finish; finally the Database destructor drains the writer, checkpoints the
-// WAL and closes. stop() called before the listener is running would be lost, so the signal
-// thread repeats it until serve() has returned.
+// Shutdown on SIGINT, SIGTERM or SIGHUP: the signals are blocked in every thread (the mask is set
+// before any thread exists, and threads inherit it); one thread sigwait()s, flips readiness so
+// /readyz answers 503, and starts the drain: httplib stops accepting, idle connections close, and
+// requests in flight get --drain-seconds for their socket I/O (a client still sending after that
+// is cut off, so a slow client cannot hold the shutdown); handlers already running finish. Then
+// the Database destructor drains the writer, checkpoints the WAL and closes, and magcald exits 0.
+// stop() called before the listener is running would be lost, so the signal thread repeats it
+// until serve() has returned. SIGHUP drains like SIGTERM: the log goes to stderr, so there is no
+// file to reopen. SIGUSR1 and SIGUSR2 mean nothing to magcald: logged and ignored (their default
+// action would kill it without a drain). SIGPIPE is ignored (a client gone mid-write is a failed
+// write, not a reason to die).
 #include <pthread.h>
 #include <signal.h>
 
@@ -52,6 +58,11 @@ constexpr std::size_t kDefaultMaxBody = 8u << 20;
 // pool must exceed the connections expected at once (the load target is 32) or they queue.
 constexpr int kDefaultThreads = 64;
 constexpr int kMaxThreads = 1024;
+// Grace for connections' I/O after a shutdown signal. Below Docker's default stop timeout (10 s)
+// would be tighter than needed for a 8 MiB upload from a slow link; compose.yaml gives 20 s to the
+// whole stop (the drain, the handlers still running, the database close). Largest: an hour.
+constexpr int kDefaultDrainSeconds = 10;
+constexpr int kMaxDrainSeconds = 3600;
 // More pooled connections than this per replica would exhaust a PostgreSQL server's
 // max_connections long before it helped (each connection is a server process).
 constexpr int kMaxDbPool = 256;
@@ -81,11 +92,16 @@ constexpr const char* kUsage =
     "  --tokens FILE        bearer tokens with roles (read/write/admin), one role:token a line;\n"
     "                       MAGCAL_TOKENS adds comma-separated role:token entries\n"
     "  --insecure-open      without tokens, allow listening on a non-loopback address\n"
+    "  --drain-seconds N    on SIGTERM/SIGINT/SIGHUP, seconds requests in flight "
+    "[MAGCAL_DRAIN_SECONDS]\n"
+    "                       may still take to be received and answered; then\n"
+    "                       their connections close; default 10 (0 to 3600)\n"
     "  --no-access-log      do not write the JSON-lines access log to stderr\n"
     "  -h, --help           this text\n"
     "\n"
     "Once ready, prints one line on stdout: listening on http://HOST:PORT\n"
-    "SIGINT/SIGTERM: finish in-flight requests, close the database, exit 0.\n";
+    "SIGINT/SIGTERM/SIGHUP: stop accepting, drain (bounded by --drain-seconds), close the\n"
+    "database, exit 0. SIGUSR1/SIGUSR2 are ignored.\n";
 
 struct Config {
   std::string listen = kDefaultListen;
@@ -97,6 +113,7 @@ struct Config {
   bool access_log = true;
   std::string tokens_file;     // --tokens [MAGCAL_TOKENS_FILE]
   bool insecure_open = false;  // --insecure-open
+  int drain_seconds = kDefaultDrainSeconds;
 };
 
 [[noreturn]] void fail(const std::string& message, int code = 2) {
@@ -143,16 +160,24 @@ void apply_setting(Config& config, std::string_view name, const std::string& val
   } else if (name == "tokens") {
     if (value.empty()) fail("--tokens needs a file");
     config.tokens_file = value;
+  } else if (name == "drain-seconds") {
+    int v = -1;
+    auto [ptr, ec] = std::from_chars(value.data(), value.data() + value.size(), v);
+    if (value.empty() || ec != std::errc() || ptr != value.data() + value.size() || v < 0 ||
+        v > kMaxDrainSeconds)
+      fail("--drain-seconds needs a whole number of seconds from 0 to " +
+           std::to_string(kMaxDrainSeconds));
+    config.drain_seconds = v;
   }
 }
 
 Config parse_config(int argc, char** argv) {
   Config config;
   const std::pair<const char*, const char*> env[] = {
-      {"listen", "MAGCAL_LISTEN"},     {"db", "MAGCAL_DB"},
-      {"db-pool", "MAGCAL_DB_POOL"},   {"max-body", "MAGCAL_MAX_BODY"},
-      {"threads", "MAGCAL_THREADS"},   {"web-root", "MAGCAL_WEB_ROOT"},
-      {"tokens", "MAGCAL_TOKENS_FILE"}};
+      {"listen", "MAGCAL_LISTEN"},      {"db", "MAGCAL_DB"},
+      {"db-pool", "MAGCAL_DB_POOL"},    {"max-body", "MAGCAL_MAX_BODY"},
+      {"threads", "MAGCAL_THREADS"},    {"web-root", "MAGCAL_WEB_ROOT"},
+      {"tokens", "MAGCAL_TOKENS_FILE"}, {"drain-seconds", "MAGCAL_DRAIN_SECONDS"}};
   for (auto [name, var] : env)
     if (const char* v = std::getenv(var); v && *v) apply_setting(config, name, v);
   for (int i = 1; i < argc; ++i) {
@@ -177,7 +202,7 @@ Config parse_config(int argc, char** argv) {
       name = name.substr(0, eq);
     }
     if (name != "listen" && name != "db" && name != "db-pool" && name != "max-body" &&
-        name != "threads" && name != "web-root" && name != "tokens")
+        name != "threads" && name != "web-root" && name != "tokens" && name != "drain-seconds")
       fail("unknown option '--" + name + "' (see --help)");
     if (eq == std::string::npos) {
       if (i + 1 >= argc) fail("--" + name + " needs a value");
@@ -221,6 +246,18 @@ magcal::auth::TokenTable load_tokens(const Config& config) {
     if (auto error = tokens.merge(std::get<magcal::auth::TokenTable>(parsed))) fail(*error);
   }
   return tokens;
+}
+
+// The name of a signal magcald handles, for its log lines.
+const char* signal_name(int sig) {
+  switch (sig) {
+    case SIGINT: return "SIGINT";
+    case SIGTERM: return "SIGTERM";
+    case SIGHUP: return "SIGHUP";
+    case SIGUSR1: return "SIGUSR1";
+    case SIGUSR2: return "SIGUSR2";
+    default: return "other";
+  }
 }
 
 bool is_loopback(const std::string& host) {
@@ -317,13 +354,12 @@ int main(int argc, char** argv) {
          " open to the network; listen on 127.0.0.1, configure tokens, or pass --insecure-open");
   }
 
-  // Block the shutdown signals before any thread starts: every thread inherits the mask, so only
-  // the sigwait() thread below ever sees them. SIGPIPE (a client gone mid-write) is ignored.
-  sigset_t shutdown_signals;
-  sigemptyset(&shutdown_signals);
-  sigaddset(&shutdown_signals, SIGINT);
-  sigaddset(&shutdown_signals, SIGTERM);
-  pthread_sigmask(SIG_BLOCK, &shutdown_signals, nullptr);
+  // Block the handled signals before any thread starts: every thread inherits the mask, so only
+  // the sigwait() thread below ever sees them (what each one does: the top of this file).
+  sigset_t handled_signals;
+  sigemptyset(&handled_signals);
+  for (int sig : {SIGINT, SIGTERM, SIGHUP, SIGUSR1, SIGUSR2}) sigaddset(&handled_signals, sig);
+  pthread_sigmask(SIG_BLOCK, &handled_signals, nullptr);
   signal(SIGPIPE, SIG_IGN);
 
   // The SQLite backend creates the file's folder itself; a PostgreSQL URI creates nothing here.
@@ -362,16 +398,22 @@ int main(int argc, char** argv) {
 
     std::atomic<bool> serving_done{false};
     std::atomic<bool> signalled{false};
+    const std::chrono::milliseconds drain_grace = std::chrono::seconds(config.drain_seconds);
     std::thread signal_thread([&] {
       int sig = 0;
-      sigwait(&shutdown_signals, &sig);
-      if (serving_done.load()) return;  // woken by main after serve() failed
+      for (;;) {
+        sigwait(&handled_signals, &sig);
+        if (serving_done.load()) return;  // woken by main after serve() failed
+        if (sig != SIGUSR1 && sig != SIGUSR2) break;
+        std::fprintf(stderr, "{\"event\":\"signal_ignored\",\"signal\":\"%s\"}\n",
+                     signal_name(sig));
+      }
       signalled = true;
-      std::fprintf(stderr, "{\"event\":\"shutdown\",\"signal\":\"%s\"}\n",
-                   sig == SIGINT ? "SIGINT" : "SIGTERM");
+      std::fprintf(stderr, "{\"event\":\"shutdown\",\"signal\":\"%s\",\"drain_seconds\":%d}\n",
+                   signal_name(sig), config.drain_seconds);
       service.set_ready(false);
       while (!serving_done.load()) {
-        server.stop();
+        server.stop(drain_grace);
         std::this_thread::sleep_for(std::chrono::milliseconds(20));
       }
     });

@@ -32,6 +32,7 @@
 #include <sstream>
 #include <thread>
 
+#include "bounded_server.hpp"
 #include "magcal/api/access.hpp"
 #include "magcal/api/metrics.hpp"
 #include "magcal/api/requests.hpp"
@@ -208,7 +209,8 @@ struct HttpServer::Impl {
   Service& service;
   Metrics& metrics;
   HttpOptions options;
-  httplib::Server server;
+  // httplib's Server with the request header bounded and a drain deadline (bounded_server.hpp).
+  BoundedServer server;
   // The listening socket httplib created last (its socket-options hook sees every socket it
   // makes for bind; the one that bound is the last). Only read after a successful bind.
   int listen_fd = -1;
@@ -280,6 +282,12 @@ void HttpServer::Impl::configure() {
         if (!g_context.active)
           begin_request(req);  // httplib refused the request before pre-routing
         if (!res.has_header("X-Request-ID")) res.set_header("X-Request-ID", g_context.request_id);
+        // httplib answers 400 when the stream cut a header off at its limits: say which.
+        if (const HeaderRefusal refusal = header_refusal(); refusal != HeaderRefusal::none) {
+          res.set_header("Connection", "close");
+          set_problem(res, {431, "header-too-large", header_refusal_detail(refusal)}, req);
+          return httplib::Server::HandlerResponse::Handled;
+        }
         if (!res.body.empty()) return httplib::Server::HandlerResponse::Unhandled;
         set_problem(res, problem_for_status(res.status), req);
         return httplib::Server::HandlerResponse::Handled;
@@ -523,6 +531,6 @@ std::optional<int> HttpServer::bind(const std::string& host, int port, std::stri
 
 bool HttpServer::serve() { return impl_->server.listen_after_bind(); }
 bool HttpServer::is_running() const { return impl_->server.is_running(); }
-void HttpServer::stop() { impl_->server.stop(); }
+void HttpServer::stop(std::chrono::milliseconds grace) { impl_->server.drain(grace); }
 
 }  // namespace magcal::api

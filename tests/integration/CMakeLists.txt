@@ -16,6 +16,7 @@ gtest_discover_tests(docker_files_test DISCOVERY_TIMEOUT 30 PROPERTIES LABELS do
 add_executable(integration_test
   api_roundtrip_test.cpp
   bad_input_test.cpp
+  header_limits_test.cpp
   lifecycle_test.cpp
   operational_test.cpp
   openapi_test.cpp

@@ -2,6 +2,8 @@
 // header can be included next to Eigen-free code without dragging httplib.h along).
 //
 // What it adds on top of Service:
+//   * request headers bounded in count and size (431 problem), connections' I/O bounded during a
+//     drain (api/src/bounded_server.hpp);
 //   * a pre-routing check that refuses request bodies httplib 0.11 would not bound
 //     (Transfer-Encoding → 411, Content-Encoding → 415, POST/PUT without Content-Length → 411,
 //     Content-Length over the limit → 413) and closes those connections;
@@ -13,6 +15,7 @@
 //     every bodyless 4xx/5xx a problem body.
 #pragma once
 
+#include <chrono>
 #include <cstddef>
 #include <memory>
 #include <optional>
@@ -55,8 +58,10 @@ class HttpServer {
   // Serves until stop(); blocks. Returns false if the listener failed.
   bool serve();
   bool is_running() const;
-  // Stops accepting, lets in-flight requests finish; serve() then returns. Thread-safe.
-  void stop();
+  // Stops accepting and drains: idle connections close at once; requests being received or
+  // answered get until now + `grace` for their socket I/O, then their connections close; running
+  // handlers finish. serve() then returns. Thread-safe; repeating it keeps the first deadline.
+  void stop(std::chrono::milliseconds grace);
 
  private:
   struct Impl;
