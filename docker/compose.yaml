@@ -14,8 +14,8 @@ services:
     volumes:
       - magcald-data:/var/lib/magcald
     restart: unless-stopped
-    # Graceful shutdown finishes in-flight uploads; cpp-httplib also waits out idle keep-alive
-    # connections (5 s), so give it more than Docker's default 10 s.
+    # Graceful shutdown: requests in flight get magcald's --drain-seconds (10 s) for their I/O,
+    # running handlers finish, then the database closes; give the whole stop more than that.
     stop_grace_period: 20s
 volumes:
   magcald-data:

@@ -194,5 +194,102 @@ TEST_F(Lifecycle, SigtermFinishesInFlightUploadsAndExitsZero) {
   EXPECT_EQ(term["items"].size(), 1u);
 }
 
+// A drain bounded by --drain-seconds: with one client trickling a request header (a byte every
+// 100 ms, never tripping the 5 s read timeout) and another trickling an upload body, SIGTERM
+// still ends magcald within the grace plus a margin, exit 0, the database closed cleanly (the
+// "stopped" line comes after the close) and reopened as it was.
+class LifecycleDrain : public ServerTest {
+ protected:
+  static constexpr int kDrainSeconds = 1;
+  test::ServerOptions options() override {
+    test::ServerOptions o;
+    o.args = {"--drain-seconds", std::to_string(kDrainSeconds)};
+    return o;
+  }
+};
+
+TEST_F(LifecycleDrain, SigtermWithSlowSendersExitsWithinTheGrace) {
+  json kept = upload("drain-01", good_samples(710), {{"recorded_at", "2026-12-06T00:00:00Z"}});
+  ASSERT_TRUE(kept.is_object());
+  const std::string body = body_json(good_samples(711), {});
+  std::atomic<bool> go{true};
+  auto trickle = [&](std::string head, std::string rest) {
+    test::RawConnection c;
+    std::string error;
+    if (!c.connect(server_->host(), server_->port(), &error) || !c.send(head)) return;
+    for (char byte : rest) {
+      if (!go || !c.send(std::string_view(&byte, 1))) return;
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    }
+  };
+  // Never-ending header (X-Slow values long enough to outlast the test) and a never-ending body.
+  std::thread slow_header(trickle, "GET /healthz HTTP/1.1\r\nHost: 127.0.0.1\r\n",
+                          "X-Slow: " + std::string(400, 'a'));
+  std::thread slow_body(trickle,
+                        "POST /v1/devices/drain-02/batches HTTP/1.1\r\nHost: 127.0.0.1\r\n"
+                        "Content-Type: application/json\r\nContent-Length: " +
+                            std::to_string(body.size()) + "\r\n\r\n",
+                        body);
+  // An idle keep-alive connection, too: it must not hold the shutdown either.
+  auto idle = server_->make_client();
+  ASSERT_TRUE(idle->Get("/healthz"));
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+
+  const auto signalled = std::chrono::steady_clock::now();
+  ASSERT_TRUE(server_->send_signal(SIGTERM));
+  // Margin over the grace: the 50 ms poll slices, the pool's join, the database's checkpoint and
+  // close, and a loaded 2-core machine. Without a bounded drain the senders hold it for 40 s.
+  auto status = server_->wait_exit(std::chrono::seconds(kDrainSeconds + 5));
+  const double took =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - signalled).count();
+  go = false;
+  slow_header.join();
+  slow_body.join();
+  ASSERT_TRUE(status.has_value()) << "still running " << kDrainSeconds + 5 << " s after SIGTERM\n"
+                                  << server_->stderr_text();
+  EXPECT_TRUE(status->exited && status->code == 0) << status->describe();
+  EXPECT_GE(took, kDrainSeconds - 0.2) << "the slow requests were not given their grace";
+  const std::string log = server_->stderr_text();
+  EXPECT_NE(log.find(R"("event":"shutdown","signal":"SIGTERM","drain_seconds":1)"),
+            std::string::npos)
+      << log;
+  EXPECT_NE(log.find(R"({"event":"stopped"})"), std::string::npos) << log;
+
+  std::string error;
+  ASSERT_TRUE(server_->restart(&error)) << error;
+  client_ = server_->make_client();
+  json items = body_of(http().Get("/v1/devices/drain-01/calibrations"))["items"];
+  ASSERT_EQ(items.size(), 1u);
+  EXPECT_EQ(items[0]["batch_id"], kept["batch_id"]);
+}
+
+// SIGHUP drains and exits 0 like SIGTERM (magcald logs to stderr: no log file to reopen).
+TEST_F(Lifecycle, SighupDrainsLikeSigterm) {
+  json kept = upload("hup-01", good_samples(712), {{"recorded_at", "2026-12-07T00:00:00Z"}});
+  ASSERT_TRUE(kept.is_object());
+  ASSERT_TRUE(server_->send_signal(SIGHUP));
+  auto status = server_->wait_exit(std::chrono::seconds(15));
+  ASSERT_TRUE(status.has_value()) << "still running 15 s after SIGHUP";
+  EXPECT_TRUE(status->exited && status->code == 0) << status->describe();
+  const std::string log = server_->stderr_text();
+  EXPECT_NE(log.find(R"("event":"shutdown","signal":"SIGHUP")"), std::string::npos) << log;
+  EXPECT_NE(log.find(R"({"event":"stopped"})"), std::string::npos) << log;
+}
+
+// SIGUSR1, SIGUSR2 and SIGPIPE do not end magcald: it logs the first two and keeps serving.
+TEST_F(Lifecycle, Sigusr1Sigusr2AndSigpipeAreIgnored) {
+  for (int sig : {SIGUSR1, SIGUSR2, SIGPIPE}) ASSERT_TRUE(server_->send_signal(sig));
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  EXPECT_TRUE(server_->running());
+  auto r = http().Get("/healthz");
+  EXPECT_TRUE(r && r->status == 200) << describe(r);
+  const std::string log = server_->stderr_text();
+  EXPECT_NE(log.find(R"("event":"signal_ignored","signal":"SIGUSR1")"), std::string::npos) << log;
+  EXPECT_NE(log.find(R"("event":"signal_ignored","signal":"SIGUSR2")"), std::string::npos) << log;
+  auto status = server_->stop();
+  ASSERT_TRUE(status.has_value());
+  EXPECT_TRUE(status->exited && status->code == 0) << status->describe();
+}
+
 }  // namespace
 }  // namespace magcal::itest
