@@ -157,6 +157,23 @@ TEST(OpenApi, SecurityNamesTheRoleEachRouteRequires) {
   }
 }
 
+// The refusals the access check makes are documented where it makes them: 401 and 403 on every
+// operation whose route requires a role, and on no open one (they never answer 401/403). 431
+// (header limits, answered before routing) on every operation; 429 (the nginx front's rate limit,
+// which spares /healthz only) on every other.
+TEST(OpenApi, ResponsesDocumentTheRefusalsEachRouteCanGet) {
+  auto doc = nlohmann::json::parse(openapi_document());
+  for (const Route& r : routes()) {
+    const auto& responses = doc["paths"][std::string(r.path)][lower(r.method)]["responses"];
+    const bool secured = r.access != auth::Role::open;
+    EXPECT_EQ(responses.contains("401"), secured) << r.method << " " << r.path;
+    EXPECT_EQ(responses.contains("403"), secured) << r.method << " " << r.path;
+    EXPECT_TRUE(responses.contains("431")) << r.method << " " << r.path;
+    EXPECT_EQ(responses.contains("429"), std::string_view(r.path) != "/healthz")
+        << r.method << " " << r.path;
+  }
+}
+
 TEST(Routes, ApiNamespaceIsTheTemplatesFirstSegments) {
   for (const Route& r : routes()) EXPECT_TRUE(is_api_path(r.path)) << r.path;
   EXPECT_TRUE(is_api_path("/v1"));
