@@ -14,6 +14,8 @@
 //     kSlowBodyClients trickling a body — more than magcald's 64 worker threads — do not delay
 //     normal requests beyond kNormalDeadline (nginx holds them; magcald never sees them);
 //   * the rate limit answers 429 problem+json and never a 5xx;
+//   * a header flood (1,000,000 fields, 14 MB) is refused by nginx with a 431 problem+json and
+//     magcald's memory does not move (it never sees the request);
 //   * two replicas on one PostgreSQL server behind the template's upstream (least_conn): one
 //     replica is SIGKILLed and requests keep succeeding through the other.
 // Skips with a message when nginx or openssl is not installed (scripts/deps installs both with
@@ -377,6 +379,41 @@ TEST_F(NginxTest, RateLimitAnswers429Problems) {
   EXPECT_GT(limited, 0) << "300 back-to-back requests must meet the 50 r/s limit";
   EXPECT_EQ(other, 0);
   std::printf("[ nginx    ] rate limit: %d passed, %d limited of 300 back-to-back\n", ok, limited);
+}
+
+TEST_F(NginxTest, HeaderFloodRefusedByTheProxyWith431) {
+  signal(SIGPIPE, SIG_IGN);  // nginx may close before the whole flood is written
+  constexpr std::size_t kFields = 1'000'000;
+  // magcald never sees the request: its peak resident memory may move only by noise (the
+  // allocator, the access log of the few requests the fixture makes), far below the 14 MB sent.
+  constexpr long kPeakGrowthBoundKib = 4 * 1024;
+  std::string flood = "GET /v1/devices HTTP/1.1\r\nHost: localhost\r\nConnection: close\r\n";
+  flood.reserve(kFields * 14 + 64);
+  for (std::size_t i = 0; i < kFields; ++i) flood += "X-A: 1234567\r\n";
+  flood += "\r\n";
+  const std::optional<long> before = server_->peak_rss_kib();
+  ASSERT_TRUE(before.has_value());
+
+  SSL_CTX* ctx = SSL_CTX_new(TLS_client_method());
+  std::string response;
+  {
+    TlsTrickle conn(ctx);
+    ASSERT_TRUE(conn.connect(https_port_));
+    conn.send(flood);
+    response = conn.read_until_close(15);
+  }
+  SSL_CTX_free(ctx);
+  EXPECT_EQ(response.rfind("HTTP/1.1 431", 0), 0u) << response.substr(0, 500);
+  EXPECT_NE(response.find("application/problem+json"), std::string::npos) << response;
+  EXPECT_NE(response.find("/problems/header-too-large"), std::string::npos) << response;
+
+  const std::optional<long> after = server_->peak_rss_kib();
+  ASSERT_TRUE(after.has_value());
+  EXPECT_LT(*after - *before, kPeakGrowthBoundKib)
+      << "magcald peak RSS " << *before << " → " << *after << " KiB";
+  auto c = tls_client();
+  auto r = c->Get("/healthz");
+  EXPECT_TRUE(r && r->status == 200) << describe(r);
 }
 
 // Two replicas on one PostgreSQL schema behind nginx; the SQLite magcald of ServerTest is unused.
