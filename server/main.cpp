@@ -58,9 +58,9 @@ constexpr std::size_t kDefaultMaxBody = 8u << 20;
 // pool must exceed the connections expected at once (the load target is 32) or they queue.
 constexpr int kDefaultThreads = 64;
 constexpr int kMaxThreads = 1024;
-// Grace for connections' I/O after a shutdown signal. Below Docker's default stop timeout (10 s)
-// would be tighter than needed for a 8 MiB upload from a slow link; compose.yaml gives 20 s to the
-// whole stop (the drain, the handlers still running, the database close). Largest: an hour.
+// Grace for connections' I/O after a shutdown signal: 10 s lets an 8 MiB upload still arriving
+// over a 10 Mbit/s link (≈ 7 s) finish. compose.yaml gives the whole stop (the drain, handlers
+// still running, the database close) 20 s. Largest: an hour.
 constexpr int kDefaultDrainSeconds = 10;
 constexpr int kMaxDrainSeconds = 3600;
 // More pooled connections than this per replica would exhaust a PostgreSQL server's
@@ -92,10 +92,9 @@ constexpr const char* kUsage =
     "  --tokens FILE        bearer tokens with roles (read/write/admin), one role:token a line;\n"
     "                       MAGCAL_TOKENS adds comma-separated role:token entries\n"
     "  --insecure-open      without tokens, allow listening on a non-loopback address\n"
-    "  --drain-seconds N    on SIGTERM/SIGINT/SIGHUP, seconds requests in flight "
-    "[MAGCAL_DRAIN_SECONDS]\n"
-    "                       may still take to be received and answered; then\n"
-    "                       their connections close; default 10 (0 to 3600)\n"
+    "  --drain-seconds N    grace for requests in flight at shutdown       [MAGCAL_DRAIN_SECONDS]\n"
+    "                       (SIGTERM/SIGINT/SIGHUP), then their connections\n"
+    "                       close; default 10, 0 to 3600\n"
     "  --no-access-log      do not write the JSON-lines access log to stderr\n"
     "  -h, --help           this text\n"
     "\n"
