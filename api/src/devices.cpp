@@ -59,17 +59,20 @@ Reply fit(ServiceContext& context, const ApiRequest& request) {
 Reply upload(ServiceContext& context, const ApiRequest& request) {
   const std::string& device_id = request.params.device_id;
   if (!wire::valid_id(device_id)) return invalid_id("device_id");
-  auto parsed = parse_samples(request, /*batch_fields=*/true);
-  if (auto* p = std::get_if<Problem>(&parsed)) return problem_reply(*p);
-  Upload batch;
-  batch.items.push_back({device_id, std::move(std::get<SampleInput>(parsed))});
-  auto stored = run_upload(context, std::move(batch));
-  if (auto* p = std::get_if<Problem>(&stored)) return problem_reply(*p);
-  const wire::UploadResult& result = std::get<std::vector<wire::UploadResult>>(stored).front();
-  Reply reply = json_reply(201, dump(wire::to_json(result)));
-  reply.headers.emplace_back("Location", "/v1/devices/" + device_id + "/batches/" +
-                                             std::to_string(result.batch_id) + "/samples");
-  return reply;
+  return with_idempotency(context, request, "device:" + device_id, [&](const KeyedUpload& keyed) {
+    auto parsed = parse_samples(request, /*batch_fields=*/true);
+    if (auto* p = std::get_if<Problem>(&parsed)) return problem_reply(*p);
+    Upload batch;
+    batch.items.push_back({device_id, std::move(std::get<SampleInput>(parsed))});
+    batch.keyed = keyed;
+    auto stored = run_upload(context, std::move(batch));
+    if (auto* p = std::get_if<Problem>(&stored)) return problem_reply(*p);
+    const wire::UploadResult& result = std::get<std::vector<wire::UploadResult>>(stored).front();
+    Reply reply = json_reply(201, dump(wire::to_json(result)));
+    reply.headers.emplace_back("Location", "/v1/devices/" + device_id + "/batches/" +
+                                               std::to_string(result.batch_id) + "/samples");
+    return reply;
+  });
 }
 
 Reply calibration(ServiceContext& context, const ApiRequest& request) {
@@ -96,22 +99,22 @@ Reply calibration(ServiceContext& context, const ApiRequest& request) {
 Reply history(ServiceContext& context, const ApiRequest& request) {
   const std::string& device_id = request.params.device_id;
   if (!wire::valid_id(device_id)) return invalid_id("device_id");
-  constexpr int64_t kDefaultLimit = 50;  // one screen of history
-  auto limit = query_integer(*request.query, "limit", 1, wire::kMaxPageSize);
+  constexpr int kDefaultLimit = 50;  // one screen of history
+  auto limit = page_limit(*request.query, kDefaultLimit);
   if (auto* p = std::get_if<Problem>(&limit)) return problem_reply(*p);
-  const int64_t n =
-      std::holds_alternative<int64_t>(limit) ? std::get<int64_t>(limit) : kDefaultLimit;
   std::optional<std::string> cursor = query_value(*request.query, "cursor");
-  auto page = context.db.history(device_id, static_cast<int>(n), cursor);
+  auto page = context.db.history(device_id, std::get<int>(limit), cursor);
   if (!page.ok())
     return problem_reply(
-        storage_failure(context, page.status, "not-found", "no device '" + device_id + "'"));
+        storage_failure(context, page.status, "unknown-device", "no device '" + device_id + "'"));
   if (page.value->items.empty() && !cursor)
     if (auto missing = unknown_device(context, device_id)) return *missing;
   wire::HistoryPage body;
   body.device_id = device_id;
-  for (const storage::CalibrationRow& row : page.value->items)
+  for (const storage::CalibrationRow& row : page.value->items) {
     body.items.push_back(summary_of(row));
+    body.items.back().meta = stored_meta(row);
+  }
   body.next_cursor = page.value->next_cursor;
   return json_reply(200, dump(wire::to_json(body)));
 }
@@ -147,11 +150,16 @@ Reply samples(ServiceContext& context, const ApiRequest& request) {
   return reply;
 }
 
-Reply list(ServiceContext& context) {
-  auto listed = context.db.devices();
+Reply list(ServiceContext& context, const ApiRequest& request) {
+  // A studio's suits fit in one page; a fleet pages with the cursor.
+  constexpr int kDefaultLimit = 100;
+  auto limit = page_limit(*request.query, kDefaultLimit);
+  if (auto* p = std::get_if<Problem>(&limit)) return problem_reply(*p);
+  auto listed = context.db.devices(std::get<int>(limit), query_value(*request.query, "cursor"));
   if (!listed.ok()) return problem_reply(storage_failure(context, listed.status));
   wire::DeviceList body;
-  for (const storage::DeviceSummary& d : *listed.value) {
+  body.next_cursor = listed.value->next_cursor;
+  for (const storage::DeviceSummary& d : listed.value->items) {
     wire::DeviceEntry& entry = body.devices.emplace_back();
     entry.device_id = d.device_id;
     entry.batches = d.batch_count;

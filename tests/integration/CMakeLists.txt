@@ -18,6 +18,7 @@ add_executable(integration_test
   bad_input_test.cpp
   header_limits_test.cpp
   lifecycle_test.cpp
+  idempotency_test.cpp
   operational_test.cpp
   openapi_test.cpp
   thermal_test.cpp

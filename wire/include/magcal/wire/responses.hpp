@@ -45,6 +45,9 @@ std::string_view problem_slug(const ProblemBody& problem);
 // ---- GET /healthz, GET /readyz ------------------------------------------------------------------
 struct StatusBody {
   std::string status;  // "ok" | "ready"
+  // /readyz only: whether the database takes writes right now. false: uploads get 503 (disk
+  // full, read-only file or folder, PostgreSQL standby) while reads are still served.
+  std::optional<bool> writable;
 };
 
 // ---- uploads: POST /v1/devices/{id}/batches, each entry of POST /v1/suits/{id}/batches ---------
@@ -120,6 +123,9 @@ struct CalibrationFetch {
   using At = FetchAt;
   std::optional<At> at;
   std::optional<std::string> suit_id;
+  // The batch's `meta` object as uploaded (the same JSON value; members in name order, no
+  // insignificant whitespace); {} when none was sent.
+  nlohmann::json meta = nlohmann::json::object();
   std::optional<FetchThermal> thermal;
   Calibration calibration;
 };
@@ -158,6 +164,9 @@ struct CalibrationSummary {
   using Numbers = SummaryNumbers;
   std::optional<Numbers> numbers;  // flattened into the object (offset, radii, … at the top)
   std::optional<std::string> suit_id;
+  // History items: the batch's `meta` object as uploaded (see CalibrationFetch::meta). Absent in
+  // the device listing's `current`.
+  std::optional<nlohmann::json> meta;
 };
 // The numbers a summary shows of a calibration document.
 CalibrationSummary::Numbers summary_numbers(const Calibration& calibration);
@@ -176,7 +185,8 @@ struct DeviceEntry {
   std::optional<CalibrationSummary> current;
 };
 struct DeviceList {
-  std::vector<DeviceEntry> devices;
+  std::vector<DeviceEntry> devices;  // ordered by device_id, byte by byte
+  std::optional<std::string> next_cursor;
 };
 
 // ---- GET /v1/devices/{id}/batches/{batch}/samples (application/json) --------------------------
