@@ -228,7 +228,7 @@ std::string describe_upload(const wire::UploadResult& result) {
       out << "  why: " << to_string(cal.reasons[i])
           << (i < cal.notes.size() ? " - " + cal.notes[i] : "") << "\n";
   }
-  const std::string unit(to_string(cal.unit));
+  const std::string unit = unit_text(cal.unit);
   out << "coverage " << coverage_text(cal) << ", offset " << vec(cal.offset) << " " << unit
       << " \xC2\xB1 " << vec(cal.uncertainty.offset_std, 2) << " (1\xCF\x83), rmse "
       << num(cal.rmse, 3) << " " << unit << ", field " << num(cal.field_strength) << " " << unit
@@ -249,6 +249,14 @@ std::optional<Calibration> calibration_from_doc(const json& doc, std::string* re
 }
 
 std::string bool_text(bool value) { return value ? "yes" : "no"; }
+
+// "21.5 °C", "-" without a temperature.
+std::string temperature_text(const std::optional<double>& celsius) {
+  return celsius ? num(*celsius, 3) +
+                       " \xC2\xB0"
+                       "C"
+                 : "-";
+}
 
 }  // namespace
 
@@ -352,7 +360,11 @@ int cmd_get(Context& ctx) {
   }
   std::cout << *device << ": batch " << fetch.batch_id << ", recorded "
             << wire::format_rfc3339(fetch.recorded_at_us);
-  if (fetch.at) std::cout << " (" << human_duration(fetch.at->age_s) << " ago)";
+  // age_seconds is measured from the time asked about (at − recorded_at), not from now; it is
+  // negative when --policy after or nearest picked a calibration recorded after T.
+  if (fetch.at)
+    std::cout << " (" << relative_time(fetch.at->age_s, "T") << " = "
+              << wire::format_rfc3339(fetch.at->at_us) << ")";
   if (fetch.temperature_c)
     std::cout << ", at " << num(*fetch.temperature_c, 3)
               << " \xC2\xB0"
@@ -403,8 +415,9 @@ int cmd_history(Context& ctx) {
   for (const wire::CalibrationSummary& i : items) {
     const auto& n = i.numbers;
     t.add({std::to_string(i.batch_id), wire::format_rfc3339(i.recorded_at_us),
-           bool_text(i.accepted), i.model, num(i.rmse, 3), n ? num(n->field_strength) : "-",
-           num(i.temperature_c, 3), n ? vec(n->offset) : "-", reasons_text(i.reasons)});
+           bool_text(i.accepted), i.model, n ? with_unit(num(i.rmse, 3), n->unit) : num(i.rmse, 3),
+           n ? with_unit(num(n->field_strength), n->unit) : "-", temperature_text(i.temperature_c),
+           n ? with_unit(vec(n->offset), n->unit) : "-", reasons_text(i.reasons)});
   }
   std::cout << t.render();
   if (cursor) std::cout << "(more: --limit N or --all)\n";
@@ -425,10 +438,13 @@ int cmd_devices(Context& ctx) {
   Table t({"DEVICE", "BATCHES", "ACCEPTED", "LAST UPLOAD", "CURRENT", "RMSE", "FIELD"});
   for (const wire::DeviceEntry& d : answer->body.devices) {
     const auto& cur = d.current;
+    const auto* numbers = cur && cur->numbers ? &*cur->numbers : nullptr;
     t.add({d.device_id, std::to_string(d.batches), std::to_string(d.accepted_batches),
            time_text(d.last_upload_us), cur ? "batch " + std::to_string(cur->batch_id) : "none",
-           cur ? num(cur->rmse, 3) : "-",
-           cur && cur->numbers ? num(cur->numbers->field_strength) : "-"});
+           !cur      ? "-"
+           : numbers ? with_unit(num(cur->rmse, 3), numbers->unit)
+                     : num(cur->rmse, 3),
+           numbers ? with_unit(num(numbers->field_strength), numbers->unit) : "-"});
   }
   std::cout << t.render();
   return kExitOk;
@@ -468,11 +484,12 @@ int cmd_drift(Context& ctx) {
   const DriftReport& report = answer->body.report;
   Table t({"BATCH", "RECORDED", "OFFSET", "OFFSET 1\xCF\x83", "RADII", "FIELD", "RMSE", "TEMP"});
   for (const wire::DriftSeriesPoint& s : answer->body.series)
-    t.add({std::to_string(s.batch_id), wire::format_rfc3339(s.recorded_at_us), vec(s.offset),
-           vec(s.offset_std, 2), vec(s.radii), num(s.field_strength), num(s.rmse, 3),
-           num(s.temperature_c, 3)});
+    t.add({std::to_string(s.batch_id), wire::format_rfc3339(s.recorded_at_us),
+           with_unit(vec(s.offset), s.unit), with_unit(vec(s.offset_std, 2), s.unit),
+           with_unit(vec(s.radii), s.unit), with_unit(num(s.field_strength), s.unit),
+           with_unit(num(s.rmse, 3), s.unit), temperature_text(s.temperature_c)});
   std::cout << t.render();
-  const std::string unit(to_string(report.unit));
+  const std::string unit = unit_text(report.unit);
   std::cout << "in " << unit << "; " << report.count << " calibrations analysed";
   if (report.left_out_units > 0)
     std::cout << ", " << report.left_out_units << " of the other unit family left out";
@@ -553,7 +570,7 @@ int cmd_thermal(Context& ctx) {
     std::cout << *device << ": no thermal model: " << m.reason << "\n";
     return kExitOk;
   }
-  const std::string unit(to_string(m.unit));
+  const std::string unit = unit_text(m.unit);
   std::cout << *device << ": offset(T) = sum of b_k (T - " << num(m.reference_c, 4)
             << " \xC2\xB0"
                "C)^k, order "
@@ -631,7 +648,7 @@ int cmd_apply(Context& ctx) {
       note = ", offset compensated to " + num(th->temperature_c, 4) +
              " \xC2\xB0"
              "C (\xC2\xB1" +
-             vec(th->offset_std, 2) + " " + std::string(to_string(th->unit)) + " 1\xCF\x83" +
+             with_unit(vec(th->offset_std, 2), th->unit) + " 1\xCF\x83" +
              (th->extrapolated ? ", extrapolated beyond the calibrated range" : "") + ")";
   }
   const auto result = apply_stream(0, 1, cal->soft_iron, cal->offset, options);
@@ -645,6 +662,31 @@ int cmd_apply(Context& ctx) {
 }
 
 // ---- suits -----------------------------------------------------------------------------------
+namespace {
+
+// Why a suit member without an accepted calibration is not ready: the server's reason ("no
+// accepted calibration") followed by what its newest batch says: " - batch 7 refused:
+// insufficient_coverage" or " - no batch uploaded yet". The suit route does not carry refusal
+// reasons; the device's history does (one page of one item). When the history cannot be read,
+// the server's reason stands alone.
+std::string uncalibrated_reason(HttpClient& http, const std::string& device_id,
+                                const std::string& server_reason) {
+  const HttpResult r = http.get("/v1/devices/" + device_id + "/calibrations?limit=1");
+  wire::HistoryPage page;
+  std::string ignored;
+  if (r.status == 404 ||
+      (r.status == 200 && wire::from_json(json::parse(r.body, nullptr, false), &page, &ignored) &&
+       page.items.empty()))
+    return server_reason + " - no batch uploaded yet";
+  if (r.status != 200 || page.items.empty() || page.items.front().accepted) return server_reason;
+  const wire::CalibrationSummary& newest = page.items.front();
+  const std::string reasons = reasons_text(newest.reasons);
+  return server_reason + " - batch " + std::to_string(newest.batch_id) + " refused" +
+         (reasons.empty() ? std::string() : ": " + reasons);
+}
+
+}  // namespace
+
 int cmd_suit_get(Context& ctx) {
   const auto& a = ctx.args;
   std::string reason;
@@ -671,22 +713,26 @@ int cmd_suit_get(Context& ctx) {
   if (auto out = a.value("output");
       out && !write_text_file(*out, answer->doc.dump(2) + "\n", &reason))
     return fail(kExitFailure, reason);
+  // A suit that is not ready gates a take like a refused `suit upload`: exit 4, --json included.
+  const int verdict_status = answer->body.ready ? kExitOk : kExitRefused;
   if (ctx.json) {
     print_json(answer->doc);
-    return kExitOk;
+    return verdict_status;
   }
   std::size_t n_ready = 0;
   Table t({"DEVICE", "NAME", "READY", "BATCH", "RECORDED", "RMSE", "REASON"});
   for (const wire::SuitMemberCalibration& d : answer->body.devices) {
     n_ready += d.ready;
+    std::string why = d.reason.value_or("-");
+    if (!d.ready && !d.calibration) why = uncalibrated_reason(*http, d.device_id, why);
     t.add({d.device_id, d.name, d.ready ? "yes" : "NO",
            d.batch_id ? std::to_string(*d.batch_id) : "-", time_text(d.recorded_at_us),
-           d.calibration ? num(d.calibration->rmse, 3) : "-", d.reason.value_or("-")});
+           d.calibration ? with_unit(num(d.calibration->rmse, 3), d.calibration->unit) : "-", why});
   }
   std::cout << "suit " << *suit << ": " << (answer->body.ready ? "READY" : "NOT READY") << " ("
             << n_ready << " of " << answer->body.devices.size() << " devices calibrated)\n"
             << t.render();
-  return kExitOk;
+  return verdict_status;
 }
 
 int cmd_suit_put(Context& ctx) {
@@ -778,7 +824,8 @@ int cmd_suit_upload(Context& ctx) {
     const Calibration& cal = d.calibration;
     t.add({d.device_id, std::to_string(d.batch_id),
            cal.accepted ? "accepted" : "refused: " + reasons_text(cal.reasons), coverage_text(cal),
-           num(cal.rmse, 3), vec(cal.uncertainty.offset_std, 2)});
+           with_unit(num(cal.rmse, 3), cal.unit),
+           with_unit(vec(cal.uncertainty.offset_std, 2), cal.unit)});
   }
   if (ctx.json)
     print_json(answer->doc);

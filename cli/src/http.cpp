@@ -35,10 +35,39 @@ std::optional<ParsedUrl> parse_url(const std::string& url) {
   return parsed;
 }
 
+// A transport failure in words a user can act on. httplib's own names ("Connection", "Read") are
+// enum labels, not sentences; every error of 0.11.4's enum is spelled out here.
+std::string transport_words(httplib::Error error) {
+  switch (error) {
+    case httplib::Error::Connection:
+      return "no connection (nothing listens there, or the host is unreachable; is magcald "
+             "running?)";
+    case httplib::Error::ConnectionTimeout:
+      return "no connection within the timeout (--timeout); the host may be down or filtered";
+    case httplib::Error::Read:
+      return "the connection broke, or no answer arrived within the timeout (--timeout)";
+    case httplib::Error::Write: return "the connection broke while the request was sent";
+    case httplib::Error::BindIPAddress: return "cannot bind the local address for the connection";
+    case httplib::Error::ExceedRedirectCount: return "too many redirects";
+    case httplib::Error::Canceled: return "the request was cancelled";
+    case httplib::Error::SSLConnection: return "the TLS handshake failed";
+    case httplib::Error::SSLLoadingCerts:
+      return "cannot load the CA certificates to check the server's TLS certificate";
+    case httplib::Error::SSLServerVerification:
+      return "the server's TLS certificate could not be verified";
+    case httplib::Error::UnsupportedMultipartBoundaryChars:
+      return "the request's multipart boundary is not supported";
+    case httplib::Error::Compression: return "the answer could not be decompressed";
+    case httplib::Error::Success:
+    case httplib::Error::Unknown: break;
+  }
+  return "the request failed for an unknown reason (" + httplib::to_string(error) + ")";
+}
+
 HttpResult to_result(const httplib::Result& r) {
   HttpResult out;
   if (!r) {
-    out.transport_error = httplib::to_string(r.error());
+    out.transport_error = transport_words(r.error());
     return out;
   }
   out.status = r->status;

@@ -34,7 +34,7 @@ struct HttpResult {
   // Magcal-Export-Lost headers, decoded: httplib 0.11.4's client percent-decodes every header
   // value it reads, which is exactly wire::encode_header_text's inverse.
   std::vector<std::string> export_lost;
-  std::string transport_error;  // set iff status == 0
+  std::string transport_error;  // set iff status == 0: a whole sentence ("no connection (…)")
 };
 
 // Upload progress: bytes sent so far, total.

@@ -80,7 +80,8 @@ const std::vector<Command>& commands() {
       {{"get",
         "get DEVICE [--at T] [--policy before|after|nearest] [--output CAL.json]",
         "Show the calibration in force for DEVICE (now, or for a recording made at T).",
-        "",
+        "With --at, says how long before T (or, with --policy after or nearest, after T) the\n"
+        "calibration was recorded.",
         1,
         1,
         {{"at", "T", "time of the recording (RFC 3339); default: the current calibration"},
@@ -167,7 +168,9 @@ const std::vector<Command>& commands() {
       {{"suit get",
         "suit get SUIT [--members] [--output FILE.json]",
         "Show whether every device of SUIT has a valid calibration (ready for a take).",
-        "",
+        "A member that is not ready is shown with why; one without an accepted calibration\n"
+        "with its newest batch's refusal reasons. Exit status 4 when the suit is NOT READY\n"
+        "(also with --json), so a script can gate a take on it.",
         1,
         1,
         {{"members", "", "show only the suit's members and names"},
@@ -230,7 +233,8 @@ std::string usage() {
   text +=
       "\nRun 'magcal COMMAND --help' for a command's options. Server: --server, $MAGCAL_SERVER,\n"
       "default http://127.0.0.1:8080. Token: --token or $MAGCAL_TOKEN.\n"
-      "Exit status: 0 ok, 1 error, 2 usage, 3 server unreachable, 4 calibration refused.\n";
+      "Exit status: 0 ok, 1 error, 2 usage, 3 server unreachable, 4 calibration refused or suit\n"
+      "not ready.\n";
   return text;
 }
 

@@ -104,6 +104,15 @@ std::string reasons_text(const std::vector<Reason>& reasons) {
   return join(names);
 }
 
+std::string unit_text(Unit unit) {
+  if (unit == Unit::microtesla) return "\xC2\xB5T";
+  return std::string(to_string(unit));
+}
+
+std::string with_unit(const std::string& number, Unit unit) {
+  return number + " " + unit_text(unit);
+}
+
 std::string verdict_line(const Calibration& c) {
   if (c.accepted) return "accepted";
   const std::string reasons = reasons_text(c.reasons);
@@ -111,7 +120,7 @@ std::string verdict_line(const Calibration& c) {
 }
 
 std::string describe_calibration(const Calibration& c) {
-  const std::string unit(to_string(c.unit));
+  const std::string unit = unit_text(c.unit);
   const Uncertainty& unc = c.uncertainty;
   Table t({"verdict", verdict_line(c)});
   t.add({"model", std::string(to_string(c.model)) + " (requested " +
@@ -135,7 +144,6 @@ std::string describe_calibration(const Calibration& c) {
 
 std::string human_duration(double s) {
   if (!std::isfinite(s)) return "-";
-  const bool negative = s < 0;
   s = std::abs(s);
   char buf[64];
   if (s < 60)
@@ -146,9 +154,14 @@ std::string human_duration(double s) {
     std::snprintf(buf, sizeof buf, "%d h %d min", int(s / 3600), int(std::fmod(s, 3600) / 60));
   else
     std::snprintf(buf, sizeof buf, "%d d %d h", int(s / 86400), int(std::fmod(s, 86400) / 3600));
-  std::string out(negative ? "-" : "");
-  out.append(buf);
-  return out;
+  return buf;
+}
+
+std::string relative_time(double offset_s, const std::string& reference) {
+  if (!std::isfinite(offset_s)) return "-";
+  // Under half a second either way reads as "at": human_duration would print "0 s before".
+  if (std::abs(offset_s) < 0.5) return "at " + reference;
+  return human_duration(offset_s) + (offset_s > 0 ? " before " : " after ") + reference;
 }
 
 }  // namespace magcal::cli

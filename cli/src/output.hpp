@@ -17,13 +17,15 @@ inline constexpr int kExitOk = 0;
 inline constexpr int kExitFailure = 1;      // the server answered with an error, bad file, I/O
 inline constexpr int kExitUsage = 2;        // bad command line
 inline constexpr int kExitUnreachable = 3;  // no answer from the server (connect/timeout)
-inline constexpr int kExitRefused = 4;      // a fit ran but its calibration was refused
+// A fit ran but its calibration was refused, or a suit is not ready for a take.
+inline constexpr int kExitRefused = 4;
 
 // "magcal: <reason>" on stderr, newlines folded so it stays one line.
 void print_error(const std::string& reason);
 
-// One-line reason for a failed exchange: "cannot reach http://…: Connection" or
-// "HTTP 404 no-calibration: device imu-1 has no accepted calibration".
+// One-line reason for a failed exchange: "cannot reach http://…: no connection (nothing listens
+// there, or the host is unreachable)" or "HTTP 404 no-calibration: device imu-1 has no accepted
+// calibration".
 std::string describe_failure(const HttpResult& result, const std::string& server_url);
 // The exit status for a failed exchange (unreachable vs the server said no).
 int failure_status(const HttpResult& result);
@@ -46,6 +48,11 @@ std::string vec(const Vec3& v, int digits = 4);                       // "[a, b,
 std::string time_text(const std::optional<int64_t>& micros);          // RFC 3339, "-" when absent
 std::string join(const std::vector<std::string>& items, const std::string& separator = ", ");
 std::string reasons_text(const std::vector<Reason>& reasons);  // "a, b" (wire names)
+// The unit as people write it: "µT" for uT; nT, mG, G and counts as named on the wire. Every
+// number a human table or line prints is followed by this (the wire name stays in --json).
+std::string unit_text(Unit unit);
+// A number, or a vector, with its unit: "52.91 µT", "[1, 2, 3] nT".
+std::string with_unit(const std::string& number, Unit unit);
 
 // The human block for a calibration: verdict, model, field, offset ±1σ, soft iron, radii, rmse,
 // coverage, samples, notes.
@@ -53,7 +60,11 @@ std::string describe_calibration(const Calibration& calibration);
 // One line: "accepted" or "refused: insufficient_coverage, residual_too_high".
 std::string verdict_line(const Calibration& calibration);
 
-// "3 h 12 min", "2 d 4 h", "45 s".
+// "3 h 12 min", "2 d 4 h", "45 s" (of |seconds|: the caller says before or after).
 std::string human_duration(double seconds);
+// How a recording time relates to a reference time, `offset_s` = reference − recorded:
+// "3 d 14 h before T" for positive offsets, "5 d 11 h after T" for negative ones, "at T" for 0;
+// `reference` names the reference time ("T", "now").
+std::string relative_time(double offset_s, const std::string& reference);
 
 }  // namespace magcal::cli

@@ -262,11 +262,14 @@ TEST_F(Offline, EverySubcommandHasHelp) {
   EXPECT_EQ(none.exit_code, 2);
 }
 
-// Nothing listens on port 1 of loopback: connection refused → exit 3, one line naming the URL.
+// Nothing listens on port 1 of loopback: connection refused → exit 3, one line naming the URL and
+// saying in words what failed (not the transport library's bare error name "Connection").
 TEST_F(Offline, UnreachableServerExitsWith3) {
   const RunResult r = run_cli({"get", "imu-1", "--server", "http://127.0.0.1:1"}, dir);
   EXPECT_EQ(r.exit_code, 3);
-  expect_one_line_reason(r, "http://127.0.0.1:1");
+  expect_one_line_reason(r, "cannot reach http://127.0.0.1:1: no connection (nothing listens");
+  EXPECT_NE(r.err.find("is magcald running?)\n"), std::string::npos)
+      << "a whole sentence: " << r.err;
   const RunResult env =
       run_cli({"history", "imu-1"}, dir, {{"MAGCAL_SERVER", "http://127.0.0.1:1"}});
   EXPECT_EQ(env.exit_code, 3);

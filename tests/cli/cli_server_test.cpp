@@ -1,6 +1,7 @@
 // cli_server_test.cpp — the real `magcal` binary against the real magcald (port 0, SQLite file in a
 // temp dir, started by magcal_testserver): upload → get/history/devices, refused uploads, apply
 // from the server, error exits, drift of a simulated device whose offset moves, a 12-device suit.
+#include <cstdio>
 #include <set>
 
 #include "cli_support.hpp"
@@ -15,6 +16,13 @@ std::string numbered(const char* prefix, long n, const char* suffix = "") {
   out.append(std::to_string(n));
   out.append(suffix);
   return out;
+}
+
+// The FIELD of the newest history item as the table prints it (4 significant digits).
+std::string num_text(const json& history) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.4g", history["items"][0]["field_strength"].get<double>());
+  return buf;
 }
 
 int64_t now_us() {
@@ -290,7 +298,7 @@ TEST_F(WithServer, ThermalModelAndApplyAtATemperature) {
   }
   const RunResult table = cli({"thermal", "warm"});
   ASSERT_EQ(table.exit_code, 0) << table.err;
-  EXPECT_NE(table.out.find("uT/\xC2\xB0"
+  EXPECT_NE(table.out.find("\xC2\xB5T/\xC2\xB0"
                            "C"),
             std::string::npos)
       << table.out;
@@ -327,6 +335,104 @@ TEST_F(WithServer, ThermalModelAndApplyAtATemperature) {
   EXPECT_NE(drift.out.find("offsets compared at"), std::string::npos) << drift.out;
 }
 
+// Every number a table prints carries its unit: the same recording uploaded in µT and, scaled by
+// 1000, in nT gives the same FIELD digits, told apart only by the unit after them.
+TEST_F(WithServer, TablesPrintUnitsAfterNumbers) {
+  const auto data = write_recording(dir / "ut.csv", 41);
+  std::vector<Vec3> nano = data.raw;
+  for (auto& v : nano)
+    for (double& x : v) x *= 1000.0;
+  write_all(dir / "nt.csv", wire::samples_to_csv(nano));
+  ASSERT_EQ(cli({"upload", "in-ut", (dir / "ut.csv").string(), "--quiet"}).exit_code, 0);
+  ASSERT_EQ(
+      cli({"upload", "in-nt", (dir / "nt.csv").string(), "--unit", "nT", "--quiet"}).exit_code, 0);
+  const std::string micro = " \xC2\xB5T";
+  const RunResult devices = cli({"devices"});
+  ASSERT_EQ(devices.exit_code, 0) << devices.err;
+  std::istringstream lines(devices.out);
+  int checked = 0;
+  for (std::string line; std::getline(lines, line);) {
+    if (line.rfind("in-ut ", 0) == 0) {
+      EXPECT_NE(line.find(micro), std::string::npos) << line;
+      ++checked;
+    }
+    if (line.rfind("in-nt ", 0) == 0) {
+      EXPECT_NE(line.find(" nT"), std::string::npos) << line;
+      EXPECT_EQ(line.find(micro), std::string::npos) << line;
+      ++checked;
+    }
+  }
+  EXPECT_EQ(checked, 2) << devices.out;
+  const RunResult history = cli({"history", "in-nt"});
+  ASSERT_EQ(history.exit_code, 0) << history.err;
+  const std::string field = num_text(cli({"history", "in-nt", "--json"}).out_json());
+  EXPECT_NE(history.out.find(field + " nT"), std::string::npos) << field << "\n" << history.out;
+  const RunResult drift = cli({"drift", "in-ut"});
+  ASSERT_EQ(drift.exit_code, 0) << drift.err;
+  EXPECT_NE(drift.out.find("]" + micro), std::string::npos) << drift.out;
+}
+
+// get --at says how the calibration's recording time relates to T, not to now: Dec 1 10:00 is
+// 3 d 12 h before T = Dec 4 22:00; with --policy after the Dec 5 10:00 one is 12 h after T.
+TEST_F(WithServer, GetAtMeasuresTheAgeFromT) {
+  write_recording(dir / "a.csv", 42);
+  write_recording(dir / "b.csv", 43);
+  ASSERT_EQ(cli({"upload", "aged", (dir / "a.csv").string(), "--recorded-at",
+                 "2026-12-01T10:00:00Z", "--quiet"})
+                .exit_code,
+            0);
+  ASSERT_EQ(cli({"upload", "aged", (dir / "b.csv").string(), "--recorded-at",
+                 "2026-12-05T10:00:00Z", "--quiet"})
+                .exit_code,
+            0);
+  const RunResult before = cli({"get", "aged", "--at", "2026-12-04T22:00:00Z"});
+  ASSERT_EQ(before.exit_code, 0) << before.err;
+  EXPECT_NE(before.out.find("recorded 2026-12-01T10:00:00Z (3 d 12 h before T = "
+                            "2026-12-04T22:00:00Z)"),
+            std::string::npos)
+      << before.out;
+  const RunResult after = cli({"get", "aged", "--at", "2026-12-04T22:00:00Z", "--policy", "after"});
+  ASSERT_EQ(after.exit_code, 0) << after.err;
+  EXPECT_NE(after.out.find("recorded 2026-12-05T10:00:00Z (12 h 0 min after T"), std::string::npos)
+      << after.out;
+  EXPECT_EQ(after.out.find(" ago)"), std::string::npos) << after.out;
+  EXPECT_EQ(after.out.find("(-"), std::string::npos) << "no negative age: " << after.out;
+}
+
+// A suit that is not ready exits 4 (a script gates its take on it, as on `suit upload`), and each
+// member without an accepted calibration is shown with why: its newest batch's refusal reasons,
+// or that nothing was uploaded.
+TEST_F(WithServer, SuitGetNotReadyExits4AndNamesTheRefusalReasons) {
+  write_recording(dir / "good.csv", 44);
+  write_recording(dir / "planar.csv", 45, 600, sim::Trajectory::planar);
+  ASSERT_EQ(cli({"upload", "m-ok", (dir / "good.csv").string(), "--quiet"}).exit_code, 0);
+  const RunResult refused = cli({"upload", "m-flat", (dir / "planar.csv").string(), "--json"});
+  ASSERT_EQ(refused.exit_code, 4) << refused.err;
+  const json reasons = refused.out_json()["calibration"]["reasons"];
+  ASSERT_TRUE(reasons.is_array() && !reasons.empty()) << refused.out;
+  ASSERT_EQ(cli({"suit", "put", "suit-n", "m-ok", "m-flat", "m-none"}).exit_code, 0);
+
+  const RunResult table = cli({"suit", "get", "suit-n"});
+  EXPECT_EQ(table.exit_code, 4) << table.out << table.err;
+  EXPECT_NE(table.out.find("NOT READY (1 of 3"), std::string::npos) << table.out;
+  std::istringstream lines(table.out);
+  int checked = 0;
+  for (std::string line; std::getline(lines, line);) {
+    if (line.rfind("m-flat ", 0) == 0) {
+      EXPECT_NE(line.find(" refused: " + reasons[0].get<std::string>()), std::string::npos) << line;
+      ++checked;
+    }
+    if (line.rfind("m-none ", 0) == 0) {
+      EXPECT_NE(line.find("no batch uploaded yet"), std::string::npos) << line;
+      ++checked;
+    }
+  }
+  EXPECT_EQ(checked, 2) << table.out;
+  EXPECT_EQ(cli({"suit", "get", "suit-n", "--json"}).exit_code, 4);
+  ASSERT_EQ(cli({"suit", "put", "suit-y", "m-ok"}).exit_code, 0);
+  EXPECT_EQ(cli({"suit", "get", "suit-y"}).exit_code, 0) << "a ready suit exits 0";
+}
+
 // A suit upload of 12 devices, then the suit view says ready.
 TEST_F(WithServer, SuitOfTwelveDevicesPutUploadGet) {
   std::vector<std::string> put{"suit", "put", "suit-a"};
@@ -345,7 +451,7 @@ TEST_F(WithServer, SuitOfTwelveDevicesPutUploadGet) {
   EXPECT_NE(p.out.find("12 devices"), std::string::npos) << p.out;
 
   const RunResult before = cli({"suit", "get", "suit-a", "--json"});
-  ASSERT_EQ(before.exit_code, 0) << before.err;
+  ASSERT_EQ(before.exit_code, 4) << "not ready gates a take " << before.err;
   EXPECT_EQ(before.out_json()["ready"], false) << "nothing uploaded yet";
 
   const RunResult members = cli({"suit", "get", "suit-a", "--members"});
@@ -365,6 +471,7 @@ TEST_F(WithServer, SuitOfTwelveDevicesPutUploadGet) {
   EXPECT_EQ(doc["ready"], true);
   EXPECT_EQ(doc["devices"].size(), 12u);
   const RunResult table = cli({"suit", "get", "suit-a"});
+  EXPECT_EQ(table.exit_code, 0) << table.err;
   EXPECT_NE(table.out.find("READY (12 of 12"), std::string::npos) << table.out;
 
   const RunResult del = cli({"suit", "delete", "suit-a"});
