@@ -73,6 +73,9 @@ async function tokenFlow(browser, dir) {
     await page.waitForSelector('body[data-rendered]', { timeout: 15_000 });
     const alert = await page.locator('.alert-error').first().innerText().catch(() => '');
     check(alert.includes('401'), 'with tokens configured and none given, the overview says 401', alert.slice(0, 120));
+    const suits = await page.locator('section[aria-labelledby=suits-title]').innerText();
+    check(suits.includes('An access token is needed') && !suits.includes('does not list suits'),
+      'with tokens and none given, the suits say a token is needed (not that the server lists no suits)', suits.slice(0, 200));
     const ask = page.getByRole('button', { name: 'Enter an access token' }).first();
     if (check(await ask.count() === 1, 'the 401 offers the token dialog')) {
       await ask.click();
@@ -125,6 +128,13 @@ function isoDaysAgo(days) { return new Date(Date.now() - days * DAY_MS).toISOStr
 //   imu-04  8 tumbles at 5…40 °C (5 °C apart, shuffled) whose x offset moves 0.2 µT/°C and nothing
 //           else → a thermal model (linear needs 4 calibrations over 8 °C) to plot with its curve
 //           and band; the drift analysis compares offsets compensated by it → stable → "ready"
+//   imu-06  a full tumble in gauss (readings ≈ ±0.6 G: tick steps of 0.2, where adding the step up
+//           gave −5.55e-17 for 0) → "ready"
+//   imu-07  a full tumble in counts at 2000 counts/µT (readings ≈ ±150,000: wide tick labels) →
+//           "ready" (counts have no plausible-field test)
+//   imu-08  a full tumble recorded 400 days ago: older than the page's max age (30 d), so the drift
+//           route, asked with it, flags it stale, and a stale calibration is `recalibrate`
+//           (docs/api-contract.md) → "drifting" with the badge "Recalibrate"
 const MOVED_UT = 6;
 const THERMAL_SLOPE_X = 0.2;  // µT/°C
 const THERMAL_TEMPERATURES = [25, 5, 40, 15, 30, 10, 35, 20];
@@ -133,14 +143,24 @@ const SEEDS = [
   { id: 'imu-02', seed: 200, coverage: 'planar', daysAgo: 1 },
   { id: 'imu-03', seed: 300, coverage: 'full', daysAgo: 2 },
   { id: 'imu-03', seed: 301, coverage: 'full', daysAgo: 1, moved: MOVED_UT },
+  { id: 'imu-06', seed: 600, coverage: 'full', daysAgo: 1, unit: 'G', scale: 0.01 },
+  { id: 'imu-07', seed: 700, coverage: 'full', daysAgo: 1, unit: 'counts', scale: 2000 },
+  { id: 'imu-08', seed: 800, coverage: 'full', daysAgo: 400 },
 ];
+// The page's max age as it states it (web/src/verdict.ts MAX_AGE_TEXT).
+const PAGE_MAX_AGE_TEXT = '30 d';
 // The overview verdict (web/src/verdict.ts rules) each device must show, from the truth above.
 const EXPECTED_OVERVIEW = {
   'imu-01': 'ready',
   'imu-02': 'refused',
   'imu-03': expectedDrift(MOVED_UT) === 'stable' ? 'ready' : 'drifting',
   'imu-04': 'ready',
+  'imu-06': 'ready',
+  'imu-07': 'ready',
+  'imu-08': 'drifting',
 };
+// The upload answer of each seeded device's last batch (its stored calibration, cells included).
+const seeded = {};
 
 function reasonsMatch(want, reasons) {
   if (want.reasonsAnyOf) return reasons.some((r) => want.reasonsAnyOf.includes(r));
@@ -148,12 +168,15 @@ function reasonsMatch(want, reasons) {
 }
 
 async function seed(base) {
-  const upload = (id, samples, days) => api(base, 'POST',
-    `/v1/devices/${id}/batches?unit=uT&recorded_at=${encodeURIComponent(isoDaysAgo(days))}`, toCsv(samples), 'text/csv');
+  const upload = (id, samples, days, unit) => api(base, 'POST',
+    `/v1/devices/${id}/batches?unit=${unit}&recorded_at=${encodeURIComponent(isoDaysAgo(days))}`, toCsv(samples), 'text/csv');
   for (const s of SEEDS) {
     const truth = s.moved ? { ...DEFAULT_TRUTH, offset: [DEFAULT_TRUTH.offset[0] + s.moved, DEFAULT_TRUTH.offset[1], DEFAULT_TRUTH.offset[2]] } : DEFAULT_TRUTH;
-    const res = await upload(s.id, batch({ seed: s.seed, coverage: s.coverage, truth }), s.daysAgo);
+    const scale = s.scale ?? 1;
+    const samples = batch({ seed: s.seed, coverage: s.coverage, truth }).map((p) => p.map((v) => v * scale));
+    const res = await upload(s.id, samples, s.daysAgo, s.unit ?? 'uT');
     if (res.status !== 201) throw new Error(`seed upload for ${s.id} answered ${res.status}: ${res.text.slice(0, 300)}`);
+    seeded[s.id] = res.json;
     const want = expectedFit(s.coverage);
     const cal = res.json.calibration;
     check(cal.accepted === want.accepted && reasonsMatch(want, cal.reasons),
@@ -293,6 +316,14 @@ async function main() {
     }
     check(await page.locator('tr[data-device="imu-01"] .badge').innerText() === 'Ready', 'imu-01 reads "Ready" (text, not colour alone)');
     check((await page.locator('tr[data-device="imu-02"] .badge').innerText()).includes('Refused'), 'imu-02 reads "Refused"');
+    // The summary counts the badges' own words ("1 recalibrate" beside a "Recalibrate" badge, never
+    // "drifting"), and states the page's max age.
+    const words = await page.$$eval('tr[data-device] td .badge', (els) => els.map((e) => e.textContent.trim().toLowerCase()));
+    const tally = await page.locator('[data-testid=tally]').innerText();
+    const wordCounts = words.reduce((m, w) => m.set(w, (m.get(w) ?? 0) + 1), new Map());
+    check([...wordCounts].every(([w, n]) => tally.includes(`${n} ${w}`)) && (wordCounts.has('drifting') || !tally.includes('drifting')),
+      'the summary counts the words the badges show', `${tally} vs badges ${words.join(', ')}`);
+    check(tally.includes(`more than ${PAGE_MAX_AGE_TEXT} ago`), 'the overview states the max age it judges staleness by', tally);
 
     // Suits: suit-a lists imu-02, whose only batch was refused, so it is not ready.
     if (await page.locator('#suit-open').count()) {
@@ -377,6 +408,15 @@ async function main() {
     check(refusedRaw.length === 3 && refusedRaw.every((n) => n > MIN_SAMPLE_PIXELS), 'refused device page draws the raw samples', `${refusedRaw}`);
     const refusedText = await page.locator('section[aria-labelledby=proj-title]').innerText();
     check(refusedText.includes('Refused:'), 'refused device page says why in words', refusedText.slice(0, 120));
+    // Its coverage map: the cells of the stored (refused) fit, as its upload answered them.
+    await page.waitForSelector('.device-data figure.sky canvas', { timeout: 15_000 }).catch(() => {});
+    await page.waitForTimeout(300);
+    const refusedSky = await page.locator('.device-data figure.sky').getAttribute('data-server-empty').catch(() => null);
+    const storedEmpty = (seeded['imu-02']?.calibration?.coverage?.empty_cells ?? []).join(',');
+    check(refusedSky === storedEmpty, 'a device whose batches were all refused shows the coverage map of the stored cells',
+      `page ${refusedSky} vs stored ${storedEmpty}`);
+    const refusedSkyPixels = await countPixels(page, '.device-data .sky canvas', 'coloured');
+    check(refusedSkyPixels.length === 1 && refusedSkyPixels[0] > MIN_SAMPLE_PIXELS, 'the refused device\'s coverage map is drawn', `${refusedSkyPixels}`);
     await page.screenshot({ path: join(artifacts, 'device-refused.png'), fullPage: true });
 
     // The device whose offset moved: the drift section carries the server's verdict.
@@ -406,6 +446,33 @@ async function main() {
     const thermalText = await page.locator('[data-testid=thermal]').innerText();
     check(thermalText.includes('b1 (µT/°C)') && thermalText.includes('±'), 'the model coefficients are given with units and ±1σ', thermalText.slice(0, 300));
     await page.screenshot({ path: join(artifacts, 'device-thermal.png'), fullPage: true });
+
+    // Axis ticks: plain decimals with the step's digits (0 is "0", never -5.55e-17 or 1.00e+5), and
+    // neighbouring labels apart by at least the gap (web/src/plots/canvas.ts TICK_LABEL_GAP_PX = 8)
+    // on the x axis and clear of the y axis title (18 px + 4 px) — for a device in gauss (steps of
+    // 0.2) and one in counts (labels of six digits and a sign).
+    for (const id of ['imu-06', 'imu-07']) {
+      await page.goto(`${base}/#/device/${id}`);
+      await page.waitForSelector('.device-data .projection canvas[data-x-ticks]', { timeout: 15_000 }).catch(() => {});
+      const axes = await page.$$eval('.device-data .projection canvas', (els) => els.map((c) => ({ ...c.dataset })));
+      const bad = axes.flatMap((a, k) => {
+        const labels = `${a.xTicks ?? ''} ${a.yTicks ?? ''}`.trim().split(' ');
+        const problems = [];
+        if (!a.xTicks || labels.some((l) => !/^-?\d+(\.\d+)?$/.test(l) || /^-0(\.0*)?$/.test(l))) problems.push(`labels ${labels.join(' ')}`);
+        if (!labels.includes('0')) problems.push(`no 0 among ${labels.join(' ')}`);
+        if (!(Number(a.tickSpacingPx) >= Number(a.widestTickPx) + 8)) problems.push(`spacing ${a.tickSpacingPx} px for labels ${a.widestTickPx} px wide`);
+        if (!(Number(a.leftMarginPx) >= Number(a.widestYTickPx) + 22)) problems.push(`left margin ${a.leftMarginPx} px for y labels ${a.widestYTickPx} px wide`);
+        return problems.map((p) => `plane ${k}: ${p}`);
+      });
+      check(axes.length === 3 && bad.length === 0, `${id}: projection ticks are plain, include 0 and do not overlap`, bad.join('; ') || `${axes.length} planes`);
+    }
+    await page.screenshot({ path: join(artifacts, 'device-counts.png'), fullPage: true });
+
+    // A calibration older than the page's max age: the drift section says stale, and by which age.
+    await page.goto(`${base}/#/device/imu-08`);
+    await page.waitForSelector('[data-testid=stale]', { timeout: 15_000 }).catch(() => {});
+    const stale = await page.locator('[data-testid=stale]').innerText().catch(() => '');
+    check(stale.startsWith('yes') && stale.includes(`max age ${PAGE_MAX_AGE_TEXT}`), 'a 400-day-old calibration reads "Stale: yes" with the max age shown', stale);
 
     // Upload through the overview for a new device, upper hemisphere only: gen.mjs's expectation
     // (accepted; empty = the cells its true directions miss), the page must say what the server

@@ -10,7 +10,7 @@
 //   can fail with ApiError carrying the RFC 9457 problem (status, type, detail) for any other
 //           non-2xx answer, or a TypeError from fetch when the server cannot be reached.
 import type {
-  BatchResponse, CalibrationFetch, DeviceSummary, Drift, HistoryItem, Problem, SuitCalibration, Thermal,
+  BatchResponse, Calibration, CalibrationFetch, DeviceSummary, Drift, HistoryItem, Problem, SuitCalibration, Thermal,
   Vec3,
 } from './types';
 
@@ -118,8 +118,16 @@ export async function getHistory(id: string): Promise<HistoryItem[]> {
   return items;
 }
 
-export function getDrift(id: string): Promise<Maybe<Drift>> {
-  return orNone(request<Drift>(`/v1/devices/${idPath(id)}/drift`));
+// `maxAgeSeconds`: the age beyond which the server flags the calibration stale (?max_age=).
+export function getDrift(id: string, maxAgeSeconds: number): Promise<Maybe<Drift>> {
+  const query = new URLSearchParams({ max_age: String(maxAgeSeconds) });
+  return orNone(request<Drift>(`/v1/devices/${idPath(id)}/drift?${query}`));
+}
+
+// A 401 or 403: the server wants a (better) token. Views that turn other failures into "not
+// available" must let these through, so the page asks for a token instead.
+export function isAuthError(err: unknown): boolean {
+  return err instanceof ApiError && (err.status === 401 || err.status === 403);
 }
 
 export function getThermal(id: string): Promise<Maybe<Thermal>> {
@@ -141,6 +149,17 @@ export async function getSamples(id: string, batchId: number): Promise<Vec3[]> {
   }
   const { parseCsv } = await import('./csv');
   return parseCsv(await res.text()).samples;
+}
+
+// The fit of `samples` (POST /v1/fit: nothing is stored), for a refused batch whose stored fit no
+// route serves: the same engine on the same stored samples, unit and model gives the same
+// coverage cells. The route needs the write role.
+export function refit(samples: Vec3[], unit: string, model: string): Promise<Calibration> {
+  return request<Calibration>('/v1/fit', {
+    method: 'POST',
+    headers: { 'Content-Type': 'application/json' },
+    body: JSON.stringify({ samples, unit, model }),
+  });
 }
 
 export interface UploadParams {

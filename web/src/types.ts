@@ -83,6 +83,7 @@ export interface HistoryItem {
   offset?: Vec3;
   radii?: Vec3;
   field_strength?: number;
+  unit?: string;
 }
 
 export interface DeviceSummary {

@@ -7,10 +7,13 @@ import { ageOf } from './format';
 
 export type Verdict = 'ready' | 'refused' | 'drifting' | 'stale' | 'none' | 'unknown';
 
-// Used only when the server has no drift route to judge staleness itself: a calibration older
-// than this is shown as stale. 30 days is the order of the seasonal temperature change that moves
-// MEMS offsets, and an operator re-checks a suit at least monthly.
-export const FALLBACK_STALE_SECONDS = 30 * 86400;
+// The page's max age of a calibration: the drift route is asked with ?max_age= this (the server
+// has no default of its own unless started with one, and without it a 13-year-old calibration
+// reads "Stale: no"), and a server without the drift route is judged against it in the browser.
+// 30 days is the order of the seasonal temperature change that moves MEMS offsets, and an
+// operator re-checks a suit at least monthly. The page says this value wherever it shows staleness.
+export const MAX_AGE_SECONDS = 30 * 86400;
+export const MAX_AGE_TEXT = '30 d';
 
 const ICONS: Record<Verdict, string> = {
   ready: 'M9 16.2 4.8 12l-1.4 1.4L9 19 21 7l-1.4-1.4z',
@@ -26,6 +29,11 @@ const LABELS: Record<Verdict, string> = {
   unknown: 'Unknown',
 };
 
+// The word a judgement's badge shows ("Ready", "Recalibrate"): the summary counts these words.
+export function badgeWord(judgement: Judgement): string {
+  return judgement.label ?? LABELS[judgement.verdict];
+}
+
 export function badge(verdict: Verdict, label = LABELS[verdict]): HTMLElement {
   return h('span', { class: `badge badge-${verdict}`, 'data-verdict': verdict },
     icon(ICONS[verdict]), h('span', null, label));
@@ -39,7 +47,7 @@ export interface Judgement {
 
 // ready: a current calibration, not drifting, not stale. refused: batches but none accepted.
 // drifting: the drift route says drifting or recalibrate. stale: the drift route says stale (or,
-// without that route, the calibration is older than FALLBACK_STALE_SECONDS).
+// without that route, the calibration is older than MAX_AGE_SECONDS).
 export function judge(device: DeviceSummary, drift: Maybe<Drift>): Judgement {
   if (!device.current) {
     return (device.batches ?? 0) > 0
@@ -53,13 +61,13 @@ export function judge(device: DeviceSummary, drift: Maybe<Drift>): Judgement {
         why: reason.startsWith(drift.verdict) ? reason : `${drift.verdict}: ${reason}`.trim() };
     }
     if (drift.stale) {
-      return { verdict: 'stale', why: `stale (${(drift.stale_reasons ?? []).join(', ')})` };
+      return { verdict: 'stale', why: `stale (${(drift.stale_reasons ?? []).join(', ')}; max age ${MAX_AGE_TEXT})` };
     }
     return { verdict: 'ready', why: drift.reason ?? 'stable' };
   }
   const seconds = ageOf(device.current.recorded_at);
-  if (seconds !== null && seconds > FALLBACK_STALE_SECONDS) {
-    return { verdict: 'stale', why: 'older than 30 days (judged in the browser: no drift route)' };
+  if (seconds !== null && seconds > MAX_AGE_SECONDS) {
+    return { verdict: 'stale', why: `older than the max age of ${MAX_AGE_TEXT} (judged in the browser: no drift route)` };
   }
   return { verdict: 'ready', why: drift === UNAVAILABLE ? 'drift not available on this server' : '' };
 }

@@ -5,11 +5,14 @@ import { h } from '../dom';
 import { applyCalibration, outline, shapeMatrix, sphereShape } from '../ellipsoid';
 import { num, unitLabel } from '../format';
 import type { Calibration, Vec3 } from '../types';
-import { COLOURS, plotCanvas, tickStep } from './canvas';
+import { COLOURS, fittingStep, plotCanvas, tickLabel, ticks } from './canvas';
 
 const PLANES: [number, number, string][] = [[0, 1, 'XY'], [0, 2, 'XZ'], [1, 2, 'YZ']];
 const AXIS = ['x', 'y', 'z'];
 const MARGIN = { left: 46, right: 10, top: 10, bottom: 34 };
+const TICK_FONT_PX = 11;
+// Room for the rotated y axis title at the canvas's left edge, px.
+const Y_TITLE_PX = 18;
 
 interface Layers {
   raw: Vec3[];
@@ -33,38 +36,71 @@ function extent(layers: Layers, i: number, j: number): [number, number, number, 
   return [minX, maxX, minY, maxY];
 }
 
-function drawPlane(ctx: CanvasRenderingContext2D, width: number, height: number, layers: Layers,
-  i: number, j: number, unit: string): void {
-  const [minX, maxX, minY, maxY] = extent(layers, i, j);
-  const plotW = width - MARGIN.left - MARGIN.right, plotH = height - MARGIN.top - MARGIN.bottom;
+interface PlaneLayout {
+  left: number; plotW: number; plotH: number; scale: number; cx: number; cy: number;
+  x0: number; x1: number; y0: number; y1: number; step: number; widestX: number; widestY: number;
+}
+
+// Scale, centre and tick step of one plane for a left margin of `left` px.
+function layout(ctx: CanvasRenderingContext2D, width: number, height: number,
+  bounds: [number, number, number, number], left: number): PlaneLayout {
+  const [minX, maxX, minY, maxY] = bounds;
+  const plotW = width - left - MARGIN.right, plotH = height - MARGIN.top - MARGIN.bottom;
   const span = Math.max(maxX - minX, maxY - minY, 1e-12) * 1.08;
   const scale = Math.min(plotW, plotH) / span;
   const cx = (minX + maxX) / 2, cy = (minY + maxY) / 2;
-  const ox = MARGIN.left + plotW / 2, oy = MARGIN.top + plotH / 2;
+  const x0 = cx - plotW / 2 / scale, x1 = cx + plotW / 2 / scale;
+  const y0 = cy - plotH / 2 / scale, y1 = cy + plotH / 2 / scale;
+  const widest = (lo: number, hi: number, step: number) => Math.max(0, ...ticks(lo, hi, step)
+    .map((t) => ctx.measureText(tickLabel(t, step)).width));
+  // One step for both axes (equal scale), coarse enough that the widest x label fits between its
+  // neighbours, and the y labels (one line each) do too.
+  const step = Math.max(fittingStep(x1 - x0, plotW, 5, (s) => widest(x0, x1, s)),
+    fittingStep(y1 - y0, plotH, 5, () => TICK_FONT_PX));
+  return { left, plotW, plotH, scale, cx, cy, x0, x1, y0, y1, step,
+    widestX: widest(x0, x1, step), widestY: widest(y0, y1, step) };
+}
+
+function drawPlane(ctx: CanvasRenderingContext2D, width: number, height: number, layers: Layers,
+  i: number, j: number, unit: string): void {
+  ctx.font = `${TICK_FONT_PX}px system-ui, sans-serif`;
+  const bounds = extent(layers, i, j);
+  let plane = layout(ctx, width, height, bounds, MARGIN.left);
+  // Wide y labels (large readings, e.g. in nT or counts) widen the left margin instead of running
+  // into the axis title: the title takes Y_TITLE_PX, then the labels, then a 4 px gap.
+  if (plane.widestY + Y_TITLE_PX + 4 > plane.left) {
+    plane = layout(ctx, width, height, bounds, Math.ceil(plane.widestY + Y_TITLE_PX + 4));
+  }
+  const { left, plotW, plotH, scale, cx, cy, x0, x1, y0, y1, step } = plane;
+  const ox = left + plotW / 2, oy = MARGIN.top + plotH / 2;
   const X = (x: number) => ox + (x - cx) * scale;
   const Y = (y: number) => oy - (y - cy) * scale;
 
-  // Grid and tick labels.
-  const step = tickStep(span, 5);
-  ctx.font = '11px system-ui, sans-serif';
+  // Grid and tick labels; the ticks and their spacing are also left on the canvas's dataset
+  // (data-x-ticks, data-tick-spacing-px, data-widest-tick-px) for the e2e test to check.
   ctx.fillStyle = COLOURS.text;
   ctx.lineWidth = 1;
-  const x0 = cx - plotW / 2 / scale, x1 = cx + plotW / 2 / scale;
-  const y0 = cy - plotH / 2 / scale, y1 = cy + plotH / 2 / scale;
+  const xTicks = ticks(x0, x1, step), yTicks = ticks(y0, y1, step);
+  ctx.canvas.dataset.xTicks = xTicks.map((t) => tickLabel(t, step)).join(' ');
+  ctx.canvas.dataset.yTicks = yTicks.map((t) => tickLabel(t, step)).join(' ');
+  ctx.canvas.dataset.tickSpacingPx = String(step * scale);
+  ctx.canvas.dataset.widestTickPx = String(plane.widestX);
+  ctx.canvas.dataset.leftMarginPx = String(left);
+  ctx.canvas.dataset.widestYTickPx = String(plane.widestY);
   ctx.textAlign = 'center';
-  for (let t = Math.ceil(x0 / step) * step; t <= x1; t += step) {
-    ctx.strokeStyle = Math.abs(t) < step / 2 ? COLOURS.axis : COLOURS.grid;
+  for (const t of xTicks) {
+    ctx.strokeStyle = t === 0 ? COLOURS.axis : COLOURS.grid;
     ctx.beginPath(); ctx.moveTo(X(t), MARGIN.top); ctx.lineTo(X(t), MARGIN.top + plotH); ctx.stroke();
-    ctx.fillText(num(t, 3), X(t), MARGIN.top + plotH + 13);
+    ctx.fillText(tickLabel(t, step), X(t), MARGIN.top + plotH + 13);
   }
   ctx.textAlign = 'right';
-  for (let t = Math.ceil(y0 / step) * step; t <= y1; t += step) {
-    ctx.strokeStyle = Math.abs(t) < step / 2 ? COLOURS.axis : COLOURS.grid;
-    ctx.beginPath(); ctx.moveTo(MARGIN.left, Y(t)); ctx.lineTo(MARGIN.left + plotW, Y(t)); ctx.stroke();
-    ctx.fillText(num(t, 3), MARGIN.left - 4, Y(t) + 4);
+  for (const t of yTicks) {
+    ctx.strokeStyle = t === 0 ? COLOURS.axis : COLOURS.grid;
+    ctx.beginPath(); ctx.moveTo(left, Y(t)); ctx.lineTo(left + plotW, Y(t)); ctx.stroke();
+    ctx.fillText(tickLabel(t, step), left - 4, Y(t) + 4);
   }
   ctx.textAlign = 'center';
-  ctx.fillText(`${AXIS[i]} (${unit})`, MARGIN.left + plotW / 2, height - 6);
+  ctx.fillText(`${AXIS[i]} (${unit})`, left + plotW / 2, height - 6);
   ctx.save();
   ctx.translate(11, MARGIN.top + plotH / 2);
   ctx.rotate(-Math.PI / 2);
@@ -73,7 +109,7 @@ function drawPlane(ctx: CanvasRenderingContext2D, width: number, height: number,
 
   ctx.save();
   ctx.beginPath();
-  ctx.rect(MARGIN.left, MARGIN.top, plotW, plotH);
+  ctx.rect(left, MARGIN.top, plotW, plotH);
   ctx.clip();
   // Raw samples: rings; outliers: crosses.
   ctx.lineWidth = 1;

@@ -35,8 +35,11 @@ export function errorBox(err: unknown, what: string): HTMLElement {
     ? `${err.status} ${err.problem.title ?? ''}: ${err.problem.detail ?? ''}`.trim()
     : err instanceof Error ? err.message : String(err);
   const denied = err instanceof ApiError && (err.status === 401 || err.status === 403);
+  const need = denied && (err.status === 401
+    ? 'An access token is needed: this server runs with tokens. '
+    : 'This token may not do that: a token with more rights is needed. ');
   return h('div', { class: 'alert alert-error', role: 'alert' },
-    h('strong', null, `Could not ${what}. `), detail,
+    h('strong', null, `Could not ${what}. `), need || null, detail,
     denied && h('div', null, h('button', { type: 'button', class: 'link',
       onclick: () => document.dispatchEvent(new CustomEvent('magcal:token')) },
     err.status === 401 ? 'Enter an access token' : 'Use a token with more rights')));

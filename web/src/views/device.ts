@@ -1,15 +1,15 @@
 // Device page: current calibration, upload, the current batch's raw vs calibrated samples with the
 // fitted outlines, its coverage map, the drift verdict and repeatability, the offset vs
 // temperature with the thermal model, the export menu, and the history charts and table.
-import { EXPORT_TARGETS, exportCalibration, getCalibration, getDrift, getHistory, getSamples, getThermal, UNAVAILABLE, type Maybe } from '../api';
+import { EXPORT_TARGETS, exportCalibration, getCalibration, getDrift, getHistory, getSamples, getThermal, isAuthError, refit, UNAVAILABLE, type Maybe } from '../api';
 import { clear, h } from '../dom';
 import { age, ageOf, dateTime, num, reasonText, unitLabel, vec } from '../format';
 import { coverageMap } from '../plots/coverage';
 import { historyCharts, type HistoryPoint } from '../plots/history';
 import { projections } from '../plots/projections';
 import { thermalBlock } from '../plots/thermal';
-import type { CalibrationFetch, Drift, HistoryItem, Thermal } from '../types';
-import { badge, judge } from '../verdict';
+import type { CalibrationFetch, Drift, HistoryItem, Thermal, Vec3 } from '../types';
+import { badge, judge, MAX_AGE_SECONDS, MAX_AGE_TEXT } from '../verdict';
 import { errorBox, factList, loading, reasonList, section } from './common';
 import { uploadForm } from './upload';
 
@@ -63,7 +63,8 @@ function driftBlock(drift: Maybe<Drift>, unit: string): HTMLElement {
       h('dt', null, 'Mahalanobis distance'), h('dd', null, num(change?.mahalanobis)),
       h('dt', null, 'Repeatability of offset (rms)'), h('dd', null, rep?.offset_rmse ? `${vec(rep.offset_rmse, 2)} ${unit}` : '—'),
       h('dt', null, 'Repeatability of radii (rms)'), h('dd', null, rep?.radii_rmse ? `${vec(rep.radii_rmse, 2)} ${unit}` : '—'),
-      h('dt', null, 'Stale'), h('dd', null, drift.stale ? `yes (${(drift.stale_reasons ?? []).join(', ')})` : 'no')));
+      h('dt', null, 'Stale'), h('dd', { 'data-testid': 'stale' }, (drift.stale ? `yes (${(drift.stale_reasons ?? []).join(', ')})` : 'no') +
+        ` — max age ${MAX_AGE_TEXT}`)));
 }
 
 // The export menu: a target, the counts per µT the count targets (and a counts calibration) need,
@@ -148,7 +149,7 @@ async function samplesBlock(target: HTMLElement, coverageTarget: HTMLElement, id
 async function dataSections(target: HTMLElement, currentSlot: HTMLElement, id: string,
   head: HTMLElement): Promise<void> {
   const [current, history, drift, thermal] = await Promise.all([
-    getCalibration(id), getHistory(id), getDrift(id).catch(() => UNAVAILABLE as Maybe<Drift>),
+    getCalibration(id), getHistory(id), getDrift(id, MAX_AGE_SECONDS).catch(() => UNAVAILABLE as Maybe<Drift>),
     getThermal(id).catch(() => UNAVAILABLE as Maybe<Thermal>)]);
   const cal = current?.calibration;
   const unit = unitLabel(cal?.unit);
@@ -161,9 +162,7 @@ async function dataSections(target: HTMLElement, currentSlot: HTMLElement, id: s
   const points = historyPoints(history, drift);
   const refusedNewer = newest && !newest.accepted && newest.batch_id !== current?.batch_id ? newest : null;
   const samples = h('div', null, current || newest ? loading('samples') : h('p', { class: 'muted' }, 'No batches yet.'));
-  const coverage = h('div', null, current ? loading('coverage') : h('p', { class: 'muted' }, newest
-    ? 'No accepted calibration to map. A refused batch’s coverage map is shown right after its upload on this page.'
-    : 'No batches yet.'));
+  const coverage = h('div', null, current || newest ? loading('coverage') : h('p', { class: 'muted' }, 'No batches yet.'));
   clear(target);
   currentSlot.replaceChildren(
     section('Current calibration', 'current-title',
@@ -188,22 +187,48 @@ async function dataSections(target: HTMLElement, currentSlot: HTMLElement, id: s
         : h('p', { class: 'muted' }, history.length > 0 ? 'No accepted calibrations to chart yet.' : 'No history yet.'),
       history.length > 0 && historyTable(history, current?.batch_id)));
   if (current) await samplesBlock(samples, coverage, id, current);
-  else if (newest) await rawOnlyBlock(samples, id, newest);
+  else if (newest) await rawOnlyBlock(samples, coverage, id, newest);
 }
 
-// A device without an accepted calibration: its newest batch's raw samples, with the reasons it
-// was refused (the refused fit itself is not served, so there is nothing to calibrate with).
-async function rawOnlyBlock(target: HTMLElement, id: string, newest: HistoryItem): Promise<void> {
+const FITTED_MODELS = ['offset', 'diagonal', 'full'];
+
+// The coverage map of a refused batch: its stored fit is not served, so the server fits the stored
+// samples again (POST /v1/fit, same unit and the model it fitted; nothing stored) and the map
+// shows that fit's cells, said so in the caption.
+async function refusedCoverage(target: HTMLElement, raw: Vec3[], newest: HistoryItem): Promise<void> {
   try {
-    const raw = await getSamples(id, newest.batch_id);
+    const model = FITTED_MODELS.includes(newest.model ?? '') ? newest.model as string : 'auto';
+    const fit = await refit(raw, newest.unit ?? 'uT', model);
     clear(target);
-    target.append(
-      h('p', { class: 'muted' }, `Refused: ${(newest.reasons ?? []).map(reasonText).join(' ') || 'no reason given'}`),
-      projections(raw, null));
+    target.append(coverageMap(fit, raw),
+      h('p', { class: 'muted small' }, `Batch #${newest.batch_id} was refused; its cells as the server’s fit finds ` +
+        'them in the stored samples (fitted again on request, not stored).'));
+  } catch (err) {
+    clear(target);
+    target.append(isAuthError(err)
+      ? h('p', { class: 'muted' }, 'The coverage map of a refused batch is fitted again on request (POST /v1/fit), which needs a token with the write role.')
+      : errorBox(err, `map the coverage of batch #${newest.batch_id}`));
+  }
+}
+
+// A device without an accepted calibration: its newest batch's raw samples with the reasons it was
+// refused (not calibrated: a refused fit is not one to calibrate with), and its coverage map.
+async function rawOnlyBlock(target: HTMLElement, coverageTarget: HTMLElement, id: string,
+  newest: HistoryItem): Promise<void> {
+  let raw: Vec3[];
+  try {
+    raw = await getSamples(id, newest.batch_id);
   } catch (err) {
     clear(target);
     target.append(errorBox(err, `load the samples of batch #${newest.batch_id}`));
+    clear(coverageTarget);
+    return;
   }
+  clear(target);
+  target.append(
+    h('p', { class: 'muted' }, `Refused: ${(newest.reasons ?? []).map(reasonText).join(' ') || 'no reason given'}`),
+    projections(raw, null));
+  await refusedCoverage(coverageTarget, raw, newest);
 }
 
 export async function renderDevice(root: HTMLElement, id: string): Promise<void> {

@@ -1,10 +1,10 @@
 // Overview: every device with its verdict, age, rmse and 1σ of the offset; the suits with their
 // `ready` state; an upload form for any device id (a new one included).
-import { getDrift, getSuitCalibration, listDevices, listSuits, UNAVAILABLE, type Maybe } from '../api';
+import { getDrift, getSuitCalibration, isAuthError, listDevices, listSuits, UNAVAILABLE, type Maybe } from '../api';
 import { append, clear, h } from '../dom';
 import { age, ageOf, dateTime, num, unitLabel, vec } from '../format';
 import type { DeviceSummary, Drift, SuitCalibration } from '../types';
-import { badge, judge, type Judgement, type Verdict } from '../verdict';
+import { badge, badgeWord, judge, MAX_AGE_SECONDS, MAX_AGE_TEXT, type Judgement, type Verdict } from '../verdict';
 import { errorBox, loading, section } from './common';
 import { uploadForm } from './upload';
 
@@ -44,17 +44,20 @@ function deviceRow(device: DeviceSummary, judgement: Judgement): HTMLElement {
     h('td', null, dateTime(device.last_upload)));
 }
 
+// "3 ready, 1 refused, 1 recalibrate": the badges' own words counted (a "Recalibrate" badge is
+// counted as recalibrate, not under its verdict class "drifting"), in verdict order.
 function counts(judgements: Judgement[]): string {
-  const tally = new Map<Verdict, number>();
-  for (const j of judgements) tally.set(j.verdict, (tally.get(j.verdict) ?? 0) + 1);
-  const order: Verdict[] = ['ready', 'refused', 'drifting', 'stale', 'none'];
-  return order.filter((v) => tally.has(v)).map((v) => `${tally.get(v)} ${v}`).join(', ');
+  const order: Verdict[] = ['ready', 'refused', 'drifting', 'stale', 'none', 'unknown'];
+  const sorted = [...judgements].sort((a, b) => order.indexOf(a.verdict) - order.indexOf(b.verdict));
+  const tally = new Map<string, number>();
+  for (const j of sorted) tally.set(badgeWord(j), (tally.get(badgeWord(j)) ?? 0) + 1);
+  return [...tally].map(([word, n]) => `${n} ${word.toLowerCase()}`).join(', ');
 }
 
 async function devicesBlock(target: HTMLElement): Promise<void> {
   const devices = await listDevices();
   const drifts: Maybe<Drift>[] = await Promise.all(devices.map((d) =>
-    d.current ? getDrift(d.device_id).catch((): Maybe<Drift> => UNAVAILABLE) : Promise.resolve(null)));
+    d.current ? getDrift(d.device_id, MAX_AGE_SECONDS).catch((): Maybe<Drift> => UNAVAILABLE) : Promise.resolve(null)));
   const judgements = devices.map((d, k) => judge(d, drifts[k]));
   clear(target);
   if (devices.length === 0) {
@@ -63,7 +66,8 @@ async function devicesBlock(target: HTMLElement): Promise<void> {
     return;
   }
   target.append(
-    h('p', { class: 'tally', 'data-testid': 'tally' }, `${devices.length} device${devices.length === 1 ? '' : 's'}: ${counts(judgements)}.`),
+    h('p', { class: 'tally', 'data-testid': 'tally' }, `${devices.length} device${devices.length === 1 ? '' : 's'}: ${counts(judgements)}.`,
+      h('span', { class: 'muted', 'data-testid': 'max-age' }, ` Stale: calibrated more than ${MAX_AGE_TEXT} ago (this page's max age).`)),
     h('div', { class: 'table-wrap' },
       h('table', { class: 'devices', 'data-testid': 'devices' },
         h('caption', { class: 'visually-hidden' }, 'Devices and their current calibration'),
@@ -91,11 +95,18 @@ function suitCard(id: string, suit: Maybe<SuitCalibration>, onForget?: () => voi
     onForget && h('button', { type: 'button', class: 'link', onclick: onForget }, `Forget ${id}`));
 }
 
+// A failure that means "this server has no such route" becomes UNAVAILABLE; a 401/403 is thrown on,
+// so the page asks for a token rather than claiming the route is missing.
+function unavailableUnlessAuth<T>(err: unknown): Maybe<T> {
+  if (isAuthError(err)) throw err;
+  return UNAVAILABLE;
+}
+
 async function suitsBlock(target: HTMLElement): Promise<void> {
-  const listed = await listSuits().catch((): Maybe<string[]> => UNAVAILABLE);
+  const listed = await listSuits().catch(unavailableUnlessAuth<string[]>);
   const fromServer = Array.isArray(listed);
   const ids = fromServer ? listed : rememberedSuits();
-  const suits = await Promise.all(ids.map((id) => getSuitCalibration(id).catch((): Maybe<SuitCalibration> => UNAVAILABLE)));
+  const suits = await Promise.all(ids.map((id) => getSuitCalibration(id).catch(unavailableUnlessAuth<SuitCalibration>)));
   clear(target);
   const input = h('input', { id: 'suit-open', name: 'suit_id', required: true, pattern: SUIT_ID_PATTERN, placeholder: 'suit-a' });
   const open = h('form', { class: 'inline-form' },
