@@ -1,15 +1,20 @@
 // metrics.cpp — Prometheus text exposition (version 0.0.4) of magcald's counters.
 #include "magcal/api/metrics.hpp"
 
-#include <cstdio>
+#include <charconv>
 
 namespace magcal::api {
 namespace {
 
+// The shortest fixed-point text that reads back as the same double ("0.0005", not %.17g's
+// "0.00050000000000000001" nor "5e-04"): bucket labels are matched as text by dashboards and
+// alerts. A value too long for fixed notation (never a bucket or a duration sum) falls back to the
+// shortest general form.
 std::string format_double(double v) {
-  char buf[32];
-  std::snprintf(buf, sizeof buf, "%.17g", v);
-  return buf;
+  char buf[64];
+  std::to_chars_result written = std::to_chars(buf, buf + sizeof buf, v, std::chars_format::fixed);
+  if (written.ec != std::errc{}) written = std::to_chars(buf, buf + sizeof buf, v);
+  return std::string(buf, written.ptr);
 }
 
 }  // namespace

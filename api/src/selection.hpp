@@ -19,6 +19,8 @@
 #include <string>
 #include <variant>
 
+#include <nlohmann/json.hpp>
+
 #include "magcal/api/problem.hpp"
 #include "magcal/api/requests.hpp"
 #include "magcal/api/service.hpp"
@@ -45,6 +47,9 @@ struct SelectedCalibration {
 std::variant<SelectedCalibration, Problem> select_calibration(ServiceContext& context,
                                                               const std::string& device_id,
                                                               const CalibrationSelector& selector);
+
+// The batch's meta object as stored (the JSON value the client sent); {} for a damaged column.
+nlohmann::json stored_meta(const storage::CalibrationRow& row);
 
 // The body of GET …/calibration for a selection: the stored document verbatim when not
 // compensated (byte-identical to what the upload stored), else the compensated document.

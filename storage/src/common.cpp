@@ -1,6 +1,7 @@
 // common.cpp — see common.hpp.
 #include "common.hpp"
 
+#include <charconv>
 #include <chrono>
 #include <cmath>
 #include <set>
@@ -79,6 +80,24 @@ Status check_history_request(int limit, const std::optional<std::string>& cursor
   return {};
 }
 
+Status check_device_page_request(int limit, const std::optional<std::string>& cursor,
+                                 std::string& after) {
+  if (limit < kMinPageLimit || limit > kMaxPageLimit) return invalid("limit must be 1..1000");
+  after.clear();
+  if (cursor) {
+    std::optional<std::string> decoded = decode_device_cursor(*cursor);
+    if (!decoded) return invalid("invalid cursor");
+    after = std::move(*decoded);
+  }
+  return {};
+}
+
+void finish_device_page(DevicePage& page, int limit) {
+  if (page.items.size() <= static_cast<size_t>(limit)) return;
+  page.items.resize(static_cast<size_t>(limit));
+  page.next_cursor = encode_device_cursor(page.items.back().device_id);
+}
+
 Status check_window(int64_t since_us, int64_t until_us, std::optional<int> last_n) {
   if (since_us > until_us) return invalid("since is after until");
   if (last_n && *last_n < 1) return invalid("last must be at least 1");
@@ -132,6 +151,44 @@ void ChangeAnnouncer::device(const std::string& device_id) {
 
 void ChangeAnnouncer::suit(const std::string& suit_id) {
   announce(Change{Change::Kind::suit, suit_id, true});
+}
+
+Status check_idempotency_key(const IdempotencyKey& key) {
+  Status status = check_id("idempotency scope", key.scope);
+  if (status.ok()) status = check_id("idempotency key", key.key);
+  if (status.ok()) status = check_id("idempotency fingerprint", key.fingerprint);
+  return status;
+}
+
+std::string encode_batch_ids(const std::vector<BatchRef>& refs) {
+  std::string text = "[";
+  for (size_t i = 0; i < refs.size(); ++i) {
+    if (i > 0) text += ',';
+    text += std::to_string(refs[i].batch_id);
+  }
+  return text + "]";
+}
+
+std::optional<std::vector<int64_t>> decode_batch_ids(std::string_view text) {
+  if (text.size() < 2 || text.front() != '[' || text.back() != ']') return std::nullopt;
+  text = text.substr(1, text.size() - 2);
+  std::vector<int64_t> ids;
+  while (!text.empty()) {
+    int64_t id = 0;
+    const auto [end, error] = std::from_chars(text.data(), text.data() + text.size(), id);
+    if (error != std::errc{}) return std::nullopt;
+    ids.push_back(id);
+    text.remove_prefix(static_cast<size_t>(end - text.data()));
+    if (!text.empty()) {
+      if (text.front() != ',') return std::nullopt;
+      text.remove_prefix(1);
+    }
+  }
+  return ids;
+}
+
+Status idempotency_key_taken(const IdempotencyKey& key) {
+  return {StatusCode::conflict, "idempotency key already stored in " + key.scope};
 }
 
 }  // namespace magcal::storage::detail
