@@ -50,10 +50,11 @@ wire::CalibrationSummary summary_of(const storage::CalibrationRow& row) {
 Reply fit(ServiceContext& context, const ApiRequest& request) {
   auto parsed = parse_samples(request, /*batch_fields=*/false);
   if (auto* p = std::get_if<Problem>(&parsed)) return problem_reply(*p);
-  FitResult result = fit_batch(std::get<SampleInput>(parsed));
+  BatchFitResult result = fit_batch(std::get<SampleInput>(parsed));
   count_fit(context, result);
   if (auto* e = std::get_if<FitError>(&result)) return problem_reply(problem_from_fit_error(*e));
-  return json_reply(200, dump(wire::to_json(std::get<Calibration>(result))));
+  const BatchFit& fitted = std::get<BatchFit>(result);
+  return json_reply(200, dump(wire::to_json(fitted.calibration, fitted.alignment)));
 }
 
 Reply upload(ServiceContext& context, const ApiRequest& request) {

@@ -54,8 +54,9 @@ Problem storage_failure(ServiceContext& context, const storage::Status& status,
 // empty, so an unknown device is told apart from one with nothing in the window); else nullopt.
 std::optional<Reply> unknown_device(ServiceContext& context, const std::string& device_id);
 
-// Counts one fit outcome in /metrics (accepted / refused / error).
-void count_fit(ServiceContext& context, const FitResult& result);
+// Counts one fit outcome in /metrics: accepted / refused by the calibration's verdict, error when
+// there is no calibration (nullptr: the fit failed).
+void count_fit(ServiceContext& context, const Calibration* calibration);
 
 // One JSON line on stderr for events that are not requests (storage failures). One write(2).
 void log_event(std::string_view event, std::string_view message);

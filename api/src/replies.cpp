@@ -75,9 +75,9 @@ std::optional<Reply> unknown_device(ServiceContext& context, const std::string& 
   return std::nullopt;
 }
 
-void count_fit(ServiceContext& context, const FitResult& result) {
-  if (const Calibration* c = std::get_if<Calibration>(&result))
-    context.metrics.count_fit(c->accepted ? "accepted" : "refused");
+void count_fit(ServiceContext& context, const Calibration* calibration) {
+  if (calibration)
+    context.metrics.count_fit(calibration->accepted ? "accepted" : "refused");
   else
     context.metrics.count_fit("error");
 }

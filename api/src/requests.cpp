@@ -71,6 +71,16 @@ std::optional<Problem> read_recorded_at(std::string_view text, std::optional<int
   return std::nullopt;
 }
 
+std::optional<Problem> read_accel_convention(std::string_view text, AccelConvention* out) {
+  std::optional<AccelConvention> c = parse_accel_convention(text);
+  if (!c)
+    return bad_parameter(
+        "accel_convention must be specific_force (the accelerometer reads +1 g on the axis "
+        "pointing up at rest) or gravity (it reads -1 g up)");
+  *out = *c;
+  return std::nullopt;
+}
+
 Problem too_many_samples() {
   return {413, "payload-too-large",
           "at most " + std::to_string(kMaxSamplesPerBatch) + " samples per batch"};
@@ -81,6 +91,16 @@ std::variant<SampleInput, Problem> finish(SampleInput input) {
   return input;
 }
 
+// A JSON body's "accel", when given, has one row per sample (an empty array for non-empty samples
+// is a mismatch too, not "no accelerometer").
+std::optional<Problem> not_parallel(std::size_t accel_rows, std::size_t sample_rows) {
+  if (accel_rows == sample_rows) return std::nullopt;
+  return Problem{422, "invalid-samples",
+                 "'accel' has " + std::to_string(accel_rows) + " rows and 'samples' " +
+                     std::to_string(sample_rows) +
+                     ": accelerometer samples must be parallel to the magnetometer's"};
+}
+
 std::variant<SampleInput, Problem> from_csv(std::string_view body, const Query& query,
                                             bool batch_fields) {
   SampleInput input;
@@ -89,6 +109,8 @@ std::variant<SampleInput, Problem> from_csv(std::string_view body, const Query& 
     if (auto p = read_unit(*v, &input.unit)) return *p;
   if (auto v = query_value(query, "model"))
     if (auto p = read_model(*v, &input.model)) return *p;
+  if (auto v = query_value(query, "accel_convention"))
+    if (auto p = read_accel_convention(*v, &input.accel_convention)) return *p;
   auto ref = query_number(query, "reference_field");
   if (auto* p = std::get_if<Problem>(&ref)) return *p;
   if (auto* v = std::get_if<double>(&ref)) {
@@ -105,9 +127,11 @@ std::variant<SampleInput, Problem> from_csv(std::string_view body, const Query& 
       input.temperature_c = *v;
     }
   }
-  auto parsed = wire::samples_from_csv(body, kMaxSamplesPerBatch);
+  auto parsed = wire::recording_from_csv(body, kMaxSamplesPerBatch);
   if (auto* e = std::get_if<wire::ParseError>(&parsed)) return problem_from_parse_error(*e);
-  input.samples = std::move(std::get<std::vector<Vec3>>(parsed));
+  wire::Recording& recording = std::get<wire::Recording>(parsed);
+  input.samples = std::move(recording.magnetometer);
+  input.accel = std::move(recording.accel);
   return finish(std::move(input));
 }
 
@@ -138,8 +162,8 @@ std::variant<nlohmann::json, Problem> parse_json_body(std::string_view body) {
 
 namespace {
 
-// Every member but "samples": unit, model, reference_field and (batch_fields) recorded_at,
-// temperature_c, meta. Fills *out, starting from `defaults`.
+// Every member but "samples" and "accel": unit, model, reference_field, accel_convention and
+// (batch_fields) recorded_at, temperature_c, meta. Fills *out, starting from `defaults`.
 std::optional<Problem> read_fields(const json& object, bool batch_fields,
                                    const SampleInput& defaults, SampleInput* out) {
   SampleInput& input = *out;
@@ -149,6 +173,7 @@ std::optional<Problem> read_fields(const json& object, bool batch_fields,
   input.recorded_at_us = defaults.recorded_at_us;
   input.temperature_c = defaults.temperature_c;
   input.meta_json = defaults.meta_json;
+  input.accel_convention = defaults.accel_convention;
   input.kind = BodyKind::json;
 
   auto it = object.find("unit");
@@ -169,6 +194,12 @@ std::optional<Problem> read_fields(const json& object, bool batch_fields,
     if (!it->is_number()) return bad_parameter("'reference_field' must be a number");
     if (auto p = check_reference_field(it->get<double>())) return *p;
     input.reference_field = it->get<double>();
+  }
+  it = object.find("accel_convention");
+  if (it != object.end() && !it->is_null()) {
+    if (!it->is_string()) return bad_parameter("'accel_convention' must be a string");
+    if (auto p = read_accel_convention(it->get_ref<const std::string&>(), &input.accel_convention))
+      return *p;
   }
   if (batch_fields) {
     it = object.find("recorded_at");
@@ -206,6 +237,14 @@ std::variant<SampleInput, Problem> sample_input_from_json(const json& object, bo
   auto parsed = wire::samples_from_json(*it);
   if (auto* e = std::get_if<wire::ParseError>(&parsed)) return problem_from_parse_error(*e);
   input.samples = std::move(std::get<std::vector<Vec3>>(parsed));
+  it = object.find("accel");
+  if (it != object.end() && !it->is_null()) {
+    if (it->is_array() && it->size() > kMaxSamplesPerBatch) return too_many_samples();
+    auto accel = wire::accel_from_json(*it);
+    if (auto* e = std::get_if<wire::ParseError>(&accel)) return problem_from_parse_error(*e);
+    input.accel = std::move(std::get<std::vector<Vec3>>(accel));
+    if (auto p = not_parallel(input.accel.size(), input.samples.size())) return *p;
+  }
   return finish(std::move(input));
 }
 
@@ -221,8 +260,8 @@ namespace {
 // What it does: one forward pass over the body, accepting only a strict subset of JSON:
 //   * a top-level object (optional JSON whitespace around every token, no BOM);
 //   * member names of printable ASCII without escapes, each name at most once;
-//   * "samples": an array of [x, y, z] rows whose entries are JSON numbers, each checked against
-//     the JSON number grammar (RFC 8259 §6) before std::from_chars converts it;
+//   * "samples" and "accel": arrays of [x, y, z] rows whose entries are JSON numbers, each checked
+//     against the JSON number grammar (RFC 8259 §6) before std::from_chars converts it;
 //   * any other member: its value's extent is found by bracket/string matching (nesting at most
 //     kFastMemberDepth) and that text alone is parsed by nlohmann into the same json value the
 //     DOM would hold, so read_fields() applies the very same rules to it. The two places where
@@ -242,8 +281,9 @@ namespace {
 //   * depth: rows sit 3 levels down and other members at most 1 + kFastMemberDepth, below
 //     kMaxJsonDepth, so the exact path's depth problem can never apply to a body read here.
 //   * answers: read_fields() on the other members (same function, same json values), then 413
-//     when there are more than kMaxSamplesPerBatch rows, then the samples — the order of
-//     sample_input_from_json. Rows past the limit are checked but not stored (the answer is 413).
+//     when there are more than kMaxSamplesPerBatch rows, then the samples, then 413 for accel
+//     rows and the parallel-rows rule — the order of sample_input_from_json. Rows past the limit
+//     are checked but not stored (the answer is 413).
 // tests/api/json_body_diff_test.cpp checks fast against exact for many bodies.
 // ---------------------------------------------------------------------------------------------
 
@@ -254,11 +294,17 @@ constexpr int kFastMemberDepth = kMaxJsonDepth / 2;
 static_assert(1 + kFastMemberDepth < kMaxJsonDepth,
               "fast-read members must stay inside the depth limit");
 
+// Rows of one array member ("samples", "accel").
+struct FastRows {
+  std::vector<Vec3> values;  // at most kMaxSamplesPerBatch rows
+  std::size_t rows = 0;      // rows seen (may exceed kMaxSamplesPerBatch)
+};
+
 // What the fast reader collected from a body it accepted.
 struct FastBody {
-  json rest = json::object();  // every top-level member but "samples"
-  std::vector<Vec3> samples;   // at most kMaxSamplesPerBatch rows
-  std::size_t rows = 0;        // rows seen (may exceed kMaxSamplesPerBatch)
+  json rest = json::object();  // every top-level member but "samples" and "accel"
+  FastRows samples;
+  std::optional<FastRows> accel;  // when the body has "accel" (not null)
 };
 
 class FastReader {
@@ -279,8 +325,12 @@ class FastReader {
       if (!take(':')) return false;
       skip_space();
       if (name == "samples") {
-        if (saw_samples || !read_samples(out)) return false;
+        if (saw_samples || !read_rows(&out->samples)) return false;
         saw_samples = true;
+      } else if (name == "accel") {  // null or a non-array: the exact path decides
+        if (out->accel || p_ == end_ || *p_ != '[') return false;
+        out->accel.emplace();
+        if (!read_rows(&*out->accel)) return false;
       } else {
         json value;
         if (out->rest.contains(name) || !read_member_value(&value)) return false;
@@ -322,9 +372,9 @@ class FastReader {
     return take('"');
   }
 
-  bool read_samples(FastBody* out) {
+  bool read_rows(FastRows* out) {
     if (!take('[')) return false;
-    out->samples.reserve(
+    out->values.reserve(
         std::min(kMaxSamplesPerBatch, static_cast<std::size_t>(end_ - p_) / kBytesPerRowGuess));
     skip_space();
     if (take(']')) return true;
@@ -332,7 +382,7 @@ class FastReader {
       skip_space();
       Vec3 row;
       if (!read_row(&row)) return false;
-      if (out->rows++ < kMaxSamplesPerBatch) out->samples.push_back(row);
+      if (out->rows++ < kMaxSamplesPerBatch) out->values.push_back(row);
       skip_space();
     } while (take(','));
     return take(']');
@@ -446,8 +496,13 @@ std::optional<std::variant<SampleInput, Problem>> parse_json_sample_body_fast(st
   if (!FastReader(body).read(&read)) return std::nullopt;
   SampleInput input;
   if (auto p = read_fields(read.rest, batch_fields, SampleInput{}, &input)) return *p;
-  if (read.rows > kMaxSamplesPerBatch) return too_many_samples();
-  input.samples = std::move(read.samples);
+  if (read.samples.rows > kMaxSamplesPerBatch) return too_many_samples();
+  input.samples = std::move(read.samples.values);
+  if (read.accel) {
+    if (read.accel->rows > kMaxSamplesPerBatch) return too_many_samples();
+    input.accel = std::move(read.accel->values);
+    if (auto p = not_parallel(input.accel.size(), input.samples.size())) return *p;
+  }
   return finish(std::move(input));
 }
 

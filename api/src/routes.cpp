@@ -9,10 +9,12 @@ namespace {
 using auth::Role;
 
 // The sample settings of a text/csv body; a JSON body carries them as fields.
-constexpr QueryParam kFitQuery[] = {{"unit", true}, {"model", true}, {"reference_field", true}};
+constexpr QueryParam kFitQuery[] = {
+    {"unit", true}, {"model", true}, {"reference_field", true}, {"accel_convention", true}};
 constexpr QueryParam kUploadQuery[] = {{"unit", true},
                                        {"model", true},
                                        {"reference_field", true},
+                                       {"accel_convention", true},
                                        {"recorded_at", true},
                                        {"temperature_c", true}};
 constexpr QueryParam kCalibrationQuery[] = {{"at"}, {"policy"}, {"temperature_c"}};

@@ -192,7 +192,11 @@ Reply upload(ServiceContext& context, const ApiRequest& request) {
     return problem_reply(
         {400, "malformed-body", "expected \"batches\": {\"<device_id>\": {\"samples\": […]}, …}"});
 
-  // Suit-level defaults: the same fields as a single upload, minus samples.
+  // Suit-level defaults: the same fields as a single upload, minus samples (and accel: the
+  // accelerometer samples belong to one member's batch, like its magnetometer samples).
+  if (body.contains("accel"))
+    return problem_reply(
+        {400, "malformed-body", "'accel' goes in each member's batch, beside its 'samples'"});
   json defaults_doc = body;
   defaults_doc.erase("batches");
   defaults_doc["samples"] = json::array();

@@ -14,8 +14,8 @@ namespace {
 
 // Fits every item, on up to hardware_concurrency threads when there are several (a suit's dozen
 // batches fit in about the time of one on a many-core server).
-std::vector<FitResult> fit_all(const std::vector<UploadItem>& items) {
-  std::vector<std::optional<FitResult>> results(items.size());
+std::vector<BatchFitResult> fit_all(const std::vector<UploadItem>& items) {
+  std::vector<std::optional<BatchFitResult>> results(items.size());
   std::atomic<std::size_t> next{0};
   auto worker = [&] {
     for (std::size_t i = next++; i < items.size(); i = next++)
@@ -27,7 +27,7 @@ std::vector<FitResult> fit_all(const std::vector<UploadItem>& items) {
   for (std::size_t t = 1; t < threads; ++t) pool.emplace_back(worker);
   worker();
   for (std::thread& t : pool) t.join();
-  std::vector<FitResult> out;
+  std::vector<BatchFitResult> out;
   out.reserve(results.size());
   for (auto& r : results) out.push_back(std::move(*r));
   return out;
@@ -39,8 +39,9 @@ struct BatchRows {
 };
 
 // The stored form of one item and its calibration. Moves the samples out of the item.
-BatchRows batch_rows(UploadItem& item, const Calibration& calibration, int64_t received_us,
+BatchRows batch_rows(UploadItem& item, const BatchFit& fitted, int64_t received_us,
                      const std::optional<std::string>& suit_id) {
+  const Calibration& calibration = fitted.calibration;
   BatchRows rows;
   storage::NewBatch& b = rows.batch;
   b.device_id = item.device_id;
@@ -56,7 +57,7 @@ BatchRows batch_rows(UploadItem& item, const Calibration& calibration, int64_t r
   c.model = std::string(to_string(calibration.model));
   c.rmse = calibration.rmse;
   c.reasons_json = dump(wire::to_json(calibration.reasons));
-  c.calibration_json = dump(wire::to_json(calibration));
+  c.calibration_json = dump(wire::to_json(calibration, fitted.alignment));
   return rows;
 }
 
@@ -68,16 +69,33 @@ Problem about_item(Problem problem, const Upload& upload, const UploadItem& item
 
 }  // namespace
 
-FitResult fit_batch(const SampleInput& input) {
-  return fit(
-      FitRequest{input.samples, input.unit, input.model, FitOptions{true, input.reference_field}});
+BatchFitResult fit_batch(const SampleInput& input) {
+  const FitRequest request{input.samples, input.unit, input.model,
+                           FitOptions{true, input.reference_field}};
+  if (input.accel.empty()) {
+    FitResult result = fit(request);
+    if (auto* e = std::get_if<FitError>(&result)) return std::move(*e);
+    return BatchFit{std::get<Calibration>(std::move(result)), std::nullopt};
+  }
+  assert(input.accel.size() == input.samples.size() && "the parsers keep accel parallel");
+  AlignmentOptions options;
+  options.accel_convention = input.accel_convention;
+  AlignedFitResult result = fit_aligned(request, input.accel, options);
+  if (auto* e = std::get_if<FitError>(&result)) return std::move(*e);
+  AlignedCalibration& aligned = std::get<AlignedCalibration>(result);
+  return BatchFit{std::move(aligned.calibration), std::move(aligned.alignment)};
+}
+
+void count_fit(ServiceContext& context, const BatchFitResult& result) {
+  const BatchFit* fitted = std::get_if<BatchFit>(&result);
+  count_fit(context, fitted ? &fitted->calibration : nullptr);
 }
 
 std::variant<std::vector<wire::UploadResult>, Problem> run_upload(ServiceContext& context,
                                                                   Upload upload) {
   assert(!upload.items.empty() && "an upload carries at least one batch");
   // fit
-  std::vector<FitResult> results = fit_all(upload.items);
+  std::vector<BatchFitResult> results = fit_all(upload.items);
   for (std::size_t i = 0; i < results.size(); ++i) {
     count_fit(context, results[i]);
     if (auto* e = std::get_if<FitError>(&results[i]))
@@ -108,9 +126,11 @@ std::variant<std::vector<wire::UploadResult>, Problem> run_upload(ServiceContext
     UploadItem& item = upload.items[i];
     wire::UploadResult& answer = answers[i];
     answer.device_id = item.device_id;
-    answer.calibration = std::get<Calibration>(std::move(results[i]));
+    BatchFit& fitted = std::get<BatchFit>(results[i]);
     answer.temperature_c = item.input.temperature_c;
-    BatchRows rows = batch_rows(item, answer.calibration, received_us, upload.suit_id);
+    BatchRows rows = batch_rows(item, fitted, received_us, upload.suit_id);
+    answer.calibration = std::move(fitted.calibration);
+    answer.alignment = std::move(fitted.alignment);
     answer.recorded_at_us = rows.batch.recorded_at_us;
     batches.push_back(std::move(rows.batch));
     calibrations.push_back(std::move(rows.calibration));

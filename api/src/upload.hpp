@@ -6,11 +6,17 @@
 //   fit        fit_batch() for each item — in parallel when there are several; a FitError (input
 //              that cannot be fitted at all) refuses the whole upload with 422 and stores nothing;
 //              a refused calibration (accepted == false) is stored with its reasons, so history
-//              shows failed attempts, but storage never makes it current;
+//              shows failed attempts, but storage never makes it current. With accelerometer
+//              samples the fit is fit_aligned() (magcal/alignment.hpp): the magnetometer fit,
+//              then the alignment, and the calibration's document gains `alignment`. Its verdict
+//              rule is the engine's: the calibration is judged alone, so an alignment that is not
+//              identified never refuses the batch or stops it becoming current — the document
+//              says why in alignment.identified / reasons / notes;
 //   previous   each device's current calibration and its drift window (drift.hpp), read before
 //              the insert: the drift verdict judges the new calibration against that history;
 //   rows       batch_rows() turns each item and its calibration into storage's NewBatch +
-//              NewCalibration (the stored calibration document is wire::to_json's);
+//              NewCalibration (the stored calibration document is wire::to_json's, with the
+//              alignment; the accelerometer samples are stored with the batch);
 //   insert     all items in one transaction (Database::insert_batches): all or nothing, and
 //              acknowledged only once the commit is durable (group commit, fsync);
 //   invalidate each device's cached current-calibration answer — also after a failed insert:
@@ -18,13 +24,10 @@
 //   answer     one wire::UploadResult per item: batch id, whether it became current, the drift
 //              verdict over the device's history (the verdict GET …/drift gives), the calibration.
 //
-// Where coming features go, each in one place: accelerometer columns and an alignment block are
-// new SampleInput members (filled by the parsers of requests.cpp and the CSV grammar of the wire
-// library), fitted in fit_batch(), stored by batch_rows() and answered through UploadResult's
-// calibration document; a thermal-compensated offset is computed in fit_batch() from the input's
-// temperature_c; an Idempotency-Key is a member of Upload, looked up before the fit and stored by
-// the same insert; a second storage backend is another storage::Database — the pipeline only uses
-// its interface.
+// Where coming features go, each in one place: a thermal-compensated offset is computed in
+// fit_batch() from the input's temperature_c; an Idempotency-Key is a member of Upload, looked up
+// before the fit and stored by the same insert; a second storage backend is another
+// storage::Database — the pipeline only uses its interface.
 #pragma once
 
 #include <optional>
@@ -51,8 +54,20 @@ struct Upload {
   std::optional<std::string> suit_id;  // set for a suit upload (stored with each batch)
 };
 
-// The fit of one batch, exactly as POST /v1/fit runs it.
-FitResult fit_batch(const SampleInput& input);
+// The fit of one batch: its calibration and, when the batch carried accelerometer samples, its
+// alignment.
+struct BatchFit {
+  Calibration calibration;
+  std::optional<Alignment> alignment;
+};
+using BatchFitResult = std::variant<BatchFit, FitError>;
+
+// The fit of one batch, exactly as POST /v1/fit runs it: fit() for magnetometer samples alone,
+// fit_aligned() with the input's accel_convention when accel is given. Takes a parsed input
+// (accel empty or parallel); returns the fit or the engine's FitError; never throws for bad input.
+BatchFitResult fit_batch(const SampleInput& input);
+// Counts the fit in /metrics.
+void count_fit(ServiceContext& context, const BatchFitResult& result);
 
 // Runs the pipeline above.
 //   takes    the service context and a parsed upload (ids already valid);

@@ -201,7 +201,14 @@ TEST(Responses, DriftSamplesAndSuitBodiesRoundTrip) {
   expect_round_trip(d);
   EXPECT_EQ(to_json(d)["scatter"]["radii"]["history_tau"], nullptr);
 
-  expect_round_trip(BatchSamplesBody{"imu-1", 5, "uT", {{1, 2, 3}, {-0.5, 0, 1e-300}}});
+  expect_round_trip(
+      BatchSamplesBody{"imu-1", 5, "uT", {{1, 2, 3}, {-0.5, 0, 1e-300}}, {}, std::nullopt});
+  expect_round_trip(BatchSamplesBody{"imu-1",
+                                     6,
+                                     "uT",
+                                     {{1, 2, 3}, {-0.5, 0, 1e-300}},
+                                     {{0, 0, 9.8}, {0.1, -9.7, 5e-324}},
+                                     "gravity"});
 
   SuitBody suit{"suit-a", {{"imu-1", "left_forearm"}, {"imu-2", ""}}, 1234};
   expect_round_trip(suit);

@@ -6,6 +6,7 @@
 #include "magcal/wire/csv.hpp"
 
 #include <cassert>
+#include <cctype>
 #include <charconv>
 #include <cmath>
 #include <cstdlib>
@@ -15,6 +16,14 @@ namespace magcal::wire {
 namespace {
 
 constexpr std::string_view kMagnetometerNames[] = {"x", "y", "z"};
+constexpr std::string_view kImuNames[] = {"mx", "my", "mz", "ax", "ay", "az"};
+
+bool same_name(std::string_view field, std::string_view name) {
+  if (field.size() != name.size()) return false;
+  for (std::size_t i = 0; i < name.size(); ++i)
+    if (std::tolower(static_cast<unsigned char>(field[i])) != name[i]) return false;
+  return true;
+}
 
 bool is_blank_char(char c) { return c == ' ' || c == '\t' || c == '\r'; }
 
@@ -108,6 +117,29 @@ bool begins_like_a_number(std::string_view field) {
 }  // namespace
 
 CsvColumns magnetometer_columns() { return CsvColumns{kMagnetometerNames}; }
+CsvColumns imu_columns() { return CsvColumns{kImuNames}; }
+
+CsvRowReader CsvRowReader::any_layout(bool plain_row_shortcut) {
+  CsvRowReader reader(magnetometer_columns(), plain_row_shortcut);
+  reader.choose_layout_ = true;
+  return reader;
+}
+
+CsvRowReader::Line CsvRowReader::choose_layout(std::string_view line) {
+  choose_layout_ = false;
+  const CsvColumns imu = imu_columns();
+  std::string_view fields[kMaxColumns];
+  if (split(line, fields, kMaxColumns) != imu.count()) return Line::blank;
+  bool is_header = true;
+  for (std::size_t k = 0; k < imu.count(); ++k)
+    is_header = is_header && same_name(fields[k], imu.names[k]);
+  if (!is_header)
+    return fail(ParseErrorCode::malformed,
+                "6 columns need the header mx,my,mz,ax,ay,az (magnetometer, then accelerometer) "
+                "on the first line; a magnetometer-only file has 3 columns");
+  columns_ = imu;
+  return Line::header;
+}
 
 CsvRowReader::CsvRowReader(CsvColumns columns, bool plain_row_shortcut)
     : columns_(columns), plain_row_shortcut_(plain_row_shortcut) {
@@ -127,6 +159,8 @@ CsvRowReader::Line CsvRowReader::next(std::string_view line, std::span<double> o
   if (line.empty()) return Line::blank;
   const bool may_be_header = !seen_content_;
   seen_content_ = true;
+  if (choose_layout_)
+    if (const Line chosen = choose_layout(line); chosen != Line::blank) return chosen;
   if (plain_row_shortcut_ && read_plain_row(line, out.first(columns_.count()))) return Line::row;
 
   const std::size_t columns = columns_.count();

@@ -351,7 +351,7 @@ json to_json(const UploadResult& u) {
           {"reasons", to_json(u.calibration.reasons)},
           {"current", u.current},
           {"drift", u.drift ? to_json(*u.drift) : json(nullptr)},
-          {"calibration", to_json(u.calibration)}};
+          {"calibration", to_json(u.calibration, u.alignment)}};
 }
 
 bool from_json(const json& doc, UploadResult* out, std::string* error) {
@@ -594,11 +594,18 @@ bool from_json(const json& doc, DeviceList* out, std::string* error) {
 json to_json(const BatchSamplesBody& b) {
   json samples = json::array();
   for (const Vec3& s : b.samples) samples.push_back(vec(s));
-  return {{"device_id", b.device_id},
-          {"batch_id", b.batch_id},
-          {"unit", b.unit},
-          {"count", b.samples.size()},
-          {"samples", std::move(samples)}};
+  json doc = {{"device_id", b.device_id},
+              {"batch_id", b.batch_id},
+              {"unit", b.unit},
+              {"count", b.samples.size()},
+              {"samples", std::move(samples)}};
+  if (!b.accel.empty()) {
+    json accel = json::array();
+    for (const Vec3& a : b.accel) accel.push_back(vec(a));
+    doc["accel"] = std::move(accel);
+    doc["accel_convention"] = b.accel_convention.value_or("specific_force");
+  }
+  return doc;
 }
 
 bool from_json(const json& doc, BatchSamplesBody* out, std::string* error) {
@@ -613,7 +620,20 @@ bool from_json(const json& doc, BatchSamplesBody* out, std::string* error) {
     return false;
   }
   out->samples = std::move(std::get<std::vector<Vec3>>(parsed));
-  return true;
+  out->accel.clear();
+  out->accel_convention.reset();
+  if (auto it = doc.find("accel"); it != doc.end() && !it->is_null()) {
+    auto accel = accel_from_json(*it);
+    if (auto* e = std::get_if<ParseError>(&accel)) {
+      *error = "'accel': " + e->detail;
+      return false;
+    }
+    out->accel = std::move(std::get<std::vector<Vec3>>(accel));
+    std::string convention = "specific_force";
+    r.string("accel_convention", &convention);
+    out->accel_convention = convention;
+  }
+  return r.ok();
 }
 
 // ---- drift --------------------------------------------------------------------------------------

@@ -357,32 +357,122 @@ std::optional<Calibration> calibration_from_json(const nlohmann::json& doc, std:
   return c;
 }
 
+nlohmann::json to_json(const Alignment& a) {
+  json reasons = json::array();
+  for (Reason r : a.reasons) reasons.push_back(std::string(to_string(r)));
+  // Per-sample dip residuals: null for the samples that are not quasi-static (NaN is not JSON).
+  json dip_residuals = json::array();
+  for (double r : a.dip_residuals_deg) dip_residuals.push_back(std::isfinite(r) ? json(r) : json());
+  json doc = {{"matrix", mat_json(a.matrix)},
+              {"axis_map", a.axis_map},
+              {"axis_map_matrix", mat_json(a.axis_map_matrix)},
+              {"handedness", std::string(to_string(a.handedness))},
+              {"misalignment_deg", a.misalignment_deg},
+              {"misalignment_std_deg", a.misalignment_std_deg},
+              {"misalignment_angles_deg", vec_json(a.misalignment_angles_deg)},
+              {"misalignment_angles_std_deg", vec_json(a.misalignment_angles_std_deg)},
+              {"dip_deg", a.dip_deg},
+              {"dip_std_deg", a.dip_std_deg},
+              {"dip_residual_deg", a.dip_residual_deg},
+              {"axis_map_dip_residual_deg", a.axis_map_dip_residual_deg},
+              {"heading_std_deg", a.heading_std_deg},
+              {"heading_std_alignment_deg", a.heading_std_alignment_deg},
+              {"heading_std_magnetometer_deg", a.heading_std_magnetometer_deg},
+              {"samples", a.samples},
+              {"static_samples", a.static_samples},
+              {"samples_used", a.samples_used},
+              {"rejected", a.rejected},
+              {"dip_residuals_deg", std::move(dip_residuals)},
+              {"map_contrast", a.map_contrast},
+              {"rotation_spread_deg", a.rotation_spread_deg},
+              {"identified", a.identified},
+              {"reasons", std::move(reasons)},
+              {"notes", a.notes}};
+  if (a.accel.requested) {
+    doc["accel"] = {{"fitted", a.accel.fitted},
+                    {"why_not", a.accel.why_not},
+                    {"offset", vec_json(a.accel.offset)},
+                    {"scale", vec_json(a.accel.scale)},
+                    {"gravity", a.accel.gravity},
+                    {"offset_std", vec_json(a.accel.offset_std)},
+                    {"scale_std", vec_json(a.accel.scale_std)},
+                    {"rmse_pct", a.accel.rmse_pct},
+                    {"samples_used", a.accel.samples_used}};
+  }
+  return doc;
+}
+
+nlohmann::json to_json(const Calibration& calibration, const std::optional<Alignment>& alignment) {
+  json doc = to_json(calibration);
+  if (alignment) doc["alignment"] = to_json(*alignment);
+  return doc;
+}
+
 // ---- samples ---------------------------------------------------------------------------------
 
-std::variant<std::vector<Vec3>, ParseError> samples_from_json(const nlohmann::json& array) {
+namespace {
+
+// An array of [x, y, z] rows called `what` in messages ("samples", "accel"); a row is "`row` i".
+std::variant<std::vector<Vec3>, ParseError> vectors_from_json(const json& array,
+                                                              std::string_view what,
+                                                              std::string_view row_name) {
   if (!array.is_array())
-    return ParseError{ParseErrorCode::malformed, "'samples' must be an array of [x, y, z] arrays"};
+    return ParseError{ParseErrorCode::malformed,
+                      "'" + std::string(what) + "' must be an array of [x, y, z] arrays"};
   std::vector<Vec3> out;
   out.reserve(array.size());
+  const std::string row_prefix = std::string(row_name) + " ";
   for (std::size_t i = 0; i < array.size(); ++i) {
     const json& row = array[i];
     if (!row.is_array() || row.size() != 3) {
       return ParseError{ParseErrorCode::invalid_samples,
-                        "sample " + std::to_string(i) + " is not an array of 3 numbers"};
+                        row_prefix + std::to_string(i) + " is not an array of 3 numbers"};
     }
     Vec3 v{};
     for (std::size_t k = 0; k < 3; ++k) {
       if (!row[k].is_number()) {
         return ParseError{ParseErrorCode::invalid_samples,
-                          "sample " + std::to_string(i) + " has a non-number " + axis_name(k)};
+                          row_prefix + std::to_string(i) + " has a non-number " + axis_name(k)};
       }
       v[k] = row[k].get<double>();
       if (!std::isfinite(v[k])) {
         return ParseError{ParseErrorCode::invalid_samples,
-                          "sample " + std::to_string(i) + " has a non-finite " + axis_name(k)};
+                          row_prefix + std::to_string(i) + " has a non-finite " + axis_name(k)};
       }
     }
     out.push_back(v);
+  }
+  return out;
+}
+
+}  // namespace
+
+std::variant<std::vector<Vec3>, ParseError> samples_from_json(const nlohmann::json& array) {
+  return vectors_from_json(array, "samples", "sample");
+}
+
+std::variant<std::vector<Vec3>, ParseError> accel_from_json(const nlohmann::json& array) {
+  return vectors_from_json(array, "accel", "accel sample");
+}
+
+std::variant<Recording, ParseError> recording_from_csv(std::string_view text,
+                                                       std::size_t max_rows) {
+  Recording out;
+  CsvRowReader reader = CsvRowReader::any_layout();
+  std::size_t pos = 0;
+  while (pos < text.size()) {
+    std::size_t end = text.find('\n', pos);
+    if (end == std::string_view::npos) end = text.size();
+    double v[CsvRowReader::kMaxColumns] = {};
+    const CsvRowReader::Line line = reader.next(text.substr(pos, end - pos), v);
+    pos = end + 1;
+    if (line == CsvRowReader::Line::error) return reader.error();
+    if (line != CsvRowReader::Line::row) continue;
+    if (out.magnetometer.size() >= max_rows)
+      return ParseError{ParseErrorCode::too_many_rows,
+                        "more than " + std::to_string(max_rows) + " sample rows"};
+    out.magnetometer.push_back({v[0], v[1], v[2]});
+    if (reader.columns().count() == imu_columns().count()) out.accel.push_back({v[3], v[4], v[5]});
   }
   return out;
 }

@@ -15,6 +15,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "magcal/alignment.hpp"
 #include "magcal/fit.hpp"
 #include "magcal/wire/csv.hpp"
 
@@ -25,6 +26,11 @@ nlohmann::json to_json(const Calibration& calibration);
 // Reads a document written by to_json (or by a client by hand: only model, unit, offset,
 // soft_iron and field_strength are required). nullopt + *error on a malformed document.
 std::optional<Calibration> calibration_from_json(const nlohmann::json& doc, std::string* error);
+// The document of a batch that carried accelerometer samples: to_json(calibration) with its
+// `alignment` block (docs/alignment.md names every field); without an alignment, to_json(c).
+nlohmann::json to_json(const Calibration& calibration, const std::optional<Alignment>& alignment);
+// The `alignment` block alone.
+nlohmann::json to_json(const Alignment& alignment);
 
 // ---- samples -----------------------------------------------------------------------------
 // (ParseError and its codes: magcal/wire/csv.hpp.)
@@ -32,6 +38,20 @@ std::optional<Calibration> calibration_from_json(const nlohmann::json& doc, std:
 // JSON array of [x, y, z] arrays of numbers. Not an array → malformed; a row that is not 3
 // numbers, or a non-finite number → invalid_samples.
 std::variant<std::vector<Vec3>, ParseError> samples_from_json(const nlohmann::json& array);
+// The same for the accelerometer's "accel" array (messages name it); its length is the caller's
+// rule (parallel to the samples).
+std::variant<std::vector<Vec3>, ParseError> accel_from_json(const nlohmann::json& array);
+
+// A recording: magnetometer samples and, when the source had them, the accelerometer samples of
+// the same instants (empty, or exactly as many as `magnetometer`).
+struct Recording {
+  std::vector<Vec3> magnetometer;
+  std::vector<Vec3> accel;
+};
+// A whole CSV text whose layout its first line declares (magcal/wire/csv.hpp "Layout"): x,y,z
+// rows, or mx,my,mz,ax,ay,az rows after that header. More than `max_rows` rows → too_many_rows.
+std::variant<Recording, ParseError> recording_from_csv(std::string_view text,
+                                                       std::size_t max_rows = SIZE_MAX);
 
 // A whole CSV text in the grammar of magcal/wire/csv.hpp (x,y,z rows, optional header line).
 // More than `max_rows` rows → too_many_rows (the bound on memory).

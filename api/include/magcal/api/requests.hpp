@@ -5,10 +5,16 @@
 // client-mistake decision (400 vs 413 vs 415 vs 422) in one testable place.
 //
 // Body forms (docs/api-contract.md):
-//   application/json  {"samples": [[x,y,z]...], "unit"?, "model"?, "reference_field"?,
-//                      "recorded_at"?, "temperature_c"?, "meta"?}
-//   text/csv          x,y,z lines; unit, model, reference_field, recorded_at, temperature_c as
-//                     query parameters (meta not available).
+//   application/json  {"samples": [[x,y,z]...], "accel"?: [[ax,ay,az]...], "unit"?, "model"?,
+//                      "reference_field"?, "accel_convention"?, "recorded_at"?,
+//                      "temperature_c"?, "meta"?}
+//   text/csv          x,y,z lines, or mx,my,mz,ax,ay,az lines after that header (the one CSV
+//                     grammar, magcal/wire/csv.hpp); unit, model, reference_field,
+//                     accel_convention, recorded_at, temperature_c as query parameters (meta not
+//                     available).
+// Accelerometer samples are parallel to the magnetometer's: as many rows (else 422
+// invalid-samples), each finite; accel_convention is specific_force (default) or gravity (else 400
+// invalid-parameter).
 // Unknown JSON fields are ignored (clients may be newer than the server).
 #pragma once
 
@@ -22,6 +28,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "magcal/alignment.hpp"
 #include "magcal/api/problem.hpp"
 #include "magcal/fit.hpp"
 #include "magcal/storage.hpp"
@@ -45,6 +52,9 @@ std::optional<BodyKind> body_kind(std::string_view content_type);
 
 struct SampleInput {
   std::vector<Vec3> samples;
+  // Empty (magnetometer only), or the accelerometer samples of the same instants as `samples`.
+  std::vector<Vec3> accel;
+  AccelConvention accel_convention = AccelConvention::specific_force;
   Unit unit = Unit::microtesla;
   Model model = Model::automatic;
   std::optional<double> reference_field;

@@ -19,6 +19,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "magcal/alignment.hpp"
 #include "magcal/drift.hpp"
 #include "magcal/fit.hpp"
 #include "magcal/thermal.hpp"
@@ -70,6 +71,9 @@ struct UploadResult {
   // The verdict is calibration.accepted / calibration.reasons; the answer repeats both at the top
   // level ("accepted", "reasons") so a client need not open the document for them.
   Calibration calibration;
+  // Rendered as calibration.alignment when the batch carried accelerometer samples (not read
+  // back by from_json).
+  std::optional<Alignment> alignment;
 };
 
 struct NotReady {
@@ -185,6 +189,10 @@ struct BatchSamplesBody {
   int64_t batch_id = 0;
   std::string unit;
   std::vector<Vec3> samples;  // "count" is samples.size()
+  // The accelerometer samples parallel to `samples` and their sign convention, when the batch
+  // carried them ("accel", "accel_convention"; both absent otherwise).
+  std::vector<Vec3> accel;
+  std::optional<std::string> accel_convention;
 };
 
 // ---- GET /v1/devices/{id}/drift -----------------------------------------------------------------
