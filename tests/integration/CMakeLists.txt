@@ -15,6 +15,7 @@ gtest_discover_tests(docker_files_test DISCOVERY_TIMEOUT 30 PROPERTIES LABELS do
 
 add_executable(integration_test
   api_roundtrip_test.cpp
+  alignment_api_test.cpp
   bad_input_test.cpp
   lifecycle_test.cpp
   operational_test.cpp

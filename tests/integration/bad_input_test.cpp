@@ -63,6 +63,32 @@ std::string csv_with_line(std::size_t at, const std::string& line) {
   return csv;
 }
 
+// A good 6-column CSV (magnetometer, then an accelerometer reading 1 g along +z) with line `at`
+// (0-based, after the header; SIZE_MAX: none) replaced; `header` false leaves the header out.
+std::string imu_csv_with_line(std::size_t at, const std::string& line, bool header = true) {
+  std::string csv = header ? "mx,my,mz,ax,ay,az\n" : "";
+  auto samples = good_samples(900);
+  for (std::size_t i = 0; i < samples.size(); ++i) {
+    if (i == at) {
+      csv += line + "\n";
+      continue;
+    }
+    char buf[160];
+    std::snprintf(buf, sizeof buf, "%.17g,%.17g,%.17g,0,0,9.80665\n", samples[i][0], samples[i][1],
+                  samples[i][2]);
+    csv += buf;
+  }
+  return csv;
+}
+
+// A good JSON body with an "accel" of `rows` rows (1 g along +z).
+std::string json_with_accel(std::size_t rows, json extra = json::object()) {
+  json accel = json::array();
+  for (std::size_t i = 0; i < rows; ++i) accel.push_back({0.0, 0.0, 9.80665});
+  extra["accel"] = std::move(accel);
+  return body_json(good_samples(900), std::move(extra));
+}
+
 std::vector<BadCase> cases() {
   using F = BadCase::Framing;
   const Expect malformed{400, "malformed-body"};
@@ -176,6 +202,57 @@ std::vector<BadCase> cases() {
   post("csv_binary", kBatches, kCsv,
        [] { return csv_with_line(17, std::string("\x01\x02\xff\xfe,\x00,\x07", 8)); },
        {malformed, invalid_samples});
+  // Accelerometer columns: 6 columns need the header that says which three are which; accel rows
+  // are parallel to the samples and finite; the sign convention is one of two names.
+  const std::size_t rows = good_samples(900).size();
+  post("csv_six_columns_without_header", kBatches, kCsv,
+       [] { return imu_csv_with_line(0, "1,2,3,0,0,9.8", /*header=*/false); }, {malformed});
+  post("csv_six_columns_other_header", kBatches, kCsv,
+       [] {
+         std::string csv = imu_csv_with_line(0, "1,2,3,0,0,9.8");
+         return csv.replace(0, csv.find('\n'), "ax,ay,az,mx,my,mz");
+       },
+       {malformed});
+  post("fit_csv_six_columns_without_header", "/v1/fit", kCsv,
+       [] { return imu_csv_with_line(0, "1,2,3,0,0,9.8", /*header=*/false); }, {malformed});
+  post("csv_accel_nan", kBatches, kCsv, [] { return imu_csv_with_line(17, "1,2,3,nan,0,9.8"); },
+       {invalid_samples});
+  post("csv_accel_missing_column", kBatches, kCsv,
+       [] { return imu_csv_with_line(17, "1,2,3,0,9.8"); }, {malformed});
+  post("json_accel_one_row_short", kBatches, kJson, [rows] { return json_with_accel(rows - 1); },
+       {invalid_samples});
+  post("json_accel_empty", kBatches, kJson, [] { return json_with_accel(0); }, {invalid_samples});
+  post("fit_json_accel_one_row_long", "/v1/fit", kJson,
+       [rows] { return json_with_accel(rows + 1); }, {invalid_samples});
+  post("json_accel_overflow_to_inf", kBatches, kJson,
+       [rows] {
+         std::string b = json_with_accel(rows);
+         const auto pos = b.find("\"accel\":[[") + 10;
+         return b.replace(pos, 3, "1e999");  // the first row's ax: 0.0 → 1e999
+       },
+       {invalid_samples, malformed});
+  post("json_accel_row_two_coords", kBatches, kJson,
+       [rows] {
+         json b = json::parse(json_with_accel(rows));
+         b["accel"][17] = {0.0, 9.8};
+         return b.dump();
+       },
+       {invalid_samples});
+  post("json_accel_not_array", kBatches, kJson, [] { return json_with("accel", 5); }, {malformed});
+  post("csv_unknown_accel_convention", kBatches + "?accel_convention=down", kCsv,
+       [] { return imu_csv_with_line(SIZE_MAX, ""); }, {invalid_parameter});
+  post("json_unknown_accel_convention", kBatches, kJson,
+       [rows] {
+         return json_with_accel(rows, {{"accel_convention", "down"}});
+       },
+       {invalid_parameter});
+  post("json_accel_convention_not_string", kBatches, kJson,
+       [rows] {
+         return json_with_accel(rows, {{"accel_convention", 1}});
+       },
+       {invalid_parameter});
+  post("json_with_accel_convention_query", kBatches + "?accel_convention=gravity", kJson,
+       [rows] { return json_with_accel(rows); }, {invalid_parameter});
   // Too few samples.
   post("json_three_samples", kBatches, kJson, [] { return body_json(good_samples(901, 3)); },
        {{422, "too-few-samples"}});

@@ -1,0 +1,237 @@
+// alignment_api_test.cpp — accelerometer samples through the real magcald: a simulated MPU-9250
+// (magnetometer + accelerometer, known mag→accel rotation) uploaded as 6-column CSV and as JSON,
+// and fitted statelessly, must come back with calibration.alignment naming the datasheet axis map
+// and the mounting error within a tolerance derived from the noise; the verdict rule (the
+// magnetometer calibration is judged alone) and the sign convention are checked through HTTP.
+//
+// Ground truth: magcal/sim_imu.hpp (the simulator's Q is exactly the `matrix` to find).
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+
+#include "integration_support.hpp"
+#include "magcal/sim_imu.hpp"
+
+namespace magcal::itest {
+namespace {
+
+// The recording: the default device (50 µT, dip 60°), MPU-9250 axis map plus a 1–3° mounting
+// error, magnetometer σ 0.5 µT, accelerometer σ 3 mg (the simulator's MPU-9250 class default).
+constexpr std::size_t kSamples = 300;
+constexpr double kMagNoiseUt = 0.5;
+
+sim::ImuData mpu9250(std::uint64_t seed, sim::Trajectory trajectory,
+                     AccelConvention convention = AccelConvention::specific_force,
+                     sim::Device device = {}) {
+  sim::ImuOptions o;
+  o.mag.trajectory = trajectory;
+  o.mag.samples = kSamples;
+  o.mag.noise = kMagNoiseUt;
+  o.mag.seed = seed;
+  o.accel.mag_to_accel = sim::mounted(sim::mpu9250_axis_map(), seed);
+  o.accel.convention = convention;
+  return sim::simulate_imu(device, o);
+}
+
+// Tolerance on the angle between the fitted and the true matrix, derived from the noise:
+// each quasi-static sample gives one dot-product residual ĝ·(R·m̂) − sin(dip) with σ_r ≈
+// √((σ_m/F)² + σ_a²) = √(0.01² + 0.003²) ≈ 0.0104 rad (direction noise of magnetometer and
+// accelerometer). Each of the three rotation angles is fixed by about a third of the N samples,
+// each with a lever arm of ≈ 1/√2 (the mean |sin| of the angle between the axis and the two
+// vectors), so σ_angle ≈ σ_r·√2/√(N/3) ≈ 0.085° at N = 300, and the rotation error |δθ| has rms
+// √3·σ_angle ≈ 0.15°. Four times that (0.59°) is missed by chance with probability < 10⁻⁶
+// (χ²₃ beyond 16), and is still far below the 1–3° mounting error a matrix without the fine
+// rotation would leave.
+double rotation_tolerance_deg() {
+  const double sigma_r = std::sqrt(std::pow(kMagNoiseUt / sim::Device{}.field, 2) + 0.003 * 0.003);
+  const double sigma_angle_deg =
+      sigma_r * std::sqrt(2.0) / std::sqrt(kSamples / 3.0) * 180.0 / 3.14159265358979323846;
+  return 4.0 * std::sqrt(3.0) * sigma_angle_deg;
+}
+
+// 6-column CSV with the header the grammar requires; %.17g round-trips every double.
+std::string imu_csv(const std::vector<Vec3>& mag, const std::vector<Vec3>& accel) {
+  std::string out = "mx,my,mz,ax,ay,az\n";
+  char line[256];
+  for (std::size_t i = 0; i < mag.size(); ++i) {
+    std::snprintf(line, sizeof line, "%.17g,%.17g,%.17g,%.17g,%.17g,%.17g\n", mag[i][0], mag[i][1],
+                  mag[i][2], accel[i][0], accel[i][1], accel[i][2]);
+    out += line;
+  }
+  return out;
+}
+
+std::string imu_json(const std::vector<Vec3>& mag, const std::vector<Vec3>& accel,
+                     json extra = json::object()) {
+  extra["accel"] = samples_array(accel);
+  return body_json(mag, std::move(extra));
+}
+
+Mat3 matrix_of(const json& m) {
+  Mat3 out{};
+  for (std::size_t r = 0; r < 3; ++r)
+    for (std::size_t c = 0; c < 3; ++c) out[r][c] = m.at(r).at(c).get<double>();
+  return out;
+}
+
+bool has_reason(const json& alignment, const char* reason) {
+  const json& reasons = alignment["reasons"];
+  return std::find(reasons.begin(), reasons.end(), reason) != reasons.end();
+}
+
+std::vector<Vec3> negated(std::vector<Vec3> v) {
+  for (Vec3& a : v)
+    for (double& x : a) x = -x;
+  return v;
+}
+
+class AlignmentApi : public ServerTest {
+ protected:
+  // POSTs and returns the parsed body; the test fails unless the status is `want`.
+  json post(const std::string& path, const std::string& body, const char* type, int want) {
+    auto r = http().Post(path, body, type);
+    EXPECT_TRUE(r && r->status == want) << path << ": " << describe(r);
+    return r && r->status == want ? body_of(r) : json();
+  }
+};
+
+// The MPU-9250 through every input form: 6-column CSV upload, JSON upload, stateless JSON fit.
+// All three carry the same doubles, so they must give the same alignment; that alignment names
+// the datasheet map, is right-handed, and recovers the mounting error.
+TEST_F(AlignmentApi, Mpu9250AxisMapAndMountingErrorThroughCsvAndJson) {
+  const sim::ImuData d = mpu9250(3, sim::Trajectory::random_orientations);
+  const json csv = post(batches_path("mpu-csv"), imu_csv(d.mag.raw, d.accel), kCsv, 201);
+  const json js = post(batches_path("mpu-json"), imu_json(d.mag.raw, d.accel), kJson, 201);
+  const json fit = post("/v1/fit", imu_json(d.mag.raw, d.accel), kJson, 200);
+  ASSERT_TRUE(csv.is_object() && js.is_object() && fit.is_object());
+
+  const json& a = csv["calibration"]["alignment"];
+  ASSERT_TRUE(a.is_object()) << csv.dump().substr(0, 400);
+  EXPECT_EQ(a["axis_map"], "+y,+x,-z");
+  EXPECT_EQ(a["handedness"], "right");
+  EXPECT_EQ(a["identified"], true) << a["notes"];
+  EXPECT_TRUE(a["reasons"].empty());
+  EXPECT_EQ(a["static_samples"].get<std::size_t>(), kSamples);
+  for (const char* key :
+       {"misalignment_std_deg", "dip_std_deg", "dip_residual_deg", "heading_std_deg"}) {
+    ASSERT_TRUE(a[key].is_number()) << key;
+    EXPECT_GT(a[key].get<double>(), 0.0) << key;
+  }
+  const Mat3 truth = d.accelerometer.mag_to_accel;
+  const double error_deg = sim::rotation_angle_deg(matrix_of(a["matrix"]), truth);
+  EXPECT_LE(error_deg, rotation_tolerance_deg());
+  const double true_mounting_deg = sim::rotation_angle_deg(truth, sim::mpu9250_axis_map());
+  EXPECT_NEAR(a["misalignment_deg"].get<double>(), true_mounting_deg, rotation_tolerance_deg());
+  EXPECT_NEAR(a["dip_deg"].get<double>(), d.true_dip_deg, rotation_tolerance_deg());
+
+  EXPECT_EQ(csv["accepted"], true);
+  EXPECT_EQ(csv["current"], true);
+  EXPECT_TRUE(js["calibration"]["alignment"] == a);
+  EXPECT_TRUE(fit["alignment"] == a);
+  // The stored document is the answered one: GET …/calibration carries the alignment too.
+  auto current = http().Get("/v1/devices/mpu-csv/calibration");
+  ASSERT_TRUE(current && current->status == 200) << describe(current);
+  EXPECT_TRUE(body_of(current)["calibration"]["alignment"] == a);
+}
+
+// A magnetometer-only batch has no alignment block (the document is what it was).
+TEST_F(AlignmentApi, NoAccelerometerNoAlignment) {
+  const json r = post("/v1/fit", body_json(good_samples(5)), kJson, 200);
+  EXPECT_FALSE(r.contains("alignment"));
+  const json csv = post("/v1/fit", body_csv(good_samples(5)), kCsv, 200);
+  EXPECT_FALSE(csv.contains("alignment"));
+}
+
+// Turned only about the vertical: the rotation about gravity is undetermined. The alignment says
+// so (identified false, alignment_unobservable) and the magnetometer calibration's verdict is
+// exactly the one the same samples get without an accelerometer — the alignment never decides
+// it. (Such a recording cannot give an accepted magnetometer calibration either: its field
+// directions lie on one cone, a coverage and geometry refusal of the magnetometer fit itself.)
+TEST_F(AlignmentApi, TurnsAboutTheVerticalAreUnobservableAndDoNotChangeTheVerdict) {
+  const sim::ImuData d = mpu9250(4, sim::Trajectory::planar);
+  const json with = post(batches_path("turntable"), imu_json(d.mag.raw, d.accel), kJson, 201);
+  const json without = post(batches_path("turntable-mag"), body_json(d.mag.raw), kJson, 201);
+  const json& a = with["calibration"]["alignment"];
+  ASSERT_TRUE(a.is_object());
+  EXPECT_EQ(a["identified"], false);
+  EXPECT_TRUE(has_reason(a, "alignment_unobservable")) << a["reasons"];
+  EXPECT_EQ(with["accepted"], without["accepted"]);
+  EXPECT_EQ(with["reasons"], without["reasons"]);
+  EXPECT_EQ(with["calibration"]["offset"], without["calibration"]["offset"]);
+  EXPECT_EQ(with["calibration"]["soft_iron"], without["calibration"]["soft_iron"]);
+}
+
+// A good magnetometer recording whose alignment cannot be identified — at the magnetic equator
+// (dip 0) a map and its mirror image fit equally and nothing says which — is still accepted and
+// becomes current: the answer says why the alignment is not identified instead of refusing the
+// batch.
+TEST_F(AlignmentApi, GoodCalibrationStaysUsableWhenOnlyTheAlignmentIsNotIdentified) {
+  sim::Device equator;
+  equator.inclination_deg = 0.0;
+  const sim::ImuData d =
+      mpu9250(5, sim::Trajectory::random_orientations, AccelConvention::specific_force, equator);
+  const json r = post(batches_path("equator"), imu_csv(d.mag.raw, d.accel), kCsv, 201);
+  const json& a = r["calibration"]["alignment"];
+  ASSERT_TRUE(a.is_object());
+  EXPECT_EQ(a["identified"], false);
+  EXPECT_TRUE(has_reason(a, "alignment_unobservable")) << a["reasons"];
+  EXPECT_FALSE(a["notes"].empty());
+  EXPECT_EQ(r["accepted"], true) << r["reasons"];
+  EXPECT_TRUE(r["reasons"].empty());
+  EXPECT_EQ(r["current"], true);
+}
+
+// A driver that reports gravity (−1 g up) sends the negated readings; told so, the server gives
+// the answer of the specific-force readings exactly (negation is exact in floating point) — as a
+// CSV query parameter and as a JSON field. Not told, the same data is read upside down and the
+// answer differs: the convention is the client's to state.
+TEST_F(AlignmentApi, GravityConventionOnNegatedDataGivesTheSameAnswer) {
+  const sim::ImuData d = mpu9250(6, sim::Trajectory::random_orientations);
+  const std::vector<Vec3> down = negated(d.accel);
+  const json reference = post("/v1/fit", imu_json(d.mag.raw, d.accel), kJson, 200);
+  const json csv = post("/v1/fit?accel_convention=gravity", imu_csv(d.mag.raw, down), kCsv, 200);
+  const json js =
+      post("/v1/fit", imu_json(d.mag.raw, down, {{"accel_convention", "gravity"}}), kJson, 200);
+  const json unstated = post("/v1/fit", imu_json(d.mag.raw, down), kJson, 200);
+  ASSERT_TRUE(reference.contains("alignment"));
+  EXPECT_EQ(reference["alignment"]["axis_map"], "+y,+x,-z");
+  // Compared whole, printed in part (a document carries one dip residual per sample).
+  EXPECT_TRUE(csv["alignment"] == reference["alignment"]) << csv["alignment"]["axis_map"];
+  EXPECT_TRUE(js == reference) << js["alignment"]["axis_map"];
+  EXPECT_FALSE(unstated["alignment"]["matrix"] == reference["alignment"]["matrix"]);
+}
+
+// A suit upload: each member carries its own accel (one member here, the other magnetometer-only),
+// the suit-level accel_convention is the members' default; an "accel" at the suit level belongs to
+// no member and is refused with nothing stored.
+TEST_F(AlignmentApi, SuitMembersCarryTheirOwnAccelerometer) {
+  auto put = http().Put("/v1/suits/rig", R"({"devices": ["rig-a", "rig-b"]})", kJson);
+  ASSERT_TRUE(put && put->status / 100 == 2) << describe(put);
+  const sim::ImuData d = mpu9250(7, sim::Trajectory::random_orientations);
+  const std::vector<Vec3> down = negated(d.accel);
+  json body = {{"accel_convention", "gravity"},
+               {"batches",
+                {{"rig-a", {{"samples", samples_array(d.mag.raw)}, {"accel", samples_array(down)}}},
+                 {"rig-b", {{"samples", samples_array(good_samples(8))}}}}}};
+  const json answer = post("/v1/suits/rig/batches", body.dump(), kJson, 201);
+  ASSERT_TRUE(answer["devices"].is_array() && answer["devices"].size() == 2) << answer.dump();
+  for (const json& member : answer["devices"]) {
+    const json& calibration = member["calibration"];
+    if (member["device_id"] == "rig-a") {
+      ASSERT_TRUE(calibration.contains("alignment"));
+      EXPECT_EQ(calibration["alignment"]["axis_map"], "+y,+x,-z");
+      EXPECT_EQ(calibration["alignment"]["handedness"], "right");
+    } else {
+      EXPECT_FALSE(calibration.contains("alignment"));
+    }
+  }
+
+  body["accel"] = samples_array(d.accel);
+  auto refused = http().Post("/v1/suits/rig/batches", body.dump(), kJson);
+  EXPECT_TRUE(is_problem(refused, 400, "malformed-body"));
+  EXPECT_EQ(history_size("rig-a"), 1);
+  EXPECT_EQ(history_size("rig-b"), 1);
+}
+
+}  // namespace
+}  // namespace magcal::itest
