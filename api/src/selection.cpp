@@ -52,13 +52,21 @@ std::optional<Problem> compensate_to(ServiceContext& context, const std::string&
 
 }  // namespace
 
+nlohmann::json stored_meta(const storage::CalibrationRow& row) {
+  nlohmann::json meta = nlohmann::json::parse(row.meta_json, nullptr, false);
+  return meta.is_object() ? meta : nlohmann::json::object();
+}
+
 std::variant<SelectedCalibration, Problem> select_calibration(ServiceContext& context,
                                                               const std::string& device_id,
                                                               const CalibrationSelector& selector) {
   auto row = context.db.current_calibration(device_id, selector.at_us, selector.policy);
-  if (!row.ok())
+  if (!row.ok()) {
+    if (row.status.code == storage::StatusCode::not_found)
+      if (auto missing = unknown_device(context, device_id)) return *missing->problem;
     return storage_failure(context, row.status, "no-calibration",
                            no_calibration_detail(device_id, selector));
+  }
   SelectedCalibration selected;
   selected.row = std::move(*row.value);
   selected.calibration = stored_calibration(selected.row);
@@ -83,6 +91,7 @@ std::string render_selected(const SelectedCalibration& selected) {
   fetch.at = selected.at;
   fetch.suit_id = row.suit_id;
   fetch.thermal = selected.thermal;
+  fetch.meta = stored_meta(row);
   if (!selected.thermal) return wire::render_calibration_fetch(fetch, row.calibration_json);
   return wire::render_calibration_fetch(fetch, dump(wire::to_json(*selected.calibration)));
 }

@@ -57,8 +57,23 @@ Status check_suit(const Suit& suit);
 // history()'s limit and cursor; on success `position` is where the page starts (exclusive).
 Status check_history_request(int limit, const std::optional<std::string>& cursor,
                              int64_t& position_recorded_at_us, int64_t& position_batch_id);
+// devices()'s limit and cursor; on success `after` is the last device id of the previous page
+// ("" for the first page: every id sorts after it).
+Status check_device_page_request(int limit, const std::optional<std::string>& cursor,
+                                 std::string& after);
+// As finish_history_page, for a page of devices.
+void finish_device_page(DevicePage& page, int limit);
+
 // accepted_between()'s window rules (since ≤ until, last_n ≥ 1).
 Status check_window(int64_t since_us, int64_t until_us, std::optional<int> last_n);
+
+// invalid for an empty or overlong scope, key or fingerprint.
+Status check_idempotency_key(const IdempotencyKey& key);
+// Batch ids as stored with an idempotency key: "[12,13]"; and back (nullopt for anything else).
+std::string encode_batch_ids(const std::vector<BatchRef>& refs);
+std::optional<std::vector<int64_t>> decode_batch_ids(std::string_view text);
+// The conflict an insert gets for a key its scope already holds.
+Status idempotency_key_taken(const IdempotencyKey& key);
 
 // Backends fetch limit + 1 rows: the extra row only says that a next page exists. Trims the
 // page to `limit` and sets next_cursor from its last item.
