@@ -137,7 +137,7 @@ Reply samples(ServiceContext& context, const ApiRequest& request) {
         "no batch " + std::to_string(*batch_id) + " for device '" + device_id + "'"));
   Reply reply;
   if (*chosen == 1) {
-    reply = json_reply(200, wire::samples_to_csv(batch.value->samples));
+    reply = json_reply(200, wire::recording_to_csv(batch.value->samples, batch.value->accel));
     reply.content_type = "text/csv; charset=utf-8";
   } else {
     wire::BatchSamplesBody body;
@@ -145,6 +145,8 @@ Reply samples(ServiceContext& context, const ApiRequest& request) {
     body.batch_id = *batch_id;
     body.unit = batch.value->unit;
     body.samples = std::move(batch.value->samples);
+    body.accel = std::move(batch.value->accel);
+    body.accel_convention = std::move(batch.value->accel_convention);
     reply = json_reply(200, dump(wire::to_json(body)));
   }
   reply.headers.emplace_back("Vary", "Accept");

@@ -47,6 +47,10 @@ BatchRows batch_rows(UploadItem& item, const BatchFit& fitted,
   storage::NewBatch& b = rows.batch;
   b.device_id = item.device_id;
   b.samples = std::move(item.input.samples);
+  if (!item.input.accel.empty()) {
+    b.accel = std::move(item.input.accel);
+    b.accel_convention = std::string(to_string(item.input.accel_convention));
+  }
   b.unit = std::string(to_string(item.input.unit));
   b.source_format = item.input.kind == BodyKind::json ? "json" : "csv";
   b.recorded_at_us = item.input.recorded_at_us;

@@ -37,6 +37,17 @@ Status check_new_batch(const NewBatch& batch) {
   if (batch.temperature_c && !std::isfinite(*batch.temperature_c)) {
     return invalid("temperature_c is not finite");
   }
+  if (!batch.accel.empty() && batch.accel.size() != batch.samples.size()) {
+    return invalid("accel has " + std::to_string(batch.accel.size()) + " samples, samples " +
+                   std::to_string(batch.samples.size()));
+  }
+  if (batch.accel.empty() != !batch.accel_convention) {
+    return invalid("accel_convention is set exactly when accel is given");
+  }
+  if (batch.accel_convention && *batch.accel_convention != "specific_force" &&
+      *batch.accel_convention != "gravity") {
+    return invalid("accel_convention must be specific_force or gravity");
+  }
   return {};
 }
 

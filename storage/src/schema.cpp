@@ -24,6 +24,11 @@
 //                 kIdempotencyKeyLifetimeUs) are ignored, replaced by a new upload with the key,
 //                 and swept oldest first through the created_at index.
 //
+// Version 3 adds to batches
+//   accel, accel_convention  the accelerometer samples of the batch (same encoding and length as
+//                 samples: CHECK) and their sign convention; both NULL for a magnetometer-only
+//                 batch, both set otherwise (CHECK). Batches stored before keep NULL in both.
+//
 // "No batch without its calibration" is structural: batches.batch_id is also a DEFERRED foreign
 // key to calibrations.batch_id, so a transaction that inserts a batch but not its calibration
 // cannot commit (and PRAGMA foreign_key_check finds any that slipped in by other means).
@@ -114,8 +119,16 @@ CREATE TABLE idempotency_keys (
 CREATE INDEX idempotency_keys_expiry ON idempotency_keys (created_at_us);
 )sql";
 
+constexpr const char* kSchemaV3 = R"sql(
+ALTER TABLE batches ADD COLUMN accel BLOB
+  CHECK (accel IS NULL OR length(accel) = sample_count * 24);
+ALTER TABLE batches ADD COLUMN accel_convention TEXT
+  CHECK ((accel IS NULL) = (accel_convention IS NULL) AND
+         (accel_convention IS NULL OR accel_convention IN ('specific_force', 'gravity')));
+)sql";
+
 // migrations[v] takes a database from user_version v to v + 1.
-constexpr std::array<const char*, kSchemaVersion> kMigrations = {kSchemaV1, kSchemaV2};
+constexpr std::array<const char*, kSchemaVersion> kMigrations = {kSchemaV1, kSchemaV2, kSchemaV3};
 
 Status corrupt(std::string message) { return {StatusCode::corrupt, std::move(message)}; }
 

@@ -36,8 +36,8 @@ constexpr std::array<const char*, kSqlCount> kSqlTexts = {
     "last_upload_us = max(last_upload_us, excluded.last_upload_us)",
     /* insert_batch */
     "INSERT INTO batches(device_id, recorded_at_us, created_at_us, unit, source_format, "
-    "temperature_c, meta_json, suit_id, sample_count, samples) "
-    "VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10)",
+    "temperature_c, meta_json, suit_id, sample_count, samples, accel, accel_convention) "
+    "VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12)",
     /* insert_calibration */
     "INSERT INTO calibrations(batch_id, device_id, recorded_at_us, accepted, model, rmse, "
     "reasons_json, calibration_json) VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8)",
@@ -60,8 +60,8 @@ constexpr std::array<const char*, kSqlCount> kSqlTexts = {
     "WHERE c.device_id = ?1 AND c.accepted = 1 AND c.recorded_at_us BETWEEN ?2 AND ?3 "
     "ORDER BY c.recorded_at_us DESC, c.batch_id DESC LIMIT ?4",
     /* batch_samples */
-    "SELECT batch_id, device_id, unit, sample_count, samples FROM batches "
-    "WHERE batch_id = ?1 AND device_id = ?2",
+    "SELECT batch_id, device_id, unit, sample_count, samples, accel, accel_convention "
+    "FROM batches WHERE batch_id = ?1 AND device_id = ?2",
     /* device_exists */ "SELECT 1 FROM devices WHERE device_id = ?1",
     /* list_devices */
     "SELECT device_id, batch_count, accepted_count, last_upload_us FROM devices "

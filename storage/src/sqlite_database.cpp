@@ -104,6 +104,7 @@ Status write_one_batch(Connection& connection, const NewBatch& batch,
                        const NewCalibration& calibration, int64_t created_at_us, BatchRef& ref) {
   const int64_t recorded_at_us = batch.recorded_at_us.value_or(created_at_us);
   const std::string samples = encode_samples(batch.samples);
+  const std::string accel = encode_samples(batch.accel);
   const int64_t accepted = calibration.accepted ? 1 : 0;
 
   Result<sqlite3_stmt*> device = connection.statement(Sql::upsert_device);
@@ -125,7 +126,12 @@ Status write_one_batch(Connection& connection, const NewBatch& batch,
       .bind(7, std::string_view(batch.meta_json))
       .bind(8, batch.suit_id)
       .bind(9, static_cast<int64_t>(batch.samples.size()))
-      .bind_blob(10, samples.data(), samples.size());
+      .bind_blob(10, samples.data(), samples.size())
+      .bind(12, batch.accel_convention);
+  if (batch.accel.empty())
+    insert_batch.bind(11, std::optional<std::string>());  // NULL: no accelerometer
+  else
+    insert_batch.bind_blob(11, accel.data(), accel.size());
   status = insert_batch.run("insert batch");
   if (!status.ok()) return status;
   const int64_t batch_id = sqlite3_last_insert_rowid(connection.handle());
@@ -461,7 +467,20 @@ Result<BatchSamples> SqliteDatabase::batch_samples(const std::string& device_id,
       return Status{StatusCode::corrupt,
                     "samples of batch " + std::to_string(batch_id) + " have an impossible length"};
     }
-    found = BatchSamples{query.int64(0), query.text(1), query.text(2), std::move(*samples)};
+    std::optional<std::vector<Sample>> accel;
+    if (!query.is_null(5)) {
+      accel = decode_samples(query.blob(5), query.bytes(5));
+      if (!accel || accel->size() != samples->size())
+        return Status{StatusCode::corrupt, "accelerometer samples of batch " +
+                                               std::to_string(batch_id) +
+                                               " have an impossible length"};
+    }
+    found = BatchSamples{query.int64(0),
+                         query.text(1),
+                         query.text(2),
+                         std::move(*samples),
+                         accel ? std::move(*accel) : std::vector<Sample>{},
+                         query.optional_text(6)};
     return Status{};
   });
   if (status.ok() && !found) {

@@ -134,6 +134,42 @@ TEST_F(AlignmentApi, Mpu9250AxisMapAndMountingErrorThroughCsvAndJson) {
   EXPECT_TRUE(body_of(current)["calibration"]["alignment"] == a);
 }
 
+// The samples route returns the accelerometer samples bit-exact with their convention, as JSON and
+// as the 6-column CSV the upload grammar reads back; a magnetometer-only batch has neither.
+TEST_F(AlignmentApi, SamplesRouteReturnsTheAccelerometerBitExact) {
+  const sim::ImuData d = mpu9250(9, sim::Trajectory::random_orientations);
+  const std::vector<Vec3> down = negated(d.accel);
+  const json stored =
+      post(batches_path("keep") + "?accel_convention=gravity", imu_csv(d.mag.raw, down), kCsv, 201);
+  const std::string samples =
+      batches_path("keep") + "/" + std::to_string(stored["batch_id"].get<long long>()) + "/samples";
+  auto r = http().Get(samples);
+  ASSERT_TRUE(r && r->status == 200) << describe(r);
+  const json body = body_of(r);
+  EXPECT_EQ(body["accel_convention"], "gravity");
+  ASSERT_EQ(body["accel"].size(), down.size());
+  ASSERT_EQ(body["samples"].size(), d.mag.raw.size());
+  for (std::size_t i = 0; i < down.size(); ++i)
+    for (std::size_t k = 0; k < 3; ++k) {
+      ASSERT_TRUE(same_bits(body["accel"][i][k].get<double>(), down[i][k])) << i << "," << k;
+      ASSERT_TRUE(same_bits(body["samples"][i][k].get<double>(), d.mag.raw[i][k]));
+    }
+  auto csv = http().Get(samples, {{"Accept", "text/csv"}});
+  ASSERT_TRUE(csv && csv->status == 200) << describe(csv);
+  EXPECT_EQ(csv->body.substr(0, csv->body.find('\n')), "mx,my,mz,ax,ay,az");
+  // Uploading that CSV again gives the same batch content (the one grammar reads it back).
+  const json again =
+      post(batches_path("keep-2") + "?accel_convention=gravity", csv->body, kCsv, 201);
+  EXPECT_TRUE(again["calibration"]["alignment"] == stored["calibration"]["alignment"]);
+
+  const json plain = post(batches_path("keep-mag"), body_json(good_samples(10)), kJson, 201);
+  auto mag = http().Get(batches_path("keep-mag") + "/" +
+                        std::to_string(plain["batch_id"].get<long long>()) + "/samples");
+  ASSERT_TRUE(mag && mag->status == 200) << describe(mag);
+  EXPECT_FALSE(body_of(mag).contains("accel"));
+  EXPECT_FALSE(body_of(mag).contains("accel_convention"));
+}
+
 // A magnetometer-only batch has no alignment block (the document is what it was).
 TEST_F(AlignmentApi, NoAccelerometerNoAlignment) {
   const json r = post("/v1/fit", body_json(good_samples(5)), kJson, 200);

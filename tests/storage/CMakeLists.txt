@@ -5,6 +5,7 @@ add_executable(storage_tests
   storage_test_support.cpp
   schema_test.cpp
   batches_test.cpp
+  accel_test.cpp
   queries_test.cpp
   concurrency_test.cpp
   suits_test.cpp

@@ -21,6 +21,7 @@
 
 #include "magcal/wire/responses.hpp"
 
+#include <cassert>
 #include <charconv>
 #include <cmath>
 #include <cstdio>
@@ -510,6 +511,26 @@ std::string samples_to_csv(const std::vector<Vec3>& samples) {
     for (std::size_t k = 0; k < 3; ++k) {
       p = std::to_chars(p, end, s[k]).ptr;
       *p++ = k < 2 ? ',' : '\n';
+    }
+    out.append(buf, static_cast<std::size_t>(p - buf));
+  }
+  return out;
+}
+
+std::string recording_to_csv(const std::vector<Vec3>& magnetometer,
+                             const std::vector<Vec3>& accel) {
+  if (accel.empty()) return samples_to_csv(magnetometer);
+  assert(accel.size() == magnetometer.size() && "accelerometer rows parallel to the samples");
+  std::string out = "mx,my,mz,ax,ay,az\n";
+  constexpr std::size_t kMaxDoubleChars = 32;  // as in samples_to_csv
+  out.reserve(out.size() + magnetometer.size() * (3 * kMaxDoubleChars));
+  char buf[6 * kMaxDoubleChars + 8];
+  for (std::size_t i = 0; i < magnetometer.size(); ++i) {
+    char* p = buf;
+    char* end = buf + sizeof buf;
+    for (std::size_t k = 0; k < 6; ++k) {
+      p = std::to_chars(p, end, k < 3 ? magnetometer[i][k] : accel[i][k - 3]).ptr;
+      *p++ = k < 5 ? ',' : '\n';
     }
     out.append(buf, static_cast<std::size_t>(p - buf));
   }

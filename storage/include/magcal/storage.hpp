@@ -36,7 +36,7 @@ namespace magcal::storage {
 // table); a database with a larger one is refused with too_new. SQLite files are marked with
 // PRAGMA application_id = kApplicationId ("MAGL"); a file with another non-zero id is refused with
 // corrupt and never modified.
-inline constexpr int kSchemaVersion = 2;
+inline constexpr int kSchemaVersion = 3;
 inline constexpr uint32_t kApplicationId = 0x4D41474Cu;
 
 enum class StatusCode {
@@ -99,8 +99,13 @@ using Sample = std::array<double, 3>;
 struct NewBatch {
   std::string device_id;
   std::vector<Sample> samples;  // stored losslessly (float64 BLOB, little-endian)
-  std::string unit;             // wire name, e.g. "uT"
-  std::string source_format;    // "json" | "csv"
+  // Accelerometer samples of the same instants (empty: none), stored like `samples`, and their
+  // sign convention's wire name ("specific_force" | "gravity"): set exactly when accel is not
+  // empty, and accel then has as many samples as `samples` (else invalid).
+  std::vector<Sample> accel;
+  std::optional<std::string> accel_convention;
+  std::string unit;           // wire name, e.g. "uT"
+  std::string source_format;  // "json" | "csv"
   // When the batch was recorded; absent means "now" (its created_at). Every int64 is a real time,
   // 0 included (1970-01-01T00:00:00Z): there is no sentinel value.
   std::optional<int64_t> recorded_at_us;
@@ -170,6 +175,8 @@ struct BatchSamples {
   std::string device_id;
   std::string unit;
   std::vector<Sample> samples;  // bit-exact as uploaded
+  std::vector<Sample> accel;    // bit-exact as uploaded; empty when the batch had none
+  std::optional<std::string> accel_convention;  // set exactly when accel is not empty
 };
 
 struct DeviceSummary {

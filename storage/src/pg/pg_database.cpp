@@ -69,10 +69,10 @@ Status current_nearest(PgConnection& connection, const std::string& device_id, i
   return {};
 }
 
-// The parameters of PgSql::insert_batch; they borrow from the arguments and `samples` (the
-// encoded samples), which must outlive them.
+// The parameters of PgSql::insert_batch; they borrow from the arguments, `samples` and `accel`
+// (the encoded samples), which must outlive them.
 void batch_params(PgParams& params, const NewBatch& batch, const NewCalibration& calibration,
-                  int64_t created_at_us, const std::string& samples) {
+                  int64_t created_at_us, const std::string& samples, const std::string& accel) {
   const int64_t recorded_at_us = batch.recorded_at_us.value_or(created_at_us);
   params.text(batch.device_id)
       .int64(created_at_us)
@@ -89,6 +89,11 @@ void batch_params(PgParams& params, const NewBatch& batch, const NewCalibration&
       .real(calibration.rmse)
       .text(calibration.reasons_json)
       .text(calibration.calibration_json);
+  if (batch.accel.empty())
+    params.optional_text(std::nullopt);  // NULL: no accelerometer
+  else
+    params.bytes(accel);
+  params.optional_text(batch.accel_convention);
 }
 
 Status read_batch_id(const PGresult* result, int64_t created_at_us, BatchRef& ref) {
@@ -100,8 +105,9 @@ Status read_batch_id(const PGresult* result, int64_t created_at_us, BatchRef& re
 Status write_one_batch(PgConnection& connection, const NewBatch& batch,
                        const NewCalibration& calibration, int64_t created_at_us, BatchRef& ref) {
   const std::string samples = encode_samples(batch.samples);
+  const std::string accel = encode_samples(batch.accel);
   PgParams params;
-  batch_params(params, batch, calibration, created_at_us, samples);
+  batch_params(params, batch, calibration, created_at_us, samples, accel);
   Result<PgResult> result = connection.run(PgSql::insert_batch, params, "insert batch");
   if (!result.ok()) return result.status;
   return read_batch_id(result.value->get(), created_at_us, ref);
@@ -211,8 +217,9 @@ Result<BatchRef> PgDatabase::insert_batch(const NewBatch& batch,
   const int64_t created_at_us = now_us();
   BatchRef ref;
   const std::string samples = encode_samples(batch.samples);
+  const std::string accel = encode_samples(batch.accel);
   PgParams params;
-  batch_params(params, batch, calibration, created_at_us, samples);
+  batch_params(params, batch, calibration, created_at_us, samples, accel);
   auto on_result = [&](const PGresult* result) {
     return read_batch_id(result, created_at_us, ref);
   };
@@ -388,7 +395,21 @@ Result<BatchSamples> PgDatabase::batch_samples(const std::string& device_id, int
       return Status{StatusCode::corrupt,
                     "samples of batch " + std::to_string(batch_id) + " have an impossible length"};
     }
-    found = BatchSamples{row.int64(0), row.text(1), row.text(2), std::move(*samples)};
+    std::optional<std::vector<Sample>> accel;
+    if (!row.is_null(5)) {
+      const std::string_view accel_bytes = row.bytes(5);
+      accel = decode_samples(accel_bytes.data(), accel_bytes.size());
+      if (!accel || accel->size() != samples->size())
+        return Status{StatusCode::corrupt, "accelerometer samples of batch " +
+                                               std::to_string(batch_id) +
+                                               " have an impossible length"};
+    }
+    found = BatchSamples{row.int64(0),
+                         row.text(1),
+                         row.text(2),
+                         std::move(*samples),
+                         accel ? std::move(*accel) : std::vector<Sample>{},
+                         row.optional_text(6)};
     return Status{};
   });
   if (status.ok() && !found) {

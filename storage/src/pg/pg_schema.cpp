@@ -119,8 +119,21 @@ CREATE TABLE idempotency_keys (
 CREATE INDEX idempotency_keys_expiry ON idempotency_keys (created_at_us);
 )sql";
 
+// Version 3: the accelerometer samples of a batch and their convention (as in the SQLite schema,
+// schema.cpp): both NULL for a magnetometer-only batch, both set otherwise.
+constexpr const char* kSchemaV3 = R"sql(
+ALTER TABLE batches
+  ADD COLUMN accel bytea,
+  ADD COLUMN accel_convention text,
+  ADD CONSTRAINT batches_accel_length CHECK (accel IS NULL OR length(accel) = sample_count * 24),
+  ADD CONSTRAINT batches_accel_convention CHECK (
+    (accel IS NULL) = (accel_convention IS NULL) AND
+    (accel_convention IS NULL OR accel_convention IN ('specific_force', 'gravity')));
+ALTER TABLE batches ALTER COLUMN accel SET STORAGE EXTERNAL;
+)sql";
+
 // kMigrations[v] takes the schema from version v to v + 1.
-constexpr std::array<const char*, kSchemaVersion> kMigrations = {kSchemaV1, kSchemaV2};
+constexpr std::array<const char*, kSchemaVersion> kMigrations = {kSchemaV1, kSchemaV2, kSchemaV3};
 
 Status corrupt(std::string message) { return {StatusCode::corrupt, std::move(message)}; }
 

@@ -44,7 +44,8 @@ namespace {
 constexpr std::array<const char*, kPgSqlCount> kTexts = {
     /* insert_batch: $1 device, $2 created_at, $3 accepted (0/1), $4 recorded_at, $5 unit,
        $6 source_format, $7 temperature, $8 meta, $9 suit, $10 sample_count, $11 samples,
-       $12 model, $13 rmse, $14 reasons, $15 calibration document. Returns the batch id. */
+       $12 model, $13 rmse, $14 reasons, $15 calibration document, $16 accel (NULL: none),
+       $17 accel_convention. Returns the batch id. */
     "WITH device AS ("
     " INSERT INTO devices AS d (device_id, first_seen_us, batch_count, accepted_count, "
     "  last_upload_us) VALUES ($1::text, $2::bigint, 1, $3::bigint, $2::bigint) "
@@ -53,9 +54,9 @@ constexpr std::array<const char*, kPgSqlCount> kTexts = {
     "  last_upload_us = greatest(d.last_upload_us, excluded.last_upload_us)), "
     "batch AS ("
     " INSERT INTO batches (device_id, recorded_at_us, created_at_us, unit, source_format, "
-    "  temperature_c, meta_json, suit_id, sample_count, samples) "
+    "  temperature_c, meta_json, suit_id, sample_count, samples, accel, accel_convention) "
     " VALUES ($1::text, $4::bigint, $2::bigint, $5::text, $6::text, $7::float8, $8::text, "
-    "  $9::text, $10::bigint, $11::bytea) RETURNING batch_id), "
+    "  $9::text, $10::bigint, $11::bytea, $16::bytea, $17::text) RETURNING batch_id), "
     "calibration AS ("
     " INSERT INTO calibrations (batch_id, device_id, recorded_at_us, accepted, model, rmse, "
     "  reasons_json, calibration_json) "
@@ -81,8 +82,8 @@ constexpr std::array<const char*, kPgSqlCount> kTexts = {
         "recorded_at_us BETWEEN $2::bigint AND $3::bigint "
         "ORDER BY recorded_at_us DESC, batch_id DESC LIMIT $4::bigint") MAGCAL_PG_NEWEST_FIRST,
     /* batch_samples */
-    "SELECT batch_id, device_id, unit, sample_count, samples FROM batches "
-    "WHERE batch_id = $1::bigint AND device_id = $2::text",
+    "SELECT batch_id, device_id, unit, sample_count, samples, accel, accel_convention "
+    "FROM batches WHERE batch_id = $1::bigint AND device_id = $2::text",
     /* device_exists */ "SELECT device_id FROM devices WHERE device_id = $1::text",
     /* list_devices: a page of devices after $1 in byte order, each with its current calibration
        (columns 4..15, NULL if none); devices_by_id_bytes serves the order */
@@ -151,9 +152,10 @@ constexpr std::array<const char*, kPgSqlCount> kTexts = {
     "VALUES ($1::text, $2::bigint, $3::bigint, $4::bigint, $5::bigint)",
     /* import_batch */
     "INSERT INTO batches (batch_id, device_id, recorded_at_us, created_at_us, unit, "
-    "source_format, temperature_c, meta_json, suit_id, sample_count, samples) VALUES "
+    "source_format, temperature_c, meta_json, suit_id, sample_count, samples, accel, "
+    "accel_convention) VALUES "
     "($1::bigint, $2::text, $3::bigint, $4::bigint, $5::text, $6::text, $7::float8, $8::text, "
-    "$9::text, $10::bigint, $11::bytea)",
+    "$9::text, $10::bigint, $11::bytea, $12::bytea, $13::text)",
     /* import_calibration */
     "INSERT INTO calibrations (batch_id, device_id, recorded_at_us, accepted, model, rmse, "
     "reasons_json, calibration_json) VALUES ($1::bigint, $2::text, $3::bigint, $4::bigint = 1, "

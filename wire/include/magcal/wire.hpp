@@ -60,6 +60,10 @@ std::variant<std::vector<Vec3>, ParseError> samples_from_csv(std::string_view te
 
 // Renders samples so that parsing them back gives the identical doubles (shortest round-trip).
 std::string samples_to_csv(const std::vector<Vec3>& samples);
+// The same for a recording: samples_to_csv without accelerometer samples, else the header
+// mx,my,mz,ax,ay,az and 6 values a row (accel empty or parallel to magnetometer); read back by
+// recording_from_csv.
+std::string recording_to_csv(const std::vector<Vec3>& magnetometer, const std::vector<Vec3>& accel);
 
 // ---- time --------------------------------------------------------------------------------
 // RFC 3339 date-time ("2026-12-14T03:00:00Z", "…T03:00:00.123456+01:00") → µs since epoch UTC.
