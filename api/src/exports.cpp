@@ -24,7 +24,7 @@
 // times are the newest member calibration's creation time, so the same calibrations give the same
 // bytes (and ETag).
 //
-// Stored calibrations carry no alignment yet: every export is of A·(raw − b) alone.
+// Exports do not apply a stored alignment yet: every export is of A·(raw − b) alone.
 #include <algorithm>
 #include <limits>
 

@@ -24,10 +24,10 @@
 //   answer     one wire::UploadResult per item: batch id, whether it became current, the drift
 //              verdict over the device's history (the verdict GET …/drift gives), the calibration.
 //
-// Where coming features go, each in one place: a thermal-compensated offset is computed in fit_batch() from the input's
-// temperature_c; an Idempotency-Key is a member of Upload, looked up before the fit and stored by
-// the same insert (idempotency.hpp); a second storage backend is another storage::Database — the
-// pipeline only uses its interface.
+// Where coming features go, each in one place: a thermal-compensated offset is computed in
+// fit_batch() from the input's temperature_c; an Idempotency-Key is a member of Upload, looked up
+// before the fit and stored by the same insert (idempotency.hpp); a second storage backend is
+// another storage::Database — the pipeline only uses its interface.
 #pragma once
 
 #include <optional>
