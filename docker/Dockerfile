@@ -28,10 +28,12 @@ COPY cli/ cli/
 RUN scripts/build Release -DMAGCAL_BUILD_TESTS=OFF -DMAGCAL_BUILD_BENCH=OFF \
  && strip build/release/server/magcald
 
-# Stage 2 ("web"): the dashboard (issue 6), built by the same web/build.sh that scripts/run uses
-# (it installs Debian's nodejs + npm when missing). The runtime stage needs only its output.
+# Stage 2 ("web"): the dashboard, built by the same web/build.sh that scripts/run uses (it
+# installs Debian's nodejs + npm when missing, and sources scripts/lib/npm_ci.sh). The runtime
+# stage needs only its output.
 FROM debian:12 AS web
 WORKDIR /src
+COPY scripts/lib/npm_ci.sh scripts/lib/npm_ci.sh
 COPY web/ web/
 RUN web/build.sh && rm -rf /var/lib/apt/lists/*
 
@@ -61,7 +63,8 @@ HEALTHCHECK --interval=30s --timeout=3s --start-period=15s --retries=3 \
 # SIGTERM is the graceful shutdown (finish in-flight requests, close the database).
 STOPSIGNAL SIGTERM
 ENTRYPOINT ["/usr/local/bin/magcald"]
-# Issue 5 (access control): a non-loopback listen address needs tokens (--tokens FILE) or an
-# explicit --insecure-open; once that lands, add one of them here, e.g.
-#   CMD ["--listen", "0.0.0.0:8080", "--db", "/var/lib/magcald/magcald.db", "--tokens", "/run/secrets/magcald-tokens"]
+# A non-loopback listen address needs tokens (--tokens FILE or MAGCAL_TOKENS), or an explicit
+# --insecure-open: without either this default refuses to start and says so. Pass tokens, e.g.
+#   docker run -e MAGCAL_TOKENS="write:$(openssl rand -hex 16)" -p 127.0.0.1:8080:8080 magcald
+# docker/compose.yaml publishes the port on the host's loopback only and passes --insecure-open.
 CMD ["--listen", "0.0.0.0:8080", "--db", "/var/lib/magcald/magcald.db"]

@@ -8,7 +8,10 @@ services:
       context: ..
       dockerfile: docker/Dockerfile
     image: magcald:latest
-    # Published on loopback only: put a TLS reverse proxy in front for a network (issue 5).
+    # Published on the host's loopback only (put a TLS reverse proxy, and tokens, in front for a
+    # network). Inside the container magcald must listen on 0.0.0.0 for the published port to
+    # reach it, which without tokens it refuses unless told --insecure-open.
+    command: ["--listen", "0.0.0.0:8080", "--db", "/var/lib/magcald/magcald.db", "--insecure-open"]
     ports:
       - "127.0.0.1:8080:8080"
     volumes:

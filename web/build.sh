@@ -12,6 +12,8 @@ set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
 readonly MIN_NODE_MAJOR=18
 
+# shellcheck source=../scripts/lib/npm_ci.sh
+source "$here/../scripts/lib/npm_ci.sh"
 say() { echo "web/build.sh: $*" >&2; }
 
 install_node() {
@@ -41,16 +43,7 @@ cd "$here"
 exec 9>"$here/.build.lock"
 flock 9
 
-# node_modules is current when it was installed from exactly this package-lock.json.
-lock_sum=$(sha256sum package-lock.json | cut -d' ' -f1)
-stamp=node_modules/.magcal-lock.sha256
-if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$lock_sum" ]; then
-  say "npm ci (node $(node --version), npm $(npm --version))"
-  # --ignore-scripts: nothing here needs an install script (esbuild finds its platform binary
-  # package at run time), and npm 11 would skip them anyway; the same on every npm version.
-  npm ci --no-audit --no-fund --ignore-scripts --loglevel=error >&2
-  echo "$lock_sum" > "$stamp"
-fi
+npm_ci_if_lock_changed
 
 npx --no-install tsc --noEmit -p . >&2
 node build.mjs >&2

@@ -12,6 +12,8 @@ set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
 root=$(cd "$here/../.." && pwd)
 
+# shellcheck source=../../scripts/lib/npm_ci.sh
+source "$root/scripts/lib/npm_ci.sh"
 say() { echo "openapi_lint: $*" >&2; }
 skip() {
   say "SKIPPED: $*"
@@ -29,13 +31,7 @@ node -e '
 cd "$here"
 exec 9>"$here/.install.lock"
 flock 9
-lock_sum=$(sha256sum package-lock.json | cut -d' ' -f1)
-stamp=node_modules/.magcal-lock.sha256
-if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$lock_sum" ]; then
-  say "npm ci (node $(node --version), npm $(npm --version))"
-  npm ci --no-audit --no-fund --ignore-scripts --loglevel=error >&2
-  echo "$lock_sum" >"$stamp"
-fi
+npm_ci_if_lock_changed
 flock -u 9
 
 export REDOCLY_TELEMETRY=off REDOCLY_SUPPRESS_UPDATE_NOTICE=true
