@@ -192,8 +192,8 @@ export async function uploadCsv(id: string, csv: string, params: UploadParams): 
   });
 }
 
-// Not in the contract yet: a list of suits. Without it the overview shows the suits the operator
-// opened by id (remembered in this browser).
+// GET /v1/suits. An older server without the route (UNAVAILABLE): the overview shows the suits the
+// operator opened by id (remembered in this browser).
 export async function listSuits(): Promise<Maybe<string[]>> {
   const body = await orNone(request<{ suits: ({ suit_id: string } | string)[] }>('/v1/suits'));
   if (body === null || body === UNAVAILABLE) return body;

@@ -41,8 +41,8 @@ namespace magcal::test {
 // Bounded wait for the `listening on` line. magcald opens (and quick_checks) the database before
 // it listens; 20 s covers a cold start on a loaded 2-core machine with other builds running.
 inline constexpr std::chrono::milliseconds kDefaultStartTimeout{20'000};
-// Bounded wait for the exit after SIGTERM: in-flight requests finish and idle keep-alive
-// connections are waited out (cpp-httplib's default keep-alive timeout is 5 s), so 15 s.
+// Bounded wait for the exit after SIGTERM: idle keep-alive connections close at once, in-flight
+// requests get magcald's drain grace (--drain-seconds, 10 s by default) for their I/O, so 15 s.
 inline constexpr std::chrono::milliseconds kDefaultStopTimeout{15'000};
 // Stderr kept in memory per process. The access log writes ~200 bytes per request; 8 MiB holds
 // ~40,000 requests — more than any functional test makes. Beyond it the oldest half is dropped
