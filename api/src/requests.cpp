@@ -372,7 +372,8 @@ namespace {
 //   * a top-level object (optional JSON whitespace around every token, no BOM);
 //   * member names of printable ASCII without escapes, each name at most once;
 //   * "samples" and "accel": arrays of [x, y, z] rows whose entries are JSON numbers, each checked
-//     against the JSON number grammar (RFC 8259 §6) before std::from_chars converts it;
+//     against the JSON number grammar (RFC 8259's number grammar) before std::from_chars converts
+//     it;
 //   * any other member: its value's extent is found by bracket/string matching (nesting at most
 //     kFastMemberDepth) and that text alone is parsed by nlohmann into the same json value the
 //     DOM would hold, so read_fields() applies the very same rules to it. The two places where

@@ -408,7 +408,8 @@ std::vector<BadCase> cases() {
   get("unknown_device_drift", "/v1/devices/nosuch/drift", {unknown_device});
   get("unknown_device_drift_thermal", "/v1/devices/nosuch/drift?temperature_c=20",
       {unknown_device});
-  // Ids made only of dots would be rewritten by path normalisation (RFC 3986 §5.2.4).
+  // Ids made only of dots would be rewritten by path normalisation (RFC 3986's
+  // remove_dot_segments).
   post("device_id_dot", "/v1/devices/./batches", kJson, good_json, {bad_id, not_found});
   post("device_id_dot_dot", "/v1/devices/../batches", kJson, good_json, {bad_id, not_found});
   post("device_id_three_dots", "/v1/devices/.../batches", kJson, good_json, {bad_id});

@@ -18,6 +18,7 @@
 #include <thread>
 
 #include "integration_support.hpp"
+#include "magcal/immutable_file.hpp"
 
 namespace magcal::itest {
 namespace {
@@ -34,20 +35,7 @@ TEST_F(Operational, HealthzAndReadyz) {
   EXPECT_EQ(body_of(r)["status"], "ready");
 }
 
-// Sets or clears the immutable attribute (FS_IOC_SETFLAGS), which stops root's writes too (these
-// tests run as root, where chmod stops nothing). False when the file system does not support it.
-bool set_immutable(const std::filesystem::path& path, bool on) {
-  const int fd = ::open(path.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC);
-  if (fd < 0) return false;
-  int flags = 0;
-  bool done = ioctl(fd, FS_IOC_GETFLAGS, &flags) == 0;
-  if (done) {
-    flags = on ? (flags | FS_IMMUTABLE_FL) : (flags & ~FS_IMMUTABLE_FL);
-    done = ioctl(fd, FS_IOC_SETFLAGS, &flags) == 0;
-  }
-  ::close(fd);
-  return done;
-}
+using test::set_immutable;
 
 // A database that refuses writes (here: its file and folder made immutable, as a full disk or a
 // read-only remount would) keeps /readyz at 200 — reads still work — with "writable": false;

@@ -17,23 +17,13 @@
 #include <cerrno>
 #include <cstring>
 
+#include "magcal/immutable_file.hpp"
 #include "storage_test_support.hpp"
 
 namespace magcal::storage::testing {
 namespace {
 
-bool set_immutable(const std::string& path, bool on) {
-  const int fd = ::open(path.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC);
-  if (fd < 0) return false;
-  int flags = 0;
-  bool done = ioctl(fd, FS_IOC_GETFLAGS, &flags) == 0;
-  if (done) {
-    flags = on ? (flags | FS_IMMUTABLE_FL) : (flags & ~FS_IMMUTABLE_FL);
-    done = ioctl(fd, FS_IOC_SETFLAGS, &flags) == 0;
-  }
-  ::close(fd);
-  return done;
-}
+using test::set_immutable;
 
 bool kernel_refuses_writes(const std::string& file, const std::string& folder) {
   const int fd = ::open(file.c_str(), O_WRONLY | O_CLOEXEC);

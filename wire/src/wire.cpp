@@ -630,8 +630,9 @@ bool valid_id(std::string_view id) {
                     c == '.' || c == '_' || c == ':' || c == '-';
     if (!ok) return false;
   }
-  // ".", ".." are dot-segments that clients and proxies remove from a path (RFC 3986 §5.2.4), and
-  // some treat any all-dots segment alike: such an id could be stored but never read back.
+  // ".", ".." are dot-segments that clients and proxies remove from a path (RFC 3986's
+  // remove_dot_segments), and some treat any all-dots segment alike: such an id could be stored but
+  // never read back.
   return id.find_first_not_of('.') != std::string_view::npos;
 }
 
