@@ -21,6 +21,7 @@ add_library(magcal_api
   src/routes.cpp
   src/metrics.cpp
   src/calibration_cache.cpp
+  src/drift_point_cache.cpp
   src/replies.cpp
   src/upload.cpp
   src/idempotency.cpp

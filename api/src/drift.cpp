@@ -2,7 +2,8 @@
 // other routes need (drift.hpp).
 //
 // The device's accepted calibrations in the window (since/until, or the last N; by default the
-// newest kDefaultWindowCalibrations) are reduced to DriftPoints (window_points, the one reader) and
+// newest kDefaultWindowCalibrations) are reduced to DriftPoints (window_points, the one reader,
+// which reads only the rows of calibrations the context's DriftPointCache does not hold) and
 // handed to fit/'s analyse_drift() or fit_thermal(); this file only chooses the points and renders
 // the answers. The staleness inputs are the client's: max_age (seconds; default from the server's
 // options) and the temperature it is recording at. The report's series is the unit-rule series
@@ -58,16 +59,26 @@ std::variant<std::vector<DriftPoint>, Problem> window_points(ServiceContext& con
                                                              const std::string& device_id,
                                                              const Window& window) {
   const bool unbounded = !window.since_us && !window.until_us && !window.last_n;
-  auto rows = context.db.accepted_between(
+  const DriftPointCache::Points held = context.drift_points.points_of(device_id);
+  auto entries = context.db.accepted_between(
       device_id, window.since_us, window.until_us,
-      unbounded ? std::optional<int>(kDefaultWindowCalibrations) : window.last_n);
-  if (!rows.ok())
-    return storage_failure(context, rows.status, "unknown-device", "no device '" + device_id + "'");
-  std::vector<DriftPoint> points;
-  points.reserve(rows.value->size());
-  for (const storage::CalibrationRow& row : *rows.value)
-    if (std::optional<Calibration> c = stored_calibration(row))
-      points.push_back(drift_point(*c, row.recorded_at_us, row.temperature_c, row.batch_id));
+      unbounded ? std::optional<int>(kDefaultWindowCalibrations) : window.last_n,
+      [&held](int64_t batch_id) { return held.contains(batch_id); });
+  if (!entries.ok())
+    return storage_failure(context, entries.status, "unknown-device",
+                           "no device '" + device_id + "'");
+  std::vector<DriftPoint> points, read;
+  points.reserve(entries.value->size());
+  for (const storage::WindowEntry& entry : *entries.value) {
+    if (!entry.row) {
+      points.push_back(held.at(entry.batch_id));
+    } else if (std::optional<Calibration> c = stored_calibration(*entry.row)) {
+      points.push_back(drift_point(*c, entry.row->recorded_at_us, entry.row->temperature_c,
+                                   entry.row->batch_id));
+      read.push_back(points.back());
+    }
+  }
+  context.drift_points.add(device_id, read);
   return points;
 }
 

@@ -40,6 +40,8 @@ struct Window {
 
 // The window's calibrations as DriftPoints, oldest first, in their stored units (the analyses
 // apply the unit rule themselves). A row whose stored document does not read back is skipped.
+// Points come from context.drift_points where it holds them, else from the stored rows (which are
+// then added to it): the same points either way.
 // Returns the points (empty for an unknown device) or the storage problem.
 std::variant<std::vector<DriftPoint>, Problem> window_points(ServiceContext& context,
                                                              const std::string& device_id,

@@ -55,10 +55,14 @@ constexpr std::array<const char*, kSqlCount> kSqlTexts = {
     MAGCAL_CALIBRATION_COLUMNS
     "WHERE c.device_id = ?1 AND (c.recorded_at_us, c.batch_id) < (?2, ?3) "
     "ORDER BY c.recorded_at_us DESC, c.batch_id DESC LIMIT ?4",
-    /* accepted_between: newest first (reversed by the caller), ?4 = limit or -1 */
-    MAGCAL_ACCEPTED_COLUMNS
-    "WHERE c.device_id = ?1 AND c.accepted = 1 AND c.recorded_at_us BETWEEN ?2 AND ?3 "
-    "ORDER BY c.recorded_at_us DESC, c.batch_id DESC LIMIT ?4",
+    /* accepted_keys: accepted_between's window, newest first (reversed by the caller), ?4 =
+       limit or -1; the partial index covers both columns (batch_id is its rowid), so no table
+       row is read */
+    "SELECT batch_id, recorded_at_us FROM calibrations INDEXED BY calibrations_accepted "
+    "WHERE device_id = ?1 AND accepted = 1 AND recorded_at_us BETWEEN ?2 AND ?3 "
+    "ORDER BY recorded_at_us DESC, batch_id DESC LIMIT ?4",
+    /* calibration_by_id */
+    MAGCAL_CALIBRATION_COLUMNS "WHERE c.batch_id = ?1",
     /* batch_samples */
     "SELECT batch_id, device_id, unit, sample_count, samples, accel, accel_convention "
     "FROM batches WHERE batch_id = ?1 AND device_id = ?2",

@@ -100,6 +100,38 @@ Status begin_read(Connection& connection) {
   return connection.run(Sql::begin_read, "begin read transaction");
 }
 
+// accepted_between()'s keys, newest first, appended to `entries` (rows not read).
+Status window_keys(Connection& connection, const std::string& device_id, int64_t since,
+                   int64_t until, std::optional<int> last_n, std::vector<WindowEntry>& entries) {
+  Result<sqlite3_stmt*> statement = connection.statement(Sql::accepted_keys);
+  if (!statement.ok()) return statement.status;
+  Query query(connection, *statement.value);
+  query.bind(1, std::string_view(device_id))
+      .bind(2, since)
+      .bind(3, until)
+      .bind(4, last_n ? static_cast<int64_t>(*last_n) : int64_t{-1});  // -1: no limit
+  for (;;) {
+    const int rc = query.step();
+    if (rc == SQLITE_DONE) return {};
+    if (rc != SQLITE_ROW) return query.error(rc, "accepted calibrations");
+    entries.push_back(WindowEntry{query.int64(0), query.int64(1), std::nullopt});
+  }
+}
+
+// The row of the calibration of batch_id, which the caller knows exists: corrupt if it does not.
+Status calibration_by_id(Connection& connection, int64_t batch_id,
+                         std::optional<CalibrationRow>& row) {
+  Result<sqlite3_stmt*> statement = connection.statement(Sql::calibration_by_id);
+  if (!statement.ok()) return statement.status;
+  Query query(connection, *statement.value);
+  query.bind(1, batch_id);
+  Status status = one_row(query, row, "accepted calibration");
+  if (status.ok() && !row)
+    status = {StatusCode::corrupt,
+              "calibration of batch " + std::to_string(batch_id) + " has no batch row"};
+  return status;
+}
+
 Status write_one_batch(Connection& connection, const NewBatch& batch,
                        const NewCalibration& calibration, int64_t created_at_us, BatchRef& ref) {
   const int64_t recorded_at_us = batch.recorded_at_us.value_or(created_at_us);
@@ -428,28 +460,32 @@ Result<Page> SqliteDatabase::history(const std::string& device_id, int limit,
   return success(std::move(page));
 }
 
-Result<std::vector<CalibrationRow>> SqliteDatabase::accepted_between(
-    const std::string& device_id, std::optional<int64_t> since_us, std::optional<int64_t> until_us,
-    std::optional<int> last_n) {
-  using Rows = std::vector<CalibrationRow>;
+Result<std::vector<WindowEntry>> SqliteDatabase::accepted_between(const std::string& device_id,
+                                                                  std::optional<int64_t> since_us,
+                                                                  std::optional<int64_t> until_us,
+                                                                  std::optional<int> last_n,
+                                                                  const KnownBatch& known) {
+  using Entries = std::vector<WindowEntry>;
   const int64_t since = since_us.value_or(kEarliest);
   const int64_t until = until_us.value_or(kLatest);
   Status checked = check_window(since, until, last_n);
-  if (!checked.ok()) return failure<Rows>(checked);
-  Rows rows;
+  if (!checked.ok()) return failure<Entries>(checked);
+  Entries entries;
   Status status = readers_.with_connection([&](Connection& connection) {
-    Result<sqlite3_stmt*> statement = connection.statement(Sql::accepted_between);
-    if (!statement.ok()) return statement.status;
-    Query query(connection, *statement.value);
-    query.bind(1, std::string_view(device_id))
-        .bind(2, since)
-        .bind(3, until)
-        .bind(4, last_n ? static_cast<int64_t>(*last_n) : int64_t{-1});  // -1: no limit
-    return collect_rows(query, rows, "accepted calibrations");
+    Status begun = begin_read(connection);  // keys and rows from one snapshot
+    if (!begun.ok()) return begun;
+    Status keys = window_keys(connection, device_id, since, until, last_n, entries);
+    if (!keys.ok()) return keys;
+    for (WindowEntry& entry : entries) {
+      if (known && known(entry.batch_id)) continue;
+      Status row = calibration_by_id(connection, entry.batch_id, entry.row);
+      if (!row.ok()) return row;
+    }
+    return Status{};
   });
-  if (!status.ok()) return failure<Rows>(status);
-  std::reverse(rows.begin(), rows.end());  // the query walks newest first (for last_n)
-  return success(std::move(rows));
+  if (!status.ok()) return failure<Entries>(status);
+  std::reverse(entries.begin(), entries.end());  // the query walks newest first (for last_n)
+  return success(std::move(entries));
 }
 
 Result<BatchSamples> SqliteDatabase::batch_samples(const std::string& device_id, int64_t batch_id) {

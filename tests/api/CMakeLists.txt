@@ -8,6 +8,7 @@ add_executable(magcal_api_tests
   problem_test.cpp
   routes_test.cpp
   responses_test.cpp
-  calibration_cache_test.cpp)
+  calibration_cache_test.cpp
+  drift_point_cache_test.cpp)
 target_link_libraries(magcal_api_tests PRIVATE magcal_api magcal_wire GTest::gtest_main)
 gtest_discover_tests(magcal_api_tests DISCOVERY_TIMEOUT 30)

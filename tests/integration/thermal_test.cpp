@@ -272,5 +272,26 @@ TEST_F(Thermal, DefaultWindowIsTheNewest200) {
   EXPECT_EQ(get_json("/v1/devices/drift-window/thermal")["calibrations"], kWindow);
 }
 
+// magcald keeps the drift points it derived from stored calibrations (they never change) and
+// reads only the rows of newer ones. The report must not depend on it: read once after the
+// uploads (every point held but the newest), again (all held), and after a restart (none held),
+// GET …/drift and …/thermal give the same numbers. Only age_seconds moves with the clock.
+TEST_F(Thermal, ReportsAreTheSameFromHeldPointsAndFromStoredRows) {
+  const sim::SessionDevice d = thermal_sensor();
+  upload_sessions("drift-held", d, shuffled_sessions(8132), 8133);
+  auto reports = [&] {
+    json drift = get_json("/v1/devices/drift-held/drift");
+    drift.erase("age_seconds");
+    return std::pair{drift, get_json("/v1/devices/drift-held/thermal")};
+  };
+  const auto first = reports();
+  EXPECT_EQ(first.first["count"], kSessions);
+  EXPECT_EQ(reports(), first) << "all points held";
+  std::string error;
+  ASSERT_TRUE(server_->restart(&error)) << error;
+  client_ = server_->make_client();
+  EXPECT_EQ(reports(), first) << "no point held: every row read";
+}
+
 }  // namespace
 }  // namespace magcal::itest

@@ -156,21 +156,58 @@ TEST_P(QueriesTest, AcceptedBetweenIsOldestFirstAndHonoursWindowAndLastN) {
     const int64_t id = insert("dev", i * 100, i != 5);
     if (i != 5) accepted.push_back(id);
   }
-  auto ids = [](const Result<std::vector<CalibrationRow>>& rows) {
+  auto ids = [this](std::optional<int64_t> since, std::optional<int64_t> until,
+                    std::optional<int> last_n) {
+    Result<std::vector<WindowEntry>> entries =
+        db_->accepted_between("dev", since, until, last_n, {});
     std::vector<int64_t> out;
-    for (const CalibrationRow& row : *rows.value) out.push_back(row.batch_id);
+    for (const WindowEntry& entry : *entries.value) {
+      EXPECT_TRUE(entry.row && entry.row->batch_id == entry.batch_id &&
+                  entry.row->recorded_at_us == entry.recorded_at_us && entry.row->accepted);
+      out.push_back(entry.batch_id);
+    }
     return out;
   };
-  EXPECT_EQ(ids(db_->accepted_between("dev", std::nullopt, std::nullopt, std::nullopt)), accepted);
-  EXPECT_EQ(ids(db_->accepted_between("dev", 300, 700, std::nullopt)),
+  EXPECT_EQ(ids(std::nullopt, std::nullopt, std::nullopt), accepted);
+  EXPECT_EQ(ids(300, 700, std::nullopt),
             (std::vector<int64_t>{accepted[2], accepted[3], accepted[4], accepted[5]}));
-  EXPECT_EQ(ids(db_->accepted_between("dev", std::nullopt, std::nullopt, 3)),
+  EXPECT_EQ(ids(std::nullopt, std::nullopt, 3),
             (std::vector<int64_t>{accepted[6], accepted[7], accepted[8]}));
-  EXPECT_EQ(ids(db_->accepted_between("dev", std::nullopt, 400, 2)),
-            (std::vector<int64_t>{accepted[2], accepted[3]}));
-  EXPECT_EQ(db_->accepted_between("dev", 500, 400, std::nullopt).status.code, StatusCode::invalid);
-  EXPECT_EQ(db_->accepted_between("dev", std::nullopt, std::nullopt, 0).status.code,
+  EXPECT_EQ(ids(std::nullopt, 400, 2), (std::vector<int64_t>{accepted[2], accepted[3]}));
+  EXPECT_EQ(db_->accepted_between("dev", 500, 400, std::nullopt, {}).status.code,
             StatusCode::invalid);
+  EXPECT_EQ(db_->accepted_between("dev", std::nullopt, std::nullopt, 0, {}).status.code,
+            StatusCode::invalid);
+}
+
+// The rows of the calibrations the caller says it knows are not read; every other row is, whole,
+// and the keys are those of the rows.
+TEST_P(QueriesTest, AcceptedBetweenReadsOnlyTheRowsTheCallerDoesNotKnow) {
+  std::vector<int64_t> ids;
+  for (int i = 1; i <= 6; ++i) ids.push_back(insert("dev", i * 100));
+  std::vector<int64_t> asked;
+  auto known = [&](int64_t batch_id) {
+    asked.push_back(batch_id);
+    return batch_id % 2 == 0;
+  };
+  Result<std::vector<WindowEntry>> entries =
+      db_->accepted_between("dev", std::nullopt, std::nullopt, std::nullopt, known);
+  ASSERT_TRUE(entries.ok()) << entries.status.message;
+  ASSERT_EQ(entries.value->size(), ids.size());
+  std::sort(asked.begin(), asked.end());
+  EXPECT_EQ(asked, ids) << "known is asked once per calibration of the window";
+  for (std::size_t i = 0; i < ids.size(); ++i) {
+    const WindowEntry& entry = (*entries.value)[i];
+    EXPECT_EQ(entry.batch_id, ids[i]);
+    EXPECT_EQ(entry.recorded_at_us, static_cast<int64_t>(i + 1) * 100);
+    EXPECT_EQ(entry.row.has_value(), ids[i] % 2 != 0) << "batch " << ids[i];
+    if (entry.row) {
+      EXPECT_EQ(entry.row->batch_id, ids[i]);
+      EXPECT_EQ(entry.row->device_id, "dev");
+      EXPECT_EQ(entry.row->recorded_at_us, entry.recorded_at_us);
+      EXPECT_FALSE(entry.row->calibration_json.empty());
+    }
+  }
 }
 
 TEST_P(QueriesTest, DevicesSummarisesEveryDevice) {

@@ -170,6 +170,16 @@ struct CalibrationRow {
   std::optional<std::string> suit_id;
 };
 
+// One calibration of accepted_between()'s window: its key, and its row unless the caller knew it.
+struct WindowEntry {
+  int64_t batch_id = 0;
+  int64_t recorded_at_us = 0;
+  std::optional<CalibrationRow> row;  // absent exactly when the caller's `known` said true
+};
+
+// Says whether the caller already holds what it derives from the stored calibration of a batch.
+using KnownBatch = std::function<bool(int64_t batch_id)>;
+
 struct BatchSamples {
   int64_t batch_id = 0;
   std::string device_id;
@@ -319,11 +329,16 @@ class Database {
                                const std::optional<std::string>& cursor) = 0;
   // Accepted calibrations in [since, until], oldest first, or the last `last_n` accepted.
   // Both may be given: the last `last_n` within the window. No limit without last_n.
-  //   can fail: invalid (since > until, last_n < 1)
-  virtual Result<std::vector<CalibrationRow>> accepted_between(const std::string& device_id,
-                                                               std::optional<int64_t> since_us,
-                                                               std::optional<int64_t> until_us,
-                                                               std::optional<int> last_n) = 0;
+  // `known` (empty: nothing is known) is asked once per calibration of the window; where it says
+  // true only the key is read, from the index, and not the row. A stored calibration never
+  // changes — its batch id names the same row for ever, on every backend and replica — so a
+  // caller may keep what it derived from one instead of reading it again.
+  //   can fail: invalid (since > until, last_n < 1); io_error / corrupt
+  virtual Result<std::vector<WindowEntry>> accepted_between(const std::string& device_id,
+                                                            std::optional<int64_t> since_us,
+                                                            std::optional<int64_t> until_us,
+                                                            std::optional<int> last_n,
+                                                            const KnownBatch& known) = 0;
   // not_found unless batch_id belongs to device_id.
   virtual Result<BatchSamples> batch_samples(const std::string& device_id, int64_t batch_id) = 0;
   // The devices that have uploaded, ordered by device_id byte by byte (the same order on every

@@ -11,6 +11,8 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <string>
+#include <unordered_map>
 
 #include "codec.hpp"
 #include "pg/pg_schema.hpp"
@@ -58,6 +60,48 @@ Status one_row(PgConnection& connection, PgSql id, const PgParams& params,
   Status status = collect_rows(connection, id, params, rows, context);
   if (status.ok() && !rows.empty()) row = std::move(rows.front());
   return status;
+}
+
+// accepted_between()'s keys, newest first, appended to `entries` (rows not read).
+Status window_keys(PgConnection& connection, const std::string& device_id, int64_t since,
+                   int64_t until, std::optional<int64_t> limit, std::vector<WindowEntry>& entries) {
+  Result<PgResult> result =
+      connection.run(PgSql::accepted_keys,
+                     PgParams().text(device_id).int64(since).int64(until).optional_int64(limit),
+                     "accepted calibrations");
+  if (!result.ok()) return result.status;
+  for (int i = 0; i < PQntuples(result.value->get()); ++i) {
+    const PgRow row(result.value->get(), i);
+    entries.push_back(WindowEntry{row.int64(0), row.int64(1), std::nullopt});
+  }
+  return {};
+}
+
+// Reads, in one statement, the row of every entry `known` does not know. corrupt when a row is
+// missing (a key was read, so it exists).
+Status read_unknown_rows(PgConnection& connection, const KnownBatch& known,
+                         std::vector<WindowEntry>& entries) {
+  std::unordered_map<int64_t, WindowEntry*> wanted;
+  std::string ids = "{";
+  for (WindowEntry& entry : entries) {
+    if (known && known(entry.batch_id)) continue;
+    if (!wanted.empty()) ids += ',';
+    ids += std::to_string(entry.batch_id);
+    wanted.emplace(entry.batch_id, &entry);
+  }
+  ids += '}';
+  if (wanted.empty()) return {};
+  std::vector<CalibrationRow> rows;
+  Status status = collect_rows(connection, PgSql::calibrations_by_id, PgParams().text(ids), rows,
+                               "accepted calibrations");
+  if (!status.ok()) return status;
+  for (CalibrationRow& row : rows)
+    if (auto it = wanted.find(row.batch_id); it != wanted.end()) it->second->row = std::move(row);
+  for (const auto& [batch_id, entry] : wanted)
+    if (!entry->row)
+      return Status{StatusCode::corrupt,
+                    "calibration of batch " + std::to_string(batch_id) + " has no batch row"};
+  return {};
 }
 
 Status current_nearest(PgConnection& connection, const std::string& device_id, int64_t at_us,
@@ -376,27 +420,29 @@ Result<Page> PgDatabase::history(const std::string& device_id, int limit,
   return success(std::move(page));
 }
 
-Result<std::vector<CalibrationRow>> PgDatabase::accepted_between(const std::string& device_id,
-                                                                 std::optional<int64_t> since_us,
-                                                                 std::optional<int64_t> until_us,
-                                                                 std::optional<int> last_n) {
-  using Rows = std::vector<CalibrationRow>;
+Result<std::vector<WindowEntry>> PgDatabase::accepted_between(const std::string& device_id,
+                                                              std::optional<int64_t> since_us,
+                                                              std::optional<int64_t> until_us,
+                                                              std::optional<int> last_n,
+                                                              const KnownBatch& known) {
+  using Entries = std::vector<WindowEntry>;
   const int64_t since = since_us.value_or(kEarliest);
   const int64_t until = until_us.value_or(kLatest);
   Status status = check_window(since, until, last_n);
-  if (!status.ok()) return failure<Rows>(status);
-  Rows rows;
+  if (!status.ok()) return failure<Entries>(status);
+  Entries entries;
   status = read([&](PgConnection& connection) {
-    rows.clear();
+    entries.clear();
     const std::optional<int64_t> limit =
         last_n ? std::optional<int64_t>(*last_n) : std::nullopt;  // NULL: no limit
-    return collect_rows(connection, PgSql::accepted_between,
-                        PgParams().text(device_id).int64(since).int64(until).optional_int64(limit),
-                        rows, "accepted calibrations");
+    Status keys = window_keys(connection, device_id, since, until, limit, entries);
+    // Two statements, two snapshots: harmless, since a calibration is never changed or deleted
+    // once stored, so every key read first still names its row.
+    return keys.ok() ? read_unknown_rows(connection, known, entries) : keys;
   });
-  if (!status.ok()) return failure<Rows>(status);
-  std::reverse(rows.begin(), rows.end());  // the query walks newest first (for last_n)
-  return success(std::move(rows));
+  if (!status.ok()) return failure<Entries>(status);
+  std::reverse(entries.begin(), entries.end());  // the query walks newest first (for last_n)
+  return success(std::move(entries));
 }
 
 Result<BatchSamples> PgDatabase::batch_samples(const std::string& device_id, int64_t batch_id) {

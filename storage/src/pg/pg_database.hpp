@@ -42,10 +42,11 @@ class PgDatabase final : public Database {
                                              TimePolicy policy) override;
   Result<Page> history(const std::string& device_id, int limit,
                        const std::optional<std::string>& cursor) override;
-  Result<std::vector<CalibrationRow>> accepted_between(const std::string& device_id,
-                                                       std::optional<int64_t> since_us,
-                                                       std::optional<int64_t> until_us,
-                                                       std::optional<int> last_n) override;
+  Result<std::vector<WindowEntry>> accepted_between(const std::string& device_id,
+                                                    std::optional<int64_t> since_us,
+                                                    std::optional<int64_t> until_us,
+                                                    std::optional<int> last_n,
+                                                    const KnownBatch& known) override;
   Result<BatchSamples> batch_samples(const std::string& device_id, int64_t batch_id) override;
   Result<DevicePage> devices(int limit, const std::optional<std::string>& cursor) override;
   Result<bool> device_exists(const std::string& device_id) override;

@@ -76,11 +76,13 @@ constexpr std::array<const char*, kPgSqlCount> kTexts = {
         "SELECT batch_id FROM calibrations WHERE device_id = $1::text AND "
         "(recorded_at_us, batch_id) < ($2::bigint, $3::bigint) "
         "ORDER BY recorded_at_us DESC, batch_id DESC LIMIT $4::bigint") MAGCAL_PG_NEWEST_FIRST,
-    /* accepted_between: newest first (reversed by the caller), $4 = limit or NULL (all) */
-    "SELECT " MAGCAL_PG_ROWS(
-        "SELECT batch_id FROM calibrations WHERE device_id = $1::text AND accepted AND "
-        "recorded_at_us BETWEEN $2::bigint AND $3::bigint "
-        "ORDER BY recorded_at_us DESC, batch_id DESC LIMIT $4::bigint") MAGCAL_PG_NEWEST_FIRST,
+    /* accepted_keys: accepted_between's window, newest first (reversed by the caller), $4 =
+       limit or NULL (all); calibrations_accepted holds both columns (index-only scan) */
+    "SELECT batch_id, recorded_at_us FROM calibrations WHERE device_id = $1::text AND accepted "
+    "AND recorded_at_us BETWEEN $2::bigint AND $3::bigint "
+    "ORDER BY recorded_at_us DESC, batch_id DESC LIMIT $4::bigint",
+    /* calibrations_by_id: the rows of an array of batch ids ('{1,2}'), in no particular order */
+    "SELECT " MAGCAL_PG_ROWS("SELECT unnest($1::bigint[]) AS batch_id"),
     /* batch_samples */
     "SELECT batch_id, device_id, unit, sample_count, samples, accel, accel_convention "
     "FROM batches WHERE batch_id = $1::bigint AND device_id = $2::text",

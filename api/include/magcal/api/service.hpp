@@ -3,7 +3,7 @@
 // The HTTP glue (http_server.cpp) matches the route, checks access and the query parameters, and
 // hands an ApiRequest to Service::handle(); the Reply it gets back is written as is. Handlers never
 // throw for client mistakes: they return a Reply built from a Problem. Nothing here serialises
-// requests: the only shared state is the calibration cache and the metrics (both briefly locked),
+// requests: the only shared state is the caches and the metrics (all briefly locked),
 // and storage does its own group commit.
 //
 // The handlers live in one file per job (api/src): devices.cpp (fit, device upload, current
@@ -24,6 +24,7 @@
 #include <vector>
 
 #include "magcal/api/calibration_cache.hpp"
+#include "magcal/api/drift_point_cache.hpp"
 #include "magcal/api/metrics.hpp"
 #include "magcal/api/problem.hpp"
 #include "magcal/api/requests.hpp"
@@ -59,9 +60,9 @@ struct ServiceOptions {
   std::optional<double> default_max_age_s;
 };
 
-// What the route handlers share: the database, the metrics, the current-calibration cache and
-// the options. One per Service; the handlers (devices, suits, drift, operations) take it by
-// reference.
+// What the route handlers share: the database, the metrics, the current-calibration cache, the
+// drift points of stored calibrations and the options. One per Service; the handlers (devices,
+// suits, drift, operations) take it by reference.
 struct ServiceContext {
   ServiceContext(storage::Database& database, Metrics& counters, ServiceOptions service_options)
       : db(database), metrics(counters), options(std::move(service_options)) {}
@@ -69,6 +70,7 @@ struct ServiceContext {
   Metrics& metrics;
   ServiceOptions options;
   CalibrationCache cache;
+  DriftPointCache drift_points;  // of stored calibrations: immutable, never invalidated
   std::atomic<bool> ready{false};
   // Idempotency keys whose first upload is running in this process (scope + '\n' + key), and
   // when expired keys were last swept (api/src/idempotency.cpp).
