@@ -26,11 +26,12 @@
 //   complete and bit-exact (no half-batch); the current calibration of each device is the
 //   accepted stored batch with the latest recorded_at (then the highest batch id), and so never
 //   older than the latest acknowledged accepted one.
-// Rounds: MAGCAL_CRASH_ROUNDS, else kDefaultRounds (20 on SQLite, the crash contract's minimum;
-// 10 on PostgreSQL, the minimum for the replicas).
+// Rounds: kDefaultRounds (20 on SQLite, the crash contract's minimum; 10 on PostgreSQL, the
+// minimum for the replicas).
 //
 // SigkilledKeyedUploadsAreStoredOnceWhenRetried — the same kill, with Idempotency-Key uploads
-// retried after the restart (see the test).
+// retried after the restart (see the test). Rounds: kKeyedRounds (5 on SQLite, 10 on PostgreSQL).
+// MAGCAL_CRASH_ROUNDS, when set, is the round count of both tests on both backends.
 //
 // ReadOnlyDatabaseGives503AndRecovers (SQLite only: it makes the file immutable) — the database
 // file, its WAL and its folder are made immutable (chattr +i: as root this makes even writes
