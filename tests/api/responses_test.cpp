@@ -57,6 +57,142 @@ UploadResult upload_result() {
   return u;
 }
 
+// An alignment as fit_aligned() reports it; `identified` false gives it the reason and note an
+// attitude turned about the vertical only gets.
+Alignment alignment(bool identified) {
+  Alignment a;
+  a.matrix = {{{0.01, 0.9999, 0.0}, {0.9999, -0.01, 0.0}, {0.0, 0.0, -1.0}}};
+  a.axis_map_matrix = {{{0, 1, 0}, {1, 0, 0}, {0, 0, -1}}};
+  a.axis_map = "+y,+x,-z";
+  a.handedness = Handedness::left;
+  a.misalignment_angles_deg = {0.5, -1.25, 0.75};
+  a.misalignment_angles_std_deg = {0.05, 0.06, 0.07};
+  a.misalignment_deg = 1.54;
+  a.misalignment_std_deg = 0.06;
+  a.dip_deg = 59.9;
+  a.dip_std_deg = 0.04;
+  a.dip_residual_deg = 0.6;
+  a.axis_map_dip_residual_deg = 1.3;
+  a.heading_std_deg = 0.18;
+  a.heading_std_alignment_deg = 0.13;
+  a.heading_std_magnetometer_deg = 0.12;
+  a.samples = 4;
+  a.static_samples = 3;
+  a.samples_used = 2;
+  a.rejected = {2};
+  a.dip_residuals_deg = {0.5, std::numeric_limits<double>::quiet_NaN(), 6.0, -0.25};
+  a.map_contrast = 30.5;
+  a.rotation_spread_deg = 31.0;
+  a.identified = identified;
+  if (!identified) {
+    a.reasons = {Reason::alignment_unobservable};
+    a.notes = {"turned about the vertical only"};
+    a.accel.requested = true;
+    a.accel.why_not = "attitudes do not determine the accelerometer's scale";
+    a.accel.gravity = 9.81;
+    a.accel.samples_used = 3;
+  }
+  return a;
+}
+
+// Every member of an alignment read back as written (NaN for a null dip residual).
+void expect_same_alignment(const Alignment& back, const Alignment& a) {
+  EXPECT_EQ(back.matrix, a.matrix);
+  EXPECT_EQ(back.axis_map_matrix, a.axis_map_matrix);
+  EXPECT_EQ(back.axis_map, a.axis_map);
+  EXPECT_EQ(back.handedness, a.handedness);
+  EXPECT_EQ(back.misalignment_angles_deg, a.misalignment_angles_deg);
+  EXPECT_EQ(back.misalignment_angles_std_deg, a.misalignment_angles_std_deg);
+  EXPECT_EQ(back.misalignment_deg, a.misalignment_deg);
+  EXPECT_EQ(back.misalignment_std_deg, a.misalignment_std_deg);
+  EXPECT_EQ(back.dip_deg, a.dip_deg);
+  EXPECT_EQ(back.dip_std_deg, a.dip_std_deg);
+  EXPECT_EQ(back.dip_residual_deg, a.dip_residual_deg);
+  EXPECT_EQ(back.axis_map_dip_residual_deg, a.axis_map_dip_residual_deg);
+  EXPECT_EQ(back.heading_std_deg, a.heading_std_deg);
+  EXPECT_EQ(back.heading_std_alignment_deg, a.heading_std_alignment_deg);
+  EXPECT_EQ(back.heading_std_magnetometer_deg, a.heading_std_magnetometer_deg);
+  EXPECT_EQ(back.samples, a.samples);
+  EXPECT_EQ(back.static_samples, a.static_samples);
+  EXPECT_EQ(back.samples_used, a.samples_used);
+  EXPECT_EQ(back.rejected, a.rejected);
+  ASSERT_EQ(back.dip_residuals_deg.size(), a.dip_residuals_deg.size());
+  for (std::size_t i = 0; i < a.dip_residuals_deg.size(); ++i) {
+    if (std::isnan(a.dip_residuals_deg[i]))
+      EXPECT_TRUE(std::isnan(back.dip_residuals_deg[i])) << i;
+    else
+      EXPECT_EQ(back.dip_residuals_deg[i], a.dip_residuals_deg[i]) << i;
+  }
+  EXPECT_EQ(back.map_contrast, a.map_contrast);
+  EXPECT_EQ(back.rotation_spread_deg, a.rotation_spread_deg);
+  EXPECT_EQ(back.identified, a.identified);
+  EXPECT_EQ(back.reasons, a.reasons);
+  EXPECT_EQ(back.notes, a.notes);
+  EXPECT_EQ(back.accel.requested, a.accel.requested);
+  EXPECT_EQ(back.accel.fitted, a.accel.fitted);
+  EXPECT_EQ(back.accel.why_not, a.accel.why_not);
+  EXPECT_EQ(back.accel.gravity, a.accel.gravity);
+  EXPECT_EQ(back.accel.samples_used, a.accel.samples_used);
+}
+
+TEST(Responses, AlignmentRoundTripsInUploadsAndFetches) {
+  for (bool identified : {true, false}) {
+    SCOPED_TRACE(identified ? "identified" : "not identified");
+    const Alignment a = alignment(identified);
+    Alignment back;
+    std::string error;
+    ASSERT_TRUE(from_json(json::parse(to_json(a).dump()), &back, &error)) << error;
+    expect_same_alignment(back, a);
+    EXPECT_EQ(to_json(back), to_json(a));
+
+    UploadResult u = upload_result();
+    u.alignment = a;
+    expect_round_trip(u);
+    UploadResult u_back;
+    ASSERT_TRUE(from_json(json::parse(to_json(u).dump()), &u_back, &error)) << error;
+    ASSERT_TRUE(u_back.alignment.has_value());
+    expect_same_alignment(*u_back.alignment, a);
+
+    CalibrationFetch f;
+    f.device_id = "imu-07";
+    f.calibration = calibration();
+    f.alignment = a;
+    expect_round_trip(f);
+    CalibrationFetch f_back;
+    ASSERT_TRUE(from_json(json::parse(to_json(f).dump()), &f_back, &error)) << error;
+    ASSERT_TRUE(f_back.alignment.has_value());
+    expect_same_alignment(*f_back.alignment, a);
+    // The server splices the stored document in verbatim: the same JSON.
+    const std::string document = to_json(f.calibration, f.alignment).dump();
+    EXPECT_EQ(json::parse(render_calibration_fetch(f, document)), to_json(f));
+  }
+  // Without accelerometer samples there is no alignment, and none is read back.
+  UploadResult plain;
+  std::string error;
+  ASSERT_TRUE(from_json(to_json(upload_result()), &plain, &error)) << error;
+  EXPECT_FALSE(plain.alignment.has_value());
+}
+
+TEST(Responses, MalformedAlignmentIsNamed) {
+  UploadResult u = upload_result();
+  u.alignment = alignment(true);
+  UploadResult back;
+  std::string error;
+  json doc = to_json(u);
+  doc["calibration"]["alignment"]["handedness"] = "ambidextrous";
+  EXPECT_FALSE(from_json(doc, &back, &error));
+  EXPECT_NE(error.find("alignment"), std::string::npos) << error;
+  EXPECT_NE(error.find("handedness"), std::string::npos) << error;
+  doc = to_json(u);
+  doc["calibration"]["alignment"]["matrix"] = json::array({1, 2, 3});
+  EXPECT_FALSE(from_json(doc, &back, &error));
+  EXPECT_NE(error.find("matrix"), std::string::npos) << error;
+  doc = to_json(u);
+  doc["calibration"]["alignment"]["reasons"] = json::array({"no_such_reason"});
+  EXPECT_FALSE(from_json(doc, &back, &error));
+  EXPECT_NE(error.find("no_such_reason"), std::string::npos) << error;
+}
+
 TEST(Responses, UploadBodiesRoundTrip) {
   UploadResult u = upload_result();
   expect_round_trip(u);

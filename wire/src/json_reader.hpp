@@ -65,6 +65,19 @@ class ObjectReader {
     if (!good) return fail(std::string("'") + key + "' must be an array of 3 numbers");
     for (std::size_t i = 0; i < 3; ++i) (*out)[i] = (*v)[i].get<double>();
   }
+  void mat3(const char* key, Mat3* out) {
+    const auto* v = required(key);
+    if (v == nullptr) return;
+    bool good = v->is_array() && v->size() == 3;
+    for (std::size_t r = 0; good && r < 3; ++r) {
+      const auto& row = (*v)[r];
+      good = row.is_array() && row.size() == 3;
+      for (std::size_t c = 0; good && c < 3; ++c) good = row[c].is_number();
+    }
+    if (!good) return fail(std::string("'") + key + "' must be a 3x3 array of numbers");
+    for (std::size_t r = 0; r < 3; ++r)
+      for (std::size_t c = 0; c < 3; ++c) (*out)[r][c] = (*v)[r][c].get<double>();
+  }
   void unit(const char* key, Unit* out) {
     std::string text;
     string(key, &text);

@@ -370,7 +370,7 @@ bool from_json(const json& doc, UploadResult* out, std::string* error) {
   r.boolean("current", &out->current);
   r.object("drift", &out->drift);
   r.object("calibration", &out->calibration);
-  return r.ok();
+  return r.ok() && alignment_of_document(doc["calibration"], &out->alignment, error);
 }
 
 json to_json(const NotReady& n) { return {{"device_id", n.device_id}, {"reason", n.reason}}; }
@@ -454,7 +454,7 @@ json fetch_head(const CalibrationFetch& f) {
 
 json to_json(const CalibrationFetch& f) {
   json doc = fetch_head(f);
-  doc["calibration"] = to_json(f.calibration);
+  doc["calibration"] = to_json(f.calibration, f.alignment);
   return doc;
 }
 
@@ -489,7 +489,8 @@ bool from_json(const json& doc, CalibrationFetch* out, std::string* error) {
   r.string("suit_id", &out->suit_id);
   if (doc.is_object() && doc.contains("meta") && doc["meta"].is_object()) out->meta = doc["meta"];
   r.object("calibration", &out->calibration);
-  return r.ok() && optional_member(doc, "thermal", &out->thermal, fetch_thermal_from_json, error);
+  return r.ok() && optional_member(doc, "thermal", &out->thermal, fetch_thermal_from_json, error) &&
+         alignment_of_document(doc["calibration"], &out->alignment, error);
 }
 
 // ---- summaries, history, devices ---------------------------------------------------------------

@@ -21,6 +21,7 @@
 
 #include "magcal/wire/responses.hpp"
 
+#include <algorithm>
 #include <cassert>
 #include <charconv>
 #include <cmath>
@@ -28,6 +29,8 @@
 #include <cstdlib>
 #include <cstring>
 #include <limits>
+
+#include "json_reader.hpp"
 
 namespace magcal::wire {
 namespace {
@@ -401,6 +404,110 @@ nlohmann::json to_json(const Alignment& a) {
                     {"samples_used", a.accel.samples_used}};
   }
   return doc;
+}
+
+namespace {
+
+// A count written by to_json (samples, static_samples, …): an integer ≥ 0.
+void read_count(detail::ObjectReader& r, const char* key, std::size_t* out) {
+  int64_t value = 0;
+  r.integer(key, &value);
+  if (r.ok() && value < 0) r.fail(std::string("'") + key + "' must not be negative");
+  *out = static_cast<std::size_t>(std::max<int64_t>(value, 0));
+}
+
+bool accel_calibration_from_json(const json& doc, AccelCalibration* out, std::string* error) {
+  detail::ObjectReader r(doc, error);
+  out->requested = true;
+  r.boolean("fitted", &out->fitted);
+  r.string("why_not", &out->why_not);
+  r.vec3("offset", &out->offset);
+  r.vec3("scale", &out->scale);
+  r.number_or_nan("gravity", &out->gravity);
+  r.vec3("offset_std", &out->offset_std);
+  r.vec3("scale_std", &out->scale_std);
+  r.number_or_nan("rmse_pct", &out->rmse_pct);
+  read_count(r, "samples_used", &out->samples_used);
+  return r.ok();
+}
+
+}  // namespace
+
+bool from_json(const nlohmann::json& doc, Alignment* out, std::string* error) {
+  assert(out != nullptr && error != nullptr);
+  detail::ObjectReader r(doc, error);
+  r.mat3("matrix", &out->matrix);
+  r.string("axis_map", &out->axis_map);
+  r.mat3("axis_map_matrix", &out->axis_map_matrix);
+  std::string handedness;
+  r.string("handedness", &handedness);
+  if (r.ok()) {
+    if (auto h = parse_handedness(handedness))
+      out->handedness = *h;
+    else
+      r.fail("'handedness' must be right or left");
+  }
+  r.number_or_nan("misalignment_deg", &out->misalignment_deg);
+  r.number_or_nan("misalignment_std_deg", &out->misalignment_std_deg);
+  r.vec3("misalignment_angles_deg", &out->misalignment_angles_deg);
+  r.vec3("misalignment_angles_std_deg", &out->misalignment_angles_std_deg);
+  r.number_or_nan("dip_deg", &out->dip_deg);
+  r.number_or_nan("dip_std_deg", &out->dip_std_deg);
+  r.number_or_nan("dip_residual_deg", &out->dip_residual_deg);
+  r.number_or_nan("axis_map_dip_residual_deg", &out->axis_map_dip_residual_deg);
+  r.number_or_nan("heading_std_deg", &out->heading_std_deg);
+  r.number_or_nan("heading_std_alignment_deg", &out->heading_std_alignment_deg);
+  r.number_or_nan("heading_std_magnetometer_deg", &out->heading_std_magnetometer_deg);
+  read_count(r, "samples", &out->samples);
+  read_count(r, "static_samples", &out->static_samples);
+  read_count(r, "samples_used", &out->samples_used);
+  r.number_or_nan("map_contrast", &out->map_contrast);
+  r.number_or_nan("rotation_spread_deg", &out->rotation_spread_deg);
+  r.boolean("identified", &out->identified);
+  r.strings("notes", &out->notes);
+  if (!r.ok()) return false;
+  // The arrays without an ObjectReader accessor: rejected indices, per-sample residuals (null for
+  // a sample that is not quasi-static), reasons by wire name.
+  if (!read_int_array(doc, "rejected", &out->rejected, error)) return false;
+  out->dip_residuals_deg.clear();
+  if (const json* residuals = find_field(doc, "dip_residuals_deg")) {
+    if (!residuals->is_array()) {
+      *error = "'dip_residuals_deg' must be an array of numbers or nulls";
+      return false;
+    }
+    for (const json& v : *residuals) {
+      if (!v.is_null() && !v.is_number()) {
+        *error = "'dip_residuals_deg' must be an array of numbers or nulls";
+        return false;
+      }
+      out->dip_residuals_deg.push_back(v.is_null() ? std::numeric_limits<double>::quiet_NaN()
+                                                   : v.get<double>());
+    }
+  }
+  if (!read_reasons(doc, &out->reasons, error)) return false;
+  out->accel = AccelCalibration{};
+  if (const json* accel = find_field(doc, "accel")) {
+    std::string inner;
+    if (!accel_calibration_from_json(*accel, &out->accel, &inner)) {
+      *error = "'accel': " + inner;
+      return false;
+    }
+  }
+  return true;
+}
+
+bool alignment_of_document(const nlohmann::json& calibration_document,
+                           std::optional<Alignment>* out, std::string* error) {
+  assert(out != nullptr && error != nullptr);
+  out->reset();
+  if (!calibration_document.is_object()) return true;
+  const json* block = find_field(calibration_document, "alignment");
+  if (block == nullptr) return true;
+  std::string inner;
+  if (from_json(*block, &out->emplace(), &inner)) return true;
+  out->reset();
+  *error = "'alignment': " + inner;
+  return false;
 }
 
 nlohmann::json to_json(const Calibration& calibration, const std::optional<Alignment>& alignment) {

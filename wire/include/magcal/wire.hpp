@@ -31,6 +31,14 @@ std::optional<Calibration> calibration_from_json(const nlohmann::json& doc, std:
 nlohmann::json to_json(const Calibration& calibration, const std::optional<Alignment>& alignment);
 // The `alignment` block alone.
 nlohmann::json to_json(const Alignment& alignment);
+// Reads a block to_json(Alignment) wrote back into the typed value: true with *out filled, or
+// false with *error naming the member that is missing or of the wrong type. Numbers written as
+// null (non-finite) read back as NaN; `accel` absent means not requested.
+bool from_json(const nlohmann::json& doc, Alignment* out, std::string* error);
+// The `alignment` member of a calibration document (docs/api-contract.md): nullopt when the
+// document has none (a magnetometer-only batch); false + *error when it is there but malformed.
+bool alignment_of_document(const nlohmann::json& calibration_document,
+                           std::optional<Alignment>* out, std::string* error);
 
 // ---- samples -----------------------------------------------------------------------------
 // (ParseError and its codes: magcal/wire/csv.hpp.)

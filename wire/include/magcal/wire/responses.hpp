@@ -74,8 +74,8 @@ struct UploadResult {
   // The verdict is calibration.accepted / calibration.reasons; the answer repeats both at the top
   // level ("accepted", "reasons") so a client need not open the document for them.
   Calibration calibration;
-  // Rendered as calibration.alignment when the batch carried accelerometer samples (not read
-  // back by from_json).
+  // Rendered as calibration.alignment when the batch carried accelerometer samples, and read
+  // back from there by from_json.
   std::optional<Alignment> alignment;
 };
 
@@ -132,12 +132,14 @@ struct CalibrationFetch {
   nlohmann::json meta = nlohmann::json::object();
   std::optional<FetchThermal> thermal;
   Calibration calibration;
+  // calibration.alignment: present when the batch carried accelerometer samples.
+  std::optional<Alignment> alignment;
 };
 // The server's rendering: the fetch's members and, as its calibration, `calibration_document` (a
 // document to_json(Calibration) wrote, e.g. the stored one) verbatim — sent exactly as stored and
 // not parsed per fetch. Takes the fetch (its `calibration` is not read) and the document text;
 // returns the body text, equal as JSON to to_json(fetch) when the document is
-// to_json(fetch.calibration).
+// to_json(fetch.calibration, fetch.alignment).
 std::string render_calibration_fetch(const CalibrationFetch& fetch,
                                      std::string_view calibration_document);
 
