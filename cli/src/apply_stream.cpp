@@ -23,8 +23,8 @@ constexpr std::size_t kBufferBytes = 1 << 20;
 // Longest accepted line: three 24-char numbers with separators fit many times over; anything
 // longer is not a sample row (and would otherwise grow the buffer without bound).
 constexpr std::size_t kMaxLineBytes = 4096;
-// Room one output row needs at most: 3 × 24 chars (shortest double) + 2 commas + newline.
-constexpr std::size_t kMaxRowChars = 80;
+// Room one output row needs at most: 6 × 24 chars (shortest double) + 5 commas + newline.
+constexpr std::size_t kMaxRowChars = 160;
 
 bool write_all(int fd, const char* data, std::size_t n) {
   while (n > 0) {
@@ -42,16 +42,25 @@ bool write_all(int fd, const char* data, std::size_t n) {
 class Writer {
  public:
   Writer(int fd, std::optional<int> digits) : fd_(fd), digits_(digits), buf_(kBufferBytes) {}
-  bool put_rows(std::span<const Vec3> rows) {
-    for (const Vec3& v : rows) {
+  // Calibrated rows, each followed by its accelerometer reading when `accel` is not empty
+  // (parallel to `rows`; shortest round-trip whatever `digits`: passed through unchanged).
+  bool put_rows(std::span<const Vec3> rows, std::span<const Vec3> accel) {
+    for (std::size_t k = 0; k < rows.size(); ++k) {
       if (buf_.size() - used_ < kMaxRowChars && !flush()) return false;
       char* p = buf_.data() + used_;
       char* const end = buf_.data() + buf_.size();
+      const Vec3& v = rows[k];
       for (int i = 0; i < 3; ++i) {
         const auto r = digits_ ? std::to_chars(p, end, v[i], std::chars_format::general, *digits_)
                                : std::to_chars(p, end, v[i]);
         p = r.ptr;
-        *p++ = i < 2 ? ',' : '\n';
+        *p++ = i < 2 || !accel.empty() ? ',' : '\n';
+      }
+      if (!accel.empty()) {
+        for (int i = 0; i < 3; ++i) {
+          p = std::to_chars(p, end, accel[k][i]).ptr;
+          *p++ = i < 2 ? ',' : '\n';
+        }
       }
       used_ = static_cast<std::size_t>(p - buf_.data());
     }
@@ -84,16 +93,20 @@ std::variant<ApplyStats, ApplyError> apply_stream(int in_fd, int out_fd, const M
   ApplyStats stats;
   Writer writer(out_fd, options.digits);
   std::vector<char> buf(kBufferBytes);
-  std::vector<Vec3> raw(kApplyBlockRows), cal(kApplyBlockRows);
+  std::vector<Vec3> raw(kApplyBlockRows), cal(kApplyBlockRows), accel;
   std::size_t block = 0, have = 0;
-  wire::CsvRowReader reader;  // the one CSV grammar (magcal/wire/csv.hpp), line by line
+  // The one CSV grammar (magcal/wire/csv.hpp), line by line; its first line decides between
+  // x,y,z and mx,my,mz,ax,ay,az (the accelerometer columns are passed through).
+  wire::CsvRowReader reader = wire::CsvRowReader::any_layout();
+  std::array<double, wire::CsvRowReader::kMaxColumns> fields{};
   bool eof = false;
 
   const auto flush_block = [&]() -> bool {
     if (block == 0) return true;
     magcal::apply(soft_iron, offset, std::span<const Vec3>(raw.data(), block),
                   std::span<Vec3>(cal.data(), block));
-    const bool ok = writer.put_rows(std::span<const Vec3>(cal.data(), block));
+    const bool ok = writer.put_rows(std::span<const Vec3>(cal.data(), block),
+                                    std::span<const Vec3>(accel.data(), accel.empty() ? 0 : block));
     stats.rows += block;
     block = 0;
     return ok;
@@ -123,11 +136,15 @@ std::variant<ApplyStats, ApplyError> apply_stream(int in_fd, int out_fd, const M
       if (!nl && !eof) break;  // incomplete line: keep it for the next read
       const char* line_end = nl ? nl : end;
       const std::string_view text(p, static_cast<std::size_t>(line_end - p));
-      switch (reader.next(text, raw[block])) {
+      switch (reader.next(text, fields)) {
         case wire::CsvRowReader::Line::row:
+          raw[block] = {fields[0], fields[1], fields[2]};
+          if (!accel.empty()) accel[block] = {fields[3], fields[4], fields[5]};
           if (++block == kApplyBlockRows && !flush_block()) return write_failed();
           break;
         case wire::CsvRowReader::Line::header: {
+          stats.accel = reader.columns().count() == wire::imu_columns().count();
+          if (stats.accel) accel.resize(kApplyBlockRows);
           // Copied through, without a CR of its own line end.
           const std::size_t n =
               !text.empty() && text.back() == '\r' ? text.size() - 1 : text.size();

@@ -6,8 +6,13 @@
 // calibrated in blocks of kApplyBlockRows through magcal::apply (fit/'s fast path) and written
 // with std::to_chars into a 1 MiB output buffer flushed with write(2). Memory is constant
 // whatever the input size. A header line is copied to the output.
+// Input layout: x,y,z rows, or — after the header mx,my,mz,ax,ay,az — rows whose last three
+// columns are the accelerometer's reading of the same instant (magcal/wire/csv.hpp "Layout").
 // Output: one `x,y,z` line per input row, shortest round-trip decimal (or `digits` significant
-// digits when set).
+// digits when set); for a 6-column input the accelerometer's three values follow, passed through
+// unchanged (shortest round-trip: the same doubles as read, whatever `digits`).
+// The matrix is the caller's: soft_iron for the magnetometer's frame, alignment matrix ·
+// soft_iron for the accelerometer's (IMU) frame.
 //
 // Contract of apply_stream():
 //   takes   input and output file descriptors, the calibration (A, b), options;
@@ -34,6 +39,7 @@ struct ApplyOptions {
 struct ApplyStats {
   std::uint64_t rows = 0;
   bool header = false;
+  bool accel = false;  // the input had the accelerometer columns (passed through)
 };
 
 struct ApplyError {

@@ -89,15 +89,25 @@ bool write_text_file(const std::string& path, const std::string& content, std::s
   return true;
 }
 
-// Parses the CSV of `path` with the shared wire codec (the server parses the same way).
-std::optional<std::vector<Vec3>> load_samples(const std::string& path, const std::string& text,
+// Parses the CSV of `path` with the shared wire codec (the server parses the same way): x,y,z
+// rows, or mx,my,mz,ax,ay,az rows after that header (the accelerometer's samples too).
+std::optional<wire::Recording> load_recording(const std::string& path, const std::string& text,
                                               std::string* reason) {
-  auto parsed = wire::samples_from_csv(text);
+  auto parsed = wire::recording_from_csv(text);
   if (auto* e = std::get_if<wire::ParseError>(&parsed)) {
     *reason = path + ": " + e->detail;
     return std::nullopt;
   }
-  return std::get<std::vector<Vec3>>(std::move(parsed));
+  return std::get<wire::Recording>(std::move(parsed));
+}
+
+// --accel-convention says how to read accelerometer columns; for a file without them it is a
+// mistake (the option would be silently meaningless), a usage error.
+std::optional<std::string> accel_convention_unused(const ParsedArgs& a, const std::string& path,
+                                                   const wire::Recording& recording) {
+  if (!a.value("accel-convention") || !recording.accel.empty()) return std::nullopt;
+  return "--accel-convention needs accelerometer columns, but " + path +
+         " has none (a 6-column file starts with the header mx,my,mz,ax,ay,az)";
 }
 
 std::optional<std::string> checked_id(const std::string& id, const char* what,
@@ -147,12 +157,16 @@ std::optional<Failure> check_fit_options(const ParsedArgs& a, Query* query) {
   if (auto c = a.value("temperature"); c && !parse_double(*c))
     return Failure{kExitUsage,
                    "--temperature must be a number of degrees Celsius, not '" + *c + "'"};
+  if (auto c = a.value("accel-convention"); c && !parse_accel_convention(*c))
+    return Failure{kExitUsage, "unknown accel convention '" + *c +
+                                   "' (specific_force: +1 g on the axis pointing up, or gravity)"};
   if (query) {
     query->add("unit", a.value("unit"));
     query->add("model", a.value("model"));
     query->add("reference_field", a.value("reference-field"));
     query->add("recorded_at", a.value("recorded-at"));
     query->add("temperature_c", a.value("temperature"));
+    query->add("accel_convention", a.value("accel-convention"));
   }
   return std::nullopt;
 }
@@ -237,17 +251,65 @@ std::string describe_upload(const wire::UploadResult& result) {
       << "\n";
   if (result.drift)
     out << "drift: " << to_string(result.drift->verdict) << " - " << result.drift->reason << "\n";
+  if (result.alignment) out << describe_alignment(*result.alignment, cal.accepted);
   return out.str();
 }
 
-// Calibration (soft iron, offset) for apply from a file: a calibration document, or a saved
-// fetch response holding one under "calibration".
-std::optional<Calibration> calibration_from_doc(const json& doc, std::string* reason) {
+// A calibration to apply and its alignment with the accelerometer, when the batch had one.
+struct AppliedCalibration {
+  Calibration calibration;
+  std::optional<Alignment> alignment;
+};
+
+// The calibration for apply from a file: a calibration document, or a saved fetch response
+// holding one under "calibration"; with its `alignment` block when it has one.
+std::optional<AppliedCalibration> calibration_from_doc(const json& doc, std::string* reason) {
   const json& cal = doc.is_object() && doc.contains("calibration") ? doc["calibration"] : doc;
   std::string error;
   auto c = wire::calibration_from_json(cal, &error);
-  if (!c) *reason = "not a calibration document: " + error;
-  return c;
+  if (!c) {
+    *reason = "not a calibration document: " + error;
+    return std::nullopt;
+  }
+  AppliedCalibration applied{std::move(*c), std::nullopt};
+  if (!wire::alignment_of_document(cal, &applied.alignment, &error)) {
+    *reason = "not a calibration document: " + error;
+    return std::nullopt;
+  }
+  return applied;
+}
+
+// The output frame of apply: the magnetometer's own axes, or the accelerometer's (IMU) axes
+// through the calibration's alignment.
+enum class Frame { mag, imu };
+
+// Why the field in the IMU frame cannot be written with this calibration, or nullopt when it
+// can: it needs an alignment (a batch with accelerometer samples) that is identified, on an
+// accepted calibration (docs/alignment.md, "The rule").
+std::optional<std::string> imu_frame_unusable(const AppliedCalibration& c,
+                                              const std::string& source) {
+  if (!c.alignment)
+    return "--frame imu: " + source +
+           " has no alignment with the accelerometer (it was fitted from magnetometer samples "
+           "only; upload a 6-column mx,my,mz,ax,ay,az recording)";
+  if (!c.alignment->identified) {
+    std::string why = reasons_text(c.alignment->reasons);
+    if (!c.alignment->notes.empty()) why += " - " + c.alignment->notes.front();
+    return "--frame imu: the alignment of " + source + " is not identified: " + why;
+  }
+  if (!c.calibration.accepted)
+    return "--frame imu: the calibration of " + source +
+           " is refused: " + reasons_text(c.calibration.reasons);
+  return std::nullopt;
+}
+
+// matrix · soft_iron: the one matrix that takes raw − offset to the accelerometer's frame.
+Mat3 imu_matrix(const Mat3& alignment, const Mat3& soft_iron) {
+  Mat3 out{};
+  for (std::size_t r = 0; r < 3; ++r)
+    for (std::size_t c = 0; c < 3; ++c)
+      for (std::size_t k = 0; k < 3; ++k) out[r][c] += alignment[r][k] * soft_iron[k][c];
+  return out;
 }
 
 std::string bool_text(bool value) { return value ? "yes" : "no"; }
@@ -278,26 +340,44 @@ int cmd_fit(Context& ctx) {
   const std::string& path = a.positionals[0];
   const auto data = read_file(path, &reason);
   if (!data) return fail(kExitFailure, reason);
-  const auto samples = load_samples(path, *data, &reason);
-  if (!samples) return fail(kExitFailure, reason);
+  const auto recording = load_recording(path, *data, &reason);
+  if (!recording) return fail(kExitFailure, reason);
+  if (auto unused = accel_convention_unused(a, path, *recording)) return fail(kExitUsage, *unused);
 
   FitRequest request;
-  request.samples = *samples;
+  request.samples = recording->magnetometer;
   request.unit = parse_unit(a.value("unit").value_or("uT")).value();
   request.model = parse_model(a.value("model").value_or("auto")).value();
   if (auto r = a.value("reference-field")) request.options.reference_field = parse_double(*r);
-  const FitResult result = fit(request);
-  if (const auto* e = std::get_if<FitError>(&result))
-    return fail(kExitFailure, "cannot fit " + path + ": " + e->detail);
-  const Calibration& calibration = std::get<Calibration>(result);
-  const json doc = wire::to_json(calibration);
+  std::optional<Calibration> calibration;
+  std::optional<Alignment> alignment;
+  if (recording->accel.empty()) {
+    FitResult result = fit(request);
+    if (const auto* e = std::get_if<FitError>(&result))
+      return fail(kExitFailure, "cannot fit " + path + ": " + e->detail);
+    calibration = std::get<Calibration>(std::move(result));
+  } else {
+    // The server's fit of a batch with accelerometer samples (fit/, magcal/alignment.hpp).
+    AlignmentOptions options;
+    options.accel_convention =
+        parse_accel_convention(a.value("accel-convention").value_or("specific_force")).value();
+    AlignedFitResult result = fit_aligned(request, recording->accel, options);
+    if (const auto* e = std::get_if<FitError>(&result))
+      return fail(kExitFailure, "cannot fit " + path + ": " + e->detail);
+    auto& aligned = std::get<AlignedCalibration>(result);
+    calibration = std::move(aligned.calibration);
+    alignment = std::move(aligned.alignment);
+  }
+  const json doc = wire::to_json(*calibration, alignment);
   if (auto out = a.value("output"); out && !write_text_file(*out, doc.dump(2) + "\n", &reason))
     return fail(kExitFailure, reason);
-  if (ctx.json)
+  if (ctx.json) {
     print_json(doc);
-  else
-    std::cout << describe_calibration(calibration);
-  return calibration.accepted ? kExitOk : kExitRefused;
+  } else {
+    std::cout << describe_calibration(*calibration);
+    if (alignment) std::cout << describe_alignment(*alignment, calibration->accepted);
+  }
+  return calibration->accepted ? kExitOk : kExitRefused;
 }
 
 namespace {
@@ -335,14 +415,16 @@ int cmd_upload(Context& ctx) {
   const auto data = read_file(path, &reason);
   if (!data) return fail(kExitFailure, reason);
   // Parse locally first: a broken file fails here with its line number, before any network.
-  const auto samples = load_samples(path, *data, &reason);
-  if (!samples) return fail(kExitFailure, reason);
+  const auto recording = load_recording(path, *data, &reason);
+  if (!recording) return fail(kExitFailure, reason);
+  if (auto unused = accel_convention_unused(a, path, *recording)) return fail(kExitUsage, *unused);
   HttpClient* http = ctx.http();
   if (!http) return kExitUsage;
   const bool show = !ctx.quiet && data->size() > kProgressThresholdBytes;
   if (show)
-    std::fprintf(stderr, "%s: %zu samples, %.1f MiB\n", path.c_str(), samples->size(),
-                 data->size() / 1048576.0);
+    std::fprintf(stderr, "%s: %zu samples%s, %.1f MiB\n", path.c_str(),
+                 recording->magnetometer.size(),
+                 recording->accel.empty() ? "" : " with accelerometer", data->size() / 1048576.0);
   ProgressPrinter progress(show);
   const std::string target = "/v1/devices/" + *device + "/batches" + query.str();
   auto key = idempotency_key(a, target, *data);
@@ -398,6 +480,8 @@ int cmd_get(Context& ctx) {
               << " \xC2\xB0"
                  "C";
   std::cout << "\n" << describe_calibration(fetch.calibration);
+  if (fetch.alignment)
+    std::cout << describe_alignment(*fetch.alignment, fetch.calibration.accepted);
   return kExitOk;
 }
 
@@ -667,7 +751,14 @@ int cmd_apply(Context& ctx) {
   const auto temperature = a.value("temperature");
   if (temperature && !parse_double(*temperature))
     return fail(kExitUsage, "--temperature must be a number of degrees Celsius");
-  std::optional<Calibration> cal;
+  const std::string frame_name = a.value("frame").value_or("mag");
+  if (frame_name != "mag" && frame_name != "imu")
+    return fail(kExitUsage,
+                "--frame must be mag (the magnetometer's axes, the default) or imu "
+                "(the accelerometer's), not '" +
+                    frame_name + "'");
+  const Frame frame = frame_name == "imu" ? Frame::imu : Frame::mag;
+  std::optional<AppliedCalibration> cal;
   std::string source, note;
   if (file) {
     const auto text_doc = read_file(*file, &reason);
@@ -695,7 +786,7 @@ int cmd_apply(Context& ctx) {
     const auto answer = expect<wire::CalibrationFetch>(
         http->get("/v1/devices/" + *device + "/calibration" + query.str()), ctx, &status);
     if (!answer) return status;
-    cal = answer->body.calibration;
+    cal = AppliedCalibration{answer->body.calibration, answer->body.alignment};
     source = *device + " batch " + std::to_string(answer->body.batch_id);
     if (const auto& th = answer->body.thermal)
       note = ", offset compensated to " + num(th->temperature_c, 4) +
@@ -704,7 +795,15 @@ int cmd_apply(Context& ctx) {
              with_unit(vec(th->offset_std, 2), th->unit) + " 1\xCF\x83" +
              (th->extrapolated ? ", extrapolated beyond the calibrated range" : "") + ")";
   }
-  const auto result = apply_stream(0, 1, cal->soft_iron, cal->offset, options);
+  Mat3 matrix = cal->calibration.soft_iron;
+  if (frame == Frame::imu) {
+    // Checked before anything is read or written: a refusal leaves the output empty.
+    if (auto why = imu_frame_unusable(*cal, source)) return fail(kExitRefused, *why);
+    matrix = imu_matrix(cal->alignment->matrix, cal->calibration.soft_iron);
+    note += " in the accelerometer (IMU) frame (axis map " + cal->alignment->axis_map +
+            ", misalignment " + num(cal->alignment->misalignment_deg, 3) + "\xC2\xB0)";
+  }
+  const auto result = apply_stream(0, 1, matrix, cal->calibration.offset, options);
   if (const auto* e = std::get_if<ApplyError>(&result))
     return fail(kExitFailure, "stdin " + e->message);
   if (!ctx.quiet)
@@ -843,6 +942,8 @@ int cmd_suit_upload(Context& ctx) {
   if (auto c = a.value("temperature")) body["temperature_c"] = *parse_double(*c);
   if (auto u = a.value("unit")) body["unit"] = *u;
   if (auto m = a.value("model")) body["model"] = *m;
+  if (auto c = a.value("accel-convention")) body["accel_convention"] = *c;
+  bool any_accel = false;
   json batches = json::object();
   for (std::size_t i = 1; i < a.positionals.size(); ++i) {
     const std::string& word = a.positionals[i];
@@ -854,12 +955,23 @@ int cmd_suit_upload(Context& ctx) {
     const std::string path = word.substr(eq + 1);
     const auto data = read_file(path, &reason);
     if (!data) return fail(kExitFailure, reason);
-    const auto samples = load_samples(path, *data, &reason);
-    if (!samples) return fail(kExitFailure, reason);
-    json rows = json::array();
-    for (const auto& s : *samples) rows.push_back({s[0], s[1], s[2]});
-    batches[*id] = json{{"samples", std::move(rows)}};
+    const auto recording = load_recording(path, *data, &reason);
+    if (!recording) return fail(kExitFailure, reason);
+    const auto rows = [](const std::vector<Vec3>& vectors) {
+      json out = json::array();
+      for (const auto& v : vectors) out.push_back({v[0], v[1], v[2]});
+      return out;
+    };
+    batches[*id] = json{{"samples", rows(recording->magnetometer)}};
+    if (!recording->accel.empty()) {
+      batches[*id]["accel"] = rows(recording->accel);
+      any_accel = true;
+    }
   }
+  if (a.value("accel-convention") && !any_accel)
+    return fail(kExitUsage,
+                "--accel-convention needs accelerometer columns, but no file has them (a "
+                "6-column file starts with the header mx,my,mz,ax,ay,az)");
   body["batches"] = std::move(batches);
   HttpClient* http = ctx.http();
   if (!http) return kExitUsage;

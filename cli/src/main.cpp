@@ -34,6 +34,10 @@ const OptionSpec kTemperature{"temperature", "C",
                               "sensor temperature during the batch, \xC2\xB0"
                               "C"};
 
+const OptionSpec kAccelConvention{
+    "accel-convention", "C",
+    "6-column files: specific_force (default: +1 g on the axis pointing up) or gravity"};
+
 const OptionSpec kIdempotencyKey{
     "idempotency-key", "K",
     "the upload's Idempotency-Key (default: derived from the device, options and file)"};
@@ -59,20 +63,25 @@ struct Command {
 const std::vector<Command>& commands() {
   static const std::vector<Command> table{
       {{"fit",
-        "fit FILE.csv [--unit U] [--model M] [--reference-field F] [--output CAL.json]",
+        "fit FILE.csv [--unit U] [--model M] [--reference-field F] [--accel-convention C] "
+        "[--output CAL.json]",
         "Fit a calibration offline from a CSV of raw samples (no server).",
-        "FILE.csv holds one x,y,z per line (optional header; ',' ';' tab or space separated);\n"
-        "'-' reads stdin. Prints the calibration and its verdict; exit status 4 when the\n"
-        "calibration is refused (the reasons say why).",
+        "FILE.csv holds one x,y,z per line (optional header; ',' ';' tab or space separated),\n"
+        "or, after the header mx,my,mz,ax,ay,az, the magnetometer and the accelerometer of the\n"
+        "same instant: the alignment with the accelerometer is fitted too and printed (axis map,\n"
+        "misalignment, dip, heading 1\xCF\x83). '-' reads stdin. Prints the calibration and its\n"
+        "verdict; exit status 4 when the calibration is refused (the reasons say why).",
         1,
         1,
         {kUnit,
          kModel,
          kReference,
+         kAccelConvention,
          {"output", "CAL.json", "also write the calibration document (for apply --calibration)"}}},
        cmd_fit},
       {{"upload",
-        "upload DEVICE FILE.csv [--unit U] [--model M] [--recorded-at T] [--temperature C]",
+        "upload DEVICE FILE.csv [--unit U] [--model M] [--recorded-at T] [--temperature C] "
+        "[--accel-convention C]",
         "Upload a batch of raw samples for DEVICE; the server fits, stores and judges it.",
         "Prints the verdict in plain words: accepted (and whether it is now the device's\n"
         "current calibration) or refused and why, the coverage, the offset with its 1\xCF\x83 and\n"
@@ -80,10 +89,13 @@ const std::vector<Command>& commands() {
         "1 MiB. Exit status 4 when the calibration is refused.\n"
         "The upload carries an Idempotency-Key derived from the device, the options and the\n"
         "file, so running it again (a retry after a timeout) stores the batch once and shows the\n"
-        "first answer; --no-idempotency-key uploads it again.",
+        "first answer; --no-idempotency-key uploads it again.\n"
+        "A 6-column file (header mx,my,mz,ax,ay,az) carries the accelerometer too: the answer\n"
+        "then shows the alignment (axis map, misalignment, dip, heading 1\xCF\x83).",
         2,
         2,
-        {kUnit, kModel, kReference, kRecordedAt, kTemperature, kIdempotencyKey, kNoIdempotencyKey}},
+        {kUnit, kModel, kReference, kRecordedAt, kTemperature, kAccelConvention, kIdempotencyKey,
+         kNoIdempotencyKey}},
        cmd_upload},
       {{"get",
         "get DEVICE [--at T] [--policy before|after|nearest] [--output CAL.json]",
@@ -138,13 +150,19 @@ const std::vector<Command>& commands() {
         {}},
        cmd_thermal},
       {{"apply",
-        "apply DEVICE|--calibration CAL.json [--at T] [--temperature C] [--digits N] < raw.csv > "
-        "out.csv",
+        "apply DEVICE|--calibration CAL.json [--at T] [--temperature C] [--frame mag|imu] "
+        "[--digits N] < raw.csv > out.csv",
         "Apply a calibration to a CSV stream: calibrated = soft_iron \xC2\xB7 (raw - offset).",
         "Reads x,y,z rows on stdin, writes calibrated x,y,z rows on stdout (a header line is\n"
         "copied). The calibration comes from the server (DEVICE, optionally --at T) or from a\n"
         "file written by 'fit --output' / 'get --output' (or any fetch response). Memory use is\n"
-        "constant; millions of rows per second.",
+        "constant; millions of rows per second.\n"
+        "--frame imu writes the field in the accelerometer's frame, matrix \xC2\xB7 soft_iron "
+        "\xC2\xB7\n"
+        "(raw - offset), with the alignment of a batch uploaded with accelerometer samples; exit\n"
+        "status 4 and nothing written when the calibration has no identified alignment.\n"
+        "Rows of 6 columns (after the header mx,my,mz,ax,ay,az) keep their accelerometer\n"
+        "values: they are copied after the calibrated field.",
         0,
         1,
         {{"calibration", "CAL.json", "use this calibration document instead of the server"},
@@ -152,6 +170,8 @@ const std::vector<Command>& commands() {
          {"temperature", "C",
           "with DEVICE: the offset compensated to C \xC2\xB0"
           "C by the device's thermal model"},
+         {"frame", "F",
+          "mag (default: the magnetometer's axes) or imu (the accelerometer's, via the alignment)"},
          {"digits", "N", "significant digits in the output (default: shortest exact)"}}},
        cmd_apply},
       {{"export",
@@ -202,14 +222,15 @@ const std::vector<Command>& commands() {
        cmd_suit_delete},
       {{"suit upload",
         "suit upload SUIT DEVICE=FILE.csv... [--unit U] [--model M] [--recorded-at T] "
-        "[--temperature C]",
+        "[--temperature C] [--accel-convention C]",
         "Upload one batch per device of SUIT in one request (the suit rotated together).",
         "All batches are stored in one transaction; prints each device's verdict and whether\n"
         "the suit is ready. Exit status 4 when any device's calibration is refused.\n"
         "Carries an Idempotency-Key derived from the suit and the request, as upload does.",
         2,
         SIZE_MAX,
-        {kUnit, kModel, kRecordedAt, kTemperature, kIdempotencyKey, kNoIdempotencyKey}},
+        {kUnit, kModel, kRecordedAt, kTemperature, kAccelConvention, kIdempotencyKey,
+         kNoIdempotencyKey}},
        cmd_suit_upload},
       {{"suit export",
         "suit export SUIT --target T [--instance N] [--output FILE] [--skip-uncalibrated]",

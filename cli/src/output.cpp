@@ -142,6 +142,46 @@ std::string describe_calibration(const Calibration& c) {
   return t.render();
 }
 
+namespace {
+// "1.77°": an angle for humans.
+std::string degrees(double value, int digits = 3) { return num(value, digits) + "\xC2\xB0"; }
+}  // namespace
+
+std::string describe_alignment(const Alignment& a, bool calibration_accepted) {
+  const std::string sigma = " (1\xCF\x83)";
+  std::string usable;
+  if (!a.identified)
+    usable = "NOT IDENTIFIED: " + reasons_text(a.reasons) +
+             " - the field in the IMU frame is not usable; the magnetometer calibration is "
+             "judged on its own";
+  else if (!calibration_accepted)
+    usable = "identified, but the calibration is refused: the field in the IMU frame is not usable";
+  else
+    usable = "identified: the field in the IMU (accelerometer) frame is usable";
+  Table t({"alignment", usable});
+  t.add({"axis map", a.axis_map + " (accelerometer x, y, z in magnetometer axes; " +
+                         std::string(to_string(a.handedness)) + "-handed)"});
+  t.add({"misalignment", degrees(a.misalignment_deg) + " \xC2\xB1 " +
+                             degrees(a.misalignment_std_deg, 2) + sigma + ", about x, y, z " +
+                             vec(a.misalignment_angles_deg, 3) + "\xC2\xB0"});
+  t.add({"dip", degrees(a.dip_deg, 4) + " \xC2\xB1 " + degrees(a.dip_std_deg, 2) + sigma +
+                    ", residual " + degrees(a.dip_residual_deg) + " rms (axis map alone " +
+                    degrees(a.axis_map_dip_residual_deg) + ")"});
+  t.add({"heading 1\xCF\x83", degrees(a.heading_std_deg) + " (alignment " +
+                                  degrees(a.heading_std_alignment_deg) + ", magnetometer " +
+                                  degrees(a.heading_std_magnetometer_deg) + ")"});
+  t.add({"static samples", std::to_string(a.static_samples) + " of " + std::to_string(a.samples) +
+                               ", " + std::to_string(a.samples_used) + " used, " +
+                               std::to_string(a.rejected.size()) + " rejected (dip)"});
+  if (a.accel.requested)
+    t.add({"accelerometer",
+           a.accel.fitted ? "offset " + vec(a.accel.offset) + ", scale " + vec(a.accel.scale, 5)
+                          : "not calibrated: " + a.accel.why_not});
+  for (std::size_t i = 0; i < a.notes.size(); ++i)
+    t.add({i == 0 ? "alignment notes" : "", a.notes[i]});
+  return t.render();
+}
+
 std::string human_duration(double s) {
   if (!std::isfinite(s)) return "-";
   s = std::abs(s);

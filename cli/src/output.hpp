@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "http.hpp"
+#include "magcal/alignment.hpp"
 #include "magcal/fit.hpp"
 
 namespace magcal::cli {
@@ -57,6 +58,12 @@ std::string with_unit(const std::string& number, Unit unit);
 // The human block for a calibration: verdict, model, field, offset ±1σ, soft iron, radii, rmse,
 // coverage, samples, notes.
 std::string describe_calibration(const Calibration& calibration);
+// The human block for the alignment with the accelerometer (magcal/alignment.hpp): whether the
+// field in the IMU frame is usable (identified, on a calibration whose verdict is
+// `calibration_accepted`) or why not, axis map and handedness, misalignment ±1σ, dip ±1σ and its
+// residual, predicted heading 1σ, static samples, the accelerometer step when asked for, notes.
+// Angles in degrees.
+std::string describe_alignment(const Alignment& alignment, bool calibration_accepted);
 // One line: "accepted" or "refused: insufficient_coverage, residual_too_high".
 std::string verdict_line(const Calibration& calibration);
 

@@ -205,6 +205,85 @@ TEST_F(Offline, ApplyAndTheServerReadCsvAlike) {
   }
 }
 
+// A 6-column recording of the simulated MPU-9250 (cli_support.hpp): `fit` fits the alignment too
+// and prints it with units; `fit --output` keeps it for `apply --calibration … --frame imu`,
+// which passes the accelerometer columns through unchanged.
+TEST_F(Offline, FitOfSixColumnsPrintsTheAlignmentAndApplyKeepsTheAccelerometer) {
+  const auto data = write_imu_recording(dir / "imu.csv", 41);
+  const RunResult table = run_cli({"fit", (dir / "imu.csv").string()}, dir);
+  ASSERT_EQ(table.exit_code, 0) << table.err;
+  for (const char* shown :
+       {"axis map", "+y,+x,-z (accelerometer x, y, z in magnetometer axes; right-handed)",
+        "misalignment", "dip", "heading 1\xCF\x83", "static samples", "identified: the field",
+        "\xC2\xB0 \xC2\xB1 "})
+    EXPECT_NE(table.out.find(shown), std::string::npos) << shown << "\n" << table.out;
+
+  const RunResult js = run_cli(
+      {"fit", (dir / "imu.csv").string(), "--json", "--output", (dir / "cal.json").string()}, dir);
+  ASSERT_EQ(js.exit_code, 0) << js.err;
+  const json doc = js.out_json();
+  ASSERT_TRUE(doc.contains("alignment")) << js.out;
+  EXPECT_EQ(doc["alignment"]["axis_map"], "+y,+x,-z");
+  EXPECT_EQ(doc["alignment"]["identified"], true);
+  EXPECT_EQ(json::parse(read_all(dir / "cal.json")), doc) << "--output writes what --json prints";
+
+  const RunResult applied =
+      run_cli({"apply", "--calibration", (dir / "cal.json").string(), "--frame", "imu"}, dir, {},
+              dir / "imu.csv");
+  ASSERT_EQ(applied.exit_code, 0) << applied.err;
+  EXPECT_EQ(applied.out.rfind("mx,my,mz,ax,ay,az\n", 0), 0u) << "the header is copied";
+  const auto rows = parse_wide_rows(applied.out);
+  ASSERT_EQ(rows.size(), data.accel.size());
+  for (std::size_t i = 0; i < rows.size(); ++i) {
+    ASSERT_EQ(rows[i].size(), 6u) << i;
+    for (int k = 0; k < 3; ++k) ASSERT_EQ(rows[i][3 + k], data.accel[i][k]) << i;  // bit-exact
+  }
+  EXPECT_NE(applied.err.find("accelerometer (IMU) frame"), std::string::npos) << applied.err;
+}
+
+// The field in the IMU frame needs an identified alignment: a calibration without one (a
+// magnetometer-only fit) or whose alignment is not identified is refused with exit status 4, the
+// reason on one line, and nothing on stdout. --frame mag (the default) still applies both.
+TEST_F(Offline, ApplyFrameImuRefusesWithoutAnIdentifiedAlignment) {
+  write_recording(dir / "mag.csv", 42);
+  ASSERT_EQ(
+      run_cli({"fit", (dir / "mag.csv").string(), "--output", (dir / "mag.json").string()}, dir)
+          .exit_code,
+      0);
+  const RunResult none =
+      run_cli({"apply", "--calibration", (dir / "mag.json").string(), "--frame", "imu"}, dir, {},
+              dir / "mag.csv");
+  EXPECT_EQ(none.exit_code, 4);
+  expect_one_line_reason(none, "has no alignment with the accelerometer");
+  EXPECT_TRUE(none.out.empty()) << none.out;
+
+  write_imu_recording(dir / "imu.csv", 43);
+  ASSERT_EQ(
+      run_cli({"fit", (dir / "imu.csv").string(), "--output", (dir / "imu.json").string()}, dir)
+          .exit_code,
+      0);
+  json doc = json::parse(read_all(dir / "imu.json"));
+  doc["alignment"]["identified"] = false;
+  doc["alignment"]["reasons"] = json::array({"alignment_unobservable"});
+  doc["alignment"]["notes"] = json::array({"turned about the vertical only"});
+  write_all(dir / "unidentified.json", doc.dump());
+  const RunResult unidentified =
+      run_cli({"apply", "--calibration", (dir / "unidentified.json").string(), "--frame", "imu"},
+              dir, {}, dir / "imu.csv");
+  EXPECT_EQ(unidentified.exit_code, 4);
+  expect_one_line_reason(unidentified, "not identified: alignment_unobservable");
+  EXPECT_TRUE(unidentified.out.empty()) << unidentified.out;
+  const RunResult mag_frame = run_cli(
+      {"apply", "--calibration", (dir / "unidentified.json").string()}, dir, {}, dir / "imu.csv");
+  EXPECT_EQ(mag_frame.exit_code, 0) << mag_frame.err;
+
+  // --accel-convention for a file without accelerometer columns is a mistake, not silence.
+  const RunResult unused =
+      run_cli({"fit", (dir / "mag.csv").string(), "--accel-convention", "gravity"}, dir);
+  EXPECT_EQ(unused.exit_code, 2);
+  expect_one_line_reason(unused, "--accel-convention needs accelerometer columns");
+}
+
 TEST_F(Offline, UsageErrorsExitWith2AndOneLine) {
   const std::vector<std::vector<std::string>> cases{
       {"frobnicate"},
@@ -223,6 +302,11 @@ TEST_F(Offline, UsageErrorsExitWith2AndOneLine) {
       {"apply"},
       {"apply", "imu-1", "--calibration", "c.json"},
       {"apply", "--calibration", "c.json", "--digits", "40"},
+      {"apply", "--calibration", "c.json", "--frame", "world"},
+      {"apply", "imu-1", "--frame", "IMU"},
+      {"fit", "a.csv", "--accel-convention", "upward"},
+      {"upload", "imu-1", "a.csv", "--accel-convention", "g"},
+      {"suit", "upload", "s1", "imu-1=a.csv", "--accel-convention", "specific-force"},
       {"suit"},
       {"suit", "wear"},
       {"suit", "upload", "s1", "imu-1"},

@@ -481,5 +481,144 @@ TEST_F(WithServer, SuitOfTwelveDevicesPutUploadGet) {
   expect_one_line_reason(gone, "HTTP 404");
 }
 
+// RMS over every component of rows[i] − expected[i] (the first three columns of rows).
+double rms_difference(const std::vector<std::vector<double>>& rows,
+                      const std::vector<Vec3>& expected) {
+  double sum = 0.0;
+  for (std::size_t i = 0; i < rows.size(); ++i)
+    for (int k = 0; k < 3; ++k) sum += std::pow(rows[i][k] - expected[i][k], 2);
+  return std::sqrt(sum / (3.0 * static_cast<double>(rows.size())));
+}
+
+Mat3 mat_from_json(const json& m) {
+  Mat3 out{};
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) out[r][c] = m[r][c].get<double>();
+  return out;
+}
+
+Vec3 apply_matrix(const Mat3& m, const Vec3& v) {
+  Vec3 out{};
+  for (int r = 0; r < 3; ++r) out[r] = m[r][0] * v[0] + m[r][1] * v[1] + m[r][2] * v[2];
+  return out;
+}
+
+Mat3 product(const Mat3& a, const Mat3& b) {
+  Mat3 out{};
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c)
+      for (int k = 0; k < 3; ++k) out[r][c] += a[r][k] * b[k][c];
+  return out;
+}
+
+// A 6-column simulated MPU-9250 uploaded with the CLI: the answer, `get` and `--json` show the
+// alignment (datasheet axis map "+y,+x,-z"); `apply --frame imu` on the same raw samples writes
+// matrix·soft_iron·(raw − offset), which is the simulator's true field in the accelerometer frame,
+// Q·F·d (Q the true mag→accel rotation, F the true calibrated field, d the true direction in the
+// magnetometer frame), within a tolerance derived from the noise:
+//   noise: raw carries n ~ N(0, σ²I), σ = 0.5 µT; the output carries Q·A·n, whose rms per
+//     component is σ·‖A‖_F/√3 (Q orthogonal). The sample rms of 3N = 1800 components scatters by
+//     1/√(2·1800) ≈ 1.7 %; 10 % (6 of those) covers it.
+//   estimation: the calibration's own 1σ as the server reports it — offset (|offset_std|/√3 per
+//     component), field and radii (field_std/√3, |radii_std|/√3) and the rotation (|δθ| with
+//     components misalignment_angles_std_deg; a rotation error δθ moves a vector of length F by
+//     F·|δθ|·√(2/3) on average over directions, F·|δθ|·√2/3 per component) — added in quadrature,
+//     four times that for a single draw.
+// The same comparison with the axis map alone (no fine rotation: the 1–3° mounting error left)
+// must exceed that tolerance, so the check can tell a missing fine rotation.
+TEST_F(WithServer, SixColumnUploadShowsTheAlignmentAndApplyWritesTheImuFrame) {
+  const auto data = write_imu_recording(dir / "imu.csv", 51);
+  const std::string path = (dir / "imu.csv").string();
+  const RunResult up = cli({"upload", "imu-a", path, "--accel-convention", "specific_force"});
+  ASSERT_EQ(up.exit_code, 0) << up.err;
+  for (const char* shown : {"axis map", "+y,+x,-z", "misalignment", "dip", "heading 1\xCF\x83",
+                            "static samples", "identified: the field in the IMU"})
+    EXPECT_NE(up.out.find(shown), std::string::npos) << shown << "\n" << up.out;
+
+  const RunResult js =
+      cli({"upload", "imu-a", path, "--accel-convention", "specific_force", "--json"});
+  ASSERT_EQ(js.exit_code, 0) << js.err;  // the same request: the first answer replayed
+  const json answer = js.out_json();
+  ASSERT_TRUE(answer.is_object()) << js.out;
+  const json& cal = answer["calibration"];
+  ASSERT_TRUE(cal.contains("alignment")) << js.out;
+  EXPECT_EQ(cal["alignment"]["axis_map"], "+y,+x,-z");
+  EXPECT_EQ(cal["alignment"]["identified"], true);
+
+  const RunResult get = cli({"get", "imu-a"});
+  ASSERT_EQ(get.exit_code, 0) << get.err;
+  EXPECT_NE(get.out.find("+y,+x,-z"), std::string::npos) << get.out;
+  EXPECT_NE(get.out.find("heading 1\xCF\x83"), std::string::npos) << get.out;
+
+  const RunResult applied = cli({"apply", "imu-a", "--frame", "imu"}, dir / "imu.csv");
+  ASSERT_EQ(applied.exit_code, 0) << applied.err;
+  const auto rows = parse_wide_rows(applied.out);
+  ASSERT_EQ(rows.size(), data.mag.raw.size());
+
+  // Exactly matrix · soft_iron · (raw − offset) of the stored calibration.
+  const Mat3 matrix = mat_from_json(cal["alignment"]["matrix"]);
+  const Mat3 soft_iron = mat_from_json(cal["soft_iron"]);
+  const Vec3 offset{cal["offset"][0].get<double>(), cal["offset"][1].get<double>(),
+                    cal["offset"][2].get<double>()};
+  const auto calibrated = [&](const Mat3& m) {
+    std::vector<Vec3> out;
+    for (const Vec3& raw : data.mag.raw)
+      out.push_back(apply_matrix(m, {raw[0] - offset[0], raw[1] - offset[1], raw[2] - offset[2]}));
+    return out;
+  };
+  EXPECT_LT(rms_difference(rows, calibrated(product(matrix, soft_iron))), 1e-9);
+
+  // Against the truth, Q·F·d.
+  std::vector<Vec3> truth;
+  for (const Vec3& d : data.mag.body_direction)
+    truth.push_back(apply_matrix(
+        data.accelerometer.mag_to_accel,
+        {data.mag.true_field * d[0], data.mag.true_field * d[1], data.mag.true_field * d[2]}));
+  double a_frobenius = 0.0;
+  for (const Vec3& row : data.mag.true_soft_iron)
+    for (double v : row) a_frobenius += v * v;
+  const double noise_part = 1.1 * kImuMagNoiseUt * std::sqrt(a_frobenius / 3.0);
+  const json& unc = cal["uncertainty"];
+  const auto norm2 = [](const json& v) {
+    return std::pow(v[0].get<double>(), 2) + std::pow(v[1].get<double>(), 2) +
+           std::pow(v[2].get<double>(), 2);
+  };
+  constexpr double kRadiansPerDegree = 3.14159265358979323846 / 180.0;
+  const double rotation_sigma =
+      std::sqrt(norm2(cal["alignment"]["misalignment_angles_std_deg"])) * kRadiansPerDegree;
+  const double estimation_part =
+      4.0 *
+      std::sqrt(norm2(unc["offset_std"]) / 3.0 + std::pow(unc["field_std"].get<double>(), 2) / 3.0 +
+                norm2(unc["radii_std"]) / 3.0 +
+                std::pow(data.mag.true_field * rotation_sigma * std::sqrt(2.0) / 3.0, 2));
+  const double tolerance = std::hypot(noise_part, estimation_part);
+  EXPECT_LT(rms_difference(rows, truth), tolerance);
+  const Mat3 axis_map = mat_from_json(cal["alignment"]["axis_map_matrix"]);
+  std::vector<std::vector<double>> axis_map_rows;
+  for (const Vec3& v : calibrated(product(axis_map, soft_iron)))
+    axis_map_rows.push_back({v[0], v[1], v[2]});
+  EXPECT_GT(rms_difference(axis_map_rows, truth), tolerance)
+      << "the axis map alone must fail the check (mounting error "
+      << sim::rotation_angle_deg(data.accelerometer.mag_to_accel, sim::mpu9250_axis_map())
+      << "\xC2\xB0)";
+}
+
+// apply --frame imu on a device whose calibration has no alignment (a 3-column upload): exit 4,
+// one line naming why, nothing on stdout.
+TEST_F(WithServer, ApplyFrameImuWithoutAlignmentIsRefused) {
+  write_recording(dir / "mag.csv", 52);
+  ASSERT_EQ(cli({"upload", "imu-b", (dir / "mag.csv").string(), "--quiet"}).exit_code, 0);
+  const RunResult r = cli({"apply", "imu-b", "--frame", "imu"}, dir / "mag.csv");
+  EXPECT_EQ(r.exit_code, 4);
+  expect_one_line_reason(r, "imu-b batch");
+  EXPECT_NE(r.err.find("has no alignment with the accelerometer"), std::string::npos) << r.err;
+  EXPECT_TRUE(r.out.empty()) << r.out;
+  // --accel-convention with a 3-column file: a usage error, nothing sent.
+  const RunResult unused =
+      cli({"upload", "imu-b", (dir / "mag.csv").string(), "--accel-convention", "gravity"});
+  EXPECT_EQ(unused.exit_code, 2);
+  expect_one_line_reason(unused, "--accel-convention needs accelerometer columns");
+}
+
 }  // namespace
 }  // namespace magcal::clitest

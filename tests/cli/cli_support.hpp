@@ -26,6 +26,7 @@
 
 #include "magcal/fit.hpp"
 #include "magcal/sim.hpp"
+#include "magcal/sim_imu.hpp"
 #include "magcal/wire.hpp"
 
 extern char** environ;
@@ -168,6 +169,41 @@ inline sim::SimData write_recording(
   sim::SimData data = sim::simulate(device, o);
   write_all(path, wire::samples_to_csv(data.raw));  // with an x,y,z header
   return data;
+}
+
+// The simulated MPU-9250 of the alignment tests: the default device (50 µT, dip 60°), the
+// datasheet axis map "+y,+x,-z" plus a 1–3° mounting error (seeded), magnetometer σ 0.5 µT,
+// accelerometer σ 3 mg in m/s², written as a 6-column CSV (header mx,my,mz,ax,ay,az).
+inline constexpr double kImuMagNoiseUt = 0.5;
+inline sim::ImuData write_imu_recording(
+    const std::filesystem::path& path, std::uint64_t seed, std::size_t samples = 600,
+    sim::Trajectory trajectory = sim::Trajectory::random_orientations) {
+  sim::ImuOptions o;
+  o.mag.seed = seed;
+  o.mag.samples = samples;
+  o.mag.trajectory = trajectory;
+  o.mag.noise = kImuMagNoiseUt;
+  o.accel.mag_to_accel = sim::mounted(sim::mpu9250_axis_map(), seed);
+  sim::ImuData data = sim::simulate_imu(sim::Device{}, o);
+  write_all(path, wire::recording_to_csv(data.mag.raw, data.accel));
+  return data;
+}
+
+// Parses comma-separated rows of numbers (skipping a first line that is not numbers) into
+// vectors of their values.
+inline std::vector<std::vector<double>> parse_wide_rows(const std::string& text) {
+  std::vector<std::vector<double>> rows;
+  std::istringstream in(text);
+  std::string line;
+  for (bool first = true; std::getline(in, line); first = false) {
+    if (first && !line.empty() && std::isalpha(static_cast<unsigned char>(line[0]))) continue;
+    std::vector<double> row;
+    std::istringstream fields(line);
+    for (std::string field; std::getline(fields, field, ',');)
+      row.push_back(std::strtod(field.c_str(), nullptr));
+    rows.push_back(std::move(row));
+  }
+  return rows;
 }
 
 // Parses "x,y,z" rows (skipping a header) into vectors.
