@@ -620,5 +620,25 @@ TEST_F(WithServer, ApplyFrameImuWithoutAlignmentIsRefused) {
   expect_one_line_reason(unused, "--accel-convention needs accelerometer columns");
 }
 
+// suit upload with a 6-column file: that member's batch carries the accelerometer (its answer has
+// the alignment), a 3-column member stays magnetometer-only.
+TEST_F(WithServer, SuitUploadSendsTheAccelerometerOfSixColumnFiles) {
+  ASSERT_EQ(cli({"suit", "put", "rig", "imu-c=arm", "imu-d=leg"}).exit_code, 0);
+  write_imu_recording(dir / "c.csv", 53);
+  write_recording(dir / "d.csv", 54);
+  const RunResult u =
+      cli({"suit", "upload", "rig", "imu-c=" + (dir / "c.csv").string(),
+           "imu-d=" + (dir / "d.csv").string(), "--accel-convention", "specific_force", "--json"});
+  ASSERT_EQ(u.exit_code, 0) << u.out << u.err;
+  const json answer = u.out_json();
+  ASSERT_TRUE(answer.is_object()) << u.out;
+  for (const json& d : answer["devices"]) {
+    if (d["device_id"] == "imu-c")
+      EXPECT_EQ(d["calibration"]["alignment"]["axis_map"], "+y,+x,-z") << d.dump();
+    else
+      EXPECT_FALSE(d["calibration"].contains("alignment")) << d.dump();
+  }
+}
+
 }  // namespace
 }  // namespace magcal::clitest
