@@ -376,8 +376,25 @@ AlignmentResult align(const Calibration& calibration, std::span<const Vec3> magn
   return std::move(run.out);
 }
 
-AlignedFitResult fit_aligned(const FitRequest& request, std::span<const Vec3> accelerometer,
-                             const AlignmentOptions& options) {
+AlignmentSummary summarise(const Alignment& a) {
+  AlignmentSummary s;
+  s.axis_map = a.axis_map;
+  s.identified = a.identified;
+  s.misalignment_deg = a.misalignment_deg;
+  s.misalignment_std_deg = a.misalignment_std_deg;
+  s.misalignment_angles_deg = a.misalignment_angles_deg;
+  s.misalignment_angles_std_deg = a.misalignment_angles_std_deg;
+  s.dip_deg = a.dip_deg;
+  s.dip_std_deg = a.dip_std_deg;
+  s.heading_std_deg = a.heading_std_deg;
+  return s;
+}
+
+namespace {
+
+// fit_aligned()'s steps; the caller attaches the alignment's summary.
+AlignedFitResult fit_and_align(const FitRequest& request, std::span<const Vec3> accelerometer,
+                               const AlignmentOptions& options) {
   FitResult fitted = fit(request);
   if (auto* e = std::get_if<FitError>(&fitted)) return *e;
   Calibration& cal = std::get<Calibration>(fitted);
@@ -402,6 +419,16 @@ AlignedFitResult fit_aligned(const FitRequest& request, std::span<const Vec3> ac
   sequential(run, cal);
   finish(run, options);
   return AlignedCalibration{std::move(cal), std::move(run.out)};
+}
+
+}  // namespace
+
+AlignedFitResult fit_aligned(const FitRequest& request, std::span<const Vec3> accelerometer,
+                             const AlignmentOptions& options) {
+  AlignedFitResult result = fit_and_align(request, accelerometer, options);
+  if (auto* aligned = std::get_if<AlignedCalibration>(&result))
+    aligned->calibration.alignment_summary = summarise(aligned->alignment);
+  return result;
 }
 
 }  // namespace magcal

@@ -767,6 +767,207 @@ std::optional<DriftTrend> trend_test(const Series& s, Range range, double bound,
   return t;
 }
 
+// ---- Rule 7: the alignment series ----------------------------------------------------------
+
+bool aligned(const DriftPoint& p) { return p.alignment && p.alignment->identified; }
+
+// The misalignment rotation vector (3 angles) or the dip (1) of aligned points, degrees.
+Components alignment_components(std::span<const DriftPoint> pts, bool misalignment) {
+  Components c;
+  c.dims = misalignment ? 3 : 1;
+  for (const DriftPoint& p : pts) {
+    const AlignmentSummary& a = *p.alignment;
+    Vec3 y{}, v{};
+    if (misalignment) {
+      for (int i = 0; i < 3; ++i) {
+        y[i] = a.misalignment_angles_deg[i];
+        v[i] = square(finite_or_zero(a.misalignment_angles_std_deg[i]));
+      }
+    } else {
+      y[0] = a.dip_deg;
+      v[0] = square(finite_or_zero(a.dip_std_deg));
+    }
+    c.value.push_back(y);
+    c.variance.push_back(v);
+  }
+  return c;
+}
+
+// Weighted mean (weights 1/(τ² + v)) of a range per component, with its variance 1/Σw.
+struct WeightedMean {
+  Vec3 value{};
+  Vec3 variance{};
+};
+
+WeightedMean weighted_mean(const Components& c, Range r, double tau, double floor2) {
+  WeightedMean m;
+  for (int i = 0; i < c.dims; ++i) {
+    double sw = 0.0, swy = 0.0;
+    for (std::size_t k = r.begin; k < r.end; ++k) {
+      const double w = 1.0 / std::max(tau * tau + c.variance[k][i], floor2);
+      sw += w;
+      swy += w * c.value[k][i];
+    }
+    m.value[i] = swy / sw;
+    m.variance[i] = 1.0 / sw;
+  }
+  return m;
+}
+
+// D² of point k against a weighted mean: Σ d²/(v_k + τ² + Var(mean)), each term's variance
+// floored.
+double d2_against(const Components& c, std::size_t k, const WeightedMean& m, double tau,
+                  double floor2) {
+  double d2 = 0.0;
+  for (int i = 0; i < c.dims; ++i)
+    d2 += square(c.value[k][i] - m.value[i]) /
+          std::max(c.variance[k][i] + tau * tau + m.variance[i], floor2);
+  return d2;
+}
+
+// k·F⁻¹(1 − false_alarm; k, dof) for a D² of k components; +∞ without a scale.
+double components_bound(double false_alarm, int k, double dof) {
+  if (!(false_alarm > 0.0 && false_alarm < 1.0) || !(dof > 0.0)) return INFINITY;
+  return k * detail::f_quantile(1.0 - false_alarm, k, dof);
+}
+
+// |v| of a quantity's components (the misalignment angle of a rotation vector; |dip − ref| …).
+double magnitude(const Vec3& v, int dims) {
+  double sum = 0.0;
+  for (int i = 0; i < dims; ++i) sum += v[i] * v[i];
+  return std::sqrt(sum);
+}
+
+// Rule 7b for one quantity over aligned points of one axis map, oldest first.
+AlignmentQuantityDrift quantity_drift(std::span<const DriftPoint> pts, const Components& c,
+                                      double prior_tau, const DriftOptions& o) {
+  AlignmentQuantityDrift q;
+  const std::size_t n = pts.size();
+  const double floor2 = square(kAlignmentStdFloorDeg);
+  const std::size_t newest = n - 1;
+  const auto value_of = [&](const Vec3& v) { return c.dims == 3 ? magnitude(v, 3) : v[0]; };
+  q.newest_deg = value_of(c.value[newest]);
+  q.scatter = blend_scatter(prior_tau, o.prior_scatter_dof, 0.0, 0.0);
+  q.count = 1;
+  if (n < 2) return q;
+  // 2a–b: the robust first τ, and the history cut where a calibration steps from the one before.
+  const Range history{0, newest};
+  const auto [first_tau2, first_dof] = robust_tau2(c, history);
+  const ScatterEstimate first =
+      blend_scatter(prior_tau, o.prior_scatter_dof, first_tau2, first_dof);
+  const double segment_bound = components_bound(kSegmentFalseAlarm, c.dims, first.dof);
+  std::vector<Range> segments;
+  std::size_t start = 0;
+  for (std::size_t k = 1; k < history.end; ++k) {
+    const WeightedMean before = weighted_mean(c, {k - 1, k}, first.tau, floor2);
+    if (!(d2_against(c, k, before, first.tau, floor2) < segment_bound)) {
+      segments.push_back({start, k});
+      start = k;
+    }
+  }
+  segments.push_back({start, history.end});
+  // 2c: the pooled within-segment scatter, blended with the prior.
+  const auto [tau2, dof] = pooled_tau2(c, pts, segments, 0.0);
+  q.scatter = blend_scatter(prior_tau, o.prior_scatter_dof, tau2, dof);
+  const double tau = q.scatter.tau;
+  // 3: the newest against its segment's weighted mean.
+  const WeightedMean reference = weighted_mean(c, {start, newest}, tau, floor2);
+  q.count = n - start;
+  q.reference_deg = value_of(reference.value);
+  Vec3 delta{};
+  for (int i = 0; i < c.dims; ++i) delta[i] = c.value[newest][i] - reference.value[i];
+  q.change_deg = magnitude(delta, c.dims);
+  q.mahalanobis_squared = d2_against(c, newest, reference, tau, floor2);
+  q.step_bound = components_bound(o.alignment_step_false_alarm, c.dims, q.scatter.dof);
+  q.step = !(q.mahalanobis_squared < q.step_bound);
+  // 4: the trend over the segment (without the newest when it is a step).
+  const Range trend_range{start, q.step ? newest : n};
+  if (trend_range.size() >= kMinTrendPoints) {
+    const Slope slope = trend_of(pts, c, trend_range, tau, floor2);
+    if (slope.ok) {
+      q.slope_deg_per_day = magnitude(slope.slope, c.dims);
+      q.trend_chi2 = slope.chi2;
+      q.trend_bound = components_bound(o.alignment_trend_false_alarm, c.dims, q.scatter.dof);
+      q.trend = !(q.trend_chi2 < q.trend_bound);
+    }
+  }
+  return q;
+}
+
+// Rule 7 over the unit series, oldest first. Unset when the newest has no identified alignment.
+std::optional<AlignmentDrift> alignment_drift(std::span<const DriftPoint> pts,
+                                              const DriftOptions& o) {
+  if (pts.empty() || !aligned(pts.back())) return std::nullopt;
+  std::vector<DriftPoint> with;
+  for (const DriftPoint& p : pts)
+    if (aligned(p)) with.push_back(p);
+  AlignmentDrift a;
+  a.axis_map = with.back().alignment->axis_map;
+  if (with.size() >= 2) {
+    a.previous_axis_map = with[with.size() - 2].alignment->axis_map;
+    a.axis_map_changed = *a.previous_axis_map != a.axis_map;
+  }
+  // 7a: the newest's run of one axis map.
+  std::size_t first = with.size() - 1;
+  while (first > 0 && with[first - 1].alignment->axis_map == a.axis_map) --first;
+  const std::span<const DriftPoint> run = std::span<const DriftPoint>(with).subspan(first);
+  a.count = run.size();
+  a.misalignment =
+      quantity_drift(run, alignment_components(run, true), o.prior_misalignment_scatter_deg, o);
+  a.dip = quantity_drift(run, alignment_components(run, false), o.prior_dip_scatter_deg, o);
+  // 7c.
+  a.remounted = a.axis_map_changed || a.misalignment.step;
+  a.environment_changed = a.dip.step;
+  a.drifting = a.misalignment.trend || a.dip.trend;
+  a.verdict = a.remounted || a.environment_changed ? DriftVerdict::recalibrate
+              : a.drifting                         ? DriftVerdict::drifting
+                                                   : DriftVerdict::stable;
+  return a;
+}
+
+// "misalignment 2.41° against 0.38° (change 2.05°, D² 52.1 ≥ 21.3)".
+std::string describe_quantity(const char* name, const AlignmentQuantityDrift& q) {
+  std::string text = std::string(name) + format(" %.2f\xC2\xB0", q.newest_deg);
+  if (q.count < 2) return text + " (no earlier calibration of this mounting to compare with)";
+  text +=
+      format(" against %.2f\xC2\xB0 of the %.0f before it", q.reference_deg, double(q.count - 1));
+  text += format(" (change %.2f\xC2\xB0, D\xC2\xB2 %.1f ", q.change_deg, q.mahalanobis_squared);
+  text += (q.step ? "\xE2\x89\xA5 " : "< ") +
+          format("%.1f; 1\xCF\x83 between sessions %.2f\xC2\xB0)", q.step_bound, q.scatter.tau);
+  if (q.trend && q.slope_deg_per_day)
+    text += format(", trend %.3g\xC2\xB0/day (D\xC2\xB2 %.1f \xE2\x89\xA5 %.1f)",
+                   *q.slope_deg_per_day, q.trend_chi2, q.trend_bound);
+  return text;
+}
+
+// The alignment's sentences for `reasons`: what was found first, then both quantities.
+std::vector<std::string> alignment_reasons(const AlignmentDrift& a) {
+  std::vector<std::string> out;
+  if (a.axis_map_changed)
+    out.push_back("remounted: the axis map changed from " + *a.previous_axis_map + " to " +
+                  a.axis_map);
+  out.push_back((a.misalignment.step ? "remounted: " : "alignment: ") +
+                describe_quantity("misalignment", a.misalignment));
+  out.push_back((a.dip.step ? "magnetic environment changed: " : "alignment: ") +
+                describe_quantity("dip", a.dip));
+  return out;
+}
+
+// The verdict's sentence when the alignment, not the magnetometer, decides it.
+std::string alignment_sentence(const AlignmentDrift& a) {
+  if (a.remounted)
+    return "recalibrate: the sensor was re-mounted: its magnetometer sits differently relative to "
+           "the accelerometer than in the calibrations before (beyond the repeatability); takes "
+           "recorded since the previous calibration need the newest calibration's alignment; "
+           "calibrate again to confirm it";
+  if (a.environment_changed)
+    return "recalibrate: the magnetic environment changed: the dip differs from the calibrations "
+           "before beyond the repeatability (another room, steel nearby); the calibration "
+           "describes the sensor where it was made: calibrate where the takes are recorded";
+  return "drifting: the alignment (misalignment or dip) trends across sessions beyond its "
+         "repeatability: a mount creeping or a field changing; calibrate closer to each take";
+}
+
 }  // namespace
 
 DriftReport analyse_drift(std::span<const DriftPoint> input, const DriftOptions& o) {
@@ -794,6 +995,8 @@ DriftReport analyse_drift(std::span<const DriftPoint> input, const DriftOptions&
   else if (o.thermal)
     r.thermal = history_thermal_model(series.points, notes);
   check_staleness(series.points.back(), r.thermal ? &*r.thermal : nullptr, o, r, info);
+  // 7. Alignment, over the unit series (angles need no thermal compensation).
+  r.alignment = alignment_drift(series.points, o);
   const Series s =
       make_series(r.thermal ? apply_thermal(std::move(series.points), *r.thermal, r, notes)
                             : std::move(series.points),
@@ -822,6 +1025,12 @@ DriftReport analyse_drift(std::span<const DriftPoint> input, const DriftOptions&
                           verdict == DriftVerdict::recalibrate ? s.history().end : s.pts.size()};
   r.trend = trend_test(s, trend_range, drift_bound(o.drifting_false_alarm, dof), r, reasons);
   if (r.trend && r.trend->detected) verdict = worse(verdict, DriftVerdict::drifting);
+  const DriftVerdict magnetometer_verdict = verdict;
+  if (r.alignment) {
+    verdict = worse(verdict, r.alignment->verdict);
+    const std::vector<std::string> more = alignment_reasons(*r.alignment);
+    reasons.insert(reasons.end(), more.begin(), more.end());
+  }
   // 6. Staleness overrides.
   if (r.stale) {
     verdict = DriftVerdict::recalibrate;
@@ -831,10 +1040,12 @@ DriftReport analyse_drift(std::span<const DriftPoint> input, const DriftOptions&
   reasons.insert(reasons.end(), info.begin(), info.end());
   r.verdict = verdict;
   const bool step = r.step && r.step->change.verdict == DriftVerdict::recalibrate;
+  const bool alignment_decides = !r.stale && r.alignment && verdict > magnetometer_verdict;
   const std::string sentence =
       r.stale && !step
           ? std::string("recalibrate: the calibration is stale; redo it before the next take")
-          : verdict_sentence(verdict, r, unit);
+      : alignment_decides ? alignment_sentence(*r.alignment)
+                          : verdict_sentence(verdict, r, unit);
   r.reason = sentence + "; " + join(reasons);
   return r;
 }

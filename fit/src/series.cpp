@@ -36,6 +36,7 @@ DriftPoint drift_point(const Calibration& c, int64_t time_us, std::optional<doub
   p.radii_std = c.uncertainty.radii_std;
   p.field_std = c.uncertainty.field_std;
   p.offset_cov = c.uncertainty.offset_cov;
+  p.alignment = c.alignment_summary;
   return p;
 }
 

@@ -7,6 +7,7 @@ add_executable(magcal_drift_tests
   thermal_test.cpp
   drift_sim_fit_test.cpp
   drift_real_test.cpp
+  alignment_drift_test.cpp
 )
 target_link_libraries(magcal_drift_tests PRIVATE magcal_sim magcal_fit GTest::gtest_main)
 # The real recordings: tests/data/real when vendored into the tree, else the shared folder.

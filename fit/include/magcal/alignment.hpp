@@ -154,6 +154,9 @@ struct Alignment {
 
 using AlignmentResult = std::variant<Alignment, FitError>;
 
+// The figures of `alignment` a series follows (Calibration::alignment_summary).
+AlignmentSummary summarise(const Alignment& alignment);
+
 // The alignment of a given magnetometer calibration (the calibration is not changed).
 //   takes    the magnetometer calibration fitted on `magnetometer` (its outlier indices refer to
 //            it), the raw magnetometer samples, the accelerometer samples parallel to them (same
@@ -181,7 +184,8 @@ using AlignedFitResult = std::variant<AlignedCalibration, FitError>;
 // dip was rejected (a disturbance that turned the field more than it changed its magnitude).
 // The returned calibration then has the refined offset, soft iron, field strength, radii and
 // axes with the joint 1σ, those samples added to `outliers`, and a note; its verdict, coverage
-// and rmse are fit()'s. When the alignment is not identified the calibration is exactly fit()'s.
+// and rmse are fit()'s. When the alignment is not identified the calibration is exactly fit()'s
+// (apart from alignment_summary, which every returned calibration carries: its alignment's).
 //   takes    a FitRequest (as fit()) and the accelerometer samples parallel to its samples;
 //   returns  both, or fit()'s FitError, or align()'s;
 //   never    throws for bad input (std::bad_alloc only).

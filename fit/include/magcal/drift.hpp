@@ -77,9 +77,29 @@
 //    range_c plus its margin): then the offset can be compensated instead (noted). An unknown
 //    calibration temperature is noted, not flagged.
 //
+// 7. Alignment (calibrations that carry an identified accelerometer alignment; the others do not
+//    contribute to these series). Judged only when the newest calibration has one:
+//    a. axis map: when the newest's axis map differs from that of the aligned calibration before
+//       it, the magnetometer sits differently on the board — `recalibrate`, "remounted". The
+//       series below is the newest's run of calibrations with the same axis map.
+//    b. the misalignment rotation vector (3 angles, the fine rotation beyond the axis map) and
+//       the dip (1 angle) are each a series of the model Y = truth + u + e (series.hpp), with
+//       their formal 1σ as v and their own between-session scatter τ, prior
+//       kPriorMisalignmentScatterDeg / kPriorDipScatterDeg worth kPriorScatterDof. τ, the
+//       segments, the step and the trend follow rules 2–4 per quantity (k = 3 or 1
+//       components): the newest against the weighted mean of its segment,
+//       D² = Σ d²/(v_new + τ² + Var(ŷ)) against k·F⁻¹(1 − kAlignmentStepFalseAlarm; k, ν); the
+//       segment's slope against k·F⁻¹(1 − kAlignmentTrendFalseAlarm; k, ν).
+//    c. a misalignment step is a re-mount (`recalibrate`, "remounted"); a dip step is a change
+//       of magnetic environment — another room, steel nearby (`recalibrate`, "magnetic
+//       environment changed": the calibration's dip no longer describes where the sensor is; a
+//       hard-iron field of the new place may follow); a trend of either is `drifting` (a mount
+//       creeping, a field changing over time).
+//
 // False-alarm budget on a stable sensor: two step tests (offset, radii) at 0.25 % each keep
 // `recalibrate` below 1 %; two trend tests at 1 % each keep `drifting` below 5 % (measured in
-// tests/drift with the simulator).
+// tests/drift with the simulator). An aligned sensor adds two step tests at 0.1 % and two trend
+// tests at 0.5 %: below 1.2 % and 3 % (measured in tests/drift/alignment_drift_test.cpp).
 //
 // Contract of analyse_drift():
 //   takes   calibrations oldest first (the caller filters to accepted ones and to the window) and
@@ -126,6 +146,28 @@ inline constexpr double kAbsoluteStdFloor = 1e-9;
 // 10 °C is where that reaches the size of the prior repeatability.
 inline constexpr double kDefaultMaxTemperatureDeltaC = 10.0;
 
+// Probability that one alignment step test (misalignment or dip) says `recalibrate` for an
+// unchanged mounting and place. Stricter than the magnetometer's 0.25 %: the two extra tests
+// then add 0.2 % to the 1 % a stable sensor may see (a re-mount moves the mounting by degrees,
+// several times the combined 1σ, and is found regardless).
+inline constexpr double kAlignmentStepFalseAlarm = 0.001;
+// Probability that one alignment trend test says `drifting` for an unchanged sensor: two at
+// 0.5 % add 1 % to the magnetometer's 2 %, inside the 5 % budget.
+inline constexpr double kAlignmentTrendFalseAlarm = 0.005;
+// Prior 1σ of the between-session scatter of one misalignment angle (degrees): the between-
+// session scatter of the magnetometer calibration itself (kPriorScatterFraction, 0.5 % of F per
+// offset axis and radius) tilts calibrated directions by up to asin(0.005) = 0.29°, which the
+// fine rotation absorbs; rounded to 0.3°. Worth kPriorScatterDof like the other priors.
+inline constexpr double kPriorMisalignmentScatterDeg = 0.3;
+// Prior 1σ of the between-session scatter of the dip (degrees): the same 0.5 % of F of offset
+// scatter turns the field direction by up to 0.29° (0.3°); moving a few metres within one room
+// changes the local dip by a similar amount indoors. A suit worn in another building changes it
+// by degrees.
+inline constexpr double kPriorDipScatterDeg = 0.3;
+// Floor of the total 1σ of one alignment angle (degrees): keeps the tests finite when every
+// variance is zero; far below the 0.1–0.3° of formal 1σ a real alignment has.
+inline constexpr double kAlignmentStdFloorDeg = 0.01;
+
 enum class DriftVerdict { stable, drifting, recalibrate };
 // Wire names: "stable", "drifting", "recalibrate".
 std::string_view to_string(DriftVerdict verdict);
@@ -145,6 +187,10 @@ struct DriftOptions {
   double std_floor_fraction = kOffsetStdFloorFraction;
   double prior_scatter_fraction = kPriorScatterFraction;
   double prior_scatter_dof = kPriorScatterDof;
+  double alignment_step_false_alarm = kAlignmentStepFalseAlarm;
+  double alignment_trend_false_alarm = kAlignmentTrendFalseAlarm;
+  double prior_misalignment_scatter_deg = kPriorMisalignmentScatterDeg;
+  double prior_dip_scatter_deg = kPriorDipScatterDeg;
   // Fit a thermal model from the points and compensate when it is identified (rule 1).
   bool thermal = true;
   // Use this model instead of fitting one (ignored unless its unit is comparable with the
@@ -208,6 +254,36 @@ struct DriftTrend {
   bool detected = false;
 };
 
+// Rule 7b for one quantity (misalignment: 3 angles; dip: 1), degrees.
+struct AlignmentQuantityDrift {
+  std::size_t count = 0;       // calibrations of the newest's segment, the newest included
+  ScatterEstimate scatter;     // τ per angle
+  double newest_deg = 0.0;     // misalignment angle |vector| or dip of the newest
+  double reference_deg = 0.0;  // the same of the segment's weighted mean
+  double change_deg = 0.0;     // |newest − reference| (rotation vectors: norm of the difference)
+  double mahalanobis_squared = 0.0;
+  double step_bound = 0.0;  // k·F⁻¹(1 − alignment_step_false_alarm; k, ν)
+  bool step = false;
+  std::optional<double> slope_deg_per_day;  // |slope vector|; unset without a line
+  double trend_chi2 = 0.0;
+  double trend_bound = 0.0;  // k·F⁻¹(1 − alignment_trend_false_alarm; k, ν)
+  bool trend = false;
+};
+
+// Rule 7: present when the newest calibration has an identified alignment.
+struct AlignmentDrift {
+  std::size_t count = 0;  // calibrations with an identified alignment of the newest's axis map
+  std::string axis_map;   // the newest's
+  bool axis_map_changed = false;                 // rule 7a
+  std::optional<std::string> previous_axis_map;  // of the aligned calibration before, if any
+  AlignmentQuantityDrift misalignment;
+  AlignmentQuantityDrift dip;
+  bool remounted = false;                       // axis map changed or misalignment step
+  bool environment_changed = false;             // dip step
+  bool drifting = false;                        // a trend of either
+  DriftVerdict verdict = DriftVerdict::stable;  // of the alignment alone
+};
+
 struct DriftReport {
   std::size_t count = 0;           // calibrations analysed (after the unit and temperature rules)
   Unit unit = Unit::microtesla;    // of every number in the report
@@ -231,6 +307,7 @@ struct DriftReport {
   std::vector<std::string> stale_notes;       // human, one per entry of stale_reasons
   std::optional<double> age_s;                // of the newest, when now_us given
   std::optional<double> temperature_delta_c;  // client − calibration, when both known
+  std::optional<AlignmentDrift> alignment;    // rule 7
 };
 
 // Compares `to` against `from` with the total variance: Σ_from + Σ_to + 2τ²·I (τ from `offset` /

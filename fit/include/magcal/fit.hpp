@@ -102,6 +102,22 @@ struct Uncertainty {
   Mat3 offset_cov{};       // covariance of b (for drift tests: Mahalanobis distance)
 };
 
+// The figures of a calibration's accelerometer alignment (magcal/alignment.hpp) that the series
+// analyses follow from session to session (history, drift): a copy of Alignment's fields of the
+// same names. Degrees; every 1σ combines the alignment's own covariance with the magnetometer
+// fit's.
+struct AlignmentSummary {
+  std::string axis_map;  // e.g. "+y,+x,-z"
+  bool identified = false;
+  double misalignment_deg = 0.0;
+  double misalignment_std_deg = 0.0;
+  Vec3 misalignment_angles_deg{};  // the fine rotation vector, accelerometer frame
+  Vec3 misalignment_angles_std_deg{};
+  double dip_deg = 0.0;
+  double dip_std_deg = 0.0;
+  double heading_std_deg = 0.0;
+};
+
 struct Calibration {
   Model model = Model::full;  // the model actually fitted
   Model requested_model = Model::automatic;
@@ -131,6 +147,11 @@ struct Calibration {
   bool accepted = false;
   std::vector<Reason> reasons;     // empty iff accepted
   std::vector<std::string> notes;  // human explanations of each reason / fallback
+
+  // Set by fit_aligned() (the alignment it was fitted with) and read back from a stored
+  // document's `alignment` block; unset for a magnetometer-only calibration. Not a fit() output:
+  // to_json(Calibration) does not write it (the alignment block does).
+  std::optional<AlignmentSummary> alignment_summary;
 };
 
 enum class FitErrorCode {

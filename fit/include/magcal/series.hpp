@@ -78,9 +78,13 @@ struct DriftPoint {
   Vec3 radii_std{};
   double field_std = 0.0;
   Mat3 offset_cov{};  // all zero = unknown: diag(offset_std²) is used
+  // The calibration's accelerometer alignment (degrees: no unit conversion applies); unset for a
+  // magnetometer-only calibration.
+  std::optional<AlignmentSummary> alignment;
 };
 
-// Builds a DriftPoint from a fitted Calibration (offset, radii, F, rmse and its uncertainty).
+// Builds a DriftPoint from a fitted Calibration (offset, radii, F, rmse and its uncertainty, and
+// its alignment summary when it has one).
 DriftPoint drift_point(const Calibration& calibration, int64_t time_us,
                        std::optional<double> temperature_c = std::nullopt, int64_t batch_id = 0);
 
