@@ -103,6 +103,7 @@ std::optional<wire::UploadDrift> upload_drift(std::span<const DriftPoint> histor
   drift.against_batch_id = previous_batch_id;
   drift.compared = report.count;
   if (report.latest_change) drift.mahalanobis = report.latest_change->mahalanobis;
+  drift.alignment = report.alignment;
   return drift;
 }
 
@@ -141,7 +142,7 @@ Reply report(ServiceContext& context, const ApiRequest& request) {
   const UnitSeries series = one_unit_series(points);
   for (const DriftPoint& p : series.points)
     answer.series.push_back({p.batch_id, p.time_us, p.offset, p.radii, p.field_strength, p.rmse,
-                             p.temperature_c, p.offset_std, p.radii_std, p.unit});
+                             p.temperature_c, p.offset_std, p.radii_std, p.unit, p.alignment});
   answer.left_out_batch_ids = series.left_out_batch_ids;
   return json_reply(200, dump(wire::to_json(answer)));
 }

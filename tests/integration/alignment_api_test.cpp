@@ -269,5 +269,100 @@ TEST_F(AlignmentApi, SuitMembersCarryTheirOwnAccelerometer) {
   EXPECT_EQ(history_size("rig-b"), 1);
 }
 
+// A rotation of `deg` about the accelerometer's z axis applied after `q`: the same board re-mounted
+// turned by `deg`.
+Mat3 turned_about_z(const Mat3& q, double deg) {
+  const double a = deg * 3.14159265358979323846 / 180.0;
+  const Mat3 rz{
+      {{std::cos(a), -std::sin(a), 0.0}, {std::sin(a), std::cos(a), 0.0}, {0.0, 0.0, 1.0}}};
+  Mat3 out{};
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c)
+      for (int k = 0; k < 3; ++k) out[r][c] += rz[r][k] * q[k][c];
+  return out;
+}
+
+// History and drift follow the mounting: five sessions of one MPU-9250 mounting a day apart, then
+// the board re-mounted turned by 2°. The history items carry each alignment's summary; the
+// re-mounted upload's drift verdict and GET …/drift name the re-mount. The simulated sessions
+// differ by noise only (τ ≈ 0), so the tests use the prior τ of 0.3° per angle with its 4 degrees
+// of freedom plus ≈ 9 from the four earlier differences: the 2° turn against √(0.3² + 0.3²/4 +
+// 2·0.1²) ≈ 0.37° of 1σ gives D² ≈ 29 against 3·F⁻¹(0.999; 3, 13) ≈ 22 — found; the stable
+// sessions give D² ≈ χ²₃ (≪ 22).
+TEST_F(AlignmentApi, HistoryAndDriftFollowTheMounting) {
+  const Mat3 mounting = sim::mounted(sim::mpu9250_axis_map(), 41);
+  const auto session = [&](std::uint64_t seed, const Mat3& q) {
+    sim::ImuOptions o;
+    o.mag.trajectory = sim::Trajectory::random_orientations;
+    o.mag.samples = kSamples;
+    o.mag.noise = kMagNoiseUt;
+    o.mag.seed = seed;
+    o.accel.mag_to_accel = q;
+    return sim::simulate_imu(sim::Device{}, o);
+  };
+  const auto at = [](int day) {
+    char text[32];
+    std::snprintf(text, sizeof text, "2026-11-%02dT10:00:00Z", day);
+    return std::string(text);
+  };
+  json answer;
+  for (int day = 1; day <= 5; ++day) {
+    const sim::ImuData d = session(100 + day, mounting);
+    answer = post(batches_path("mpu-mount"),
+                  imu_json(d.mag.raw, d.accel, {{"recorded_at", at(day)}}), kJson, 201);
+    ASSERT_TRUE(answer.is_object());
+    EXPECT_EQ(answer["drift"]["verdict"], "stable") << answer["drift"]["reason"];
+  }
+  EXPECT_EQ(answer["drift"]["alignment"]["remounted"], false);
+  const sim::ImuData moved = session(106, turned_about_z(mounting, 2.0));
+  answer = post(batches_path("mpu-mount"),
+                imu_json(moved.mag.raw, moved.accel, {{"recorded_at", at(6)}}), kJson, 201);
+  ASSERT_TRUE(answer.is_object());
+  const json& verdict = answer["drift"];
+  EXPECT_EQ(verdict["verdict"], "recalibrate") << verdict["reason"];
+  EXPECT_EQ(verdict["alignment"]["remounted"], true) << verdict.dump();
+  EXPECT_EQ(verdict["alignment"]["environment_changed"], false) << verdict.dump();
+  EXPECT_NE(verdict["reason"].get<std::string>().find("re-mounted"), std::string::npos);
+
+  auto history = http().Get("/v1/devices/mpu-mount/calibrations");
+  ASSERT_TRUE(history && history->status == 200) << describe(history);
+  const json items = body_of(history)["items"];
+  ASSERT_EQ(items.size(), 6u);
+  for (const json& item : items) {
+    const json& a = item["alignment"];
+    ASSERT_TRUE(a.is_object()) << item.dump();
+    EXPECT_EQ(a["axis_map"], "+y,+x,-z");
+    EXPECT_EQ(a["identified"], true);
+    for (const char* key : {"misalignment_deg", "misalignment_std_deg", "dip_deg", "dip_std_deg"})
+      EXPECT_TRUE(a[key].is_number()) << key;
+  }
+  EXPECT_NEAR(items[0]["alignment"]["dip_deg"].get<double>(), moved.true_dip_deg,
+              rotation_tolerance_deg());
+
+  auto drift = http().Get("/v1/devices/mpu-mount/drift");
+  ASSERT_TRUE(drift && drift->status == 200) << describe(drift);
+  const json report = body_of(drift);
+  EXPECT_EQ(report["verdict"], "recalibrate");
+  EXPECT_EQ(report["alignment"]["remounted"], true) << report["alignment"].dump();
+  EXPECT_EQ(report["alignment"]["count"], 6);
+  EXPECT_NEAR(report["alignment"]["misalignment"]["change_deg"].get<double>(), 2.0,
+              rotation_tolerance_deg());
+  ASSERT_EQ(report["series"].size(), 6u);
+  EXPECT_TRUE(report["series"][0]["alignment"].is_object());
+}
+
+// A magnetometer-only device's history and drift carry no alignment.
+TEST_F(AlignmentApi, MagnetometerOnlyHistoryHasNoAlignment) {
+  const sim::ImuData d = mpu9250(7, sim::Trajectory::random_orientations);
+  ASSERT_TRUE(
+      post(batches_path("mag-only"), body_json(d.mag.raw, json::object()), kJson, 201).is_object());
+  auto history = http().Get("/v1/devices/mag-only/calibrations");
+  ASSERT_TRUE(history && history->status == 200);
+  EXPECT_FALSE(body_of(history)["items"][0].contains("alignment"));
+  auto drift = http().Get("/v1/devices/mag-only/drift");
+  ASSERT_TRUE(drift && drift->status == 200);
+  EXPECT_TRUE(body_of(drift)["alignment"].is_null());
+}
+
 }  // namespace
 }  // namespace magcal::itest

@@ -240,6 +240,87 @@ bool numbers_or_nan_from_json(const json& doc, const char* key, std::vector<doub
   return good;
 }
 
+json finite_or_null(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
+
+json quantity_drift_json(const AlignmentQuantityDrift& q) {
+  return {{"count", q.count},
+          {"scatter", scatter_json(q.scatter)},
+          {"newest_deg", q.newest_deg},
+          {"reference_deg", q.reference_deg},
+          {"change_deg", q.change_deg},
+          {"mahalanobis_squared", q.mahalanobis_squared},
+          {"step_bound", finite_or_null(q.step_bound)},
+          {"step", q.step},
+          {"slope_deg_per_day", optional_number(q.slope_deg_per_day)},
+          {"trend_chi2", q.trend_chi2},
+          {"trend_bound", finite_or_null(q.trend_bound)},
+          {"trend", q.trend}};
+}
+
+bool quantity_drift_from_json(const json& doc, AlignmentQuantityDrift* out, std::string* error) {
+  ObjectReader r(doc, error);
+  int64_t count = 0;
+  r.integer("count", &count);
+  out->count = static_cast<std::size_t>(std::max<int64_t>(count, 0));
+  r.number("newest_deg", &out->newest_deg);
+  r.number("reference_deg", &out->reference_deg);
+  r.number("change_deg", &out->change_deg);
+  r.number("mahalanobis_squared", &out->mahalanobis_squared);
+  r.number_or_nan("step_bound", &out->step_bound);
+  r.boolean("step", &out->step);
+  r.number("slope_deg_per_day", &out->slope_deg_per_day);
+  r.number("trend_chi2", &out->trend_chi2);
+  r.number_or_nan("trend_bound", &out->trend_bound);
+  r.boolean("trend", &out->trend);
+  if (!r.ok()) return false;
+  auto scatter = doc.find("scatter");
+  std::string inner;
+  if (scatter == doc.end() || !scatter_from_json(*scatter, &out->scatter, &inner)) {
+    *error = "'scatter': " + (inner.empty() ? std::string("missing") : inner);
+    return false;
+  }
+  return true;
+}
+
+json alignment_drift_json(const AlignmentDrift& a) {
+  return {{"count", a.count},
+          {"axis_map", a.axis_map},
+          {"axis_map_changed", a.axis_map_changed},
+          {"previous_axis_map", optional_string(a.previous_axis_map)},
+          {"remounted", a.remounted},
+          {"environment_changed", a.environment_changed},
+          {"drifting", a.drifting},
+          {"verdict", std::string(to_string(a.verdict))},
+          {"misalignment", quantity_drift_json(a.misalignment)},
+          {"dip", quantity_drift_json(a.dip)}};
+}
+
+bool alignment_drift_from_json(const json& doc, AlignmentDrift* out, std::string* error) {
+  ObjectReader r(doc, error);
+  int64_t count = 0;
+  r.integer("count", &count);
+  out->count = static_cast<std::size_t>(std::max<int64_t>(count, 0));
+  r.string("axis_map", &out->axis_map);
+  r.boolean("axis_map_changed", &out->axis_map_changed);
+  r.string("previous_axis_map", &out->previous_axis_map);
+  r.boolean("remounted", &out->remounted);
+  r.boolean("environment_changed", &out->environment_changed);
+  r.boolean("drifting", &out->drifting);
+  read_verdict(r, "verdict", &out->verdict);
+  if (!r.ok()) return false;
+  for (const auto& [key, quantity] :
+       {std::pair<const char*, AlignmentQuantityDrift*>{"misalignment", &out->misalignment},
+        {"dip", &out->dip}}) {
+    auto it = doc.find(key);
+    std::string inner;
+    if (it == doc.end() || !quantity_drift_from_json(*it, quantity, &inner)) {
+      *error = std::string("'") + key + "': " + (inner.empty() ? "missing" : inner);
+      return false;
+    }
+  }
+  return true;
+}
+
 }  // namespace
 
 // ---- problem, status ----------------------------------------------------------------------------
@@ -332,7 +413,8 @@ json to_json(const UploadDrift& d) {
           {"reason", d.reason},
           {"mahalanobis", optional_number(d.mahalanobis)},
           {"against_batch_id", optional_integer(d.against_batch_id)},
-          {"compared", d.compared}};
+          {"compared", d.compared},
+          {"alignment", d.alignment ? alignment_drift_json(*d.alignment) : json(nullptr)}};
 }
 
 bool from_json(const json& doc, UploadDrift* out, std::string* error) {
@@ -344,7 +426,8 @@ bool from_json(const json& doc, UploadDrift* out, std::string* error) {
   std::optional<int64_t> compared;  // optional: servers before the shared window omit it
   r.integer("compared", &compared);
   out->compared = static_cast<std::size_t>(std::max<int64_t>(compared.value_or(0), 0));
-  return r.ok();
+  return r.ok() &&
+         optional_member(doc, "alignment", &out->alignment, alignment_drift_from_json, error);
 }
 
 json to_json(const UploadResult& u) {
@@ -504,6 +587,7 @@ CalibrationSummary::Numbers summary_numbers(const Calibration& c) {
   n.radii_std = c.uncertainty.radii_std;
   n.coverage_fraction = c.coverage.fraction;
   n.unit = c.unit;
+  n.alignment = c.alignment_summary;
   return n;
 }
 
@@ -526,6 +610,7 @@ json to_json(const CalibrationSummary& s) {
     item["radii_std"] = vec(n.radii_std);
     item["coverage_fraction"] = n.coverage_fraction;
     item["unit"] = std::string(to_string(n.unit));
+    if (n.alignment) item["alignment"] = to_json(*n.alignment);
   }
   if (s.suit_id) item["suit_id"] = *s.suit_id;
   if (s.meta) item["meta"] = *s.meta;
@@ -553,6 +638,7 @@ bool from_json(const json& doc, CalibrationSummary* out, std::string* error) {
     r.vec3("radii_std", &n.radii_std);
     r.number("coverage_fraction", &n.coverage_fraction);
     r.unit("unit", &n.unit);
+    if (r.ok() && !read_alignment_summary(doc, &n.alignment, error)) return false;
   }
   r.string("suit_id", &out->suit_id);
   out->meta.reset();
@@ -680,7 +766,8 @@ json to_json(const DriftReport& report) {
       {"step", report.step ? step_json(*report.step) : json(nullptr)},
       {"trend", report.trend ? trend_json(*report.trend) : json(nullptr)},
       {"thermal", report.thermal ? to_json(*report.thermal) : json(nullptr)},
-      {"thermally_compensated", report.thermally_compensated}};
+      {"thermally_compensated", report.thermally_compensated},
+      {"alignment", report.alignment ? alignment_drift_json(*report.alignment) : json(nullptr)}};
 }
 
 bool from_json(const json& doc, DriftReport* out, std::string* error) {
@@ -739,20 +826,23 @@ bool from_json(const json& doc, DriftReport* out, std::string* error) {
          optional_member(
              doc, "thermal", &out->thermal,
              [](const json& d, ThermalModel* m, std::string* e) { return from_json(d, m, e); },
-             error);
+             error) &&
+         optional_member(doc, "alignment", &out->alignment, alignment_drift_from_json, error);
 }
 
 json to_json(const DriftSeriesPoint& p) {
-  return {{"batch_id", p.batch_id},
-          {"recorded_at", format_rfc3339(p.recorded_at_us)},
-          {"offset", vec(p.offset)},
-          {"radii", vec(p.radii)},
-          {"field_strength", p.field_strength},
-          {"rmse", p.rmse},
-          {"temperature_c", optional_number(p.temperature_c)},
-          {"offset_std", vec(p.offset_std)},
-          {"radii_std", vec(p.radii_std)},
-          {"unit", std::string(to_string(p.unit))}};
+  json point = {{"batch_id", p.batch_id},
+                {"recorded_at", format_rfc3339(p.recorded_at_us)},
+                {"offset", vec(p.offset)},
+                {"radii", vec(p.radii)},
+                {"field_strength", p.field_strength},
+                {"rmse", p.rmse},
+                {"temperature_c", optional_number(p.temperature_c)},
+                {"offset_std", vec(p.offset_std)},
+                {"radii_std", vec(p.radii_std)},
+                {"unit", std::string(to_string(p.unit))}};
+  if (p.alignment) point["alignment"] = to_json(*p.alignment);
+  return point;
 }
 
 bool from_json(const json& doc, DriftSeriesPoint* out, std::string* error) {
@@ -767,7 +857,7 @@ bool from_json(const json& doc, DriftSeriesPoint* out, std::string* error) {
   r.vec3("offset_std", &out->offset_std);
   r.vec3("radii_std", &out->radii_std);
   r.unit("unit", &out->unit);
-  return r.ok();
+  return r.ok() && read_alignment_summary(doc, &out->alignment, error);
 }
 
 json to_json(const DriftAnswer& a) {

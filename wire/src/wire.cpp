@@ -346,7 +346,8 @@ std::optional<Calibration> calibration_from_json(const nlohmann::json& doc, std:
       read_number(doc, "iterations", &iterations, false, error) &&
       read_bool(doc, "converged", &c.converged, error) &&
       read_bool(doc, "accepted", &c.accepted, error) && read_reasons(doc, &c.reasons, error) &&
-      read_strings(doc, "notes", &c.notes, error);
+      read_strings(doc, "notes", &c.notes, error) &&
+      read_alignment_summary(doc, &c.alignment_summary, error);
   if (!ok) return std::nullopt;
   if (samples < 0 || samples_used < 0) {
     *error = "sample counts must not be negative";
@@ -356,6 +357,48 @@ std::optional<Calibration> calibration_from_json(const nlohmann::json& doc, std:
   c.samples_used = static_cast<std::size_t>(samples_used);
   c.iterations = static_cast<int>(iterations);
   return c;
+}
+
+bool read_alignment_summary(const json& doc, std::optional<AlignmentSummary>* out,
+                            std::string* error) {
+  const json* it = find_field(doc, "alignment");
+  out->reset();
+  if (!it || it->is_null()) return true;
+  if (!it->is_object()) {
+    *error = "field 'alignment' must be an object";
+    return false;
+  }
+  AlignmentSummary a;
+  const json* map = find_field(*it, "axis_map");
+  if (!map || !map->is_string()) {
+    *error = "field 'alignment.axis_map' must be a string";
+    return false;
+  }
+  a.axis_map = map->get<std::string>();
+  if (!(read_bool(*it, "identified", &a.identified, error) &&
+        read_number(*it, "misalignment_deg", &a.misalignment_deg, true, error) &&
+        read_number(*it, "misalignment_std_deg", &a.misalignment_std_deg, true, error) &&
+        read_vec_field(*it, "misalignment_angles_deg", &a.misalignment_angles_deg, false, error) &&
+        read_vec_field(*it, "misalignment_angles_std_deg", &a.misalignment_angles_std_deg, false,
+                       error) &&
+        read_number(*it, "dip_deg", &a.dip_deg, true, error) &&
+        read_number(*it, "dip_std_deg", &a.dip_std_deg, true, error) &&
+        read_number(*it, "heading_std_deg", &a.heading_std_deg, false, error)))
+    return false;
+  *out = std::move(a);
+  return true;
+}
+
+nlohmann::json to_json(const AlignmentSummary& a) {
+  return {{"axis_map", a.axis_map},
+          {"identified", a.identified},
+          {"misalignment_deg", a.misalignment_deg},
+          {"misalignment_std_deg", a.misalignment_std_deg},
+          {"misalignment_angles_deg", vec_json(a.misalignment_angles_deg)},
+          {"misalignment_angles_std_deg", vec_json(a.misalignment_angles_std_deg)},
+          {"dip_deg", a.dip_deg},
+          {"dip_std_deg", a.dip_std_deg},
+          {"heading_std_deg", a.heading_std_deg}};
 }
 
 nlohmann::json to_json(const Alignment& a) {

@@ -31,6 +31,16 @@ std::optional<Calibration> calibration_from_json(const nlohmann::json& doc, std:
 nlohmann::json to_json(const Calibration& calibration, const std::optional<Alignment>& alignment);
 // The `alignment` block alone.
 nlohmann::json to_json(const Alignment& alignment);
+// The figures of an alignment a series follows (history items, drift series points): the
+// alignment block's fields of the same names (axis_map, identified, misalignment_deg,
+// misalignment_std_deg, misalignment_angles_deg, misalignment_angles_std_deg, dip_deg,
+// dip_std_deg, heading_std_deg).
+nlohmann::json to_json(const AlignmentSummary& summary);
+// Reads those figures from `holder`'s `alignment` member (a calibration document, a history item,
+// a drift series point): unset when the member is absent or null; false + *error when it is not
+// an object with axis_map, misalignment_deg, misalignment_std_deg, dip_deg and dip_std_deg.
+bool read_alignment_summary(const nlohmann::json& holder, std::optional<AlignmentSummary>* out,
+                            std::string* error);
 
 // ---- samples -----------------------------------------------------------------------------
 // (ParseError and its codes: magcal/wire/csv.hpp.)

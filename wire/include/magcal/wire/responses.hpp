@@ -61,6 +61,9 @@ struct UploadDrift {
   // Calibrations the verdict is about: the device's drift window (that of GET …/drift) with the
   // new one, after the unit and temperature rules.
   std::size_t compared = 0;
+  // The alignment's part of the verdict (rule 7 of magcal/drift.hpp), when the new calibration
+  // has an identified alignment.
+  std::optional<AlignmentDrift> alignment;
 };
 
 struct UploadResult {
@@ -152,6 +155,8 @@ struct SummaryNumbers {
   Vec3 radii_std{};
   double coverage_fraction = 0.0;
   Unit unit = Unit::microtesla;
+  // The calibration's accelerometer alignment ("alignment": its summary figures), when it had one.
+  std::optional<AlignmentSummary> alignment;
 };
 
 // One stored calibration, summarised. The numbers from the calibration document are present when
@@ -217,6 +222,7 @@ struct DriftSeriesPoint {
   Vec3 offset_std{};
   Vec3 radii_std{};
   Unit unit = Unit::microtesla;
+  std::optional<AlignmentSummary> alignment;  // "alignment", when the calibration had one
 };
 struct DriftAnswer {
   std::string device_id;
