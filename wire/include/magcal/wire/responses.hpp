@@ -63,7 +63,7 @@ struct UploadDrift {
   std::size_t compared = 0;
   // The alignment's part of the verdict (rule 7 of magcal/drift.hpp), when the new calibration
   // has an identified alignment.
-  std::optional<AlignmentDrift> alignment;
+  std::optional<AlignmentDrift> alignment{};
 };
 
 struct UploadResult {
@@ -224,7 +224,7 @@ struct DriftSeriesPoint {
   Vec3 offset_std{};
   Vec3 radii_std{};
   Unit unit = Unit::microtesla;
-  std::optional<AlignmentSummary> alignment;  // "alignment", when the calibration had one
+  std::optional<AlignmentSummary> alignment{};  // "alignment", when the calibration had one
 };
 struct DriftAnswer {
   std::string device_id;
