@@ -21,7 +21,7 @@ import { createRequire } from 'node:module';
 import { tmpdir } from 'node:os';
 import { dirname, join, resolve } from 'node:path';
 import { fileURLToPath } from 'node:url';
-import { batch, batchWithDirections, toCsv, DEFAULT_TRUTH, expectedFit, expectedDrift } from './gen.mjs';
+import { batch, batchWithDirections, imuBatch, toCsv, DEFAULT_TRUTH, MPU9250_TRUTH, expectedFit, expectedDrift } from './gen.mjs';
 
 const SKIP = 77;
 // Page weight budget of the dashboard, everything the overview transfers (HTML, JS, CSS, API JSON).
@@ -135,6 +135,10 @@ function isoDaysAgo(days) { return new Date(Date.now() - days * DAY_MS).toISOStr
 //   imu-08  a full tumble recorded 400 days ago: older than the page's max age (30 d), so the drift
 //           route, asked with it, flags it stale, and a stale calibration is `recalibrate`
 //           (docs/api-contract.md) → "drifting" with the badge "Recalibrate"
+//   imu-09  an MPU-9250-like IMU (gen.mjs imuBatch: axis map "+y,+x,-z", 2° mounting error,
+//           σ 0.5 µT), two JSON uploads with `accel` a day apart, the newest with every 25th sample
+//           taken mid-motion (accelerometer turned 10°) → accepted, alignment identified, same
+//           mounting both times → "ready"
 const MOVED_UT = 6;
 const THERMAL_SLOPE_X = 0.2;  // µT/°C
 const THERMAL_TEMPERATURES = [25, 5, 40, 15, 30, 10, 35, 20];
@@ -158,9 +162,22 @@ const EXPECTED_OVERVIEW = {
   'imu-06': 'ready',
   'imu-07': 'ready',
   'imu-08': 'drifting',
+  'imu-09': 'ready',
 };
+// imu-09's two batches: [seed, days ago, every how many-th sample is mid-motion (0: none)].
+const IMU_SEEDS = [[900, 2, 0], [901, 1, 25]];
+// What the alignment of an imuBatch must be, derived from how it was generated. Per sample, the
+// field direction's noise is σ/F = 0.5/48 = 0.0104 rad per axis; its component that moves
+// ĝ·m̂ = sin(dip) is that × cos(dip) = 0.0052 (dip 60°), and the accelerometer's 3 mg adds
+// 0.003 × 0.5, so the dot-product residual σ_r ≈ 0.0054 and the dip residual σ_r/cos(dip) ≈ 0.62°.
+// A rotation δθ changes ĝ·m̂ by δθ·(m̂ × ĝ), |m̂ × ĝ| = cos(dip) = 0.5, spread over 3 axes by the
+// random attitudes: each angle's 1σ ≈ σ_r/(cos(dip)·√(N/3)) = 0.0054/(0.5·√(400/3)) = 0.054°, so the
+// misalignment's magnitude (3 angles) is off by ≈ √3·0.054 = 0.09° at 1σ; 0.3° is 3.3σ of that.
+const IMU_MISALIGNMENT_TOLERANCE_DEG = 0.3;
 // The upload answer of each seeded device's last batch (its stored calibration, cells included).
 const seeded = {};
+// imu-09's newest generated batch (its ground truth: which samples were taken mid-motion).
+let seededImu = null;
 
 function reasonsMatch(want, reasons) {
   if (want.reasonsAnyOf) return reasons.some((r) => want.reasonsAnyOf.includes(r));
@@ -188,6 +205,18 @@ async function seed(base) {
     const res = await api(base, 'POST', `/v1/devices/imu-04/batches?unit=uT&temperature_c=${t}&recorded_at=${encodeURIComponent(isoDaysAgo(8 - k))}`,
       toCsv(batch({ seed: 400 + k, truth: warm })), 'text/csv');
     if (res.status !== 201) throw new Error(`seed upload for imu-04 answered ${res.status}: ${res.text.slice(0, 300)}`);
+  }
+  for (const [seedValue, days, disturbEvery] of IMU_SEEDS) {
+    const imu = imuBatch({ seed: seedValue, disturbEvery });
+    const res = await api(base, 'POST', '/v1/devices/imu-09/batches',
+      { samples: imu.samples, accel: imu.accel, unit: 'uT', recorded_at: isoDaysAgo(days) });
+    if (res.status !== 201) throw new Error(`seed upload for imu-09 answered ${res.status}: ${res.text.slice(0, 300)}`);
+    seeded['imu-09'] = res.json;
+    seededImu = imu;
+    const al = res.json.calibration.alignment;
+    check(res.json.calibration.accepted === true && al?.identified === true && al?.axis_map === MPU9250_TRUTH.axisMap,
+      `server fits imu-09 (seed ${seedValue}) as generated: accepted, alignment identified, axis map ${MPU9250_TRUTH.axisMap}`,
+      `accepted ${res.json.calibration.accepted}, alignment ${JSON.stringify(al && { axis_map: al.axis_map, identified: al.identified, reasons: al.reasons })}`);
   }
   const suit = await api(base, 'PUT', '/v1/suits/suit-a', { devices: [{ device_id: 'imu-01', name: 'left_forearm' }, { device_id: 'imu-02', name: 'right_forearm' }] });
   check(suit.status === 200, 'PUT /v1/suits/suit-a defines the suit', `${suit.status} ${suit.text.slice(0, 200)}`);
@@ -363,6 +392,10 @@ async function main() {
     check(chartPixels.length >= 3 && chartPixels.every((n) => n > MIN_SERIES_PIXELS), 'offset, radii and rmse history charts are drawn', `coloured pixels ${chartPixels}`);
     const historyRows = await page.locator('table.history tbody tr').count();
     check(historyRows === 4, 'history table lists the 4 batches of imu-01', `rows ${historyRows}`);
+    const alignmentShown = await page.locator('[data-testid=alignment], section[aria-labelledby=alignment-title], [data-testid=dip-plot]').count();
+    const historyHeads = await page.locator('table.history thead th').allTextContents();
+    check(alignmentShown === 0 && !historyHeads.includes('Axis map'),
+      'a magnetometer-only device shows no alignment section and no alignment columns', `${alignmentShown} alignment elements; columns ${historyHeads.join(', ')}`);
     const driftText = await page.locator('section[aria-labelledby=drift-title]').innerText();
     check(driftText.includes('Stable'), 'drift section of imu-01 (four tumbles of one unchanged sensor) reads "Stable"', driftText.slice(0, 100));
     check(/Repeatability[^\n]*\n?offset [-\d.]+ \/ /.test(driftText), 'drift section shows the repeatability (modelled 1σ of a repeat calibration)', driftText.slice(0, 300));
@@ -467,6 +500,54 @@ async function main() {
       check(axes.length === 3 && bad.length === 0, `${id}: projection ticks are plain, include 0 and do not overlap`, bad.join('; ') || `${axes.length} planes`);
     }
     await page.screenshot({ path: join(artifacts, 'device-counts.png'), fullPage: true });
+
+    // The aligned IMU: the alignment section with the axis map, misalignment and dip as generated,
+    // the per-sample dip residual plot drawn with the rejected samples marked, and the misalignment
+    // and dip over time.
+    await page.goto(`${base}/#/device/imu-09`);
+    await page.waitForSelector('[data-testid=dip-plot] canvas', { timeout: 15_000 }).catch(() => {});
+    await page.waitForSelector('.history-chart canvas', { timeout: 15_000 }).catch(() => {});
+    await page.waitForTimeout(300);
+    const alignText = async (id) => (await page.locator(`[data-testid=alignment] [data-testid=${id}]`).innerText().catch(() => '')).trim();
+    const axisMap = await alignText('axis-map');
+    check(axisMap.startsWith(MPU9250_TRUTH.axisMap) && axisMap.includes('right-handed'),
+      `imu-09 shows the axis map ${MPU9250_TRUTH.axisMap} (right-handed)`, axisMap || '(no axis map shown)');
+    const misalignment = await alignText('misalignment');
+    const misMatch = /^([\d.]+) ± ([\d.]+)°$/.exec(misalignment);
+    check(misMatch !== null && Math.abs(Number(misMatch[1]) - MPU9250_TRUTH.mountingDeg) <= IMU_MISALIGNMENT_TOLERANCE_DEG,
+      `imu-09 shows a misalignment "x ± σ°" within ${IMU_MISALIGNMENT_TOLERANCE_DEG}° of the generated ${MPU9250_TRUTH.mountingDeg}°`, misalignment || '(none shown)');
+    const dipShown = await alignText('dip');
+    const dipMatch = /^([\d.]+) ± ([\d.]+)°$/.exec(dipShown);
+    // The dip's own 1σ is ≈ 0.62°/√N = 0.03°; 0.3° is the same generous bound as the misalignment's.
+    check(dipMatch !== null && Math.abs(Number(dipMatch[1]) - MPU9250_TRUTH.dipDeg) <= IMU_MISALIGNMENT_TOLERANCE_DEG,
+      `imu-09 shows a dip "x ± σ°" near the generated ${MPU9250_TRUTH.dipDeg}°`, dipShown || '(none shown)');
+    const headingShown = await alignText('heading-std');
+    check(/^[\d.]+°/.test(headingShown), 'imu-09 shows the predicted heading 1σ in degrees', headingShown || '(none shown)');
+    const dipPixels = await countPixels(page, '[data-testid=dip-plot] canvas', 'coloured');
+    check(dipPixels.length === 1 && dipPixels[0] > MIN_SAMPLE_PIXELS, 'the per-sample dip residual plot is drawn', `coloured pixels ${dipPixels}`);
+    const marked = await page.locator('[data-testid=dip-plot] canvas').getAttribute('data-rejected').catch(() => null);
+    const serverRejected = seeded['imu-09'].calibration.alignment.rejected ?? [];
+    const disturbed = new Set(seededImu.disturbed);
+    // Of 16 samples whose accelerometer was turned 10° about a random axis, the dip of most moves by
+    // more than the 4.685 robust σ (≈ 2.9°) rejection bound: at least one is rejected, and only
+    // disturbed samples are (an undisturbed sample 4.685σ out happens once in ~10⁵).
+    check(serverRejected.length > 0 && serverRejected.every((k) => disturbed.has(k)),
+      'the server rejects only samples generated mid-motion (and some)', `rejected ${serverRejected.join(',')}; disturbed ${seededImu.disturbed.join(',')}`);
+    check(marked === serverRejected.join(','), 'the dip plot marks exactly the samples the server rejected', `marked ${marked} vs server ${serverRejected.join(',')}`);
+    const angleCharts = await page.$$eval('.history-chart', (els) => els.filter((e) => /Misalignment|Dip/.test(e.querySelector('h3')?.textContent ?? ''))
+      .map((e) => e.querySelector('canvas') ? 1 : 0));
+    const anglePixels = await countPixels(page, '.history-chart:has(h3:text-matches("Misalignment|^Dip")) canvas', 'coloured');
+    check(angleCharts.length === 2 && anglePixels.length === 2 && anglePixels.every((n) => n > MIN_SERIES_PIXELS),
+      'imu-09 charts its misalignment and dip over time', `${angleCharts.length} charts, coloured pixels ${anglePixels}`);
+    const imuHeads = await page.locator('table.history thead th').allTextContents();
+    const imuCells = await page.locator('table.history tbody tr').first().locator('td').allInnerTexts();
+    check(imuHeads.includes('Axis map') && imuCells.includes(MPU9250_TRUTH.axisMap), 'imu-09\'s history table gives each batch\'s axis map',
+      `${imuHeads.join(', ')} / ${imuCells.join(', ')}`);
+    const driftMap = await page.locator('[data-testid=drift-axis-map]').innerText().catch(() => '');
+    const driftMis = await page.locator('[data-testid=drift-misalignment]').innerText().catch(() => '');
+    check(driftMap.startsWith(MPU9250_TRUTH.axisMap) && /change [-\d.]+°/.test(driftMis),
+      'imu-09\'s drift section follows the mounting and the misalignment', `${driftMap} / ${driftMis}`);
+    await page.screenshot({ path: join(artifacts, 'device-aligned.png'), fullPage: true });
 
     // A calibration older than the page's max age: the drift section says stale, and by which age.
     await page.goto(`${base}/#/device/imu-08`);

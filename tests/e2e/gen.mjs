@@ -116,3 +116,85 @@ export function expectedDrift(moved) {
   const d2 = (moved * moved) / (2 * 0.013 * 0.013 + 0.048 * 0.048);
   return d2 >= 16.266 ? 'recalibrate' : d2 >= 7.815 ? 'drifting' : 'stable';
 }
+
+// ---- accelerometer + magnetometer (an MPU-9250-like IMU at rest in many attitudes) -------------
+//
+// World frame NED (x north, y east, z down). The Earth field h = F·(cos dip, 0, sin dip); at rest
+// the accelerometer reads the specific force, +1 g up: a = Q·(0, 0, −1) in g, with Q the attitude
+// (world → accelerometer frame), uniform over rotations. The magnetometer's axes sit at
+// R = E·P from the accelerometer's (R maps magnetometer → accelerometer frame, as the server's
+// `alignment.matrix`): P the signed axis permutation (MPU-9250's AK8963: accelerometer x = mag y,
+// y = mag x, z = −mag z, "+y,+x,-z") and E a small mounting rotation. The magnetometer reads
+// raw = S·Rᵀ·Q·h + b + n as the magnetometer-only generator above. Every `disturbEvery`-th sample
+// (none by default) is taken mid-motion: its accelerometer reading is turned by `tiltDeg` (10°)
+// about a random axis at the same |a| (a sideways jerk the |a| test cannot see), so its dip
+// disagrees with the others by up to that much while its field magnitude is as good as any.
+
+function matMul(a, b) {
+  return a.map((row) => [0, 1, 2].map((c) => row[0] * b[0][c] + row[1] * b[1][c] + row[2] * b[2][c]));
+}
+function matVec(m, v) { return m.map((row) => row[0] * v[0] + row[1] * v[1] + row[2] * v[2]); }
+function transpose(m) { return [0, 1, 2].map((r) => [0, 1, 2].map((c) => m[c][r])); }
+
+// Rotation by `angle` radians about the unit `axis` (Rodrigues).
+export function axisAngle(axis, angle) {
+  const [x, y, z] = axis, c = Math.cos(angle), s = Math.sin(angle), t = 1 - c;
+  return [[t * x * x + c, t * x * y - s * z, t * x * z + s * y],
+    [t * x * y + s * z, t * y * y + c, t * y * z - s * x],
+    [t * x * z - s * y, t * y * z + s * x, t * z * z + c]];
+}
+
+// Uniform random rotation (Shoemake's uniform unit quaternion).
+function randomRotation(rand) {
+  const u1 = rand(), u2 = 2 * Math.PI * rand(), u3 = 2 * Math.PI * rand();
+  const a = Math.sqrt(1 - u1), b = Math.sqrt(u1);
+  const [w, x, y, z] = [a * Math.sin(u2), a * Math.cos(u2), b * Math.sin(u3), b * Math.cos(u3)];
+  return [[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+    [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+    [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]];
+}
+
+// "+y,+x,-z" → the signed permutation P whose row r picks the magnetometer axis of accelerometer r.
+export function axisMapMatrix(map) {
+  return map.split(',').map((term) => {
+    const row = [0, 0, 0];
+    row['xyz'.indexOf(term[1])] = term[0] === '-' ? -1 : 1;
+    return row;
+  });
+}
+
+export const MPU9250_TRUTH = {
+  ...DEFAULT_TRUTH,
+  noise: 0.5,                      // µT per axis (the issue's simulated MPU-9250)
+  dipDeg: 60,                      // a mid-latitude dip, north
+  axisMap: '+y,+x,-z',             // AK8963 relative to the MPU-9250's accelerometer
+  mountingDeg: 2,                  // the mounting error E: 2° (boards add 1–3°)
+  mountingAxis: [0.48, -0.6, 0.64], // about this (unit) axis
+  accelNoise: 0.003,               // g per axis (3 mg)
+};
+
+// Returns { samples: [[mx,my,mz], …], accel: [[ax,ay,az], …] (g, specific force), matrix: R,
+// misalignmentDeg, disturbed: [indices] }: `count` static samples in uniform random attitudes.
+export function imuBatch({ seed, count = 400, truth = MPU9250_TRUTH, disturbEvery = 0, tiltDeg = 10 }) {
+  const rand = rng(seed);
+  const { field, offset, softIron: s, noise, dipDeg, axisMap, mountingDeg, mountingAxis, accelNoise } = truth;
+  const dip = (dipDeg * Math.PI) / 180;
+  const earth = [field * Math.cos(dip), 0, field * Math.sin(dip)];
+  const norm = Math.hypot(...mountingAxis);
+  const mounting = axisAngle(mountingAxis.map((c) => c / norm), (mountingDeg * Math.PI) / 180);
+  const matrix = matMul(mounting, axisMapMatrix(axisMap));
+  const accelToMag = transpose(matrix);
+  const samples = [], accel = [], disturbed = [];
+  for (let k = 0; k < count; k++) {
+    const q = randomRotation(rand);
+    const disturb = disturbEvery > 0 && k % disturbEvery === disturbEvery - 1;
+    const hMag = matVec(accelToMag, matVec(q, earth));
+    samples.push([0, 1, 2].map((r) =>
+      s[r][0] * hMag[0] + s[r][1] * hMag[1] + s[r][2] * hMag[2] + offset[r] + noise * gaussian(rand)));
+    const up = matVec(q, [0, 0, -1]);
+    const jerk = disturb ? axisAngle(direction(rand, 'full'), (tiltDeg * Math.PI) / 180) : null;
+    if (disturb) disturbed.push(k);
+    accel.push((jerk ? matVec(jerk, up) : up).map((c) => c + accelNoise * gaussian(rand)));
+  }
+  return { samples, accel, matrix, misalignmentDeg: mountingDeg, disturbed };
+}

@@ -58,3 +58,21 @@ const REASONS: Record<string, string> = {
 export function reasonText(reason: string): string {
   return REASONS[reason] ?? reason.replace(/_/g, ' ');
 }
+
+// The alignment's reasons (docs/alignment.md "The rule"): the same stable strings, said for the
+// accelerometer alignment rather than the magnetometer fit.
+const ALIGNMENT_REASONS: Record<string, string> = {
+  too_few_samples: 'Fewer than 50 quasi-static samples with a consistent dip — hold the sensor still in more attitudes.',
+  alignment_unobservable: 'The attitudes do not determine the rotation — turn the sensor about more than one axis (not only about the vertical).',
+  inconsistent_dip: 'Too many samples disagree on the dip — a magnetic disturbance nearby, or magnetometer and accelerometer not sampled together.',
+};
+
+export function alignmentReasonText(reason: string): string {
+  return ALIGNMENT_REASONS[reason] ?? reason.replace(/_/g, ' ');
+}
+
+// "2.01 ± 0.052°": an angle and its 1σ in degrees; "—" when the angle is missing.
+export function degrees(value: number | null | undefined, std?: number | null, digits = 3): string {
+  if (value === null || value === undefined || !Number.isFinite(value)) return '—';
+  return `${num(value, digits)}${std !== null && std !== undefined && Number.isFinite(std) ? ` ± ${num(std, 2)}` : ''}°`;
+}

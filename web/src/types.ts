@@ -23,6 +23,78 @@ export interface Uncertainty {
   offset_cov?: Mat3;
 }
 
+// calibration.alignment (docs/alignment.md "Output fields"): present when the batch carried
+// accelerometer samples. Angles in degrees, σ are 1σ.
+export interface Alignment {
+  matrix?: Mat3;
+  axis_map: string;
+  axis_map_matrix?: Mat3;
+  handedness?: string;
+  misalignment_deg?: number;
+  misalignment_std_deg?: number;
+  misalignment_angles_deg?: Vec3;
+  misalignment_angles_std_deg?: Vec3;
+  dip_deg?: number;
+  dip_std_deg?: number;
+  dip_residual_deg?: number;
+  axis_map_dip_residual_deg?: number;
+  heading_std_deg?: number;
+  heading_std_alignment_deg?: number;
+  heading_std_magnetometer_deg?: number;
+  samples?: number;
+  static_samples?: number;
+  samples_used?: number;
+  rejected?: number[];
+  // One entry per input sample: its dip minus dip_deg; null for samples that are not quasi-static.
+  dip_residuals_deg?: (number | null)[];
+  map_contrast?: number;
+  rotation_spread_deg?: number;
+  identified: boolean;
+  reasons?: string[];
+  notes?: string[];
+}
+
+// The alignment figures a history item, the device listing's `current` and a drift series point
+// carry (a subset of Alignment under the same names).
+export interface AlignmentSummary {
+  axis_map: string;
+  identified: boolean;
+  misalignment_deg?: number;
+  misalignment_std_deg?: number;
+  misalignment_angles_deg?: Vec3;
+  misalignment_angles_std_deg?: Vec3;
+  dip_deg?: number;
+  dip_std_deg?: number;
+  heading_std_deg?: number;
+}
+
+// GET …/drift `alignment`: one quantity's series judged from session to session.
+export interface AlignmentQuantity {
+  count: number;
+  scatter?: Scatter;
+  newest_deg?: number;
+  reference_deg?: number;
+  change_deg?: number;
+  mahalanobis_squared?: number;
+  step_bound?: number;
+  step?: boolean;
+  slope_deg_per_day?: number | null;
+  trend?: boolean;
+}
+
+export interface DriftAlignment {
+  count: number;
+  axis_map: string;
+  axis_map_changed?: boolean;
+  previous_axis_map?: string | null;
+  remounted?: boolean;
+  environment_changed?: boolean;
+  drifting?: boolean;
+  verdict?: string;
+  misalignment?: AlignmentQuantity;
+  dip?: AlignmentQuantity;
+}
+
 export interface Calibration {
   model: string;
   requested_model?: string;
@@ -43,6 +115,7 @@ export interface Calibration {
   accepted: boolean;
   reasons?: string[];
   notes?: string[];
+  alignment?: Alignment;
 }
 
 export interface DriftSummary {
@@ -84,6 +157,7 @@ export interface HistoryItem {
   radii?: Vec3;
   field_strength?: number;
   unit?: string;
+  alignment?: AlignmentSummary;
 }
 
 export interface DeviceSummary {
@@ -114,6 +188,7 @@ export interface DriftPoint {
   temperature_c?: number | null;
   offset_std?: Vec3;
   radii_std?: Vec3;
+  alignment?: AlignmentSummary;
 }
 
 export interface Scatter {
@@ -157,6 +232,7 @@ export interface Drift {
   reason?: string;
   stale?: boolean;
   stale_reasons?: string[];
+  alignment?: DriftAlignment | null;
 }
 
 export interface SuitMember {

@@ -1,6 +1,7 @@
 // History charts (uPlot): offset, radii and rmse of the accepted calibrations over time, with ±1σ
 // bands where the series carries standard deviations (the drift route does; the plain history
-// route does not, and the caption says so).
+// route does not, and the caption says so); and, when calibrations carry an identified alignment
+// with the accelerometer, its misalignment and dip with their ±1σ (both routes carry those).
 import uPlot from 'uplot';
 import 'uplot/dist/uPlot.min.css';
 import { h } from '../dom';
@@ -14,6 +15,11 @@ export interface HistoryPoint {
   radii?: Vec3;
   radiiStd?: Vec3;
   rmse?: number;
+  // From an identified accelerometer alignment only (the ones the drift analysis follows), degrees.
+  misalignment?: number;
+  misalignmentStd?: number;
+  dip?: number;
+  dipStd?: number;
 }
 
 // Axis colours, each also told apart by its dash pattern and named in the legend.
@@ -98,6 +104,28 @@ function chart(title: string, unit: string, data: Column[], series: uPlot.Series
   return h('figure', { class: 'history-chart' }, h('figcaption', null, h('h3', null, title)), holder, legend);
 }
 
+// One angle over time, absolute (°), with its ±1σ band where the point has one. Absolute rather
+// than a change from the mean: a single series, so the axis is scaled to it alone and the band
+// stays visible.
+function angleChart(title: string, label: string, colour: string, fill: string, points: HistoryPoint[],
+  value: (p: HistoryPoint) => number | undefined, std: (p: HistoryPoint) => number | undefined): HTMLElement {
+  const with1 = points.filter((p) => value(p) !== undefined);
+  const at = (p: HistoryPoint, sign: number) => (value(p) as number) + sign * (std(p) ?? 0);
+  const withBands = with1.some((p) => std(p) !== undefined);
+  const data: Column[] = [with1.map((p) => p.time), with1.map((p) => at(p, 0))];
+  const series: uPlot.Series[] = [{}, { label, stroke: colour, width: 2, points: { show: true, size: 6, fill: colour } }];
+  const bands: uPlot.Band[] = [];
+  if (withBands) {
+    data.push(with1.map((p) => (std(p) !== undefined ? at(p, 1) : null)));
+    data.push(with1.map((p) => (std(p) !== undefined ? at(p, -1) : null)));
+    series.push({ label: `${label} +1σ`, stroke: fill, width: 1, points: { show: false } });
+    series.push({ label: `${label} −1σ`, stroke: fill, width: 1, points: { show: false } });
+    bands.push({ series: [2, 3], fill });
+  }
+  return chart(title, '°', data, series, bands, [{ name: label, colour, dash: [] }],
+    withBands ? 'shaded: ±1σ; identified alignments only' : 'identified alignments only');
+}
+
 export function historyCharts(points: HistoryPoint[], unit: string | undefined): HTMLElement {
   const u = unitLabel(unit) || 'raw';
   const sorted = [...points].sort((a, b) => a.time - b.time);
@@ -109,5 +137,9 @@ export function historyCharts(points: HistoryPoint[], unit: string | undefined):
       ['r1', 'r2', 'r3']),
     chart('RMSE of the fit', u, rmse,
       [{}, { label: 'rmse', stroke: '#7c3aed', width: 2, points: { show: true, size: 6, fill: '#7c3aed' } }],
-      [], [{ name: 'rmse', colour: '#7c3aed', dash: [] }], 'no band: rmse is a statistic of the fit'));
+      [], [{ name: 'rmse', colour: '#7c3aed', dash: [] }], 'no band: rmse is a statistic of the fit'),
+    ...(sorted.some((p) => p.misalignment !== undefined) ? [
+      angleChart('Misalignment with the accelerometer', 'misalignment', '#0f766e', 'rgba(15, 118, 110, 0.15)',
+        sorted, (p) => p.misalignment, (p) => p.misalignmentStd),
+      angleChart('Dip', 'dip', '#be185d', 'rgba(190, 24, 93, 0.15)', sorted, (p) => p.dip, (p) => p.dipStd)] : []));
 }

@@ -1,15 +1,17 @@
-// Device page: current calibration, upload, the current batch's raw vs calibrated samples with the
+// Device page: current calibration, upload, its alignment with the accelerometer (when the batch
+// had accelerometer samples), the current batch's raw vs calibrated samples with the
 // fitted outlines, its coverage map, the drift verdict and repeatability, the offset vs
 // temperature with the thermal model, the export menu, and the history charts and table.
 import { EXPORT_TARGETS, exportCalibration, getCalibration, getDrift, getHistory, getSamples, getThermal, isAuthError, refit, UNAVAILABLE, type Maybe } from '../api';
 import { clear, h } from '../dom';
-import { age, ageOf, dateTime, num, reasonText, unitLabel, vec } from '../format';
+import { age, ageOf, dateTime, degrees, num, reasonText, unitLabel, vec } from '../format';
 import { coverageMap } from '../plots/coverage';
 import { historyCharts, type HistoryPoint } from '../plots/history';
 import { projections } from '../plots/projections';
 import { thermalBlock } from '../plots/thermal';
-import type { CalibrationFetch, Drift, HistoryItem, Thermal, Vec3 } from '../types';
+import type { AlignmentQuantity, AlignmentSummary, CalibrationFetch, DriftAlignment, Drift, HistoryItem, Thermal, Vec3 } from '../types';
 import { badge, judge, MAX_AGE_SECONDS, MAX_AGE_TEXT } from '../verdict';
+import { alignmentBlock } from './alignment';
 import { errorBox, factList, loading, reasonList, section } from './common';
 import { uploadForm } from './upload';
 
@@ -22,19 +24,49 @@ function toTime(rfc3339?: string | null): number | null {
   return Number.isNaN(t) ? null : t / 1000;
 }
 
+// The misalignment and dip of an identified alignment (the others tell nothing about the
+// mounting: the drift analysis leaves them out too, docs/alignment.md "Over time").
+function alignmentPoint(al: AlignmentSummary | undefined): Partial<HistoryPoint> {
+  if (!al || !al.identified) return {};
+  return { misalignment: al.misalignment_deg, misalignmentStd: al.misalignment_std_deg,
+    dip: al.dip_deg, dipStd: al.dip_std_deg };
+}
+
 function historyPoints(history: HistoryItem[], drift: Maybe<Drift>): HistoryPoint[] {
   if (drift && drift !== UNAVAILABLE && drift.series?.length) {
     return drift.series.flatMap((p) => {
       const time = toTime(p.recorded_at);
       return time === null ? [] : [{ time, offset: p.offset, offsetStd: p.offset_std, radii: p.radii,
-        radiiStd: p.radii_std, rmse: p.rmse }];
+        radiiStd: p.radii_std, rmse: p.rmse, ...alignmentPoint(p.alignment) }];
     });
   }
   return history.flatMap((item) => {
     const time = toTime(item.recorded_at ?? item.created_at);
     return item.accepted && item.offset && time !== null
-      ? [{ time, offset: item.offset, radii: item.radii, rmse: item.rmse }] : [];
+      ? [{ time, offset: item.offset, radii: item.radii, rmse: item.rmse, ...alignmentPoint(item.alignment) }] : [];
   });
+}
+
+// One alignment quantity's step from session to session: the newest against the weighted mean of
+// the earlier calibrations of its segment, with its D² and the bound it is judged by.
+function alignmentChange(q: AlignmentQuantity | undefined, digits = 3): string {
+  if (!q) return '—';
+  if (q.count < 2) return `${degrees(q.newest_deg, null, digits)} (no earlier calibration of this mounting to compare with)`;
+  return `${degrees(q.newest_deg, null, digits)}, change ${degrees(q.change_deg)} from ${degrees(q.reference_deg, null, digits)} ` +
+    `(D² ${num(q.mahalanobis_squared)}, bound ${num(q.step_bound)}${q.step ? ': a step' : ''}${q.trend ? '; trending' : ''}) ` +
+    `over ${q.count} calibrations, τ ${q.scatter ? degrees(q.scatter.tau) : '—'}`;
+}
+
+// The drift section's alignment rows, when the newest calibration has an identified alignment.
+function alignmentDriftRows(al: DriftAlignment): HTMLElement[] {
+  const mounting = al.axis_map + (al.axis_map_changed ? ` (changed from ${al.previous_axis_map ?? 'another map'})` : '') +
+    (al.remounted ? ' — remounted: recalibrate' : '');
+  return [
+    h('dt', null, 'Mounting (axis map)'), h('dd', { 'data-testid': 'drift-axis-map' }, mounting),
+    h('dt', null, 'Misalignment'), h('dd', { 'data-testid': 'drift-misalignment' }, alignmentChange(al.misalignment)),
+    h('dt', null, 'Dip'), h('dd', { 'data-testid': 'drift-dip' }, alignmentChange(al.dip, 4) +
+      (al.environment_changed ? ' — magnetic environment changed: recalibrate where the takes are recorded' : '')),
+  ];
 }
 
 function driftBlock(drift: Maybe<Drift>, unit: string): HTMLElement {
@@ -63,6 +95,7 @@ function driftBlock(drift: Maybe<Drift>, unit: string): HTMLElement {
       h('dt', null, 'Mahalanobis distance'), h('dd', null, num(change?.mahalanobis)),
       h('dt', null, 'Repeatability of offset (rms)'), h('dd', null, rep?.offset_rmse ? `${vec(rep.offset_rmse, 2)} ${unit}` : '—'),
       h('dt', null, 'Repeatability of radii (rms)'), h('dd', null, rep?.radii_rmse ? `${vec(rep.radii_rmse, 2)} ${unit}` : '—'),
+      ...(drift.alignment ? alignmentDriftRows(drift.alignment) : []),
       h('dt', null, 'Stale'), h('dd', { 'data-testid': 'stale' }, (drift.stale ? `yes (${(drift.stale_reasons ?? []).join(', ')})` : 'no') +
         ` — max age ${MAX_AGE_TEXT}`)));
 }
@@ -111,13 +144,25 @@ function fitted(item: HistoryItem): boolean {
   return item.accepted || (item.field_strength ?? 0) > 0;
 }
 
+// The alignment cells of a history row: axis map, misalignment and dip (each ± 1σ), or why none.
+function alignmentCells(item: HistoryItem): HTMLElement[] {
+  const al = item.alignment;
+  if (!al) return [h('td', null, '—'), h('td', { class: 'num' }, '—'), h('td', { class: 'num' }, '—')];
+  return [h('td', null, al.axis_map + (al.identified ? '' : ' (not identified)')),
+    h('td', { class: 'num' }, degrees(al.misalignment_deg, al.misalignment_std_deg)),
+    h('td', { class: 'num' }, degrees(al.dip_deg, al.dip_std_deg, 4))];
+}
+
 function historyTable(history: HistoryItem[], currentId: number | undefined): HTMLElement {
   const rows = history.slice(0, HISTORY_TABLE_ROWS);
+  // Alignment columns only for a device some of whose batches carried accelerometer samples.
+  const aligned = rows.some((item) => item.alignment);
   return h('div', { class: 'table-wrap' },
     h('table', { class: 'history' },
       h('caption', null, history.length > rows.length
         ? `Newest ${rows.length} of ${history.length} batches` : `All ${history.length} batches, newest first`),
-      h('thead', null, h('tr', null, ...['Batch', 'Recorded', 'Verdict', 'Model', 'RMSE', 'Field F', 'Temp °C', 'Reasons']
+      h('thead', null, h('tr', null, ...['Batch', 'Recorded', 'Verdict', 'Model', 'RMSE', 'Field F', 'Temp °C',
+        ...(aligned ? ['Axis map', 'Misalignment', 'Dip'] : []), 'Reasons']
         .map((t) => h('th', { scope: 'col' }, t)))),
       h('tbody', null, ...rows.map((item) => h('tr', null,
         h('th', { scope: 'row' }, `#${item.batch_id}`, item.batch_id === currentId ? h('span', { class: 'tag' }, 'current') : null),
@@ -127,6 +172,7 @@ function historyTable(history: HistoryItem[], currentId: number | undefined): HT
         h('td', { class: 'num' }, fitted(item) ? num(item.rmse) : '—'),
         h('td', { class: 'num' }, fitted(item) ? num(item.field_strength) : '—'),
         h('td', { class: 'num' }, num(item.temperature_c ?? undefined)),
+        ...(aligned ? alignmentCells(item) : []),
         h('td', null, (item.reasons ?? []).join(', ') || '—'))))));
 }
 
@@ -163,6 +209,7 @@ async function dataSections(target: HTMLElement, currentSlot: HTMLElement, id: s
   const refusedNewer = newest && !newest.accepted && newest.batch_id !== current?.batch_id ? newest : null;
   const samples = h('div', null, current || newest ? loading('samples') : h('p', { class: 'muted' }, 'No batches yet.'));
   const coverage = h('div', null, current || newest ? loading('coverage') : h('p', { class: 'muted' }, 'No batches yet.'));
+  const alignment = cal ? alignmentBlock(cal) : null;
   clear(target);
   currentSlot.replaceChildren(
     section('Current calibration', 'current-title',
@@ -176,6 +223,7 @@ async function dataSections(target: HTMLElement, currentSlot: HTMLElement, id: s
         h('strong', null, `Newest batch #${refusedNewer.batch_id} was refused`),
         ` (${dateTime(refusedNewer.recorded_at)}): ${(refusedNewer.reasons ?? []).join(', ') || 'no reason given'}. The calibration above stays in force.`)));
   target.append(
+    ...(alignment ? [section('Alignment with the accelerometer', 'alignment-title', alignment)] : []),
     section(current ? `Batch #${current.batch_id}: raw vs calibrated`
       : newest ? `Batch #${newest.batch_id} (refused): raw samples` : 'Raw vs calibrated', 'proj-title', samples),
     h('div', { class: 'two-col wide-left' },

@@ -7,6 +7,7 @@ import { coverageMap } from '../plots/coverage';
 import { projections } from '../plots/projections';
 import type { BatchResponse, Vec3 } from '../types';
 import { badge } from '../verdict';
+import { alignmentBlock } from './alignment';
 import { errorBox, factList, reasonList } from './common';
 
 const UNITS = [['uT', 'µT'], ['nT', 'nT'], ['mG', 'mG'], ['G', 'G'], ['counts', 'counts']];
@@ -44,6 +45,8 @@ export function resultPanel(res: BatchResponse, samples: Vec3[]): HTMLElement {
     h('div', { class: 'result-grid' },
       h('div', null, h('h3', null, 'Fit'), factList(cal)),
       h('div', null, h('h3', null, 'Coverage'), coverageMap(cal, samples))),
+    cal.alignment && h('h3', null, 'Alignment with the accelerometer'),
+    alignmentBlock(cal),
     h('h3', null, 'Raw vs calibrated'),
     projections(samples, cal));
 }
