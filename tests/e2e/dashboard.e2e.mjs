@@ -139,6 +139,11 @@ function isoDaysAgo(days) { return new Date(Date.now() - days * DAY_MS).toISOStr
 //           σ 0.5 µT), two JSON uploads with `accel` a day apart, the newest with every 25th sample
 //           taken mid-motion (accelerometer turned 10°) → accepted, alignment identified, same
 //           mounting both times → "ready"
+//   imu-10  the same IMU with every 3rd sample mid-motion, its accelerometer turned 60°: a third of
+//           the samples disagree on the dip by tens of degrees, so the alignment cannot be
+//           identified (more than 25 % rejected → inconsistent_dip, or a robust scale so inflated
+//           that the misalignment 1σ exceeds 0.5° → alignment_unobservable); the magnetometer
+//           calibration is judged alone and is good → accepted, "ready"
 const MOVED_UT = 6;
 const THERMAL_SLOPE_X = 0.2;  // µT/°C
 const THERMAL_TEMPERATURES = [25, 5, 40, 15, 30, 10, 35, 20];
@@ -163,7 +168,10 @@ const EXPECTED_OVERVIEW = {
   'imu-07': 'ready',
   'imu-08': 'drifting',
   'imu-09': 'ready',
+  'imu-10': 'ready',
 };
+const UNIDENTIFIED_IMU = { seed: 1000, disturbEvery: 3, tiltDeg: 60 };
+const UNIDENTIFIED_REASONS = ['inconsistent_dip', 'alignment_unobservable'];
 // imu-09's two batches: [seed, days ago, every how many-th sample is mid-motion (0: none)].
 const IMU_SEEDS = [[900, 2, 0], [901, 1, 25]];
 // What the alignment of an imuBatch must be, derived from how it was generated. Per sample, the
@@ -218,6 +226,15 @@ async function seed(base) {
       `server fits imu-09 (seed ${seedValue}) as generated: accepted, alignment identified, axis map ${MPU9250_TRUTH.axisMap}`,
       `accepted ${res.json.calibration.accepted}, alignment ${JSON.stringify(al && { axis_map: al.axis_map, identified: al.identified, reasons: al.reasons })}`);
   }
+  const unidentified = imuBatch(UNIDENTIFIED_IMU);
+  const res10 = await api(base, 'POST', '/v1/devices/imu-10/batches',
+    { samples: unidentified.samples, accel: unidentified.accel, unit: 'uT', recorded_at: isoDaysAgo(1) });
+  if (res10.status !== 201) throw new Error(`seed upload for imu-10 answered ${res10.status}: ${res10.text.slice(0, 300)}`);
+  seeded['imu-10'] = res10.json;
+  const al10 = res10.json.calibration.alignment;
+  check(res10.json.calibration.accepted === true && al10?.identified === false && al10.reasons.some((r) => UNIDENTIFIED_REASONS.includes(r)),
+    'server accepts imu-10\'s magnetometer calibration and leaves its alignment unidentified, as its generation implies',
+    `accepted ${res10.json.calibration.accepted}, alignment ${JSON.stringify(al10 && { identified: al10.identified, reasons: al10.reasons })}`);
   const suit = await api(base, 'PUT', '/v1/suits/suit-a', { devices: [{ device_id: 'imu-01', name: 'left_forearm' }, { device_id: 'imu-02', name: 'right_forearm' }] });
   check(suit.status === 200, 'PUT /v1/suits/suit-a defines the suit', `${suit.status} ${suit.text.slice(0, 200)}`);
 }
@@ -548,6 +565,22 @@ async function main() {
     check(driftMap.startsWith(MPU9250_TRUTH.axisMap) && /change [-\d.]+°/.test(driftMis),
       'imu-09\'s drift section follows the mounting and the misalignment', `${driftMap} / ${driftMis}`);
     await page.screenshot({ path: join(artifacts, 'device-aligned.png'), fullPage: true });
+
+    // An alignment that is not identified: the page says so and why, in the server's words and in
+    // plain words, says the IMU frame is not usable yet, and charts no misalignment or dip.
+    await page.goto(`${base}/#/device/imu-10`);
+    await page.waitForSelector('[data-testid=alignment]', { timeout: 15_000 }).catch(() => {});
+    await page.waitForSelector('.history-chart canvas', { timeout: 15_000 }).catch(() => {});
+    await page.waitForSelector('.device-data .projection canvas', { timeout: 15_000 }).catch(() => {});
+    const reasons10 = seeded['imu-10'].calibration.alignment.reasons;
+    const identified10 = await alignText('alignment-identified');
+    const block10 = await page.locator('[data-testid=alignment]').innerText().catch(() => '');
+    check(identified10 === `no (${reasons10.join(', ')})` && reasons10.every((r) => block10.includes(`${r} — `)) &&
+      block10.includes('not usable yet'),
+      'imu-10 says its alignment is not identified, why, and that the IMU frame is not usable yet', `${identified10} / ${block10.slice(0, 300)}`);
+    const angleCharts10 = await page.$$eval('.history-chart h3', (els) => els.filter((e) => /Misalignment|^Dip/.test(e.textContent ?? '')).length);
+    check(angleCharts10 === 0, 'an unidentified alignment is not charted over time', `${angleCharts10} angle charts`);
+    await page.screenshot({ path: join(artifacts, 'device-unidentified.png'), fullPage: true });
 
     // A calibration older than the page's max age: the drift section says stale, and by which age.
     await page.goto(`${base}/#/device/imu-08`);
