@@ -109,15 +109,15 @@ function chart(title: string, unit: string, data: Column[], series: uPlot.Series
 // stays visible.
 function angleChart(title: string, label: string, colour: string, fill: string, points: HistoryPoint[],
   value: (p: HistoryPoint) => number | undefined, std: (p: HistoryPoint) => number | undefined): HTMLElement {
-  const with1 = points.filter((p) => value(p) !== undefined);
-  const at = (p: HistoryPoint, sign: number) => (value(p) as number) + sign * (std(p) ?? 0);
-  const withBands = with1.some((p) => std(p) !== undefined);
-  const data: Column[] = [with1.map((p) => p.time), with1.map((p) => at(p, 0))];
+  const present = points.filter((p) => value(p) !== undefined);
+  const at = (p: HistoryPoint, sign: number) => (value(p) ?? 0) + sign * (std(p) ?? 0);
+  const withBands = present.some((p) => std(p) !== undefined);
+  const data: Column[] = [present.map((p) => p.time), present.map((p) => at(p, 0))];
   const series: uPlot.Series[] = [{}, { label, stroke: colour, width: 2, points: { show: true, size: 6, fill: colour } }];
   const bands: uPlot.Band[] = [];
   if (withBands) {
-    data.push(with1.map((p) => (std(p) !== undefined ? at(p, 1) : null)));
-    data.push(with1.map((p) => (std(p) !== undefined ? at(p, -1) : null)));
+    data.push(present.map((p) => (std(p) !== undefined ? at(p, 1) : null)));
+    data.push(present.map((p) => (std(p) !== undefined ? at(p, -1) : null)));
     series.push({ label: `${label} +1σ`, stroke: fill, width: 1, points: { show: false } });
     series.push({ label: `${label} −1σ`, stroke: fill, width: 1, points: { show: false } });
     bands.push({ series: [2, 3], fill });

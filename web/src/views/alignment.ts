@@ -9,7 +9,7 @@ import { dipResidualPlot } from '../plots/dip';
 import type { Alignment, Calibration } from '../types';
 
 // Digits of the dip: 4 significant (a dip of 60° with a 1σ of 0.03° needs the hundredths).
-const DIP_DIGITS = 4;
+export const DIP_DIGITS = 4;
 
 function samplesText(al: Alignment): string {
   const given = al.samples ?? al.dip_residuals_deg?.length;

@@ -11,7 +11,7 @@ import { projections } from '../plots/projections';
 import { thermalBlock } from '../plots/thermal';
 import type { AlignmentQuantity, AlignmentSummary, CalibrationFetch, DriftAlignment, Drift, HistoryItem, Thermal, Vec3 } from '../types';
 import { badge, judge, MAX_AGE_SECONDS, MAX_AGE_TEXT } from '../verdict';
-import { alignmentBlock } from './alignment';
+import { alignmentBlock, DIP_DIGITS } from './alignment';
 import { errorBox, factList, loading, reasonList, section } from './common';
 import { uploadForm } from './upload';
 
@@ -64,7 +64,7 @@ function alignmentDriftRows(al: DriftAlignment): HTMLElement[] {
   return [
     h('dt', null, 'Mounting (axis map)'), h('dd', { 'data-testid': 'drift-axis-map' }, mounting),
     h('dt', null, 'Misalignment'), h('dd', { 'data-testid': 'drift-misalignment' }, alignmentChange(al.misalignment)),
-    h('dt', null, 'Dip'), h('dd', { 'data-testid': 'drift-dip' }, alignmentChange(al.dip, 4) +
+    h('dt', null, 'Dip'), h('dd', { 'data-testid': 'drift-dip' }, alignmentChange(al.dip, DIP_DIGITS) +
       (al.environment_changed ? ' — magnetic environment changed: recalibrate where the takes are recorded' : '')),
   ];
 }
@@ -150,7 +150,7 @@ function alignmentCells(item: HistoryItem): HTMLElement[] {
   if (!al) return [h('td', null, '—'), h('td', { class: 'num' }, '—'), h('td', { class: 'num' }, '—')];
   return [h('td', null, al.axis_map + (al.identified ? '' : ' (not identified)')),
     h('td', { class: 'num' }, degrees(al.misalignment_deg, al.misalignment_std_deg)),
-    h('td', { class: 'num' }, degrees(al.dip_deg, al.dip_std_deg, 4))];
+    h('td', { class: 'num' }, degrees(al.dip_deg, al.dip_std_deg, DIP_DIGITS))];
 }
 
 function historyTable(history: HistoryItem[], currentId: number | undefined): HTMLElement {
