@@ -239,12 +239,8 @@ class CrashTest : public ServerTest, public ::testing::WithParamInterface<Backen
   // be had.
   void use_fresh_postgres_schema() {
     std::string error;
-    test::PgCluster* cluster = test::PgCluster::shared(&error);
-    if (cluster == nullptr && error.find("not installed") != std::string::npos) {
-      GTEST_SKIP() << error;
-    }
-    ASSERT_NE(cluster, nullptr) << error;
-    std::optional<std::string> uri = cluster->new_database_uri(&error);
+    std::optional<std::string> uri = test::PgCluster::shared_database_uri(&error);
+    if (!uri && test::PgCluster::not_installed(error)) GTEST_SKIP() << error;
     ASSERT_TRUE(uri) << error;
     pg_uri_ = *uri;
   }

@@ -57,12 +57,9 @@ class ReplicaHarness {
   // A fresh schema on the run's shared server (or on `cluster` if given).
   void use_cluster(PgCluster* cluster) {
     std::string error;
-    if (cluster == nullptr) cluster = PgCluster::shared(&error);
-    if (cluster == nullptr && error.find("not installed") != std::string::npos) {
-      GTEST_SKIP() << error;
-    }
-    ASSERT_NE(cluster, nullptr) << error;
-    std::optional<std::string> uri = cluster->new_database_uri(&error);
+    std::optional<std::string> uri =
+        cluster ? cluster->new_database_uri(&error) : PgCluster::shared_database_uri(&error);
+    if (!uri && PgCluster::not_installed(error)) GTEST_SKIP() << error;
     ASSERT_TRUE(uri) << error;
     uri_ = *uri;
   }
@@ -305,7 +302,7 @@ TEST_F(ReplicasTest, SigkillOfAReplicaUnderLoadLosesNothingAcknowledged) {
 TEST(ReplicasFaultTest, PostgresRestartUnderLoad) {
   std::string error;
   std::unique_ptr<PgCluster> cluster = PgCluster::start(&error);
-  if (!cluster && error.find("not installed") != std::string::npos) GTEST_SKIP() << error;
+  if (!cluster && PgCluster::not_installed(error)) GTEST_SKIP() << error;
   ASSERT_TRUE(cluster) << error;
   ReplicaHarness fixture;
   ASSERT_NO_FATAL_FAILURE(fixture.use_cluster(cluster.get()));
@@ -338,7 +335,7 @@ TEST(ReplicasFaultTest, PostgresRestartUnderLoad) {
 TEST(ReplicasFaultTest, ReplicaStartedWhilePostgresIsDownBecomesReady) {
   std::string error;
   std::unique_ptr<PgCluster> cluster = PgCluster::start(&error);
-  if (!cluster && error.find("not installed") != std::string::npos) GTEST_SKIP() << error;
+  if (!cluster && PgCluster::not_installed(error)) GTEST_SKIP() << error;
   ASSERT_TRUE(cluster) << error;
   ReplicaHarness fixture;
   ASSERT_NO_FATAL_FAILURE(fixture.use_cluster(cluster.get()));

@@ -223,7 +223,7 @@ TEST_F(PgTest, BackupSaysToUsePgDump) {
 TEST(PgServerDownTest, UnreachableServerFailsCallsThenRecoversByItself) {
   std::string error;
   std::unique_ptr<test::PgCluster> cluster = test::PgCluster::start(&error);
-  if (!cluster && error.find("not installed") != std::string::npos) GTEST_SKIP() << error;
+  if (!cluster && test::PgCluster::not_installed(error)) GTEST_SKIP() << error;
   ASSERT_TRUE(cluster) << error;
   std::optional<std::string> uri = cluster->new_database_uri(&error);
   ASSERT_TRUE(uri) << error;

@@ -76,12 +76,8 @@ void StorageFixture::set_up(Backend backend) {
   location_ = db_path();
   if (backend == Backend::sqlite) return;
   std::string error;
-  test::PgCluster* cluster = test::PgCluster::shared(&error);
-  if (cluster == nullptr && error.find("not installed") != std::string::npos) {
-    GTEST_SKIP() << error;
-  }
-  ASSERT_NE(cluster, nullptr) << error;
-  std::optional<std::string> uri = cluster->new_database_uri(&error);
+  std::optional<std::string> uri = test::PgCluster::shared_database_uri(&error);
+  if (!uri && test::PgCluster::not_installed(error)) GTEST_SKIP() << error;
   ASSERT_TRUE(uri) << error;
   location_ = *uri;
 }

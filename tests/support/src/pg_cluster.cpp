@@ -104,11 +104,22 @@ std::string random_suffix() {
   return text;
 }
 
+constexpr char kNotInstalled[] = "PostgreSQL is not installed";
+
 }  // namespace
+
+bool PgCluster::not_installed(const std::string& error) {
+  return error.find(kNotInstalled) != std::string::npos;
+}
+
+std::optional<std::string> PgCluster::shared_database_uri(std::string* error) {
+  PgCluster* cluster = shared(error);
+  return cluster ? cluster->new_database_uri(error) : std::nullopt;
+}
 
 std::unique_ptr<PgCluster> PgCluster::start(std::string* error) {
   if (!std::filesystem::exists(bin_dir() + "/initdb")) {
-    if (error) *error = "PostgreSQL is not installed (no " + bin_dir() + "/initdb)";
+    if (error) *error = std::string(kNotInstalled) + " (no " + bin_dir() + "/initdb)";
     return nullptr;
   }
   std::string pattern = "/tmp/magcal-pg-XXXXXX";

@@ -28,7 +28,7 @@ int main(int argc, char** argv) {
     if (!cluster) {
       out << "unavailable: " << error << "\n";
       std::cerr << "pg_cluster: " << error << "\n";
-      return error.find("not installed") != std::string::npos ? 0 : 1;
+      return magcal::test::PgCluster::not_installed(error) ? 0 : 1;
     }
     cluster->keep_running();
     out << cluster->coordinates() << "\n";

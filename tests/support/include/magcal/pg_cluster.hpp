@@ -67,6 +67,14 @@ class PgCluster {
   static std::optional<std::string> query(const std::string& uri, const std::string& sql,
                                           std::string* error);
 
+  // A fresh schema on the shared cluster (shared() then new_database_uri()): its URI, or nullopt
+  // with *error.
+  static std::optional<std::string> shared_database_uri(std::string* error);
+  // Whether the *error of start(), shared() or shared_database_uri() says that PostgreSQL is not
+  // installed here — tests then skip (the scripts report it, and MAGCAL_REQUIRE_ALL=1 fails it) —
+  // rather than that it is installed and failed, which fails the test.
+  static bool not_installed(const std::string& error);
+
  private:
   PgCluster(std::string folder, int port, bool owned)
       : folder_(std::move(folder)), port_(port), owned_(owned) {}
