@@ -13,8 +13,9 @@
 //
 // Bound: the points of at most kDevices devices, least recently used first out, and per device
 // the kPointsPerDevice newest (by recording time, then batch id) — more than the default window,
-// so a device's window fits whole. At ~300 bytes a point that is at most ~10 MB, reached only with
-// more than kDevices busy devices; a studio's suits (17 devices each) stay far below.
+// so a device's window fits whole. At ~410 bytes a point (368 of DriftPoint, the rest its map
+// node) that is at most ~13 MB, reached only with more than kDevices busy devices; a studio's
+// suits (17 devices each) stay far below.
 #pragma once
 
 #include <cstddef>
