@@ -260,9 +260,13 @@ class CrashTest : public ServerTest, public ::testing::WithParamInterface<Backen
                                          : DatabaseProbe{{}, pg_uri_};
   }
 
-  // SIGKILL, then start again on the same database and wait until it is ready for uploads.
-  void kill_and_restart(int round) {
+  // SIGKILL, wait for the uploaders (each stops at its first failed request), then start again on
+  // the same database and wait until it is ready for uploads. The uploaders are joined before the
+  // restart because start() rewrites the server's address, which they read.
+  void kill_and_restart(int round, std::vector<std::thread>& uploaders) {
     ASSERT_TRUE(server_->kill().has_value());
+    for (auto& th : uploaders) th.join();
+    uploaders.clear();
     std::string error;
     ASSERT_TRUE(server_->start(&error))
         << "restart after SIGKILL, round " << round << ": " << error;
@@ -428,8 +432,7 @@ TEST_P(CrashTest, SigkillDuringUploads) {
       threads.emplace_back([&, t] { uploader(t, round, &next_seed, &sent, &acked, &mutex); });
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(delay_ms(rng)));
-    ASSERT_NO_FATAL_FAILURE(kill_and_restart(round));
-    for (auto& th : threads) th.join();
+    ASSERT_NO_FATAL_FAILURE(kill_and_restart(round, threads));
     probe().check_consistent(round);
     for (const Acked& a : acked) check_stored(a.upload, a.batch_id);
     for (Acked& a : acked) all.push_back(std::move(a));
@@ -489,8 +492,7 @@ TEST_P(CrashTest, SigkilledKeyedUploadsAreStoredOnceWhenRetried) {
       });
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(delay_ms(rng)));
-    ASSERT_NO_FATAL_FAILURE(kill_and_restart(round));
-    for (auto& th : threads) th.join();
+    ASSERT_NO_FATAL_FAILURE(kill_and_restart(round, threads));
     probe().check_consistent(round);
     for (const Sent& s : sent) {
       auto retry = http().Post("/v1/devices/" + s.device + "/batches", {{"Idempotency-Key", s.key}},
