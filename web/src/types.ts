@@ -23,37 +23,6 @@ export interface Uncertainty {
   offset_cov?: Mat3;
 }
 
-// calibration.alignment (docs/alignment.md "Output fields"): present when the batch carried
-// accelerometer samples. Angles in degrees, σ are 1σ.
-export interface Alignment {
-  matrix?: Mat3;
-  axis_map: string;
-  axis_map_matrix?: Mat3;
-  handedness?: string;
-  misalignment_deg?: number;
-  misalignment_std_deg?: number;
-  misalignment_angles_deg?: Vec3;
-  misalignment_angles_std_deg?: Vec3;
-  dip_deg?: number;
-  dip_std_deg?: number;
-  dip_residual_deg?: number;
-  axis_map_dip_residual_deg?: number;
-  heading_std_deg?: number;
-  heading_std_alignment_deg?: number;
-  heading_std_magnetometer_deg?: number;
-  samples?: number;
-  static_samples?: number;
-  samples_used?: number;
-  rejected?: number[];
-  // One entry per input sample: its dip minus dip_deg; null for samples that are not quasi-static.
-  dip_residuals_deg?: (number | null)[];
-  map_contrast?: number;
-  rotation_spread_deg?: number;
-  identified: boolean;
-  reasons?: string[];
-  notes?: string[];
-}
-
 // The alignment figures a history item, the device listing's `current` and a drift series point
 // carry (a subset of Alignment under the same names).
 export interface AlignmentSummary {
@@ -66,6 +35,28 @@ export interface AlignmentSummary {
   dip_deg?: number;
   dip_std_deg?: number;
   heading_std_deg?: number;
+}
+
+// calibration.alignment (docs/alignment.md "Output fields"): present when the batch carried
+// accelerometer samples. Angles in degrees, σ are 1σ.
+export interface Alignment extends AlignmentSummary {
+  matrix?: Mat3;
+  axis_map_matrix?: Mat3;
+  handedness?: string;
+  dip_residual_deg?: number;
+  axis_map_dip_residual_deg?: number;
+  heading_std_alignment_deg?: number;
+  heading_std_magnetometer_deg?: number;
+  samples?: number;
+  static_samples?: number;
+  samples_used?: number;
+  rejected?: number[];
+  // One entry per input sample: its dip minus dip_deg; null for samples that are not quasi-static.
+  dip_residuals_deg?: (number | null)[];
+  map_contrast?: number;
+  rotation_spread_deg?: number;
+  reasons?: string[];
+  notes?: string[];
 }
 
 // GET …/drift `alignment`: one quantity's series judged from session to session.
