@@ -30,7 +30,7 @@ std::variant<Staleness, Problem> read_staleness(const Query& query,
       return Problem{400, "invalid-parameter", "max_age must be a positive number of seconds"};
     s.max_age_s = *v;
   }
-  auto t = query_number(query, "temperature_c");
+  auto t = query_temperature(query);
   if (auto* p = std::get_if<Problem>(&t)) return *p;
   if (auto* v = std::get_if<double>(&t)) s.temperature_c = *v;
   return s;

@@ -147,12 +147,9 @@ std::variant<SampleInput, Problem> from_csv(std::string_view body, const Query& 
   if (batch_fields) {
     if (auto v = query_value(query, "recorded_at"))
       if (auto p = read_recorded_at(*v, &input.recorded_at_us)) return *p;
-    auto t = query_number(query, "temperature_c");
+    auto t = query_temperature(query);
     if (auto* p = std::get_if<Problem>(&t)) return *p;
-    if (auto* v = std::get_if<double>(&t)) {
-      if (auto p = check_temperature(*v)) return *p;
-      input.temperature_c = *v;
-    }
+    if (auto* v = std::get_if<double>(&t)) input.temperature_c = *v;
   }
   auto parsed = wire::recording_from_csv(body, kMaxSamplesPerBatch);
   if (auto* e = std::get_if<wire::ParseError>(&parsed)) return problem_from_parse_error(*e);
@@ -680,12 +677,9 @@ std::variant<CalibrationSelector, Problem> parse_calibration_selector(const Quer
       return bad_parameter("policy must be before, after or nearest");
     selector.policy_name = *policy;
   }
-  auto temperature = query_number(query, "temperature_c");
+  auto temperature = query_temperature(query);
   if (auto* p = std::get_if<Problem>(&temperature)) return *p;
-  if (auto* t = std::get_if<double>(&temperature)) {
-    if (auto p = check_temperature(*t)) return *p;
-    selector.temperature_c = *t;
-  }
+  if (auto* t = std::get_if<double>(&temperature)) selector.temperature_c = *t;
   return selector;
 }
 
@@ -696,6 +690,13 @@ std::variant<std::monostate, double, Problem> query_number(const Query& query,
   auto n = parse_number(*v);
   if (!n) return bad_parameter(std::string(name) + " must be a finite decimal number");
   return *n;
+}
+
+std::variant<std::monostate, double, Problem> query_temperature(const Query& query) {
+  auto t = query_number(query, "temperature_c");
+  if (auto* v = std::get_if<double>(&t))
+    if (auto p = check_temperature(*v)) return *p;
+  return t;
 }
 
 std::variant<std::monostate, int64_t, Problem> query_integer(const Query& query,

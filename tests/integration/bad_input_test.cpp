@@ -388,6 +388,15 @@ std::vector<BadCase> cases() {
   get("history_limit_not_a_number", "/v1/devices/bad-01/calibrations?limit=lots",
       {invalid_parameter});
   get("at_not_a_time", "/v1/devices/bad-01/calibration?at=noon", {invalid_parameter});
+  // Every route that takes a temperature applies the same plausible range.
+  get("calibration_temperature_beyond_range", "/v1/devices/bad-01/calibration?temperature_c=1e9",
+      {invalid_parameter});
+  get("drift_temperature_beyond_range", "/v1/devices/bad-01/drift?temperature_c=1e9",
+      {invalid_parameter});
+  get("drift_temperature_below_absolute_zero", "/v1/devices/bad-01/drift?temperature_c=-300",
+      {invalid_parameter});
+  get("suit_calibration_temperature_beyond_range",
+      "/v1/suits/bad-suit/calibration?temperature_c=1e9", {invalid_parameter});
   get("history_misspelt_parameter", "/v1/devices/bad-01/calibrations?limt=5", {unknown_parameter});
   get("devices_unknown_parameter", "/v1/devices?page=2", {unknown_parameter});
   // A request line longer than httplib's 8 KiB URI limit.

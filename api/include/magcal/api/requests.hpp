@@ -98,6 +98,9 @@ std::variant<std::monostate, int64_t, Problem> query_time(const Query& query,
                                                           std::string_view name);
 std::variant<std::monostate, double, Problem> query_number(const Query& query,
                                                            std::string_view name);
+// ?temperature_c=: a number from kMinTemperatureC to kMaxTemperatureC, the one check every route
+// that takes a temperature applies.
+std::variant<std::monostate, double, Problem> query_temperature(const Query& query);
 std::variant<std::monostate, int64_t, Problem> query_integer(const Query& query,
                                                              std::string_view name, int64_t min,
                                                              int64_t max);
