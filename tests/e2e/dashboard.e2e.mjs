@@ -8,7 +8,11 @@
 // three projections, coverage map and history charts (pixel sampling of each canvas, not just its presence); an upload
 // through the device page and one through the overview show the verdict the server stored; the
 // coverage map's cells agree with the server's (empty cells computed in the browser from the
-// documented layout = coverage.empty_cells); keyboard-only navigation reaches a device page.
+// documented layout = coverage.empty_cells); keyboard-only navigation reaches a device page; the
+// overview gives the axis map of each device (and suit member) with an alignment and nothing for a
+// magnetometer-only one; the upload form asks for the accelerometer's sign convention only for a
+// 6-column file and sends the one chosen (gravity-negated data uploaded as `gravity` is fitted with
+// the generated axis map, and the server stores `accel_convention: gravity`).
 // Measures page weight and first-render time of the overview (cold cache, loopback) and prints them;
 // weight over 1 MB fails, render time over 1 s is reported as a warning, not a failure (team rule:
 // speed targets are not asserted by timed tests on a shared 2-core machine).
@@ -21,7 +25,7 @@ import { createRequire } from 'node:module';
 import { tmpdir } from 'node:os';
 import { dirname, join, resolve } from 'node:path';
 import { fileURLToPath } from 'node:url';
-import { batch, batchWithDirections, imuBatch, toCsv, DEFAULT_TRUTH, MPU9250_TRUTH, expectedFit, expectedDrift } from './gen.mjs';
+import { batch, batchWithDirections, imuBatch, toCsv, toImuCsv, DEFAULT_TRUTH, MPU9250_TRUTH, expectedFit, expectedDrift } from './gen.mjs';
 
 const SKIP = 77;
 // Page weight budget of the dashboard, everything the overview transfers (HTML, JS, CSS, API JSON).
@@ -235,7 +239,7 @@ async function seed(base) {
   check(res10.json.calibration.accepted === true && al10?.identified === false && al10.reasons.some((r) => UNIDENTIFIED_REASONS.includes(r)),
     'server accepts imu-10\'s magnetometer calibration and leaves its alignment unidentified, as its generation implies',
     `accepted ${res10.json.calibration.accepted}, alignment ${JSON.stringify(al10 && { identified: al10.identified, reasons: al10.reasons })}`);
-  const suit = await api(base, 'PUT', '/v1/suits/suit-a', { devices: [{ device_id: 'imu-01', name: 'left_forearm' }, { device_id: 'imu-02', name: 'right_forearm' }] });
+  const suit = await api(base, 'PUT', '/v1/suits/suit-a', { devices: [{ device_id: 'imu-01', name: 'left_forearm' }, { device_id: 'imu-02', name: 'right_forearm' }, { device_id: 'imu-09', name: 'chest' }] });
   check(suit.status === 200, 'PUT /v1/suits/suit-a defines the suit', `${suit.status} ${suit.text.slice(0, 200)}`);
 }
 
@@ -371,6 +375,20 @@ async function main() {
       'the summary counts the words the badges show', `${tally} vs badges ${words.join(', ')}`);
     check(tally.includes(`more than ${PAGE_MAX_AGE_TEXT} ago`), 'the overview states the max age it judges staleness by', tally);
 
+    // Alignment on the overview: the aligned IMU's axis map and misalignment, the unidentified one
+    // says so, and a magnetometer-only device has nothing in that column.
+    const briefOf = async (id) => (await page.locator(`tr[data-device="${id}"] [data-testid=alignment-brief]`).allInnerTexts()).join(' | ');
+    const brief9 = await briefOf('imu-09');
+    check(brief9.startsWith(MPU9250_TRUTH.axisMap) && /misalignment [\d.]+ ± [\d.]+°/.test(brief9),
+      `the overview gives imu-09's axis map ${MPU9250_TRUTH.axisMap} and misalignment`, brief9 || '(nothing shown)');
+    const brief10 = await briefOf('imu-10');
+    check(brief10.startsWith(MPU9250_TRUTH.axisMap) && brief10.includes('not identified') && !brief10.includes('misalignment'),
+      'the overview says imu-10\'s alignment is not identified', brief10 || '(nothing shown)');
+    const brief1 = await briefOf('imu-01');
+    const overviewHeads = await page.locator('table.devices thead th').allTextContents();
+    check(brief1 === '' && overviewHeads.some((t) => t.startsWith('Alignment')),
+      'the overview has an alignment column, empty for the magnetometer-only imu-01', `imu-01: "${brief1}"; columns ${overviewHeads.join(', ')}`);
+
     // Suits: suit-a lists imu-02, whose only batch was refused, so it is not ready.
     if (await page.locator('#suit-open').count()) {
       await page.fill('#suit-open', 'suit-a');
@@ -379,6 +397,10 @@ async function main() {
     await page.waitForSelector('[data-suit="suit-a"]', { timeout: 15_000 }).catch(() => {});
     const suitText = await page.locator('[data-suit="suit-a"]').innerText().catch(() => '');
     check(suitText.includes('Not ready') && suitText.includes('left_forearm'), 'suit-a shows "Not ready" with its members', suitText.slice(0, 120));
+    const memberBriefs = await page.$$eval('[data-suit="suit-a"] .members li', (els) => els.map((li) =>
+      [li.querySelector('a')?.textContent ?? '', li.querySelector('[data-testid=alignment-axis-map]')?.textContent ?? '']));
+    check(JSON.stringify(memberBriefs.map(([, map]) => map)) === JSON.stringify(['', '', MPU9250_TRUTH.axisMap]),
+      'suit-a gives the axis map of its aligned member (chest = imu-09) only', JSON.stringify(memberBriefs));
     await page.screenshot({ path: join(artifacts, 'overview.png'), fullPage: true });
 
     // Keyboard only: Tab to the imu-01 link and press Enter.
@@ -597,7 +619,14 @@ async function main() {
     const capBatch = batchWithDirections({ seed: 500, coverage: 'cap' });
     const capWant = expectedFit('cap', capBatch.directions);
     writeFileSync(cap, toCsv(capBatch.samples));
+    const uploadUrls = [];
+    page.on('request', (r) => { if (r.method() === 'POST' && /\/batches\b/.test(r.url())) uploadUrls.push(new URL(r.url())); });
     const up2 = await uploadThroughPage(page, cap, 'imu-05');
+    const conventionShown = await page.locator('form.upload-form [data-testid=accel-convention]').isVisible().catch(() => false);
+    const capQuery = uploadUrls.find((u) => u.pathname.endsWith('/imu-05/batches'))?.searchParams;
+    check(!conventionShown && capQuery !== undefined && !capQuery.has('accel_convention'),
+      'a magnetometer-only file gets no accelerometer sign choice and the upload sends no accel_convention',
+      `choice shown ${conventionShown}; query ${capQuery}`);
     const stored = (await api(base, 'GET', '/v1/devices/imu-05/calibrations?limit=1')).json.items[0];
     check(stored.accepted === capWant.accepted, 'the server accepts the upper-hemisphere batch, as its generation implies', JSON.stringify(stored.reasons));
     check(up2.verdict === (stored.accepted ? 'Accepted' : 'Refused'), 'overview upload for a new device shows the stored verdict',
@@ -613,6 +642,52 @@ async function main() {
     await page.waitForSelector('tr[data-device="imu-05"]', { timeout: 15_000 }).catch(() => {});
     check(await page.locator('tr[data-device="imu-05"]').count() === 1, 'overview refreshes to list the new device');
     await page.screenshot({ path: join(artifacts, 'overview-upload.png'), fullPage: true });
+
+    // A 6-column file through the overview's form, its accelerometer negated as a `gravity` driver
+    // writes it: the form asks for the sign convention (after warning about a 6-column file without
+    // the header), sends the one chosen, and the server stores it with the batch. Negating the
+    // accelerometer mirrors the axis map the data implies (with the wrong convention the server
+    // finds "-y,-x,+z", left-handed), so the generated "+y,+x,-z" (right-handed) comes back only
+    // when `gravity` reached the fit.
+    await page.goto(`${base}/#/`);
+    await page.waitForSelector('tr[data-device="imu-01"]');
+    const driverImu = imuBatch({ seed: 1100 });
+    const negated = driverImu.accel.map((a) => a.map((c) => -c));
+    const noHeader = join(dir, 'imu-11-no-header.csv');
+    writeFileSync(noHeader, toImuCsv(driverImu.samples, negated).split('\n').slice(1).join('\n'));
+    await page.fill('input[name=device_id]', 'imu-11');
+    await page.setInputFiles('form.upload-form input[type=file]', noHeader);
+    const warned = await page.waitForSelector('form.upload-form [data-testid=accel-header-warning]', { state: 'visible', timeout: 5000 })
+      .then(() => true, () => false);
+    check(warned, 'a 6-column file without the header gets the sign choice and a warning that the header is needed');
+    const withHeader = join(dir, 'imu-11.csv');
+    writeFileSync(withHeader, toImuCsv(driverImu.samples, negated));
+    await page.setInputFiles('form.upload-form input[type=file]', withHeader);
+    const asked = await page.waitForSelector('form.upload-form [data-testid=accel-convention]', { state: 'visible', timeout: 5000 })
+      .then(() => true, () => false);
+    const headerWarningGone = !(await page.locator('form.upload-form [data-testid=accel-header-warning]').isVisible().catch(() => false));
+    const hints = asked ? await page.locator('form.upload-form [data-testid=accel-convention]').innerText() : '';
+    const defaultChoice = asked ? await page.locator('form.upload-form input[name=accel_convention]:checked').getAttribute('value') : null;
+    check(asked && headerWarningGone && defaultChoice === 'specific_force' && hints.includes('+1 g') && hints.includes('−1 g'),
+      'a 6-column file with the header gets the sign choice (specific force by default) with what each means',
+      `shown ${asked}, header warning gone ${headerWarningGone}, default ${defaultChoice}: ${hints.slice(0, 200)}`);
+    if (asked) await page.check('form.upload-form input[name=accel_convention][value=gravity]');
+    await page.click('form.upload-form button[type=submit]');
+    await page.waitForSelector('[data-testid=upload-result], .upload-card-result .alert-error', { timeout: 15_000 });
+    const imuQuery = uploadUrls.find((u) => u.pathname.endsWith('/imu-11/batches'))?.searchParams;
+    check(imuQuery?.get('accel_convention') === 'gravity', 'the form sends the chosen accel_convention=gravity', `query ${imuQuery}`);
+    const imuStored = (await api(base, 'GET', '/v1/devices/imu-11/calibrations?limit=1')).json?.items?.[0];
+    const imuSamples = imuStored ? await api(base, 'GET', `/v1/devices/imu-11/batches/${imuStored.batch_id}/samples`) : null;
+    check(imuSamples?.json?.accel_convention === 'gravity' && imuSamples.json.accel?.length === negated.length,
+      'the server stores the batch\'s accelerometer samples with accel_convention gravity (samples route)',
+      `${imuSamples?.status} accel_convention ${imuSamples?.json?.accel_convention}, ${imuSamples?.json?.accel?.length} accel rows`);
+    const imuCal = (await api(base, 'GET', '/v1/devices/imu-11/calibration')).json?.calibration;
+    check(imuCal?.alignment?.axis_map === MPU9250_TRUTH.axisMap && imuCal.alignment.handedness === 'right',
+      `with gravity sent, the stored alignment has the generated axis map ${MPU9250_TRUTH.axisMap} (right-handed)`,
+      JSON.stringify(imuCal?.alignment && { axis_map: imuCal.alignment.axis_map, handedness: imuCal.alignment.handedness }));
+    const resultMap = await page.locator('.upload-card-result [data-testid=alignment] [data-testid=axis-map]').innerText().catch(() => '');
+    check(resultMap.startsWith(MPU9250_TRUTH.axisMap), 'the upload result shows that axis map', resultMap || '(none shown)');
+    await page.screenshot({ path: join(artifacts, 'overview-upload-imu.png'), fullPage: true });
 
     check(errors.length === 0, 'no script errors in the page', errors.join(' | '));
     await context.close();

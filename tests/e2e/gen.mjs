@@ -86,6 +86,12 @@ export function toCsv(samples) {
   return 'x,y,z\n' + samples.map((p) => p.map((v) => v.toFixed(6)).join(',')).join('\n') + '\n';
 }
 
+// The 6-column upload (docs/api-contract.md "Accelerometer samples"): the header, then the
+// magnetometer's three values and the accelerometer's on each line.
+export function toImuCsv(samples, accel) {
+  return 'mx,my,mz,ax,ay,az\n' + samples.map((m, k) => [...m, ...accel[k]].map((v) => v.toFixed(6)).join(',')).join('\n') + '\n';
+}
+
 // What a calibration service must answer for a batch generated here, derived from how it was
 // generated (ground truth), never from the server's answer. For the default truth (F ≈ 48 µT,
 // σ = 0.15 µT, 400 samples):

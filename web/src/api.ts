@@ -178,6 +178,7 @@ export interface UploadParams {
   reference_field?: string;
   recorded_at?: string;
   temperature_c?: string;
+  accel_convention?: string;  // only for a file with accelerometer columns
 }
 
 export async function uploadCsv(id: string, csv: string, params: UploadParams): Promise<BatchResponse> {

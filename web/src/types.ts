@@ -166,6 +166,8 @@ export interface DeviceSummary {
     field_strength?: number;
     rmse_pct?: number;
     unit?: string;
+    accepted?: boolean;
+    alignment?: AlignmentSummary | null;  // present when the batch carried accelerometer samples
   } | null;
 }
 

@@ -6,7 +6,7 @@
 import { h } from '../dom';
 import { alignmentReasonText, degrees, num, vec } from '../format';
 import { dipResidualPlot } from '../plots/dip';
-import type { Alignment, Calibration } from '../types';
+import type { Alignment, AlignmentSummary, Calibration } from '../types';
 
 // Digits of the dip: 4 significant (a dip of 60° with a 1σ of 0.03° needs the hundredths).
 export const DIP_DIGITS = 4;
@@ -65,4 +65,17 @@ export function alignmentBlock(cal: Calibration): HTMLElement | null {
   if (!al) return null;
   return h('div', { class: 'alignment', 'data-testid': 'alignment' },
     alignmentFacts(cal, al), alignmentReasons(al), dipResidualPlot(al));
+}
+
+// One line per calibration where calibrations are listed (the overview's devices and suit
+// members): the axis map, and the misalignment ± 1σ when identified or "not identified" when not.
+// Null for a magnetometer-only calibration (nothing shown, not a placeholder).
+export function alignmentBrief(al: AlignmentSummary | null | undefined): HTMLElement | null {
+  if (!al) return null;
+  return h('span', { class: 'alignment-brief', 'data-testid': 'alignment-brief',
+    title: 'Axis map: accelerometer x, y, z in terms of the magnetometer’s axes' },
+    h('code', { 'data-testid': 'alignment-axis-map' }, al.axis_map), ' ',
+    al.identified
+      ? h('span', { class: 'alignment-detail muted' }, `misalignment ${degrees(al.misalignment_deg, al.misalignment_std_deg)}`)
+      : h('span', { class: 'alignment-detail not-identified' }, 'not identified'));
 }

@@ -1,10 +1,13 @@
-// Overview: every device with its verdict, age, rmse and 1σ of the offset; the suits with their
-// `ready` state; an upload form for any device id (a new one included).
+// Overview: every device with its verdict, age, rmse and 1σ of the offset, and — when any device's
+// current calibration carries an accelerometer alignment — its axis map and misalignment (or "not
+// identified"); the suits with their `ready` state; an upload form for any device id (a new one
+// included).
 import { getDrift, getSuitCalibration, isAuthError, listDevices, listSuits, UNAVAILABLE, type Maybe } from '../api';
 import { append, clear, h } from '../dom';
 import { age, ageOf, dateTime, num, unitLabel, vec } from '../format';
-import type { DeviceSummary, Drift, SuitCalibration } from '../types';
+import type { AlignmentSummary, DeviceSummary, Drift, SuitCalibration, SuitMember } from '../types';
 import { badge, badgeWord, judge, MAX_AGE_SECONDS, MAX_AGE_TEXT, type Judgement, type Verdict } from '../verdict';
+import { alignmentBrief } from './alignment';
 import { errorBox, loading, section } from './common';
 import { uploadForm } from './upload';
 
@@ -28,7 +31,9 @@ function setRememberedSuits(list: string[]): void {
   try { localStorage.setItem(REMEMBERED_SUITS_KEY, JSON.stringify([...new Set(list)])); } catch { /* private mode */ }
 }
 
-function deviceRow(device: DeviceSummary, judgement: Judgement): HTMLElement {
+// withAlignment: the table has the alignment column (some device has an alignment); a
+// magnetometer-only device's cell in it stays empty.
+function deviceRow(device: DeviceSummary, judgement: Judgement, withAlignment: boolean): HTMLElement {
   const current = device.current;
   const seconds = ageOf(current?.recorded_at);
   const u = unitLabel(current?.unit);
@@ -40,6 +45,7 @@ function deviceRow(device: DeviceSummary, judgement: Judgement): HTMLElement {
       current?.rmse_pct !== undefined && h('div', { class: 'why muted' }, `${num(current.rmse_pct, 2)} % of F`)),
     h('td', { class: 'num' }, current?.offset_std ? `± ${vec(current.offset_std, 2)} ${u}` : '—'),
     h('td', { class: 'num' }, current ? `${num(current.field_strength)} ${u}` : '—'),
+    withAlignment && h('td', { class: 'alignment-cell' }, alignmentBrief(current?.alignment)),
     h('td', { class: 'num' }, `${device.accepted_batches ?? '—'} / ${device.batches ?? '—'}`),
     h('td', null, dateTime(device.last_upload)));
 }
@@ -54,11 +60,12 @@ function counts(judgements: Judgement[]): string {
   return [...tally].map(([word, n]) => `${n} ${word.toLowerCase()}`).join(', ');
 }
 
-async function devicesBlock(target: HTMLElement): Promise<void> {
-  const devices = await listDevices();
+async function devicesBlock(target: HTMLElement, listing: Promise<DeviceSummary[]>): Promise<void> {
+  const devices = await listing;
   const drifts: Maybe<Drift>[] = await Promise.all(devices.map((d) =>
     d.current ? getDrift(d.device_id, MAX_AGE_SECONDS).catch((): Maybe<Drift> => UNAVAILABLE) : Promise.resolve(null)));
   const judgements = devices.map((d, k) => judge(d, drifts[k]));
+  const withAlignment = devices.some((d) => d.current?.alignment);
   clear(target);
   if (devices.length === 0) {
     target.appendChild(h('p', { class: 'empty-state' },
@@ -72,12 +79,25 @@ async function devicesBlock(target: HTMLElement): Promise<void> {
       h('table', { class: 'devices', 'data-testid': 'devices' },
         h('caption', { class: 'visually-hidden' }, 'Devices and their current calibration'),
         h('thead', null, h('tr', null,
-          ...['Device', 'Verdict', 'Age', 'RMSE', 'Offset 1σ (x / y / z)', 'Field F', 'Accepted / batches', 'Last upload']
+          ...['Device', 'Verdict', 'Age', 'RMSE', 'Offset 1σ (x / y / z)', 'Field F',
+            ...(withAlignment ? ['Alignment (axis map)'] : []), 'Accepted / batches', 'Last upload']
             .map((t) => h('th', { scope: 'col' }, t)))),
-        h('tbody', null, ...devices.map((d, k) => deviceRow(d, judgements[k]))))));
+        h('tbody', null, ...devices.map((d, k) => deviceRow(d, judgements[k], withAlignment))))));
 }
 
-function suitCard(id: string, suit: Maybe<SuitCalibration>, onForget?: () => void): HTMLElement {
+// The alignment of a suit member's calibration. The suit route's member calibration may carry none,
+// so it is taken from the device listing's `current` when that is the member's batch.
+function memberAlignment(m: SuitMember, devices: DeviceSummary[]): AlignmentSummary | null | undefined {
+  if (m.calibration?.alignment) return m.calibration.alignment;
+  const current = devices.find((d) => d.device_id === m.device_id)?.current;
+  return current && current.batch_id === m.batch_id ? current.alignment : undefined;
+}
+
+function alignmentLine(al: AlignmentSummary | null | undefined): HTMLElement | null {
+  return al ? h('div', { class: 'why' }, alignmentBrief(al)) : null;
+}
+
+function suitCard(id: string, suit: Maybe<SuitCalibration>, devices: DeviceSummary[], onForget?: () => void): HTMLElement {
   if (suit === UNAVAILABLE || suit === null) {
     return h('article', { class: 'suit' }, h('h3', null, id),
       h('p', { class: 'muted' }, suit === null ? 'No such suit on the server.' : 'Suit routes not available on this server.'),
@@ -91,7 +111,8 @@ function suitCard(id: string, suit: Maybe<SuitCalibration>, onForget?: () => voi
     h('ul', { class: 'members' }, ...suit.devices.map((m) => h('li', null,
       badge(m.ready ? 'ready' : 'refused', m.ready ? 'ready' : 'not ready'), ' ',
       h('a', { href: deviceHref(m.device_id) }, m.name ? `${m.name} (${m.device_id})` : m.device_id),
-      m.reason && h('span', { class: 'muted' }, ` — ${m.reason}`)))),
+      m.reason && h('span', { class: 'muted' }, ` — ${m.reason}`),
+      alignmentLine(memberAlignment(m, devices))))),
     onForget && h('button', { type: 'button', class: 'link', onclick: onForget }, `Forget ${id}`));
 }
 
@@ -102,11 +123,13 @@ function unavailableUnlessAuth<T>(err: unknown): Maybe<T> {
   return UNAVAILABLE;
 }
 
-async function suitsBlock(target: HTMLElement): Promise<void> {
+// listing: the device listing of the page (for the members' alignment; none if it failed).
+async function suitsBlock(target: HTMLElement, listing: () => Promise<DeviceSummary[]>): Promise<void> {
   const listed = await listSuits().catch(unavailableUnlessAuth<string[]>);
   const fromServer = Array.isArray(listed);
   const ids = fromServer ? listed : rememberedSuits();
   const suits = await Promise.all(ids.map((id) => getSuitCalibration(id).catch(unavailableUnlessAuth<SuitCalibration>)));
+  const devices = await listing().catch((): DeviceSummary[] => []);
   clear(target);
   const input = h('input', { id: 'suit-open', name: 'suit_id', required: true, pattern: SUIT_ID_PATTERN, placeholder: 'suit-a' });
   const open = h('form', { class: 'inline-form' },
@@ -116,16 +139,16 @@ async function suitsBlock(target: HTMLElement): Promise<void> {
     event.preventDefault();
     if (!input.checkValidity()) { open.reportValidity(); return; }
     setRememberedSuits([...rememberedSuits(), input.value.trim()]);
-    void suitsBlock(target);
+    void suitsBlock(target, listing);
   });
   const forget = (id: string) => () => {
     setRememberedSuits(rememberedSuits().filter((s) => s !== id));
-    void suitsBlock(target);
+    void suitsBlock(target, listing);
   };
   append(target,
     ids.length === 0
       ? h('p', { class: 'empty-state' }, fromServer ? 'No suits defined.' : 'No suits shown yet.')
-      : h('div', { class: 'suits' }, ...ids.map((id, k) => suitCard(id, suits[k], fromServer ? undefined : forget(id)))),
+      : h('div', { class: 'suits' }, ...ids.map((id, k) => suitCard(id, suits[k], devices, fromServer ? undefined : forget(id)))),
     !fromServer && h('p', { class: 'muted small' },
       'This server does not list suits; suits you open here are remembered in this browser.'),
     !fromServer && open);
@@ -146,7 +169,8 @@ export async function renderOverview(root: HTMLElement): Promise<void> {
         h('p', { class: 'muted' }, 'Any device id; a new id creates the device.'),
         uploadForm({ resultTarget: uploadResult, onUploaded: () => { uploadResult.hidden = false; void refresh(); } }))),
     uploadResult);
-  const refresh = () => devicesBlock(devices).catch((err) => { clear(devices); devices.append(errorBox(err, 'load the devices')); })
+  let listing: Promise<DeviceSummary[]> = Promise.resolve([]);
+  const refresh = () => devicesBlock(devices, listing = listDevices()).catch((err) => { clear(devices); devices.append(errorBox(err, 'load the devices')); })
     .finally(() => devices.removeAttribute('aria-busy'));
-  await Promise.all([refresh(), suitsBlock(suits).catch((err) => { clear(suits); suits.append(errorBox(err, 'load the suits')); })]);
+  await Promise.all([refresh(), suitsBlock(suits, () => listing).catch((err) => { clear(suits); suits.append(errorBox(err, 'load the suits')); })]);
 }
