@@ -63,6 +63,10 @@ void log_event(std::string_view event, std::string_view message);
 
 // The stored calibration document (written by us; nullopt means a damaged row).
 std::optional<Calibration> stored_calibration(const storage::CalibrationRow& row);
+// The same, with the document's alignment block in *alignment (nullopt when it has none or it
+// does not read back).
+std::optional<Calibration> stored_calibration(const storage::CalibrationRow& row,
+                                              std::optional<Alignment>* alignment);
 
 // ---- handlers
 // ------------------------------------------------------------------------------------

@@ -1,6 +1,8 @@
 // replies.cpp — the reply helpers every handler shares (see handlers.hpp).
 #include <unistd.h>
 
+#include <cassert>
+
 #include "handlers.hpp"
 #include "magcal/wire.hpp"
 
@@ -80,6 +82,17 @@ void count_fit(ServiceContext& context, const Calibration* calibration) {
 std::optional<Calibration> stored_calibration(const storage::CalibrationRow& row) {
   json doc = json::parse(row.calibration_json, nullptr, false);
   if (doc.is_discarded()) return std::nullopt;
+  return wire::calibration_from_json(doc, nullptr);
+}
+
+std::optional<Calibration> stored_calibration(const storage::CalibrationRow& row,
+                                              std::optional<Alignment>* alignment) {
+  assert(alignment != nullptr);
+  alignment->reset();
+  json doc = json::parse(row.calibration_json, nullptr, false);
+  if (doc.is_discarded()) return std::nullopt;
+  std::string error;
+  if (!wire::alignment_of_document(doc, alignment, &error)) alignment->reset();
   return wire::calibration_from_json(doc, nullptr);
 }
 

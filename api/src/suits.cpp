@@ -64,7 +64,7 @@ std::variant<wire::SuitMemberCalibration, storage::Status> member_readiness(
     state.batch_id = row.value->batch_id;
     state.recorded_at_us = row.value->recorded_at_us;
     state.temperature_c = row.value->temperature_c;
-    state.calibration = stored_calibration(*row.value);
+    state.calibration = stored_calibration(*row.value, &state.alignment);
   }
   return state;
 }

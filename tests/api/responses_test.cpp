@@ -165,6 +165,16 @@ TEST(Responses, AlignmentRoundTripsInUploadsAndFetches) {
     // The server splices the stored document in verbatim: the same JSON.
     const std::string document = to_json(f.calibration, f.alignment).dump();
     EXPECT_EQ(json::parse(render_calibration_fetch(f, document)), to_json(f));
+
+    // A suit member's calibration carries its alignment as GET …/calibration does.
+    SuitMemberCalibration m{"imu-07", "chest", true, std::nullopt, 42, 100, 21.5, calibration()};
+    m.alignment = a;
+    expect_round_trip(m);
+    EXPECT_EQ(to_json(m)["calibration"], to_json(f)["calibration"]);
+    SuitMemberCalibration m_back;
+    ASSERT_TRUE(from_json(json::parse(to_json(m).dump()), &m_back, &error)) << error;
+    ASSERT_TRUE(m_back.alignment.has_value());
+    expect_same_alignment(*m_back.alignment, a);
   }
   // Without accelerometer samples there is no alignment, and none is read back.
   UploadResult plain;

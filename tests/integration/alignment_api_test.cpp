@@ -262,6 +262,23 @@ TEST_F(AlignmentApi, SuitMembersCarryTheirOwnAccelerometer) {
     }
   }
 
+  // The suit's calibration route hands each member the alignment its own route has.
+  auto suit = http().Get("/v1/suits/rig/calibration");
+  ASSERT_TRUE(suit && suit->status == 200) << describe(suit);
+  const json members = json::parse(suit->body)["devices"];
+  ASSERT_TRUE(members.is_array() && members.size() == 2) << suit->body;
+  for (const json& member : members) {
+    const json& calibration = member["calibration"];
+    if (member["device_id"] == "rig-a") {
+      auto own = http().Get("/v1/devices/rig-a/calibration");
+      ASSERT_TRUE(own && own->status == 200) << describe(own);
+      ASSERT_TRUE(calibration.contains("alignment")) << calibration.dump();
+      EXPECT_TRUE(calibration["alignment"] == json::parse(own->body)["calibration"]["alignment"]);
+    } else {
+      EXPECT_FALSE(calibration.contains("alignment"));
+    }
+  }
+
   body["accel"] = samples_array(d.accel);
   auto refused = http().Post("/v1/suits/rig/batches", body.dump(), kJson);
   EXPECT_TRUE(is_problem(refused, 400, "malformed-body"));

@@ -1021,7 +1021,7 @@ json to_json(const SuitMemberCalibration& m) {
           {"batch_id", optional_integer(m.batch_id)},
           {"recorded_at", optional_time(m.recorded_at_us)},
           {"temperature_c", optional_number(m.temperature_c)},
-          {"calibration", m.calibration ? to_json(*m.calibration) : json(nullptr)}};
+          {"calibration", m.calibration ? to_json(*m.calibration, m.alignment) : json(nullptr)}};
 }
 
 bool from_json(const json& doc, SuitMemberCalibration* out, std::string* error) {
@@ -1036,7 +1036,9 @@ bool from_json(const json& doc, SuitMemberCalibration* out, std::string* error) 
   r.time("recorded_at", &out->recorded_at_us);
   r.number("temperature_c", &out->temperature_c);
   r.object("calibration", &out->calibration);
-  return r.ok();
+  if (!r.ok()) return false;
+  const auto calibration = doc.find("calibration");
+  return calibration == doc.end() || alignment_of_document(*calibration, &out->alignment, error);
 }
 
 json to_json(const SuitCalibration& s) {

@@ -5,7 +5,7 @@
 import { getDrift, getSuitCalibration, isAuthError, listDevices, listSuits, UNAVAILABLE, type Maybe } from '../api';
 import { append, clear, h } from '../dom';
 import { age, ageOf, dateTime, num, unitLabel, vec } from '../format';
-import type { AlignmentSummary, DeviceSummary, Drift, SuitCalibration, SuitMember } from '../types';
+import type { DeviceSummary, Drift, SuitCalibration, SuitMember } from '../types';
 import { badge, badgeWord, judge, MAX_AGE_SECONDS, MAX_AGE_TEXT, type Judgement, type Verdict } from '../verdict';
 import { alignmentBrief } from './alignment';
 import { errorBox, loading, section } from './common';
@@ -60,8 +60,8 @@ function counts(judgements: Judgement[]): string {
   return [...tally].map(([word, n]) => `${n} ${word.toLowerCase()}`).join(', ');
 }
 
-async function devicesBlock(target: HTMLElement, listing: Promise<DeviceSummary[]>): Promise<void> {
-  const devices = await listing;
+async function devicesBlock(target: HTMLElement): Promise<void> {
+  const devices = await listDevices();
   const drifts: Maybe<Drift>[] = await Promise.all(devices.map((d) =>
     d.current ? getDrift(d.device_id, MAX_AGE_SECONDS).catch((): Maybe<Drift> => UNAVAILABLE) : Promise.resolve(null)));
   const judgements = devices.map((d, k) => judge(d, drifts[k]));
@@ -85,19 +85,13 @@ async function devicesBlock(target: HTMLElement, listing: Promise<DeviceSummary[
         h('tbody', null, ...devices.map((d, k) => deviceRow(d, judgements[k], withAlignment))))));
 }
 
-// The alignment of a suit member's calibration. The suit route's member calibration may carry none,
-// so it is taken from the device listing's `current` when that is the member's batch.
-function memberAlignment(m: SuitMember, devices: DeviceSummary[]): AlignmentSummary | null | undefined {
-  if (m.calibration?.alignment) return m.calibration.alignment;
-  const current = devices.find((d) => d.device_id === m.device_id)?.current;
-  return current && current.batch_id === m.batch_id ? current.alignment : undefined;
-}
-
-function alignmentLine(al: AlignmentSummary | null | undefined): HTMLElement | null {
+// A suit member's alignment line: its calibration's alignment block, as GET …/calibration has it.
+function alignmentLine(m: SuitMember): HTMLElement | null {
+  const al = m.calibration?.alignment;
   return al ? h('div', { class: 'why' }, alignmentBrief(al)) : null;
 }
 
-function suitCard(id: string, suit: Maybe<SuitCalibration>, devices: DeviceSummary[], onForget?: () => void): HTMLElement {
+function suitCard(id: string, suit: Maybe<SuitCalibration>, onForget?: () => void): HTMLElement {
   if (suit === UNAVAILABLE || suit === null) {
     return h('article', { class: 'suit' }, h('h3', null, id),
       h('p', { class: 'muted' }, suit === null ? 'No such suit on the server.' : 'Suit routes not available on this server.'),
@@ -112,7 +106,7 @@ function suitCard(id: string, suit: Maybe<SuitCalibration>, devices: DeviceSumma
       badge(m.ready ? 'ready' : 'refused', m.ready ? 'ready' : 'not ready'), ' ',
       h('a', { href: deviceHref(m.device_id) }, m.name ? `${m.name} (${m.device_id})` : m.device_id),
       m.reason && h('span', { class: 'muted' }, ` — ${m.reason}`),
-      alignmentLine(memberAlignment(m, devices))))),
+      alignmentLine(m)))),
     onForget && h('button', { type: 'button', class: 'link', onclick: onForget }, `Forget ${id}`));
 }
 
@@ -123,13 +117,11 @@ function unavailableUnlessAuth<T>(err: unknown): Maybe<T> {
   return UNAVAILABLE;
 }
 
-// listing: the device listing of the page (for the members' alignment; none if it failed).
-async function suitsBlock(target: HTMLElement, listing: () => Promise<DeviceSummary[]>): Promise<void> {
+async function suitsBlock(target: HTMLElement): Promise<void> {
   const listed = await listSuits().catch(unavailableUnlessAuth<string[]>);
   const fromServer = Array.isArray(listed);
   const ids = fromServer ? listed : rememberedSuits();
   const suits = await Promise.all(ids.map((id) => getSuitCalibration(id).catch(unavailableUnlessAuth<SuitCalibration>)));
-  const devices = await listing().catch((): DeviceSummary[] => []);
   clear(target);
   const input = h('input', { id: 'suit-open', name: 'suit_id', required: true, pattern: SUIT_ID_PATTERN, placeholder: 'suit-a' });
   const open = h('form', { class: 'inline-form' },
@@ -139,16 +131,16 @@ async function suitsBlock(target: HTMLElement, listing: () => Promise<DeviceSumm
     event.preventDefault();
     if (!input.checkValidity()) { open.reportValidity(); return; }
     setRememberedSuits([...rememberedSuits(), input.value.trim()]);
-    void suitsBlock(target, listing);
+    void suitsBlock(target);
   });
   const forget = (id: string) => () => {
     setRememberedSuits(rememberedSuits().filter((s) => s !== id));
-    void suitsBlock(target, listing);
+    void suitsBlock(target);
   };
   append(target,
     ids.length === 0
       ? h('p', { class: 'empty-state' }, fromServer ? 'No suits defined.' : 'No suits shown yet.')
-      : h('div', { class: 'suits' }, ...ids.map((id, k) => suitCard(id, suits[k], devices, fromServer ? undefined : forget(id)))),
+      : h('div', { class: 'suits' }, ...ids.map((id, k) => suitCard(id, suits[k], fromServer ? undefined : forget(id)))),
     !fromServer && h('p', { class: 'muted small' },
       'This server does not list suits; suits you open here are remembered in this browser.'),
     !fromServer && open);
@@ -169,8 +161,7 @@ export async function renderOverview(root: HTMLElement): Promise<void> {
         h('p', { class: 'muted' }, 'Any device id; a new id creates the device.'),
         uploadForm({ resultTarget: uploadResult, onUploaded: () => { uploadResult.hidden = false; void refresh(); } }))),
     uploadResult);
-  let listing: Promise<DeviceSummary[]> = Promise.resolve([]);
-  const refresh = () => devicesBlock(devices, listing = listDevices()).catch((err) => { clear(devices); devices.append(errorBox(err, 'load the devices')); })
+  const refresh = () => devicesBlock(devices).catch((err) => { clear(devices); devices.append(errorBox(err, 'load the devices')); })
     .finally(() => devices.removeAttribute('aria-busy'));
-  await Promise.all([refresh(), suitsBlock(suits, () => listing).catch((err) => { clear(suits); suits.append(errorBox(err, 'load the suits')); })]);
+  await Promise.all([refresh(), suitsBlock(suits).catch((err) => { clear(suits); suits.append(errorBox(err, 'load the suits')); })]);
 }

@@ -268,6 +268,9 @@ struct SuitMemberCalibration {
   std::optional<int64_t> recorded_at_us;
   std::optional<double> temperature_c;
   std::optional<Calibration> calibration;
+  // Its alignment block (rendered inside `calibration`, as GET …/calibration has it), when the
+  // batch carried accelerometer samples.
+  std::optional<Alignment> alignment = std::nullopt;
 };
 struct SuitCalibration {
   std::string suit_id;
