@@ -12,6 +12,10 @@
 // Each phase prints requests, requests/s, p50/p99/max latency, errors (transport failures and
 // any status other than the expected 201/200) and the server's resident memory: the peak (VmHWM
 // of /proc/<pid>/status, since start) and the largest VmRSS sampled every 50 ms during the phase.
+// Upload and fetch phases also print their cost per request, which a loaded machine distorts far
+// less than a rate: the CPU time (utime + stime of /proc/PID/stat, before and after the phase) of
+// the magcald processes, of this client, and with --postgres of every PostgreSQL server process
+// and the WAL it wrote (pg_current_wal_lsn before and after), each divided by the requests done.
 //
 // By default it starts its own magcald (the binary CMake built) on a fresh temp database with
 // stderr discarded (the access log would otherwise be part of what is measured). --url targets a
@@ -32,6 +36,7 @@
 // with no spread at all; the question a studio asks is the latency at the rate it offers.
 //
 // No Eigen here (httplib.h); the bodies come from magcal/bench/upload_body.hpp.
+#include <unistd.h>
 #include <algorithm>
 #include <atomic>
 #include <chrono>
@@ -40,6 +45,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <mutex>
 #include <optional>
 #include <sstream>
@@ -162,6 +168,21 @@ long proc_kib_smaps(long pid) {
   return 0;
 }
 
+// CPU time a process has used so far (utime + stime of /proc/PID/stat), in seconds; 0 if gone.
+double cpu_seconds(long pid) {
+  std::ifstream in("/proc/" + std::to_string(pid) + "/stat");
+  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const auto close = text.rfind(')');  // the command name may contain spaces
+  if (close == std::string::npos) return 0;
+  std::istringstream rest(text.substr(close + 2));
+  // Fields after the command name, from field 3 (state) on: utime and stime are fields 14, 15.
+  std::string field;
+  for (int k = 3; k < 14 && rest >> field; ++k) {}
+  long utime = 0, stime = 0;
+  rest >> utime >> stime;
+  return static_cast<double>(utime + stime) / static_cast<double>(sysconf(_SC_CLK_TCK));
+}
+
 long parent_of(long pid) {
   std::ifstream in("/proc/" + std::to_string(pid) + "/stat");
   std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
@@ -172,6 +193,74 @@ long parent_of(long pid) {
   long parent = 0;
   rest >> state >> parent;
   return parent;
+}
+
+// The PostgreSQL server's processes: the postmaster (first line of postmaster.pid) and its
+// children (backends, WAL writer, checkpointer, ...).
+std::vector<long> server_processes(const magcal::test::PgCluster& cluster) {
+  std::ifstream pid_file(cluster.folder() + "/data/postmaster.pid");
+  long postmaster = 0;
+  pid_file >> postmaster;
+  std::vector<long> processes{postmaster};
+  for (const auto& entry : std::filesystem::directory_iterator("/proc")) {
+    const long child = std::atol(entry.path().filename().c_str());
+    if (child > 0 && parent_of(child) == postmaster) processes.push_back(child);
+  }
+  return processes;
+}
+
+// What a phase cost, beyond its wall-clock rate (which a loaded machine distorts): the CPU time
+// of every process involved and the WAL PostgreSQL wrote, read before and after the phase.
+struct Cost {
+  std::map<long, double> magcald_cpu, server_cpu;  // by pid, seconds
+  double client_cpu = 0;                           // this process (the load generator)
+  std::string wal_lsn;                             // PostgreSQL's pg_current_wal_lsn()
+};
+
+Cost read_cost(const std::vector<long>& magcald_pids, const magcal::test::PgCluster* cluster) {
+  Cost cost;
+  for (long pid : magcald_pids) cost.magcald_cpu[pid] = cpu_seconds(pid);
+  cost.client_cpu = cpu_seconds(getpid());
+  if (cluster) {
+    for (long pid : server_processes(*cluster)) cost.server_cpu[pid] = cpu_seconds(pid);
+    std::string error;
+    cost.wal_lsn =
+        magcal::test::PgCluster::query(cluster->base_uri(), "SELECT pg_current_wal_lsn()", &error)
+            .value_or("");
+  }
+  return cost;
+}
+
+// CPU seconds used between two readings; a process that started in between counts from its start.
+double cpu_used(const std::map<long, double>& before, const std::map<long, double>& after) {
+  double used = 0;
+  for (const auto& [pid, seconds] : after) {
+    const auto earlier = before.find(pid);
+    used += seconds - (earlier == before.end() ? 0.0 : earlier->second);
+  }
+  return used;
+}
+
+// Prints the per-request cost of a phase of `requests` requests between `before` and now.
+void print_cost(const Cost& before, long requests, const std::vector<long>& magcald_pids,
+                const magcal::test::PgCluster* cluster) {
+  const Cost after = read_cost(magcald_pids, cluster);
+  const double n = static_cast<double>(std::max(requests, 1L));
+  std::printf("        cost per request: magcald %.2f CPU-ms, client %.2f CPU-ms",
+              1e3 * cpu_used(before.magcald_cpu, after.magcald_cpu) / n,
+              1e3 * (after.client_cpu - before.client_cpu) / n);
+  if (cluster) {
+    std::string error;
+    const std::string wal =
+        magcal::test::PgCluster::query(
+            cluster->base_uri(),
+            "SELECT pg_wal_lsn_diff(pg_current_wal_lsn(), '" + before.wal_lsn + "')", &error)
+            .value_or("0");
+    std::printf(", PostgreSQL %.2f CPU-ms (%zu processes), WAL %.0f bytes",
+                1e3 * cpu_used(before.server_cpu, after.server_cpu) / n, after.server_cpu.size(),
+                std::atof(wal.c_str()) / n);
+  }
+  std::printf("\n");
 }
 
 struct PhaseResult {
@@ -372,6 +461,7 @@ int main(int argc, char** argv) {
              bodies[static_cast<std::size_t>(d % kDistinctBodies)], "application/json");
   }
   if (do_upload) {
+    const Cost before = read_cost(pids, cluster.get());
     auto r =
         run_phase("upload", cfg, cfg.rate, targets, pids, 201,
                   [&](httplib::Client& c, int w, long i, std::string* why) {
@@ -387,6 +477,7 @@ int main(int argc, char** argv) {
                     return res->status;
                   });
     print(r, cfg);
+    print_cost(before, r.requests, pids, cluster.get());
     const double rate = static_cast<double>(r.requests) / r.seconds;
     // Open loop: the offered rate must be carried (2 % slack for the schedule's ramp and tail),
     // and the p99 is judged; closed loop: throughput only (Little's law, see the header).
@@ -416,6 +507,7 @@ int main(int argc, char** argv) {
   }
   if (do_fetch) {
     // Fetches are always measured at saturation (closed loop), whatever --rate says.
+    const Cost before = read_cost(pids, cluster.get());
     auto r = run_phase(
         "fetch", cfg, 0.0, targets, pids, 200,
         [&](httplib::Client& c, int w, long i, std::string* why) {
@@ -429,6 +521,7 @@ int main(int argc, char** argv) {
           return res->status;
         });
     print(r, cfg);
+    print_cost(before, r.requests, pids, cluster.get());
     const double rate = static_cast<double>(r.requests) / r.seconds;
     ok = ok && r.errors == 0 && rate >= fetch_target && r.p99_ms < kTargetP99Ms;
     results.push_back(r);
@@ -441,16 +534,10 @@ int main(int argc, char** argv) {
     ok = ok && static_cast<double>(peak) / 1024.0 <= kTargetRssMb;
   }
   if (cluster) {
-    // The server's processes are the postmaster (first line of postmaster.pid) and its children.
-    std::ifstream pid_file(cluster->folder() + "/data/postmaster.pid");
-    long postmaster = 0;
-    pid_file >> postmaster;
-    long pss = proc_kib_smaps(postmaster), processes = 1;
-    for (const auto& entry : std::filesystem::directory_iterator("/proc")) {
-      const long child = std::atol(entry.path().filename().c_str());
-      if (child > 0 && parent_of(child) == postmaster) pss += proc_kib_smaps(child), ++processes;
-    }
-    std::printf("PostgreSQL: %ld processes, Pss total %.1f MB\n", processes,
+    const std::vector<long> processes = server_processes(*cluster);
+    long pss = 0;
+    for (long pid : processes) pss += proc_kib_smaps(pid);
+    std::printf("PostgreSQL: %zu processes, Pss total %.1f MB\n", processes.size(),
                 static_cast<double>(pss) / 1024.0);
   }
   std::printf("targets: >= %.0f uploads/s, >= %.0f fetches/s, p99 < %.0f ms, RSS <= %.0f MB: %s\n",

@@ -88,11 +88,15 @@ struct OpenOptions {
   int wal_checkpoint_frames = 1024;
 };
 
-// Pool size when OpenOptions::pool_connections is 0. An upload holds a connection only for its
-// one-statement transaction (~1 ms plus the commit's WAL flush) and a read for one query, while
-// the fit before it takes longer, so a pool a quarter of magcald's 64 HTTP workers keeps every
-// core busy; two replicas of 16 stay far below PostgreSQL's default max_connections (100).
-inline constexpr int kDefaultPoolConnections = 16;
+// Read pool size when OpenOptions::pool_connections is 0 (the writer has a connection of its
+// own besides). A read holds a connection for one query (~0.1 ms of server time) and an upload's
+// reads are a small part of its fit, so a few connections keep a replica's reads flowing; more
+// only cost the server: every backend maps for itself each shared-buffer page it touches, one
+// page fault at a time, and the pages uploads append are touched again by every backend that
+// reads them. Measured on the 2-core dev VM (two replicas, 32 uploading connections): 16 pooled
+// connections cost PostgreSQL 2.5–3.0 CPU-ms per upload, 4 cost 2.2. A bigger database server
+// that runs reads in parallel is given more with --db-pool.
+inline constexpr int kDefaultPoolConnections = 4;
 
 using Sample = std::array<double, 3>;
 

@@ -232,18 +232,25 @@ PgDatabase::PgDatabase(const OpenOptions& options)
     : pool_(options.path,
             options.pool_connections > 0 ? options.pool_connections : kDefaultPoolConnections,
             options.busy_timeout_ms,
-            [](PgConnection& connection) { return check_and_migrate_pg(connection); }) {
+            [](PgConnection& connection) { return check_and_migrate_pg(connection); }),
+      write_pool_(options.path, kWriterConnections, options.busy_timeout_ms,
+                  [](PgConnection& connection) { return check_and_migrate_pg(connection); }) {
+  pool_.share_staleness_with(write_pool_);
+  write_pool_.share_staleness_with(pool_);
   // Not live until the listener has connected (it says so itself, just below).
   changes_.set_live(false);
-  listener_ =
-      std::make_unique<PgListener>(options.path, changes_, [this] { pool_.discard_idle(); });
-  writer_ = std::make_unique<PgWriter>(pool_, options.max_group_commit);
+  listener_ = std::make_unique<PgListener>(options.path, changes_, [this] {
+    pool_.discard_idle();
+    write_pool_.discard_idle();
+  });
+  writer_ = std::make_unique<PgWriter>(write_pool_, options.max_group_commit);
 }
 
 PgDatabase::~PgDatabase() {
   writer_.reset();  // drains: every queued request is answered
   listener_.reset();
   pool_.close();
+  write_pool_.close();
 }
 
 Result<std::unique_ptr<Database>> PgDatabase::open(const OpenOptions& options) {
@@ -600,7 +607,7 @@ Status PgDatabase::verify() {
 StorageStats PgDatabase::stats() const {
   StorageStats stats;
   writer_->add_stats(stats);
-  stats.writer_reopens = pool_.connects();
+  stats.writer_reopens = write_pool_.connects();
   stats.reader_connections = static_cast<uint64_t>(pool_.size());
   return stats;
 }

@@ -1,12 +1,12 @@
 // pg_database.hpp — the PostgreSQL backend of magcal::storage::Database (internal).
 //
 // Stateless replicas: any number of magcald processes open the same database. Reads run on a
-// pooled connection (pg_pool.hpp); writes go through the PgWriter (group commit, pg_writer.hpp),
-// each NOTIFYing its change in the same transaction (pg_statements.cpp), and a PgListener hears
-// every process's changes and announces them to the change listener. The schema is checked (and
-// migrated once, under an advisory lock) on every new connection, so a replica started before the
-// server — or before another replica migrated — and one that outlived a server restart all end up
-// checked without being restarted.
+// pooled connection (pg_pool.hpp); writes go through the PgWriter (group commit, pg_writer.hpp)
+// on a connection of its own (kWriterConnections), each NOTIFYing its change in the same
+// transaction (pg_statements.cpp), and a PgListener hears every process's changes and announces
+// them to the change listener. The schema is checked (and migrated once, under an advisory lock) on
+// every new connection, so a replica started before the server — or before another replica migrated
+// — and one that outlived a server restart all end up checked without being restarted.
 #pragma once
 
 #include <atomic>
@@ -68,8 +68,17 @@ class PgDatabase final : public Database {
     return pool_.with_connection(fn, /*retry_once=*/true);
   }
 
+  // The writer's own pool: one connection, since the writer runs one group at a time. Kept apart
+  // from the readers' so that the pages every upload appends (the samples' TOAST chunks above
+  // all) are written by one server backend: a backend's first touch of a shared-buffer page costs
+  // it a page fault, so spreading the writes over the read pool multiplied those faults by its
+  // size (measured on the 2-core dev VM: 60 faults and 7 ms of server CPU per upload with 16
+  // pooled connections, 15–25 faults and 4–5 ms with 4).
+  static constexpr int kWriterConnections = 1;
+
   ChangeAnnouncer changes_;
-  PgPool pool_;
+  PgPool pool_;        // reads
+  PgPool write_pool_;  // the writer's
   std::unique_ptr<PgListener> listener_;
   std::unique_ptr<PgWriter> writer_;
 };

@@ -45,6 +45,7 @@ void PgPool::checkin(Lease lease) {
     if (lease.connection->broken()) {
       lease.connection.reset();
       discard_idle();  // the server went away: the other connections are dead too
+      if (PgPool* sibling = sibling_.load()) sibling->discard_idle();
     } else if (PQtransactionStatus(lease.connection->handle()) != PQTRANS_IDLE) {
       // A call that failed inside its transaction: end it, or drop the connection.
       if (!lease.connection->exec("ROLLBACK", "rollback at check-in").ok()) {

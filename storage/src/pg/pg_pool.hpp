@@ -63,6 +63,10 @@ class PgPool {
 
   // Every connection made before this call is replaced before its next use.
   void discard_idle();
+  // Another pool on the same server: when one of our connections broke, every connection of
+  // `other` made before is presumed dead too (see Staleness). One direction; link both ways for
+  // two pools that condemn each other.
+  void share_staleness_with(PgPool& other) { sibling_.store(&other); }
   // Closes every idle connection; later check-outs fail with shutting_down.
   void close();
   int size() const { return size_; }
@@ -87,6 +91,7 @@ class PgPool {
   std::vector<Lease> idle_;  // empty connection = a slot to connect
   bool closed_ = false;
   std::atomic<uint64_t> epoch_{0};
+  std::atomic<PgPool*> sibling_{nullptr};
   std::atomic<uint64_t> connects_{0};
 
   std::mutex backoff_mutex_;
