@@ -4,8 +4,8 @@
 //     one process), and killing the listener's connection announces live=false, then live=true;
 //   - two replicas writing the same devices in opposite orders never deadlock;
 //   - schema refusals: a newer schema_version (too_new), someone else's tables (corrupt), nothing
-//     written; replicas opening a fresh schema at once migrate it once; a version behind is
-//     migrated when opened; the samples are stored out of line, uncompressed;
+//     written; replicas opening a fresh schema at once migrate it once; the sample columns (also
+//     one added by a migration) are stored out of line, uncompressed;
 //   - an unreachable server: open succeeds, calls fail with io_error, and recover by themselves;
 //   - `magcald migrate`'s copy: bit-exact, ids, times and documents kept, verified, refuses a
 //     non-empty target unless asked, and the copy keeps working as a database.
@@ -190,29 +190,19 @@ TEST_F(PgTest, SamplesAreStoredOutOfLineWithoutCompression) {
   EXPECT_EQ(raw()->scalar(kUncompressedSampleColumns), 2);
 }
 
-// A database one version behind (as version 2 left it: no accelerometer columns) is migrated
-// when opened: the columns appear with their storage, and the batches already there read back.
-TEST_F(PgTest, AVersionBehindIsMigratedWhenOpened) {
-  {
-    std::unique_ptr<Database> db = open_db();
-    ASSERT_TRUE(db->insert_batch(make_batch("old", 1), make_calibration(true)).ok());
-  }
+// The accelerometer column a migration adds gets the same storage (its reading back after the
+// migration is AccelStorageTest.MigratesADatabaseOfThePreviousVersion's, on both backends).
+TEST_F(PgTest, AMigratedAccelColumnIsStoredOutOfLineWithoutCompression) {
+  { ASSERT_TRUE(open_db()); }
   std::unique_ptr<RawBackend> raw = this->raw();
-  ASSERT_TRUE(raw->exec(
-      "ALTER TABLE batches DROP CONSTRAINT batches_accel_length, "
-      "DROP CONSTRAINT batches_accel_convention, DROP COLUMN accel, DROP COLUMN accel_convention; "
-      "UPDATE schema_version SET version = " +
-      std::to_string(kSchemaVersion - 1)));
+  ASSERT_TRUE(
+      raw->exec("ALTER TABLE batches DROP COLUMN accel, DROP COLUMN accel_convention; "
+                "UPDATE schema_version SET version = " +
+                std::to_string(kSchemaVersion - 1)));
   ASSERT_EQ(raw->scalar(kUncompressedSampleColumns), 1);
-  std::unique_ptr<Database> db = open_db();
+  { ASSERT_TRUE(open_db()); }
   EXPECT_EQ(raw->scalar("SELECT version FROM schema_version"), kSchemaVersion);
   EXPECT_EQ(raw->scalar(kUncompressedSampleColumns), 2);
-  Result<CalibrationRow> current = db->current_calibration("old");
-  ASSERT_TRUE(current.ok()) << current.status.message;
-  Result<BatchSamples> samples = db->batch_samples("old", current.value->batch_id);
-  ASSERT_TRUE(samples.ok()) << samples.status.message;
-  EXPECT_TRUE(samples.value->accel.empty());
-  EXPECT_FALSE(samples.value->accel_convention.has_value());
 }
 
 TEST_F(PgTest, SomeoneElsesTablesAreRefusedWithoutWriting) {
