@@ -4,7 +4,8 @@
 //     one process), and killing the listener's connection announces live=false, then live=true;
 //   - two replicas writing the same devices in opposite orders never deadlock;
 //   - schema refusals: a newer schema_version (too_new), someone else's tables (corrupt), nothing
-//     written; replicas opening a fresh schema at once migrate it once;
+//     written; replicas opening a fresh schema at once migrate it once; the sample columns (also
+//     one added by a migration) are stored out of line, uncompressed;
 //   - an unreachable server: open succeeds, calls fail with io_error, and recover by themselves;
 //   - `magcald migrate`'s copy: bit-exact, ids, times and documents kept, verified, refuses a
 //     non-empty target unless asked, and the copy keeps working as a database.
@@ -176,6 +177,32 @@ TEST_F(PgTest, NewerSchemaIsRefusedWithoutWriting) {
   Result<std::unique_ptr<Database>> opened = Database::open({.path = location()});
   EXPECT_EQ(opened.status.code, StatusCode::too_new) << opened.status.message;
   EXPECT_EQ(raw->scalar("SELECT version FROM schema_version"), kSchemaVersion + 1);
+}
+
+// The raw samples are stored out of line without a compression attempt (STORAGE EXTERNAL):
+// float64 noise barely compresses, so pglz would only spend server CPU on every upload.
+constexpr const char* kUncompressedSampleColumns =
+    "SELECT count(*) FROM pg_attribute WHERE attrelid = 'batches'::regclass AND "
+    "attname IN ('samples', 'accel') AND attstorage = 'e'";
+
+TEST_F(PgTest, SamplesAreStoredOutOfLineWithoutCompression) {
+  { ASSERT_TRUE(open_db()); }
+  EXPECT_EQ(raw()->scalar(kUncompressedSampleColumns), 2);
+}
+
+// The accelerometer column a migration adds gets the same storage (its reading back after the
+// migration is AccelStorageTest.MigratesADatabaseOfThePreviousVersion's, on both backends).
+TEST_F(PgTest, AMigratedAccelColumnIsStoredOutOfLineWithoutCompression) {
+  { ASSERT_TRUE(open_db()); }
+  std::unique_ptr<RawBackend> raw = this->raw();
+  ASSERT_TRUE(
+      raw->exec("ALTER TABLE batches DROP COLUMN accel, DROP COLUMN accel_convention; "
+                "UPDATE schema_version SET version = " +
+                std::to_string(kSchemaVersion - 1)));
+  ASSERT_EQ(raw->scalar(kUncompressedSampleColumns), 1);
+  { ASSERT_TRUE(open_db()); }
+  EXPECT_EQ(raw->scalar("SELECT version FROM schema_version"), kSchemaVersion);
+  EXPECT_EQ(raw->scalar(kUncompressedSampleColumns), 2);
 }
 
 TEST_F(PgTest, SomeoneElsesTablesAreRefusedWithoutWriting) {
