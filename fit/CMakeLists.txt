@@ -19,6 +19,7 @@ add_library(magcal_fit
   src/alignment_uncertainty.cpp
   src/alignment_moments.cpp
   src/alignment_joint.cpp
+  src/imu_frame.cpp
 )
 target_include_directories(magcal_fit PUBLIC include)
 target_link_libraries(magcal_fit PRIVATE Eigen3::Eigen)

@@ -24,7 +24,19 @@
 // times are the newest member calibration's creation time, so the same calibrations give the same
 // bytes (and ETag).
 //
-// Exports do not apply a stored alignment yet: every export is of A·(raw − b) alone.
+// Frame. ?frame=mag (the default) exports A·(raw − b), the magnetometer's own axes, exactly as
+// before frames existed (same bytes, same ETag). ?frame=imu exports R·A·(raw − b) with R the
+// stored `alignment.matrix` of the selected calibration (of each member, for a suit), under the
+// rule every consumer of R follows (magcal/alignment.hpp imu_frame_problem): no alignment → 422
+// no-alignment, an alignment not identified → 422 alignment-not-identified. What the target then
+// cannot hold (a reflection, no right angle within tolerance for ArduPilot/PX4) is the exporter's
+// 422 alignment-not-representable. Any other frame value → 400. The imu tag also covers the frame,
+// so a file whose bytes happened to equal the mag one's still gets its own ETag.
+// Suit: members whose alignment cannot be used make a frame=imu export a 422
+// members-without-alignment naming every such member with its reason (an archive in the IMU frame
+// that silently held one tracker in its magnetometer's axes would be fused wrong); with
+// skip_uncalibrated=true they are left out like members without a calibration — for this export
+// they have no calibration in the frame asked for — each named in a Magcal-Export-Lost header.
 #include <algorithm>
 #include <limits>
 
@@ -80,13 +92,47 @@ std::variant<ex::ExportOptions, Problem> parse_options(const Query& query) {
   return options;
 }
 
+// The axes an export is written in (see the header).
+enum class Frame { mag, imu };
+
+// ?frame=mag|imu (default mag), or the 400 problem.
+std::variant<Frame, Problem> parse_frame(const Query& query) {
+  std::optional<std::string> text = query_value(query, "frame");
+  if (!text || *text == "mag") return Frame::mag;
+  if (*text == "imu") return Frame::imu;
+  return Problem{400, "invalid-parameter",
+                 "frame must be mag (the magnetometer's axes, the default) or imu (the "
+                 "accelerometer's, through the stored alignment)"};
+}
+
+// The alignment matrix a frame=imu export applies to `row`'s calibration; the shared rule's
+// refusal (`subject` names the calibration in its sentence); or the 503 problem when the stored
+// alignment block does not read back.
+using ImuAlignment = std::variant<Mat3, ImuFrameProblem, Problem>;
+ImuAlignment imu_alignment(const storage::CalibrationRow& row, const Calibration& calibration,
+                           const std::string& subject) {
+  const nlohmann::json doc = nlohmann::json::parse(row.calibration_json, nullptr, false);
+  std::optional<Alignment> alignment;
+  std::string error;
+  if (doc.is_discarded() || !wire::alignment_of_document(doc, &alignment, &error))
+    return Problem{503, "unavailable", "the stored alignment of " + subject + " cannot be read"};
+  if (auto problem = imu_frame_problem(calibration, alignment, subject)) return *problem;
+  return alignment->matrix;
+}
+
+// The 422 of a refusal of the shared rule, its slug the rule's.
+Problem problem_from_imu_frame(const ImuFrameProblem& problem) {
+  return Problem{422, std::string(to_string(problem.code)), "frame=imu: " + problem.detail};
+}
+
 Problem problem_from_export(const ex::ExportError& error) {
   return Problem{ex::is_request_error(error.code) ? 400 : 422,
                  std::string(ex::to_string(error.code)), error.detail};
 }
 
-// The 200 reply carrying an exported file, with its ETag (304 on If-None-Match).
-Reply file_reply(const ex::ExportedFile& file, std::string_view if_none_match) {
+// The 200 reply carrying an exported file, with its ETag (304 on If-None-Match). The tag of a
+// frame=imu file also covers the frame; a mag file's is what it was before frames existed.
+Reply file_reply(const ex::ExportedFile& file, Frame frame, std::string_view if_none_match) {
   Reply reply = json_reply(200, file.body);
   reply.content_type = file.content_type;
   reply.headers.emplace_back("Content-Disposition",
@@ -97,6 +143,7 @@ Reply file_reply(const ex::ExportedFile& file, std::string_view if_none_match) {
     reply.headers.emplace_back("Magcal-Export-Lost", wire::encode_header_text(sentence));
     tagged += '\0' + sentence;
   }
+  if (frame == Frame::imu) tagged += std::string_view("\0frame=imu", 10);
   return with_etag(std::move(reply), strong_etag(tagged), if_none_match);
 }
 
@@ -131,6 +178,31 @@ std::variant<std::optional<MemberCalibration>, Problem> member_calibration(
   return std::optional<MemberCalibration>{MemberCalibration{*row.value, *calibration}};
 }
 
+// The members an export renders, each with the alignment it applies (nullopt: the magnetometer's
+// frame), and for frame=imu the members left aside, one "slug: sentence naming the device" each.
+struct ExportedMembers {
+  std::vector<MemberCalibration> members;
+  std::vector<std::optional<Mat3>> alignments;  // parallel to members
+  std::vector<std::string> unusable;
+};
+
+// frame=imu: each member's stored alignment under the shared rule; those it refuses move to
+// `unusable`. Returns the 503 problem when a stored alignment does not read back.
+std::variant<ExportedMembers, Problem> with_alignments(std::vector<MemberCalibration> found) {
+  ExportedMembers out;
+  for (MemberCalibration& m : found) {
+    auto matrix = imu_alignment(m.row, m.calibration, "device '" + m.row.device_id + "'");
+    if (auto* p = std::get_if<Problem>(&matrix)) return *p;
+    if (auto* r = std::get_if<ImuFrameProblem>(&matrix)) {
+      out.unusable.push_back(std::string(to_string(r->code)) + ": " + r->detail);
+      continue;
+    }
+    out.alignments.push_back(std::get<Mat3>(matrix));
+    out.members.push_back(std::move(m));
+  }
+  return out;
+}
+
 }  // namespace
 
 Reply device(ServiceContext& context, const ApiRequest& request) {
@@ -140,6 +212,8 @@ Reply device(ServiceContext& context, const ApiRequest& request) {
   if (auto* p = std::get_if<Problem>(&options)) return problem_reply(*p);
   auto selector = parse_calibration_selector(*request.query);
   if (auto* p = std::get_if<Problem>(&selector)) return problem_reply(*p);
+  auto frame = parse_frame(*request.query);
+  if (auto* p = std::get_if<Problem>(&frame)) return problem_reply(*p);
   ex::ExportOptions& o = std::get<ex::ExportOptions>(options);
   // A target name the exporter does not know is the client's mistake whatever is stored: say so
   // before looking the device up (a 400 must not depend on the device having a calibration).
@@ -152,11 +226,20 @@ Reply device(ServiceContext& context, const ApiRequest& request) {
   if (!chosen.calibration)
     return problem_reply({503, "unavailable",
                           "the stored calibration of device '" + device_id + "' cannot be read"});
+  std::optional<Mat3> alignment;
+  if (std::get<Frame>(frame) == Frame::imu) {
+    auto matrix = imu_alignment(chosen.row, *chosen.calibration, "device '" + device_id + "'");
+    if (auto* p = std::get_if<Problem>(&matrix)) return problem_reply(*p);
+    if (auto* r = std::get_if<ImuFrameProblem>(&matrix))
+      return problem_reply(problem_from_imu_frame(*r));
+    alignment = std::get<Mat3>(matrix);
+  }
   o.header = header_of(chosen.row);
-  ex::ExportResult result = ex::export_calibration(*chosen.calibration, std::nullopt, o);
+  ex::ExportResult result = ex::export_calibration(*chosen.calibration, alignment, o);
   if (auto* e = std::get_if<ex::ExportError>(&result))
     return problem_reply(problem_from_export(*e));
-  return file_reply(std::get<ex::ExportedFile>(result), request.if_none_match);
+  return file_reply(std::get<ex::ExportedFile>(result), std::get<Frame>(frame),
+                    request.if_none_match);
 }
 
 }  // namespace magcal::api::exports
@@ -170,6 +253,8 @@ Reply suit(ServiceContext& context, const ApiRequest& request) {
   if (auto* p = std::get_if<Problem>(&options)) return problem_reply(*p);
   auto skip = parse_skip(*request.query);
   if (auto* p = std::get_if<Problem>(&skip)) return problem_reply(*p);
+  auto frame = parse_frame(*request.query);
+  if (auto* p = std::get_if<Problem>(&frame)) return problem_reply(*p);
   ex::ExportOptions& o = std::get<ex::ExportOptions>(options);
   if (!ex::parse_target(o.target))
     return problem_reply({400, std::string(ex::to_string(ex::ExportErrorCode::unknown_target)),
@@ -201,14 +286,36 @@ Reply suit(ServiceContext& context, const ApiRequest& request) {
     return problem_reply({422, "members-without-calibration",
                           "suit '" + suit_id + "' has no member with an accepted calibration"});
 
+  ExportedMembers exported;
+  exported.alignments.resize(found.size());  // the magnetometer's frame unless frame=imu
+  exported.members = std::move(found);
+  if (std::get<Frame>(frame) == Frame::imu) {
+    auto split = with_alignments(std::move(exported.members));
+    if (auto* p = std::get_if<Problem>(&split)) return problem_reply(*p);
+    exported = std::move(std::get<ExportedMembers>(split));
+    if (!exported.unusable.empty() && !std::get<bool>(skip)) {
+      std::string list;
+      for (const std::string& u : exported.unusable) list += (list.empty() ? "" : "; ") + u;
+      return problem_reply({422, "members-without-alignment",
+                            "suit '" + suit_id + "', frame=imu: no usable alignment for " + list +
+                                " (skip_uncalibrated=true exports the others)"});
+    }
+    if (exported.members.empty())
+      return problem_reply(
+          {422, "members-without-alignment",
+           "suit '" + suit_id + "' has no member whose calibration is usable in the IMU frame"});
+  }
+
   ex::SuitExportOptions suit_options;
   suit_options.suit_id = suit_id;
   suit_options.member_options = o;
   suit_options.member_options.header.magcald_version = MAGCALD_VERSION;
   std::vector<ex::SuitMember> members;
   int64_t newest_us = 0;
-  for (const MemberCalibration& m : found) {
-    members.push_back(ex::SuitMember{&m.calibration, std::nullopt, header_of(m.row), std::nullopt});
+  for (std::size_t i = 0; i < exported.members.size(); ++i) {
+    const MemberCalibration& m = exported.members[i];
+    members.push_back(
+        ex::SuitMember{&m.calibration, exported.alignments[i], header_of(m.row), std::nullopt});
     newest_us = std::max(newest_us, m.row.created_at_us);
   }
   suit_options.archive_mtime = newest_us / 1'000'000;
@@ -219,7 +326,8 @@ Reply suit(ServiceContext& context, const ApiRequest& request) {
   for (const std::string& id : missing)
     archive.lost.push_back("device '" + id +
                            "' has no accepted calibration and is not in the archive");
-  return file_reply(archive, request.if_none_match);
+  for (const std::string& u : exported.unusable) archive.lost.push_back("not in the archive, " + u);
+  return file_reply(archive, std::get<Frame>(frame), request.if_none_match);
 }
 
 }  // namespace magcal::api::exports

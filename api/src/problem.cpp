@@ -53,6 +53,10 @@ constexpr SlugTitle kTitles[] = {
     {"alignment-not-representable", "Alignment not representable"},
     {"value-out-of-range", "Value out of the target's range"},
     {"members-without-calibration", "Suit members without calibration"},
+    // An export in the IMU frame (frame=imu; magcal/alignment.hpp imu_frame_problem).
+    {"no-alignment", "No alignment with the accelerometer"},
+    {"alignment-not-identified", "Alignment not identified"},
+    {"members-without-alignment", "Suit members without a usable alignment"},
 };
 
 }  // namespace

@@ -21,9 +21,10 @@ constexpr QueryParam kCalibrationQuery[] = {{"at"}, {"policy"}, {"temperature_c"
 constexpr QueryParam kPageQuery[] = {{"limit"}, {"cursor"}};
 constexpr QueryParam kDriftQuery[] = {
     {"since"}, {"until"}, {"last"}, {"max_age"}, {"temperature_c"}};
-// The exporter's options (magcal/export.hpp ExportOptions) and, for one device, the selection of
-// GET …/calibration.
+// The exporter's options (magcal/export.hpp ExportOptions), the frame and, for one device, the
+// selection of GET …/calibration.
 constexpr QueryParam kDeviceExportQuery[] = {{"target"},
+                                             {"frame"},
                                              {"at"},
                                              {"policy"},
                                              {"temperature_c"},
@@ -33,6 +34,7 @@ constexpr QueryParam kDeviceExportQuery[] = {{"target"},
                                              {"mavlink_system_id"},
                                              {"mavlink_component_id"}};
 constexpr QueryParam kSuitExportQuery[] = {{"target"},
+                                           {"frame"},
                                            {"instance"},
                                            {"counts_per_ut"},
                                            {"mavlink_system_id"},

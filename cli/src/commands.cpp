@@ -283,26 +283,6 @@ std::optional<AppliedCalibration> calibration_from_doc(const json& doc, std::str
 // through the calibration's alignment.
 enum class Frame { mag, imu };
 
-// Why the field in the IMU frame cannot be written with this calibration, or nullopt when it
-// can: it needs an alignment (a batch with accelerometer samples) that is identified, on an
-// accepted calibration (docs/alignment.md, "The rule").
-std::optional<std::string> imu_frame_unusable(const AppliedCalibration& c,
-                                              const std::string& source) {
-  if (!c.alignment)
-    return "--frame imu: " + source +
-           " has no alignment with the accelerometer (it was fitted from magnetometer samples "
-           "only; upload a 6-column mx,my,mz,ax,ay,az recording)";
-  if (!c.alignment->identified) {
-    std::string why = reasons_text(c.alignment->reasons);
-    if (!c.alignment->notes.empty()) why += " - " + c.alignment->notes.front();
-    return "--frame imu: the alignment of " + source + " is not identified: " + why;
-  }
-  if (!c.calibration.accepted)
-    return "--frame imu: the calibration of " + source +
-           " is refused: " + reasons_text(c.calibration.reasons);
-  return std::nullopt;
-}
-
 // matrix · soft_iron: the one matrix that takes raw − offset to the accelerometer's frame.
 Mat3 imu_matrix(const Mat3& alignment, const Mat3& soft_iron) {
   Mat3 out{};
@@ -798,7 +778,9 @@ int cmd_apply(Context& ctx) {
   Mat3 matrix = cal->calibration.soft_iron;
   if (frame == Frame::imu) {
     // Checked before anything is read or written: a refusal leaves the output empty.
-    if (auto why = imu_frame_unusable(*cal, source)) return fail(kExitRefused, *why);
+    // The shared rule (magcal/alignment.hpp imu_frame_problem, docs/alignment.md "The rule").
+    if (auto problem = imu_frame_problem(cal->calibration, cal->alignment, source))
+      return fail(kExitRefused, "--frame imu: " + problem->detail);
     matrix = imu_matrix(cal->alignment->matrix, cal->calibration.soft_iron);
     note += " in the accelerometer (IMU) frame (axis map " + cal->alignment->axis_map +
             ", misalignment " + num(cal->alignment->misalignment_deg, 3) + "\xC2\xB0)";

@@ -192,4 +192,32 @@ using AlignedFitResult = std::variant<AlignedCalibration, FitError>;
 AlignedFitResult fit_aligned(const FitRequest& request, std::span<const Vec3> accelerometer,
                              const AlignmentOptions& options = {});
 
+// ---- the field in the IMU frame: when it may be used ------------------------------------------
+// The one rule every consumer of `matrix` follows (`magcal apply --frame imu`, the exports with
+// frame=imu): the field in the IMU frame needs an alignment (a batch with accelerometer samples)
+// that is identified, on an accepted calibration — the verdict rule above. Checked in that order,
+// so the first sentence a user reads names the first thing to fix.
+enum class ImuFrameRefusal {
+  no_alignment,              // magnetometer-only batch: nothing relates its axes to the IMU's
+  alignment_not_identified,  // Alignment::identified is false (its reasons and first note say why)
+  refused_calibration,       // Calibration::accepted is false
+};
+// Stable slugs: "no-alignment", "alignment-not-identified", "refused-calibration".
+std::string_view to_string(ImuFrameRefusal refusal);
+
+struct ImuFrameProblem {
+  ImuFrameRefusal code;
+  std::string detail;  // one sentence naming `subject` and what to do, e.g. "… has no alignment …"
+};
+
+// Why the field in the IMU frame cannot be written with `calibration` and `alignment`, or nullopt
+// when it can.
+//   takes    the calibration, its alignment (nullopt for a magnetometer-only batch) and the words
+//            naming them in the sentence (e.g. "device 'imu-07'", "cal.json");
+//   returns  the first refusal of the rule above with its sentence, or nullopt;
+//   never    throws (std::bad_alloc only).
+std::optional<ImuFrameProblem> imu_frame_problem(const Calibration& calibration,
+                                                 const std::optional<Alignment>& alignment,
+                                                 std::string_view subject);
+
 }  // namespace magcal
