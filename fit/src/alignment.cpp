@@ -46,9 +46,19 @@ constexpr double kMinRotationSpreadDeg = 6.0;
 // 60° dip, the "acceptable" limit of compass calibration tools (< 1°; < 0.5° is "good").
 constexpr double kMaxMisalignmentStdDeg = 0.5;
 // Share of the static samples whose dip may disagree before the batch is judged inconsistent
-// (magnetic disturbance, or magnetometer and accelerometer not sampled together): a quarter is far
-// above the Tukey threshold's false-rejection rate (< 0.1 % for Gaussian noise) and well inside
-// the 50 % breakdown point of the median scale that sets the threshold.
+// (magnetic disturbance, or magnetometer and accelerometer not sampled together). A quarter:
+// - far above what noise rejects (the Tukey threshold's false-rejection rate is < 0.1 % for
+//   Gaussian noise) and above the 15 % of disturbed samples a usable recording is specified to
+//   survive;
+// - the share up to which the start of the refinement (median and MAD of the residuals at the
+//   axis map, alignment_refine.cpp) stays sharp: with a share ε disagreeing, the MAD is the
+//   1/(2(1 − ε)) quantile of the consistent samples' |r|, σ̂ inflated by Φ⁻¹(½ + 1/(4(1 − ε)))/
+//   Φ⁻¹(¾): 1.43× at 25 %, but 1.71× at a third and 2.5× at 45 %, without limit at half; and the
+//   samples that disagree by less than the threshold, which no test can tell, grow in proportion;
+// - beyond it the disagreement is the finding: a recording of a sensor at rest in which more
+//   than a quarter of the samples see another angle between gravity and the field is one of a
+//   moving sample or of two sensors not sampled together, and its alignment is not trusted even
+//   when the estimate happens to be right.
 constexpr double kMaxRejectedFraction = 0.25;
 
 std::string format(const char* fmt, double a, double b = 0.0, double c = 0.0) {

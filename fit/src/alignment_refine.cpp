@@ -20,14 +20,24 @@
 // (Tukey's biweight gives such samples zero weight; the same constants as the magnetometer fit,
 // robust.hpp). A disturbance moderate in both the dip and the field's magnitude is caught by
 // the two residuals together: a sample is also rejected when (rᵢ/σ̂)² + zᵢ² > kJointChi2, zᵢ
-// its radial residual |mᵢ| − F in units of the magnetometer fit's rms (StaticSet::radial_z). On the
-// subsample: solve, recompute residuals and τ, re-select, until the selection no longer changes.
+// its radial residual |mᵢ| − F in units of the magnetometer fit's rms (StaticSet::radial_z).
+// Breakdown. The first selection is made at the axis map itself, not at a least-squares solution:
+// there the consistent samples' residuals are bounded by the few degrees of mounting error, the
+// disagreeing ones are anywhere, and the dip (their median) and σ̂ (their MAD) hold until half the
+// samples disagree. A least-squares start instead lets a third of the samples with their
+// accelerometer turned by 45–90° pull the rotation by tens of degrees; σ̂ taken there is inflated
+// by every sample's error alike and rejects almost nothing. From that start, each round's σ̂ is
+// the MAD of the samples used (a Gaussian cut at 4.685σ keeps its MAD within 10⁻⁵ of σ's): the
+// MAD of all samples, still inflated by the rejected ones (×1.7 with a third of them, ×2.5 with
+// 45 %), would keep samples whose dip is off by 5–8°. On the subsample: solve, recompute
+// residuals and τ, re-select, until the selection no longer changes.
 // Then one pass over every static sample at the subsample's solution computes each residual,
 // the selection with that τ, the gradient and JᵀJ; the full-data solution is one Newton step from
 // there (alignment_step: the plain dot-product cost, whose minimum differs from the normalised
 // one's by a term of order σ², ≈ 0.01° here; or the joint step). The residual is linear in Q to
 // ≈ |ω| ≤ 10⁻³ over that step (kAlignSubsampleSize), so it lands within ≈ 1 % of 1σ of the
 // optimum; the reported per-sample residuals and selection are those of the pass.
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -232,6 +242,30 @@ void full_data_pass(const StaticSet& set, const Matrix3d& q, double s, double th
   out.sum_wm = q.transpose() * df - ff;
 }
 
+// The breakdown-resistant start (see the header): the residuals at the axis map itself, about
+// their median, and the threshold from their MAD. Fills r and threshold.
+void robust_start(const std::vector<UnitPair>& sub, const Matrix3d& map, std::vector<double>& r,
+                  std::vector<double>& scratch, double& threshold) {
+  for (std::size_t k = 0; k < sub.size(); ++k) r[k] = dot_residual(map, 0.0, sub[k]);
+  scratch = r;
+  auto mid = scratch.begin() + scratch.size() / 2;
+  std::nth_element(scratch.begin(), mid, scratch.end());
+  const double s = *mid;
+  for (double& v : r) v -= s;
+  threshold = kTukeyC * robust_scale(r, scratch);
+}
+
+// 1.4826·median|rᵢ| over the samples used (floored as robust_scale is).
+double used_scale(const std::vector<double>& r, const std::vector<char>& used,
+                  std::vector<double>& scratch) {
+  std::vector<double> kept;
+  kept.reserve(r.size());
+  for (std::size_t k = 0; k < r.size(); ++k)
+    if (used[k]) kept.push_back(r[k]);
+  if (kept.empty()) return robust_scale(r, scratch);
+  return robust_scale(kept, scratch);
+}
+
 }  // namespace
 
 Refinement refine(const StaticSet& set, const Moments& sub_moments, const Matrix3d& start,
@@ -242,16 +276,12 @@ Refinement refine(const StaticSet& set, const Moments& sub_moments, const Matrix
   double threshold = std::numeric_limits<double>::infinity();
   bool converged = false;
 
-  // Subsample rounds: solve, re-estimate the scale, re-select.
   std::vector<char> used_sub(sub.size(), 1);
   Moments moments = sub_moments;
   std::vector<double> r(sub.size()), scratch;
-  for (int round = 0; round < kMaxSelectionRounds; ++round) {
-    q = solve_rotation(moments, q, converged);
-    const double s = moments.mean(vec(q));
-    for (std::size_t k = 0; k < sub.size(); ++k) r[k] = dot_residual(q, s, sub[k]);
-    if (!robust) break;
-    threshold = kTukeyC * robust_scale(r, scratch);
+  // Re-selects the subsample at `threshold` from the residuals r, keeping `moments` those of the
+  // samples used; returns whether any sample changed.
+  const auto select = [&] {
     bool changed = false;
     for (std::size_t k = 0; k < sub.size(); ++k) {
       const char now = consistent(r[k], sub[k].radial_z, threshold);
@@ -260,7 +290,20 @@ Refinement refine(const StaticSet& set, const Moments& sub_moments, const Matrix
       moments.add(sub[k].down, sub[k].field, now ? 1.0 : -1.0);
       used_sub[k] = now;
     }
-    if (!changed) break;
+    return changed;
+  };
+  if (robust) {
+    robust_start(sub, start, r, scratch, threshold);
+    select();
+  }
+  // Subsample rounds: solve, re-estimate the scale on the samples used, re-select.
+  for (int round = 0; round < kMaxSelectionRounds; ++round) {
+    q = solve_rotation(moments, q, converged);
+    const double s = moments.mean(vec(q));
+    for (std::size_t k = 0; k < sub.size(); ++k) r[k] = dot_residual(q, s, sub[k]);
+    if (!robust) break;
+    threshold = kTukeyC * used_scale(r, used_sub, scratch);
+    if (!select()) break;
   }
   const double s = moments.mean(vec(q));
 

@@ -363,8 +363,8 @@ TEST(AlignmentAccuracy, JointStepBeatsTheSequentialEstimate) {
 // possible, so up to 1 % of those samples may go unlisted: the residuals are taken at the
 // magnetometer-only calibration, which absorbs part of a long burst's perturbation when the
 // attitudes cover little of the sphere (measured: 1.7° on a 10-sample burst of the three-rotation
-// procedure), and the disturbed samples inflate σ̂ (measured 0.58–0.95° over these seeds).
-// Measured over the 40 seeds: 1 of 1,038 missed (a 6.8° sample seen at 3.7°, threshold 3.9°).
+// procedure), and the disturbed samples below the threshold inflate σ̂ a little. Measured over
+// the 40 seeds: none of 1,038 missed.
 // Falsely listed: the two tests' Gaussian false-rejection rate is 2·2.8·10⁻⁶; allow 1 % of the
 // samples. Heading: no worse than 1.5× the undisturbed (the target) over 40 seeds.
 TEST(AlignmentDisturbance, FifteenPercentDisturbedAreListedAndCostLittle) {
@@ -403,6 +403,76 @@ TEST(AlignmentDisturbance, FifteenPercentDisturbedAreListedAndCostLittle) {
   EXPECT_LE(missed, should_be_listed / 100) << missed << " of " << should_be_listed;
   RecordProperty("heading_ratio", std::to_string(std::sqrt(disturbed / clean)));
   EXPECT_LE(std::sqrt(disturbed / clean), 1.5);
+}
+
+// Heavy contamination: a share of the samples' accelerometer readings turned by 45–90° about a
+// random axis (a body swinging through the sample, sensors out of sync). |a| is unchanged, so
+// only the dip can tell them, and the engine must either find the alignment with the turned
+// samples listed or refuse it as inconsistent_dip — never a wrong alignment called identified,
+// and never alignment_unobservable on well-varied attitudes.
+//
+// Tolerances (derivation). Identified: the rotation error e (degrees) is the norm of a 3-vector
+// whose covariance the engine reports (Σσ² = predicted_angle_rms²); whatever its shape, P(e² >
+// 25·Σσ²) is at most that of one Gaussian beyond 5σ, 5.7·10⁻⁷, so e ≤ 5·√Σσ² fails by chance
+// less than once in 10⁵ cases; the dip likewise within 5 of its 1σ. A turned sample whose dip
+// moved by more than 5° (the rejection threshold 4.685·σ̂, σ̂ ≈ σ_dip = 0.60° clean, 2.8°, plus
+// 3 σ_dip) must be listed; σ̂ computed over a contaminated set is inflated by the turned samples
+// that move the dip less than that, so up to 2 % of those may be missed. Refused: the reason is
+// inconsistent_dip and not alignment_unobservable. At 20 % (below the refusal threshold) the
+// alignment must be identified; at 45 % it must be refused (no estimate is trustworthy once
+// nearly half of the samples disagree).
+struct Contamination {
+  double fraction = 0.0;
+  double turn_deg = 0.0;
+  std::uint64_t seed = 0;
+};
+
+void expect_right_or_refused(const Contamination& k) {
+  Case c;
+  c.samples = 400;
+  c.seed = k.seed;
+  sim::ImuOptions o;
+  o.mag.trajectory = c.trajectory;
+  o.mag.samples = c.samples;
+  o.mag.noise = c.noise;
+  o.mag.seed = c.seed;
+  o.accel.mag_to_accel = sim::mounted(c.map, c.seed);
+  o.turned_fraction = k.fraction;
+  o.turn_min_deg = o.turn_max_deg = k.turn_deg;
+  const auto d = sim::simulate_imu(c.device, o);
+  const AlignedCalibration r = fit_both(d);
+  const Alignment& a = r.alignment;
+  const std::string what = "fraction " + std::to_string(k.fraction) + ", turn " +
+                           std::to_string(k.turn_deg) + "°, seed " + std::to_string(k.seed);
+  EXPECT_FALSE(has(a.reasons, Reason::alignment_unobservable)) << what;
+  if (k.fraction <= 0.2) {
+    EXPECT_TRUE(a.identified) << what;
+  }
+  if (k.fraction >= 0.45) {
+    EXPECT_FALSE(a.identified) << what;
+  }
+  if (!a.identified) {
+    EXPECT_TRUE(has(a.reasons, Reason::inconsistent_dip)) << what;
+    return;
+  }
+  const double e = sim::rotation_angle_deg(a.matrix, d.accelerometer.mag_to_accel);
+  EXPECT_LE(e, 5.0 * predicted_angle_rms(a)) << what;
+  EXPECT_NEAR(a.dip_deg, c.device.inclination_deg, 5.0 * a.dip_std_deg) << what;
+  const std::set<std::size_t> listed(a.rejected.begin(), a.rejected.end());
+  std::size_t should = 0, missed = 0;
+  for (std::size_t t = 0; t < d.turned.size(); ++t) {
+    if (std::fabs(d.turned_dip_change_deg[t]) <= 5.0) continue;
+    ++should;
+    missed += !listed.count(d.turned[t]);
+  }
+  EXPECT_LE(missed, should / 50) << what << ": " << missed << " of " << should << " not listed";
+}
+
+TEST(AlignmentDisturbance, HeavilyTurnedAccelerometerIsRightOrRefused) {
+  for (const double fraction : {0.20, 0.33, 0.45})
+    for (const double turn : {45.0, 60.0, 90.0})
+      for (const std::uint64_t seed : {1ull, 2ull, 3ull, 4ull, 5ull, 1000ull})
+        expect_right_or_refused({fraction, turn, seed});
 }
 
 // ------------------------------------------------------------------ verdict -----------------

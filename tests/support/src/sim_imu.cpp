@@ -17,6 +17,7 @@ constexpr double kDeg = std::numbers::pi / 180.0;
 // Distinct streams from the magnetometer's (simulate() seeds with Options::seed itself).
 constexpr std::uint64_t kAccelStream = 0xa11c0ffee5eedull;
 constexpr std::uint64_t kMountStream = 0x5ca1ab1e0ddba11ull;
+constexpr std::uint64_t kTurnStream = 0x7e57ed7a11ed5ull;
 
 Matrix3d to_eigen(const Mat3& m) {
   Matrix3d e;
@@ -158,6 +159,24 @@ ImuData simulate_imu(const Device& device, const ImuOptions& options) {
         raw[c] = options.mag.quantum * std::round(raw[c] / options.mag.quantum);
     d.mag.raw[i] = to_vec3(raw);
     d.disturbed_dip_change_deg.push_back(dip_deg(h_world + delta) - dip_deg(h_world));
+  }
+
+  std::mt19937_64 turn_rng(options.mag.seed ^ kTurnStream);
+  d.turned = pick_bursts(n, options.turned_fraction, options.turned_burst, turn_rng);
+  std::uniform_real_distribution<double> turn(options.turn_min_deg, options.turn_max_deg);
+  Matrix3d turn_matrix = Matrix3d::Identity();
+  for (std::size_t k = 0; k < d.turned.size(); ++k) {
+    if (starts_burst(d.turned, k))
+      turn_matrix =
+          Eigen::AngleAxisd(turn(turn_rng) * kDeg, random_unit(turn_rng)).toRotationMatrix();
+    const std::size_t i = d.turned[k];
+    d.accel[i] = to_vec3(turn_matrix * to_eigen(d.accel[i]));
+    // In the accelerometer frame: down and the true field, then down turned.
+    const Matrix3d world_to_accel = q * to_eigen(d.mag.orientation[i]).transpose();
+    const Vector3d down = world_to_accel * down_world, field = world_to_accel * h_world;
+    const double seen =
+        std::asin(std::clamp((turn_matrix * down).dot(field.normalized()), -1.0, 1.0));
+    d.turned_dip_change_deg.push_back(seen / kDeg - device.inclination_deg);
   }
   return d;
 }

@@ -21,6 +21,11 @@
 // (a steel object near the sensor): raw gets S·Rᵢᵀ·Δ added, which changes both |h| and the dip.
 // Set Options::outlier_fraction to 0 to have only these (sim.hpp's own outliers are in the
 // sensor frame).
+// Turned samples: a share of samples (bursts) whose whole accelerometer reading is rotated by an
+// angle uniform in [turn_min_deg, turn_max_deg] about a random axis (constant within a burst) —
+// a body swinging through the sample, or an accelerometer not sampled with the magnetometer. |a|
+// is unchanged, so the quasi-static gate cannot see them; only their dip disagrees. Drawn from a
+// stream of their own: a recording without them is the same as before they existed.
 //
 // Deterministic for a given Options::seed. No Eigen in this header.
 #pragma once
@@ -65,6 +70,10 @@ struct ImuOptions {
   double disturbance_min = 8.0;  // µT
   double disturbance_max = 15.0;
   std::size_t disturbed_burst = 5;
+  double turned_fraction = 0.0;
+  double turn_min_deg = 45.0;
+  double turn_max_deg = 90.0;
+  std::size_t turned_burst = 5;
 };
 
 struct ImuData {
@@ -72,9 +81,13 @@ struct ImuData {
   std::vector<Vec3> accel;             // accelerometer samples, parallel to mag.raw
   std::vector<std::size_t> moving;     // ascending
   std::vector<std::size_t> disturbed;  // ascending
+  std::vector<std::size_t> turned;     // ascending
   // Per disturbed sample (parallel to `disturbed`): the dip of the disturbed field minus the true
   // dip, degrees.
   std::vector<double> disturbed_dip_change_deg;
+  // Per turned sample (parallel to `turned`): the dip seen between the turned reading's down and
+  // the true field minus the true dip, degrees.
+  std::vector<double> turned_dip_change_deg;
   Accelerometer accelerometer;  // the truth used
   double true_dip_deg = 0.0;
 };
