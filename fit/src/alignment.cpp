@@ -79,8 +79,17 @@ bool finite(const Vec3& v) {
   return std::isfinite(v[0]) && std::isfinite(v[1]) && std::isfinite(v[2]);
 }
 
+// Whether every component is finite, in one branch-free pass (x − x is 0 for a finite x and NaN
+// otherwise, and a NaN stays in the sum): the usual case costs a third of the per-sample tests.
+bool all_finite(std::span<const Vec3> samples) {
+  double sum = 0.0;
+  for (const Vec3& v : samples) sum += (v[0] - v[0]) + (v[1] - v[1]) + (v[2] - v[2]);
+  return sum == 0.0;
+}
+
 std::optional<FitError> non_finite(std::span<const Vec3> samples, const char* which) {
   static constexpr const char* kAxis[3] = {"x", "y", "z"};
+  if (all_finite(samples)) return std::nullopt;
   for (std::size_t i = 0; i < samples.size(); ++i) {
     if (finite(samples[i])) continue;
     const Vec3& v = samples[i];

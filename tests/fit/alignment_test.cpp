@@ -25,6 +25,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <limits>
 #include <numbers>
 #include <set>
 #include <sstream>
@@ -140,6 +141,13 @@ TEST(AlignmentValidation, RefusesWhatCannotBeUsed) {
   ASSERT_TRUE(std::holds_alternative<FitError>(r));
   EXPECT_EQ(std::get<FitError>(r).code, FitErrorCode::non_finite);
   EXPECT_EQ(std::get<FitError>(r).index, std::optional<std::size_t>(17));
+  // An infinity (of either sign) is refused as a NaN is, and named by its index.
+  bad = d.accel;
+  bad[23][0] = -std::numeric_limits<double>::infinity();
+  r = align(cal, d.mag.raw, bad);
+  ASSERT_TRUE(std::holds_alternative<FitError>(r));
+  EXPECT_EQ(std::get<FitError>(r).code, FitErrorCode::non_finite);
+  EXPECT_EQ(std::get<FitError>(r).index, std::optional<std::size_t>(23));
 
   std::vector<Vec3> zeros(d.accel.size(), Vec3{0, 0, 0});
   r = align(cal, d.mag.raw, zeros);
