@@ -85,6 +85,16 @@ bool same_bits(const std::optional<double>& a, const std::optional<double>& b) {
       if (std::bit_cast<uint64_t>(g.samples[i][k]) != std::bit_cast<uint64_t>(w.samples[i][k]))
         return ::testing::AssertionFailure() << "sample " << i << " axis " << k << ": "
                                              << g.samples[i][k] << " vs exact " << w.samples[i][k];
+  if (g.accel.size() != w.accel.size())
+    return ::testing::AssertionFailure()
+           << g.accel.size() << " accel rows vs exact " << w.accel.size();
+  for (std::size_t i = 0; i < g.accel.size(); ++i)
+    for (std::size_t k = 0; k < 3; ++k)
+      if (std::bit_cast<uint64_t>(g.accel[i][k]) != std::bit_cast<uint64_t>(w.accel[i][k]))
+        return ::testing::AssertionFailure() << "accel row " << i << " axis " << k << ": "
+                                             << g.accel[i][k] << " vs exact " << w.accel[i][k];
+  if (g.accel_convention != w.accel_convention)
+    return ::testing::AssertionFailure() << "accel_convention differs";
   if (g.unit != w.unit || g.model != w.model || !same_bits(g.reference_field, w.reference_field) ||
       g.recorded_at_us != w.recorded_at_us || !same_bits(g.temperature_c, w.temperature_c) ||
       g.meta_json != w.meta_json || g.kind != w.kind)
@@ -537,6 +547,40 @@ TEST(JsonBodyDiff, ClientBodiesTakeTheFastReader) {
   EXPECT_TRUE(check(doc.dump()));
   EXPECT_TRUE(check(doc.dump(2)));
   EXPECT_TRUE(check(doc.dump(-1, ' ', /*ensure_ascii=*/true)));
+}
+
+// "accel": one row per sample, read alike by both paths (bit for bit, with the convention), and
+// refused alike when the rows are not one per sample: 422 invalid-samples, an empty array
+// included (a mismatch, not "no accelerometer"). Each body is also spelt with an escaped member
+// name, which the fast reader declines, and the exact path is asked directly: its own check is
+// the one every declined body gets.
+TEST(JsonBodyDiff, AccelRowsAreReadAndCheckedAlike) {
+  const std::string samples = R"("samples":[[1,2,3],[4,5,6]])";
+  const std::string parallel = "[[0,0,9.80665],[0.5,-0.25,9.75]]";
+  int answered = 0;
+  for (const char* name : {"accel", "\\u0061ccel"}) {
+    for (const std::string& rows : {parallel, std::string("[[0,0,9.8]]"), std::string("[]"),
+                                    std::string("[[0,0,9.8],[0,0,9.8],[0,0,9.8]]")}) {
+      std::string body = "{";
+      body.append(samples).append(",\"").append(name).append("\":").append(rows);
+      body.append(R"(,"accel_convention":"gravity"})");
+      answered += check(body);
+      for (const Result& r :
+           {parse_sample_body(BodyKind::json, body, {}, true), exact(body, true)}) {
+        if (rows == parallel) {
+          ASSERT_TRUE(std::holds_alternative<SampleInput>(r))
+              << show(body) << ": " << std::get<Problem>(r).detail;
+          EXPECT_EQ(std::get<SampleInput>(r).accel.size(), 2u) << show(body);
+          EXPECT_EQ(std::get<SampleInput>(r).accel_convention, AccelConvention::gravity);
+        } else {
+          ASSERT_TRUE(std::holds_alternative<Problem>(r)) << show(body);
+          EXPECT_EQ(std::get<Problem>(r).status, 422) << show(body);
+          EXPECT_EQ(std::get<Problem>(r).slug, "invalid-samples") << show(body);
+        }
+      }
+    }
+  }
+  EXPECT_GE(answered, 4) << "the fast reader must read the plainly spelt bodies";
 }
 
 }  // namespace

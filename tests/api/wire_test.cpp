@@ -240,6 +240,26 @@ TEST(SamplesCsv, RoundTripIsBitExact) {
           << i << "," << k;
 }
 
+// A 6-column file declares its columns in its first line, exactly mx,my,mz,ax,ay,az (any case):
+// the accelerometer's names are checked like the magnetometer's, in their order, since a header
+// that names them otherwise says the columns mean something else.
+TEST(RecordingCsv, SixColumnsNeedTheirHeaderInOrder) {
+  auto r = recording_from_csv("MX,my,mz,ax,AY,az\n1,2,3,4,5,6\n7,8,9,10,11,12\n");
+  ASSERT_TRUE(std::holds_alternative<Recording>(r)) << std::get<ParseError>(r).detail;
+  const Recording& rec = std::get<Recording>(r);
+  ASSERT_EQ(rec.magnetometer.size(), 2u);
+  ASSERT_EQ(rec.accel.size(), 2u);
+  EXPECT_EQ(rec.magnetometer[1], (Vec3{7, 8, 9}));
+  EXPECT_EQ(rec.accel[1], (Vec3{10, 11, 12}));
+  for (const char* header : {"mx,my,mz,az,ay,ax", "mx,my,mz,ax,ay,x", "mx,my,mz,gx,gy,gz",
+                             "ax,ay,az,mx,my,mz", "x,y,z,ax,ay,az", "1,2,3,4,5,6"}) {
+    auto bad = recording_from_csv(std::string(header) + "\n1,2,3,4,5,6\n");
+    ASSERT_TRUE(std::holds_alternative<ParseError>(bad)) << header;
+    EXPECT_EQ(std::get<ParseError>(bad).code, ParseErrorCode::malformed) << header;
+    EXPECT_NE(std::get<ParseError>(bad).detail.find("line 1"), std::string::npos) << header;
+  }
+}
+
 // The one-pass reading of plain rows is a shortcut only: for every line, the reader with it gives
 // the same answer (kind, values bit for bit, error code and text) as the reader without it.
 TEST(CsvRowReader, ShortcutChangesNoAnswer) {

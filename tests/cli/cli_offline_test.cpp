@@ -284,6 +284,70 @@ TEST_F(Offline, ApplyFrameImuRefusesWithoutAnIdentifiedAlignment) {
   expect_one_line_reason(unused, "--accel-convention needs accelerometer columns");
 }
 
+// --frame imu writes matrix · soft_iron · (raw − offset): the calibrated field turned into the
+// accelerometer's axes, with the alignment's matrix and the calibration's soft iron and offset
+// from the file itself. The tool multiplies the two matrices first, the test applies them one
+// after the other: the results differ by rounding only, a few ulp of |F| ≈ 50 µT (≈ 1e-14 µT);
+// 1e-9 µT allows for that 10⁵ times over and is still 10⁻⁸ of the 0.5 µT noise. Any other product
+// (soft_iron · matrix) differs by the soft iron's few % of anisotropy, i.e. by µT.
+TEST_F(Offline, ApplyFrameImuIsTheAlignmentTimesTheCalibratedField) {
+  const auto data = write_imu_recording(dir / "imu.csv", 44);
+  ASSERT_EQ(
+      run_cli({"fit", (dir / "imu.csv").string(), "--output", (dir / "cal.json").string()}, dir)
+          .exit_code,
+      0);
+  const json doc = json::parse(read_all(dir / "cal.json"));
+  ASSERT_TRUE(doc.contains("alignment"));
+  ASSERT_EQ(doc["alignment"]["identified"], true);
+  Mat3 matrix{}, soft_iron{};
+  Vec3 offset{};
+  for (std::size_t r = 0; r < 3; ++r) {
+    offset[r] = doc["offset"][r].get<double>();
+    for (std::size_t c = 0; c < 3; ++c) {
+      matrix[r][c] = doc["alignment"]["matrix"][r][c].get<double>();
+      soft_iron[r][c] = doc["soft_iron"][r][c].get<double>();
+    }
+  }
+  const RunResult applied =
+      run_cli({"apply", "--calibration", (dir / "cal.json").string(), "--frame", "imu"}, dir, {},
+              dir / "imu.csv");
+  ASSERT_EQ(applied.exit_code, 0) << applied.err;
+  const auto rows = parse_wide_rows(applied.out);
+  ASSERT_EQ(rows.size(), data.mag.raw.size());
+  for (std::size_t i = 0; i < rows.size(); ++i) {
+    Vec3 calibrated{};
+    for (std::size_t r = 0; r < 3; ++r)
+      for (std::size_t c = 0; c < 3; ++c)
+        calibrated[r] += soft_iron[r][c] * (data.mag.raw[i][c] - offset[c]);
+    for (std::size_t r = 0; r < 3; ++r) {
+      double expected = 0.0;
+      for (std::size_t c = 0; c < 3; ++c) expected += matrix[r][c] * calibrated[c];
+      ASSERT_NEAR(rows[i][r], expected, 1e-9) << "row " << i << " axis " << r;
+    }
+  }
+}
+
+// An identified alignment on a refused calibration is still refused in the IMU frame: exit 4,
+// the calibration's reasons on one line, nothing on stdout.
+TEST_F(Offline, ApplyFrameImuRefusesARefusedCalibration) {
+  write_imu_recording(dir / "imu.csv", 45);
+  ASSERT_EQ(
+      run_cli({"fit", (dir / "imu.csv").string(), "--output", (dir / "imu.json").string()}, dir)
+          .exit_code,
+      0);
+  json doc = json::parse(read_all(dir / "imu.json"));
+  ASSERT_EQ(doc["alignment"]["identified"], true);
+  doc["accepted"] = false;
+  doc["reasons"] = json::array({"insufficient_coverage"});
+  write_all(dir / "refused.json", doc.dump());
+  const RunResult refused =
+      run_cli({"apply", "--calibration", (dir / "refused.json").string(), "--frame", "imu"}, dir,
+              {}, dir / "imu.csv");
+  EXPECT_EQ(refused.exit_code, 4);
+  expect_one_line_reason(refused, "is refused: insufficient_coverage");
+  EXPECT_TRUE(refused.out.empty()) << refused.out;
+}
+
 TEST_F(Offline, UsageErrorsExitWith2AndOneLine) {
   const std::vector<std::vector<std::string>> cases{
       {"frobnicate"},

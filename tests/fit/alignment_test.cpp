@@ -172,6 +172,22 @@ TEST(AlignmentStatic, GateIsFivePercentOfTheMedian) {
   EXPECT_EQ(a.static_samples, d.mag.raw.size() - 2);
 }
 
+// The band is symmetric in |a|: a sample at 0.96 g (a still sensor whose low-gain axis points
+// up) is used like the one at 1.04 g above. Squared norms are compared, so each limit must be
+// squared: 0.95² = 0.9025 of the median |a|², not 0.95 (which would be |a| ≥ 0.975). The margin,
+// 0.01 g from either limit, is 3.3 times the simulator's accelerometer noise (3 mg).
+TEST(AlignmentStatic, LowerLimitIsFivePercentBelowTheMedianToo) {
+  auto d = make({});
+  for (int k = 0; k < 3; ++k) {
+    d.accel[20][k] *= 0.96;
+    d.accel[21][k] *= 0.94;
+  }
+  const Alignment a = fit_both(d).alignment;
+  EXPECT_FALSE(std::isnan(a.dip_residuals_deg[20]));
+  EXPECT_TRUE(std::isnan(a.dip_residuals_deg[21]));
+  EXPECT_EQ(a.static_samples, d.mag.raw.size() - 1);
+}
+
 // Moving samples (20 %, 0.1–0.5 g of linear acceleration in bursts) are left out by the gate or
 // rejected by their dip, and do not spoil the result: the heading error stays within the
 // undisturbed one's sampling error. The bound: over 20 seeds the RMS heading error's relative
@@ -239,6 +255,26 @@ TEST(AlignmentAxisMap, HandednessOrHemisphereResolvesTheMirrorImage) {
   AlignmentOptions south;
   south.hemisphere = Hemisphere::south;
   EXPECT_EQ(fit_both(d, south).alignment.axis_map, "+y,+x,-z");
+}
+
+// Within 3° of the magnetic equator the dip's sign does not choose between S and −S (an
+// uncalibrated accelerometer's scale errors bias the dip by ≈ 1°): without a stated handedness
+// the alignment is not identified (alignment_unobservable); stated, the map is the true one. The
+// dip here, 1.5°, is half the rule's limit, and its own 1σ (0.60°/√300 ≈ 0.035° on 300 samples)
+// is far smaller: the sign is measured clearly, it is the rule that refuses to trust it.
+TEST(AlignmentAxisMap, NearTheMagneticEquatorTheHandednessMustBeStated) {
+  Case c;
+  c.device.inclination_deg = 1.5;
+  const auto d = make(c);
+  const Alignment unstated = fit_both(d).alignment;
+  EXPECT_FALSE(unstated.identified);
+  EXPECT_TRUE(has(unstated.reasons, Reason::alignment_unobservable));
+  AlignmentOptions hand;
+  hand.handedness = Handedness::right;  // det(+y,+x,−z) = +1
+  const Alignment stated = fit_both(d, hand).alignment;
+  EXPECT_TRUE(stated.identified);
+  EXPECT_EQ(stated.axis_map, "+y,+x,-z");
+  EXPECT_NEAR(stated.dip_deg, 1.5, 0.5);
 }
 
 // A driver that reports −1 g up (gravity convention) gives the same answer once the client says

@@ -54,6 +54,13 @@ TEST_F(HeaderLimits, AFieldLongerThan8KiBIs431) {
   expect_431(exchange(request_with_fields(2, 9000)), "longer than 8192 bytes");
 }
 
+// The field limit at the byte: a line of 8193 bytes with its CRLF ("X-F1: " and 8185 bytes of
+// value) is one over, and refused by magcald itself (431, naming the limit) before httplib, whose
+// own line limit would answer a plain 400, reads it.
+TEST_F(HeaderLimits, AFieldLineOneByteOverTheLimitIs431) {
+  expect_431(exchange(request_with_fields(2, 8185)), "longer than 8192 bytes");
+}
+
 TEST_F(HeaderLimits, AHeaderLargerThan32KiBIs431) {
   // Five fields of ~7 KiB: each within the field limit, together over 32 KiB.
   expect_431(exchange(request_with_fields(6, 7000)), "larger than 32768 bytes");

@@ -64,6 +64,21 @@ TEST_F(Idempotency, SameKeyWithAnotherRequestIs422AndStoresNothing) {
   EXPECT_EQ(history_size("idem-03"), 1);
 }
 
+// The query is part of the request a key names: the same CSV body under the same key with
+// another temperature_c (a different batch once stored) is another request, not a retry.
+TEST_F(Idempotency, SameKeyAndBodyWithAnotherQueryIs422) {
+  const std::string csv = body_csv(good_samples(1208));
+  auto first = http().Post(batches_path("idem-06") + "?temperature_c=21.5",
+                           {{"Idempotency-Key", "k-6"}}, csv, kCsv);
+  ASSERT_TRUE(first && first->status == 201) << describe(first);
+  auto warmer = http().Post(batches_path("idem-06") + "?temperature_c=35",
+                            {{"Idempotency-Key", "k-6"}}, csv, kCsv);
+  EXPECT_TRUE(is_problem(warmer, 422, "idempotency-key-reused")) << describe(warmer);
+  auto without = http().Post(batches_path("idem-06"), {{"Idempotency-Key", "k-6"}}, csv, kCsv);
+  EXPECT_TRUE(is_problem(without, 422, "idempotency-key-reused")) << describe(without);
+  EXPECT_EQ(history_size("idem-06"), 1);
+}
+
 TEST_F(Idempotency, MalformedOrRepeatedKeysAre400) {
   const std::string body = body_json(good_samples(1204));
   for (const std::string& key :
