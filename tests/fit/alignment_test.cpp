@@ -71,6 +71,8 @@ struct Case {
   Mat3 map = sim::mpu9250_axis_map();
   double disturbed = 0.0;
   double moving = 0.0;
+  double turned = 0.0;  // share of accelerometer readings turned by turn_deg
+  double turn_deg = 0.0;
   sim::Device device{};
 };
 
@@ -83,6 +85,10 @@ sim::ImuData make(const Case& c) {
   o.accel.mag_to_accel = sim::mounted(c.map, c.seed);
   o.disturbed_fraction = c.disturbed;
   o.moving_fraction = c.moving;
+  if (c.turned > 0.0) {
+    o.turned_fraction = c.turned;
+    o.turn_min_deg = o.turn_max_deg = c.turn_deg;
+  }
   return sim::simulate_imu(c.device, o);
 }
 
@@ -475,15 +481,9 @@ void expect_right_or_refused(const Contamination& k) {
   Case c;
   c.samples = 400;
   c.seed = k.seed;
-  sim::ImuOptions o;
-  o.mag.trajectory = c.trajectory;
-  o.mag.samples = c.samples;
-  o.mag.noise = c.noise;
-  o.mag.seed = c.seed;
-  o.accel.mag_to_accel = sim::mounted(c.map, c.seed);
-  o.turned_fraction = k.fraction;
-  o.turn_min_deg = o.turn_max_deg = k.turn_deg;
-  const auto d = sim::simulate_imu(c.device, o);
+  c.turned = k.fraction;
+  c.turn_deg = k.turn_deg;
+  const auto d = make(c);
   const AlignedCalibration r = fit_both(d);
   const Alignment& a = r.alignment;
   const std::string what = "fraction " + std::to_string(k.fraction) + ", turn " +

@@ -49,18 +49,6 @@ double rotation_tolerance_deg() {
   return 4.0 * std::sqrt(3.0) * sigma_angle_deg;
 }
 
-// 6-column CSV with the header the grammar requires; %.17g round-trips every double.
-std::string imu_csv(const std::vector<Vec3>& mag, const std::vector<Vec3>& accel) {
-  std::string out = "mx,my,mz,ax,ay,az\n";
-  char line[256];
-  for (std::size_t i = 0; i < mag.size(); ++i) {
-    std::snprintf(line, sizeof line, "%.17g,%.17g,%.17g,%.17g,%.17g,%.17g\n", mag[i][0], mag[i][1],
-                  mag[i][2], accel[i][0], accel[i][1], accel[i][2]);
-    out += line;
-  }
-  return out;
-}
-
 std::string imu_json(const std::vector<Vec3>& mag, const std::vector<Vec3>& accel,
                      json extra = json::object()) {
   extra["accel"] = samples_array(accel);

@@ -50,18 +50,6 @@ sim::ImuData imu_recording(std::uint64_t seed, const Mat3& mag_to_accel, sim::De
   return sim::simulate_imu(device, o);
 }
 
-// 6-column CSV with the header the grammar requires; %.17g round-trips every double.
-std::string imu_csv(const sim::ImuData& d) {
-  std::string out = "mx,my,mz,ax,ay,az\n";
-  char line[256];
-  for (std::size_t i = 0; i < d.mag.raw.size(); ++i) {
-    std::snprintf(line, sizeof line, "%.17g,%.17g,%.17g,%.17g,%.17g,%.17g\n", d.mag.raw[i][0],
-                  d.mag.raw[i][1], d.mag.raw[i][2], d.accel[i][0], d.accel[i][1], d.accel[i][2]);
-    out += line;
-  }
-  return out;
-}
-
 Vec3 times(const Mat3& m, const Vec3& v) {
   Vec3 out{};
   for (int r = 0; r < 3; ++r)
@@ -76,13 +64,6 @@ void expect_field(const Vec3& got, const Vec3& want, const std::string& where) {
   EXPECT_LE(norm(d), kRelative * norm(want)) << where;
 }
 
-std::vector<std::string> lost_headers(const httplib::Result& r) {
-  std::vector<std::string> out;
-  const std::size_t n = r->get_header_value_count("Magcal-Export-Lost");
-  for (std::size_t i = 0; i < n; ++i) out.push_back(r->get_header_value("Magcal-Export-Lost", i));
-  return out;
-}
-
 // What the server served for a device: the calibration, its alignment and the file header fields.
 struct Served {
   Calibration calibration;
@@ -94,7 +75,7 @@ class ExportImuTest : public ServerTest {
  protected:
   // Uploads `d` as 6-column CSV to `device` (fails unless 201).
   void upload_imu(const std::string& device, const sim::ImuData& d) {
-    auto r = http().Post(batches_path(device), imu_csv(d), kCsv);
+    auto r = http().Post(batches_path(device), imu_csv(d.mag.raw, d.accel), kCsv);
     ASSERT_TRUE(r && r->status == 201) << describe(r);
   }
 

@@ -52,13 +52,6 @@ void expect_field(const Vec3& got, const Vec3& want, const std::string& where) {
   EXPECT_LE(norm(d), kRelative * norm(want)) << where;
 }
 
-std::vector<std::string> lost_headers(const httplib::Result& r) {
-  std::vector<std::string> out;
-  const std::size_t n = r->get_header_value_count("Magcal-Export-Lost");
-  for (std::size_t i = 0; i < n; ++i) out.push_back(r->get_header_value("Magcal-Export-Lost", i));
-  return out;
-}
-
 bool mentions(const std::vector<std::string>& sentences, const std::string& word) {
   for (const std::string& s : sentences)
     if (s.find(word) != std::string::npos) return true;

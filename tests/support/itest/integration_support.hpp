@@ -75,6 +75,27 @@ inline std::string body_csv(const std::vector<Vec3>& samples, bool header = true
   return out;
 }
 
+// 6-column CSV with the header the grammar requires (magnetometer, then accelerometer: mag[i] and
+// accel[i] on line i), %.17g as above.
+inline std::string imu_csv(const std::vector<Vec3>& mag, const std::vector<Vec3>& accel) {
+  std::string out = "mx,my,mz,ax,ay,az\n";
+  char line[256];
+  for (std::size_t i = 0; i < mag.size(); ++i) {
+    std::snprintf(line, sizeof line, "%.17g,%.17g,%.17g,%.17g,%.17g,%.17g\n", mag[i][0], mag[i][1],
+                  mag[i][2], accel[i][0], accel[i][1], accel[i][2]);
+    out += line;
+  }
+  return out;
+}
+
+// Every Magcal-Export-Lost header of an export's answer, in order.
+inline std::vector<std::string> lost_headers(const httplib::Result& r) {
+  std::vector<std::string> out;
+  const std::size_t n = r->get_header_value_count("Magcal-Export-Lost");
+  for (std::size_t i = 0; i < n; ++i) out.push_back(r->get_header_value("Magcal-Export-Lost", i));
+  return out;
+}
+
 // Percent-encodes everything but RFC 3986 unreserved characters (for query values).
 inline std::string url_encode(const std::string& value) {
   static const char kHex[] = "0123456789ABCDEF";
