@@ -80,11 +80,22 @@ bool finite(const Vec3& v) {
 }
 
 // Whether every component is finite, in one branch-free pass (x − x is 0 for a finite x and NaN
-// otherwise, and a NaN stays in the sum): the usual case costs a third of the per-sample tests.
+// otherwise, and a NaN stays in the sum), the six components of two samples in three SIMD pairs:
+// the usual case costs a fraction of the per-sample tests.
 bool all_finite(std::span<const Vec3> samples) {
-  double sum = 0.0;
-  for (const Vec3& v : samples) sum += (v[0] - v[0]) + (v[1] - v[1]) + (v[2] - v[2]);
-  return sum == 0.0;
+  Pair sum{};
+  std::size_t i = 0;
+  for (; i + 2 <= samples.size(); i += 2) {
+    const Vec3 &a = samples[i], &b = samples[i + 1];
+    const Pair x{a[0], a[1]}, y{a[2], b[0]}, z{b[1], b[2]};
+    sum += (x - x) + (y - y) + (z - z);
+  }
+  double total = sum[0] + sum[1];
+  if (i < samples.size()) {
+    const Vec3& v = samples[i];
+    total += (v[0] - v[0]) + (v[1] - v[1]) + (v[2] - v[2]);
+  }
+  return total == 0.0;
 }
 
 std::optional<FitError> non_finite(std::span<const Vec3> samples, const char* which) {
@@ -144,8 +155,12 @@ StaticSet static_set(const Calibration& cal, std::span<const Vec3> mag, std::spa
   set.inv_rmse = cal.rmse > 0.0 ? 1.0 / cal.rmse : 0.0;
   set.down_sign = convention == AccelConvention::specific_force ? -1.0 : 1.0;
   set.index.reserve(mag.size());
+  // One branch per sample (both tests evaluated), on local copies the compiler keeps in registers.
+  const char* inlier = mag_inlier.data();
+  const Vec3* a = accel.data();
+  const StaticBand local = band;
   for (std::size_t i = 0; i < mag.size(); ++i)
-    if (mag_inlier[i] && band.contains(accel[i])) set.index.push_back(i);
+    if ((inlier[i] != 0) & local.contains(a[i])) set.index.push_back(i);
   set.sub = stratified(set.size(), kAlignSubsampleSize);
   set.sub_pairs.reserve(set.sub.size());
   for (std::size_t k : set.sub) set.sub_pairs.push_back(set.pair(k));
@@ -242,9 +257,12 @@ void describe(Run& run) {
         std::sqrt(fit.sub_inliers.angle_cost(vec(run.choice.map)) / fit.sub_inliers.n) / kDeg;
   const double cos_dip = std::sqrt(std::max(1.0 - fit.s * fit.s, kMinCos2));
   out.rejected.clear();
+  const double to_deg = 1.0 / (cos_dip * kDeg);
+  const std::size_t* index = run.set.index.data();
+  double* dip_residuals = out.dip_residuals_deg.data();
   for (std::size_t k = 0; k < run.set.size(); ++k) {
-    out.dip_residuals_deg[run.set.index[k]] = fit.residual[k] / cos_dip / kDeg;
-    if (!fit.used[k]) out.rejected.push_back(run.set.index[k]);
+    dip_residuals[index[k]] = fit.residual[k] * to_deg;
+    if (!fit.used[k]) out.rejected.push_back(index[k]);
   }
   out.notes.push_back(run.choice.note);
   if (!out.rejected.empty())

@@ -21,6 +21,7 @@
 #include <Eigen/Dense>
 #include <cstddef>
 #include <limits>
+#include <memory>
 #include <span>
 #include <string>
 #include <vector>
@@ -204,7 +205,7 @@ struct StaticBand {
   double low2 = 0.0, high2 = 0.0;  // limits of |a|²
   bool contains(const Vec3& a) const {
     const double q = squared_norm(a);
-    return q >= low2 && q <= high2;
+    return (q >= low2) & (q <= high2);  // both tests, no branch between them
   }
 };
 StaticBand quasi_static_band(std::span<const Vec3> accel);
@@ -247,16 +248,17 @@ struct Refinement {
   Moments sub_inliers;                // moments of the subsample's consistent samples
   // The full-data pass at (q, s), per static sample: its residual rᵢ = ĝᵢᵀ Q m̂ᵢ − s, consistent
   // or not; and sums over the consistent ones.
-  std::vector<double> residual;
+  // Allocated without zero-filling (the pass writes every entry), set.size() entries.
+  std::unique_ptr<double[]> residual;
   std::vector<char> used;
   double n_used = 0.0;
   double rss = 0.0;  // Σ rᵢ²
-  // Gradients: Σuᵢrᵢ and Σrᵢ for (ω, s) (uᵢ = Q m̂ᵢ × ĝᵢ); Σwᵢ and Σwᵢmᵢᵀ with wᵢ = rᵢtᵢ for
-  // θ_m (alignment_joint.cpp).
+  // Gradients: Σuᵢrᵢ and Σrᵢ for (ω, s) (uᵢ = Q m̂ᵢ × ĝᵢ); Σwᵢ and the symmetric part of
+  // Σwᵢmᵢᵀ (all that the gradient uses) with wᵢ = rᵢtᵢ for θ_m (alignment_joint.cpp).
   Vector3d sum_ur = Vector3d::Zero();
   double sum_r = 0.0;
   Vector3d sum_w = Vector3d::Zero();
-  Matrix3d sum_wm = Matrix3d::Zero();
+  Matrix3d sum_wm_sym = Matrix3d::Zero();
   bool converged = false;
   // JᵀJ of the dip residual in (ω, s) over the samples used, [[Σuuᵀ, −Σu], [−Σuᵀ, n]], at (q, s).
   Eigen::Matrix4d align_information = Eigen::Matrix4d::Zero();

@@ -49,7 +49,8 @@ VectorE radial_gradient(const Information& info, const Calibration& calibration,
   return g;
 }
 
-// Σ directional(wᵢ, mᵢ) from Σwᵢ and Σwᵢmᵢᵀ (the rows are linear in both).
+// Σ directional(wᵢ, mᵢ) from Σwᵢ and Σwᵢmᵢᵀ (the rows are linear in both, and see only the
+// symmetric part of Σwᵢmᵢᵀ).
 Row9 dip_gradient(Model model, const Vector3d& sum_w, const Matrix3d& sum_wm) {
   Row9 row = Row9::Zero();
   row.head<3>() = sum_w;
@@ -85,9 +86,9 @@ JointStep joint_step(const Information& info, const Refinement& fit, const Calib
     g.head(p) = radial_gradient(info, calibration, magnetometer, all) / info.radial_sigma2;
   }
   // Dip part, from the refinement's final pass: θ_m (rᵢDᵢ = directional(wᵢ, mᵢ) is linear in
-  // wᵢ = rᵢtᵢ and in wᵢmᵢᵀ, so Σwᵢ and Σwᵢmᵢᵀ give it) and (ω, s) (≈ 0 at the sequential
-  // optimum).
-  g.head(p) += dip_gradient(info.model, fit.sum_w, fit.sum_wm).head(p) / info.dip_sigma2;
+  // wᵢ = rᵢtᵢ and in wᵢmᵢᵀ, so Σwᵢ and the symmetric part of Σwᵢmᵢᵀ give it) and (ω, s) (≈ 0 at the
+  // sequential optimum).
+  g.head(p) += dip_gradient(info.model, fit.sum_w, fit.sum_wm_sym).head(p) / info.dip_sigma2;
   g.segment<3>(p) = fit.sum_ur / info.dip_sigma2;
   g[p + 3] = -fit.sum_r / info.dip_sigma2;
 

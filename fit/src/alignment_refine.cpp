@@ -140,64 +140,78 @@ Eigen::Vector4d newton_step(const Eigen::Matrix4d& h, const Eigen::Vector4d& g) 
   return eig.eigenvectors() * proj;
 }
 
+// √ of both lanes in one instruction where the target has it (SSE2's sqrtpd; correctly rounded,
+// so the same as two scalar square roots).
+inline Pair lane_sqrt(Pair x) {
+#if defined(__SSE2__)
+  return __builtin_ia32_sqrtpd(x);
+#else
+  return pair_sqrt(x);
+#endif
+}
+
 // The full-data pass at the subsample's solution (q, s): residual and selection of every static
 // sample, and the sums of the consistent ones (Refinement). Most of the alignment's cost, so it
 // runs two samples at a time, one per SIMD lane (ellipsoid_model.hpp's Pair), on scalar
-// expressions. The θ_m gradient sums Σwᵢ, Σwᵢmᵢᵀ with wᵢ = (rᵢ/|mᵢ|)(Qᵀĝᵢ − dᵢm̂ᵢ) are assembled
-// from sums that do not involve Q per sample: Σwᵢ = QᵀΣ(rᵢ/|mᵢ|)ĝᵢ − Σ(rᵢdᵢ/|mᵢ|)m̂ᵢ and
-// Σwᵢmᵢᵀ = QᵀΣrᵢĝᵢm̂ᵢᵀ − Σrᵢdᵢm̂ᵢm̂ᵢᵀ.
+// expressions, and works in the accelerometer frame: Q is orthogonal, so hᵢ = Q m̂ᵢ =
+// QA(rawᵢ − b)/|QA(rawᵢ − b)| comes from one matrix (QA) and |mᵢ| = |QA(rawᵢ − b)|. The θ_m
+// gradient needs Σwᵢ and the symmetric part of Σwᵢmᵢᵀ (alignment_joint.cpp), with wᵢ =
+// (rᵢ/|mᵢ|)tᵢ, tᵢ = Qᵀĝᵢ − dᵢm̂ᵢ = Qᵀeᵢ, eᵢ = ĝᵢ − dᵢhᵢ: Σwᵢ = QᵀΣ(rᵢ/|mᵢ|)eᵢ and
+// sym Σwᵢmᵢᵀ = Qᵀ·sym(Σrᵢeᵢhᵢᵀ)·Q, nine sums instead of the 21 of Σwᵢmᵢᵀ in full (fewer running
+// sums than SIMD registers spill less).
 void full_data_pass(const StaticSet& set, const Matrix3d& q, double s, double threshold,
                     Refinement& out) {
-  double qe[9], ae[9];
+  const Matrix3d qa = q * set.soft_iron;
+  double me[9];
   for (int r = 0; r < 3; ++r)
-    for (int c = 0; c < 3; ++c) {
-      qe[3 * r + c] = q(r, c);
-      ae[3 * r + c] = set.soft_iron(r, c);
-    }
+    for (int c = 0; c < 3; ++c) me[3 * r + c] = qa(r, c);
   const double o0 = set.offset[0], o1 = set.offset[1], o2 = set.offset[2];
   const double f_ref = set.field_strength, inv_rmse = set.inv_rmse, sign = set.down_sign;
-  Pair n_used{}, rss{}, sum_r{}, ur[3]{}, u_sum[3]{}, uu[6]{}, down_sum[3]{}, field_sum[3]{},
-      down_field[9]{}, field_field[6]{};
+  Pair n_used{}, rss{}, sum_r{}, ur[3]{}, u_sum[3]{}, uu[6]{}, e_sum[3]{}, eh[6]{};
+  // Plain pointers: the stores of `used` (char, which may alias anything) would otherwise make the
+  // compiler reload every vector's and span's data pointer after each sample.
   const std::size_t n = set.size();
+  const std::size_t* index = set.index.data();
+  const Vec3* magnetometer = set.magnetometer.data();
+  const Vec3* accelerometer = set.accelerometer.data();
+  double* residual = out.residual.get();
+  char* used = out.used.data();
   for (std::size_t k = 0; k < n; k += 2) {
     const bool two = k + 1 < n;
-    const std::size_t ia = set.index[k], ib = set.index[two ? k + 1 : k];
-    const Vec3 &ra = set.magnetometer[ia], &rb = set.magnetometer[ib];
-    const Vec3 &aa = set.accelerometer[ia], &ab = set.accelerometer[ib];
+    const std::size_t ia = index[k], ib = index[two ? k + 1 : k];
+    const Vec3 &ra = magnetometer[ia], &rb = magnetometer[ib];
+    const Vec3 &aa = accelerometer[ia], &ab = accelerometer[ib];
     const Pair x0 = Pair{ra[0], rb[0]} - o0, x1 = Pair{ra[1], rb[1]} - o1,
                x2 = Pair{ra[2], rb[2]} - o2;
     const Pair a0{aa[0], ab[0]}, a1{aa[1], ab[1]}, a2{aa[2], ab[2]};
-    const Pair m0 = ae[0] * x0 + ae[1] * x1 + ae[2] * x2;
-    const Pair m1 = ae[3] * x0 + ae[4] * x1 + ae[5] * x2;
-    const Pair m2 = ae[6] * x0 + ae[7] * x1 + ae[8] * x2;
-    const Pair m_norm = pair_sqrt(m0 * m0 + m1 * m1 + m2 * m2);
-    const Pair a_norm = pair_sqrt(a0 * a0 + a1 * a1 + a2 * a2);
+    const Pair m0 = me[0] * x0 + me[1] * x1 + me[2] * x2;  // Q·A(raw − b)
+    const Pair m1 = me[3] * x0 + me[4] * x1 + me[5] * x2;
+    const Pair m2 = me[6] * x0 + me[7] * x1 + me[8] * x2;
+    const Pair m_norm = lane_sqrt(m0 * m0 + m1 * m1 + m2 * m2);
+    const Pair a_norm = lane_sqrt(a0 * a0 + a1 * a1 + a2 * a2);
     // A lane whose field or acceleration is zero has no direction: it is not used.
     const bool ok_a = m_norm[0] > 0.0 && a_norm[0] > 0.0, ok_b = m_norm[1] > 0.0 && a_norm[1] > 0.0;
     const Pair im = 1.0 / Pair{ok_a ? m_norm[0] : 1.0, ok_b ? m_norm[1] : 1.0};
     const Pair ig = sign / Pair{ok_a ? a_norm[0] : 1.0, ok_b ? a_norm[1] : 1.0};
-    const Pair f0 = m0 * im, f1 = m1 * im, f2 = m2 * im;  // m̂
+    const Pair h0 = m0 * im, h1 = m1 * im, h2 = m2 * im;  // Q m̂
     const Pair g0 = a0 * ig, g1 = a1 * ig, g2 = a2 * ig;  // ĝ
-    const Pair qm0 = qe[0] * f0 + qe[1] * f1 + qe[2] * f2;
-    const Pair qm1 = qe[3] * f0 + qe[4] * f1 + qe[5] * f2;
-    const Pair qm2 = qe[6] * f0 + qe[7] * f1 + qe[8] * f2;
-    const Pair d = g0 * qm0 + g1 * qm1 + g2 * qm2;
+    const Pair d = g0 * h0 + g1 * h1 + g2 * h2;
     const Pair r = d - s;
     const Pair z = (m_norm - f_ref) * inv_rmse;
     const bool use_a = ok_a && consistent(r[0], z[0], threshold);
     const bool use_b = two && ok_b && consistent(r[1], z[1], threshold);
-    out.residual[k] = r[0];
-    out.used[k] = use_a;
+    residual[k] = r[0];
+    used[k] = use_a;
     if (two) {
-      out.residual[k + 1] = r[1];
-      out.used[k + 1] = use_b;
+      residual[k + 1] = r[1];
+      used[k + 1] = use_b;
     }
     const Pair w{use_a ? 1.0 : 0.0, use_b ? 1.0 : 0.0};
     const Pair rw = r * w;  // the residual of a used lane, 0 otherwise
     n_used += w;
     rss += rw * r;
     sum_r += rw;
-    const Pair u0 = qm1 * g2 - qm2 * g1, u1 = qm2 * g0 - qm0 * g2, u2 = qm0 * g1 - qm1 * g0;
+    const Pair u0 = h1 * g2 - h2 * g1, u1 = h2 * g0 - h0 * g2, u2 = h0 * g1 - h1 * g0;
     const Pair wu0 = w * u0, wu1 = w * u1, wu2 = w * u2;  // u = Q m̂ × ĝ of a used lane
     ur[0] += wu0 * r;
     ur[1] += wu1 * r;
@@ -207,19 +221,13 @@ void full_data_pass(const StaticSet& set, const Matrix3d& q, double s, double th
     u_sum[2] += wu2;
     uu[0] += wu0 * u0, uu[1] += wu1 * u0, uu[2] += wu2 * u0;
     uu[3] += wu1 * u1, uu[4] += wu2 * u1, uu[5] += wu2 * u2;
-    const Pair pn = rw * im, pd = pn * d, rg0 = rw * g0, rg1 = rw * g1, rg2 = rw * g2;
-    const Pair rd = rw * d, rf0 = rd * f0, rf1 = rd * f1, rf2 = rd * f2;
-    down_sum[0] += pn * g0;
-    down_sum[1] += pn * g1;
-    down_sum[2] += pn * g2;
-    field_sum[0] += pd * f0;
-    field_sum[1] += pd * f1;
-    field_sum[2] += pd * f2;
-    down_field[0] += rg0 * f0, down_field[1] += rg0 * f1, down_field[2] += rg0 * f2;
-    down_field[3] += rg1 * f0, down_field[4] += rg1 * f1, down_field[5] += rg1 * f2;
-    down_field[6] += rg2 * f0, down_field[7] += rg2 * f1, down_field[8] += rg2 * f2;
-    field_field[0] += rf0 * f0, field_field[1] += rf0 * f1, field_field[2] += rf0 * f2;
-    field_field[3] += rf1 * f1, field_field[4] += rf1 * f2, field_field[5] += rf2 * f2;
+    const Pair e0 = g0 - d * h0, e1 = g1 - d * h1, e2 = g2 - d * h2;
+    const Pair pn = rw * im, v0 = rw * e0, v1 = rw * e1, v2 = rw * e2;
+    e_sum[0] += pn * e0;
+    e_sum[1] += pn * e1;
+    e_sum[2] += pn * e2;
+    eh[0] += v0 * h0, eh[1] += v1 * h1, eh[2] += v2 * h2;
+    eh[3] += v0 * h1 + v1 * h0, eh[4] += v0 * h2 + v2 * h0, eh[5] += v1 * h2 + v2 * h1;
   }
   const auto sum = [](const Pair& p) { return p[0] + p[1]; };
   out.n_used = sum(n_used);
@@ -230,16 +238,11 @@ void full_data_pass(const StaticSet& set, const Matrix3d& q, double s, double th
   h << sum(uu[0]), sum(uu[1]), sum(uu[2]), -sum(u_sum[0]), sum(uu[1]), sum(uu[3]), sum(uu[4]),
       -sum(u_sum[1]), sum(uu[2]), sum(uu[4]), sum(uu[5]), -sum(u_sum[2]), -sum(u_sum[0]),
       -sum(u_sum[1]), -sum(u_sum[2]), out.n_used;
-  Matrix3d df, ff;
-  df << sum(down_field[0]), sum(down_field[1]), sum(down_field[2]), sum(down_field[3]),
-      sum(down_field[4]), sum(down_field[5]), sum(down_field[6]), sum(down_field[7]),
-      sum(down_field[8]);
-  ff << sum(field_field[0]), sum(field_field[1]), sum(field_field[2]), sum(field_field[1]),
-      sum(field_field[3]), sum(field_field[4]), sum(field_field[2]), sum(field_field[4]),
-      sum(field_field[5]);
-  out.sum_w = q.transpose() * Vector3d(sum(down_sum[0]), sum(down_sum[1]), sum(down_sum[2])) -
-              Vector3d(sum(field_sum[0]), sum(field_sum[1]), sum(field_sum[2]));
-  out.sum_wm = q.transpose() * df - ff;
+  Matrix3d sym;  // sym(Σ rᵢeᵢhᵢᵀ)
+  sym << sum(eh[0]), sum(eh[3]) / 2, sum(eh[4]) / 2, sum(eh[3]) / 2, sum(eh[1]), sum(eh[5]) / 2,
+      sum(eh[4]) / 2, sum(eh[5]) / 2, sum(eh[2]);
+  out.sum_w = q.transpose() * Vector3d(sum(e_sum[0]), sum(e_sum[1]), sum(e_sum[2]));
+  out.sum_wm_sym = q.transpose() * sym * q;
 }
 
 // The breakdown-resistant start (see the header): the residuals at the axis map itself, about
@@ -308,7 +311,7 @@ Refinement refine(const StaticSet& set, const Moments& sub_moments, const Matrix
   const double s = moments.mean(vec(q));
 
   out.used.assign(set.size(), 0);
-  out.residual.assign(set.size(), 0.0);
+  out.residual.reset(new double[set.size()]);
   full_data_pass(set, q, s, threshold, out);
   out.q = q;
   out.s = s;

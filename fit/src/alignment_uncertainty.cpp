@@ -137,6 +137,7 @@ Information information(const Refinement& fit, const StaticSet& set, const Calib
 
   // Radial rows on a subsample of the magnetometer inliers.
   std::vector<std::size_t> radial;
+  radial.reserve(magnetometer.size());  // no copies while it grows
   for (std::size_t i = 0; i < magnetometer.size(); ++i)
     if (radial_inlier[i]) radial.push_back(i);
   info.radial_samples = radial.size();
