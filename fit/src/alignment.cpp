@@ -159,8 +159,16 @@ StaticSet static_set(const Calibration& cal, std::span<const Vec3> mag, std::spa
   const char* inlier = mag_inlier.data();
   const Vec3* a = accel.data();
   const StaticBand local = band;
-  for (std::size_t i = 0; i < mag.size(); ++i)
-    if ((inlier[i] != 0) & local.contains(a[i])) set.index.push_back(i);
+  const std::size_t n = mag.size();
+  std::size_t i = 0;
+  for (; i + 2 <= n; i += 2) {  // two samples' |a|² per SIMD pair
+    const Vec3 &p = a[i], &q = a[i + 1];
+    const Pair x{p[0], q[0]}, y{p[1], q[1]}, z{p[2], q[2]};
+    const Pair norm2 = x * x + y * y + z * z;
+    if ((inlier[i] != 0) & local.contains_squared(norm2[0])) set.index.push_back(i);
+    if ((inlier[i + 1] != 0) & local.contains_squared(norm2[1])) set.index.push_back(i + 1);
+  }
+  if (i < n && (inlier[i] != 0) & local.contains(a[i])) set.index.push_back(i);
   set.sub = stratified(set.size(), kAlignSubsampleSize);
   set.sub_pairs.reserve(set.sub.size());
   for (std::size_t k : set.sub) set.sub_pairs.push_back(set.pair(k));
@@ -258,11 +266,15 @@ void describe(Run& run) {
   const double cos_dip = std::sqrt(std::max(1.0 - fit.s * fit.s, kMinCos2));
   out.rejected.clear();
   const double to_deg = 1.0 / (cos_dip * kDeg);
+  // Plain pointers and count: the stores would otherwise make the compiler reload them per sample.
+  const std::size_t n = run.set.size();
   const std::size_t* index = run.set.index.data();
+  const double* residual = fit.residual.get();
+  const char* used = fit.used.data();
   double* dip_residuals = out.dip_residuals_deg.data();
-  for (std::size_t k = 0; k < run.set.size(); ++k) {
-    dip_residuals[index[k]] = fit.residual[k] * to_deg;
-    if (!fit.used[k]) out.rejected.push_back(index[k]);
+  for (std::size_t k = 0; k < n; ++k) {
+    dip_residuals[index[k]] = residual[k] * to_deg;
+    if (!used[k]) out.rejected.push_back(index[k]);
   }
   out.notes.push_back(run.choice.note);
   if (!out.rejected.empty())

@@ -203,8 +203,8 @@ inline double squared_norm(const Vec3& a) { return a[0] * a[0] + a[1] * a[1] + a
 struct StaticBand {
   double median_norm = 0.0;
   double low2 = 0.0, high2 = 0.0;  // limits of |a|²
-  bool contains(const Vec3& a) const {
-    const double q = squared_norm(a);
+  bool contains(const Vec3& a) const { return contains_squared(squared_norm(a)); }
+  bool contains_squared(double q) const {
     return (q >= low2) & (q <= high2);  // both tests, no branch between them
   }
 };
