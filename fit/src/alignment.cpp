@@ -331,11 +331,12 @@ std::variant<Run, FitError> run_steps(const Calibration& calibration,
   run.choice = choose_axis_map(run.set, sub_moments, options);
   run.fit = refine(run.set, sub_moments, run.choice.map, options.robust);
   run.refined = true;
-  run.radial = run.mag_inlier;
-  for (std::size_t k = 0; k < run.set.size(); ++k)
-    if (!run.fit.used[k]) run.radial[run.set.index[k]] = 0;
-  run.info = information(run.fit, run.set, calibration, magnetometer, run.radial);
   describe(run);
+  // The radial set: the magnetometer inliers less the static samples the dip test rejected
+  // (describe() has listed them, few, so no second pass over the static set).
+  run.radial = run.mag_inlier;
+  for (std::size_t i : run.out.rejected) run.radial[i] = 0;
+  run.info = information(run.fit, run.set, calibration, magnetometer, run.radial);
   // The calibrated accelerometer lives only in this function: nothing after it reads samples
   // through the set.
   run.set.accelerometer = {};
