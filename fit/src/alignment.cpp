@@ -212,6 +212,21 @@ void judge(Alignment& out, const AxisMapChoice& choice, const AlignmentOptions& 
                100 * rejected, 100 * kMaxRejectedFraction));
 }
 
+// The samples outside the radial set, ascending and distinct: the magnetometer outliers (a
+// client's calibration may list them in any order) and the static samples the dip test rejected
+// (ascending, all magnetometer inliers).
+std::vector<std::size_t> radial_excluded(const std::vector<std::size_t>& outliers,
+                                         const std::vector<std::size_t>& rejected) {
+  std::vector<std::size_t> sorted = outliers;
+  if (!std::is_sorted(sorted.begin(), sorted.end())) std::sort(sorted.begin(), sorted.end());
+  sorted.erase(std::unique(sorted.begin(), sorted.end()), sorted.end());
+  std::vector<std::size_t> out;
+  out.reserve(sorted.size() + rejected.size());
+  std::merge(sorted.begin(), sorted.end(), rejected.begin(), rejected.end(),
+             std::back_inserter(out));
+  return out;
+}
+
 // Everything the steps computed, for assembling the result and for the joint step.
 struct Run {
   Alignment out;
@@ -336,7 +351,8 @@ std::variant<Run, FitError> run_steps(const Calibration& calibration,
   // (describe() has listed them, few, so no second pass over the static set).
   run.radial = run.mag_inlier;
   for (std::size_t i : run.out.rejected) run.radial[i] = 0;
-  run.info = information(run.fit, run.set, calibration, magnetometer, run.radial);
+  run.info = information(run.fit, run.set, calibration, magnetometer,
+                         radial_excluded(calibration.outliers, run.out.rejected));
   // The calibrated accelerometer lives only in this function: nothing after it reads samples
   // through the set.
   run.set.accelerometer = {};

@@ -303,10 +303,12 @@ struct Information {
   double dip_sigma2 = 0.0;                          // variance of a dip residual
   std::size_t radial_samples = 0;
 };
-// Sums over `radial_inlier` samples of `magnetometer` and the refinement's dip inliers; the p×p
-// and 4×p sums come from time-stratified subsamples scaled to the full counts.
+// Sums over the radial inliers of `magnetometer` (every sample but `radial_excluded`: ascending,
+// distinct indices) and the refinement's dip inliers; the p×p and 4×p sums come from
+// time-stratified subsamples scaled to the full counts.
 Information information(const Refinement& fit, const StaticSet& set, const Calibration& calibration,
-                        std::span<const Vec3> magnetometer, const std::vector<char>& radial_inlier);
+                        std::span<const Vec3> magnetometer,
+                        const std::vector<std::size_t>& radial_excluded);
 // Covariance of e, (p + 4)², when the magnetometer was fitted first and the alignment on top of
 // it (align()), and when both are estimated together (the joint step).
 MatrixE sequential_covariance(const Information& info);

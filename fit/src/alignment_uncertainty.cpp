@@ -38,6 +38,7 @@
 // verdict refuses.
 #include <algorithm>
 #include <array>
+#include <cassert>
 #include <cmath>
 #include <numbers>
 
@@ -130,21 +131,23 @@ Row9 directional(Model model, const Vector3d& u, const Vector3d& m) {
 
 Information information(const Refinement& fit, const StaticSet& set, const Calibration& calibration,
                         std::span<const Vec3> magnetometer,
-                        const std::vector<char>& radial_inlier) {
+                        const std::vector<std::size_t>& radial_excluded) {
   Information info;
   info.model = calibration.model;
   const int p = info.p = magnetometer_parameters(calibration.model);
 
-  // Radial rows on a subsample of the magnetometer inliers.
-  std::vector<std::size_t> radial;
-  radial.reserve(magnetometer.size());  // no copies while it grows
-  for (std::size_t i = 0; i < magnetometer.size(); ++i)
-    if (radial_inlier[i]) radial.push_back(i);
-  info.radial_samples = radial.size();
+  // Radial rows on a subsample of the magnetometer inliers. The j-th inlier is sample j + e, e the
+  // number of excluded samples before it: one walk along the (few) excluded ones, no pass over
+  // all samples.
+  assert(std::is_sorted(radial_excluded.begin(), radial_excluded.end()));
+  const std::size_t radial_count = magnetometer.size() - radial_excluded.size();
+  info.radial_samples = radial_count;
   LowerSums<9> radial_sums;
-  const std::vector<std::size_t> radial_sub = stratified(radial.size(), kCovarianceSubsample);
-  for (std::size_t k : radial_sub) {
-    const Vec3& raw = magnetometer[radial[k]];
+  const std::vector<std::size_t> radial_sub = stratified(radial_count, kCovarianceSubsample);
+  std::size_t before = 0;  // excluded samples before the current inlier
+  for (std::size_t j : radial_sub) {
+    while (before < radial_excluded.size() && radial_excluded[before] <= j + before) ++before;
+    const Vec3& raw = magnetometer[j + before];
     const Vector3d m = set.soft_iron * Vector3d(raw[0] - set.offset[0], raw[1] - set.offset[1],
                                                 raw[2] - set.offset[2]);
     const double len = m.norm();
@@ -154,8 +157,8 @@ Information information(const Refinement& fit, const StaticSet& set, const Calib
   }
   radial_sums.flush();
   info.radial = radial_sums.outer().topLeftCorner(p, p);
-  if (!radial_sub.empty()) info.radial *= double(radial.size()) / double(radial_sub.size());
-  const double nr = double(radial.size());
+  if (!radial_sub.empty()) info.radial *= double(radial_count) / double(radial_sub.size());
+  const double nr = double(radial_count);
   if (nr > p) info.radial_sigma2 = calibration.rmse * calibration.rmse * nr / (nr - p);
 
   // Dip rows on the subsample's consistent samples, scaled to all consistent samples: (ω, s)
