@@ -80,11 +80,22 @@ bool finite(const Vec3& v) {
 }
 
 // Whether every component is finite, in one branch-free pass (x − x is 0 for a finite x and NaN
-// otherwise, and a NaN stays in the sum): the usual case costs a third of the per-sample tests.
+// otherwise, and a NaN stays in the sum), the six components of two samples in three SIMD pairs:
+// the usual case costs a fraction of the per-sample tests.
 bool all_finite(std::span<const Vec3> samples) {
-  double sum = 0.0;
-  for (const Vec3& v : samples) sum += (v[0] - v[0]) + (v[1] - v[1]) + (v[2] - v[2]);
-  return sum == 0.0;
+  Pair sum{};
+  std::size_t i = 0;
+  for (; i + 2 <= samples.size(); i += 2) {
+    const Vec3 &a = samples[i], &b = samples[i + 1];
+    const Pair x{a[0], a[1]}, y{a[2], b[0]}, z{b[1], b[2]};
+    sum += (x - x) + (y - y) + (z - z);
+  }
+  double total = sum[0] + sum[1];
+  if (i < samples.size()) {
+    const Vec3& v = samples[i];
+    total += (v[0] - v[0]) + (v[1] - v[1]) + (v[2] - v[2]);
+  }
+  return total == 0.0;
 }
 
 std::optional<FitError> non_finite(std::span<const Vec3> samples, const char* which) {
@@ -144,8 +155,20 @@ StaticSet static_set(const Calibration& cal, std::span<const Vec3> mag, std::spa
   set.inv_rmse = cal.rmse > 0.0 ? 1.0 / cal.rmse : 0.0;
   set.down_sign = convention == AccelConvention::specific_force ? -1.0 : 1.0;
   set.index.reserve(mag.size());
-  for (std::size_t i = 0; i < mag.size(); ++i)
-    if (mag_inlier[i] && band.contains(accel[i])) set.index.push_back(i);
+  // One branch per sample (both tests evaluated), on local copies the compiler keeps in registers.
+  const char* inlier = mag_inlier.data();
+  const Vec3* a = accel.data();
+  const StaticBand local = band;
+  const std::size_t n = mag.size();
+  std::size_t i = 0;
+  for (; i + 2 <= n; i += 2) {  // two samples' |a|² per SIMD pair
+    const Vec3 &p = a[i], &q = a[i + 1];
+    const Pair x{p[0], q[0]}, y{p[1], q[1]}, z{p[2], q[2]};
+    const Pair norm2 = x * x + y * y + z * z;
+    if ((inlier[i] != 0) & local.contains_squared(norm2[0])) set.index.push_back(i);
+    if ((inlier[i + 1] != 0) & local.contains_squared(norm2[1])) set.index.push_back(i + 1);
+  }
+  if (i < n && (inlier[i] != 0) & local.contains(a[i])) set.index.push_back(i);
   set.sub = stratified(set.size(), kAlignSubsampleSize);
   set.sub_pairs.reserve(set.sub.size());
   for (std::size_t k : set.sub) set.sub_pairs.push_back(set.pair(k));
@@ -187,6 +210,21 @@ void judge(Alignment& out, const AxisMapChoice& choice, const AlignmentOptions& 
         format("%.0f %% of the quasi-static samples disagree on the dip (at most %.0f %%): a "
                "magnetic disturbance, or magnetometer and accelerometer not sampled together",
                100 * rejected, 100 * kMaxRejectedFraction));
+}
+
+// The samples outside the radial set, ascending and distinct: the magnetometer outliers (a
+// client's calibration may list them in any order) and the static samples the dip test rejected
+// (ascending, all magnetometer inliers).
+std::vector<std::size_t> radial_excluded(const std::vector<std::size_t>& outliers,
+                                         const std::vector<std::size_t>& rejected) {
+  std::vector<std::size_t> sorted = outliers;
+  if (!std::is_sorted(sorted.begin(), sorted.end())) std::sort(sorted.begin(), sorted.end());
+  sorted.erase(std::unique(sorted.begin(), sorted.end()), sorted.end());
+  std::vector<std::size_t> out;
+  out.reserve(sorted.size() + rejected.size());
+  std::merge(sorted.begin(), sorted.end(), rejected.begin(), rejected.end(),
+             std::back_inserter(out));
+  return out;
 }
 
 // Everything the steps computed, for assembling the result and for the joint step.
@@ -242,9 +280,16 @@ void describe(Run& run) {
         std::sqrt(fit.sub_inliers.angle_cost(vec(run.choice.map)) / fit.sub_inliers.n) / kDeg;
   const double cos_dip = std::sqrt(std::max(1.0 - fit.s * fit.s, kMinCos2));
   out.rejected.clear();
-  for (std::size_t k = 0; k < run.set.size(); ++k) {
-    out.dip_residuals_deg[run.set.index[k]] = fit.residual[k] / cos_dip / kDeg;
-    if (!fit.used[k]) out.rejected.push_back(run.set.index[k]);
+  const double to_deg = 1.0 / (cos_dip * kDeg);
+  // Plain pointers and count: the stores would otherwise make the compiler reload them per sample.
+  const std::size_t n = run.set.size();
+  const std::size_t* index = run.set.index.data();
+  const double* residual = fit.residual.get();
+  const char* used = fit.used.data();
+  double* dip_residuals = out.dip_residuals_deg.data();
+  for (std::size_t k = 0; k < n; ++k) {
+    dip_residuals[index[k]] = residual[k] * to_deg;
+    if (!used[k]) out.rejected.push_back(index[k]);
   }
   out.notes.push_back(run.choice.note);
   if (!out.rejected.empty())
@@ -301,11 +346,13 @@ std::variant<Run, FitError> run_steps(const Calibration& calibration,
   run.choice = choose_axis_map(run.set, sub_moments, options);
   run.fit = refine(run.set, sub_moments, run.choice.map, options.robust);
   run.refined = true;
-  run.radial = run.mag_inlier;
-  for (std::size_t k = 0; k < run.set.size(); ++k)
-    if (!run.fit.used[k]) run.radial[run.set.index[k]] = 0;
-  run.info = information(run.fit, run.set, calibration, magnetometer, run.radial);
   describe(run);
+  // The radial set: the magnetometer inliers less the static samples the dip test rejected
+  // (describe() has listed them, few, so no second pass over the static set).
+  run.radial = run.mag_inlier;
+  for (std::size_t i : run.out.rejected) run.radial[i] = 0;
+  run.info = information(run.fit, run.set, calibration, magnetometer,
+                         radial_excluded(calibration.outliers, run.out.rejected));
   // The calibrated accelerometer lives only in this function: nothing after it reads samples
   // through the set.
   run.set.accelerometer = {};

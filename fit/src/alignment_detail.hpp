@@ -21,6 +21,7 @@
 #include <Eigen/Dense>
 #include <cstddef>
 #include <limits>
+#include <memory>
 #include <span>
 #include <string>
 #include <vector>
@@ -202,9 +203,9 @@ inline double squared_norm(const Vec3& a) { return a[0] * a[0] + a[1] * a[1] + a
 struct StaticBand {
   double median_norm = 0.0;
   double low2 = 0.0, high2 = 0.0;  // limits of |a|²
-  bool contains(const Vec3& a) const {
-    const double q = squared_norm(a);
-    return q >= low2 && q <= high2;
+  bool contains(const Vec3& a) const { return contains_squared(squared_norm(a)); }
+  bool contains_squared(double q) const {
+    return (q >= low2) & (q <= high2);  // both tests, no branch between them
   }
 };
 StaticBand quasi_static_band(std::span<const Vec3> accel);
@@ -247,16 +248,17 @@ struct Refinement {
   Moments sub_inliers;                // moments of the subsample's consistent samples
   // The full-data pass at (q, s), per static sample: its residual rᵢ = ĝᵢᵀ Q m̂ᵢ − s, consistent
   // or not; and sums over the consistent ones.
-  std::vector<double> residual;
+  // Allocated without zero-filling (the pass writes every entry), set.size() entries.
+  std::unique_ptr<double[]> residual;
   std::vector<char> used;
   double n_used = 0.0;
   double rss = 0.0;  // Σ rᵢ²
-  // Gradients: Σuᵢrᵢ and Σrᵢ for (ω, s) (uᵢ = Q m̂ᵢ × ĝᵢ); Σwᵢ and Σwᵢmᵢᵀ with wᵢ = rᵢtᵢ for
-  // θ_m (alignment_joint.cpp).
+  // Gradients: Σuᵢrᵢ and Σrᵢ for (ω, s) (uᵢ = Q m̂ᵢ × ĝᵢ); Σwᵢ and the symmetric part of
+  // Σwᵢmᵢᵀ (all that the gradient uses) with wᵢ = rᵢtᵢ for θ_m (alignment_joint.cpp).
   Vector3d sum_ur = Vector3d::Zero();
   double sum_r = 0.0;
   Vector3d sum_w = Vector3d::Zero();
-  Matrix3d sum_wm = Matrix3d::Zero();
+  Matrix3d sum_wm_sym = Matrix3d::Zero();
   bool converged = false;
   // JᵀJ of the dip residual in (ω, s) over the samples used, [[Σuuᵀ, −Σu], [−Σuᵀ, n]], at (q, s).
   Eigen::Matrix4d align_information = Eigen::Matrix4d::Zero();
@@ -301,10 +303,12 @@ struct Information {
   double dip_sigma2 = 0.0;                          // variance of a dip residual
   std::size_t radial_samples = 0;
 };
-// Sums over `radial_inlier` samples of `magnetometer` and the refinement's dip inliers; the p×p
-// and 4×p sums come from time-stratified subsamples scaled to the full counts.
+// Sums over the radial inliers of `magnetometer` (every sample but `radial_excluded`: ascending,
+// distinct indices) and the refinement's dip inliers; the p×p and 4×p sums come from
+// time-stratified subsamples scaled to the full counts.
 Information information(const Refinement& fit, const StaticSet& set, const Calibration& calibration,
-                        std::span<const Vec3> magnetometer, const std::vector<char>& radial_inlier);
+                        std::span<const Vec3> magnetometer,
+                        const std::vector<std::size_t>& radial_excluded);
 // Covariance of e, (p + 4)², when the magnetometer was fitted first and the alignment on top of
 // it (align()), and when both are estimated together (the joint step).
 MatrixE sequential_covariance(const Information& info);
