@@ -4,8 +4,9 @@
 //     one process), and killing the listener's connection announces live=false, then live=true;
 //   - two replicas writing the same devices in opposite orders never deadlock;
 //   - schema refusals: a newer schema_version (too_new), someone else's tables (corrupt), nothing
-//     written; replicas opening a fresh schema at once migrate it once; the sample columns (also
-//     one added by a migration) are stored out of line, uncompressed;
+//     written; replicas opening a fresh schema at once migrate it once, and one that finds a
+//     migration in progress waits for its lock; the sample columns (also one added by a
+//     migration) are stored out of line, uncompressed;
 //   - an unreachable server: open succeeds, calls fail with io_error, and recover by themselves;
 //   - `magcald migrate`'s copy: bit-exact, ids, times and documents kept, verified, refuses a
 //     non-empty target unless asked, and the copy keeps working as a database.
@@ -229,6 +230,45 @@ TEST_F(PgTest, ReplicasOpeningAFreshSchemaAtOnceMigrateItOnce) {
   EXPECT_EQ(opened.load(), kReplicas);
   EXPECT_EQ(raw()->scalar("SELECT count(*) FROM schema_version"), 1);
   EXPECT_EQ(raw()->scalar("SELECT count(*) FROM batches"), kReplicas);
+}
+
+// The lock itself, not only its effect: a replica that finds a migration in progress (here a
+// session holding the schema's migration lock, as a migrating replica does until it commits)
+// must wait for it, then find the schema to migrate itself. Without the lock both would create
+// the tables and one would fail; the test above sees that only when the race happens.
+TEST_F(PgTest, AReplicaWaitsForAMigrationInProgress) {
+  constexpr const char* kMigrationLock = "hashtext('magcald.' || current_schema())";
+  std::unique_ptr<RawBackend> migrating = raw();
+  ASSERT_TRUE(migrating->exec("BEGIN"));
+  ASSERT_TRUE(migrating->exec(std::string("SELECT pg_advisory_xact_lock(") + kMigrationLock + ")"));
+
+  std::atomic<bool> returned{false};
+  Result<std::unique_ptr<Database>> opened;
+  std::thread replica([&] {
+    opened = Database::open({.path = location()});
+    returned = true;
+  });
+  // A one-key advisory lock on a bigint key is (classid, objid) = (high, low 32 bits), objsubid 1.
+  const std::string waiting_for_it =
+      std::string(
+          "SELECT count(*) FROM pg_locks WHERE locktype = 'advisory' AND NOT granted "
+          "AND objsubid = 1 AND objid = ((") +
+      kMigrationLock + ")::bigint & 4294967295)::oid";
+  std::unique_ptr<RawBackend> observer = raw();
+  bool waiting = false;
+  for (const auto deadline = Clock::now() + kWait;
+       !waiting && !returned && Clock::now() < deadline;) {
+    waiting = observer->scalar(waiting_for_it) > 0;
+    if (!waiting) std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  }
+  EXPECT_TRUE(waiting) << "the replica never waited for the migration lock";
+  EXPECT_FALSE(returned) << "the replica opened while another session held the migration lock";
+
+  ASSERT_TRUE(migrating->exec("ROLLBACK"));  // the other "replica" gave up: this one migrates
+  replica.join();
+  ASSERT_TRUE(opened.ok()) << opened.status.message;
+  EXPECT_EQ(observer->scalar("SELECT version FROM schema_version"), kSchemaVersion);
+  EXPECT_TRUE((*opened.value)->insert_batch(make_batch("m", 1), make_calibration(true)).ok());
 }
 
 TEST_F(PgTest, MalformedUriIsInvalid) {
