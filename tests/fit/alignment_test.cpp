@@ -352,14 +352,17 @@ void expect_honest(double actual, double predicted, int k, int seeds, const char
 AlignedCalibration joint_fit(const sim::ImuData& d) { return fit_both(d); }
 
 // The target on the one-rotation-per-axis procedure: misalignment ≤ 0.15°, heading error
-// ≤ 0.3° RMS (MPU-9250 axis map, 1–3° mounting error, σ 0.5 µT, dip 60°). The errors over 40
-// seeds match the engine's 1σ, and that validated prediction meets the targets. (Measured: error
-// 0.14° against 0.146° predicted; heading 0.24° against 0.24°.)
+// ≤ 0.3° RMS (MPU-9250 axis map, 1–3° mounting error, σ 0.5 µT, dip 60°). The errors over 400
+// seeds match the engine's 1σ, and that validated prediction meets the targets. 400 seeds (0.5 s)
+// make the check tight enough to catch a 1σ that leaves out a share of the error: the heading's
+// tolerance is 3/√800 + 5 % = 16 %, and a heading 1σ without the magnetometer's part is 30 % too
+// small. (Measured: error 0.142° against 0.146° predicted; heading 0.242° against 0.244°; dip
+// 0.049° against 0.048°; without the magnetometer's part the heading 1σ is 0.169°.)
 TEST(AlignmentAccuracy, AxisRotations300MeetTheTargets) {
   Case c;
   c.trajectory = sim::Trajectory::axis_rotations;
   c.samples = 300;
-  constexpr int kSeeds = 40;
+  constexpr int kSeeds = 400;
   const Accuracy a = accuracy(c, kSeeds, joint_fit);
   RecordProperty("misalignment_rms_deg", std::to_string(a.misalignment_rms));
   RecordProperty("heading_rms_deg", std::to_string(a.heading_rms));
