@@ -13,6 +13,8 @@
 // Errors: the exporter's request errors (unknown target, an option the target does not take or
 // out of its range) → 400 with the exporter's slug; what this calibration cannot become (counts
 // without counts_per_ut, an unrepresentable alignment, a value beyond the target's field) → 422.
+// A stored document (calibration or alignment block) that does not read back → 503, in either
+// frame and for any member of a suit (read_stored_document: a server-side fault).
 //
 // ETag: strong, over everything the representation is made of — body, content type, file name
 // and the lost sentences — so two answers with the same tag are byte-identical in all of them.
@@ -105,19 +107,13 @@ std::variant<Frame, Problem> parse_frame(const Query& query) {
                  "accelerometer's, through the stored alignment)"};
 }
 
-// The alignment matrix a frame=imu export applies to `row`'s calibration; the shared rule's
-// refusal (`subject` names the calibration in its sentence); or the 503 problem when the stored
-// alignment block does not read back.
-using ImuAlignment = std::variant<Mat3, ImuFrameProblem, Problem>;
-ImuAlignment imu_alignment(const storage::CalibrationRow& row, const Calibration& calibration,
-                           const std::string& subject) {
-  const nlohmann::json doc = nlohmann::json::parse(row.calibration_json, nullptr, false);
-  std::optional<Alignment> alignment;
-  std::string error;
-  if (doc.is_discarded() || !wire::alignment_of_document(doc, &alignment, &error))
-    return Problem{503, "unavailable", "the stored alignment of " + subject + " cannot be read"};
-  if (auto problem = imu_frame_problem(calibration, alignment, subject)) return *problem;
-  return alignment->matrix;
+// The alignment matrix a frame=imu export applies to a stored document (read_stored_document),
+// or the shared rule's refusal (`subject` names the calibration in its sentence).
+std::variant<Mat3, ImuFrameProblem> imu_alignment(const StoredDocument& document,
+                                                  const std::string& subject) {
+  if (auto problem = imu_frame_problem(document.calibration, document.alignment, subject))
+    return *problem;
+  return document.alignment->matrix;
 }
 
 // The 422 of a refusal of the shared rule, its slug the rule's.
@@ -163,7 +159,7 @@ std::variant<bool, Problem> parse_skip(const Query& query) {
 // One member's current calibration, read back; nullopt when it has no accepted one.
 struct MemberCalibration {
   storage::CalibrationRow row;
-  Calibration calibration;
+  StoredDocument document;
 };
 std::variant<std::optional<MemberCalibration>, Problem> member_calibration(
     ServiceContext& context, const std::string& device_id) {
@@ -171,11 +167,10 @@ std::variant<std::optional<MemberCalibration>, Problem> member_calibration(
   if (!row.ok() && row.status.code == storage::StatusCode::not_found)
     return std::optional<MemberCalibration>{};
   if (!row.ok()) return storage_failure(context, row.status);
-  std::optional<Calibration> calibration = stored_calibration(*row.value);
-  if (!calibration)
-    return Problem{503, "unavailable",
-                   "the stored calibration of device '" + device_id + "' cannot be read"};
-  return std::optional<MemberCalibration>{MemberCalibration{*row.value, *calibration}};
+  auto document = read_stored_document(*row.value);
+  if (auto* p = std::get_if<Problem>(&document)) return *p;
+  return std::optional<MemberCalibration>{
+      MemberCalibration{*row.value, std::move(std::get<StoredDocument>(document))}};
 }
 
 // The members an export renders, each with the alignment it applies (nullopt: the magnetometer's
@@ -187,12 +182,11 @@ struct ExportedMembers {
 };
 
 // frame=imu: each member's stored alignment under the shared rule; those it refuses move to
-// `unusable`. Returns the 503 problem when a stored alignment does not read back.
-std::variant<ExportedMembers, Problem> with_alignments(std::vector<MemberCalibration> found) {
+// `unusable`.
+ExportedMembers with_alignments(std::vector<MemberCalibration> found) {
   ExportedMembers out;
   for (MemberCalibration& m : found) {
-    auto matrix = imu_alignment(m.row, m.calibration, "device '" + m.row.device_id + "'");
-    if (auto* p = std::get_if<Problem>(&matrix)) return *p;
+    auto matrix = imu_alignment(m.document, "device '" + m.row.device_id + "'");
     if (auto* r = std::get_if<ImuFrameProblem>(&matrix)) {
       out.unusable.push_back(std::string(to_string(r->code)) + ": " + r->detail);
       continue;
@@ -223,19 +217,17 @@ Reply device(ServiceContext& context, const ApiRequest& request) {
   auto selected = select_calibration(context, device_id, std::get<CalibrationSelector>(selector));
   if (auto* p = std::get_if<Problem>(&selected)) return problem_reply(*p);
   const SelectedCalibration& chosen = std::get<SelectedCalibration>(selected);
-  if (!chosen.calibration)
-    return problem_reply({503, "unavailable",
-                          "the stored calibration of device '" + device_id + "' cannot be read"});
+  if (auto* unreadable = std::get_if<Problem>(&chosen.document)) return problem_reply(*unreadable);
+  const StoredDocument& document = std::get<StoredDocument>(chosen.document);
   std::optional<Mat3> alignment;
   if (std::get<Frame>(frame) == Frame::imu) {
-    auto matrix = imu_alignment(chosen.row, *chosen.calibration, "device '" + device_id + "'");
-    if (auto* p = std::get_if<Problem>(&matrix)) return problem_reply(*p);
+    auto matrix = imu_alignment(document, "device '" + device_id + "'");
     if (auto* r = std::get_if<ImuFrameProblem>(&matrix))
       return problem_reply(problem_from_imu_frame(*r));
     alignment = std::get<Mat3>(matrix);
   }
   o.header = header_of(chosen.row);
-  ex::ExportResult result = ex::export_calibration(*chosen.calibration, alignment, o);
+  ex::ExportResult result = ex::export_calibration(document.calibration, alignment, o);
   if (auto* e = std::get_if<ex::ExportError>(&result))
     return problem_reply(problem_from_export(*e));
   return file_reply(std::get<ex::ExportedFile>(result), std::get<Frame>(frame),
@@ -290,9 +282,7 @@ Reply suit(ServiceContext& context, const ApiRequest& request) {
   exported.alignments.resize(found.size());  // the magnetometer's frame unless frame=imu
   exported.members = std::move(found);
   if (std::get<Frame>(frame) == Frame::imu) {
-    auto split = with_alignments(std::move(exported.members));
-    if (auto* p = std::get_if<Problem>(&split)) return problem_reply(*p);
-    exported = std::move(std::get<ExportedMembers>(split));
+    exported = with_alignments(std::move(exported.members));
     if (!exported.unusable.empty() && !std::get<bool>(skip)) {
       std::string list;
       for (const std::string& u : exported.unusable) list += (list.empty() ? "" : "; ") + u;
@@ -314,8 +304,8 @@ Reply suit(ServiceContext& context, const ApiRequest& request) {
   int64_t newest_us = 0;
   for (std::size_t i = 0; i < exported.members.size(); ++i) {
     const MemberCalibration& m = exported.members[i];
-    members.push_back(
-        ex::SuitMember{&m.calibration, exported.alignments[i], header_of(m.row), std::nullopt});
+    members.push_back(ex::SuitMember{&m.document.calibration, exported.alignments[i],
+                                     header_of(m.row), std::nullopt});
     newest_us = std::max(newest_us, m.row.created_at_us);
   }
   suit_options.archive_mtime = newest_us / 1'000'000;

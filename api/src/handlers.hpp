@@ -13,6 +13,7 @@
 #include <optional>
 #include <string>
 #include <string_view>
+#include <variant>
 
 #include <nlohmann/json.hpp>
 
@@ -61,12 +62,24 @@ void count_fit(ServiceContext& context, const Calibration* calibration);
 // One JSON line on stderr for events that are not requests (storage failures). One write(2).
 void log_event(std::string_view event, std::string_view message);
 
-// The stored calibration document (written by us; nullopt means a damaged row).
+// The stored calibration document (written by us; nullopt means a damaged row). For the routes
+// that need the calibration's numbers only (summaries, drift points).
 std::optional<Calibration> stored_calibration(const storage::CalibrationRow& row);
-// The same, with the document's alignment block in *alignment (nullopt when it has none or it
-// does not read back).
-std::optional<Calibration> stored_calibration(const storage::CalibrationRow& row,
-                                              std::optional<Alignment>* alignment);
+
+// The whole stored document read back: the calibration and its alignment block (nullopt for a
+// magnetometer-only batch).
+struct StoredDocument {
+  Calibration calibration;
+  std::optional<Alignment> alignment;
+};
+// Reads `row`'s document whole, for every route that serves or applies it together with its
+// alignment (the suit calibration, the exports, a compensated fetch).
+//   returns  the document, or — when the calibration or its alignment block does not read back —
+//            503 unavailable naming the device. We wrote the document, so a part that does not
+//            parse is a server-side fault: it is logged (event stored_document_unreadable, with the
+//            parser's message) and never silently dropped, since an answer without the alignment
+//            would read as a magnetometer-only batch.
+std::variant<StoredDocument, Problem> read_stored_document(const storage::CalibrationRow& row);
 
 // ---- handlers
 // ------------------------------------------------------------------------------------

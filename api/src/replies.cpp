@@ -1,8 +1,6 @@
 // replies.cpp — the reply helpers every handler shares (see handlers.hpp).
 #include <unistd.h>
 
-#include <cassert>
-
 #include "handlers.hpp"
 #include "magcal/wire.hpp"
 
@@ -85,15 +83,19 @@ std::optional<Calibration> stored_calibration(const storage::CalibrationRow& row
   return wire::calibration_from_json(doc, nullptr);
 }
 
-std::optional<Calibration> stored_calibration(const storage::CalibrationRow& row,
-                                              std::optional<Alignment>* alignment) {
-  assert(alignment != nullptr);
-  alignment->reset();
-  json doc = json::parse(row.calibration_json, nullptr, false);
-  if (doc.is_discarded()) return std::nullopt;
-  std::string error;
-  if (!wire::alignment_of_document(doc, alignment, &error)) alignment->reset();
-  return wire::calibration_from_json(doc, nullptr);
+std::variant<StoredDocument, Problem> read_stored_document(const storage::CalibrationRow& row) {
+  const json doc = json::parse(row.calibration_json, nullptr, false);
+  std::string error = "not JSON";
+  std::optional<Calibration> calibration;
+  std::optional<Alignment> alignment;
+  if (!doc.is_discarded()) calibration = wire::calibration_from_json(doc, &error);
+  if (calibration && wire::alignment_of_document(doc, &alignment, &error))
+    return StoredDocument{std::move(*calibration), std::move(alignment)};
+  log_event("stored_document_unreadable",
+            "device '" + row.device_id + "' batch " + std::to_string(row.batch_id) + ": " + error);
+  return Problem{503, "unavailable",
+                 "the stored calibration of device '" + row.device_id + "' (batch " +
+                     std::to_string(row.batch_id) + ") cannot be read"};
 }
 
 }  // namespace magcal::api

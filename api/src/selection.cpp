@@ -27,10 +27,8 @@ std::optional<Problem> compensate_to(ServiceContext& context, const std::string&
   if (auto* p = std::get_if<Problem>(&model)) return *p;
   const ThermalModel& m = std::get<ThermalModel>(model);
   const storage::CalibrationRow& row = selected->row;
-  if (!selected->calibration)
-    return Problem{503, "unavailable",
-                   "the stored calibration of device '" + device_id + "' cannot be read"};
-  Calibration& c = *selected->calibration;
+  if (auto* unreadable = std::get_if<Problem>(&selected->document)) return *unreadable;
+  Calibration& c = std::get<StoredDocument>(selected->document).calibration;
   const DriftPoint point = drift_point(c, row.recorded_at_us, row.temperature_c, row.batch_id);
   ThermalResult result = compensate(m, point, temperature_c);
   if (auto* refusal = std::get_if<ThermalRefusal>(&result))
@@ -69,7 +67,7 @@ std::variant<SelectedCalibration, Problem> select_calibration(ServiceContext& co
   }
   SelectedCalibration selected;
   selected.row = std::move(*row.value);
-  selected.calibration = stored_calibration(selected.row);
+  selected.document = read_stored_document(selected.row);
   if (selector.at_us)
     selected.at =
         wire::FetchAt{*selector.at_us, selector.policy_name,
@@ -93,7 +91,10 @@ std::string render_selected(const SelectedCalibration& selected) {
   fetch.thermal = selected.thermal;
   fetch.meta = stored_meta(row);
   if (!selected.thermal) return wire::render_calibration_fetch(fetch, row.calibration_json);
-  return wire::render_calibration_fetch(fetch, dump(wire::to_json(*selected.calibration)));
+  // Compensated: select_calibration refuses a document that does not read back, so it is here.
+  const StoredDocument& document = std::get<StoredDocument>(selected.document);
+  return wire::render_calibration_fetch(
+      fetch, dump(wire::to_json(document.calibration, document.alignment)));
 }
 
 }  // namespace magcal::api

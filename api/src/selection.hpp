@@ -13,6 +13,9 @@
 //   no identified model                422 no-thermal-model with the model's reason
 //   calibration without temperature    422 no-calibration-temperature
 // Never silently the plain offset: a client that asked for T gets T's offset or a refusal.
+// The compensated calibration keeps the stored alignment block: the thermal model moves the offset
+// only, so soft_iron — and with it the calibrated frame the alignment maps to the accelerometer's —
+// is the one the alignment was fitted with (docs/api-contract.md, "Calibration fetch").
 #pragma once
 
 #include <optional>
@@ -21,6 +24,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "handlers.hpp"
 #include "magcal/api/problem.hpp"
 #include "magcal/api/requests.hpp"
 #include "magcal/api/service.hpp"
@@ -33,10 +37,11 @@ struct SelectedCalibration {
   storage::CalibrationRow row;                // as stored (row.calibration_json: its document)
   std::optional<wire::FetchAt> at;            // set with ?at=
   std::optional<wire::FetchThermal> thermal;  // set with ?temperature_c=
-  // The stored document read back, its offset compensated when `thermal`; nullopt when the stored
-  // document does not read back (a damaged row: GET …/calibration still serves its text as is, a
-  // compensation is refused with 503).
-  std::optional<Calibration> calibration;
+  // The stored document read back (read_stored_document: the calibration with its alignment), its
+  // offset compensated when `thermal`; or the 503 problem when it does not read back (a damaged
+  // row: GET …/calibration still serves its text as is; a compensation and an export are refused
+  // with that 503).
+  std::variant<StoredDocument, Problem> document;
 };
 
 // Runs the selection above.

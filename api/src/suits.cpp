@@ -50,22 +50,28 @@ std::optional<Reply> require_json(const ApiRequest& request) {
 }
 
 // One member's state: its current calibration (if any) and whether it is usable. A storage
-// failure other than "none accepted" is returned as the status.
-std::variant<wire::SuitMemberCalibration, storage::Status> member_readiness(
+// failure other than "none accepted" is returned as the status; a stored document that does not
+// read back as read_stored_document's 503 (a server-side fault, never a member silently without
+// its alignment).
+std::variant<wire::SuitMemberCalibration, storage::Status, Problem> member_readiness(
     ServiceContext& context, const storage::SuitMember& member, const drift::Staleness& staleness) {
   auto row = context.db.current_calibration(member.device_id);
   if (!row.ok() && row.status.code != storage::StatusCode::not_found) return row.status;
   wire::SuitMemberCalibration state;
   state.device_id = member.device_id;
   state.name = member.name;
-  state.reason = drift::not_ready_reason(row.value, staleness);
-  state.ready = !state.reason;
   if (row.ok()) {
+    auto document = read_stored_document(*row.value);
+    if (auto* p = std::get_if<Problem>(&document)) return *p;
+    StoredDocument& read = std::get<StoredDocument>(document);
     state.batch_id = row.value->batch_id;
     state.recorded_at_us = row.value->recorded_at_us;
     state.temperature_c = row.value->temperature_c;
-    state.calibration = stored_calibration(*row.value, &state.alignment);
+    state.calibration = std::move(read.calibration);
+    state.alignment = std::move(read.alignment);
   }
+  state.reason = drift::not_ready_reason(row.value, staleness);
+  state.ready = !state.reason;
   return state;
 }
 
@@ -166,6 +172,7 @@ Reply calibration(ServiceContext& context, const ApiRequest& request) {
     auto state = member_readiness(context, m, std::get<drift::Staleness>(staleness));
     if (auto* failed = std::get_if<storage::Status>(&state))
       return problem_reply(storage_failure(context, *failed));
+    if (auto* unreadable = std::get_if<Problem>(&state)) return problem_reply(*unreadable);
     wire::SuitMemberCalibration& member = std::get<wire::SuitMemberCalibration>(state);
     if (!member.ready) {
       body.ready = false;
@@ -248,6 +255,8 @@ Reply keyed_upload(ServiceContext& context, const ApiRequest& request, const Key
     if (auto* failed = std::get_if<storage::Status>(&state)) {
       storage_failure(context, *failed);  // counted and logged; the upload itself is stored
       reason = "unknown: the database did not answer";
+    } else if (auto* unreadable = std::get_if<Problem>(&state)) {
+      reason = "unknown: " + unreadable->detail;  // logged by read_stored_document
     } else {
       reason = std::get<wire::SuitMemberCalibration>(state).reason;
     }

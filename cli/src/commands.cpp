@@ -989,11 +989,18 @@ int cmd_suit_upload(Context& ctx) {
 namespace {
 
 // The exporter's options shared by both export commands (the server checks their values against
-// the target; here only that numbers are numbers). Fills `query`.
+// the target; here only that numbers are numbers, and the frame, whose names are this client's
+// too: apply's --frame). Fills `query`.
 std::optional<Failure> export_query(const ParsedArgs& a, Query* query) {
   const auto target = a.value("target");
   if (!target) return Failure{kExitUsage, "--target is required (e.g. --target ardupilot)"};
   query->add("target", target);
+  if (auto f = a.value("frame"); f && *f != "mag" && *f != "imu")
+    return Failure{kExitUsage,
+                   "--frame must be mag (the magnetometer's axes, the default) or imu (the "
+                   "accelerometer's, via the stored alignment), not '" +
+                       *f + "'"};
+  query->add("frame", a.value("frame"));
   for (const char* name : {"instance", "mavlink-system-id", "mavlink-component-id"}) {
     const auto v = a.value(name);
     if (v && !parse_integer(*v))
@@ -1008,10 +1015,29 @@ std::optional<Failure> export_query(const ParsedArgs& a, Query* query) {
   return std::nullopt;
 }
 
+// Whether a failed export is the server's refusal under the IMU-frame rule (magcal/alignment.hpp
+// imu_frame_problem; members-without-alignment names the members it refuses): the calibration
+// cannot give the field in the IMU frame, exit 4 as for `apply --frame imu`. What the target
+// cannot hold (alignment-not-representable) is an exporter refusal like the others, exit 1.
+bool imu_frame_refused(const HttpResult& r) {
+  if (r.status != 422) return false;
+  wire::ProblemBody problem;
+  std::string ignored;
+  if (!wire::from_json(json::parse(r.body, nullptr, false), &problem, &ignored)) return false;
+  const std::string_view slug = wire::problem_slug(problem);
+  for (ImuFrameRefusal code :
+       {ImuFrameRefusal::no_alignment, ImuFrameRefusal::alignment_not_identified,
+        ImuFrameRefusal::refused_calibration})
+    if (slug == to_string(code)) return true;
+  return slug == "members-without-alignment";
+}
+
 // Writes an exported file to --output (or stdout, byte for byte) and what the target loses to
 // stderr, one "magcal: lost: …" line each (suppressed by --quiet).
 int deliver_export(Context& ctx, const HttpResult& r) {
-  if (r.status != 200) return fail(failure_status(r), describe_failure(r, ctx.server.url));
+  if (r.status != 200)
+    return fail(imu_frame_refused(r) ? kExitRefused : failure_status(r),
+                describe_failure(r, ctx.server.url));
   if (!ctx.quiet)
     for (const std::string& lost : r.export_lost) print_error("lost: " + lost);
   std::string reason;

@@ -54,6 +54,9 @@ const OptionSpec kMavlinkSystem{"mavlink-system-id", "N",
 const OptionSpec kMavlinkComponent{"mavlink-component-id", "N",
                                    "PX4: the component id of each row (1-255)"};
 const OptionSpec kExportOutput{"output", "FILE", "write the file here instead of stdout"};
+const OptionSpec kFrame{
+    "frame", "F",
+    "mag (default: the magnetometer's axes) or imu (the accelerometer's, via the alignment)"};
 
 struct Command {
   CommandSpec spec;
@@ -170,20 +173,23 @@ const std::vector<Command>& commands() {
          {"temperature", "C",
           "with DEVICE: the offset compensated to C \xC2\xB0"
           "C by the device's thermal model"},
-         {"frame", "F",
-          "mag (default: the magnetometer's axes) or imu (the accelerometer's, via the alignment)"},
+         kFrame,
          {"digits", "N", "significant digits in the output (default: shortest exact)"}}},
        cmd_apply},
       {{"export",
-        "export DEVICE --target T [--instance N] [--output FILE] [--at T] [--policy P] "
-        "[--device-id-param N] [--counts-per-ut X]",
+        "export DEVICE --target T [--frame mag|imu] [--instance N] [--output FILE] [--at T] "
+        "[--policy P] [--device-id-param N] [--counts-per-ut X]",
         "Export DEVICE's calibration in the file format a firmware or library loads.",
         "Writes the file to stdout (or --output FILE). What the target cannot represent is\n"
         "printed on stderr as 'magcal: lost: ...' lines. --at/--policy select the calibration\n"
-        "as 'get' does. docs/export.md describes each target.",
+        "as 'get' does. docs/export.md describes each target.\n"
+        "--frame imu exports the field in the accelerometer's frame through the stored\n"
+        "alignment; exit status 4 and nothing written when the calibration has no identified\n"
+        "alignment (as apply --frame imu).",
         1,
         1,
         {kTarget,
+         kFrame,
          kInstance,
          kExportOutput,
          {"at", "T", "the calibration in force at T (RFC 3339)"},
@@ -233,13 +239,17 @@ const std::vector<Command>& commands() {
          kNoIdempotencyKey}},
        cmd_suit_upload},
       {{"suit export",
-        "suit export SUIT --target T [--instance N] [--output FILE] [--skip-uncalibrated]",
+        "suit export SUIT --target T [--frame mag|imu] [--instance N] [--output FILE] "
+        "[--skip-uncalibrated]",
         "Export every device of SUIT as one tar archive (one file per device + MANIFEST.txt).",
         "Writes the archive to stdout (or --output FILE). A device without an accepted\n"
-        "calibration fails the export (the error names it) unless --skip-uncalibrated.",
+        "calibration fails the export (the error names it) unless --skip-uncalibrated.\n"
+        "--frame imu applies each device's own alignment; devices without an identified one\n"
+        "fail it with exit status 4 (the error names each) unless --skip-uncalibrated.",
         1,
         1,
         {kTarget,
+         kFrame,
          kInstance,
          kExportOutput,
          kCountsPerUt,

@@ -98,12 +98,6 @@ std::string join(const std::vector<std::string>& items, const std::string& separ
   return out;
 }
 
-std::string reasons_text(const std::vector<Reason>& reasons) {
-  std::vector<std::string> names;
-  for (Reason r : reasons) names.emplace_back(to_string(r));
-  return join(names);
-}
-
 std::string unit_text(Unit unit) {
   if (unit == Unit::microtesla) return "\xC2\xB5T";
   return std::string(to_string(unit));

@@ -18,7 +18,8 @@ inline constexpr int kExitOk = 0;
 inline constexpr int kExitFailure = 1;      // the server answered with an error, bad file, I/O
 inline constexpr int kExitUsage = 2;        // bad command line
 inline constexpr int kExitUnreachable = 3;  // no answer from the server (connect/timeout)
-// A fit ran but its calibration was refused, or a suit is not ready for a take.
+// A fit ran but its calibration was refused, or a suit is not ready for a take, or a calibration
+// cannot give the field in the IMU frame (apply --frame imu, export --frame imu).
 inline constexpr int kExitRefused = 4;
 
 // "magcal: <reason>" on stderr, newlines folded so it stays one line.
@@ -48,7 +49,7 @@ std::string num(const std::optional<double>& value, int digits = 4);  // "-" whe
 std::string vec(const Vec3& v, int digits = 4);                       // "[a, b, c]"
 std::string time_text(const std::optional<int64_t>& micros);          // RFC 3339, "-" when absent
 std::string join(const std::vector<std::string>& items, const std::string& separator = ", ");
-std::string reasons_text(const std::vector<Reason>& reasons);  // "a, b" (wire names)
+// (Reasons are listed with magcal::reasons_text of magcal/alignment.hpp, the rule's own joiner.)
 // The unit as people write it: "µT" for uT; nT, mG, G and counts as named on the wire. Every
 // number a human table or line prints is followed by this (the wire name stays in --json).
 std::string unit_text(Unit unit);

@@ -9,9 +9,7 @@
 #include "magcal/alignment.hpp"
 
 namespace magcal {
-namespace {
 
-// "a, b, c" of the wire names.
 std::string reasons_text(const std::vector<Reason>& reasons) {
   std::string out;
   for (Reason r : reasons) {
@@ -20,8 +18,6 @@ std::string reasons_text(const std::vector<Reason>& reasons) {
   }
   return out;
 }
-
-}  // namespace
 
 std::string_view to_string(ImuFrameRefusal refusal) {
   switch (refusal) {

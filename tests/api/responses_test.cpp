@@ -166,15 +166,21 @@ TEST(Responses, AlignmentRoundTripsInUploadsAndFetches) {
     const std::string document = to_json(f.calibration, f.alignment).dump();
     EXPECT_EQ(json::parse(render_calibration_fetch(f, document)), to_json(f));
 
-    // A suit member's calibration carries its alignment as GET …/calibration does.
+    // A suit member's calibration carries its alignment as GET …/calibration does, but for the
+    // per-sample dip residuals (one per uploaded sample of every member), read back as none.
     SuitMemberCalibration m{"imu-07", "chest", true, std::nullopt, 42, 100, 21.5, calibration()};
     m.alignment = a;
     expect_round_trip(m);
-    EXPECT_EQ(to_json(m)["calibration"], to_json(f)["calibration"]);
+    json own = to_json(f)["calibration"];
+    ASSERT_TRUE(own["alignment"].contains("dip_residuals_deg"));
+    own["alignment"].erase("dip_residuals_deg");
+    EXPECT_EQ(to_json(m)["calibration"], own);
     SuitMemberCalibration m_back;
     ASSERT_TRUE(from_json(json::parse(to_json(m).dump()), &m_back, &error)) << error;
     ASSERT_TRUE(m_back.alignment.has_value());
-    expect_same_alignment(*m_back.alignment, a);
+    Alignment without_residuals = a;
+    without_residuals.dip_residuals_deg.clear();
+    expect_same_alignment(*m_back.alignment, without_residuals);
   }
   // Without accelerometer samples there is no alignment, and none is read back.
   UploadResult plain;

@@ -620,6 +620,70 @@ TEST_F(WithServer, ApplyFrameImuWithoutAlignmentIsRefused) {
   expect_one_line_reason(unused, "--accel-convention needs accelerometer columns");
 }
 
+// export --frame imu / suit export --frame imu: the route's frame=imu through the CLI. The file on
+// stdout is the server's, byte for byte; the IMU-frame rule's refusals (no alignment; a suit member
+// without one) exit 4 as apply --frame imu does, with one line naming the device and the slug; a
+// frame that is neither mag nor imu is a usage error (2) before anything is sent.
+TEST_F(WithServer, ExportFrameImuFollowsTheRouteAndTheRule) {
+  write_imu_recording(dir / "imu.csv", 55);
+  write_recording(dir / "mag.csv", 56);
+  ASSERT_EQ(cli({"upload", "imu-e", (dir / "imu.csv").string(), "--quiet"}).exit_code, 0);
+  ASSERT_EQ(cli({"upload", "imu-f", (dir / "mag.csv").string(), "--quiet"}).exit_code, 0);
+  auto http = server.make_client();
+  const std::string route = "/v1/devices/imu-e/calibration/export?target=";
+
+  const RunResult imu = cli({"export", "imu-e", "--target", "json", "--frame", "imu"});
+  ASSERT_EQ(imu.exit_code, 0) << imu.err;
+  auto served = http->Get(route + "json&frame=imu");
+  ASSERT_TRUE(served && served->status == 200);
+  EXPECT_EQ(imu.out, served->body) << "the server's file, byte for byte";
+  const RunResult get = cli({"get", "imu-e", "--json"});
+  ASSERT_EQ(get.exit_code, 0) << get.err;
+  EXPECT_EQ(imu.out_json()["alignment"], get.out_json()["calibration"]["alignment"]["matrix"]);
+
+  const RunResult mag = cli({"export", "imu-e", "--target", "json", "--frame", "mag"});
+  ASSERT_EQ(mag.exit_code, 0) << mag.err;
+  EXPECT_TRUE(mag.out_json()["alignment"].is_null()) << mag.out;
+  EXPECT_EQ(mag.out, cli({"export", "imu-e", "--target", "json"}).out);
+
+  const RunResult px4 = cli({"export", "imu-e", "--target", "px4", "--frame", "imu"});
+  ASSERT_EQ(px4.exit_code, 0) << px4.err;
+  EXPECT_NE(px4.out.find("CAL_MAG0_ROT"), std::string::npos) << px4.out;
+  EXPECT_NE(px4.err.find("magcal: lost: "), std::string::npos) << "the fine rotation is lost";
+
+  const RunResult none = cli({"export", "imu-f", "--target", "json", "--frame", "imu"});
+  EXPECT_EQ(none.exit_code, 4);
+  expect_one_line_reason(none, "no-alignment");
+  EXPECT_NE(none.err.find("'imu-f'"), std::string::npos) << none.err;
+  EXPECT_TRUE(none.out.empty()) << none.out;
+
+  for (const char* bad : {"world", "IMU", ""}) {
+    const RunResult r = cli({"export", "imu-e", "--target", "px4", "--frame", bad});
+    EXPECT_EQ(r.exit_code, 2) << bad;
+    expect_one_line_reason(r, "--frame must be mag");
+    const RunResult s = cli({"suit", "export", "rig", "--target", "px4", "--frame", bad});
+    EXPECT_EQ(s.exit_code, 2) << bad;
+  }
+
+  ASSERT_EQ(cli({"suit", "put", "rig", "imu-e=arm", "imu-f=leg"}).exit_code, 0);
+  const RunResult refused = cli({"suit", "export", "rig", "--target", "px4", "--frame", "imu"});
+  EXPECT_EQ(refused.exit_code, 4);
+  expect_one_line_reason(refused, "members-without-alignment");
+  EXPECT_NE(refused.err.find("'imu-f'"), std::string::npos) << refused.err;
+  EXPECT_TRUE(refused.out.empty());
+  const RunResult skipped = cli({"suit", "export", "rig", "--target", "px4", "--frame", "imu",
+                                 "--skip-uncalibrated", "--output", (dir / "rig.tar").string()});
+  ASSERT_EQ(skipped.exit_code, 0) << skipped.err;
+  const std::string archive = read_all(dir / "rig.tar");
+  EXPECT_NE(archive.find("imu-e-px4.params"), std::string::npos);
+  EXPECT_EQ(archive.find("imu-f-px4.params"), std::string::npos);
+  EXPECT_NE(skipped.err.find("imu-f"), std::string::npos) << "the member left out is named";
+  auto served_tar =
+      http->Get("/v1/suits/rig/calibration/export?target=px4&frame=imu&skip_uncalibrated=true");
+  ASSERT_TRUE(served_tar && served_tar->status == 200);
+  EXPECT_EQ(archive, served_tar->body);
+}
+
 // suit upload with a 6-column file: that member's batch carries the accelerometer (its answer has
 // the alignment), a 3-column member stays magnetometer-only.
 TEST_F(WithServer, SuitUploadSendsTheAccelerometerOfSixColumnFiles) {

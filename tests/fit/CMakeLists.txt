@@ -1,5 +1,5 @@
 # Engine tests: simulator-based accuracy/verdict tests and the real recordings.
-add_executable(fit_test fit_test.cpp verdict_test.cpp)
+add_executable(fit_test fit_test.cpp verdict_test.cpp imu_frame_test.cpp)
 target_link_libraries(fit_test PRIVATE magcal_sim magcal_fit GTest::gtest_main)
 gtest_discover_tests(fit_test DISCOVERY_TIMEOUT 60)
 

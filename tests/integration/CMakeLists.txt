@@ -25,12 +25,14 @@ add_executable(integration_test
   thermal_test.cpp
   export_test.cpp
   export_imu_test.cpp
+  stored_document_test.cpp
   # The targets' own formulas and readers, shared with tests/export (never copied).
   ${PROJECT_SOURCE_DIR}/tests/export/target_models.cpp
 )
 target_include_directories(integration_test PRIVATE ${PROJECT_SOURCE_DIR}/tests/export)
+# SQLite: stored_document_test damages a stored document in the server's database file.
 target_link_libraries(integration_test PRIVATE magcal_itest magcal_wire magcal_export
-                                               GTest::gtest_main)
+                                               SQLite::SQLite3 GTest::gtest_main)
 # The version the server writes in an export's header: export_imu_test renders the same file.
 target_compile_definitions(integration_test PRIVATE MAGCALD_VERSION="${PROJECT_VERSION}")
 # The tests start the binary: building the tests builds it. Each test starts its own magcald (a

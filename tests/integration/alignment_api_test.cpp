@@ -250,7 +250,9 @@ TEST_F(AlignmentApi, SuitMembersCarryTheirOwnAccelerometer) {
     }
   }
 
-  // The suit's calibration route hands each member the alignment its own route has.
+  // The suit's calibration route hands each member the alignment its own route has, but for the
+  // per-sample dip residuals (one number per uploaded sample of every member); the member's own
+  // route keeps them.
   auto suit = http().Get("/v1/suits/rig/calibration");
   ASSERT_TRUE(suit && suit->status == 200) << describe(suit);
   const json members = json::parse(suit->body)["devices"];
@@ -260,8 +262,20 @@ TEST_F(AlignmentApi, SuitMembersCarryTheirOwnAccelerometer) {
     if (member["device_id"] == "rig-a") {
       auto own = http().Get("/v1/devices/rig-a/calibration");
       ASSERT_TRUE(own && own->status == 200) << describe(own);
+      json own_alignment = json::parse(own->body)["calibration"]["alignment"];
+      ASSERT_TRUE(own_alignment.contains("dip_residuals_deg")) << own->body.substr(0, 600);
+      EXPECT_EQ(own_alignment["dip_residuals_deg"].size(), d.mag.raw.size());
       ASSERT_TRUE(calibration.contains("alignment")) << calibration.dump();
-      EXPECT_TRUE(calibration["alignment"] == json::parse(own->body)["calibration"]["alignment"]);
+      EXPECT_FALSE(calibration["alignment"].contains("dip_residuals_deg"))
+          << "a suit member carries no per-sample residuals";
+      own_alignment.erase("dip_residuals_deg");
+      EXPECT_TRUE(calibration["alignment"] == own_alignment)
+          << "every other field as the member's own route has it";
+      json own_calibration = json::parse(own->body)["calibration"];
+      own_calibration.erase("alignment");
+      json member_calibration = calibration;
+      member_calibration.erase("alignment");
+      EXPECT_TRUE(member_calibration == own_calibration);
     } else {
       EXPECT_FALSE(calibration.contains("alignment"));
     }
@@ -272,6 +286,42 @@ TEST_F(AlignmentApi, SuitMembersCarryTheirOwnAccelerometer) {
   EXPECT_TRUE(is_problem(refused, 400, "malformed-body"));
   EXPECT_EQ(history_size("rig-a"), 1);
   EXPECT_EQ(history_size("rig-b"), 1);
+}
+
+// The calibration compensated to a temperature (GET …/calibration?temperature_c=) keeps its
+// alignment: the thermal model moves the offset only, so soft_iron and the frame the alignment maps
+// to the accelerometer's are the stored ones — the block is the plain fetch's, field for field,
+// and is the matrix the export with frame=imu&temperature_c= applies. Four calibrations at 10–40 °C
+// are what the thermal model needs to be identified (linear: 4 calibrations, 3 temperatures, 8 °C).
+TEST_F(AlignmentApi, TemperatureCompensatedCalibrationKeepsItsAlignment) {
+  for (int i = 0; i < 4; ++i) {
+    const sim::ImuData d =
+        mpu9250(40 + static_cast<std::uint64_t>(i), sim::Trajectory::random_orientations);
+    post(batches_path("warm"), imu_json(d.mag.raw, d.accel, {{"temperature_c", 10.0 + 10.0 * i}}),
+         kJson, 201);
+  }
+  auto model = http().Get("/v1/devices/warm/thermal");
+  ASSERT_TRUE(model && model->status == 200) << describe(model);
+  ASSERT_EQ(body_of(model)["identified"], true) << model->body;
+
+  auto plain = http().Get("/v1/devices/warm/calibration");
+  auto warm = http().Get("/v1/devices/warm/calibration?temperature_c=25");
+  ASSERT_TRUE(plain && plain->status == 200) << describe(plain);
+  ASSERT_TRUE(warm && warm->status == 200) << describe(warm);
+  const json stored = body_of(plain)["calibration"];
+  const json compensated = body_of(warm);
+  ASSERT_TRUE(compensated.contains("thermal")) << warm->body.substr(0, 600);
+  ASSERT_TRUE(stored.contains("alignment"));
+  ASSERT_TRUE(compensated["calibration"].contains("alignment"))
+      << "the compensated calibration must carry the stored alignment";
+  EXPECT_TRUE(compensated["calibration"]["alignment"] == stored["alignment"]);
+  EXPECT_EQ(compensated["thermal"]["uncompensated_offset"], stored["offset"]);
+
+  auto exported =
+      http().Get("/v1/devices/warm/calibration/export?target=json&frame=imu&temperature_c=25");
+  ASSERT_TRUE(exported && exported->status == 200) << describe(exported);
+  EXPECT_EQ(body_of(exported)["alignment"], stored["alignment"]["matrix"]);
+  EXPECT_EQ(body_of(exported)["offset"], compensated["calibration"]["offset"]);
 }
 
 // A rotation of `deg` about the accelerometer's z axis applied after `q`: the same board re-mounted

@@ -1014,6 +1014,10 @@ bool from_json(const json& doc, SuitList* out, std::string* error) {
 }
 
 json to_json(const SuitMemberCalibration& m) {
+  json calibration = m.calibration ? to_json(*m.calibration, m.alignment) : json(nullptr);
+  // One entry per uploaded sample: a suit of 64 members at the upload bounds would carry ~100 MB
+  // of them. The member's own route (GET /v1/devices/{id}/calibration) keeps them.
+  if (m.calibration && m.alignment) calibration["alignment"].erase("dip_residuals_deg");
   return {{"device_id", m.device_id},
           {"name", m.name},
           {"ready", m.ready},
@@ -1021,7 +1025,7 @@ json to_json(const SuitMemberCalibration& m) {
           {"batch_id", optional_integer(m.batch_id)},
           {"recorded_at", optional_time(m.recorded_at_us)},
           {"temperature_c", optional_number(m.temperature_c)},
-          {"calibration", m.calibration ? to_json(*m.calibration, m.alignment) : json(nullptr)}};
+          {"calibration", std::move(calibration)}};
 }
 
 bool from_json(const json& doc, SuitMemberCalibration* out, std::string* error) {

@@ -210,6 +210,11 @@ struct ImuFrameProblem {
   std::string detail;  // one sentence naming `subject` and what to do, e.g. "… has no alignment …"
 };
 
+// The wire names of `reasons` joined with ", " ("alignment_unobservable, inconsistent_dip"; empty
+// for none): how the rule's sentences list reasons, and how every sentence the CLI prints does, so
+// a reason reads the same wherever a user meets it.
+std::string reasons_text(const std::vector<Reason>& reasons);
+
 // Why the field in the IMU frame cannot be written with `calibration` and `alignment`, or nullopt
 // when it can.
 //   takes    the calibration, its alignment (nullopt for a magnetometer-only batch) and the words

@@ -268,8 +268,10 @@ struct SuitMemberCalibration {
   std::optional<int64_t> recorded_at_us;
   std::optional<double> temperature_c;
   std::optional<Calibration> calibration;
-  // Its alignment block (rendered inside `calibration`, as GET …/calibration has it), when the
-  // batch carried accelerometer samples.
+  // Its alignment block (rendered inside `calibration` as GET …/calibration has it, but without
+  // the per-sample `dip_residuals_deg`: a suit answer holds every member's, and they are one entry
+  // per uploaded sample), when the batch carried accelerometer samples. Read back, its
+  // dip_residuals_deg is empty.
   std::optional<Alignment> alignment = std::nullopt;
 };
 struct SuitCalibration {
