@@ -85,7 +85,8 @@ async function devicesBlock(target: HTMLElement): Promise<void> {
         h('tbody', null, ...devices.map((d, k) => deviceRow(d, judgements[k], withAlignment))))));
 }
 
-// A suit member's alignment line: its calibration's alignment block, as GET …/calibration has it.
+// A suit member's alignment line: its calibration's alignment block (GET …/calibration's, without the
+// per-sample dip residuals, which the suit route leaves out).
 function alignmentLine(m: SuitMember): HTMLElement | null {
   const al = m.calibration?.alignment;
   return al ? h('div', { class: 'why' }, alignmentBrief(al)) : null;
