@@ -141,6 +141,16 @@ class Query {
   std::string text_;
 };
 
+// --temperature C, wherever a command takes it (a batch's temperature, or the temperature a
+// calibration is compensated to or judged at): a number of degrees Celsius; its range is the
+// server's to check.
+std::optional<Failure> check_temperature(const ParsedArgs& a) {
+  if (auto c = a.value("temperature"); c && !parse_double(*c))
+    return Failure{kExitUsage,
+                   "--temperature must be a number of degrees Celsius, not '" + *c + "'"};
+  return std::nullopt;
+}
+
 // Validates the options shared by fit/upload/suit upload; fills `query` when given.
 std::optional<Failure> check_fit_options(const ParsedArgs& a, Query* query) {
   if (auto u = a.value("unit"); u && !parse_unit(*u))
@@ -154,9 +164,7 @@ std::optional<Failure> check_fit_options(const ParsedArgs& a, Query* query) {
                    "--recorded-at must be an RFC 3339 time such as "
                    "2026-12-14T03:00:00Z, not '" +
                        *t + "'"};
-  if (auto c = a.value("temperature"); c && !parse_double(*c))
-    return Failure{kExitUsage,
-                   "--temperature must be a number of degrees Celsius, not '" + *c + "'"};
+  if (auto f = check_temperature(a)) return f;
   if (auto c = a.value("accel-convention"); c && !parse_accel_convention(*c))
     return Failure{kExitUsage, "unknown accel convention '" + *c +
                                    "' (specific_force: +1 g on the axis pointing up, or gravity)"};
@@ -580,8 +588,7 @@ int cmd_drift(Context& ctx) {
     return fail(kExitUsage, "--last must be a positive integer");
   if (auto m = a.value("max-age"); m && !(parse_double(*m) && *parse_double(*m) > 0))
     return fail(kExitUsage, "--max-age must be a positive number of seconds");
-  if (auto c = a.value("temperature"); c && !parse_double(*c))
-    return fail(kExitUsage, "--temperature must be a number of degrees Celsius");
+  if (auto f = check_temperature(a)) return fail(f->status, f->reason);
   Query query;
   query.add("since", a.value("since"));
   query.add("until", a.value("until"));
@@ -728,9 +735,8 @@ int cmd_apply(Context& ctx) {
     if (!v || *v < 1 || *v > 17) return fail(kExitUsage, "--digits must be 1 to 17");
     options.digits = static_cast<int>(*v);
   }
+  if (auto f = check_temperature(a)) return fail(f->status, f->reason);
   const auto temperature = a.value("temperature");
-  if (temperature && !parse_double(*temperature))
-    return fail(kExitUsage, "--temperature must be a number of degrees Celsius");
   const std::string frame_name = a.value("frame").value_or("mag");
   if (frame_name != "mag" && frame_name != "imu")
     return fail(kExitUsage,
@@ -775,10 +781,15 @@ int cmd_apply(Context& ctx) {
              with_unit(vec(th->offset_std, 2), th->unit) + " 1\xCF\x83" +
              (th->extrapolated ? ", extrapolated beyond the calibrated range" : "") + ")";
   }
+  // Checked before anything is read or written: a refusal leaves the output empty. The shared
+  // rules (magcal/alignment.hpp): a refused calibration is applied in no frame — a file can hold
+  // one (fit --output, a saved upload answer) although the server hands out accepted ones only —
+  // and the IMU frame needs an identified alignment too (docs/alignment.md "The rule").
+  if (frame == Frame::mag)
+    if (auto refused = refused_calibration_problem(cal->calibration, source))
+      return fail(kExitRefused, *refused);
   Mat3 matrix = cal->calibration.soft_iron;
   if (frame == Frame::imu) {
-    // Checked before anything is read or written: a refusal leaves the output empty.
-    // The shared rule (magcal/alignment.hpp imu_frame_problem, docs/alignment.md "The rule").
     if (auto problem = imu_frame_problem(cal->calibration, cal->alignment, source))
       return fail(kExitRefused, "--frame imu: " + problem->detail);
     matrix = imu_matrix(cal->alignment->matrix, cal->calibration.soft_iron);
@@ -1065,8 +1076,13 @@ int cmd_export(Context& ctx) {
     return fail(kExitUsage, "--policy must be before, after or nearest");
   if (auto v = a.value("device-id-param"); v && !parse_integer(*v))
     return fail(kExitUsage, "--device-id-param must be an integer");
+  if (auto f = check_temperature(a)) return fail(f->status, f->reason);
   query.add("at", a.value("at"));
   query.add("policy", a.value("policy"));
+  // The calibration compensated to C by the device's thermal model, as `apply --temperature`
+  // fetches it; the route's refusals (no-thermal-model, temperature-out-of-range, …) are server
+  // errors, exit 1.
+  query.add("temperature_c", a.value("temperature"));
   query.add("device_id_param", a.value("device-id-param"));
   HttpClient* http = ctx.http();
   if (!http) return kExitUsage;

@@ -53,6 +53,9 @@ const OptionSpec kMavlinkSystem{"mavlink-system-id", "N",
                                 "PX4: the vehicle id of each row (1-255)"};
 const OptionSpec kMavlinkComponent{"mavlink-component-id", "N",
                                    "PX4: the component id of each row (1-255)"};
+const OptionSpec kCompensatedTemperature{"temperature", "C",
+                                         "the offset compensated to C \xC2\xB0"
+                                         "C by the device's thermal model"};
 const OptionSpec kExportOutput{"output", "FILE", "write the file here instead of stdout"};
 const OptionSpec kFrame{
     "frame", "F",
@@ -164,6 +167,8 @@ const std::vector<Command>& commands() {
         "\xC2\xB7\n"
         "(raw - offset), with the alignment of a batch uploaded with accelerometer samples; exit\n"
         "status 4 and nothing written when the calibration has no identified alignment.\n"
+        "A refused calibration (e.g. the file of a refused 'fit --output') is applied in\n"
+        "neither frame: exit status 4, its reasons on stderr, nothing written.\n"
         "Rows of 6 columns (after the header mx,my,mz,ax,ay,az) keep their accelerometer\n"
         "values: they are copied after the calibrated field.",
         0,
@@ -178,11 +183,14 @@ const std::vector<Command>& commands() {
        cmd_apply},
       {{"export",
         "export DEVICE --target T [--frame mag|imu] [--instance N] [--output FILE] [--at T] "
-        "[--policy P] [--device-id-param N] [--counts-per-ut X]",
+        "[--policy P] [--temperature C] [--device-id-param N] [--counts-per-ut X]",
         "Export DEVICE's calibration in the file format a firmware or library loads.",
         "Writes the file to stdout (or --output FILE). What the target cannot represent is\n"
         "printed on stderr as 'magcal: lost: ...' lines. --at/--policy select the calibration\n"
-        "as 'get' does. docs/export.md describes each target.\n"
+        "as 'get' does; --temperature C exports it with the offset compensated to C by the\n"
+        "device's thermal model (as 'apply --temperature'; a refusal such as C outside the\n"
+        "calibrated range is the server's 422, exit status 1). docs/export.md describes each\n"
+        "target.\n"
         "--frame imu exports the field in the accelerometer's frame through the stored\n"
         "alignment; exit status 4 and nothing written when the calibration has no identified\n"
         "alignment (as apply --frame imu).",
@@ -194,6 +202,7 @@ const std::vector<Command>& commands() {
          kExportOutput,
          {"at", "T", "the calibration in force at T (RFC 3339)"},
          {"policy", "P", "with --at: before (default), after or nearest"},
+         kCompensatedTemperature,
          {"device-id-param", "N", "COMPASS_DEV_ID / CAL_MAGn_ID to write (ArduPilot, PX4)"},
          kCountsPerUt,
          kMavlinkSystem,

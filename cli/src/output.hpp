@@ -18,8 +18,9 @@ inline constexpr int kExitOk = 0;
 inline constexpr int kExitFailure = 1;      // the server answered with an error, bad file, I/O
 inline constexpr int kExitUsage = 2;        // bad command line
 inline constexpr int kExitUnreachable = 3;  // no answer from the server (connect/timeout)
-// A fit ran but its calibration was refused, or a suit is not ready for a take, or a calibration
-// cannot give the field in the IMU frame (apply --frame imu, export --frame imu).
+// A fit ran but its calibration was refused, or a suit is not ready for a take, or `apply` was
+// given a refused calibration (either frame), or a calibration cannot give the field in the IMU
+// frame (apply --frame imu, export --frame imu).
 inline constexpr int kExitRefused = 4;
 
 // "magcal: <reason>" on stderr, newlines folded so it stays one line.

@@ -1,10 +1,12 @@
-// imu_frame.cpp — whether the field in the IMU frame may be used (magcal/alignment.hpp,
-// imu_frame_problem): the rule and its sentences, in one place for the CLI and the API.
+// imu_frame.cpp — whether a calibration may be applied (magcal/alignment.hpp,
+// refused_calibration_problem: in any frame) and whether the field in the IMU frame may be used
+// (imu_frame_problem): the rules and their sentences, in one place for the CLI and the API.
 //
 // The sentences name the subject and, where there is one, what fixes it: a magnetometer-only
 // batch needs a 6-column recording; an alignment that is not identified gives its reasons (the
 // wire names of Reason) and its first note, which says what to record differently.
 #include <string>
+#include <utility>
 
 #include "magcal/alignment.hpp"
 
@@ -28,6 +30,13 @@ std::string_view to_string(ImuFrameRefusal refusal) {
   return "unknown";
 }
 
+std::optional<std::string> refused_calibration_problem(const Calibration& calibration,
+                                                       std::string_view subject) {
+  if (calibration.accepted) return std::nullopt;
+  return "the calibration of " + std::string(subject) +
+         " is refused: " + reasons_text(calibration.reasons);
+}
+
 std::optional<ImuFrameProblem> imu_frame_problem(const Calibration& calibration,
                                                  const std::optional<Alignment>& alignment,
                                                  std::string_view subject) {
@@ -44,10 +53,8 @@ std::optional<ImuFrameProblem> imu_frame_problem(const Calibration& calibration,
     return ImuFrameProblem{ImuFrameRefusal::alignment_not_identified,
                            "the alignment of " + who + " is not identified: " + why};
   }
-  if (!calibration.accepted)
-    return ImuFrameProblem{
-        ImuFrameRefusal::refused_calibration,
-        "the calibration of " + who + " is refused: " + reasons_text(calibration.reasons)};
+  if (auto refused = refused_calibration_problem(calibration, subject))
+    return ImuFrameProblem{ImuFrameRefusal::refused_calibration, std::move(*refused)};
   return std::nullopt;
 }
 

@@ -327,9 +327,10 @@ TEST_F(Offline, ApplyFrameImuIsTheAlignmentTimesTheCalibratedField) {
   }
 }
 
-// An identified alignment on a refused calibration is still refused in the IMU frame: exit 4,
-// the calibration's reasons on one line, nothing on stdout.
-TEST_F(Offline, ApplyFrameImuRefusesARefusedCalibration) {
+// A refused calibration is applied in neither frame: an identified alignment on it does not make
+// the IMU frame usable, and the magnetometer's own frame (the default) is refused the same way —
+// exit 4, the calibration's reasons on one line, nothing on stdout.
+TEST_F(Offline, ApplyRefusesARefusedCalibrationInEitherFrame) {
   write_imu_recording(dir / "imu.csv", 45);
   ASSERT_EQ(
       run_cli({"fit", (dir / "imu.csv").string(), "--output", (dir / "imu.json").string()}, dir)
@@ -340,12 +341,32 @@ TEST_F(Offline, ApplyFrameImuRefusesARefusedCalibration) {
   doc["accepted"] = false;
   doc["reasons"] = json::array({"insufficient_coverage"});
   write_all(dir / "refused.json", doc.dump());
-  const RunResult refused =
-      run_cli({"apply", "--calibration", (dir / "refused.json").string(), "--frame", "imu"}, dir,
-              {}, dir / "imu.csv");
-  EXPECT_EQ(refused.exit_code, 4);
-  expect_one_line_reason(refused, "is refused: insufficient_coverage");
-  EXPECT_TRUE(refused.out.empty()) << refused.out;
+  for (const std::vector<std::string>& frame :
+       {std::vector<std::string>{"--frame", "imu"}, {"--frame", "mag"}, {}}) {
+    std::vector<std::string> args{"apply", "--calibration", (dir / "refused.json").string()};
+    args.insert(args.end(), frame.begin(), frame.end());
+    const RunResult refused = run_cli(args, dir, {}, dir / "imu.csv");
+    EXPECT_EQ(refused.exit_code, 4) << (frame.empty() ? "default" : frame[1]);
+    expect_one_line_reason(refused, "is refused: insufficient_coverage");
+    EXPECT_TRUE(refused.out.empty()) << refused.out;
+  }
+}
+
+// `fit --output` writes the document of a refused fit too (to look at it); `apply` refuses it
+// rather than calibrate with an ellipsoid a planar recording cannot determine.
+TEST_F(Offline, ApplyRefusesTheDocumentOfARefusedFit) {
+  write_recording(dir / "planar.csv", 46, 600, sim::Trajectory::planar);
+  const RunResult fit =
+      run_cli({"fit", (dir / "planar.csv").string(), "--output", (dir / "cal.json").string()}, dir);
+  ASSERT_EQ(fit.exit_code, 4) << fit.out << fit.err;
+  const json doc = json::parse(read_all(dir / "cal.json"));
+  ASSERT_EQ(doc["accepted"], false);
+  const std::string first_reason = doc["reasons"][0].get<std::string>();
+  const RunResult r =
+      run_cli({"apply", "--calibration", (dir / "cal.json").string()}, dir, {}, dir / "planar.csv");
+  EXPECT_EQ(r.exit_code, 4) << r.err;
+  expect_one_line_reason(r, (dir / "cal.json").string() + " is refused: " + first_reason);
+  EXPECT_TRUE(r.out.empty()) << r.out;
 }
 
 TEST_F(Offline, UsageErrorsExitWith2AndOneLine) {
@@ -375,6 +396,7 @@ TEST_F(Offline, UsageErrorsExitWith2AndOneLine) {
       {"suit", "wear"},
       {"suit", "upload", "s1", "imu-1"},
       {"get", "imu-1", "--timeout", "-1"},
+      {"export", "imu-1", "--target", "json", "--temperature", "warm"},
   };
   for (const auto& args : cases) {
     const RunResult r = run_cli(args, dir);
@@ -387,9 +409,19 @@ TEST_F(Offline, UsageErrorsExitWith2AndOneLine) {
 }
 
 TEST_F(Offline, EverySubcommandHasHelp) {
-  const std::vector<std::vector<std::string>> commands{
-      {"fit"},   {"upload"},      {"get"},         {"history"},        {"devices"},       {"drift"},
-      {"apply"}, {"suit", "get"}, {"suit", "put"}, {"suit", "delete"}, {"suit", "upload"}};
+  const std::vector<std::vector<std::string>> commands{{"fit"},
+                                                       {"upload"},
+                                                       {"get"},
+                                                       {"history"},
+                                                       {"devices"},
+                                                       {"drift"},
+                                                       {"apply"},
+                                                       {"suit", "get"},
+                                                       {"suit", "put"},
+                                                       {"suit", "delete"},
+                                                       {"suit", "upload"},
+                                                       {"export"},
+                                                       {"suit", "export"}};
   for (const auto& c : commands) {
     std::vector<std::string> args = c;
     args.push_back("--help");
@@ -399,6 +431,9 @@ TEST_F(Offline, EverySubcommandHasHelp) {
     EXPECT_EQ(r.out.rfind("usage: magcal " + name, 0), 0u) << r.out;
     EXPECT_NE(r.out.find("--server"), std::string::npos) << "global options listed: " << r.out;
   }
+  // export takes the device route's temperature_c as apply does.
+  const RunResult export_help = run_cli({"export", "--help"}, dir);
+  EXPECT_NE(export_help.out.find("--temperature C"), std::string::npos) << export_help.out;
   const RunResult top = run_cli({"--help"}, dir);
   EXPECT_EQ(top.exit_code, 0);
   for (const char* c : {"fit", "upload", "get", "history", "drift", "apply", "suit upload"})

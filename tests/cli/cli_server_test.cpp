@@ -46,6 +46,31 @@ class WithServer : public ::testing::Test {
                 const std::optional<std::filesystem::path>& in = std::nullopt) const {
     return run_cli(with_server(std::move(args)), dir, {}, in);
   }
+  // A sensor with a linear thermal term (0.2 µT/°C on x, 0.1 on z, session scatter 0.35 µT)
+  // uploaded as `device` from 10 sessions at 5, 9, …, 41 °C, an hour apart and ending now (no
+  // staleness default interferes): enough for the server's thermal model of order ≥ 1.
+  std::vector<sim::SessionRecording> upload_thermal_sessions(const std::string& device) const {
+    sim::SessionDevice d;
+    d.base.field = 50.0;
+    d.thermal_linear = {0.2, 0.0, 0.1};
+    d.session_scatter = 0.35;
+    std::vector<sim::Session> sessions;
+    for (int i = 0; i < 10; ++i) sessions.push_back({double(i), 5.0 + 4.0 * i});
+    sim::Options o;
+    o.seed = 400;
+    const auto recs = sim::simulate_calibration_sessions(d, o, sessions);
+    for (std::size_t i = 0; i < recs.size(); ++i) {
+      const auto path = dir / (device + numbered("-t", static_cast<long>(i), ".csv"));
+      write_all(path, wire::samples_to_csv(recs[i].data.raw));
+      const std::string when =
+          wire::format_rfc3339(now_us() - static_cast<int64_t>(recs.size() - i) * 3600'000'000);
+      const RunResult up =
+          cli({"upload", device, path.string(), "--recorded-at", when, "--temperature",
+               std::to_string(recs[i].truth.temperature_c), "--quiet"});
+      EXPECT_EQ(up.exit_code, 0) << up.err;
+    }
+    return recs;
+  }
   TempDir dir;
   test::TestServer server;
 };
@@ -277,25 +302,8 @@ TEST_F(WithServer, DriftVerdictGoesFromStableToRecalibrate) {
 // temperature is the identity); compensated to 41 − 36 = 5 °C they are off by ≈ 0.2·36 = 7 µT on
 // x, so the two outputs must differ.
 TEST_F(WithServer, ThermalModelAndApplyAtATemperature) {
-  sim::SessionDevice d;
-  d.base.field = 50.0;
-  d.thermal_linear = {0.2, 0.0, 0.1};
-  d.session_scatter = 0.35;
-  std::vector<sim::Session> sessions;
-  for (int i = 0; i < 10; ++i) sessions.push_back({double(i), 5.0 + 4.0 * i});
-  sim::Options o;
-  o.seed = 400;
-  const auto recs = sim::simulate_calibration_sessions(d, o, sessions);
-  for (std::size_t i = 0; i < recs.size(); ++i) {
-    const auto path = dir / numbered("t", static_cast<long>(i), ".csv");
-    write_all(path, wire::samples_to_csv(recs[i].data.raw));
-    const std::string when =
-        wire::format_rfc3339(now_us() - static_cast<int64_t>(recs.size() - i) * 3600'000'000);
-    ASSERT_EQ(cli({"upload", "warm", path.string(), "--recorded-at", when, "--temperature",
-                   std::to_string(recs[i].truth.temperature_c), "--quiet"})
-                  .exit_code,
-              0);
-  }
+  const auto recs = upload_thermal_sessions("warm");
+  ASSERT_FALSE(HasFailure());
   const RunResult table = cli({"thermal", "warm"});
   ASSERT_EQ(table.exit_code, 0) << table.err;
   EXPECT_NE(table.out.find("\xC2\xB5T/\xC2\xB0"
@@ -333,6 +341,51 @@ TEST_F(WithServer, ThermalModelAndApplyAtATemperature) {
   ASSERT_EQ(drift.exit_code, 0) << drift.err;
   EXPECT_NE(drift.out.find("session scatter"), std::string::npos) << drift.out;
   EXPECT_NE(drift.out.find("offsets compared at"), std::string::npos) << drift.out;
+}
+
+// export --temperature C is the device export route's temperature_c: the file on stdout is the
+// server's answer to …/export?temperature_c=C byte for byte, and its offset the one GET
+// …/calibration?temperature_c=C compensated (at 5 °C, ≈ 0.2·36 = 7 µT on x from the newest
+// calibration's own 41 °C, so a file without the parameter would not match). The route's
+// refusals come through as the CLI's server errors: exit 1, one line with the slug, nothing on
+// stdout and no --output file — beyond the calibrated range (temperature-out-of-range), and on a
+// device without a thermal model (no-thermal-model); a non-number is a usage error (2).
+TEST_F(WithServer, ExportAtATemperatureIsTheRoutesCompensatedFile) {
+  upload_thermal_sessions("warm-x");
+  ASSERT_FALSE(HasFailure());
+  auto http = server.make_client();
+  const RunResult cold = cli({"export", "warm-x", "--target", "json", "--temperature", "5"});
+  ASSERT_EQ(cold.exit_code, 0) << cold.err;
+  const auto served =
+      http->Get("/v1/devices/warm-x/calibration/export?target=json&temperature_c=5");
+  ASSERT_TRUE(served && served->status == 200);
+  EXPECT_EQ(cold.out, served->body) << "the server's file, byte for byte";
+  const auto fetched = http->Get("/v1/devices/warm-x/calibration?temperature_c=5");
+  ASSERT_TRUE(fetched && fetched->status == 200);
+  const json compensated = json::parse(fetched->body)["calibration"]["offset"];
+  EXPECT_EQ(cold.out_json()["offset"], compensated) << cold.out;
+  const RunResult plain = cli({"export", "warm-x", "--target", "json"});
+  ASSERT_EQ(plain.exit_code, 0) << plain.err;
+  EXPECT_NE(plain.out_json()["offset"], compensated) << "the parameter must reach the route";
+
+  const auto out = dir / "far.json";
+  const RunResult far = cli(
+      {"export", "warm-x", "--target", "json", "--temperature", "90", "--output", out.string()});
+  EXPECT_EQ(far.exit_code, 1);
+  expect_one_line_reason(far, "HTTP 422 temperature-out-of-range");
+  EXPECT_TRUE(far.out.empty()) << far.out;
+  EXPECT_FALSE(std::filesystem::exists(out)) << "nothing written";
+
+  write_recording(dir / "one.csv", 58);
+  ASSERT_EQ(cli({"upload", "cold-1", (dir / "one.csv").string(), "--quiet"}).exit_code, 0);
+  const RunResult none = cli({"export", "cold-1", "--target", "px4", "--temperature", "20"});
+  EXPECT_EQ(none.exit_code, 1);
+  expect_one_line_reason(none, "HTTP 422 no-thermal-model");
+  EXPECT_TRUE(none.out.empty()) << none.out;
+
+  const RunResult word = cli({"export", "warm-x", "--target", "json", "--temperature", "warm"});
+  EXPECT_EQ(word.exit_code, 2);
+  expect_one_line_reason(word, "--temperature must be a number");
 }
 
 // Every number a table prints carries its unit: the same recording uploaded in µT and, scaled by
@@ -618,6 +671,58 @@ TEST_F(WithServer, ApplyFrameImuWithoutAlignmentIsRefused) {
       cli({"upload", "imu-b", (dir / "mag.csv").string(), "--accel-convention", "gravity"});
   EXPECT_EQ(unused.exit_code, 2);
   expect_one_line_reason(unused, "--accel-convention needs accelerometer columns");
+}
+
+// A calibration the server refused reaches `apply --calibration` as a saved answer: `upload
+// --json` of the batch (its `calibration`, refused; `apply` reads a file holding one under
+// "calibration"). Applied in either frame it would write rows that look calibrated from numbers
+// the verdict rejects: exit 4, one line with the calibration's reasons, nothing on stdout. Here a
+// 6-column MPU-9250 recording uploaded in the wrong unit (--unit nT: F = 0.05 µT,
+// implausible_field); its alignment is identified (it uses directions only), so the IMU frame too
+// is refused for the calibration's verdict. The same answer marked accepted is applied, so the
+// refusal is the verdict's and not the file's; with DEVICE the server hands out accepted
+// calibrations only (404 no-calibration, exit 1).
+TEST_F(WithServer, ApplyRefusesARefusedCalibrationInEitherFrame) {
+  const auto data = write_imu_recording(dir / "imu.csv", 57);
+  const RunResult up =
+      cli({"upload", "imu-r", (dir / "imu.csv").string(), "--unit", "nT", "--json"});
+  ASSERT_EQ(up.exit_code, 4) << up.out << up.err;
+  const json answer = up.out_json();
+  ASSERT_TRUE(answer.is_object()) << up.out;
+  ASSERT_EQ(answer["calibration"]["accepted"], false) << up.out;
+  ASSERT_EQ(answer["calibration"]["alignment"]["identified"], true) << up.out;
+  std::string reasons;
+  for (const json& r : answer["calibration"]["reasons"])
+    reasons += (reasons.empty() ? "" : ", ") + r.get<std::string>();
+  EXPECT_NE(reasons.find("implausible_field"), std::string::npos) << reasons;
+  write_all(dir / "refused.json", up.out);
+  for (const char* frame : {"mag", "imu"}) {
+    const RunResult r =
+        run_cli({"apply", "--calibration", (dir / "refused.json").string(), "--frame", frame}, dir,
+                {}, dir / "imu.csv");
+    EXPECT_EQ(r.exit_code, 4) << frame << "\n" << r.err;
+    expect_one_line_reason(
+        r, "the calibration of " + (dir / "refused.json").string() + " is refused: " + reasons);
+    EXPECT_TRUE(r.out.empty()) << frame;
+  }
+  const RunResult by_default = run_cli({"apply", "--calibration", (dir / "refused.json").string()},
+                                       dir, {}, dir / "imu.csv");
+  EXPECT_EQ(by_default.exit_code, 4) << "--frame mag is the default";
+  EXPECT_TRUE(by_default.out.empty());
+
+  json accepted = answer;
+  accepted["calibration"]["accepted"] = true;
+  accepted["calibration"]["reasons"] = json::array();
+  write_all(dir / "accepted.json", accepted.dump());
+  const RunResult applied = run_cli({"apply", "--calibration", (dir / "accepted.json").string()},
+                                    dir, {}, dir / "imu.csv");
+  ASSERT_EQ(applied.exit_code, 0) << applied.err;
+  EXPECT_EQ(parse_wide_rows(applied.out).size(), data.mag.raw.size());
+
+  const RunResult device = cli({"apply", "imu-r"}, dir / "imu.csv");
+  EXPECT_EQ(device.exit_code, 1);
+  expect_one_line_reason(device, "no-calibration");
+  EXPECT_TRUE(device.out.empty());
 }
 
 // export --frame imu / suit export --frame imu: the route's frame=imu through the CLI. The file on

@@ -51,5 +51,26 @@ TEST(ImuFrameProblem, RefusalsListTheirReasonsWithTheJoiner) {
             ImuFrameRefusal::no_alignment);
 }
 
+// A refused calibration is applied in no frame: the sentence names the subject and lists the
+// reasons; an accepted one has none. The IMU frame's refusal of a refused calibration is that
+// same sentence, so the two frames say it alike.
+TEST(RefusedCalibrationProblem, OnlyARefusedCalibrationAndTheSameSentenceInBothFrames) {
+  Calibration calibration;
+  calibration.accepted = true;
+  EXPECT_FALSE(refused_calibration_problem(calibration, "cal.json"));
+  calibration.accepted = false;
+  calibration.reasons = {Reason::implausible_field, Reason::residual_too_high};
+  const auto sentence = refused_calibration_problem(calibration, "device 'imu-07'");
+  ASSERT_TRUE(sentence);
+  EXPECT_EQ(*sentence,
+            "the calibration of device 'imu-07' is refused: implausible_field, residual_too_high");
+  Alignment alignment;
+  alignment.identified = true;
+  const auto imu = imu_frame_problem(calibration, alignment, "device 'imu-07'");
+  ASSERT_TRUE(imu);
+  EXPECT_EQ(imu->code, ImuFrameRefusal::refused_calibration);
+  EXPECT_EQ(imu->detail, *sentence);
+}
+
 }  // namespace
 }  // namespace magcal

@@ -215,6 +215,16 @@ struct ImuFrameProblem {
 // a reason reads the same wherever a user meets it.
 std::string reasons_text(const std::vector<Reason>& reasons);
 
+// Why `calibration` must not be applied in any frame, or nullopt when it may: a refused
+// calibration (Calibration::accepted false) is no calibration of the sensor — its numbers are
+// what the fit reached on data its verdict rejects — so no output may present them as calibrated,
+// in the magnetometer's axes or the IMU's. The sentence names `subject` and lists the reasons
+// ("the calibration of cal.json is refused: insufficient_coverage"). The IMU frame's rule below
+// ends with this check (refused_calibration); the magnetometer's own frame needs only this one.
+//   never    throws (std::bad_alloc only).
+std::optional<std::string> refused_calibration_problem(const Calibration& calibration,
+                                                       std::string_view subject);
+
 // Why the field in the IMU frame cannot be written with `calibration` and `alignment`, or nullopt
 // when it can.
 //   takes    the calibration, its alignment (nullopt for a magnetometer-only batch) and the words
