@@ -57,7 +57,8 @@ std::optional<std::string> not_ready_reason(const std::optional<storage::Calibra
 
 std::variant<std::vector<DriftPoint>, Problem> window_points(ServiceContext& context,
                                                              const std::string& device_id,
-                                                             const Window& window) {
+                                                             const Window& window,
+                                                             std::optional<int64_t>* newest) {
   const bool unbounded = !window.since_us && !window.until_us && !window.last_n;
   const DriftPointCache::Points held = context.drift_points.points_of(device_id);
   auto entries = context.db.accepted_between(
@@ -79,6 +80,10 @@ std::variant<std::vector<DriftPoint>, Problem> window_points(ServiceContext& con
     }
   }
   context.drift_points.add(device_id, read);
+  if (newest) {
+    *newest = entries.value->empty() ? std::nullopt
+                                     : std::optional<int64_t>(entries.value->back().batch_id);
+  }
   return points;
 }
 

@@ -42,10 +42,12 @@ struct Window {
 // apply the unit rule themselves). A row whose stored document does not read back is skipped.
 // Points come from context.drift_points where it holds them, else from the stored rows (which are
 // then added to it): the same points either way.
-// Returns the points (empty for an unknown device) or the storage problem.
-std::variant<std::vector<DriftPoint>, Problem> window_points(ServiceContext& context,
-                                                             const std::string& device_id,
-                                                             const Window& window = {});
+// Returns the points (empty for an unknown device) or the storage problem. With `newest`, also
+// the batch id of the window's newest calibration (skipped or not; nullopt for an empty window):
+// for an unbounded or last_n window, the device's current calibration in the same read.
+std::variant<std::vector<DriftPoint>, Problem> window_points(
+    ServiceContext& context, const std::string& device_id, const Window& window = {},
+    std::optional<int64_t>* newest = nullptr);
 
 // The device's thermal model, fitted from the default window. Returns the model (identified or
 // not, with its reason) or the storage problem.

@@ -15,14 +15,16 @@ namespace {
 // Fits every item, on up to hardware_concurrency threads when there are several (a suit's dozen
 // batches fit in about the time of one on a many-core server).
 std::vector<BatchFitResult> fit_all(const std::vector<UploadItem>& items) {
+  if (items.size() == 1) return {fit_batch(items.front().input)};
   std::vector<std::optional<BatchFitResult>> results(items.size());
   std::atomic<std::size_t> next{0};
   auto worker = [&] {
     for (std::size_t i = next++; i < items.size(); i = next++)
       results[i] = fit_batch(items[i].input);
   };
-  const std::size_t threads =
-      std::min<std::size_t>(items.size(), std::max(1u, std::thread::hardware_concurrency()));
+  // Asked once: glibc answers hardware_concurrency by reading /sys/devices/system/cpu/online.
+  static const std::size_t cores = std::max(1u, std::thread::hardware_concurrency());
+  const std::size_t threads = std::min(items.size(), cores);
   std::vector<std::thread> pool;
   for (std::size_t t = 1; t < threads; ++t) pool.emplace_back(worker);
   worker();
@@ -106,19 +108,17 @@ std::variant<std::vector<wire::UploadResult>, Problem> run_upload(ServiceContext
     if (auto* e = std::get_if<FitError>(&results[i]))
       return about_item(problem_from_fit_error(*e), upload, upload.items[i]);
   }
-  // previous: each device's current calibration and its drift window, before the insert
+  // previous: each device's drift window before the insert, and its current calibration — the
+  // window's newest, from the same read
   std::vector<std::optional<int64_t>> previous(upload.items.size());
   std::vector<std::vector<DriftPoint>> histories(upload.items.size());
   for (std::size_t i = 0; i < upload.items.size(); ++i) {
-    auto row = context.db.current_calibration(upload.items[i].device_id);
-    if (!row.ok() && row.status.code != storage::StatusCode::not_found)
-      return storage_failure(context, row.status);
-    if (row.ok()) previous[i] = row.value->batch_id;
     // One less than the default window: with the new calibration the verdict is over the window
     // GET …/drift reads once it is stored.
     auto history = drift::window_points(
         context, upload.items[i].device_id,
-        drift::Window{std::nullopt, std::nullopt, drift::kDefaultWindowCalibrations - 1});
+        drift::Window{std::nullopt, std::nullopt, drift::kDefaultWindowCalibrations - 1},
+        &previous[i]);
     if (auto* p = std::get_if<Problem>(&history)) return *p;
     histories[i] = std::move(std::get<std::vector<DriftPoint>>(history));
   }
@@ -159,7 +159,10 @@ std::variant<std::vector<wire::UploadResult>, Problem> run_upload(ServiceContext
     answer.batch_id = (*refs.value)[i].batch_id;
     answer.created_at_us = (*refs.value)[i].created_at_us;
     answer.recorded_at_us = batches[i].recorded_at_us.value_or(answer.created_at_us);
-    if (answer.calibration.accepted) {
+    if (!rebuilt) {
+      answer.current = (*refs.value)[i].current;
+    } else if (answer.calibration.accepted) {
+      // A stored key's refs do not say: read it (the replay path only, never the first upload).
       auto now_current = context.db.current_calibration(answer.device_id);
       answer.current = now_current.ok() && now_current.value->batch_id == answer.batch_id;
     }

@@ -12,8 +12,9 @@
 //              rule is the engine's: the calibration is judged alone, so an alignment that is not
 //              identified never refuses the batch or stops it becoming current — the document
 //              says why in alignment.identified / reasons / notes;
-//   previous   each device's current calibration and its drift window (drift.hpp), read before
-//              the insert: the drift verdict judges the new calibration against that history;
+//   previous   each device's drift window (drift.hpp), read before the insert, and its current
+//              calibration (the window's newest, same read): the drift verdict judges the new
+//              calibration against that history;
 //   rows       batch_rows() turns each item and its calibration into storage's NewBatch +
 //              NewCalibration (the stored calibration document is wire::to_json's, with the
 //              alignment; the accelerometer samples are stored with the batch);
@@ -21,7 +22,8 @@
 //              acknowledged only once the commit is durable (group commit, fsync);
 //   invalidate each device's cached current-calibration answer — also after a failed insert:
 //              cheap, and never leaves a stale answer;
-//   answer     one wire::UploadResult per item: batch id, whether it became current, the drift
+//   answer     one wire::UploadResult per item: batch id, whether it became current (the insert
+//              says: storage::BatchRef::current, no read after it), the drift
 //              verdict over the device's history (the verdict GET …/drift gives), the calibration.
 //
 // Where coming features go, each in one place: a thermal-compensated offset is computed in

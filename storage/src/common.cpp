@@ -64,6 +64,20 @@ Status check_new_batches(const std::vector<NewBatch>& batches,
   return {};
 }
 
+void replaced_within_call(const std::vector<NewBatch>& batches,
+                          const std::vector<NewCalibration>& calibrations, int64_t created_at_us,
+                          std::vector<BatchRef>& refs) {
+  for (size_t i = 0; i < refs.size(); ++i) {
+    if (!refs[i].current) continue;
+    const int64_t recorded_i = batches[i].recorded_at_us.value_or(created_at_us);
+    for (size_t j = i + 1; j < refs.size() && refs[i].current; ++j) {
+      if (batches[j].device_id == batches[i].device_id && calibrations[j].accepted &&
+          batches[j].recorded_at_us.value_or(created_at_us) >= recorded_i)
+        refs[i].current = false;
+    }
+  }
+}
+
 Status check_suit(const Suit& suit) {
   Status status = check_id("suit_id", suit.suit_id);
   std::set<std::string_view> seen;

@@ -52,6 +52,12 @@ Status check_new_batch(const NewBatch& batch);
 // insert_batches' argument rules: non-empty, as many calibrations as batches, each batch valid.
 Status check_new_batches(const std::vector<NewBatch>& batches,
                          const std::vector<NewCalibration>& calibrations);
+// After insert_batches stored `batches` (with `created_at_us`) as `refs`, each ref's current
+// says what its own insert found; a later batch of the same call for the same device that is
+// accepted and sorts after an earlier one (its id is larger) replaced that one: clears it.
+void replaced_within_call(const std::vector<NewBatch>& batches,
+                          const std::vector<NewCalibration>& calibrations, int64_t created_at_us,
+                          std::vector<BatchRef>& refs);
 // invalid for an empty suit id, an empty member id or a device listed twice.
 Status check_suit(const Suit& suit);
 // history()'s limit and cursor; on success `position` is where the page starts (exclusive).

@@ -41,6 +41,9 @@ constexpr std::array<const char*, kSqlCount> kSqlTexts = {
     /* insert_calibration */
     "INSERT INTO calibrations(batch_id, device_id, recorded_at_us, accepted, model, rmse, "
     "reasons_json, calibration_json) VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8)",
+    /* accepted_after: whether device ?1 has an accepted calibration after (?2 time, ?3 id) */
+    "SELECT EXISTS (SELECT 1 FROM calibrations INDEXED BY calibrations_accepted "
+    "WHERE device_id = ?1 AND accepted = 1 AND (recorded_at_us, batch_id) > (?2, ?3))",
     /* current_before: ?1 device, ?2 at (INT64_MAX for "latest") */
     MAGCAL_ACCEPTED_COLUMNS
     "WHERE c.device_id = ?1 AND c.accepted = 1 AND c.recorded_at_us <= ?2 "

@@ -34,6 +34,7 @@ enum class Sql : int {
   upsert_device,
   insert_batch,
   insert_calibration,
+  accepted_after,
   current_before,
   current_after,
   history_page,

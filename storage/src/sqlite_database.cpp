@@ -182,6 +182,15 @@ Status write_one_batch(Connection& connection, const NewBatch& batch,
   status = insert_calibration.run("insert calibration");
   if (!status.ok()) return status;
   ref = BatchRef{batch_id, created_at_us};
+  if (!calibration.accepted) return {};
+  // Inside the writer's transaction: no other write can come between the insert and this.
+  Result<sqlite3_stmt*> after_statement = connection.statement(Sql::accepted_after);
+  if (!after_statement.ok()) return after_statement.status;
+  Query after(connection, *after_statement.value);
+  after.bind(1, std::string_view(batch.device_id)).bind(2, recorded_at_us).bind(3, batch_id);
+  const int rc = after.step();
+  if (rc != SQLITE_ROW) return after.error(rc, "check current calibration");
+  ref.current = after.int64(0) == 0;
   return {};
 }
 
@@ -348,6 +357,7 @@ Result<std::vector<BatchRef>> SqliteDatabase::insert_batches(
     return written;
   });
   if (!status.ok()) return failure<Refs>(status);
+  replaced_within_call(batches, calibrations, created_at_us, refs);
   changes_.devices(batches);
   return success(std::move(refs));
 }

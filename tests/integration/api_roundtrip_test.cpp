@@ -399,6 +399,13 @@ TEST_F(RoundTrip, BackDatedAcceptedUploadIsNotCurrent) {
   // A later-recorded one becomes current again.
   json newest = upload("late-01", good_samples(603), {{"recorded_at", "2026-12-11T00:00:00Z"}});
   EXPECT_EQ(newest["current"], true);
+  // Its drift is judged against the calibration that was current before it — the later-recorded
+  // one, not the one uploaded last.
+  EXPECT_EQ(older["drift"]["against_batch_id"], newer["batch_id"]) << older["drift"].dump();
+  EXPECT_EQ(newest["drift"]["against_batch_id"], newer["batch_id"]) << newest["drift"].dump();
+  EXPECT_FALSE(newer["drift"].contains("against_batch_id") &&
+               !newer["drift"]["against_batch_id"].is_null())
+      << "the first calibration has nothing before it: " << newer["drift"].dump();
 }
 
 // GET …/calibration caches the rendered current answer; ?at= must never be answered from that

@@ -186,6 +186,55 @@ TEST_P(BatchesTest, RefusedFitIsStoredButNeverCurrent) {
   EXPECT_EQ(devices.value->items.at(0).current->batch_id, good.value->batch_id);
 }
 
+// BatchRef::current: accepted, and nothing stored before it sorts after it by (recorded_at, id).
+TEST_P(BatchesTest, InsertSaysWhetherTheBatchBecameCurrent) {
+  auto db = open_db();
+  ASSERT_TRUE(db);
+  auto current = [&](const std::string& device, int64_t recorded_at_us, bool accepted) {
+    Result<BatchRef> ref =
+        db->insert_batch(make_batch(device, recorded_at_us), make_calibration(accepted));
+    EXPECT_TRUE(ref.ok()) << ref.status.message;
+    if (!ref.ok()) return false;
+    // The answer agrees with a read made afterwards (nothing else writes here).
+    Result<CalibrationRow> now = db->current_calibration(device);
+    EXPECT_EQ(ref.value->current, now.ok() && now.value->batch_id == ref.value->batch_id);
+    return ref.value->current;
+  };
+  EXPECT_FALSE(current("dev", 300, false));  // refused: never current
+  EXPECT_TRUE(current("dev", 300, true));
+  EXPECT_FALSE(current("dev", 100, true));  // recorded earlier than the current one
+  EXPECT_TRUE(current("dev", 300, true));   // same time, later upload: wins the tie
+  EXPECT_FALSE(current("dev", 400, false));
+  EXPECT_TRUE(current("other", 1, true));  // per device
+  EXPECT_TRUE(current("dev", 301, true));
+
+  // insert_batches: one batch (the device route), and several where a later batch of the same
+  // call replaces an earlier one.
+  auto currents = [&](std::vector<NewBatch> batches, std::vector<bool> accepted) {
+    std::vector<NewCalibration> calibrations;
+    for (bool a : accepted) calibrations.push_back(make_calibration(a));
+    Result<std::vector<BatchRef>> refs = db->insert_batches(batches, calibrations);
+    EXPECT_TRUE(refs.ok()) << refs.status.message;
+    std::vector<bool> out;
+    if (refs.ok())
+      for (const BatchRef& ref : *refs.value) out.push_back(ref.current);
+    return out;
+  };
+  using Flags = std::vector<bool>;
+  EXPECT_EQ(currents({make_batch("dev", 500)}, {true}), Flags({true}));
+  EXPECT_EQ(currents({make_batch("dev", 50)}, {true}), Flags({false}));
+  EXPECT_EQ(currents({make_batch("dev", 600), make_batch("dev", 700)}, {true, true}),
+            Flags({false, true}));
+  EXPECT_EQ(currents({make_batch("dev", 900), make_batch("dev", 800)}, {true, true}),
+            Flags({true, false}));
+  EXPECT_EQ(currents({make_batch("dev", 1000), make_batch("dev", 1000)}, {true, false}),
+            Flags({true, false}));  // a refused later batch replaces nothing
+  EXPECT_EQ(currents({make_batch("dev", 1100), make_batch("dev", 1100)}, {true, true}),
+            Flags({false, true}));  // a tie goes to the later batch
+  EXPECT_EQ(currents({make_batch("a", 5), make_batch("b", 5)}, {true, true}), Flags({true, true}));
+  EXPECT_EQ(db->current_calibration("dev").value->recorded_at_us, 1100);
+}
+
 TEST_P(BatchesTest, OnlyRefusedFitsMeansNoCurrentCalibration) {
   auto db = open_db();
   ASSERT_TRUE(db);

@@ -1,5 +1,7 @@
 // Concurrency and durability: many writers, group commit, reopen, busy mapping, backup.
+#include <algorithm>
 #include <atomic>
+#include <limits>
 #include <set>
 #include <thread>
 
@@ -48,6 +50,56 @@ TEST_P(ConcurrencyTest, EightThreadsInsertAllPresentIdsUniqueAndGroupCommitGroup
   EXPECT_GT(stats.max_group_size, 1u);
   EXPECT_LE(stats.max_group_size, static_cast<uint64_t>(kThreads));
   EXPECT_TRUE(db->verify().ok());
+}
+
+// BatchRef::current stays exact when writers race for one device: on PostgreSQL also across two
+// Database instances (two replicas) writing the same device. A device's batch ids are in the
+// order its batches were stored, so a batch became current exactly when it is accepted and no
+// accepted batch with a smaller id was recorded later.
+TEST_P(ConcurrencyTest, CurrentFlagIsExactUnderConcurrentWritersOfOneDevice) {
+  auto db = open_db();
+  ASSERT_TRUE(db);
+  std::unique_ptr<Database> second = is_sqlite() ? nullptr : open_db();
+  struct Stored {
+    int64_t batch_id;
+    int64_t recorded_at_us;
+    bool accepted;
+    bool current;
+  };
+  std::vector<std::vector<Stored>> stored(kThreads);
+  std::vector<std::thread> threads;
+  for (int t = 0; t < kThreads; ++t) {
+    threads.emplace_back([&, t] {
+      Database& target = (second && t % 2 == 1) ? *second : *db;
+      uint32_t state = 12345u + static_cast<uint32_t>(t);
+      for (int i = 0; i < kPerThread; ++i) {
+        state = state * 1664525u + 1013904223u;
+        const int64_t recorded_at_us = static_cast<int64_t>(state >> 8) % 1000;  // many ties
+        const bool accepted = (state >> 4) % 5 != 0;
+        Result<BatchRef> ref =
+            target.insert_batch(make_batch("shared", recorded_at_us), make_calibration(accepted));
+        if (ref.ok())
+          stored[t].push_back({ref.value->batch_id, recorded_at_us, accepted, ref.value->current});
+      }
+    });
+  }
+  for (std::thread& thread : threads) thread.join();
+  std::vector<Stored> all;
+  for (const auto& list : stored) all.insert(all.end(), list.begin(), list.end());
+  ASSERT_EQ(all.size(), static_cast<size_t>(kThreads * kPerThread));
+  std::sort(all.begin(), all.end(),
+            [](const Stored& a, const Stored& b) { return a.batch_id < b.batch_id; });
+  int64_t latest_accepted = std::numeric_limits<int64_t>::min();
+  int currents = 0;
+  for (const Stored& s : all) {
+    const bool expected = s.accepted && s.recorded_at_us >= latest_accepted;
+    EXPECT_EQ(s.current, expected) << "batch " << s.batch_id << " recorded at " << s.recorded_at_us
+                                   << ", latest before " << latest_accepted;
+    if (s.accepted) latest_accepted = std::max(latest_accepted, s.recorded_at_us);
+    currents += s.current ? 1 : 0;
+  }
+  EXPECT_GT(currents, 1);  // the check above saw both answers
+  EXPECT_LT(currents, kThreads * kPerThread);
 }
 
 TEST_P(ConcurrencyTest, AFailingRequestInAGroupFailsAlone) {

@@ -129,6 +129,14 @@ struct NewCalibration {
 struct BatchRef {
   int64_t batch_id = 0;
   int64_t created_at_us = 0;  // server receive time
+  // insert_batch(es) only (false in an IdempotencyRecord, where it is not known): the batch's
+  // calibration is accepted and, when it was stored, no accepted calibration of its device
+  // sorted after it by (recorded_at_us, batch_id) — it became the device's current calibration.
+  // Exact at that moment: every write of a device's rows is ordered after the ones before it
+  // (SQLite: one writer; PostgreSQL: the device's write lock, held to COMMIT), and a later batch
+  // of the same insert_batches call counts as stored after it. A later write may replace it.
+  // This is what the upload answer's `current` reports, without a read after the insert.
+  bool current = false;
 };
 
 // How long an idempotency key is kept after the upload that stored it: a client retries within
@@ -287,7 +295,8 @@ class Database {
   // (SQLite: group commit with other callers). Thread-safe.
   //   takes:    batch.recorded_at_us absent means "now" (the created_at time); the device row is
   //             created on first upload; calibration.rmse NaN is stored as NULL, read as NaN
-  //   returns:  batch id and server receive time — only after the COMMIT was durable (SQLite:
+  //   returns:  batch id, server receive time and whether it became the device's current
+  //             calibration (BatchRef::current) — only after the COMMIT was durable (SQLite:
   //             fsynced; PostgreSQL: COMMIT returned with synchronous_commit=on)
   //   can fail: invalid (empty device id, non-finite temperature, meta_json / reasons_json not
   //             valid JSON, too big); read_only (file, folder or disk not writable / full;

@@ -147,7 +147,8 @@ void batch_params(PgParams& params, const NewBatch& batch, const NewCalibration&
 
 Status read_batch_id(const PGresult* result, int64_t created_at_us, BatchRef& ref) {
   if (PQntuples(result) != 1) return {StatusCode::io_error, "insert gave no batch id"};
-  ref = BatchRef{PgRow(result, 0).int64(0), created_at_us};
+  const PgRow row(result, 0);
+  ref = BatchRef{row.int64(0), created_at_us, row.boolean(1)};
   return {};
 }
 
@@ -266,12 +267,9 @@ Result<std::unique_ptr<Database>> PgDatabase::open(const OpenOptions& options) {
   return success(std::unique_ptr<Database>(std::move(database)));
 }
 
-Result<BatchRef> PgDatabase::insert_batch(const NewBatch& batch,
-                                          const NewCalibration& calibration) {
-  Status status = check_new_batch(batch);
-  if (!status.ok()) return failure<BatchRef>(status);
-  const int64_t created_at_us = now_us();
-  BatchRef ref;
+Status PgDatabase::submit_one_batch(const NewBatch& batch, const NewCalibration& calibration,
+                                    int64_t created_at_us, BatchRef& ref,
+                                    std::string_view failure_prefix) {
   const std::string samples = encode_samples(batch.samples);
   const std::string accel = encode_samples(batch.accel);
   PgParams params;
@@ -280,12 +278,22 @@ Result<BatchRef> PgDatabase::insert_batch(const NewBatch& batch,
     return read_batch_id(result, created_at_us, ref);
   };
   const PgWriter::Single single{PgSql::insert_batch, &params, on_result};
-  status = writer_->submit(
+  return writer_->submit(
       [&](PgConnection& connection) {
         Result<PgResult> result = connection.run(PgSql::insert_batch, params, "insert batch");
-        return result.ok() ? on_result(result.value->get()) : result.status;
+        Status status = result.ok() ? on_result(result.value->get()) : result.status;
+        if (!status.ok()) status.message.insert(0, failure_prefix);
+        return status;
       },
       {device_lock(batch.device_id)}, &single);
+}
+
+Result<BatchRef> PgDatabase::insert_batch(const NewBatch& batch,
+                                          const NewCalibration& calibration) {
+  Status status = check_new_batch(batch);
+  if (!status.ok()) return failure<BatchRef>(status);
+  BatchRef ref;
+  status = submit_one_batch(batch, calibration, now_us(), ref, "");
   if (!status.ok()) return failure<BatchRef>(status);
   return success(ref);
 }
@@ -299,6 +307,13 @@ Result<std::vector<BatchRef>> PgDatabase::insert_batches(
   if (!status.ok()) return failure<Refs>(status);
   const int64_t created_at_us = now_us();
   Refs refs(batches.size());
+  if (batches.size() == 1 && !key) {
+    // One batch is one statement: the writer may pipeline it with the rest of its group (the
+    // device upload route's case).
+    status = submit_one_batch(batches[0], calibrations[0], created_at_us, refs[0], "batch 0: ");
+    if (!status.ok()) return failure<Refs>(status);
+    return success(std::move(refs));
+  }
   std::vector<std::string> locks;
   for (const NewBatch& batch : batches) locks.push_back(device_lock(batch.device_id));
   if (key) locks.push_back(key_lock(key->scope));
@@ -318,6 +333,7 @@ Result<std::vector<BatchRef>> PgDatabase::insert_batches(
       },
       std::move(locks));
   if (!status.ok()) return failure<Refs>(status);
+  replaced_within_call(batches, calibrations, created_at_us, refs);
   return success(std::move(refs));
 }
 

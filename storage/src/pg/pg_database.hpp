@@ -63,6 +63,10 @@ class PgDatabase final : public Database {
 
  private:
   explicit PgDatabase(const OpenOptions& options);
+  // One batch as one request of the writer, pipelined with its group when the group allows;
+  // `failure_prefix` goes before the message of the batch's own failure.
+  Status submit_one_batch(const NewBatch& batch, const NewCalibration& calibration,
+                          int64_t created_at_us, BatchRef& ref, std::string_view failure_prefix);
   template <class Fn>
   Status read(Fn&& fn) {
     return pool_.with_connection(fn, /*retry_once=*/true);

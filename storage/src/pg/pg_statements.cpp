@@ -45,7 +45,11 @@ constexpr std::array<const char*, kPgSqlCount> kTexts = {
     /* insert_batch: $1 device, $2 created_at, $3 accepted (0/1), $4 recorded_at, $5 unit,
        $6 source_format, $7 temperature, $8 meta, $9 suit, $10 sample_count, $11 samples,
        $12 model, $13 rmse, $14 reasons, $15 calibration document, $16 accel (NULL: none),
-       $17 accel_convention. Returns the batch id. */
+       $17 accel_convention. Returns the batch id and whether it became the device's current
+       calibration (BatchRef::current): accepted, and no accepted calibration of the device
+       after it. The statement's snapshot does not hold its own new row, and is taken after
+       the group's lock statement, so it holds every committed row of the device: every write
+       of a device's rows takes that device's lock first (pg_writer.hpp, "Lock order"). */
     "WITH device AS ("
     " INSERT INTO devices AS d (device_id, first_seen_us, batch_count, accepted_count, "
     "  last_upload_us) VALUES ($1::text, $2::bigint, 1, $3::bigint, $2::bigint) "
@@ -62,7 +66,10 @@ constexpr std::array<const char*, kPgSqlCount> kTexts = {
     "  reasons_json, calibration_json) "
     " SELECT batch_id, $1::text, $4::bigint, $3::bigint = 1, $12::text, $13::float8, "
     "  $14::text, $15::text FROM batch RETURNING batch_id) "
-    "SELECT calibration.batch_id FROM calibration, "
+    "SELECT calibration.batch_id, $3::bigint = 1 AND NOT EXISTS ("
+    " SELECT 1 FROM calibrations AS later WHERE later.device_id = $1::text AND later.accepted "
+    " AND (later.recorded_at_us, later.batch_id) > ($4::bigint, calibration.batch_id)) "
+    "FROM calibration, "
     " (SELECT pg_notify(" MAGCAL_PG_CHANNEL ", 'device:' || $1::text)) AS announced",
     /* current_before: $1 device, $2 at (INT64_MAX for "latest") */
     "SELECT " MAGCAL_PG_ROWS(MAGCAL_PG_PICK_BEFORE),
@@ -81,8 +88,13 @@ constexpr std::array<const char*, kPgSqlCount> kTexts = {
     "SELECT batch_id, recorded_at_us FROM calibrations WHERE device_id = $1::text AND accepted "
     "AND recorded_at_us BETWEEN $2::bigint AND $3::bigint "
     "ORDER BY recorded_at_us DESC, batch_id DESC LIMIT $4::bigint",
-    /* calibrations_by_id: the rows of an array of batch ids ('{1,2}'), in no particular order */
-    "SELECT " MAGCAL_PG_ROWS("SELECT unnest($1::bigint[]) AS batch_id"),
+    /* calibrations_by_id: the rows of an array of batch ids ('{1,2}'), in no particular order.
+       Each id is looked up by itself (LATERAL; its LIMIT keeps the planner from flattening it
+       into one join): joined directly to the unnest, the planner hash-joins the ids with a scan
+       of all of batches (EXPLAIN of the generic plan: 0.46 ms at 1,344 batches and growing with
+       the table, against 0.06 ms by primary key), and every upload reads one such row. */
+    "SELECT r.* FROM unnest($1::bigint[]) AS ids(id) CROSS JOIN LATERAL (SELECT " MAGCAL_PG_ROWS(
+        "SELECT ids.id AS batch_id") "LIMIT 1) AS r",
     /* batch_samples */
     "SELECT batch_id, device_id, unit, sample_count, samples, accel, accel_convention "
     "FROM batches WHERE batch_id = $1::bigint AND device_id = $2::text",
