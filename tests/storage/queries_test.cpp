@@ -208,6 +208,26 @@ TEST_P(QueriesTest, AcceptedBetweenReadsOnlyTheRowsTheCallerDoesNotKnow) {
       EXPECT_FALSE(entry.row->calibration_json.empty());
     }
   }
+  // The other way round, so that the newest calibration is the unknown one this time (the row a
+  // backend may read along with the keys must be the same as a read of its own).
+  for (bool newest_known : {false, true}) {
+    auto others = [&](int64_t batch_id) { return (batch_id == ids.back()) == newest_known; };
+    entries = db_->accepted_between("dev", std::nullopt, std::nullopt, 4, others);
+    ASSERT_TRUE(entries.ok()) << entries.status.message;
+    ASSERT_EQ(entries.value->size(), 4u);
+    for (const WindowEntry& entry : *entries.value)
+      EXPECT_EQ(entry.row.has_value(), !others(entry.batch_id)) << "batch " << entry.batch_id;
+  }
+  const Result<CalibrationRow> current = db_->current_calibration("dev");
+  ASSERT_TRUE(current.ok() && entries.ok());
+  entries = db_->accepted_between("dev", std::nullopt, std::nullopt, 1, KnownBatch());
+  ASSERT_TRUE(entries.ok() && entries.value->size() == 1 && entries.value->back().row);
+  const CalibrationRow& newest = *entries.value->back().row;
+  EXPECT_EQ(newest.batch_id, current.value->batch_id);
+  EXPECT_EQ(newest.calibration_json, current.value->calibration_json);
+  EXPECT_EQ(newest.created_at_us, current.value->created_at_us);
+  EXPECT_EQ(newest.meta_json, current.value->meta_json);
+  EXPECT_EQ(newest.model, current.value->model);
 }
 
 TEST_P(QueriesTest, DevicesSummarisesEveryDevice) {

@@ -343,7 +343,9 @@ class Database {
   // Accepted calibrations in [since, until], oldest first, or the last `last_n` accepted.
   // Both may be given: the last `last_n` within the window. No limit without last_n.
   // `known` (empty: nothing is known) is asked once per calibration of the window; where it says
-  // true only the key is read, from the index, and not the row. A stored calibration never
+  // true only the key is read, from the index, and not the row (PostgreSQL reads the newest
+  // calibration's row along with the keys, in the same round trip, and drops it when known: an
+  // upload's window usually lacks exactly that one). A stored calibration never
   // changes — its batch id names the same row for ever, on every backend and replica — so a
   // caller may keep what it derived from one instead of reading it again.
   //   can fail: invalid (since > until, last_n < 1); io_error / corrupt

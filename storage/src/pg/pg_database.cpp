@@ -62,7 +62,8 @@ Status one_row(PgConnection& connection, PgSql id, const PgParams& params,
   return status;
 }
 
-// accepted_between()'s keys, newest first, appended to `entries` (rows not read).
+// accepted_between()'s keys, newest first, appended to `entries`; the newest with its row (the
+// statement reads that one along, see accepted_keys).
 Status window_keys(PgConnection& connection, const std::string& device_id, int64_t since,
                    int64_t until, std::optional<int64_t> limit, std::vector<WindowEntry>& entries) {
   Result<PgResult> result =
@@ -72,19 +73,25 @@ Status window_keys(PgConnection& connection, const std::string& device_id, int64
   if (!result.ok()) return result.status;
   for (int i = 0; i < PQntuples(result.value->get()); ++i) {
     const PgRow row(result.value->get(), i);
-    entries.push_back(WindowEntry{row.int64(0), row.int64(1), std::nullopt});
+    WindowEntry& entry = entries.emplace_back(WindowEntry{row.int64(0), row.int64(1), {}});
+    if (!row.is_null(2)) entry.row = read_calibration_row(row, 2);
   }
   return {};
 }
 
-// Reads, in one statement, the row of every entry `known` does not know. corrupt when a row is
-// missing (a key was read, so it exists).
+// Asks `known` once per entry: drops the row of a known entry that came with the keys, and reads,
+// in one statement, the row of every other entry it does not know. corrupt when a row is missing
+// (a key was read, so it exists).
 Status read_unknown_rows(PgConnection& connection, const KnownBatch& known,
                          std::vector<WindowEntry>& entries) {
   std::unordered_map<int64_t, WindowEntry*> wanted;
   std::string ids = "{";
   for (WindowEntry& entry : entries) {
-    if (known && known(entry.batch_id)) continue;
+    if (known && known(entry.batch_id)) {
+      entry.row.reset();
+      continue;
+    }
+    if (entry.row) continue;
     if (!wanted.empty()) ids += ',';
     ids += std::to_string(entry.batch_id);
     wanted.emplace(entry.batch_id, &entry);

@@ -84,10 +84,19 @@ constexpr std::array<const char*, kPgSqlCount> kTexts = {
         "(recorded_at_us, batch_id) < ($2::bigint, $3::bigint) "
         "ORDER BY recorded_at_us DESC, batch_id DESC LIMIT $4::bigint") MAGCAL_PG_NEWEST_FIRST,
     /* accepted_keys: accepted_between's window, newest first (reversed by the caller), $4 =
-       limit or NULL (all); calibrations_accepted holds both columns (index-only scan) */
-    "SELECT batch_id, recorded_at_us FROM calibrations WHERE device_id = $1::text AND accepted "
-    "AND recorded_at_us BETWEEN $2::bigint AND $3::bigint "
-    "ORDER BY recorded_at_us DESC, batch_id DESC LIMIT $4::bigint",
+       limit or NULL (all); calibrations_accepted holds both key columns (index-only scan). The
+       newest key comes with its row (columns 2..13; NULL on the other keys), looked up by
+       primary key: an upload's window lacks exactly that one row in the common case (the
+       calibration of the upload before it), which then needs no second round trip. */
+    "SELECT k.batch_id, k.recorded_at_us, r.* FROM ("
+    " SELECT batch_id, recorded_at_us, "
+    "  row_number() OVER (ORDER BY recorded_at_us DESC, batch_id DESC) AS position "
+    " FROM calibrations WHERE device_id = $1::text AND accepted "
+    " AND recorded_at_us BETWEEN $2::bigint AND $3::bigint "
+    " ORDER BY recorded_at_us DESC, batch_id DESC LIMIT $4::bigint) AS k "
+    "LEFT JOIN LATERAL (SELECT " MAGCAL_PG_ROWS(
+        "SELECT k.batch_id AS batch_id WHERE k.position = 1") "LIMIT 1) AS r ON true "
+    "ORDER BY k.recorded_at_us DESC, k.batch_id DESC",
     /* calibrations_by_id: the rows of an array of batch ids ('{1,2}'), in no particular order.
        Each id is looked up by itself (LATERAL; its LIMIT keeps the planner from flattening it
        into one join): joined directly to the unnest, the planner hash-joins the ids with a scan
