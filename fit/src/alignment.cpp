@@ -279,18 +279,12 @@ void describe(Run& run) {
     out.axis_map_dip_residual_deg =
         std::sqrt(fit.sub_inliers.angle_cost(vec(run.choice.map)) / fit.sub_inliers.n) / kDeg;
   const double cos_dip = std::sqrt(std::max(1.0 - fit.s * fit.s, kMinCos2));
-  out.rejected.clear();
+  // The pass's residuals in degrees of dip (NaN stays NaN for the samples that are not static),
+  // and its rejected list: nothing after describe() reads them from the refinement.
   const double to_deg = 1.0 / (cos_dip * kDeg);
-  // Plain pointers and count: the stores would otherwise make the compiler reload them per sample.
-  const std::size_t n = run.set.size();
-  const std::size_t* index = run.set.index.data();
-  const double* residual = fit.residual.get();
-  const char* used = fit.used.data();
-  double* dip_residuals = out.dip_residuals_deg.data();
-  for (std::size_t k = 0; k < n; ++k) {
-    dip_residuals[index[k]] = residual[k] * to_deg;
-    if (!used[k]) out.rejected.push_back(index[k]);
-  }
+  out.dip_residuals_deg = std::move(run.fit.residual);
+  for (double& r : out.dip_residuals_deg) r *= to_deg;
+  out.rejected = std::move(run.fit.rejected);
   out.notes.push_back(run.choice.note);
   if (!out.rejected.empty())
     out.notes.push_back(std::to_string(out.rejected.size()) +
@@ -311,7 +305,6 @@ std::variant<Run, FitError> run_steps(const Calibration& calibration,
   Run run;
   Alignment& out = run.out;
   out.samples = magnetometer.size();
-  out.dip_residuals_deg.assign(out.samples, std::numeric_limits<double>::quiet_NaN());
 
   // (e) first: the alignment then uses the calibrated accelerometer.
   std::vector<Vec3> calibrated_accel;
@@ -340,6 +333,7 @@ std::variant<Run, FitError> run_steps(const Calibration& calibration,
   out.static_samples = run.set.size();
   if (run.set.size() < kMinStaticSamples) {
     out.samples_used = run.set.size();
+    out.dip_residuals_deg.assign(out.samples, std::numeric_limits<double>::quiet_NaN());
     return run;
   }
   const Moments sub_moments = moments_of(run.set.sub_pairs);

@@ -246,11 +246,12 @@ struct Refinement {
   double threshold = 0.0;             // rejection |r| > threshold (∞ when not robust)
   std::vector<char> used_sub;         // per subsample sample: consistent
   Moments sub_inliers;                // moments of the subsample's consistent samples
-  // The full-data pass at (q, s), per static sample: its residual rᵢ = ĝᵢᵀ Q m̂ᵢ − s, consistent
-  // or not; and sums over the consistent ones.
-  // Allocated without zero-filling (the pass writes every entry), set.size() entries.
-  std::unique_ptr<double[]> residual;
-  std::vector<char> used;
+  // The full-data pass at (q, s): per input sample (set.magnetometer.size() entries), the residual
+  // rᵢ = ĝᵢᵀ Q m̂ᵢ − s of a static sample, consistent or not, and NaN for the others; the input
+  // indices of the static samples that are not consistent, ascending; sums over the consistent
+  // ones.
+  std::vector<double> residual;
+  std::vector<std::size_t> rejected;
   double n_used = 0.0;
   double rss = 0.0;  // Σ rᵢ²
   // Gradients: Σuᵢrᵢ and Σrᵢ for (ω, s) (uᵢ = Q m̂ᵢ × ĝᵢ); Σwᵢ and the symmetric part of

@@ -40,6 +40,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <memory>
 
 #include "alignment_detail.hpp"
 #include "robust.hpp"
@@ -68,11 +69,19 @@ constexpr double kNoInformationRatio = 1e-12;
 // one-residual threshold does.
 constexpr double kJointChi2 = 25.6;
 
-// Whether sample k is used at dip threshold τ (= kTukeyC·σ̂).
-bool consistent(double r, double radial_z, double threshold) {
-  if (!(std::fabs(r) <= threshold)) return false;
-  const double a = r * kTukeyC / threshold;  // r/σ̂
-  return a * a + radial_z * radial_z <= kJointChi2;
+// Per SIMD lane: all bits set where a comparison of two Pairs holds, 0 where it does not.
+using Mask = decltype(Pair{} < Pair{});
+
+inline double magnitude(double x) { return std::fabs(x); }
+inline Pair magnitude(Pair x) { return x < 0.0 ? -x : x; }
+
+// Whether a sample is used at dip threshold τ (= kTukeyC·σ̂): for one sample (double, the
+// subsample rounds) or two, one per lane (Pair, the full-data pass; a Mask). Both tests are
+// evaluated, without a branch between them, and are false for a NaN.
+template <class T>
+auto consistent(T r, T radial_z, double threshold) {
+  const T a = r * kTukeyC / threshold;  // r/σ̂
+  return (magnitude(r) <= threshold) & (a * a + radial_z * radial_z <= kJointChi2);
 }
 
 // Minimises the centred cost of the samples in `moments` over Q from `q`: Levenberg–Marquardt
@@ -150,6 +159,16 @@ inline Pair lane_sqrt(Pair x) {
 #endif
 }
 
+// Bit 0 set when lane 0 of the mask is, bit 1 for lane 1 (SSE2's movmskpd where the target has
+// it).
+inline int lane_bits(Mask m) {
+#if defined(__SSE2__)
+  return __builtin_ia32_movmskpd(Pair(m));
+#else
+  return int(m[0] & 1) | int(m[1] & 2);
+#endif
+}
+
 // The full-data pass at the subsample's solution (q, s): residual and selection of every static
 // sample, and the sums of the consistent ones (Refinement). Most of the alignment's cost, so it
 // runs two samples at a time, one per SIMD lane (ellipsoid_model.hpp's Pair), on scalar
@@ -158,7 +177,9 @@ inline Pair lane_sqrt(Pair x) {
 // gradient needs Σwᵢ and the symmetric part of Σwᵢmᵢᵀ (alignment_joint.cpp), with wᵢ =
 // (rᵢ/|mᵢ|)tᵢ, tᵢ = Qᵀĝᵢ − dᵢm̂ᵢ = Qᵀeᵢ, eᵢ = ĝᵢ − dᵢhᵢ: Σwᵢ = QᵀΣ(rᵢ/|mᵢ|)eᵢ and
 // sym Σwᵢmᵢᵀ = Qᵀ·sym(Σrᵢeᵢhᵢᵀ)·Q, nine sums instead of the 21 of Σwᵢmᵢᵀ in full (fewer running
-// sums than SIMD registers spill less).
+// sums than SIMD registers spill less). The selection is made on both lanes at once (masks, no
+// branch or lane extraction per sample), and an odd last sample runs alone in lane 0 after the
+// loop, so the loop has no test for it.
 void full_data_pass(const StaticSet& set, const Matrix3d& q, double s, double threshold,
                     Refinement& out) {
   const Matrix3d qa = q * set.soft_iron;
@@ -167,18 +188,22 @@ void full_data_pass(const StaticSet& set, const Matrix3d& q, double s, double th
     for (int c = 0; c < 3; ++c) me[3 * r + c] = qa(r, c);
   const double o0 = set.offset[0], o1 = set.offset[1], o2 = set.offset[2];
   const double f_ref = set.field_strength, inv_rmse = set.inv_rmse, sign = set.down_sign;
-  Pair n_used{}, rss{}, sum_r{}, ur[3]{}, u_sum[3]{}, uu[6]{}, e_sum[3]{}, eh[6]{};
+  Pair rss{}, sum_r{}, ur[3]{}, u_sum[3]{}, uu[6]{}, e_sum[3]{}, eh[6]{};
   // Plain pointers: the stores of `used` (char, which may alias anything) would otherwise make the
   // compiler reload every vector's and span's data pointer after each sample.
   const std::size_t n = set.size();
   const std::size_t* index = set.index.data();
   const Vec3* magnetometer = set.magnetometer.data();
   const Vec3* accelerometer = set.accelerometer.data();
-  double* residual = out.residual.get();
-  char* used = out.used.data();
-  for (std::size_t k = 0; k < n; k += 2) {
-    const bool two = k + 1 < n;
-    const std::size_t ia = index[k], ib = index[two ? k + 1 : k];
+  double* residual = out.residual.data();
+  // The rejected samples' indices are written branch-free: every sample's, the count advanced past
+  // the rejected ones only.
+  const std::unique_ptr<std::size_t[]> rejected(new std::size_t[n]);
+  std::size_t n_rejected = 0;
+  const Pair one{1.0, 1.0};
+  // Samples ia and ib in lanes 0 and 1, `lanes` the lanes that hold a sample: stores their
+  // residuals and adds the used ones to the sums; returns which lanes are used (bit 0: lane 0).
+  const auto add = [&](std::size_t ia, std::size_t ib, Mask lanes) __attribute__((always_inline)) {
     const Vec3 &ra = magnetometer[ia], &rb = magnetometer[ib];
     const Vec3 &aa = accelerometer[ia], &ab = accelerometer[ib];
     const Pair x0 = Pair{ra[0], rb[0]} - o0, x1 = Pair{ra[1], rb[1]} - o1,
@@ -190,25 +215,19 @@ void full_data_pass(const StaticSet& set, const Matrix3d& q, double s, double th
     const Pair m_norm = lane_sqrt(m0 * m0 + m1 * m1 + m2 * m2);
     const Pair a_norm = lane_sqrt(a0 * a0 + a1 * a1 + a2 * a2);
     // A lane whose field or acceleration is zero has no direction: it is not used.
-    const bool ok_a = m_norm[0] > 0.0 && a_norm[0] > 0.0, ok_b = m_norm[1] > 0.0 && a_norm[1] > 0.0;
-    const Pair im = 1.0 / Pair{ok_a ? m_norm[0] : 1.0, ok_b ? m_norm[1] : 1.0};
-    const Pair ig = sign / Pair{ok_a ? a_norm[0] : 1.0, ok_b ? a_norm[1] : 1.0};
+    const Mask ok = (m_norm > 0.0) & (a_norm > 0.0);
+    const Pair im = one / (ok ? m_norm : one);
+    const Pair ig = sign / (ok ? a_norm : one);
     const Pair h0 = m0 * im, h1 = m1 * im, h2 = m2 * im;  // Q m̂
     const Pair g0 = a0 * ig, g1 = a1 * ig, g2 = a2 * ig;  // ĝ
     const Pair d = g0 * h0 + g1 * h1 + g2 * h2;
     const Pair r = d - s;
+    residual[ib] = r[1];  // lane 1 first: when ib = ia (the odd tail) lane 0's is kept
+    residual[ia] = r[0];
     const Pair z = (m_norm - f_ref) * inv_rmse;
-    const bool use_a = ok_a && consistent(r[0], z[0], threshold);
-    const bool use_b = two && ok_b && consistent(r[1], z[1], threshold);
-    residual[k] = r[0];
-    used[k] = use_a;
-    if (two) {
-      residual[k + 1] = r[1];
-      used[k + 1] = use_b;
-    }
-    const Pair w{use_a ? 1.0 : 0.0, use_b ? 1.0 : 0.0};
+    const Mask use = lanes & ok & consistent(r, z, threshold);
+    const Pair w = use ? one : Pair{};
     const Pair rw = r * w;  // the residual of a used lane, 0 otherwise
-    n_used += w;
     rss += rw * r;
     sum_r += rw;
     const Pair u0 = h1 * g2 - h2 * g1, u1 = h2 * g0 - h0 * g2, u2 = h0 * g1 - h1 * g0;
@@ -228,9 +247,26 @@ void full_data_pass(const StaticSet& set, const Matrix3d& q, double s, double th
     e_sum[2] += pn * e2;
     eh[0] += v0 * h0, eh[1] += v1 * h1, eh[2] += v2 * h2;
     eh[3] += v0 * h1 + v1 * h0, eh[4] += v0 * h2 + v2 * h0, eh[5] += v1 * h2 + v2 * h1;
+    return lane_bits(use);
+  };
+  const Mask both{-1, -1};
+  std::size_t k = 0;
+  for (; k + 2 <= n; k += 2) {
+    const std::size_t ia = index[k], ib = index[k + 1];
+    const int bits = add(ia, ib, both);
+    rejected[n_rejected] = ia;
+    n_rejected += ~bits & 1;
+    rejected[n_rejected] = ib;
+    n_rejected += (~bits >> 1) & 1;
   }
+  if (k < n) {  // alone in lane 0; lane 1 repeats it and is not used
+    const std::size_t ia = index[k];
+    rejected[n_rejected] = ia;
+    n_rejected += ~add(ia, ia, Mask{-1, 0}) & 1;
+  }
+  out.rejected.assign(rejected.get(), rejected.get() + n_rejected);
   const auto sum = [](const Pair& p) { return p[0] + p[1]; };
-  out.n_used = sum(n_used);
+  out.n_used = double(n - n_rejected);
   out.rss = sum(rss);
   out.sum_r = sum(sum_r);
   out.sum_ur = Vector3d(sum(ur[0]), sum(ur[1]), sum(ur[2]));
@@ -287,7 +323,7 @@ Refinement refine(const StaticSet& set, const Moments& sub_moments, const Matrix
   const auto select = [&] {
     bool changed = false;
     for (std::size_t k = 0; k < sub.size(); ++k) {
-      const char now = consistent(r[k], sub[k].radial_z, threshold);
+      const char now = consistent(r[k], sub[k].radial_z, threshold) ? 1 : 0;
       if (now == used_sub[k]) continue;
       changed = true;
       moments.add(sub[k].down, sub[k].field, now ? 1.0 : -1.0);
@@ -310,8 +346,7 @@ Refinement refine(const StaticSet& set, const Moments& sub_moments, const Matrix
   }
   const double s = moments.mean(vec(q));
 
-  out.used.assign(set.size(), 0);
-  out.residual.reset(new double[set.size()]);
+  out.residual.assign(set.magnetometer.size(), std::numeric_limits<double>::quiet_NaN());
   full_data_pass(set, q, s, threshold, out);
   out.q = q;
   out.s = s;
