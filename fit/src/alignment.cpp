@@ -154,21 +154,30 @@ StaticSet static_set(const Calibration& cal, std::span<const Vec3> mag, std::spa
   set.field_strength = cal.field_strength;
   set.inv_rmse = cal.rmse > 0.0 ? 1.0 / cal.rmse : 0.0;
   set.down_sign = convention == AccelConvention::specific_force ? -1.0 : 1.0;
-  set.index.reserve(mag.size());
-  // One branch per sample (both tests evaluated), on local copies the compiler keeps in registers.
+  // Branch-free: every sample's index is written, the count advanced past the static ones only;
+  // two samples' |a|² per SIMD pair, on local copies the compiler keeps in registers.
+  const std::size_t n = mag.size();
+  set.index.reset(new std::size_t[n]);
+  std::size_t* index = set.index.get();
+  std::size_t count = 0;
   const char* inlier = mag_inlier.data();
   const Vec3* a = accel.data();
   const StaticBand local = band;
-  const std::size_t n = mag.size();
   std::size_t i = 0;
-  for (; i + 2 <= n; i += 2) {  // two samples' |a|² per SIMD pair
+  for (; i + 2 <= n; i += 2) {
     const Vec3 &p = a[i], &q = a[i + 1];
     const Pair x{p[0], q[0]}, y{p[1], q[1]}, z{p[2], q[2]};
-    const Pair norm2 = x * x + y * y + z * z;
-    if ((inlier[i] != 0) & local.contains_squared(norm2[0])) set.index.push_back(i);
-    if ((inlier[i + 1] != 0) & local.contains_squared(norm2[1])) set.index.push_back(i + 1);
+    const int in_band = lane_bits(local.contains_squared(x * x + y * y + z * z));
+    index[count] = i;
+    count += (in_band & 1) & (inlier[i] != 0);
+    index[count] = i + 1;
+    count += (in_band >> 1) & (inlier[i + 1] != 0);
   }
-  if (i < n && (inlier[i] != 0) & local.contains(a[i])) set.index.push_back(i);
+  if (i < n) {
+    index[count] = i;
+    count += (inlier[i] != 0) & local.contains(a[i]);
+  }
+  set.count = count;
   set.sub = stratified(set.size(), kAlignSubsampleSize);
   set.sub_pairs.reserve(set.sub.size());
   for (std::size_t k : set.sub) set.sub_pairs.push_back(set.pair(k));

@@ -31,6 +31,32 @@
 
 namespace magcal::detail {
 
+// Selections two samples at a time, one per SIMD lane, without a branch per lane: a comparison of
+// Pairs gives a Mask (all bits set in a lane where it holds, none where it does not).
+using Mask = decltype(Pair{} < Pair{});
+
+// Both masks' lanes set. SSE2's andpd where the target has it: GCC 12 turns `a & b` of two
+// comparison results into a per-lane extraction and rebuild.
+inline Mask both(Mask a, Mask b) {
+#if defined(__SSE2__)
+  return Mask(__builtin_ia32_andpd(Pair(a), Pair(b)));
+#else
+  return a & b;
+#endif
+}
+inline bool both(bool a, bool b) { return a & b; }  // no branch between the two tests
+// a where m is set, b elsewhere (bitwise: `m ? a : b` is compiled per lane with branches).
+inline Pair blend(Mask m, Pair a, Pair b) { return Pair((m & Mask(a)) | (~m & Mask(b))); }
+// Bit 0 set when lane 0 of the mask is, bit 1 for lane 1 (SSE2's movmskpd where the target has
+// it).
+inline int lane_bits(Mask m) {
+#if defined(__SSE2__)
+  return __builtin_ia32_movmskpd(Pair(m));
+#else
+  return int(m[0] & 1) | int(m[1] & 2);
+#endif
+}
+
 using Eigen::Matrix3d;
 using Eigen::Vector3d;
 using Vector9d = Eigen::Matrix<double, 9, 1>;
@@ -56,7 +82,10 @@ struct UnitPair {
 // vectors of a stratified subsample of them, and what it takes to compute any one's (the
 // full-data pass computes them on the fly instead of storing N of them).
 struct StaticSet {
-  std::vector<std::size_t> index;   // input index of each static sample, ascending
+  // Input index of each static sample, ascending: size() of them in a buffer with room for every
+  // input sample (static_set() writes it branch-free).
+  std::unique_ptr<std::size_t[]> index;
+  std::size_t count = 0;
   std::vector<std::size_t> sub;     // positions (into index) of the subsample
   std::vector<UnitPair> sub_pairs;  // their unit vectors, parallel to sub
   std::span<const Vec3> magnetometer, accelerometer;
@@ -65,7 +94,7 @@ struct StaticSet {
   double field_strength = 1.0;
   double inv_rmse = 0.0;
   double down_sign = -1.0;  // specific force: down = −a/|a|
-  std::size_t size() const { return index.size(); }
+  std::size_t size() const { return count; }
   UnitPair pair(std::size_t position) const {
     const std::size_t i = index[position];
     const Vec3& raw = magnetometer[i];
@@ -203,10 +232,12 @@ inline double squared_norm(const Vec3& a) { return a[0] * a[0] + a[1] * a[1] + a
 struct StaticBand {
   double median_norm = 0.0;
   double low2 = 0.0, high2 = 0.0;  // limits of |a|²
-  bool contains(const Vec3& a) const { return contains_squared(squared_norm(a)); }
-  bool contains_squared(double q) const {
-    return (q >= low2) & (q <= high2);  // both tests, no branch between them
+  // For one |a|² (double: a bool) or two (Pair: a Mask).
+  template <class T>
+  auto contains_squared(T q) const {
+    return both(q >= low2, q <= high2);
   }
+  bool contains(const Vec3& a) const { return contains_squared(squared_norm(a)); }
 };
 StaticBand quasi_static_band(std::span<const Vec3> accel);
 

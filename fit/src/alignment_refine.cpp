@@ -69,11 +69,8 @@ constexpr double kNoInformationRatio = 1e-12;
 // one-residual threshold does.
 constexpr double kJointChi2 = 25.6;
 
-// Per SIMD lane: all bits set where a comparison of two Pairs holds, 0 where it does not.
-using Mask = decltype(Pair{} < Pair{});
-
 inline double magnitude(double x) { return std::fabs(x); }
-inline Pair magnitude(Pair x) { return x < 0.0 ? -x : x; }
+inline Pair magnitude(Pair x) { return Pair(Mask(x) & ~Mask(Pair{-0.0, -0.0})); }  // sign cleared
 
 // Whether a sample is used at dip threshold τ (= kTukeyC·σ̂): for one sample (double, the
 // subsample rounds) or two, one per lane (Pair, the full-data pass; a Mask). Both tests are
@@ -81,7 +78,7 @@ inline Pair magnitude(Pair x) { return x < 0.0 ? -x : x; }
 template <class T>
 auto consistent(T r, T radial_z, double threshold) {
   const T a = r * kTukeyC / threshold;  // r/σ̂
-  return (magnitude(r) <= threshold) & (a * a + radial_z * radial_z <= kJointChi2);
+  return both(magnitude(r) <= threshold, a * a + radial_z * radial_z <= kJointChi2);
 }
 
 // Minimises the centred cost of the samples in `moments` over Q from `q`: Levenberg–Marquardt
@@ -159,16 +156,6 @@ inline Pair lane_sqrt(Pair x) {
 #endif
 }
 
-// Bit 0 set when lane 0 of the mask is, bit 1 for lane 1 (SSE2's movmskpd where the target has
-// it).
-inline int lane_bits(Mask m) {
-#if defined(__SSE2__)
-  return __builtin_ia32_movmskpd(Pair(m));
-#else
-  return int(m[0] & 1) | int(m[1] & 2);
-#endif
-}
-
 // The full-data pass at the subsample's solution (q, s): residual and selection of every static
 // sample, and the sums of the consistent ones (Refinement). Most of the alignment's cost, so it
 // runs two samples at a time, one per SIMD lane (ellipsoid_model.hpp's Pair), on scalar
@@ -192,7 +179,7 @@ void full_data_pass(const StaticSet& set, const Matrix3d& q, double s, double th
   // Plain pointers: the stores of `used` (char, which may alias anything) would otherwise make the
   // compiler reload every vector's and span's data pointer after each sample.
   const std::size_t n = set.size();
-  const std::size_t* index = set.index.data();
+  const std::size_t* index = set.index.get();
   const Vec3* magnetometer = set.magnetometer.data();
   const Vec3* accelerometer = set.accelerometer.data();
   double* residual = out.residual.data();
@@ -215,9 +202,9 @@ void full_data_pass(const StaticSet& set, const Matrix3d& q, double s, double th
     const Pair m_norm = lane_sqrt(m0 * m0 + m1 * m1 + m2 * m2);
     const Pair a_norm = lane_sqrt(a0 * a0 + a1 * a1 + a2 * a2);
     // A lane whose field or acceleration is zero has no direction: it is not used.
-    const Mask ok = (m_norm > 0.0) & (a_norm > 0.0);
-    const Pair im = one / (ok ? m_norm : one);
-    const Pair ig = sign / (ok ? a_norm : one);
+    const Mask ok = both(m_norm > 0.0, a_norm > 0.0);
+    const Pair im = one / blend(ok, m_norm, one);
+    const Pair ig = sign / blend(ok, a_norm, one);
     const Pair h0 = m0 * im, h1 = m1 * im, h2 = m2 * im;  // Q m̂
     const Pair g0 = a0 * ig, g1 = a1 * ig, g2 = a2 * ig;  // ĝ
     const Pair d = g0 * h0 + g1 * h1 + g2 * h2;
@@ -225,9 +212,9 @@ void full_data_pass(const StaticSet& set, const Matrix3d& q, double s, double th
     residual[ib] = r[1];  // lane 1 first: when ib = ia (the odd tail) lane 0's is kept
     residual[ia] = r[0];
     const Pair z = (m_norm - f_ref) * inv_rmse;
-    const Mask use = lanes & ok & consistent(r, z, threshold);
-    const Pair w = use ? one : Pair{};
-    const Pair rw = r * w;  // the residual of a used lane, 0 otherwise
+    const Mask use = both(both(lanes, ok), consistent(r, z, threshold));
+    const Pair w = Pair(use & Mask(one));  // 1 or 0
+    const Pair rw = r * w;                 // the residual of a used lane, 0 otherwise
     rss += rw * r;
     sum_r += rw;
     const Pair u0 = h1 * g2 - h2 * g1, u1 = h2 * g0 - h0 * g2, u2 = h0 * g1 - h1 * g0;
@@ -249,11 +236,11 @@ void full_data_pass(const StaticSet& set, const Matrix3d& q, double s, double th
     eh[3] += v0 * h1 + v1 * h0, eh[4] += v0 * h2 + v2 * h0, eh[5] += v1 * h2 + v2 * h1;
     return lane_bits(use);
   };
-  const Mask both{-1, -1};
+  const Mask all_lanes{-1, -1};
   std::size_t k = 0;
   for (; k + 2 <= n; k += 2) {
     const std::size_t ia = index[k], ib = index[k + 1];
-    const int bits = add(ia, ib, both);
+    const int bits = add(ia, ib, all_lanes);
     rejected[n_rejected] = ia;
     n_rejected += ~bits & 1;
     rejected[n_rejected] = ib;
