@@ -35,10 +35,11 @@ namespace magcal::detail {
 // Pairs gives a Mask (all bits set in a lane where it holds, none where it does not).
 using Mask = decltype(Pair{} < Pair{});
 
-// Both masks' lanes set. SSE2's andpd where the target has it: GCC 12 turns `a & b` of two
-// comparison results into a per-lane extraction and rebuild.
+// Both masks' lanes set. GCC's SSE2 andpd builtin where it has one: GCC 12 turns `a & b` of two
+// comparison results into a per-lane extraction and rebuild (Clang has no such builtin and no
+// need of it).
 inline Mask both(Mask a, Mask b) {
-#if defined(__SSE2__)
+#if defined(__SSE2__) && !defined(__clang__)
   return Mask(__builtin_ia32_andpd(Pair(a), Pair(b)));
 #else
   return a & b;
