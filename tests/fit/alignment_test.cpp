@@ -202,6 +202,35 @@ TEST(AlignmentStatic, LowerLimitIsFivePercentBelowTheMedianToo) {
   EXPECT_EQ(a.static_samples, d.mag.raw.size() - 1);
 }
 
+// Every quasi-static sample gets a dip residual and is either used or listed as rejected, with an
+// even and with an odd number of them (the full-data pass takes the samples two at a time, one per
+// SIMD lane, and an odd last one alone): no other sample has a residual, the listed ones are
+// static, ascending, and the counts add up.
+TEST(AlignmentStatic, EveryStaticSampleHasAResidualAndIsUsedOrListed) {
+  Case c;
+  c.disturbed = 0.15;  // some static samples are rejected by their dip
+  const sim::ImuData d0 = make(c);
+  sim::ImuData d1 = d0;
+  const Alignment a0 = fit_both(d0).alignment;
+  // The second recording has one quasi-static sample fewer: the other parity.
+  const auto first_static = std::find_if(a0.dip_residuals_deg.begin(), a0.dip_residuals_deg.end(),
+                                         [](double r) { return !std::isnan(r); });
+  ASSERT_NE(first_static, a0.dip_residuals_deg.end());
+  const std::size_t moved = std::size_t(first_static - a0.dip_residuals_deg.begin());
+  for (int k = 0; k < 3; ++k) d1.accel[moved][k] *= 1.2;
+  const Alignment a1 = fit_both(d1).alignment;
+  EXPECT_EQ(a1.static_samples + 1, a0.static_samples);
+  for (const Alignment* a : {&a0, &a1}) {
+    std::size_t with_residual = 0;
+    for (double r : a->dip_residuals_deg) with_residual += std::isnan(r) ? 0 : 1;
+    EXPECT_EQ(with_residual, a->static_samples);
+    EXPECT_EQ(a->samples_used + a->rejected.size(), a->static_samples);
+    EXPECT_FALSE(a->rejected.empty());
+    EXPECT_TRUE(std::is_sorted(a->rejected.begin(), a->rejected.end()));
+    for (std::size_t i : a->rejected) EXPECT_FALSE(std::isnan(a->dip_residuals_deg[i])) << i;
+  }
+}
+
 // Moving samples (20 %, 0.1–0.5 g of linear acceleration in bursts) are left out by the gate or
 // rejected by their dip, and do not spoil the result: the heading error stays within the
 // undisturbed one's sampling error. The bound: over 20 seeds the RMS heading error's relative
