@@ -176,8 +176,8 @@ void full_data_pass(const StaticSet& set, const Matrix3d& q, double s, double th
   const double o0 = set.offset[0], o1 = set.offset[1], o2 = set.offset[2];
   const double f_ref = set.field_strength, inv_rmse = set.inv_rmse, sign = set.down_sign;
   Pair rss{}, sum_r{}, ur[3]{}, u_sum[3]{}, uu[6]{}, e_sum[3]{}, eh[6]{};
-  // Plain pointers: the stores of `used` (char, which may alias anything) would otherwise make the
-  // compiler reload every vector's and span's data pointer after each sample.
+  // Plain pointers, not the set's vectors and spans: the stores through `residual` and `rejected`
+  // could alias their data pointers, which the compiler would then reload after each sample.
   const std::size_t n = set.size();
   const std::size_t* index = set.index.get();
   const Vec3* magnetometer = set.magnetometer.data();
