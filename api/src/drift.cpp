@@ -12,6 +12,7 @@
 #include "drift.hpp"
 
 #include <algorithm>
+#include <cassert>
 
 #include "handlers.hpp"
 #include "magcal/wire.hpp"
@@ -36,14 +37,14 @@ std::variant<Staleness, Problem> read_staleness(const Query& query,
   return s;
 }
 
-std::optional<std::string> not_ready_reason(const std::optional<storage::CalibrationRow>& current,
+std::optional<std::string> not_ready_reason(const storage::CalibrationRow* current,
+                                            const Calibration* calibration,
                                             const Staleness& staleness) {
+  assert((current == nullptr) == (calibration == nullptr));
   if (!current) return "no accepted calibration";
-  std::optional<Calibration> c = stored_calibration(*current);
-  if (!c) return "stored calibration unreadable";
   if (!staleness.max_age_s && !staleness.temperature_c) return std::nullopt;
   DriftPoint point =
-      drift_point(*c, current->recorded_at_us, current->temperature_c, current->batch_id);
+      drift_point(*calibration, current->recorded_at_us, current->temperature_c, current->batch_id);
   DriftOptions options;
   options.now_us = now_us();
   options.max_age_s = staleness.max_age_s;

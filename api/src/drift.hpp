@@ -66,10 +66,12 @@ struct Staleness {
 std::variant<Staleness, Problem> read_staleness(const Query& query,
                                                 std::optional<double> default_max_age_s);
 
-// Whether a device's current calibration (absent: none accepted) may be used now: it exists, its
-// stored document reads back, and it is not stale. Returns nullopt when ready, else the reason
-// ("no accepted calibration", "stale: …").
-std::optional<std::string> not_ready_reason(const std::optional<storage::CalibrationRow>& current,
+// Whether a device's current calibration may be used now: it exists and is not stale.
+//   takes: its row and its stored document read back (read_stored_document), both nullptr when
+//          the device has no accepted calibration.
+//   returns: nullopt when ready, else the reason ("no accepted calibration", "stale: …").
+std::optional<std::string> not_ready_reason(const storage::CalibrationRow* current,
+                                            const Calibration* calibration,
                                             const Staleness& staleness);
 
 // The drift verdict of a new calibration: analyse_drift over `history` (the device's newest

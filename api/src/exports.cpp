@@ -216,9 +216,10 @@ Reply device(ServiceContext& context, const ApiRequest& request) {
                           "unknown target; one of " + target_list()});
   auto selected = select_calibration(context, device_id, std::get<CalibrationSelector>(selector));
   if (auto* p = std::get_if<Problem>(&selected)) return problem_reply(*p);
-  const SelectedCalibration& chosen = std::get<SelectedCalibration>(selected);
-  if (auto* unreadable = std::get_if<Problem>(&chosen.document)) return problem_reply(*unreadable);
-  const StoredDocument& document = std::get<StoredDocument>(chosen.document);
+  SelectedCalibration& chosen = std::get<SelectedCalibration>(selected);
+  auto read = selected_document(chosen);
+  if (auto* unreadable = std::get_if<Problem>(&read)) return problem_reply(*unreadable);
+  const StoredDocument& document = std::get<StoredDocument>(read);
   std::optional<Mat3> alignment;
   if (std::get<Frame>(frame) == Frame::imu) {
     auto matrix = imu_alignment(document, "device '" + device_id + "'");

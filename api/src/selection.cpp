@@ -1,6 +1,8 @@
 // selection.cpp — the calibration selection (see selection.hpp for the rules).
 #include "selection.hpp"
 
+#include <cassert>
+
 #include "drift.hpp"
 #include "handlers.hpp"
 #include "magcal/wire.hpp"
@@ -27,8 +29,10 @@ std::optional<Problem> compensate_to(ServiceContext& context, const std::string&
   if (auto* p = std::get_if<Problem>(&model)) return *p;
   const ThermalModel& m = std::get<ThermalModel>(model);
   const storage::CalibrationRow& row = selected->row;
-  if (auto* unreadable = std::get_if<Problem>(&selected->document)) return *unreadable;
-  Calibration& c = std::get<StoredDocument>(selected->document).calibration;
+  auto read = read_stored_document(row);
+  if (auto* unreadable = std::get_if<Problem>(&read)) return *unreadable;
+  StoredDocument& document = std::get<StoredDocument>(read);
+  Calibration& c = document.calibration;
   const DriftPoint point = drift_point(c, row.recorded_at_us, row.temperature_c, row.batch_id);
   ThermalResult result = compensate(m, point, temperature_c);
   if (auto* refusal = std::get_if<ThermalRefusal>(&result))
@@ -45,6 +49,7 @@ std::optional<Problem> compensate_to(ServiceContext& context, const std::string&
   t.order = m.order;
   t.unit = c.unit;
   c.offset = done.offset;
+  selected->compensated = std::move(document);
   return std::nullopt;
 }
 
@@ -67,7 +72,6 @@ std::variant<SelectedCalibration, Problem> select_calibration(ServiceContext& co
   }
   SelectedCalibration selected;
   selected.row = std::move(*row.value);
-  selected.document = read_stored_document(selected.row);
   if (selector.at_us)
     selected.at =
         wire::FetchAt{*selector.at_us, selector.policy_name,
@@ -91,10 +95,15 @@ std::string render_selected(const SelectedCalibration& selected) {
   fetch.thermal = selected.thermal;
   fetch.meta = stored_meta(row);
   if (!selected.thermal) return wire::render_calibration_fetch(fetch, row.calibration_json);
-  // Compensated: select_calibration refuses a document that does not read back, so it is here.
-  const StoredDocument& document = std::get<StoredDocument>(selected.document);
+  assert(selected.compensated);
+  const StoredDocument& document = *selected.compensated;
   return wire::render_calibration_fetch(
       fetch, dump(wire::to_json(document.calibration, document.alignment)));
+}
+
+std::variant<StoredDocument, Problem> selected_document(SelectedCalibration& selected) {
+  if (selected.compensated) return std::move(*selected.compensated);
+  return read_stored_document(selected.row);
 }
 
 }  // namespace magcal::api

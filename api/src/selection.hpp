@@ -37,11 +37,10 @@ struct SelectedCalibration {
   storage::CalibrationRow row;                // as stored (row.calibration_json: its document)
   std::optional<wire::FetchAt> at;            // set with ?at=
   std::optional<wire::FetchThermal> thermal;  // set with ?temperature_c=
-  // The stored document read back (read_stored_document: the calibration with its alignment), its
-  // offset compensated when `thermal`; or the 503 problem when it does not read back (a damaged
-  // row: GET …/calibration still serves its text as is; a compensation and an export are refused
-  // with that 503).
-  std::variant<StoredDocument, Problem> document;
+  // The stored document read back (read_stored_document) with its offset compensated: set
+  // exactly when `thermal` is. Without ?temperature_c= the document is not read here: GET
+  // …/calibration serves the stored text as is, and an export reads it (selected_document).
+  std::optional<StoredDocument> compensated;
 };
 
 // Runs the selection above.
@@ -55,6 +54,11 @@ std::variant<SelectedCalibration, Problem> select_calibration(ServiceContext& co
 
 // The batch's meta object as stored (the JSON value the client sent); {} for a damaged column.
 nlohmann::json stored_meta(const storage::CalibrationRow& row);
+
+// The document of a selection, for a route that needs it parsed (the exports): the compensated
+// one (moved out of `selected`), else the stored one read back — or read_stored_document's 503
+// when it does not read back (a damaged row).
+std::variant<StoredDocument, Problem> selected_document(SelectedCalibration& selected);
 
 // The body of GET …/calibration for a selection: the stored document verbatim when not
 // compensated (byte-identical to what the upload stored), else the compensated document.

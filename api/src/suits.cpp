@@ -70,7 +70,9 @@ std::variant<wire::SuitMemberCalibration, storage::Status, Problem> member_readi
     state.calibration = std::move(read.calibration);
     state.alignment = std::move(read.alignment);
   }
-  state.reason = drift::not_ready_reason(row.value, staleness);
+  state.reason =
+      drift::not_ready_reason(row.ok() ? &*row.value : nullptr,
+                              state.calibration ? &*state.calibration : nullptr, staleness);
   state.ready = !state.reason;
   return state;
 }

@@ -15,7 +15,11 @@ namespace {
 // Fits every item, on up to hardware_concurrency threads when there are several (a suit's dozen
 // batches fit in about the time of one on a many-core server).
 std::vector<BatchFitResult> fit_all(const std::vector<UploadItem>& items) {
-  if (items.size() == 1) return {fit_batch(items.front().input)};
+  if (items.size() == 1) {  // not `return {…}`: an initializer_list would copy the whole fit
+    std::vector<BatchFitResult> one;
+    one.push_back(fit_batch(items.front().input));
+    return one;
+  }
   std::vector<std::optional<BatchFitResult>> results(items.size());
   std::atomic<std::size_t> next{0};
   auto worker = [&] {

@@ -31,9 +31,9 @@ TEST(ImuFrameProblem, RefusalsListTheirReasonsWithTheJoiner) {
   auto problem = imu_frame_problem(calibration, alignment, "device 'imu-07'");
   ASSERT_TRUE(problem);
   EXPECT_EQ(problem->code, ImuFrameRefusal::alignment_not_identified);
-  EXPECT_EQ(problem->detail, "the alignment of device 'imu-07' is not identified: " +
-                                 reasons_text(alignment.reasons) +
-                                 " - turn the sensor about a horizontal axis too");
+  EXPECT_EQ(problem->detail,
+            "the alignment of device 'imu-07' is not identified: alignment_unobservable, "
+            "inconsistent_dip - turn the sensor about a horizontal axis too");
 
   alignment.identified = true;
   alignment.reasons.clear();
