@@ -321,8 +321,22 @@ using MatrixE =
     Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxParameters, kMaxParameters>;
 using VectorE = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kMaxParameters, 1>;
 int magnetometer_parameters(Model model);
-// uᵀ ∂m'/∂θ_m at the calibrated field m, m' = (I + E)m + β.
-Row9 directional(Model model, const Vector3d& u, const Vector3d& m);
+// uᵀ ∂m'/∂θ_m at the calibrated field m, m' = (I + E)m + β. Inline: it runs per sample in the
+// covariance sums, where a call costs as much as its products.
+inline Row9 directional(Model model, const Vector3d& u, const Vector3d& m) {
+  Row9 row = Row9::Zero();
+  row.head<3>() = u;
+  if (model == Model::offset) {
+    row[3] = u.dot(m);
+    return row;
+  }
+  for (int j = 0; j < 3; ++j) row[3 + j] = u[j] * m[j];
+  if (model == Model::diagonal) return row;
+  row[6] = u[0] * m[1] + u[1] * m[0];
+  row[7] = u[0] * m[2] + u[2] * m[0];
+  row[8] = u[1] * m[2] + u[2] * m[1];
+  return row;
+}
 
 // The information the residuals carry, before weighting by their variances.
 struct Information {

@@ -114,21 +114,6 @@ int magnetometer_parameters(Model model) {
   }
 }
 
-Row9 directional(Model model, const Vector3d& u, const Vector3d& m) {
-  Row9 row = Row9::Zero();
-  row.head<3>() = u;
-  if (model == Model::offset) {
-    row[3] = u.dot(m);
-    return row;
-  }
-  for (int j = 0; j < 3; ++j) row[3 + j] = u[j] * m[j];
-  if (model == Model::diagonal) return row;
-  row[6] = u[0] * m[1] + u[1] * m[0];
-  row[7] = u[0] * m[2] + u[2] * m[0];
-  row[8] = u[1] * m[2] + u[2] * m[1];
-  return row;
-}
-
 Information information(const Refinement& fit, const StaticSet& set, const Calibration& calibration,
                         std::span<const Vec3> magnetometer,
                         const std::vector<std::size_t>& radial_excluded) {
@@ -165,8 +150,9 @@ Information information(const Refinement& fit, const StaticSet& set, const Calib
   // from the moments, θ_m summed.
   info.align = fit.align_information;
   if (fit.n_used > 4) info.dip_sigma2 = fit.rss / (fit.n_used - 4.0);
-  // Rows [D (9), J_d (4)]: their outer sum holds ΣDᵀD and ΣJ_dᵀD.
-  LowerSums<13> dip_sums;
+  // Rows [D (9), u (3)]: their outer sum holds ΣDᵀD and Σuᵀ D; ΣJ_dᵀD's last row, that of J_d's
+  // constant −1, is −ΣD (summing the constant's products would cost 13 of 91 per sample).
+  LowerSums<12> dip_sums;
   const Matrix3d qt = fit.q.transpose();
   // A time-stratified subsample of the subsample's consistent samples, scaled to all of them.
   std::vector<std::size_t> consistent_sub;
@@ -179,17 +165,18 @@ Information information(const Refinement& fit, const StaticSet& set, const Calib
     const UnitPair& pair = set.sub_pairs[k];
     const Vector3d qtg = qt * pair.down;
     const Vector3d t = (qtg - pair.field * pair.field.dot(qtg)) / pair.norm;
-    Eigen::Matrix<double, 13, 1> row;
+    Eigen::Matrix<double, 12, 1> row;
     row.head<9>() = directional(info.model, t, pair.field * pair.norm);
     row.segment<3>(9) = (fit.q * pair.field).cross(pair.down);
-    row[12] = -1.0;
     dip_sums.add(row.data());
   }
   dip_sums.flush();
-  const Eigen::Matrix<double, 13, 13> dip_outer = dip_sums.outer();
+  const Eigen::Matrix<double, 12, 12> dip_outer = dip_sums.outer();
   const double dip_scale = counted > 0 ? fit.n_used / counted : 0.0;
   info.dd = dip_scale * dip_outer.topLeftCorner(p, p);
-  info.jd = dip_scale * dip_outer.block(9, 0, 4, p);
+  info.jd.resize(4, p);
+  info.jd.topRows(3) = dip_scale * dip_outer.block(9, 0, 3, p);
+  info.jd.row(3) = -dip_scale * dip_sums.sum().head(p).transpose();
   return info;
 }
 
@@ -235,11 +222,12 @@ Prediction predict(const MatrixE& cov, const Information& info, const Matrix3d& 
 
   // ℓ over 13 entries (θ_m at 0..p−1, (ω, s) at 9..12, zeros elsewhere); its mean outer product
   // over the attitudes M = mean ℓℓᵀ, then each variance is a sum of cov ⊙ M over a block.
-  using Vector13d = Eigen::Matrix<double, 13, 1>;
+  // ℓ over (θ_m, ω); its s entry is 0 and left out of the sums.
+  using Vector12d = Eigen::Matrix<double, 12, 1>;
   const double tan_dip = s / cos_dip;
   static const std::vector<Matrix3d> attitudes = icosahedral_rotations();
-  LowerSums<13> sums;
-  Vector13d ell = Vector13d::Zero();
+  LowerSums<12> sums;
+  Vector12d ell = Vector12d::Zero();
   for (const Matrix3d& r : attitudes) {
     const Vector3d north = r.col(0), east = r.col(1), down = r.col(2);
     const Vector3d m = q.transpose() * (field * (cos_dip * north + s * down));
@@ -248,7 +236,7 @@ Prediction predict(const MatrixE& cov, const Information& info, const Matrix3d& 
     sums.add(ell.data());
   }
   sums.flush();
-  const Eigen::Matrix<double, 13, 13> mean_outer = sums.outer() / sums.count();
+  const Eigen::Matrix<double, 12, 12> mean_outer = sums.outer() / sums.count();
   const auto block_sum = [&](int row, int col, int rows, int cols) {
     return (cov.block(row < 9 ? row : row - 9 + p, col < 9 ? col : col - 9 + p, rows, cols)
                 .cwiseProduct(mean_outer.block(row, col, rows, cols)))
