@@ -74,10 +74,12 @@ inline Pair magnitude(Pair x) { return Pair(Mask(x) & ~Mask(Pair{-0.0, -0.0})); 
 
 // Whether a sample is used at dip threshold τ (= kTukeyC·σ̂): for one sample (double, the
 // subsample rounds) or two, one per lane (Pair, the full-data pass; a Mask). Both tests are
-// evaluated, without a branch between them, and are false for a NaN.
+// evaluated, without a branch between them, and are false for a NaN. r/σ̂ by a multiplication:
+// kTukeyC/τ is the same for every sample (computed once per loop), and a division per sample
+// would stand on the full-data pass's longest dependency chain (residual → selection → sums).
 template <class T>
 auto consistent(T r, T radial_z, double threshold) {
-  const T a = r * kTukeyC / threshold;  // r/σ̂
+  const T a = r * (kTukeyC / threshold);  // r/σ̂
   return both(magnitude(r) <= threshold, a * a + radial_z * radial_z <= kJointChi2);
 }
 
