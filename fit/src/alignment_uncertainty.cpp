@@ -54,13 +54,38 @@ using Matrix4d = Eigen::Matrix4d;
 // the 1σ they feed to ≈ 4 % (the accuracy tests check the 1σ against the errors).
 constexpr std::size_t kCovarianceSubsample = 150;
 
+// H⁻¹ = L⁻ᵀL⁻¹ from the Cholesky factor L (lower): plain loops over the triangles. At these sizes
+// (≤ 13) Eigen's general triangular solves with an identity right-hand side (blocked, packed) cost
+// several times the ≈ n³/3 products.
+template <class M>
+M cholesky_inverse(const Eigen::LLT<M>& llt) {
+  const M& l = llt.matrixLLT();  // L in the lower triangle
+  const Eigen::Index n = l.rows();
+  M inv_l = M::Zero(n, n);  // L⁻¹, lower triangular
+  for (Eigen::Index j = 0; j < n; ++j) {
+    inv_l(j, j) = 1.0 / l(j, j);
+    for (Eigen::Index i = j + 1; i < n; ++i) {
+      double sum = 0.0;
+      for (Eigen::Index k = j; k < i; ++k) sum += l(i, k) * inv_l(k, j);
+      inv_l(i, j) = -sum / l(i, i);
+    }
+  }
+  M out(n, n);
+  for (Eigen::Index c = 0; c < n; ++c)
+    for (Eigen::Index r = c; r < n; ++r) {
+      double sum = 0.0;
+      for (Eigen::Index k = r; k < n; ++k) sum += inv_l(k, r) * inv_l(k, c);
+      out(r, c) = out(c, r) = sum;
+    }
+  return out;
+}
+
 // H⁻¹ for a symmetric positive semi-definite H, eigenvalues floored (kSingularRatio).
 template <class M>
 M floored_inverse(const M& h) {
   // Well-conditioned (the usual case): Cholesky, a fraction of the eigen-decomposition's cost.
   const Eigen::LLT<M> llt(h);
-  if (llt.info() == Eigen::Success && llt.rcond() > kSingularRatio)
-    return llt.solve(M::Identity(h.rows(), h.cols()));
+  if (llt.info() == Eigen::Success && llt.rcond() > kSingularRatio) return cholesky_inverse(llt);
   const Eigen::SelfAdjointEigenSolver<M> eig(h);
   const auto lam = eig.eigenvalues();
   const double top = std::max(lam.maxCoeff(), 1e-300);
