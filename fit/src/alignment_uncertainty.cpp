@@ -245,9 +245,9 @@ Prediction predict(const MatrixE& cov, const Information& info, const Matrix3d& 
     out.spread = Eigen::SelfAdjointEigenSolver<Matrix3d>(schur / (n * cos2)).eigenvalues();
   }
 
-  // ℓ over 13 entries (θ_m at 0..p−1, (ω, s) at 9..12, zeros elsewhere); its mean outer product
-  // over the attitudes M = mean ℓℓᵀ, then each variance is a sum of cov ⊙ M over a block.
-  // ℓ over (θ_m, ω); its s entry is 0 and left out of the sums.
+  // ℓ over 12 entries (θ_m at 0..p−1, ω at 9..11, zeros elsewhere; its s entry is 0 and left
+  // out); its mean outer product over the attitudes M = mean ℓℓᵀ, then each variance is a sum of
+  // cov ⊙ M over a block.
   using Vector12d = Eigen::Matrix<double, 12, 1>;
   const double tan_dip = s / cos_dip;
   static const std::vector<Matrix3d> attitudes = icosahedral_rotations();
