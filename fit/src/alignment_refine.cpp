@@ -169,8 +169,9 @@ inline Pair lane_sqrt(Pair x) {
 // sums than SIMD registers spill less). The selection is made on both lanes at once (masks, no
 // branch or lane extraction per sample), and an odd last sample runs alone in lane 0 after the
 // loop, so the loop has no test for it.
-void full_data_pass(const StaticSet& set, const Matrix3d& q, double s, double threshold,
-                    Refinement& out) {
+inline __attribute__((always_inline)) void full_data_pass_body(const StaticSet& set,
+                                                               const Matrix3d& q, double s,
+                                                               double threshold, Refinement& out) {
   const Matrix3d qa = q * set.soft_iron;
   double me[9];
   for (int r = 0; r < 3; ++r)
@@ -268,6 +269,29 @@ void full_data_pass(const StaticSet& set, const Matrix3d& q, double s, double th
       sum(eh[4]) / 2, sum(eh[5]) / 2, sum(eh[2]);
   out.sum_w = q.transpose() * Vector3d(sum(e_sum[0]), sum(e_sum[1]), sum(e_sum[2]));
   out.sum_wm_sym = q.transpose() * sym * q;
+}
+
+// The same pass in the AVX encoding where the processor has it: the same 128-bit operations
+// (bit-identical results; no FMA, which would round differently), but in the three-operand form,
+// so the ≈ 37 register copies per pair that SSE2's two-operand form needs to keep an operand are
+// gone. Chosen at run time: the build's baseline stays SSE2.
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#define MAGCAL_AVX_PASS 1
+__attribute__((target("avx"))) void full_data_pass_avx(const StaticSet& set, const Matrix3d& q,
+                                                       double s, double threshold,
+                                                       Refinement& out) {
+  full_data_pass_body(set, q, s, threshold, out);
+}
+#endif
+
+void full_data_pass(const StaticSet& set, const Matrix3d& q, double s, double threshold,
+                    Refinement& out) {
+#if defined(MAGCAL_AVX_PASS)
+  // __builtin_cpu_init first: the answer must hold even before static constructors have run.
+  static const bool avx = (__builtin_cpu_init(), __builtin_cpu_supports("avx"));
+  if (avx) return full_data_pass_avx(set, q, s, threshold, out);
+#endif
+  full_data_pass_body(set, q, s, threshold, out);
 }
 
 // The breakdown-resistant start (see the header): the residuals at the axis map itself, about
