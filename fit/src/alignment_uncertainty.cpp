@@ -54,13 +54,38 @@ using Matrix4d = Eigen::Matrix4d;
 // the 1σ they feed to ≈ 4 % (the accuracy tests check the 1σ against the errors).
 constexpr std::size_t kCovarianceSubsample = 150;
 
+// H⁻¹ = L⁻ᵀL⁻¹ from the Cholesky factor L (lower): plain loops over the triangles. At these sizes
+// (≤ 13) Eigen's general triangular solves with an identity right-hand side (blocked, packed) cost
+// several times the ≈ n³/3 products.
+template <class M>
+M cholesky_inverse(const Eigen::LLT<M>& llt) {
+  const M& l = llt.matrixLLT();  // L in the lower triangle
+  const Eigen::Index n = l.rows();
+  M inv_l = M::Zero(n, n);  // L⁻¹, lower triangular
+  for (Eigen::Index j = 0; j < n; ++j) {
+    inv_l(j, j) = 1.0 / l(j, j);
+    for (Eigen::Index i = j + 1; i < n; ++i) {
+      double sum = 0.0;
+      for (Eigen::Index k = j; k < i; ++k) sum += l(i, k) * inv_l(k, j);
+      inv_l(i, j) = -sum / l(i, i);
+    }
+  }
+  M out(n, n);
+  for (Eigen::Index c = 0; c < n; ++c)
+    for (Eigen::Index r = c; r < n; ++r) {
+      double sum = 0.0;
+      for (Eigen::Index k = r; k < n; ++k) sum += inv_l(k, r) * inv_l(k, c);
+      out(r, c) = out(c, r) = sum;
+    }
+  return out;
+}
+
 // H⁻¹ for a symmetric positive semi-definite H, eigenvalues floored (kSingularRatio).
 template <class M>
 M floored_inverse(const M& h) {
   // Well-conditioned (the usual case): Cholesky, a fraction of the eigen-decomposition's cost.
   const Eigen::LLT<M> llt(h);
-  if (llt.info() == Eigen::Success && llt.rcond() > kSingularRatio)
-    return llt.solve(M::Identity(h.rows(), h.cols()));
+  if (llt.info() == Eigen::Success && llt.rcond() > kSingularRatio) return cholesky_inverse(llt);
   const Eigen::SelfAdjointEigenSolver<M> eig(h);
   const auto lam = eig.eigenvalues();
   const double top = std::max(lam.maxCoeff(), 1e-300);
@@ -114,21 +139,6 @@ int magnetometer_parameters(Model model) {
   }
 }
 
-Row9 directional(Model model, const Vector3d& u, const Vector3d& m) {
-  Row9 row = Row9::Zero();
-  row.head<3>() = u;
-  if (model == Model::offset) {
-    row[3] = u.dot(m);
-    return row;
-  }
-  for (int j = 0; j < 3; ++j) row[3 + j] = u[j] * m[j];
-  if (model == Model::diagonal) return row;
-  row[6] = u[0] * m[1] + u[1] * m[0];
-  row[7] = u[0] * m[2] + u[2] * m[0];
-  row[8] = u[1] * m[2] + u[2] * m[1];
-  return row;
-}
-
 Information information(const Refinement& fit, const StaticSet& set, const Calibration& calibration,
                         std::span<const Vec3> magnetometer,
                         const std::vector<std::size_t>& radial_excluded) {
@@ -165,8 +175,9 @@ Information information(const Refinement& fit, const StaticSet& set, const Calib
   // from the moments, θ_m summed.
   info.align = fit.align_information;
   if (fit.n_used > 4) info.dip_sigma2 = fit.rss / (fit.n_used - 4.0);
-  // Rows [D (9), J_d (4)]: their outer sum holds ΣDᵀD and ΣJ_dᵀD.
-  LowerSums<13> dip_sums;
+  // Rows [D (9), u (3)]: their outer sum holds ΣDᵀD and Σuᵀ D; ΣJ_dᵀD's last row, that of J_d's
+  // constant −1, is −ΣD (summing the constant's products would cost 13 of 91 per sample).
+  LowerSums<12> dip_sums;
   const Matrix3d qt = fit.q.transpose();
   // A time-stratified subsample of the subsample's consistent samples, scaled to all of them.
   std::vector<std::size_t> consistent_sub;
@@ -179,17 +190,18 @@ Information information(const Refinement& fit, const StaticSet& set, const Calib
     const UnitPair& pair = set.sub_pairs[k];
     const Vector3d qtg = qt * pair.down;
     const Vector3d t = (qtg - pair.field * pair.field.dot(qtg)) / pair.norm;
-    Eigen::Matrix<double, 13, 1> row;
+    Eigen::Matrix<double, 12, 1> row;
     row.head<9>() = directional(info.model, t, pair.field * pair.norm);
     row.segment<3>(9) = (fit.q * pair.field).cross(pair.down);
-    row[12] = -1.0;
     dip_sums.add(row.data());
   }
   dip_sums.flush();
-  const Eigen::Matrix<double, 13, 13> dip_outer = dip_sums.outer();
+  const Eigen::Matrix<double, 12, 12> dip_outer = dip_sums.outer();
   const double dip_scale = counted > 0 ? fit.n_used / counted : 0.0;
   info.dd = dip_scale * dip_outer.topLeftCorner(p, p);
-  info.jd = dip_scale * dip_outer.block(9, 0, 4, p);
+  info.jd.resize(4, p);
+  info.jd.topRows(3) = dip_scale * dip_outer.block(9, 0, 3, p);
+  info.jd.row(3) = -dip_scale * dip_sums.sum().head(p).transpose();
   return info;
 }
 
@@ -233,13 +245,14 @@ Prediction predict(const MatrixE& cov, const Information& info, const Matrix3d& 
     out.spread = Eigen::SelfAdjointEigenSolver<Matrix3d>(schur / (n * cos2)).eigenvalues();
   }
 
-  // ℓ over 13 entries (θ_m at 0..p−1, (ω, s) at 9..12, zeros elsewhere); its mean outer product
-  // over the attitudes M = mean ℓℓᵀ, then each variance is a sum of cov ⊙ M over a block.
-  using Vector13d = Eigen::Matrix<double, 13, 1>;
+  // ℓ over 12 entries (θ_m at 0..p−1, ω at 9..11, zeros elsewhere; its s entry is 0 and left
+  // out); its mean outer product over the attitudes M = mean ℓℓᵀ, then each variance is a sum of
+  // cov ⊙ M over a block.
+  using Vector12d = Eigen::Matrix<double, 12, 1>;
   const double tan_dip = s / cos_dip;
   static const std::vector<Matrix3d> attitudes = icosahedral_rotations();
-  LowerSums<13> sums;
-  Vector13d ell = Vector13d::Zero();
+  LowerSums<12> sums;
+  Vector12d ell = Vector12d::Zero();
   for (const Matrix3d& r : attitudes) {
     const Vector3d north = r.col(0), east = r.col(1), down = r.col(2);
     const Vector3d m = q.transpose() * (field * (cos_dip * north + s * down));
@@ -248,7 +261,7 @@ Prediction predict(const MatrixE& cov, const Information& info, const Matrix3d& 
     sums.add(ell.data());
   }
   sums.flush();
-  const Eigen::Matrix<double, 13, 13> mean_outer = sums.outer() / sums.count();
+  const Eigen::Matrix<double, 12, 12> mean_outer = sums.outer() / sums.count();
   const auto block_sum = [&](int row, int col, int rows, int cols) {
     return (cov.block(row < 9 ? row : row - 9 + p, col < 9 ? col : col - 9 + p, rows, cols)
                 .cwiseProduct(mean_outer.block(row, col, rows, cols)))
