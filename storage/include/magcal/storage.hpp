@@ -10,10 +10,11 @@
 //     transaction by a single writer thread (group commit), each request in its own SAVEPOINT,
 //     and none is acknowledged before the commit was fsynced.
 //   - PostgreSQL (a `postgresql://` or `postgres://` URI, a libpq connection string): several
-//     magcald processes share one server. Each write is one transaction committed with
-//     synchronous_commit=on before it returns; concurrent commits share WAL flushes (PostgreSQL's
-//     own group commit). Every committed change is announced with NOTIFY in the same transaction
-//     so that the other processes can drop what they cached (set_change_listener).
+//     magcald processes share one server. Concurrent writes are grouped into one transaction by
+//     a single writer thread on a connection of its own (group commit, as on SQLite; a request
+//     that fails is rolled back alone), committed with synchronous_commit=on before any of them
+//     returns. Every committed change is announced with NOTIFY in the same transaction so that
+//     the other processes can drop what they cached (set_change_listener).
 //
 // Times are integer microseconds since the Unix epoch (UTC). Ordering of a device's calibrations
 // is by (recorded_at_us, batch_id).
@@ -76,8 +77,9 @@ struct OpenOptions {
   std::string path;
   int busy_timeout_ms = 5000;
   int reader_connections = 4;  // SQLite: pool of read-only connections
-  int max_group_commit = 64;   // SQLite: most requests one transaction may carry
-  // PostgreSQL: connections in the pool (reads and writes). 0 means kDefaultPoolConnections.
+  int max_group_commit = 64;   // both backends: most requests one transaction may carry
+  // PostgreSQL: connections in the read pool (the writer has its own). 0 means
+  // kDefaultPoolConnections.
   int pool_connections = 0;
   // SQLite: WAL growth (4 KiB frames) between background checkpoints; the writer's own checkpoint
   // thresholds are multiples of it (see storage/src/checkpointer.hpp). 1,024 frames = 4 MiB
