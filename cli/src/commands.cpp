@@ -151,6 +151,17 @@ std::optional<Failure> check_temperature(const ParsedArgs& a) {
   return std::nullopt;
 }
 
+// --frame mag|imu, wherever a command takes it (apply, export, suit export): the frame the field
+// is given in.
+std::optional<Failure> check_frame(const ParsedArgs& a) {
+  if (auto f = a.value("frame"); f && *f != "mag" && *f != "imu")
+    return Failure{kExitUsage,
+                   "--frame must be mag (the magnetometer's axes, the default) or imu (the "
+                   "accelerometer's, via the stored alignment), not '" +
+                       *f + "'"};
+  return std::nullopt;
+}
+
 // Validates the options shared by fit/upload/suit upload; fills `query` when given.
 std::optional<Failure> check_fit_options(const ParsedArgs& a, Query* query) {
   if (auto u = a.value("unit"); u && !parse_unit(*u))
@@ -737,13 +748,8 @@ int cmd_apply(Context& ctx) {
   }
   if (auto f = check_temperature(a)) return fail(f->status, f->reason);
   const auto temperature = a.value("temperature");
-  const std::string frame_name = a.value("frame").value_or("mag");
-  if (frame_name != "mag" && frame_name != "imu")
-    return fail(kExitUsage,
-                "--frame must be mag (the magnetometer's axes, the default) or imu "
-                "(the accelerometer's), not '" +
-                    frame_name + "'");
-  const Frame frame = frame_name == "imu" ? Frame::imu : Frame::mag;
+  if (auto f = check_frame(a)) return fail(f->status, f->reason);
+  const Frame frame = a.value("frame") == "imu" ? Frame::imu : Frame::mag;
   std::optional<AppliedCalibration> cal;
   std::string source, note;
   if (file) {
@@ -1006,11 +1012,7 @@ std::optional<Failure> export_query(const ParsedArgs& a, Query* query) {
   const auto target = a.value("target");
   if (!target) return Failure{kExitUsage, "--target is required (e.g. --target ardupilot)"};
   query->add("target", target);
-  if (auto f = a.value("frame"); f && *f != "mag" && *f != "imu")
-    return Failure{kExitUsage,
-                   "--frame must be mag (the magnetometer's axes, the default) or imu (the "
-                   "accelerometer's, via the stored alignment), not '" +
-                       *f + "'"};
+  if (auto f = check_frame(a)) return f;
   query->add("frame", a.value("frame"));
   for (const char* name : {"instance", "mavlink-system-id", "mavlink-component-id"}) {
     const auto v = a.value(name);
