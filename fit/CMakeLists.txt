@@ -16,6 +16,7 @@ add_library(magcal_fit
   src/alignment_accel.cpp
   src/alignment_axis_map.cpp
   src/alignment_refine.cpp
+  src/alignment_pass.cpp
   src/alignment_uncertainty.cpp
   src/alignment_moments.cpp
   src/alignment_joint.cpp
@@ -29,3 +30,8 @@ target_compile_options(magcal_fit PRIVATE -Wno-maybe-uninitialized)
 # The engine never reads errno, so std::sqrt may be the single instruction instead of a test and
 # a libm call for negative arguments in every pass over the samples (IEEE results are unchanged).
 target_compile_options(magcal_fit PRIVATE -fno-math-errno)
+# The alignment's full-data pass has a four-lane (AVX2) encoding chosen at run time; its 32-byte
+# vector helpers are always inlined into the AVX2 function, so the compilers' note that such
+# arguments are passed differently without AVX (-Wpsabi, GCC and Clang) concerns calls that never
+# happen.
+set_source_files_properties(src/alignment_pass.cpp PROPERTIES COMPILE_OPTIONS -Wno-psabi)

@@ -6,6 +6,7 @@
 //   (e) alignment_accel.cpp    optional accelerometer offset and per-axis scale from those samples
 //   (b) alignment_axis_map.cpp the right-angle part among the 48 signed axis permutations
 //   (c) alignment_refine.cpp   robust least squares for the fine rotation and the dip
+//       alignment_pass.cpp     its full-data pass, several samples per SIMD register
 //   (d) alignment_uncertainty.cpp covariance, 1σ, predicted heading error
 //
 // The least-squares problem of (b)–(d). For static sample i with unit down ĝᵢ and unit calibrated
@@ -28,6 +29,7 @@
 
 #include "ellipsoid_model.hpp"  // Pair: two doubles in one SIMD register
 #include "magcal/alignment.hpp"
+#include "robust.hpp"  // kTukeyC
 
 namespace magcal::detail {
 
@@ -56,6 +58,25 @@ inline int lane_bits(Mask m) {
 #else
   return int(m[0] & 1) | int(m[1] & 2);
 #endif
+}
+
+inline double magnitude(double x) { return std::fabs(x); }
+inline Pair magnitude(Pair x) { return Pair(Mask(x) & ~Mask(Pair{-0.0, -0.0})); }  // sign cleared
+
+// The same operations for a wider vector of doubles (alignment_pass.cpp's four lanes, used
+// only in code compiled for AVX2, where these are inlined).
+template <class M>
+M both(M a, M b) {
+  return a & b;
+}
+template <class M, class V>
+V blend(M m, V a, V b) {
+  return V((m & M(a)) | (~m & M(b)));
+}
+template <class V>
+V magnitude(V x) {
+  using M = decltype(x < x);
+  return V(M(x) & ~M(-V{}));  // −V{} is −0.0 in every lane: the sign bits
 }
 
 using Eigen::Matrix3d;
@@ -296,6 +317,23 @@ struct Refinement {
   // JᵀJ of the dip residual in (ω, s) over the samples used, [[Σuuᵀ, −Σu], [−Σuᵀ, n]], at (q, s).
   Eigen::Matrix4d align_information = Eigen::Matrix4d::Zero();
 };
+// The χ² (2 degrees of freedom) quantile with the tail probability of |r| > 4.685σ for one
+// Gaussian residual, 2.8·10⁻⁶: −2·ln(2.8·10⁻⁶) = 25.6. Noise alone rejects as few samples as the
+// one-residual threshold does (alignment_refine.cpp's header: the two tests together).
+inline constexpr double kJointChi2 = 25.6;
+
+// Whether a sample is used at dip threshold τ (= kTukeyC·σ̂), r its dip residual and radial_z its
+// radial one in units of the magnetometer fit's rms: for one sample (double, the subsample rounds:
+// a bool) or one per lane (Pair or Quad, the full-data pass: a mask). Both tests are evaluated,
+// without a branch between them, and are false for a NaN. r/σ̂ by a multiplication: kTukeyC/τ is
+// the same for every sample (the compiler computes it once per loop), and a division per sample
+// would stand on the full-data pass's longest dependency chain (residual → selection → sums).
+template <class T>
+__attribute__((always_inline)) inline auto consistent(T r, T radial_z, double threshold) {
+  const T a = r * (kTukeyC / threshold);  // r/σ̂
+  return both(magnitude(r) <= threshold, a * a + radial_z * radial_z <= kJointChi2);
+}
+
 // From `start` (the axis map): robust rounds on the subsample (its moments `sub_moments`), then
 // the full-data pass at the subsample's solution.
 Refinement refine(const StaticSet& set, const Moments& sub_moments, const Matrix3d& start,
@@ -308,6 +346,16 @@ struct AlignmentStep {
   double rss = 0.0;  // at the new point (quadratic model: rss + gᵀδ)
 };
 AlignmentStep alignment_step(const Refinement& fit);
+
+// The full-data pass at (q, s) with rejection threshold `threshold` (alignment_pass.cpp): fills
+// out.residual (sized beforehand to the input samples; it writes the static samples' entries),
+// out.rejected, out.n_used and the sums of Refinement. The set's spans hold the samples its index
+// refers to. `lanes` chooses the encoding: the widest the processor has, or the baseline's two
+// lanes; the two give the same residuals and selection, and sums equal to rounding (tests compare
+// them).
+enum class PassLanes { widest, two };
+void full_data_pass(const StaticSet& set, const Matrix3d& q, double s, double threshold,
+                    Refinement& out, PassLanes lanes = PassLanes::widest);
 
 // ---------------------------------------------------------------- (d) uncertainty -----------
 

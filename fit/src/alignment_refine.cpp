@@ -31,16 +31,15 @@
 // MAD of all samples, still inflated by the rejected ones (×1.7 with a third of them, ×2.5 with
 // 45 %), would keep samples whose dip is off by 5–8°. On the subsample: solve, recompute
 // residuals and τ, re-select, until the selection no longer changes.
-// Then one pass over every static sample at the subsample's solution computes each residual,
-// the selection with that τ, the gradient and JᵀJ; the full-data solution is one Newton step from
-// there (alignment_step: the plain dot-product cost, whose minimum differs from the normalised
-// one's by a term of order σ², ≈ 0.01° here; or the joint step). The residual is linear in Q to
-// ≈ |ω| ≤ 10⁻³ over that step (kAlignSubsampleSize), so it lands within ≈ 1 % of 1σ of the
-// optimum; the reported per-sample residuals and selection are those of the pass.
+// Then one pass over every static sample at the subsample's solution (alignment_pass.cpp)
+// computes each residual, the selection with that τ, the gradient and JᵀJ; the full-data solution
+// is one Newton step from there (alignment_step: the plain dot-product cost, whose minimum differs
+// from the normalised one's by a term of order σ², ≈ 0.01° here; or the joint step). The residual
+// is linear in Q to ≈ |ω| ≤ 10⁻³ over that step (kAlignSubsampleSize), so it lands within ≈ 1 % of
+// 1σ of the optimum; the reported per-sample residuals and selection are those of the pass.
 #include <algorithm>
 #include <cmath>
 #include <limits>
-#include <memory>
 
 #include "alignment_detail.hpp"
 #include "robust.hpp"
@@ -64,25 +63,6 @@ constexpr int kMaxSteps = 30;
 constexpr int kMaxSelectionRounds = 20;
 // Eigenvalues of BᵀKB below this fraction of the largest carry no information (minimum-norm step).
 constexpr double kNoInformationRatio = 1e-12;
-// The χ² (2 degrees of freedom) quantile with the tail probability of |r| > 4.685σ for one
-// Gaussian residual, 2.8·10⁻⁶: −2·ln(2.8·10⁻⁶) = 25.6. Noise alone rejects as few samples as the
-// one-residual threshold does.
-constexpr double kJointChi2 = 25.6;
-
-inline double magnitude(double x) { return std::fabs(x); }
-inline Pair magnitude(Pair x) { return Pair(Mask(x) & ~Mask(Pair{-0.0, -0.0})); }  // sign cleared
-
-// Whether a sample is used at dip threshold τ (= kTukeyC·σ̂): for one sample (double, the
-// subsample rounds) or two, one per lane (Pair, the full-data pass; a Mask). Both tests are
-// evaluated, without a branch between them, and are false for a NaN. r/σ̂ by a multiplication:
-// kTukeyC/τ is the same for every sample (computed once per loop), and a division per sample
-// would stand on the full-data pass's longest dependency chain (residual → selection → sums).
-template <class T>
-auto consistent(T r, T radial_z, double threshold) {
-  const T a = r * (kTukeyC / threshold);  // r/σ̂
-  return both(magnitude(r) <= threshold, a * a + radial_z * radial_z <= kJointChi2);
-}
-
 // Minimises the centred cost of the samples in `moments` over Q from `q`: Levenberg–Marquardt
 // (Marquardt's scaling; a step is taken only when it lowers the cost, at most kMaxStepRad long),
 // so a weakly determined direction cannot throw the rotation into another basin.
@@ -146,152 +126,6 @@ Eigen::Vector4d newton_step(const Eigen::Matrix4d& h, const Eigen::Vector4d& g) 
   for (int a = 0; a < 4; ++a)
     proj[a] = lam[a] > kNoInformationRatio * lam[3] && lam[a] > 0.0 ? proj[a] / lam[a] : 0.0;
   return eig.eigenvectors() * proj;
-}
-
-// √ of both lanes in one instruction where the target has it (SSE2's sqrtpd; correctly rounded,
-// so the same as two scalar square roots).
-inline Pair lane_sqrt(Pair x) {
-#if defined(__SSE2__)
-  return __builtin_ia32_sqrtpd(x);
-#else
-  return pair_sqrt(x);
-#endif
-}
-
-// The full-data pass at the subsample's solution (q, s): residual and selection of every static
-// sample, and the sums of the consistent ones (Refinement). Most of the alignment's cost, so it
-// runs two samples at a time, one per SIMD lane (ellipsoid_model.hpp's Pair), on scalar
-// expressions, and works in the accelerometer frame: Q is orthogonal, so hᵢ = Q m̂ᵢ =
-// QA(rawᵢ − b)/|QA(rawᵢ − b)| comes from one matrix (QA) and |mᵢ| = |QA(rawᵢ − b)|. The θ_m
-// gradient needs Σwᵢ and the symmetric part of Σwᵢmᵢᵀ (alignment_joint.cpp), with wᵢ =
-// (rᵢ/|mᵢ|)tᵢ, tᵢ = Qᵀĝᵢ − dᵢm̂ᵢ = Qᵀeᵢ, eᵢ = ĝᵢ − dᵢhᵢ: Σwᵢ = QᵀΣ(rᵢ/|mᵢ|)eᵢ and
-// sym Σwᵢmᵢᵀ = Qᵀ·sym(Σrᵢeᵢhᵢᵀ)·Q, nine sums instead of the 21 of Σwᵢmᵢᵀ in full (fewer running
-// sums than SIMD registers spill less). The selection is made on both lanes at once (masks, no
-// branch or lane extraction per sample), and an odd last sample runs alone in lane 0 after the
-// loop, so the loop has no test for it.
-inline __attribute__((always_inline)) void full_data_pass_body(const StaticSet& set,
-                                                               const Matrix3d& q, double s,
-                                                               double threshold, Refinement& out) {
-  const Matrix3d qa = q * set.soft_iron;
-  double me[9];
-  for (int r = 0; r < 3; ++r)
-    for (int c = 0; c < 3; ++c) me[3 * r + c] = qa(r, c);
-  const double o0 = set.offset[0], o1 = set.offset[1], o2 = set.offset[2];
-  const double f_ref = set.field_strength, inv_rmse = set.inv_rmse, sign = set.down_sign;
-  Pair rss{}, sum_r{}, ur[3]{}, u_sum[3]{}, uu[6]{}, e_sum[3]{}, eh[6]{};
-  // Plain pointers, not the set's vectors and spans: the stores through `residual` and `rejected`
-  // could alias their data pointers, which the compiler would then reload after each sample.
-  const std::size_t n = set.size();
-  const std::size_t* index = set.index.get();
-  const Vec3* magnetometer = set.magnetometer.data();
-  const Vec3* accelerometer = set.accelerometer.data();
-  double* residual = out.residual.data();
-  // The rejected samples' indices are written branch-free: every sample's, the count advanced past
-  // the rejected ones only.
-  const std::unique_ptr<std::size_t[]> rejected(new std::size_t[n]);
-  std::size_t n_rejected = 0;
-  const Pair one{1.0, 1.0};
-  // Samples ia and ib in lanes 0 and 1, `lanes` the lanes that hold a sample: stores their
-  // residuals and adds the used ones to the sums; returns which lanes are used (bit 0: lane 0).
-  const auto add = [&](std::size_t ia, std::size_t ib, Mask lanes) __attribute__((always_inline)) {
-    const Vec3 &ra = magnetometer[ia], &rb = magnetometer[ib];
-    const Vec3 &aa = accelerometer[ia], &ab = accelerometer[ib];
-    const Pair x0 = Pair{ra[0], rb[0]} - o0, x1 = Pair{ra[1], rb[1]} - o1,
-               x2 = Pair{ra[2], rb[2]} - o2;
-    const Pair a0{aa[0], ab[0]}, a1{aa[1], ab[1]}, a2{aa[2], ab[2]};
-    const Pair m0 = me[0] * x0 + me[1] * x1 + me[2] * x2;  // Q·A(raw − b)
-    const Pair m1 = me[3] * x0 + me[4] * x1 + me[5] * x2;
-    const Pair m2 = me[6] * x0 + me[7] * x1 + me[8] * x2;
-    const Pair m_norm = lane_sqrt(m0 * m0 + m1 * m1 + m2 * m2);
-    const Pair a_norm = lane_sqrt(a0 * a0 + a1 * a1 + a2 * a2);
-    // A lane whose field or acceleration is zero has no direction: it is not used.
-    const Mask ok = both(m_norm > 0.0, a_norm > 0.0);
-    const Pair im = one / blend(ok, m_norm, one);
-    const Pair ig = sign / blend(ok, a_norm, one);
-    const Pair h0 = m0 * im, h1 = m1 * im, h2 = m2 * im;  // Q m̂
-    const Pair g0 = a0 * ig, g1 = a1 * ig, g2 = a2 * ig;  // ĝ
-    const Pair d = g0 * h0 + g1 * h1 + g2 * h2;
-    const Pair r = d - s;
-    residual[ib] = r[1];  // lane 1 first: when ib = ia (the odd tail) lane 0's is kept
-    residual[ia] = r[0];
-    const Pair z = (m_norm - f_ref) * inv_rmse;
-    const Mask use = both(both(lanes, ok), consistent(r, z, threshold));
-    const Pair w = Pair(use & Mask(one));  // 1 or 0
-    const Pair rw = r * w;                 // the residual of a used lane, 0 otherwise
-    rss += rw * r;
-    sum_r += rw;
-    const Pair u0 = h1 * g2 - h2 * g1, u1 = h2 * g0 - h0 * g2, u2 = h0 * g1 - h1 * g0;
-    const Pair wu0 = w * u0, wu1 = w * u1, wu2 = w * u2;  // u = Q m̂ × ĝ of a used lane
-    ur[0] += wu0 * r;
-    ur[1] += wu1 * r;
-    ur[2] += wu2 * r;
-    u_sum[0] += wu0;
-    u_sum[1] += wu1;
-    u_sum[2] += wu2;
-    uu[0] += wu0 * u0, uu[1] += wu1 * u0, uu[2] += wu2 * u0;
-    uu[3] += wu1 * u1, uu[4] += wu2 * u1, uu[5] += wu2 * u2;
-    const Pair e0 = g0 - d * h0, e1 = g1 - d * h1, e2 = g2 - d * h2;
-    const Pair pn = rw * im, v0 = rw * e0, v1 = rw * e1, v2 = rw * e2;
-    e_sum[0] += pn * e0;
-    e_sum[1] += pn * e1;
-    e_sum[2] += pn * e2;
-    eh[0] += v0 * h0, eh[1] += v1 * h1, eh[2] += v2 * h2;
-    eh[3] += v0 * h1 + v1 * h0, eh[4] += v0 * h2 + v2 * h0, eh[5] += v1 * h2 + v2 * h1;
-    return lane_bits(use);
-  };
-  const Mask all_lanes{-1, -1};
-  std::size_t k = 0;
-  for (; k + 2 <= n; k += 2) {
-    const std::size_t ia = index[k], ib = index[k + 1];
-    const int bits = add(ia, ib, all_lanes);
-    rejected[n_rejected] = ia;
-    n_rejected += ~bits & 1;
-    rejected[n_rejected] = ib;
-    n_rejected += (~bits >> 1) & 1;
-  }
-  if (k < n) {  // alone in lane 0; lane 1 repeats it and is not used
-    const std::size_t ia = index[k];
-    rejected[n_rejected] = ia;
-    n_rejected += ~add(ia, ia, Mask{-1, 0}) & 1;
-  }
-  out.rejected.assign(rejected.get(), rejected.get() + n_rejected);
-  const auto sum = [](const Pair& p) { return p[0] + p[1]; };
-  out.n_used = double(n - n_rejected);
-  out.rss = sum(rss);
-  out.sum_r = sum(sum_r);
-  out.sum_ur = Vector3d(sum(ur[0]), sum(ur[1]), sum(ur[2]));
-  Eigen::Matrix4d& h = out.align_information;
-  h << sum(uu[0]), sum(uu[1]), sum(uu[2]), -sum(u_sum[0]), sum(uu[1]), sum(uu[3]), sum(uu[4]),
-      -sum(u_sum[1]), sum(uu[2]), sum(uu[4]), sum(uu[5]), -sum(u_sum[2]), -sum(u_sum[0]),
-      -sum(u_sum[1]), -sum(u_sum[2]), out.n_used;
-  Matrix3d sym;  // sym(Σ rᵢeᵢhᵢᵀ)
-  sym << sum(eh[0]), sum(eh[3]) / 2, sum(eh[4]) / 2, sum(eh[3]) / 2, sum(eh[1]), sum(eh[5]) / 2,
-      sum(eh[4]) / 2, sum(eh[5]) / 2, sum(eh[2]);
-  out.sum_w = q.transpose() * Vector3d(sum(e_sum[0]), sum(e_sum[1]), sum(e_sum[2]));
-  out.sum_wm_sym = q.transpose() * sym * q;
-}
-
-// The same pass in the AVX encoding where the processor has it: the same 128-bit operations
-// (bit-identical results; no FMA, which would round differently), but in the three-operand form,
-// so the ≈ 37 register copies per pair that SSE2's two-operand form needs to keep an operand are
-// gone. Chosen at run time: the build's baseline stays SSE2.
-#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
-#define MAGCAL_AVX_PASS 1
-__attribute__((target("avx"))) void full_data_pass_avx(const StaticSet& set, const Matrix3d& q,
-                                                       double s, double threshold,
-                                                       Refinement& out) {
-  full_data_pass_body(set, q, s, threshold, out);
-}
-#endif
-
-void full_data_pass(const StaticSet& set, const Matrix3d& q, double s, double threshold,
-                    Refinement& out) {
-#if defined(MAGCAL_AVX_PASS)
-  // __builtin_cpu_init first: the answer must hold even before static constructors have run.
-  static const bool avx = (__builtin_cpu_init(), __builtin_cpu_supports("avx"));
-  if (avx) return full_data_pass_avx(set, q, s, threshold, out);
-#endif
-  full_data_pass_body(set, q, s, threshold, out);
 }
 
 // The breakdown-resistant start (see the header): the residuals at the axis map itself, about

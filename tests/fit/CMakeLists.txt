@@ -14,3 +14,11 @@ add_executable(fit_alignment_test alignment_test.cpp)
 target_link_libraries(fit_alignment_test PRIVATE magcal_sim magcal_fit GTest::gtest_main)
 target_compile_definitions(fit_alignment_test PRIVATE MAGCAL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(fit_alignment_test DISCOVERY_TIMEOUT 60)
+
+# The alignment's full-data pass in each of its encodings against its contract (an internal of
+# fit/src, hence the private include directory and Eigen).
+add_executable(fit_alignment_pass_test alignment_pass_test.cpp)
+target_include_directories(fit_alignment_pass_test PRIVATE ${PROJECT_SOURCE_DIR}/fit/src)
+target_link_libraries(fit_alignment_pass_test PRIVATE magcal_sim magcal_fit Eigen3::Eigen
+                      GTest::gtest_main)
+gtest_discover_tests(fit_alignment_pass_test DISCOVERY_TIMEOUT 60)
