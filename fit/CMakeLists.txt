@@ -33,5 +33,8 @@ target_compile_options(magcal_fit PRIVATE -fno-math-errno)
 # The alignment's full-data pass has a four-lane (AVX2) encoding chosen at run time; its 32-byte
 # vector helpers are always inlined into the AVX2 function, so the compilers' note that such
 # arguments are passed differently without AVX (-Wpsabi, GCC and Clang) concerns calls that never
-# happen.
-set_source_files_properties(src/alignment_pass.cpp PROPERTIES COMPILE_OPTIONS -Wno-psabi)
+# happen. No contraction into FMA there (GCC contracts by default wherever the target has FMA, as
+# -march=native builds do): each lane must do the same IEEE operations in every encoding, so that
+# the residuals and the selection do not depend on the processor.
+set_source_files_properties(src/alignment_pass.cpp PROPERTIES COMPILE_OPTIONS
+                            "-Wno-psabi;-ffp-contract=off")
