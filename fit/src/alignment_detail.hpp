@@ -63,18 +63,20 @@ inline int lane_bits(Mask m) {
 inline double magnitude(double x) { return std::fabs(x); }
 inline Pair magnitude(Pair x) { return Pair(Mask(x) & ~Mask(Pair{-0.0, -0.0})); }  // sign cleared
 
-// The same operations for a wider vector of doubles (alignment_pass.cpp's four lanes, used
-// only in code compiled for AVX2, where these are inlined).
+// The same operations for a wider vector of doubles (alignment_pass.cpp's four lanes, used only
+// in code compiled for AVX2). Always inlined, at every optimisation level: an out-of-line copy
+// would be compiled for the baseline, which passes 32-byte vectors differently from the AVX2
+// caller (a crash, not a slowdown).
 template <class M>
-M both(M a, M b) {
+__attribute__((always_inline)) inline M both(M a, M b) {
   return a & b;
 }
 template <class M, class V>
-V blend(M m, V a, V b) {
+__attribute__((always_inline)) inline V blend(M m, V a, V b) {
   return V((m & M(a)) | (~m & M(b)));
 }
 template <class V>
-V magnitude(V x) {
+__attribute__((always_inline)) inline V magnitude(V x) {
   using M = decltype(x < x);
   return V(M(x) & ~M(-V{}));  // −V{} is −0.0 in every lane: the sign bits
 }

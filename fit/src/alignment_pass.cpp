@@ -178,7 +178,7 @@ __attribute__((always_inline)) inline void full_data_pass_lanes(const StaticSet&
     }
   }
   out.rejected.assign(rejected.get(), rejected.get() + n_rejected);
-  const auto sum = [](const V& p) {
+  const auto sum = [](const V& p) __attribute__((always_inline)) {
     double total = 0.0;
     for (int l = 0; l < L; ++l) total += p[l];
     return total;
