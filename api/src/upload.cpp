@@ -112,11 +112,13 @@ std::variant<std::vector<wire::UploadResult>, Problem> run_upload(ServiceContext
     if (auto* e = std::get_if<FitError>(&results[i]))
       return about_item(problem_from_fit_error(*e), upload, upload.items[i]);
   }
+  // A keyed upload whose batches are stored already only answers (no insert, no drift verdict).
+  const bool rebuilt = upload.keyed.already_stored != nullptr;
   // previous: each device's drift window before the insert, and its current calibration — the
-  // window's newest, from the same read
+  // window's newest, from the same read (a rebuilt answer has no drift verdict: no read)
   std::vector<std::optional<int64_t>> previous(upload.items.size());
   std::vector<std::vector<DriftPoint>> histories(upload.items.size());
-  for (std::size_t i = 0; i < upload.items.size(); ++i) {
+  for (std::size_t i = 0; i < upload.items.size() && !rebuilt; ++i) {
     // One less than the default window: with the new calibration the verdict is over the window
     // GET …/drift reads once it is stored.
     auto history = drift::window_points(
@@ -142,8 +144,7 @@ std::variant<std::vector<wire::UploadResult>, Problem> run_upload(ServiceContext
     batches.push_back(std::move(rows.batch));
     calibrations.push_back(std::move(rows.calibration));
   }
-  // insert, invalidate (a keyed upload whose batches are stored already only answers)
-  const bool rebuilt = upload.keyed.already_stored != nullptr;
+  // insert, invalidate
   assert((!rebuilt || upload.keyed.already_stored->size() == batches.size()) &&
          "a stored keyed upload has one batch per item");
   storage::Result<std::vector<storage::BatchRef>> refs;

@@ -1,16 +1,18 @@
 // idempotency_test.cpp — Idempotency-Key on device and suit uploads, against the real magcald:
 // a retry is answered with the first 201 (marked Idempotent-Replayed) and stores nothing, across a
-// restart too; another request under the same key is 422; concurrent retries store one batch.
+// restart too; another request under the same key is 422; concurrent retries store one batch; a
+// key whose answer was lost (stored with its batches, the process killed before the answer was)
+// gets its answer rebuilt from the stored batches.
 #include <future>
 #include <set>
 #include <thread>
 
-#include "integration_support.hpp"
+#include "database_edit.hpp"
 
 namespace magcal::itest {
 namespace {
 
-class Idempotency : public ServerTest {
+class Idempotency : public DatabaseEditTest {
  protected:
   httplib::Result post_keyed(const std::string& path, const std::string& body,
                              const std::string& key) {
@@ -51,6 +53,43 @@ TEST_F(Idempotency, RetryReplaysTheFirstAnswerAndStoresNothing) {
   auto other_device = post_keyed(batches_path("idem-02"), body, "take-0001");
   ASSERT_TRUE(other_device && other_device->status == 201) << describe(other_device);
   EXPECT_FALSE(other_device->has_header("Idempotent-Replayed"));
+}
+
+// The state a SIGKILL between the insert and the answer's own write leaves: the key and its batch
+// stored, no answer (the key's response columns NULL).
+TEST_F(Idempotency, ALostAnswerIsRebuiltFromTheStoredBatchAndStoresNothing) {
+  const std::string body = body_json(good_samples(1211));
+  auto first = post_keyed(batches_path("idem-09"), body, "take-0009");
+  ASSERT_TRUE(first && first->status == 201) << describe(first);
+  const json answer = body_of(first);
+  EXPECT_EQ(answer["current"], true);
+  ASSERT_TRUE(answer["drift"].is_object());
+  // A later upload replaces it as the device's current calibration.
+  const json later = upload("idem-09", good_samples(1212));
+  ASSERT_EQ(later["current"], true);
+
+  edit_database(
+      "UPDATE idempotency_keys SET response_status = NULL, response_location = NULL, "
+      "response_body = NULL WHERE key = 'take-0009'");
+  auto retry = post_keyed(batches_path("idem-09"), body, "take-0009");
+  ASSERT_TRUE(retry && retry->status == 201) << describe(retry);
+  EXPECT_EQ(retry->get_header_value("Idempotent-Replayed"), "true");
+  EXPECT_EQ(retry->get_header_value("Location"), first->get_header_value("Location"));
+  const json rebuilt = body_of(retry);
+  EXPECT_EQ(rebuilt["batch_id"], answer["batch_id"]);
+  EXPECT_EQ(rebuilt["created_at"], answer["created_at"]);
+  EXPECT_EQ(rebuilt["recorded_at"], answer["recorded_at"]);
+  EXPECT_EQ(rebuilt["calibration"], answer["calibration"]);
+  // Said as it is now: the later upload is current; and no drift verdict (the calibration before
+  // the stored batch is no longer the device's current one to compare with).
+  EXPECT_EQ(rebuilt["current"], false);
+  EXPECT_TRUE(rebuilt["drift"].is_null()) << rebuilt["drift"].dump();
+  EXPECT_EQ(history_size("idem-09"), 2);
+  // The rebuilt answer is kept: the next retry replays it byte for byte.
+  auto again = post_keyed(batches_path("idem-09"), body, "take-0009");
+  ASSERT_TRUE(again && again->status == 201) << describe(again);
+  EXPECT_EQ(again->body, retry->body);
+  EXPECT_EQ(history_size("idem-09"), 2);
 }
 
 TEST_F(Idempotency, SameKeyWithAnotherRequestIs422AndStoresNothing) {

@@ -6,11 +6,9 @@
 // The damage is made the way it happens: the real SQLite file, edited while magcald is stopped
 // (SQLite's json_set replaces the alignment's matrix by a string, so the document stays JSON and
 // the calibration's own fields still read), then magcald restarted on it.
-#include <sqlite3.h>
-
 #include <string>
 
-#include "integration_support.hpp"
+#include "database_edit.hpp"
 #include "magcal/sim_imu.hpp"
 
 namespace magcal::itest {
@@ -28,34 +26,8 @@ sim::ImuData imu_recording(std::uint64_t seed) {
   return sim::simulate_imu(sim::Device{}, o);
 }
 
-// Runs `sql` on the SQLite file at `path`; the error text, empty on success.
-std::string run_sql(const std::string& path, const std::string& sql) {
-  sqlite3* db = nullptr;
-  std::string error;
-  if (sqlite3_open_v2(path.c_str(), &db, SQLITE_OPEN_READWRITE, nullptr) != SQLITE_OK) {
-    error = db ? sqlite3_errmsg(db) : "cannot open";
-  } else {
-    char* message = nullptr;
-    if (sqlite3_exec(db, sql.c_str(), nullptr, nullptr, &message) != SQLITE_OK)
-      error = message ? message : "sqlite3_exec failed";
-    sqlite3_free(message);
-    if (error.empty() && sqlite3_changes(db) == 0) error = "no row changed";
-  }
-  sqlite3_close(db);
-  return error;
-}
-
-class StoredDocument : public ServerTest {
+class StoredDocument : public DatabaseEditTest {
  protected:
-  // Stops magcald, applies `sql` to its database, starts it again (on a new port) and reconnects.
-  void edit_database(const std::string& sql) {
-    ASSERT_TRUE(server_->stop());
-    ASSERT_EQ(run_sql(server_->db_path().string(), sql), "");
-    std::string error;
-    ASSERT_TRUE(server_->restart(&error)) << error;
-    client_ = server_->make_client();
-  }
-
   bool names_device(const httplib::Result& r, const std::string& device) {
     const json body = body_of(r);
     return body.is_object() && body["detail"].is_string() &&
