@@ -48,8 +48,6 @@ inline Mask both(Mask a, Mask b) {
 #endif
 }
 inline bool both(bool a, bool b) { return a & b; }  // no branch between the two tests
-// a where m is set, b elsewhere (bitwise: `m ? a : b` is compiled per lane with branches).
-inline Pair blend(Mask m, Pair a, Pair b) { return Pair((m & Mask(a)) | (~m & Mask(b))); }
 // Bit 0 set when lane 0 of the mask is, bit 1 for lane 1 (SSE2's movmskpd where the target has
 // it).
 inline int lane_bits(Mask m) {
@@ -61,12 +59,12 @@ inline int lane_bits(Mask m) {
 }
 
 inline double magnitude(double x) { return std::fabs(x); }
-inline Pair magnitude(Pair x) { return Pair(Mask(x) & ~Mask(Pair{-0.0, -0.0})); }  // sign cleared
 
-// The same operations for a wider vector of doubles (alignment_pass.cpp's four lanes, used only
-// in code compiled for AVX2). Always inlined, at every optimisation level: an out-of-line copy
-// would be compiled for the baseline, which passes 32-byte vectors differently from the AVX2
-// caller (a crash, not a slowdown).
+// For any vector of doubles (Pair, and alignment_pass.cpp's four lanes, used only in code compiled
+// for AVX2): both masks' lanes set (Mask has its own above), a where m is set and b elsewhere
+// (bitwise: `m ? a : b` is compiled per lane with branches), |x| (sign bits cleared). Always
+// inlined, at every optimisation level: an out-of-line copy would be compiled for the baseline,
+// which passes 32-byte vectors differently from the AVX2 caller (a crash, not a slowdown).
 template <class M>
 __attribute__((always_inline)) inline M both(M a, M b) {
   return a & b;
